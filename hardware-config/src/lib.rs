@@ -1,0 +1,1 @@
+//! Airframe and scenario configuration of the UAM flight stack: TOML schema and validation.

@@ -1,0 +1,1 @@
+//! Kinematics of an unmanned aerial manipulator: DH forward kinematics, Jacobians, task functions.

@@ -1,0 +1,1 @@
+//! Arm servo driver service of the UAM flight stack.

@@ -1,0 +1,3 @@
+//! Arm servo driver service of the UAM flight stack.
+
+fn main() {}

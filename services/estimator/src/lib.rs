@@ -1,0 +1,1 @@
+//! State estimation service of the UAM flight stack.

@@ -1,0 +1,3 @@
+//! State estimation service of the UAM flight stack.
+
+fn main() {}

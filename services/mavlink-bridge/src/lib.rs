@@ -1,0 +1,1 @@
+//! MAVLink setpoint forwarder of the UAM flight stack.

@@ -1,0 +1,3 @@
+//! MAVLink setpoint forwarder of the UAM flight stack.
+
+fn main() {}

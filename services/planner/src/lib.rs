@@ -1,0 +1,1 @@
+//! HQP planning service of the UAM flight stack.

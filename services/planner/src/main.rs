@@ -1,0 +1,3 @@
+//! HQP planning service of the UAM flight stack.
+
+fn main() {}

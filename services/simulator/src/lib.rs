@@ -1,0 +1,1 @@
+//! Loopback simulator of the UAM flight stack (SITL).

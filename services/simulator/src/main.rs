@@ -1,0 +1,3 @@
+//! Loopback simulator of the UAM flight stack (SITL).
+
+fn main() {}

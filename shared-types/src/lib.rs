@@ -1,0 +1,1 @@
+//! Fixed-layout messages and topic names of the UAM flight stack.

@@ -1,0 +1,1 @@
+//! Multi-process system tests of the UAM flight stack.

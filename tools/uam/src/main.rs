@@ -1,0 +1,3 @@
+//! The operator's command line of the UAM flight stack.
+
+fn main() {}
