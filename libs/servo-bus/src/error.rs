@@ -1,0 +1,60 @@
+//! The crate's error type.
+
+use std::time::Duration;
+
+/// Every error this crate returns.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    /// A received packet's checksum did not match its contents.
+    #[error("CRC mismatch: packet says {received:#06x}, computed {computed:#06x}")]
+    Crc {
+        /// The CRC carried by the packet.
+        received: u16,
+        /// The CRC computed over the received bytes.
+        computed: u16,
+    },
+    /// A frame or packet was structurally invalid (bad length, bad field, bad stuffing).
+    #[error("malformed frame: {0}")]
+    Malformed(&'static str),
+    /// A packet or frame to be encoded does not fit the protocol's limits.
+    #[error("cannot encode: {0}")]
+    Encode(&'static str),
+    /// A command value was NaN or infinite.
+    #[error("non-finite value in {0}")]
+    NonFinite(&'static str),
+    /// A configuration value is out of range or inconsistent.
+    #[error("invalid configuration: {0}")]
+    Config(String),
+    /// The number of values passed does not match the number of joints.
+    #[error("expected {expected} values, got {got}")]
+    Count {
+        /// Number of joints on the bus.
+        expected: usize,
+        /// Number of values given.
+        got: usize,
+    },
+    /// No device answered within the timeout.
+    #[error("no answer within {0:?}")]
+    Timeout(Duration),
+    /// None of the configured servos answered at start-up.
+    #[error("no servo answered (ids {0:?})")]
+    NoServo(Vec<u32>),
+    /// The SLCAN adapter replied with an error (BEL).
+    #[error("SLCAN adapter rejected a command")]
+    AdapterRejected,
+    /// Opening or configuring a serial port failed.
+    #[error("serial port: {0}")]
+    Serial(#[from] serialport::Error),
+    /// An operating-system I/O error (read, write, poll, pty, CAN socket).
+    #[error("I/O: {0}")]
+    Io(#[from] std::io::Error),
+}
+
+impl From<nix::Error> for Error {
+    fn from(e: nix::Error) -> Self {
+        Error::Io(std::io::Error::from(e))
+    }
+}
+
+/// Result with this crate's [`Error`].
+pub type Result<T> = std::result::Result<T, Error>;
