@@ -1,0 +1,130 @@
+//! Jacobians of the end-effector: the arm's geometric Jacobian (Eq. 3), the
+//! body and arm contributions `J_q`, `J_a` (Eq. 2–4) and the Euler-rate maps
+//! `J_c`, `J_uc` of Eq. 5–6.
+
+use nalgebra::{DMatrix, Matrix6, Vector3};
+
+use crate::KinematicsError;
+use crate::fk::{BodyPose, arm_fk, check_body};
+use crate::model::UamModel;
+use crate::rotation::{EulerInverseSettings, euler_rate_map, euler_rate_map_inv, skew};
+
+/// Column indices of `ξ_c = [Ṗ_b, ψ̇_b, q̇]` in the full vector `[Ṗ_b, Θ̇_b, q̇]`.
+pub fn controlled_columns(n_joints: usize) -> Vec<usize> {
+    [0, 1, 2, 5].into_iter().chain(6..6 + n_joints).collect()
+}
+
+/// Column indices of `ξ_uc = [φ̇_b, θ̇_b]` in the full vector `[Ṗ_b, Θ̇_b, q̇]`.
+pub const UNCONTROLLED_COLUMNS: [usize; 2] = [3, 4];
+
+/// The arm's geometric Jacobian `J_eb^b` (6×n) in the body frame at the end-effector:
+/// `[Ṗ_eb^b; ω_eb^b] = J q̇`. Column `j` is `[z_{j−1} × (p_e − o_{j−1}); z_{j−1}]`.
+pub fn arm_jacobian_body(model: &UamModel, q: &[f64]) -> Result<DMatrix<f64>, KinematicsError> {
+    let fk = arm_fk(model, q)?;
+    let n = q.len();
+    let p_e = fk.ee.origin;
+    let mut j = DMatrix::zeros(6, n);
+    for col in 0..n {
+        let prev = if col == 0 {
+            &fk.base
+        } else {
+            &fk.links[col - 1]
+        };
+        let z = prev.rotation.column(2).into_owned();
+        let lin = z.cross(&(p_e - prev.origin));
+        for r in 0..3 {
+            j[(r, col)] = lin[r];
+            j[(r + 3, col)] = z[r];
+        }
+    }
+    Ok(j)
+}
+
+/// `J_q` of Eq. 4: `[[I, −S(R_b^w P_eb^b)], [0, I]]`, the end-effector twist due to the body twist.
+pub fn body_twist_map(r_eb_world: &Vector3<f64>) -> Matrix6<f64> {
+    let mut m = Matrix6::identity();
+    m.fixed_view_mut::<3, 3>(0, 3)
+        .copy_from(&(-skew(r_eb_world)));
+    m
+}
+
+/// The end-effector Jacobians at one configuration.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EeJacobians {
+    /// End-effector pose `x_e = [P_e, Θ_e]` in the world.
+    pub ee_pose: [f64; 6],
+    /// `J_q` (6×6), Eq. 4 (world twist of the EE from the world twist of the body).
+    pub j_q: Matrix6<f64>,
+    /// `J_a = diag(R_b^w, R_b^w) J_eb^b` (6×n), Eq. 4.
+    pub j_a: DMatrix<f64>,
+    /// `ẋ_e = full · [Ṗ_b, Θ̇_b, q̇]`: `T_e⁻¹ [J_q T_b, J_a]`, 6×(6+n), Eq. 5.
+    pub full: DMatrix<f64>,
+    /// Columns of `full` for `ξ_c = [Ṗ_b, ψ̇_b, q̇]`, 6×(4+n), Eq. 6.
+    pub j_c: DMatrix<f64>,
+    /// Columns of `full` for `ξ_uc = [φ̇_b, θ̇_b]`, 6×2, Eq. 6.
+    pub j_uc: DMatrix<f64>,
+    /// `cos` of the end-effector pitch at which `T_e` was inverted.
+    pub ee_cos_pitch: f64,
+    /// True when the end-effector pitch is near ±90° and `T_e⁻¹` was damped; the
+    /// orientation rows are then approximate.
+    pub ee_euler_near_singular: bool,
+    /// True when the body pitch is near ±90° (`T_b` is then rank deficient, but
+    /// only `T_b` itself, not its inverse, is used here).
+    pub body_euler_near_singular: bool,
+}
+
+/// All end-effector Jacobians at body pose `body` and joint positions `q`.
+pub fn ee_jacobians(
+    model: &UamModel,
+    body: &BodyPose,
+    q: &[f64],
+    settings: &EulerInverseSettings,
+) -> Result<EeJacobians, KinematicsError> {
+    check_body(body)?;
+    let fk = arm_fk(model, q)?;
+    let n = q.len();
+    let bf = body.frame();
+    let r_b = bf.rotation;
+    let ee = bf.compose(&fk.ee);
+    let ee_pose = ee.pose6();
+
+    let j_eb = arm_jacobian_body(model, q)?;
+    let mut j_a = DMatrix::zeros(6, n);
+    j_a.view_mut((0, 0), (3, n))
+        .copy_from(&(r_b * j_eb.view((0, 0), (3, n))));
+    j_a.view_mut((3, 0), (3, n))
+        .copy_from(&(r_b * j_eb.view((3, 0), (3, n))));
+
+    let j_q = body_twist_map(&(r_b * fk.ee.origin));
+    let t_b = euler_rate_map(body.rpy);
+    let t_e_inv = euler_rate_map_inv([ee_pose[3], ee_pose[4], ee_pose[5]], settings);
+    let body_cos = body.rpy[1].cos();
+
+    // Twist of the EE per unit of [Ṗ_b, Θ̇_b, q̇]: [J_q T_b, J_a].
+    let mut twist = DMatrix::zeros(6, 6 + n);
+    twist
+        .view_mut((0, 0), (6, 3))
+        .copy_from(&j_q.fixed_view::<6, 3>(0, 0));
+    twist
+        .view_mut((0, 3), (6, 3))
+        .copy_from(&(j_q.fixed_view::<6, 3>(0, 3) * t_b));
+    twist.view_mut((0, 6), (6, n)).copy_from(&j_a);
+
+    let mut full = twist.clone();
+    let ang = t_e_inv.matrix * twist.view((3, 0), (3, 6 + n));
+    full.view_mut((3, 0), (3, 6 + n)).copy_from(&ang);
+
+    let j_c = full.select_columns(controlled_columns(n).iter());
+    let j_uc = full.select_columns(UNCONTROLLED_COLUMNS.iter());
+    Ok(EeJacobians {
+        ee_pose,
+        j_q,
+        j_a,
+        full,
+        j_c,
+        j_uc,
+        ee_cos_pitch: t_e_inv.cos_pitch,
+        ee_euler_near_singular: t_e_inv.near_singular,
+        body_euler_near_singular: body_cos.abs() < settings.cos_pitch_threshold,
+    })
+}
