@@ -1,1 +1,3 @@
+//! Bus cycle benchmark over pseudo-terminals.
+
 fn main() {}
