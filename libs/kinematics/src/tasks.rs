@@ -63,7 +63,14 @@ pub fn ee_task_rhs(
     j_uc: &DMatrix<f64>,
     xi_uc_dot: [f64; 2],
 ) -> Result<[f64; 6], KinematicsError> {
-    if j_uc.shape() != (6, 2) {
+    if j_uc.nrows() != 6 {
+        return Err(KinematicsError::DimensionMismatch {
+            what: "J_uc rows",
+            expected: 6,
+            got: j_uc.nrows(),
+        });
+    }
+    if j_uc.ncols() != 2 {
         return Err(KinematicsError::DimensionMismatch {
             what: "J_uc columns",
             expected: 2,
