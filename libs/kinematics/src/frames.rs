@@ -8,6 +8,8 @@
 //!   `ψ_ned = π/2 − ψ_enu` (wrapped).
 //! - Quaternions are `[w, x, y, z]` (scalar first, as MAVLink sends them) and
 //!   rotate body vectors into the world frame.
+//! - Body angular rates convert like body vectors ([`flu_to_frd`]), world
+//!   velocities like world vectors ([`enu_to_ned`]).
 
 use std::f64::consts::{FRAC_PI_2, PI};
 

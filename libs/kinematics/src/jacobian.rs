@@ -5,7 +5,7 @@
 use nalgebra::{DMatrix, Matrix6, Vector3};
 
 use crate::KinematicsError;
-use crate::fk::{BodyPose, arm_fk, check_body};
+use crate::fk::{ArmFk, BodyPose, arm_fk, check_body};
 use crate::model::UamModel;
 use crate::rotation::{EulerInverseSettings, euler_rate_map, euler_rate_map_inv, skew};
 
@@ -20,8 +20,12 @@ pub const UNCONTROLLED_COLUMNS: [usize; 2] = [3, 4];
 /// The arm's geometric Jacobian `J_eb^b` (6×n) in the body frame at the end-effector:
 /// `[Ṗ_eb^b; ω_eb^b] = J q̇`. Column `j` is `[z_{j−1} × (p_e − o_{j−1}); z_{j−1}]`.
 pub fn arm_jacobian_body(model: &UamModel, q: &[f64]) -> Result<DMatrix<f64>, KinematicsError> {
-    let fk = arm_fk(model, q)?;
-    let n = q.len();
+    Ok(arm_jacobian_from_fk(&arm_fk(model, q)?))
+}
+
+/// [`arm_jacobian_body`] from an already computed forward kinematics.
+pub fn arm_jacobian_from_fk(fk: &ArmFk) -> DMatrix<f64> {
+    let n = fk.links.len();
     let p_e = fk.ee.origin;
     let mut j = DMatrix::zeros(6, n);
     for col in 0..n {
@@ -37,7 +41,7 @@ pub fn arm_jacobian_body(model: &UamModel, q: &[f64]) -> Result<DMatrix<f64>, Ki
             j[(r + 3, col)] = z[r];
         }
     }
-    Ok(j)
+    j
 }
 
 /// `J_q` of Eq. 4: `[[I, −S(R_b^w P_eb^b)], [0, I]]`, the end-effector twist due to the body twist.
@@ -88,7 +92,7 @@ pub fn ee_jacobians(
     let ee = bf.compose(&fk.ee);
     let ee_pose = ee.pose6();
 
-    let j_eb = arm_jacobian_body(model, q)?;
+    let j_eb = arm_jacobian_from_fk(&fk);
     let mut j_a = DMatrix::zeros(6, n);
     j_a.view_mut((0, 0), (3, n))
         .copy_from(&(r_b * j_eb.view((0, 0), (3, n))));

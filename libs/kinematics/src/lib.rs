@@ -9,6 +9,7 @@
 //!   `ξ_c = [Ṗ_b, ψ̇_b, q̇]` (4 + n), `ξ_uc = [φ̇_b, θ̇_b]`; [`jacobian`].
 //! - Tasks: end-effector tracking, joint-limit avoidance, CoG alignment; [`tasks`].
 //! - Hard joint limits as velocity bounds; [`limits`].
+//! - All of it at one configuration; [`snapshot::evaluate`].
 //! - Frame conversions to the autopilot's NED/FRD; [`frames`].
 
 pub mod fk;
@@ -17,6 +18,7 @@ pub mod jacobian;
 pub mod limits;
 pub mod model;
 pub mod rotation;
+pub mod snapshot;
 pub mod tasks;
 
 pub use fk::{ArmFk, BodyPose, Frame, arm_fk, ee_frame_world, ee_pose_world, frame_origins_world};
@@ -24,6 +26,7 @@ pub use jacobian::{EeJacobians, arm_jacobian_body, ee_jacobians};
 pub use limits::{JointRateBounds, joint_limit_rate_bounds};
 pub use model::{DhLink, LinkCog, UamModel};
 pub use rotation::EulerInverseSettings;
+pub use snapshot::{ModelSnapshot, evaluate};
 pub use tasks::{
     CogTask, cog_body_m, cog_task, ee_desired_rate, horizontal_cog_offset_m, j_l,
     scalar_task_desired_rate, sigma_l,

@@ -342,3 +342,66 @@ fn j_g_matches_finite_differences() {
         }
     }
 }
+
+#[test]
+fn ee_roll_row_vanishes_for_a_level_body() {
+    // Joint 1 turns about the vertical, joints 2–4 about a horizontal axis normal
+    // to the arm's plane: with φ_b = θ_b = 0 nothing in ξ_c rolls the gripper.
+    let model = UamModel::paper();
+    let settings = EulerInverseSettings::default();
+    let mut rng = Rng::new(16);
+    for _ in 0..CONFIGS {
+        let body = BodyPose::level([0.0, 1.0, 2.0], rng.uniform(-PI, PI));
+        let q = [
+            rng.uniform(-1.0, 1.0),
+            rng.uniform(-1.25, 1.25),
+            rng.uniform(-1.0, 1.0),
+            rng.uniform(-0.5, 0.5),
+        ];
+        let jac = ee_jacobians(&model, &body, &q, &settings).unwrap();
+        if jac.ee_euler_near_singular {
+            continue;
+        }
+        assert!(jac.j_c.row(3).abs().max() < 1e-12, "{}", jac.j_c.row(3));
+    }
+}
+
+#[test]
+fn hover_stretched_arm_jacobian_by_hand() {
+    // q = 0, level, yaw 0: EE at body (0.391, 0, −0.127).
+    let model = UamModel::paper();
+    let jac = ee_jacobians(
+        &model,
+        &BodyPose::default(),
+        &[0.0; 4],
+        &EulerInverseSettings::default(),
+    )
+    .unwrap();
+    let jc = &jac.j_c;
+    // Body translation moves the EE one to one.
+    for r in 0..3 {
+        for c in 0..3 {
+            assert!((jc[(r, c)] - if r == c { 1.0 } else { 0.0 }).abs() < 1e-12);
+        }
+    }
+    // Yaw: ẏ_e = 0.391 ψ̇, ψ̇_e = ψ̇.
+    assert!((jc[(1, 3)] - 0.391).abs() < 1e-12 && (jc[(5, 3)] - 1.0).abs() < 1e-12);
+    // q̇1 turns the arm right about the downward base z: ẏ_e = −0.391, ψ̇_e = −1.
+    assert!((jc[(1, 4)] + 0.391).abs() < 1e-12 && (jc[(5, 4)] + 1.0).abs() < 1e-12);
+    // q̇2 swings down: ż_e = −0.391, pitch rate +1; q̇4: ż_e = −0.126.
+    assert!((jc[(2, 5)] + 0.391).abs() < 1e-12 && (jc[(4, 5)] - 1.0).abs() < 1e-12);
+    assert!((jc[(2, 7)] + 0.126).abs() < 1e-12 && (jc[(4, 7)] - 1.0).abs() < 1e-12);
+    // The whole snapshot agrees with the parts.
+    let snap = evaluate(
+        &model,
+        &BodyPose::default(),
+        &[0.0; 4],
+        &q_min(),
+        &q_max(),
+        &EulerInverseSettings::default(),
+    )
+    .unwrap();
+    assert_eq!(snap.ee.j_c, jac.j_c);
+    assert_eq!(snap.sigma_l, 0.0);
+    assert!((snap.cog.horizontal_offset_m() - 0.18274).abs() < 1e-5);
+}
