@@ -1,0 +1,465 @@
+//! The airframe schema: arm geometry and masses, bounds, gains, planner
+//! mode, servo bus, MAVLink link, rates and staleness timeouts.
+
+use serde::{Deserialize, Serialize};
+
+/// A whole airframe file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Airframe {
+    /// A name for logs and reports.
+    pub name: String,
+    /// The arm: geometry, masses, limits, servo bus.
+    pub arm: Arm,
+    /// Bounds on the quadrotor's controlled velocities.
+    pub body: Body,
+    /// The HQP planner.
+    #[serde(default)]
+    pub planner: Planner,
+    /// The state estimator.
+    #[serde(default)]
+    pub estimator: Estimator,
+    /// The MAVLink link to the autopilot.
+    pub mavlink: Mavlink,
+    /// Publication rates.
+    #[serde(default)]
+    pub rates: Rates,
+    /// Staleness timeouts.
+    #[serde(default)]
+    pub timeouts: Timeouts,
+}
+
+/// The arm.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Arm {
+    /// Translation of the arm base in the body frame (FLU), m.
+    #[serde(default = "default_mount_xyz")]
+    pub mount_xyz_m: [f64; 3],
+    /// Rotation of the arm base in the body frame, ZYX Euler (roll, pitch, yaw), rad.
+    /// The default, Rx(π), points the base z axis down.
+    #[serde(default = "default_mount_rpy")]
+    pub mount_rpy_rad: [f64; 3],
+    /// Tool offset in the last DH frame, m.
+    #[serde(default)]
+    pub tool_xyz_m: [f64; 3],
+    /// The joints, base first. Standard DH: `T_i = Rz(θ_i) Tz(d_i) Tx(a_i) Rx(α_i)`.
+    pub joints: Vec<Joint>,
+    /// The servo bus.
+    pub bus: Bus,
+}
+
+fn default_mount_xyz() -> [f64; 3] {
+    [0.0, 0.0, -0.05]
+}
+
+fn default_mount_rpy() -> [f64; 3] {
+    [std::f64::consts::PI, 0.0, 0.0]
+}
+
+/// One joint of the arm: its DH row, mass, limits and servo mapping.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Joint {
+    /// A name for plots and logs.
+    #[serde(default)]
+    pub name: String,
+    /// Offset added to the joint angle in the DH row, rad.
+    #[serde(default)]
+    pub theta_offset_rad: f64,
+    /// DH d, m.
+    pub d_m: f64,
+    /// DH a, m.
+    pub a_m: f64,
+    /// DH α, rad.
+    pub alpha_rad: f64,
+    /// Link mass, kg.
+    pub mass_kg: f64,
+    /// Link CoG in the joint's own DH frame, m; absent: the midpoint of the
+    /// link's two frame origins.
+    #[serde(default)]
+    pub cog_m: Option<[f64; 3]>,
+    /// Joint limits `[lower, upper]`, rad.
+    pub limit_rad: [f64; 2],
+    /// Joint velocity bounds `[lower, upper]`, rad/s.
+    pub velocity_radps: [f64; 2],
+    /// Servo id on the bus; default: index + 1.
+    #[serde(default)]
+    pub servo_id: Option<u8>,
+    /// Servo reading at joint angle 0, rad (added after direction and scale).
+    #[serde(default)]
+    pub offset_rad: f64,
+    /// +1 or −1: the servo's sense of rotation relative to the joint's.
+    #[serde(default = "one_i")]
+    pub direction: i8,
+    /// Servo radians per joint radian (a gear ratio), > 0.
+    #[serde(default = "one_f")]
+    pub scale: f64,
+}
+
+impl Joint {
+    /// The servo id (resolved at load: index + 1 when absent).
+    pub fn servo_id(&self) -> u8 {
+        self.servo_id.unwrap_or(0)
+    }
+}
+
+fn one_i() -> i8 {
+    1
+}
+fn one_f() -> f64 {
+    1.0
+}
+
+/// Kind of servo bus.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum BusKind {
+    /// Dynamixel Protocol 2.0 over a serial port.
+    Dynamixel,
+    /// CubeMars AK-series MIT mode over CAN through an SLCAN serial adapter.
+    AkSlcan,
+    /// CubeMars AK-series MIT mode over SocketCAN.
+    AkSocketcan,
+}
+
+/// The servo bus.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Bus {
+    /// Kind of bus.
+    pub kind: BusKind,
+    /// A serial path (`/dev/ttyUSB0`) or a CAN interface (`can0`).
+    pub device: String,
+    /// Serial baud rate.
+    #[serde(default = "default_baud")]
+    pub baud: u32,
+    /// Bus cycle rate, Hz.
+    #[serde(default = "default_bus_rate")]
+    pub rate_hz: f64,
+    /// Dynamixel ticks per revolution.
+    #[serde(default = "default_ticks")]
+    pub ticks_per_rev: u32,
+    /// Dynamixel tick at joint angle 0.
+    #[serde(default = "default_zero_tick")]
+    pub zero_tick: u32,
+    /// Reply timeout per transaction, ms.
+    #[serde(default = "default_bus_timeout")]
+    pub timeout_ms: f64,
+    /// Retries of a failed transaction within one cycle.
+    #[serde(default = "default_retries")]
+    pub retries: u32,
+    /// CAN bitrate (SLCAN `S` command, SocketCAN is set up by the system), bit/s.
+    #[serde(default = "default_can_bitrate")]
+    pub can_bitrate: u32,
+    /// AK MIT-mode parameters.
+    #[serde(default)]
+    pub ak: AkParams,
+    /// Servo id of the gripper, if it is on the bus.
+    #[serde(default)]
+    pub gripper_servo_id: Option<u8>,
+}
+
+fn default_baud() -> u32 {
+    1_000_000
+}
+fn default_bus_rate() -> f64 {
+    100.0
+}
+fn default_ticks() -> u32 {
+    4096
+}
+fn default_zero_tick() -> u32 {
+    2048
+}
+fn default_bus_timeout() -> f64 {
+    3.0
+}
+fn default_retries() -> u32 {
+    1
+}
+fn default_can_bitrate() -> u32 {
+    1_000_000
+}
+
+/// CubeMars AK-series MIT-mode ranges and gains.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct AkParams {
+    /// Position range ±, rad.
+    pub p_max_rad: f64,
+    /// Velocity range ±, rad/s.
+    pub v_max_radps: f64,
+    /// Torque range ±, N·m.
+    pub t_max_nm: f64,
+    /// Largest kp of the encoding.
+    pub kp_max: f64,
+    /// Largest kd of the encoding.
+    pub kd_max: f64,
+    /// Position gain sent with each command.
+    pub kp: f64,
+    /// Damping gain sent with each command.
+    pub kd: f64,
+    /// CAN id the motors reply on.
+    pub master_id: u16,
+}
+
+impl Default for AkParams {
+    fn default() -> Self {
+        AkParams {
+            p_max_rad: 12.5,
+            v_max_radps: 50.0,
+            t_max_nm: 18.0,
+            kp_max: 500.0,
+            kd_max: 5.0,
+            kp: 20.0,
+            kd: 1.0,
+            master_id: 0,
+        }
+    }
+}
+
+/// Bounds on the quadrotor's controlled velocities (Table II's first four entries).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Body {
+    /// `[lower, upper]` per world axis x, y, z, m/s.
+    pub velocity_mps: [[f64; 2]; 3],
+    /// `[lower, upper]` yaw rate, rad/s.
+    pub yaw_rate_radps: [f64; 2],
+}
+
+/// Planner mode.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum PlannerMode {
+    /// The paper's HQP with the soft joint-limit task.
+    #[default]
+    Paper,
+    /// HQP with joint limits also turned into position-dependent velocity bounds.
+    HardLimits,
+    /// Baseline: one weighted QP over all tasks.
+    Weighted,
+    /// Baseline: null-space projection, no bounds.
+    Nsb,
+}
+
+impl PlannerMode {
+    /// The mode as the number carried in `PlannerStatus::mode`.
+    pub fn as_u64(self) -> u64 {
+        match self {
+            PlannerMode::Paper => 0,
+            PlannerMode::HardLimits => 1,
+            PlannerMode::Weighted => 2,
+            PlannerMode::Nsb => 3,
+        }
+    }
+
+    /// The mode's name as written in configuration.
+    pub fn name(self) -> &'static str {
+        match self {
+            PlannerMode::Paper => "paper",
+            PlannerMode::HardLimits => "hard-limits",
+            PlannerMode::Weighted => "weighted",
+            PlannerMode::Nsb => "nsb",
+        }
+    }
+}
+
+/// HQP backend.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum SolverBackend {
+    /// The native hierarchical active-set solver (falls back to clarabel).
+    #[default]
+    Native,
+    /// One clarabel QP per level.
+    Clarabel,
+}
+
+/// The HQP planner.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Planner {
+    /// Mode.
+    pub mode: PlannerMode,
+    /// HQP backend.
+    pub backend: SolverBackend,
+    /// Level-1 gain K1 on (x, y, z, roll, pitch, yaw).
+    pub k1: [f64; 6],
+    /// Level-2 gain K2.
+    pub k2: f64,
+    /// Level-3 gain K3.
+    pub k3: f64,
+    /// Weight of the regularising last level `min ‖ξ‖²` (0 disables it).
+    pub regularization: f64,
+    /// Level weights of the weighted-QP baseline.
+    pub weights: [f64; 3],
+    /// Hard-limit mode: fraction of the remaining range a joint may cover in one period, (0, 1].
+    pub hard_limit_gain: f64,
+    /// Control period assumed by the hard-limit bounds, s.
+    pub period_s: f64,
+    /// Damping of the level-3 desired rate near its minimum, m² (σ_G of the knee).
+    pub cog_damping_m2: f64,
+}
+
+impl Default for Planner {
+    fn default() -> Self {
+        Planner {
+            mode: PlannerMode::Paper,
+            backend: SolverBackend::Native,
+            k1: [1.1, 1.1, 1.1, 0.0, 0.5, 2.0],
+            k2: 2.0,
+            k3: 2.0,
+            regularization: 1e-3,
+            weights: [1.0, 1e-2, 1e-4],
+            hard_limit_gain: 0.5,
+            period_s: 1.0 / 120.0,
+            cog_damping_m2: 1e-4,
+        }
+    }
+}
+
+/// The state estimator.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Estimator {
+    /// Mocap position noise (1 σ), m.
+    pub mocap_noise_m: f64,
+    /// Mocap yaw noise (1 σ), rad.
+    pub mocap_yaw_noise_rad: f64,
+    /// Acceleration noise density of the constant-velocity model, m/s².
+    pub accel_noise_mps2: f64,
+    /// Yaw acceleration noise, rad/s².
+    pub yaw_accel_noise_radps2: f64,
+    /// A position sample farther than this from the prediction is an outlier, m.
+    pub gate_m: f64,
+    /// Consecutive outliers after which the filter resets to the measurement.
+    pub reset_after_outliers: u32,
+}
+
+impl Default for Estimator {
+    fn default() -> Self {
+        Estimator {
+            mocap_noise_m: 0.001,
+            mocap_yaw_noise_rad: 0.002,
+            accel_noise_mps2: 2.0,
+            yaw_accel_noise_radps2: 2.0,
+            gate_m: 0.15,
+            reset_after_outliers: 12,
+        }
+    }
+}
+
+/// The MAVLink link.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Mavlink {
+    /// A `mavlink` crate URL: `udpout:127.0.0.1:14540`, `udpin:0.0.0.0:14540`, `serial:/dev/ttyS1:921600`.
+    pub url: String,
+    /// System id of this stack (usually the autopilot's).
+    #[serde(default = "one_u8")]
+    pub system_id: u8,
+    /// Component id of this stack (191: onboard computer).
+    #[serde(default = "default_component")]
+    pub component_id: u8,
+    /// System id of the autopilot.
+    #[serde(default = "one_u8")]
+    pub target_system: u8,
+    /// Component id of the autopilot.
+    #[serde(default = "one_u8")]
+    pub target_component: u8,
+    /// Arm the vehicle once OFFBOARD is engaged.
+    #[serde(default)]
+    pub arm: bool,
+    /// Setpoint stream rate, Hz (≥ 10).
+    #[serde(default = "default_setpoint_rate")]
+    pub setpoint_rate_hz: f64,
+    /// Telemetry rate asked for with SET_MESSAGE_INTERVAL, Hz.
+    #[serde(default = "default_telemetry_rate")]
+    pub telemetry_rate_hz: f64,
+    /// A file holding the 32-byte MAVLink 2 signing key (64 hex digits); absent: no signing.
+    #[serde(default)]
+    pub signing_key_file: Option<String>,
+    /// Link id of this stack in signed messages.
+    #[serde(default)]
+    pub signing_link_id: u8,
+}
+
+fn one_u8() -> u8 {
+    1
+}
+fn default_component() -> u8 {
+    191
+}
+fn default_setpoint_rate() -> f64 {
+    50.0
+}
+fn default_telemetry_rate() -> f64 {
+    50.0
+}
+
+/// Publication rates, Hz.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Rates {
+    /// Mocap poses (body and target).
+    pub mocap_hz: f64,
+    /// Joint states (the bus rate unless the bus says otherwise).
+    pub joint_state_hz: f64,
+    /// Autopilot state.
+    pub autopilot_hz: f64,
+    /// Health of every service.
+    pub health_hz: f64,
+    /// Gripper command repetition.
+    pub gripper_hz: f64,
+    /// Sim clock, in sim time.
+    pub sim_clock_hz: f64,
+}
+
+impl Default for Rates {
+    fn default() -> Self {
+        Rates {
+            mocap_hz: 120.0,
+            joint_state_hz: 100.0,
+            autopilot_hz: 50.0,
+            health_hz: 10.0,
+            gripper_hz: 2.0,
+            sim_clock_hz: 1000.0,
+        }
+    }
+}
+
+/// Staleness timeouts, ms.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Timeouts {
+    /// Mocap samples (body, target).
+    pub mocap_ms: f64,
+    /// Joint states.
+    pub joint_state_ms: f64,
+    /// Autopilot state.
+    pub autopilot_ms: f64,
+    /// The estimator's state, as the planner sees it.
+    pub state_ms: f64,
+    /// Planner references, as the drivers see them.
+    pub reference_ms: f64,
+    /// No references for this long: the MAVLink bridge stops streaming.
+    pub no_reference_ms: f64,
+    /// The autopilot's heartbeat.
+    pub heartbeat_ms: f64,
+}
+
+impl Default for Timeouts {
+    fn default() -> Self {
+        Timeouts {
+            mocap_ms: 100.0,
+            joint_state_ms: 100.0,
+            autopilot_ms: 200.0,
+            state_ms: 100.0,
+            reference_ms: 100.0,
+            no_reference_ms: 1000.0,
+            heartbeat_ms: 3000.0,
+        }
+    }
+}

@@ -1,0 +1,300 @@
+//! Rules a loaded configuration must follow.
+
+use crate::ConfigError;
+use crate::airframe::{Airframe, BusKind};
+use crate::scenario::{EE_ROWS, Scenario};
+
+/// Collects the first broken rule with its key.
+pub(crate) struct Checker<'a> {
+    file: &'a str,
+    first: Option<ConfigError>,
+}
+
+impl<'a> Checker<'a> {
+    pub(crate) fn new(file: &'a str) -> Self {
+        Checker { file, first: None }
+    }
+
+    /// Records `rule` against `key` unless `ok`.
+    pub(crate) fn rule(&mut self, ok: bool, key: impl Into<String>, rule: impl FnOnce() -> String) {
+        if !ok && self.first.is_none() {
+            self.first = Some(ConfigError::Invalid {
+                file: self.file.to_string(),
+                key: key.into(),
+                rule: rule(),
+            });
+        }
+    }
+
+    fn positive(&mut self, v: f64, key: impl Into<String>) {
+        self.rule(v > 0.0, key, || format!("must be > 0, got {v}"));
+    }
+
+    fn non_negative(&mut self, v: f64, key: impl Into<String>) {
+        self.rule(v >= 0.0, key, || format!("must be >= 0, got {v}"));
+    }
+
+    fn range(&mut self, r: [f64; 2], key: impl Into<String>) {
+        self.rule(r[0] <= r[1], key, || {
+            format!("lower {} > upper {}", r[0], r[1])
+        });
+    }
+
+    fn bound_around_zero(&mut self, r: [f64; 2], key: impl Into<String>) {
+        let key = key.into();
+        self.range(r, key.clone());
+        self.rule(r[0] <= 0.0 && 0.0 <= r[1], key, || {
+            format!(
+                "bounds [{}, {}] must contain 0 (holding still must be allowed)",
+                r[0], r[1]
+            )
+        });
+    }
+
+    pub(crate) fn finish(self) -> Result<(), ConfigError> {
+        self.first.map_or(Ok(()), Err)
+    }
+}
+
+pub(crate) fn airframe(a: &Airframe, file: &str) -> Result<(), ConfigError> {
+    let mut c = Checker::new(file);
+    let n = a.arm.joints.len();
+    c.rule(n >= 1, "arm.joints", || {
+        "at least one joint is needed".into()
+    });
+    c.rule(n <= uam_msgs::MAX_JOINTS, "arm.joints", || {
+        format!("{n} joints, at most {} are supported", uam_msgs::MAX_JOINTS)
+    });
+    let mut total_mass = 0.0;
+    for (i, j) in a.arm.joints.iter().enumerate() {
+        let k = |f: &str| format!("arm.joints[{i}].{f}");
+        c.range(j.limit_rad, k("limit_rad"));
+        c.bound_around_zero(j.velocity_radps, k("velocity_radps"));
+        c.non_negative(j.mass_kg, k("mass_kg"));
+        c.rule(
+            j.direction == 1 || j.direction == -1,
+            k("direction"),
+            || format!("must be 1 or -1, got {}", j.direction),
+        );
+        c.positive(j.scale, k("scale"));
+        let id = j.servo_id();
+        c.rule(id != 0, k("servo_id"), || "must be > 0".into());
+        if a.arm.bus.kind == BusKind::Dynamixel {
+            c.rule(id <= 252, k("servo_id"), || {
+                format!("Dynamixel ids are 1..=252, got {id}")
+            });
+        }
+        if let Some(dup) = a.arm.joints[..i].iter().position(|o| o.servo_id() == id) {
+            c.rule(false, k("servo_id"), || {
+                format!("{id} is also the id of arm.joints[{dup}]")
+            });
+        }
+        total_mass += j.mass_kg;
+    }
+    c.rule(total_mass > 0.0, "arm.joints", || {
+        "the links' total mass must be > 0".into()
+    });
+    let b = &a.arm.bus;
+    c.rule(!b.device.trim().is_empty(), "arm.bus.device", || {
+        "must not be empty".into()
+    });
+    c.rule(b.baud > 0, "arm.bus.baud", || "must be > 0".into());
+    c.rule(
+        b.rate_hz > 0.0 && b.rate_hz <= 1000.0,
+        "arm.bus.rate_hz",
+        || format!("must be in (0, 1000], got {}", b.rate_hz),
+    );
+    c.rule(b.ticks_per_rev > 0, "arm.bus.ticks_per_rev", || {
+        "must be > 0".into()
+    });
+    c.rule(b.zero_tick < b.ticks_per_rev, "arm.bus.zero_tick", || {
+        format!(
+            "{} must be < ticks_per_rev {}",
+            b.zero_tick, b.ticks_per_rev
+        )
+    });
+    c.positive(b.timeout_ms, "arm.bus.timeout_ms");
+    let ak = &b.ak;
+    for (v, key) in [
+        (ak.p_max_rad, "arm.bus.ak.p_max_rad"),
+        (ak.v_max_radps, "arm.bus.ak.v_max_radps"),
+        (ak.t_max_nm, "arm.bus.ak.t_max_nm"),
+        (ak.kp_max, "arm.bus.ak.kp_max"),
+        (ak.kd_max, "arm.bus.ak.kd_max"),
+    ] {
+        c.positive(v, key);
+    }
+    c.rule((0.0..=ak.kp_max).contains(&ak.kp), "arm.bus.ak.kp", || {
+        format!("{} must be in [0, kp_max {}]", ak.kp, ak.kp_max)
+    });
+    c.rule((0.0..=ak.kd_max).contains(&ak.kd), "arm.bus.ak.kd", || {
+        format!("{} must be in [0, kd_max {}]", ak.kd, ak.kd_max)
+    });
+    c.rule(ak.master_id < 0x800, "arm.bus.ak.master_id", || {
+        format!("{} is not an 11-bit CAN id", ak.master_id)
+    });
+    for (i, axis) in ["x", "y", "z"].iter().enumerate() {
+        c.bound_around_zero(
+            a.body.velocity_mps[i],
+            format!("body.velocity_mps[{i}] ({axis})"),
+        );
+    }
+    c.bound_around_zero(a.body.yaw_rate_radps, "body.yaw_rate_radps");
+    let p = &a.planner;
+    for (i, k) in p.k1.iter().enumerate() {
+        c.non_negative(*k, format!("planner.k1[{i}]"));
+    }
+    c.non_negative(p.k2, "planner.k2");
+    c.non_negative(p.k3, "planner.k3");
+    c.non_negative(p.regularization, "planner.regularization");
+    for (i, w) in p.weights.iter().enumerate() {
+        c.positive(*w, format!("planner.weights[{i}]"));
+    }
+    c.rule(
+        p.hard_limit_gain > 0.0 && p.hard_limit_gain <= 1.0,
+        "planner.hard_limit_gain",
+        || format!("must be in (0, 1], got {}", p.hard_limit_gain),
+    );
+    c.positive(p.period_s, "planner.period_s");
+    c.non_negative(p.cog_damping_m2, "planner.cog_damping_m2");
+    let e = &a.estimator;
+    c.positive(e.mocap_noise_m, "estimator.mocap_noise_m");
+    c.positive(e.mocap_yaw_noise_rad, "estimator.mocap_yaw_noise_rad");
+    c.positive(e.accel_noise_mps2, "estimator.accel_noise_mps2");
+    c.positive(e.yaw_accel_noise_radps2, "estimator.yaw_accel_noise_radps2");
+    c.positive(e.gate_m, "estimator.gate_m");
+    c.rule(
+        e.reset_after_outliers >= 1,
+        "estimator.reset_after_outliers",
+        || "must be >= 1".into(),
+    );
+    let m = &a.mavlink;
+    let scheme = m.url.split(':').next().unwrap_or("");
+    c.rule(
+        ["udpin", "udpout", "udpbcast", "tcpin", "tcpout", "serial"].contains(&scheme)
+            && m.url.matches(':').count() >= 2,
+        "mavlink.url",
+        || {
+            format!(
+                "`{}` is not udpin:/udpout:/udpbcast:/tcpin:/tcpout:HOST:PORT or serial:DEV:BAUD",
+                m.url
+            )
+        },
+    );
+    c.rule(m.system_id != 0, "mavlink.system_id", || {
+        "must be 1..=255".into()
+    });
+    c.rule(m.component_id != 0, "mavlink.component_id", || {
+        "must be 1..=255".into()
+    });
+    c.rule(
+        m.setpoint_rate_hz >= 10.0,
+        "mavlink.setpoint_rate_hz",
+        || {
+            format!(
+                "PX4 offboard needs a steady stream: must be >= 10, got {}",
+                m.setpoint_rate_hz
+            )
+        },
+    );
+    c.positive(m.telemetry_rate_hz, "mavlink.telemetry_rate_hz");
+    let r = &a.rates;
+    for (v, key) in [
+        (r.mocap_hz, "rates.mocap_hz"),
+        (r.joint_state_hz, "rates.joint_state_hz"),
+        (r.autopilot_hz, "rates.autopilot_hz"),
+        (r.health_hz, "rates.health_hz"),
+        (r.gripper_hz, "rates.gripper_hz"),
+        (r.sim_clock_hz, "rates.sim_clock_hz"),
+    ] {
+        c.positive(v, key);
+    }
+    let t = &a.timeouts;
+    for (v, key) in [
+        (t.mocap_ms, "timeouts.mocap_ms"),
+        (t.joint_state_ms, "timeouts.joint_state_ms"),
+        (t.autopilot_ms, "timeouts.autopilot_ms"),
+        (t.state_ms, "timeouts.state_ms"),
+        (t.reference_ms, "timeouts.reference_ms"),
+        (t.heartbeat_ms, "timeouts.heartbeat_ms"),
+    ] {
+        c.positive(v, key);
+    }
+    c.rule(
+        t.no_reference_ms > t.reference_ms,
+        "timeouts.no_reference_ms",
+        || {
+            format!(
+                "{} must be > timeouts.reference_ms {}",
+                t.no_reference_ms, t.reference_ms
+            )
+        },
+    );
+    c.finish()
+}
+
+pub(crate) fn scenario(
+    s: &Scenario,
+    file: &str,
+    airframe: Option<&Airframe>,
+) -> Result<(), ConfigError> {
+    let mut c = Checker::new(file);
+    c.positive(s.duration_s, "duration_s");
+    if let Some(a) = airframe {
+        let n = a.arm.joints.len();
+        c.rule(s.initial.q_rad.len() == n, "initial.q_rad", || {
+            format!(
+                "has {} entries, the airframe has {n} joints",
+                s.initial.q_rad.len()
+            )
+        });
+        for (i, (q, j)) in s.initial.q_rad.iter().zip(&a.arm.joints).enumerate() {
+            let [lo, hi] = j.limit_rad;
+            c.rule(*q >= lo && *q <= hi, format!("initial.q_rad[{i}]"), || {
+                format!("{q} is outside the joint limits [{lo}, {hi}]")
+            });
+        }
+    }
+    c.non_negative(s.target.start_s, "target.start_s");
+    c.non_negative(s.target.ramp_s, "target.ramp_s");
+    c.non_negative(s.target.move_duration_s, "target.move_duration_s");
+    let ph = &s.phases;
+    for (rows, key) in [
+        (&ph.steady_rows, "phases.steady_rows"),
+        (&ph.approach_rows, "phases.approach_rows"),
+    ] {
+        c.rule(!rows.is_empty(), key, || {
+            "must name at least one row".into()
+        });
+        for (i, r) in rows.iter().enumerate() {
+            c.rule(EE_ROWS.contains(&r.as_str()), format!("{key}[{i}]"), || {
+                format!("unknown row `{r}`, expected one of {}", EE_ROWS.join(", "))
+            });
+        }
+    }
+    c.non_negative(ph.approach_speed_mps, "phases.approach_speed_mps");
+    c.non_negative(ph.approach_at_s, "phases.approach_at_s");
+    c.positive(ph.grasp_tolerance_m, "phases.grasp_tolerance_m");
+    c.non_negative(ph.grasp_dwell_s, "phases.grasp_dwell_s");
+    c.non_negative(ph.gripper_close_s, "phases.gripper_close_s");
+    c.non_negative(ph.disengage_height_m, "phases.disengage_height_m");
+    c.positive(ph.disengage_s, "phases.disengage_s");
+    let m = &s.mocap;
+    c.non_negative(m.noise_m, "mocap.noise_m");
+    c.non_negative(m.noise_rad, "mocap.noise_rad");
+    c.non_negative(m.latency_ms, "mocap.latency_ms");
+    c.rule(
+        (0.0..1.0).contains(&m.dropout_probability),
+        "mocap.dropout_probability",
+        || format!("must be in [0, 1), got {}", m.dropout_probability),
+    );
+    let p = &s.plant;
+    c.positive(p.velocity_tau_s, "plant.velocity_tau_s");
+    c.positive(p.yaw_tau_s, "plant.yaw_tau_s");
+    c.positive(p.servo_tau_s, "plant.servo_tau_s");
+    c.positive(p.servo_max_radps, "plant.servo_max_radps");
+    c.rule(p.step_s > 0.0 && p.step_s <= 0.01, "plant.step_s", || {
+        format!("must be in (0, 0.01], got {}", p.step_s)
+    });
+    c.finish()
+}

@@ -1,0 +1,215 @@
+//! The shipped files load; bad values, unknown keys and non-finite numbers
+//! are rejected with errors that name the file and the key.
+
+use uam_config::{Airframe, BusKind, ConfigError, PlannerMode, Scenario};
+
+fn bad(sets: &[&str]) -> ConfigError {
+    let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
+    match Airframe::paper_with(&sets) {
+        Ok(_) => panic!("{sets:?} was accepted"),
+        Err(e) => e,
+    }
+}
+
+#[test]
+fn shipped_files_load_with_the_papers_values() {
+    let a = Airframe::paper();
+    assert_eq!(a.joint_count(), 4);
+    assert_eq!(a.arm.joints[0].d_m, 0.077);
+    assert_eq!(a.arm.joints[3].a_m, 0.126);
+    assert_eq!(a.planner.k1, [1.1, 1.1, 1.1, 0.0, 0.5, 2.0]);
+    assert_eq!(a.planner.mode, PlannerMode::Paper);
+    assert_eq!(a.arm.bus.kind, BusKind::Dynamixel);
+    let ids: Vec<u8> = a.arm.joints.iter().map(|j| j.servo_id()).collect();
+    assert_eq!(ids, [1, 2, 3, 4]);
+    let (lo, hi) = a.xi_bounds();
+    assert_eq!(lo, [-0.5, -0.5, -0.2, -0.4, 0.0, -0.45, -0.3, -0.15]);
+    assert_eq!(hi, [0.5, 0.5, 0.2, 0.4, 0.0, 0.45, 0.3, 0.15]);
+    let s = Scenario::paper(Some(&a)).unwrap();
+    assert_eq!(s.target.start_s, 10.0);
+    assert_eq!(s.phases.grasp_tolerance_m, 0.02);
+}
+
+#[test]
+fn broken_rules_name_file_key_and_rule() {
+    let cases: &[(&[&str], &str, &str)] = &[
+        (
+            &["arm.joints[2].limit_rad=[1.0, 0.5]"],
+            "arm.joints[2].limit_rad",
+            "lower 1 > upper 0.5",
+        ),
+        (
+            &["arm.joints[1].velocity_radps=[0.1, 0.5]"],
+            "arm.joints[1].velocity_radps",
+            "must contain 0",
+        ),
+        (
+            &["arm.joints[0].direction=2"],
+            "arm.joints[0].direction",
+            "must be 1 or -1",
+        ),
+        (
+            &["arm.joints[3].scale=0.0"],
+            "arm.joints[3].scale",
+            "must be > 0",
+        ),
+        (
+            &["arm.joints[3].servo_id=1"],
+            "arm.joints[3].servo_id",
+            "also the id of arm.joints[0]",
+        ),
+        (
+            &["arm.joints[2].mass_kg=-0.1"],
+            "arm.joints[2].mass_kg",
+            "must be >= 0",
+        ),
+        (
+            &["arm.bus.zero_tick=5000"],
+            "arm.bus.zero_tick",
+            "must be < ticks_per_rev",
+        ),
+        (
+            &["arm.bus.rate_hz=0"],
+            "arm.bus.rate_hz",
+            "must be in (0, 1000]",
+        ),
+        (
+            &["body.velocity_mps[2]=[0.3, 0.2]"],
+            "body.velocity_mps[2] (z)",
+            "lower 0.3 > upper 0.2",
+        ),
+        (
+            &["planner.hard_limit_gain=1.5"],
+            "planner.hard_limit_gain",
+            "must be in (0, 1]",
+        ),
+        (&["planner.k2=-1"], "planner.k2", "must be >= 0"),
+        (&["mavlink.url=udp:nowhere"], "mavlink.url", "is not udpin:"),
+        (
+            &["mavlink.setpoint_rate_hz=2"],
+            "mavlink.setpoint_rate_hz",
+            "must be >= 10",
+        ),
+        (
+            &["mavlink.component_id=0"],
+            "mavlink.component_id",
+            "must be 1..=255",
+        ),
+        (
+            &["timeouts.no_reference_ms=50"],
+            "timeouts.no_reference_ms",
+            "must be > timeouts.reference_ms",
+        ),
+        (&["estimator.gate_m=0"], "estimator.gate_m", "must be > 0"),
+        (
+            &["arm.bus.ak.kp=900"],
+            "arm.bus.ak.kp",
+            "must be in [0, kp_max",
+        ),
+    ];
+    assert!(cases.len() >= 8);
+    for (sets, key, rule) in cases {
+        let e = bad(sets);
+        let msg = e.to_string();
+        assert_eq!(e.key(), Some(*key), "{sets:?}: {msg}");
+        assert!(msg.starts_with("airframes/paper-uam.toml: "), "{msg}");
+        assert!(msg.contains(rule), "{sets:?}: `{msg}` lacks `{rule}`");
+    }
+}
+
+#[test]
+fn wrong_types_and_bad_enums_name_the_key() {
+    let e = bad(&["arm.bus.kind=\"profibus\""]);
+    assert_eq!(e.key(), Some("arm.bus.kind"), "{e}");
+    assert!(e.to_string().contains("profibus"), "{e}");
+    let e = bad(&["planner.mode=\"fastest\""]);
+    assert_eq!(e.key(), Some("planner.mode"), "{e}");
+    let e = bad(&["arm.bus.baud=\"fast\""]);
+    assert_eq!(e.key(), Some("arm.bus.baud"), "{e}");
+    let e = bad(&["mavlink.system_id=300"]);
+    assert_eq!(e.key(), Some("mavlink.system_id"), "{e}");
+}
+
+#[test]
+fn unknown_keys_are_rejected() {
+    let e = bad(&["arm.bus.buad=57600"]);
+    assert_eq!(e.key(), Some("arm.bus.buad"), "{e}");
+    assert!(e.to_string().contains("unknown field `buad`"), "{e}");
+    let text = uam_config::PAPER_AIRFRAME_TOML.replace("[planner]", "[planner]\nturbo = true");
+    let e = Airframe::from_toml(&text, "x.toml", &[]).unwrap_err();
+    assert!(
+        e.to_string()
+            .starts_with("x.toml: planner.turbo: unknown field `turbo`"),
+        "{e}"
+    );
+}
+
+#[test]
+fn non_finite_numbers_are_rejected() {
+    for v in ["nan", "inf", "-inf"] {
+        let e = bad(&[&format!("planner.k3={v}")]);
+        assert_eq!(e.key(), Some("planner.k3"), "{e}");
+        assert!(e.to_string().contains("must be finite"), "{e}");
+    }
+    let e = bad(&["arm.joints[1].limit_rad=[-1.0, nan]"]);
+    assert_eq!(e.key(), Some("arm.joints[1].limit_rad[1]"), "{e}");
+}
+
+#[test]
+fn overrides_apply_and_malformed_ones_are_errors() {
+    let a = Airframe::paper_with(&[
+        "planner.mode=hard-limits".into(),
+        "arm.joints[1].limit_rad=[-1.0, 1.0]".into(),
+        "mavlink.url=udpout:127.0.0.1:40000".into(),
+        "arm.bus.kind=ak-slcan".into(),
+    ])
+    .unwrap();
+    assert_eq!(a.planner.mode, PlannerMode::HardLimits);
+    assert_eq!(a.arm.joints[1].limit_rad, [-1.0, 1.0]);
+    assert_eq!(a.mavlink.url, "udpout:127.0.0.1:40000");
+    assert_eq!(a.arm.bus.kind, BusKind::AkSlcan);
+    for spec in [
+        "no-equals",
+        "arm.joints[9].mass_kg=1",
+        "arm..bus=1",
+        "name.x=1",
+    ] {
+        let e = Airframe::paper_with(&[spec.into()]).unwrap_err();
+        assert!(matches!(e, ConfigError::Override { .. }), "{spec}: {e}");
+    }
+}
+
+#[test]
+fn syntax_errors_name_the_file_and_line() {
+    let e = Airframe::from_toml("name = \n", "broken.toml", &[]).unwrap_err();
+    let msg = e.to_string();
+    assert!(msg.starts_with("broken.toml: not valid TOML"), "{msg}");
+    assert!(msg.contains("line 1"), "{msg}");
+}
+
+#[test]
+fn scenario_is_checked_against_the_airframe() {
+    let a = Airframe::paper();
+    let text = uam_config::PAPER_SCENARIO_TOML.replace(
+        "q_rad = [0.0, 0.02, 0.0, 0.0]",
+        "q_rad = [0.0, 2.0, 0.0, 0.0]",
+    );
+    let e = Scenario::from_toml(&text, "s.toml", &[], Some(&a)).unwrap_err();
+    assert_eq!(e.key(), Some("initial.q_rad[1]"), "{e}");
+    let e = Scenario::from_toml(
+        uam_config::PAPER_SCENARIO_TOML,
+        "s.toml",
+        &["phases.steady_rows=[\"x\", \"w\"]".into()],
+        Some(&a),
+    )
+    .unwrap_err();
+    assert_eq!(e.key(), Some("phases.steady_rows[1]"), "{e}");
+    let e = Scenario::from_toml(
+        uam_config::PAPER_SCENARIO_TOML,
+        "s.toml",
+        &["initial.q_rad=[0.0]".into()],
+        Some(&a),
+    )
+    .unwrap_err();
+    assert_eq!(e.key(), Some("initial.q_rad"), "{e}");
+}
