@@ -1,0 +1,289 @@
+//! The two baselines that strict priority is measured against.
+//!
+//! * Weighted QP: one clarabel QP over `Σ w_k (‖A_k x − b_k‖² + ‖v_k‖²)`
+//!   with the box (and `l ≤ C x − v ≤ u`), plus a tiny `w_reg ‖x‖²`.
+//! * NSB: null-space projection with damped pseudo-inverses, the classic
+//!   task-priority recursion. It knows no box and no inequality rows;
+//!   variables with `lower == upper` are held (they are locked, not
+//!   bounded). The box violation of its answer is reported, never clipped.
+
+use std::time::Instant;
+
+use nalgebra::{DMatrix, DVector, SVD};
+
+use crate::clarabel_hqp::{active_bounds, clip_into_box, level_residual};
+use crate::lsqp::{CachedQp, solve_lsqp};
+use crate::{BackendKind, Error, LevelReport, LevelStatus, Problem, Solution, Status, Tolerances};
+
+/// Settings of the weighted QP.
+#[derive(Debug, Clone, PartialEq)]
+pub struct WeightedOptions {
+    /// Weight of each level; levels past the end continue the ratio of the
+    /// last two (or `1e-2` per level).
+    pub weights: Vec<f64>,
+    /// Weight of `‖x‖²` that makes the answer unique, relative to the
+    /// smallest level weight.
+    pub regularization: f64,
+    /// Tolerances (rank cut, active-bound report).
+    pub tol: Tolerances,
+}
+
+impl Default for WeightedOptions {
+    fn default() -> Self {
+        Self {
+            weights: vec![1.0, 1e-2, 1e-4],
+            regularization: 1e-8,
+            tol: Tolerances::default(),
+        }
+    }
+}
+
+impl WeightedOptions {
+    /// Weight of level `k`.
+    pub fn weight(&self, k: usize) -> f64 {
+        let w = &self.weights;
+        match w.len() {
+            0 => 1e-2_f64.powi(k as i32),
+            len if k < len => w[k],
+            1 => w[0] * 1e-2_f64.powi(k as i32),
+            len => {
+                let ratio = if w[len - 2] != 0.0 {
+                    w[len - 1] / w[len - 2]
+                } else {
+                    1e-2
+                };
+                w[len - 1] * ratio.powi((k + 1 - len) as i32)
+            }
+        }
+    }
+}
+
+/// One weighted QP over all levels, through clarabel.
+#[derive(Default)]
+pub struct WeightedQp {
+    cache: Option<CachedQp>,
+}
+
+impl std::fmt::Debug for WeightedQp {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("WeightedQp").finish()
+    }
+}
+
+fn free_vars(p: &Problem) -> (Vec<usize>, DVector<f64>) {
+    let free: Vec<usize> = (0..p.n).filter(|&i| p.lower[i] != p.upper[i]).collect();
+    let x0 = DVector::from_fn(p.n, |i, _| {
+        if p.lower[i] == p.upper[i] {
+            p.lower[i]
+        } else {
+            0.0
+        }
+    });
+    (free, x0)
+}
+
+impl WeightedQp {
+    /// A solver with an empty cache.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Solves the weighted problem.
+    pub fn solve(&mut self, p: &Problem, opts: &WeightedOptions) -> Result<Solution, Error> {
+        p.validate()?;
+        let start = Instant::now();
+        let (free, x0) = free_vars(p);
+        let nf = free.len();
+        let nv = p.total_ineq_rows();
+        let ny = nf + nv;
+        let nobj: usize = p.levels.iter().map(|l| l.a.nrows()).sum::<usize>() + nv + nf;
+        let mut fm = DMatrix::zeros(nobj, ny);
+        let mut f = DVector::zeros(nobj);
+        let mut g_rows: Vec<(Vec<f64>, f64)> = Vec::new();
+        let (mut o, mut v) = (0, 0);
+        for (k, l) in p.levels.iter().enumerate() {
+            let sw = opts.weight(k).max(0.0).sqrt();
+            let ax0 = &l.a * &x0;
+            for r in 0..l.a.nrows() {
+                for (j, &i) in free.iter().enumerate() {
+                    fm[(o, j)] = sw * l.a[(r, i)];
+                }
+                f[o] = sw * (l.b[r] - ax0[r]);
+                o += 1;
+            }
+            if let Some(iq) = &l.ineq {
+                let cx0 = &iq.c * &x0;
+                for r in 0..iq.c.nrows() {
+                    fm[(o, nf + v)] = sw;
+                    o += 1;
+                    let mut row = vec![0.0; ny];
+                    for (j, &i) in free.iter().enumerate() {
+                        row[j] = iq.c[(r, i)];
+                    }
+                    row[nf + v] = -1.0;
+                    if iq.upper[r].is_finite() {
+                        g_rows.push((row.clone(), iq.upper[r] - cx0[r]));
+                    }
+                    if iq.lower[r].is_finite() {
+                        g_rows.push((row.iter().map(|x| -x).collect(), cx0[r] - iq.lower[r]));
+                    }
+                    v += 1;
+                }
+            }
+        }
+        let wmin = (0..p.levels.len())
+            .map(|k| opts.weight(k))
+            .fold(1.0_f64, f64::min);
+        let sr = (opts.regularization * wmin).max(0.0).sqrt();
+        for j in 0..nf {
+            fm[(o + j, j)] = sr;
+        }
+        for (j, &i) in free.iter().enumerate() {
+            let mut row = vec![0.0; ny];
+            if p.upper[i].is_finite() {
+                row[j] = 1.0;
+                g_rows.push((row.clone(), p.upper[i]));
+            }
+            if p.lower[i].is_finite() {
+                row[j] = -1.0;
+                g_rows.push((row, -p.lower[i]));
+            }
+        }
+        let g = DMatrix::from_fn(g_rows.len(), ny, |i, j| g_rows[i].0[j]);
+        let h = DVector::from_fn(g_rows.len(), |i, _| g_rows[i].1);
+        let res = solve_lsqp(&mut self.cache, &fm, &f, &g, &h, opts.tol.rank);
+        let mut x = x0;
+        for (j, &i) in free.iter().enumerate() {
+            x[i] = res.y[j];
+        }
+        let violation = clip_into_box(p, &mut x);
+        let status = if !res.ok {
+            Status::Failed
+        } else if !res.exact || violation > opts.tol.clip {
+            Status::Inaccurate
+        } else {
+            Status::Solved
+        };
+        let lstatus = match status {
+            Status::Solved => LevelStatus::Solved,
+            Status::Inaccurate => LevelStatus::Inaccurate,
+            Status::Failed => LevelStatus::Failed,
+        };
+        let ab = active_bounds(p, &x, opts.tol.active);
+        let levels = p
+            .levels
+            .iter()
+            .map(|l| LevelReport {
+                residual_norm: level_residual(l, &x),
+                active_bounds: ab.clone(),
+                status: lstatus,
+                iterations: res.iterations,
+            })
+            .collect();
+        Ok(Solution {
+            x,
+            levels,
+            active_bounds: ab,
+            status,
+            solve_time: start.elapsed(),
+            backend: BackendKind::Weighted,
+            fallbacks: 0,
+            box_violation: violation,
+        })
+    }
+}
+
+/// Settings of the null-space projection baseline.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct NsbOptions {
+    /// Damping `λ` of the pseudo-inverses `Jᵀ(JJᵀ + λ²I)⁻¹`.
+    pub damping: f64,
+    /// Tolerances (rank cut of the projectors, active-bound report).
+    pub tol: Tolerances,
+}
+
+impl Default for NsbOptions {
+    fn default() -> Self {
+        Self {
+            damping: 1e-6,
+            tol: Tolerances::default(),
+        }
+    }
+}
+
+/// Damped pseudo-inverse (step) and the exact, rank-cut projector part
+/// `J⁺J` of `j`.
+fn damped_pinv(j: &DMatrix<f64>, damping: f64, rank_tol: f64) -> (DMatrix<f64>, DMatrix<f64>) {
+    let (m, n) = j.shape();
+    if m == 0 {
+        return (DMatrix::zeros(n, 0), DMatrix::zeros(n, n));
+    }
+    let svd = SVD::new(j.clone(), true, true);
+    let (Some(u), Some(v_t)) = (svd.u, svd.v_t) else {
+        return (DMatrix::zeros(n, m), DMatrix::zeros(n, n));
+    };
+    let smax = svd.singular_values.iter().fold(0.0_f64, |a, &b| a.max(b));
+    let mut pinv = DMatrix::zeros(n, m);
+    let mut proj = DMatrix::zeros(n, n);
+    for (i, &s) in svd.singular_values.iter().enumerate() {
+        if s <= rank_tol * smax.max(1.0) {
+            continue;
+        }
+        let vi = v_t.row(i).transpose();
+        let ui = u.column(i);
+        pinv += (s / (s * s + damping * damping)) * &vi * ui.transpose();
+        proj += &vi * vi.transpose();
+    }
+    (pinv, proj)
+}
+
+/// Classic null-space-based task priority: `x_k = x_{k−1} + (A_k N)⁺ (b_k − A_k x_{k−1})`,
+/// `N ← N − (A_k N)⁺(A_k N)`.
+pub fn solve_nsb(p: &Problem, opts: &NsbOptions) -> Result<Solution, Error> {
+    p.validate()?;
+    let start = Instant::now();
+    let n = p.n;
+    let (free, mut x) = free_vars(p);
+    let mut nproj = DMatrix::zeros(n, n);
+    for &i in &free {
+        nproj[(i, i)] = 1.0;
+    }
+    let mut levels = Vec::with_capacity(p.levels.len());
+    for l in &p.levels {
+        let jn = &l.a * &nproj;
+        let (pinv, proj) = damped_pinv(&jn, opts.damping, opts.tol.rank);
+        x += &nproj * (&pinv * (&l.b - &l.a * &x));
+        nproj = &nproj - &nproj * proj;
+        levels.push(LevelReport {
+            active_bounds: Vec::new(),
+            status: LevelStatus::Solved,
+            ..Default::default()
+        });
+    }
+    let violation = (0..n)
+        .map(|i| {
+            if x[i] < p.lower[i] {
+                p.lower[i] - x[i]
+            } else if x[i] > p.upper[i] {
+                x[i] - p.upper[i]
+            } else {
+                0.0
+            }
+        })
+        .fold(0.0_f64, f64::max);
+    let ab = active_bounds(p, &x, opts.tol.active);
+    for (r, l) in levels.iter_mut().zip(&p.levels) {
+        r.residual_norm = level_residual(l, &x);
+        r.active_bounds = ab.clone();
+    }
+    Ok(Solution {
+        x,
+        levels,
+        active_bounds: ab,
+        status: Status::Solved,
+        solve_time: start.elapsed(),
+        backend: BackendKind::Nsb,
+        fallbacks: 0,
+        box_violation: violation,
+    })
+}

@@ -1,0 +1,188 @@
+//! Options, statuses and the solution returned by every backend.
+
+use std::time::Duration;
+
+use nalgebra::DVector;
+
+/// Which algorithm produced a solution.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum BackendKind {
+    /// The dense hierarchical active-set solver of this crate.
+    #[default]
+    Native,
+    /// Strict-priority HQP over clarabel, one interior-point QP per level.
+    Clarabel,
+    /// Baseline: one clarabel QP over the weighted sum of the levels.
+    Weighted,
+    /// Baseline: null-space projection with damped pseudo-inverses, no box.
+    Nsb,
+}
+
+impl BackendKind {
+    /// Lower-case name, as used in configuration and JSON.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Native => "native",
+            Self::Clarabel => "clarabel",
+            Self::Weighted => "weighted",
+            Self::Nsb => "nsb",
+        }
+    }
+
+    /// Parses a name produced by [`BackendKind::as_str`].
+    pub fn parse(s: &str) -> Option<Self> {
+        match s {
+            "native" => Some(Self::Native),
+            "clarabel" => Some(Self::Clarabel),
+            "weighted" => Some(Self::Weighted),
+            "nsb" => Some(Self::Nsb),
+            _ => None,
+        }
+    }
+}
+
+/// Overall outcome of a solve.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Status {
+    /// Every level solved to full accuracy.
+    #[default]
+    Solved,
+    /// Every level produced an answer, at least one with reduced accuracy.
+    Inaccurate,
+    /// At least one level failed; its higher levels' answer is kept.
+    Failed,
+}
+
+impl Status {
+    /// Lower-case name for reports.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Solved => "solved",
+            Self::Inaccurate => "inaccurate",
+            Self::Failed => "failed",
+        }
+    }
+}
+
+/// Outcome of one level.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum LevelStatus {
+    /// Solved to full accuracy.
+    #[default]
+    Solved,
+    /// Nothing left to optimise (no free direction or no non-constant row).
+    Skipped,
+    /// Solved with reduced accuracy (interior-point answer not polished).
+    Inaccurate,
+    /// The level's QP failed; the answer of the levels above is kept.
+    Failed,
+}
+
+impl LevelStatus {
+    /// Lower-case name for reports.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Solved => "solved",
+            Self::Skipped => "skipped",
+            Self::Inaccurate => "inaccurate",
+            Self::Failed => "failed",
+        }
+    }
+}
+
+/// Result of one level.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct LevelReport {
+    /// `sqrt(‖A x − b‖² + ‖violation of the C rows‖²)` at the final `x`.
+    pub residual_norm: f64,
+    /// Variables at a box bound (within [`Tolerances::active`]) after this level.
+    pub active_bounds: Vec<usize>,
+    /// Status of this level.
+    pub status: LevelStatus,
+    /// Iterations (interior-point or active-set) spent on this level.
+    pub iterations: u32,
+}
+
+/// The answer of a solve.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Solution {
+    /// The solution vector.
+    pub x: DVector<f64>,
+    /// One report per user level, in priority order.
+    pub levels: Vec<LevelReport>,
+    /// Variables at a box bound in the final `x`.
+    pub active_bounds: Vec<usize>,
+    /// Overall status.
+    pub status: Status,
+    /// Wall time of the solve.
+    pub solve_time: Duration,
+    /// Which backend produced `x`.
+    pub backend: BackendKind,
+    /// Number of solves of this solver that fell back to clarabel so far.
+    pub fallbacks: u64,
+    /// Largest box violation of `x` before clipping (0 when within the box).
+    /// NSB ignores the box and reports its violation here without clipping.
+    pub box_violation: f64,
+}
+
+/// What the last, regularising level minimises.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Regularization {
+    /// No regularising level: `x` may not be unique.
+    Off,
+    /// `min ‖x‖²` in what the user levels leave free (the default).
+    #[default]
+    MinNorm,
+    /// `min ‖x − x_prev‖²` with the previous solve's `x` of this solver.
+    TowardPrevious,
+}
+
+/// Numerical tolerances shared by the backends.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Tolerances {
+    /// Rank decision: after normalising each carried row to unit length, a
+    /// direction counts as constrained when its singular value exceeds this.
+    pub rank: f64,
+    /// A variable within this distance (absolute, scaled by `1 + |bound|`)
+    /// of a bound is reported as active.
+    pub active: f64,
+    /// A bound or inequality row whose multiplier exceeds this (relative to
+    /// the level's gradient scale) is strongly active and carried down as an
+    /// equality.
+    pub multiplier: f64,
+    /// Largest box violation of the final `x` that is clipped silently
+    /// (solver round-off); a larger one marks the solve inaccurate.
+    pub clip: f64,
+}
+
+impl Default for Tolerances {
+    fn default() -> Self {
+        Self {
+            rank: 1e-9,
+            active: 1e-9,
+            multiplier: 1e-9,
+            clip: 1e-6,
+        }
+    }
+}
+
+/// Options of the HQP solvers.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Options {
+    /// The last regularising level.
+    pub regularization: Regularization,
+    /// Numerical tolerances.
+    pub tol: Tolerances,
+    /// Iteration cap of the native active-set solver per level.
+    pub max_iter: u32,
+}
+
+impl Default for Options {
+    fn default() -> Self {
+        Self {
+            regularization: Regularization::MinNorm,
+            tol: Tolerances::default(),
+            max_iter: 100,
+        }
+    }
+}
