@@ -1,1 +1,69 @@
 //! MAVLink pieces shared by the bridge and the simulator: PX4 modes, setpoints, an emulated PX4-like autopilot.
+//!
+//! - [`px4`]: PX4's `custom_mode` encoding ([`Px4Mode`]).
+//! - [`messages`]: builders of SET_POSITION_TARGET_LOCAL_NED (velocity + yaw
+//!   rate from ENU), HEARTBEAT, COMMAND_LONG (DO_SET_MODE, ARM_DISARM,
+//!   SET_MESSAGE_INTERVAL), COMMAND_ACK.
+//! - [`telemetry`]: HEARTBEAT, LOCAL_POSITION_NED, ATTITUDE,
+//!   ATTITUDE_QUATERNION, ODOMETRY and COMMAND_ACK into plain ENU/FLU structs.
+//! - [`link`]: a MAVLink 2 link from a URL (`udpin:`, `udpout:`, `serial:`),
+//!   optional signing, timeout receive, counted drops of garbage.
+//! - [`clock`]: the time source of the emulated autopilot (wall or sim clock).
+//! - [`emulator`]: a PX4-like autopilot as a pure state machine, and
+//!   [`autopilot`]: the same served on a UDP port from a thread.
+//!
+//! Frames: the stack is ENU (world) / FLU (body); MAVLink is NED / FRD. Every
+//! conversion goes through [`uam_kinematics::frames`].
+
+pub mod autopilot;
+pub mod clock;
+pub mod emulator;
+pub mod link;
+pub mod messages;
+pub mod px4;
+pub mod telemetry;
+
+pub use mavlink;
+pub use mavlink::MavHeader;
+pub use mavlink::dialects::common::MavMessage;
+
+pub use autopilot::AutopilotStatus;
+pub use autopilot::{AutopilotHandle, EmulatedAutopilot};
+pub use clock::ManualClock;
+pub use clock::{Clock, WallClock};
+pub use emulator::{AutopilotCommand, EmulatorConfig, EmulatorStats, PlantState, Px4Emulator};
+pub use link::{Endpoint, LinkConfig, LinkStats, MavLink, SigningSettings, load_signing_key};
+pub use messages::{Target, VelocitySetpoint};
+pub use px4::Px4Mode;
+pub use telemetry::{Telemetry, parse_telemetry};
+
+/// Errors of the MAVLink link library.
+#[derive(Debug, thiserror::Error)]
+pub enum LinkError {
+    /// The link URL is not `udpin:<host>:<port>`, `udpout:<host>:<port>` or `serial:<device>:<baud>`.
+    #[error("invalid MAVLink URL {url:?}: {reason}")]
+    InvalidUrl {
+        /// The URL given.
+        url: String,
+        /// What is wrong with it.
+        reason: String,
+    },
+    /// A socket, device or file operation failed.
+    #[error("{context}: {source}")]
+    Io {
+        /// What was being done.
+        context: String,
+        /// The OS error.
+        #[source]
+        source: std::io::Error,
+    },
+    /// The signing key file is not 32 raw bytes or 64 hex characters.
+    #[error("invalid signing key: {0}")]
+    SigningKey(String),
+    /// A message could not be encoded.
+    #[error("encoding a MAVLink message: {0}")]
+    Encode(String),
+    /// A thread of the emulated autopilot could not be started.
+    #[error("starting the emulated autopilot: {0}")]
+    Spawn(String),
+}

@@ -1,0 +1,189 @@
+//! The emulated autopilot served on a UDP MAVLink port from its own thread.
+//!
+//! The owner (the simulator) writes the plant state and reads the command
+//! through an [`AutopilotHandle`]; time comes from a [`Clock`], so the 1 s
+//! offboard loss, the 2 Hz check and the stream rates follow a sim clock.
+//!
+//! ```no_run
+//! use std::sync::Arc;
+//! use uam_mavlink_link::{EmulatedAutopilot, EmulatorConfig, LinkConfig, PlantState, WallClock};
+//! // PX4 SITL style: push to the companion's port 14540.
+//! let ap = EmulatedAutopilot::spawn(
+//!     &LinkConfig::new("udpout:127.0.0.1:14540", 1, 1),
+//!     EmulatorConfig::default(),
+//!     Arc::new(WallClock::new()),
+//! )?;
+//! let handle = ap.handle();
+//! handle.set_plant(PlantState::default());
+//! let cmd = handle.command(); // velocity to follow, ENU
+//! # Ok::<(), uam_mavlink_link::LinkError>(())
+//! ```
+
+use std::net::SocketAddr;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
+use std::thread::JoinHandle;
+use std::time::Duration;
+
+use mavlink::dialects::common::MavMessage;
+
+use crate::LinkError;
+use crate::clock::Clock;
+use crate::emulator::{AutopilotCommand, EmulatorConfig, EmulatorStats, PlantState, Px4Emulator};
+use crate::link::{LinkConfig, LinkStats, MavLink};
+
+/// How long the server thread waits for a datagram before it ticks anyway (wall time).
+const POLL: Duration = Duration::from_millis(1);
+
+/// Status of the emulated autopilot.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AutopilotStatus {
+    /// Command for the plant (mode, armed, velocity setpoint in ENU).
+    pub command: AutopilotCommand,
+    /// Counters of the state machine.
+    pub stats: EmulatorStats,
+    /// Counters of the link.
+    pub link: LinkStats,
+    /// Clock time of the last update, ns.
+    pub now_ns: u64,
+}
+
+struct Shared {
+    plant: PlantState,
+    status: AutopilotStatus,
+}
+
+/// Shared access to a running emulated autopilot; cheap to clone.
+#[derive(Clone)]
+pub struct AutopilotHandle {
+    shared: Arc<Mutex<Shared>>,
+}
+
+impl AutopilotHandle {
+    fn lock(&self) -> std::sync::MutexGuard<'_, Shared> {
+        self.shared.lock().unwrap_or_else(|p| p.into_inner())
+    }
+
+    /// Supplies the plant state that the telemetry streams report.
+    pub fn set_plant(&self, plant: PlantState) {
+        self.lock().plant = plant;
+    }
+
+    /// The current command for the plant.
+    pub fn command(&self) -> AutopilotCommand {
+        self.lock().status.command
+    }
+
+    /// Mode, armed flag, setpoint and counters.
+    pub fn status(&self) -> AutopilotStatus {
+        self.lock().status
+    }
+}
+
+/// A [`Px4Emulator`] served on a MAVLink link by a background thread.
+/// Dropping it stops the thread.
+pub struct EmulatedAutopilot {
+    handle: AutopilotHandle,
+    stop: Arc<AtomicBool>,
+    thread: Option<JoinHandle<()>>,
+    local_addr: Option<SocketAddr>,
+}
+
+impl EmulatedAutopilot {
+    /// Opens `link` (e.g. `udpin:127.0.0.1:0` to serve an ephemeral port, or
+    /// `udpout:127.0.0.1:14540` to push to a companion) and starts serving.
+    pub fn spawn(
+        link: &LinkConfig,
+        config: EmulatorConfig,
+        clock: Arc<dyn Clock>,
+    ) -> Result<Self, LinkError> {
+        let link = MavLink::open(link)?;
+        let local_addr = link.local_addr();
+        let emulator = Px4Emulator::new(config);
+        let shared = Arc::new(Mutex::new(Shared {
+            plant: PlantState::default(),
+            status: AutopilotStatus {
+                command: emulator.command(),
+                stats: emulator.stats(),
+                link: link.stats(),
+                now_ns: clock.now_ns(),
+            },
+        }));
+        let handle = AutopilotHandle { shared };
+        let stop = Arc::new(AtomicBool::new(false));
+        let thread = {
+            let (handle, stop) = (handle.clone(), stop.clone());
+            std::thread::Builder::new()
+                .name("emulated-px4".into())
+                .spawn(move || serve(link, emulator, clock, handle, stop))
+                .map_err(|e| LinkError::Spawn(e.to_string()))?
+        };
+        Ok(Self {
+            handle,
+            stop,
+            thread: Some(thread),
+            local_addr,
+        })
+    }
+
+    /// The bound UDP address (read the ephemeral port from it).
+    pub fn local_addr(&self) -> Option<SocketAddr> {
+        self.local_addr
+    }
+
+    /// A handle to the plant state and the command.
+    pub fn handle(&self) -> AutopilotHandle {
+        self.handle.clone()
+    }
+
+    /// Stops the server thread and waits for it.
+    pub fn stop(mut self) {
+        self.shutdown();
+    }
+
+    fn shutdown(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}
+
+impl Drop for EmulatedAutopilot {
+    fn drop(&mut self) {
+        self.shutdown();
+    }
+}
+
+fn send_all(link: &MavLink, msgs: &[MavMessage]) {
+    for m in msgs {
+        // A failed send is counted by the link; the autopilot keeps running.
+        let _ = link.send(m);
+    }
+}
+
+fn serve(
+    link: MavLink,
+    mut emulator: Px4Emulator,
+    clock: Arc<dyn Clock>,
+    handle: AutopilotHandle,
+    stop: Arc<AtomicBool>,
+) {
+    while !stop.load(Ordering::Relaxed) {
+        if let Ok(Some((header, msg))) = link.recv_timeout(POLL) {
+            let replies = emulator.handle(clock.now_ns(), &header, &msg);
+            send_all(&link, &replies);
+        }
+        let now = clock.now_ns();
+        let plant = handle.lock().plant;
+        let out = emulator.tick(now, &plant);
+        send_all(&link, &out);
+        let status = AutopilotStatus {
+            command: emulator.command(),
+            stats: emulator.stats(),
+            link: link.stats(),
+            now_ns: now,
+        };
+        handle.lock().status = status;
+    }
+}

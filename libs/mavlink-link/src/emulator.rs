@@ -1,0 +1,493 @@
+//! A PX4-like autopilot as a pure state machine: messages and time in,
+//! messages and a velocity command for the plant out. No sockets; the
+//! threaded UDP server around it is [`crate::autopilot`].
+//!
+//! Behaviour (the parts of PX4 the stack relies on):
+//! - HEARTBEAT at 1 Hz with PX4's `custom_mode` and the armed flag.
+//! - `MAV_CMD_COMPONENT_ARM_DISARM` and `MAV_CMD_DO_SET_MODE` answered with
+//!   COMMAND_ACK. OFFBOARD is refused (`MAV_RESULT_TEMPORARILY_REJECTED`)
+//!   unless velocity setpoints arrived at more than 2 Hz over the last second.
+//! - Velocity + yaw-rate setpoints (`type_mask` 0x05C7, `MAV_FRAME_LOCAL_NED`)
+//!   are handed to the plant in ENU while in OFFBOARD and armed; every other
+//!   mode commands zero velocity (hold).
+//! - No setpoint for more than `COM_OF_LOSS_T` (1 s) in OFFBOARD: fall back
+//!   to AUTO.LOITER (hold, zero velocity).
+//! - LOCAL_POSITION_NED and ATTITUDE streamed (50 Hz by default),
+//!   ATTITUDE_QUATERNION and ODOMETRY on request; rates set with
+//!   `MAV_CMD_SET_MESSAGE_INTERVAL`.
+//!
+//! All times are the caller's clock in ns, so a sim clock works unchanged.
+
+use std::collections::VecDeque;
+
+use mavlink::MavHeader;
+use mavlink::dialects::common::{
+    ATTITUDE_DATA, ATTITUDE_QUATERNION_DATA, COMMAND_LONG_DATA, LOCAL_POSITION_NED_DATA, MavCmd,
+    MavFrame, MavMessage, MavResult, ODOMETRY_DATA,
+};
+use nalgebra::Vector3;
+use uam_kinematics::frames::{
+    enu_to_ned, flu_to_frd, quat_enu_flu_to_ned_frd, rpy_enu_flu_to_ned_frd, rpy_to_quat,
+};
+
+use crate::messages::{
+    COMPONENT_AUTOPILOT, VelocitySetpoint, command_ack, message_id, parse_velocity_setpoint,
+    px4_heartbeat,
+};
+use crate::px4::Px4Mode;
+
+const NS_PER_S: f64 = 1e9;
+
+/// Settings of the emulated autopilot.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EmulatorConfig {
+    /// Our system id (the vehicle), 1 by default.
+    pub system_id: u8,
+    /// Our component id, 1 (autopilot) by default.
+    pub component_id: u8,
+    /// Mode at start, AUTO.LOITER by default.
+    pub initial_mode: Px4Mode,
+    /// Offboard loss time (`COM_OF_LOSS_T`), ns; 1 s.
+    pub offboard_loss_timeout_ns: u64,
+    /// OFFBOARD needs more than this setpoint rate over `rate_window_ns`, Hz; 2.
+    pub offboard_min_rate_hz: f64,
+    /// Window of the setpoint rate check, ns; 1 s.
+    pub rate_window_ns: u64,
+    /// Heartbeat period, ns; 1 s.
+    pub heartbeat_period_ns: u64,
+    /// Default LOCAL_POSITION_NED rate, Hz (0 = off); 50.
+    pub local_position_rate_hz: f64,
+    /// Default ATTITUDE rate, Hz; 50.
+    pub attitude_rate_hz: f64,
+    /// Default ATTITUDE_QUATERNION rate, Hz; 0.
+    pub attitude_quaternion_rate_hz: f64,
+    /// Default ODOMETRY rate, Hz; 0.
+    pub odometry_rate_hz: f64,
+}
+
+impl Default for EmulatorConfig {
+    fn default() -> Self {
+        Self {
+            system_id: 1,
+            component_id: COMPONENT_AUTOPILOT,
+            initial_mode: Px4Mode::AutoLoiter,
+            offboard_loss_timeout_ns: 1_000_000_000,
+            offboard_min_rate_hz: 2.0,
+            rate_window_ns: 1_000_000_000,
+            heartbeat_period_ns: 1_000_000_000,
+            local_position_rate_hz: 50.0,
+            attitude_rate_hz: 50.0,
+            attitude_quaternion_rate_hz: 0.0,
+            odometry_rate_hz: 0.0,
+        }
+    }
+}
+
+/// The vehicle state the plant (simulator) supplies, in ENU/FLU.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct PlantState {
+    /// Position of the body in the world, ENU, m.
+    pub position_enu_m: [f64; 3],
+    /// Velocity of the body in the world, ENU, m/s.
+    pub velocity_enu_mps: [f64; 3],
+    /// ZYX roll, pitch, yaw of the body (FLU) in the world (ENU), rad.
+    pub rpy_rad: [f64; 3],
+    /// Body angular rates about FLU axes, rad/s.
+    pub body_rates_flu_radps: [f64; 3],
+}
+
+/// What the autopilot asks of the plant.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AutopilotCommand {
+    /// Motors armed.
+    pub armed: bool,
+    /// Current flight mode.
+    pub mode: Px4Mode,
+    /// Velocity and yaw rate to follow, ENU (zero unless OFFBOARD and armed).
+    pub setpoint: VelocitySetpoint,
+}
+
+/// Counters of the emulated autopilot.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct EmulatorStats {
+    /// Velocity setpoints accepted.
+    pub setpoints: u64,
+    /// Position-target messages ignored (other frame, mask, target or non-finite).
+    pub setpoints_ignored: u64,
+    /// COMMAND_LONGs answered.
+    pub commands: u64,
+    /// OFFBOARD requests refused.
+    pub offboard_refusals: u64,
+    /// Falls back to hold after an offboard loss.
+    pub offboard_losses: u64,
+}
+
+#[derive(Debug, Clone, Copy)]
+struct Stream {
+    id: u32,
+    period_ns: Option<u64>,
+    next_ns: u64,
+}
+
+/// The PX4-like autopilot state machine.
+#[derive(Debug, Clone)]
+pub struct Px4Emulator {
+    config: EmulatorConfig,
+    boot_ns: Option<u64>,
+    mode: Px4Mode,
+    armed: bool,
+    last_setpoint: Option<(u64, VelocitySetpoint)>,
+    setpoint_times: VecDeque<u64>,
+    next_heartbeat_ns: u64,
+    streams: [Stream; 4],
+    stats: EmulatorStats,
+}
+
+fn period_of(rate_hz: f64) -> Option<u64> {
+    (rate_hz.is_finite() && rate_hz > 0.0).then(|| ((NS_PER_S / rate_hz) as u64).max(1))
+}
+
+impl Px4Emulator {
+    /// A disarmed autopilot in `config.initial_mode`.
+    pub fn new(config: EmulatorConfig) -> Self {
+        let stream = |id, rate| Stream {
+            id,
+            period_ns: period_of(rate),
+            next_ns: 0,
+        };
+        let streams = [
+            stream(
+                message_id::LOCAL_POSITION_NED,
+                config.local_position_rate_hz,
+            ),
+            stream(message_id::ATTITUDE, config.attitude_rate_hz),
+            stream(
+                message_id::ATTITUDE_QUATERNION,
+                config.attitude_quaternion_rate_hz,
+            ),
+            stream(message_id::ODOMETRY, config.odometry_rate_hz),
+        ];
+        Self {
+            mode: config.initial_mode,
+            config,
+            boot_ns: None,
+            armed: false,
+            last_setpoint: None,
+            setpoint_times: VecDeque::new(),
+            next_heartbeat_ns: 0,
+            streams,
+            stats: EmulatorStats::default(),
+        }
+    }
+
+    /// The settings.
+    pub fn config(&self) -> &EmulatorConfig {
+        &self.config
+    }
+
+    /// Current mode.
+    pub fn mode(&self) -> Px4Mode {
+        self.mode
+    }
+
+    /// Whether armed.
+    pub fn armed(&self) -> bool {
+        self.armed
+    }
+
+    /// Counters.
+    pub fn stats(&self) -> EmulatorStats {
+        self.stats
+    }
+
+    /// Stream period of message `id` in ns, `None` when it is off or not a stream.
+    pub fn stream_period_ns(&self, id: u32) -> Option<u64> {
+        self.streams.iter().find(|s| s.id == id)?.period_ns
+    }
+
+    /// The command for the plant now.
+    pub fn command(&self) -> AutopilotCommand {
+        let setpoint = match (self.armed, self.mode, self.last_setpoint) {
+            (true, Px4Mode::Offboard, Some((_, sp))) => sp,
+            _ => VelocitySetpoint::ZERO,
+        };
+        AutopilotCommand {
+            armed: self.armed,
+            mode: self.mode,
+            setpoint,
+        }
+    }
+
+    /// Velocity setpoints received in the rate window ending at `now_ns`, per second.
+    pub fn setpoint_rate_hz(&self, now_ns: u64) -> f64 {
+        let from = now_ns.saturating_sub(self.config.rate_window_ns);
+        let n = self.setpoint_times.iter().filter(|&&t| t > from).count();
+        n as f64 * NS_PER_S / self.config.rate_window_ns.max(1) as f64
+    }
+
+    fn time_boot_ms(&self, now_ns: u64) -> u32 {
+        let boot = self.boot_ns.unwrap_or(now_ns);
+        (now_ns.saturating_sub(boot) / 1_000_000) as u32
+    }
+
+    fn start(&mut self, now_ns: u64) {
+        if self.boot_ns.is_none() {
+            self.boot_ns = Some(now_ns);
+            self.next_heartbeat_ns = now_ns;
+            for s in &mut self.streams {
+                s.next_ns = now_ns;
+            }
+        }
+    }
+
+    fn addressed_to_us(&self, system: u8, component: u8) -> bool {
+        (system == 0 || system == self.config.system_id)
+            && (component == 0 || component == self.config.component_id)
+    }
+
+    /// Handles one received message; returns the replies.
+    pub fn handle(
+        &mut self,
+        now_ns: u64,
+        _header: &MavHeader,
+        msg: &MavMessage,
+    ) -> Vec<MavMessage> {
+        self.start(now_ns);
+        match msg {
+            MavMessage::SET_POSITION_TARGET_LOCAL_NED(d) => {
+                match parse_velocity_setpoint(d)
+                    .filter(|_| self.addressed_to_us(d.target_system, d.target_component))
+                {
+                    Some(sp) => {
+                        self.stats.setpoints += 1;
+                        self.last_setpoint = Some((now_ns, sp));
+                        self.setpoint_times.push_back(now_ns);
+                        let from = now_ns.saturating_sub(self.config.rate_window_ns);
+                        while self.setpoint_times.front().is_some_and(|&t| t <= from) {
+                            self.setpoint_times.pop_front();
+                        }
+                    }
+                    None => self.stats.setpoints_ignored += 1,
+                }
+                Vec::new()
+            }
+            MavMessage::COMMAND_LONG(c)
+                if self.addressed_to_us(c.target_system, c.target_component) =>
+            {
+                self.stats.commands += 1;
+                let result = self.command_long(now_ns, c);
+                vec![command_ack(c.command, result)]
+            }
+            _ => Vec::new(),
+        }
+    }
+
+    fn command_long(&mut self, now_ns: u64, c: &COMMAND_LONG_DATA) -> MavResult {
+        match c.command {
+            MavCmd::MAV_CMD_COMPONENT_ARM_DISARM => {
+                // param1: 1 arms, 0 disarms; anything else is not a valid request.
+                if c.param1 == 1.0 || c.param1 == 0.0 {
+                    self.armed = c.param1 == 1.0;
+                    MavResult::MAV_RESULT_ACCEPTED
+                } else {
+                    MavResult::MAV_RESULT_DENIED
+                }
+            }
+            MavCmd::MAV_CMD_DO_SET_MODE => {
+                // param1 must carry MAV_MODE_FLAG_CUSTOM_MODE_ENABLED (bit 0).
+                if !c.param1.is_finite() || (c.param1 as u32) & 1 == 0 {
+                    return MavResult::MAV_RESULT_UNSUPPORTED;
+                }
+                let (main, sub) = (c.param2, c.param3);
+                if !(0.0..=255.0).contains(&main) || !(0.0..=255.0).contains(&sub) {
+                    return MavResult::MAV_RESULT_DENIED;
+                }
+                self.set_mode(now_ns, Px4Mode::from_main_sub(main as u8, sub as u8))
+            }
+            MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL => {
+                let Some(stream) = self
+                    .streams
+                    .iter_mut()
+                    .find(|s| c.param1.is_finite() && s.id as f32 == c.param1)
+                else {
+                    return MavResult::MAV_RESULT_UNSUPPORTED;
+                };
+                let interval_us = c.param2;
+                stream.period_ns = if !interval_us.is_finite() || interval_us < -1.0 {
+                    return MavResult::MAV_RESULT_DENIED;
+                } else if interval_us == -1.0 {
+                    None
+                } else if interval_us == 0.0 {
+                    period_of(50.0)
+                } else {
+                    Some(((f64::from(interval_us) * 1e3) as u64).max(1))
+                };
+                stream.next_ns = now_ns;
+                MavResult::MAV_RESULT_ACCEPTED
+            }
+            _ => MavResult::MAV_RESULT_UNSUPPORTED,
+        }
+    }
+
+    fn set_mode(&mut self, now_ns: u64, mode: Px4Mode) -> MavResult {
+        match mode {
+            Px4Mode::Offboard => {
+                let recent = self.last_setpoint.is_some_and(|(t, _)| {
+                    now_ns.saturating_sub(t) <= self.config.offboard_loss_timeout_ns
+                });
+                if recent && self.setpoint_rate_hz(now_ns) > self.config.offboard_min_rate_hz {
+                    self.mode = mode;
+                    MavResult::MAV_RESULT_ACCEPTED
+                } else {
+                    self.stats.offboard_refusals += 1;
+                    MavResult::MAV_RESULT_TEMPORARILY_REJECTED
+                }
+            }
+            Px4Mode::Manual
+            | Px4Mode::Altitude
+            | Px4Mode::Position
+            | Px4Mode::Stabilized
+            | Px4Mode::Acro
+            | Px4Mode::AutoLoiter
+            | Px4Mode::AutoLand
+            | Px4Mode::AutoRtl
+            | Px4Mode::AutoTakeoff => {
+                self.mode = mode;
+                MavResult::MAV_RESULT_ACCEPTED
+            }
+            _ => MavResult::MAV_RESULT_DENIED,
+        }
+    }
+
+    /// Advances time: offboard-loss failsafe, heartbeat, telemetry streams.
+    /// Returns the messages due now.
+    pub fn tick(&mut self, now_ns: u64, plant: &PlantState) -> Vec<MavMessage> {
+        self.start(now_ns);
+        let mut out = Vec::new();
+        if self.mode == Px4Mode::Offboard {
+            let lost = self.last_setpoint.is_none_or(|(t, _)| {
+                now_ns.saturating_sub(t) > self.config.offboard_loss_timeout_ns
+            });
+            if lost {
+                self.mode = Px4Mode::AutoLoiter;
+                self.stats.offboard_losses += 1;
+            }
+        }
+        if now_ns >= self.next_heartbeat_ns {
+            out.push(px4_heartbeat(self.mode, self.armed));
+            self.next_heartbeat_ns = next_due(
+                self.next_heartbeat_ns,
+                self.config.heartbeat_period_ns.max(1),
+                now_ns,
+            );
+        }
+        let t_ms = self.time_boot_ms(now_ns);
+        for i in 0..self.streams.len() {
+            let s = self.streams[i];
+            let Some(period) = s.period_ns else { continue };
+            if now_ns < s.next_ns {
+                continue;
+            }
+            self.streams[i].next_ns = next_due(s.next_ns, period, now_ns);
+            let boot_us = now_ns.saturating_sub(self.boot_ns.unwrap_or(now_ns)) / 1_000;
+            out.push(match s.id {
+                message_id::LOCAL_POSITION_NED => local_position_ned(t_ms, plant),
+                message_id::ATTITUDE => attitude(t_ms, plant),
+                message_id::ATTITUDE_QUATERNION => attitude_quaternion(t_ms, plant),
+                _ => odometry(boot_us, plant),
+            });
+        }
+        out
+    }
+}
+
+/// The next deadline after `due` on a `period` grid, skipping missed slots.
+fn next_due(due: u64, period: u64, now: u64) -> u64 {
+    let next = due.saturating_add(period);
+    if next > now {
+        next
+    } else {
+        now.saturating_add(period)
+    }
+}
+
+fn f32x3(v: [f64; 3]) -> [f32; 3] {
+    v.map(|x| x as f32)
+}
+
+/// LOCAL_POSITION_NED of a plant state.
+pub fn local_position_ned(time_boot_ms: u32, plant: &PlantState) -> MavMessage {
+    let p = f32x3(enu_to_ned(plant.position_enu_m));
+    let v = f32x3(enu_to_ned(plant.velocity_enu_mps));
+    MavMessage::LOCAL_POSITION_NED(LOCAL_POSITION_NED_DATA {
+        time_boot_ms,
+        x: p[0],
+        y: p[1],
+        z: p[2],
+        vx: v[0],
+        vy: v[1],
+        vz: v[2],
+    })
+}
+
+/// ATTITUDE (FRD in NED) of a plant state.
+pub fn attitude(time_boot_ms: u32, plant: &PlantState) -> MavMessage {
+    let rpy = f32x3(rpy_enu_flu_to_ned_frd(plant.rpy_rad));
+    let w = f32x3(flu_to_frd(plant.body_rates_flu_radps));
+    MavMessage::ATTITUDE(ATTITUDE_DATA {
+        time_boot_ms,
+        roll: rpy[0],
+        pitch: rpy[1],
+        yaw: rpy[2],
+        rollspeed: w[0],
+        pitchspeed: w[1],
+        yawspeed: w[2],
+    })
+}
+
+/// ATTITUDE_QUATERNION (FRD → NED) of a plant state.
+pub fn attitude_quaternion(time_boot_ms: u32, plant: &PlantState) -> MavMessage {
+    let q = quat_enu_flu_to_ned_frd(rpy_to_quat(plant.rpy_rad)).map(|x| x as f32);
+    let w = f32x3(flu_to_frd(plant.body_rates_flu_radps));
+    MavMessage::ATTITUDE_QUATERNION(ATTITUDE_QUATERNION_DATA {
+        time_boot_ms,
+        q1: q[0],
+        q2: q[1],
+        q3: q[2],
+        q4: q[3],
+        rollspeed: w[0],
+        pitchspeed: w[1],
+        yawspeed: w[2],
+    })
+}
+
+/// ODOMETRY of a plant state as PX4 sends it: pose in `MAV_FRAME_LOCAL_NED`,
+/// velocity and rates in `MAV_FRAME_BODY_FRD`, covariances unknown (NaN).
+pub fn odometry(time_usec: u64, plant: &PlantState) -> MavMessage {
+    let q_enu = rpy_to_quat(plant.rpy_rad);
+    let r = uam_kinematics::frames::quat_to_matrix(q_enu);
+    let v = plant.velocity_enu_mps;
+    let v_flu = r.transpose() * Vector3::new(v[0], v[1], v[2]);
+    let v_frd = f32x3(flu_to_frd([v_flu.x, v_flu.y, v_flu.z]));
+    let p = f32x3(enu_to_ned(plant.position_enu_m));
+    let w = f32x3(flu_to_frd(plant.body_rates_flu_radps));
+    let mut unknown = [0.0_f32; 21];
+    unknown[0] = f32::NAN;
+    MavMessage::ODOMETRY(ODOMETRY_DATA {
+        time_usec,
+        x: p[0],
+        y: p[1],
+        z: p[2],
+        q: quat_enu_flu_to_ned_frd(q_enu).map(|x| x as f32),
+        vx: v_frd[0],
+        vy: v_frd[1],
+        vz: v_frd[2],
+        rollspeed: w[0],
+        pitchspeed: w[1],
+        yawspeed: w[2],
+        pose_covariance: unknown,
+        velocity_covariance: unknown,
+        frame_id: MavFrame::MAV_FRAME_LOCAL_NED,
+        child_frame_id: MavFrame::MAV_FRAME_BODY_FRD,
+    })
+}

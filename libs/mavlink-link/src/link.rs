@@ -1,0 +1,570 @@
+//! A MAVLink 2 link from a URL: UDP (`udpin:`, `udpout:`) or serial (`serial:`).
+//!
+//! - `udpin:<host>:<port>` binds the address and replies to the last peer that
+//!   sent a valid (and, with signing, correctly signed) frame. Port 0 binds an
+//!   ephemeral port; read it back with [`MavLink::local_addr`].
+//! - `udpout:<host>:<port>` binds an ephemeral port and sends to the address.
+//! - `serial:<device>:<baud>` opens the device through `mavlink::connect`.
+//!
+//! On UDP every datagram is decoded on its own: a datagram with no valid
+//! MAVLink frame is counted as garbage and dropped, frames with a bad
+//! signature are counted and dropped, and the reply peer of `udpin` only
+//! follows senders of valid frames (garbage cannot redirect the link).
+//! Nothing received is ever an error; receive errors are only socket errors.
+//!
+//! Signing keys: a key file holds the 32-byte MAVLink 2 secret key either as
+//! exactly 32 raw bytes, or as 64 hexadecimal characters (surrounding white
+//! space, such as a final newline, is ignored). See [`load_signing_key`].
+
+use std::collections::VecDeque;
+use std::io;
+use std::net::{SocketAddr, ToSocketAddrs, UdpSocket};
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicU8, AtomicU64, Ordering};
+use std::time::{Duration, Instant};
+
+use mavlink::dialects::common::MavMessage;
+use mavlink::error::MessageReadError;
+use mavlink::{
+    MAVLinkMessageRaw, MavConnection, MavHeader, MavlinkReader, MavlinkVersion, Message,
+    SigningConfig, SigningData,
+};
+
+use crate::LinkError;
+
+/// Largest UDP datagram read in one go.
+const MAX_DATAGRAM: usize = 65_536;
+/// Datagrams still read after a receive deadline when they are already queued.
+const MAX_DRAIN_AFTER_DEADLINE: u32 = 1024;
+
+/// MAVLink 2 signing of a link.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct SigningSettings {
+    /// The 32-byte secret key.
+    pub key: [u8; 32],
+    /// Link id placed in outgoing signatures.
+    pub link_id: u8,
+    /// Sign every outgoing frame.
+    pub sign_outgoing: bool,
+    /// Accept unsigned (and MAVLink 1) frames too. `false` is the safe default.
+    pub allow_unsigned: bool,
+}
+
+impl SigningSettings {
+    /// Signs outgoing frames and accepts only signed ones, with the key from `path`.
+    pub fn from_key_file(path: &Path, link_id: u8) -> Result<Self, LinkError> {
+        Ok(Self {
+            key: load_signing_key(path)?,
+            link_id,
+            sign_outgoing: true,
+            allow_unsigned: false,
+        })
+    }
+
+    fn config(&self) -> SigningConfig {
+        SigningConfig::new(
+            self.key,
+            self.link_id,
+            self.sign_outgoing,
+            self.allow_unsigned,
+        )
+    }
+}
+
+/// Reads a signing key file: 32 raw bytes, or 64 hex characters (white space around it ignored).
+pub fn load_signing_key(path: &Path) -> Result<[u8; 32], LinkError> {
+    let bytes = std::fs::read(path).map_err(|source| LinkError::Io {
+        context: format!("reading signing key {}", path.display()),
+        source,
+    })?;
+    parse_signing_key(&bytes)
+}
+
+/// Parses the contents of a signing key file (see [`load_signing_key`]).
+pub fn parse_signing_key(bytes: &[u8]) -> Result<[u8; 32], LinkError> {
+    if let Ok(raw) = <[u8; 32]>::try_from(bytes) {
+        return Ok(raw);
+    }
+    let text = bytes.trim_ascii();
+    if text.len() != 64 {
+        return Err(LinkError::SigningKey(format!(
+            "expected 32 raw bytes or 64 hex characters, got {} bytes",
+            bytes.len()
+        )));
+    }
+    let mut key = [0u8; 32];
+    for (i, pair) in text.chunks_exact(2).enumerate() {
+        let hex = |c: u8| (c as char).to_digit(16);
+        match (hex(pair[0]), hex(pair[1])) {
+            (Some(h), Some(l)) => key[i] = (h * 16 + l) as u8,
+            _ => {
+                return Err(LinkError::SigningKey(format!(
+                    "non-hexadecimal character near position {}",
+                    2 * i
+                )));
+            }
+        }
+    }
+    Ok(key)
+}
+
+/// Where a link goes, parsed from its URL.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Endpoint {
+    /// Listen on this address; reply to the last valid sender.
+    UdpIn(SocketAddr),
+    /// Send to this address from an ephemeral port.
+    UdpOut(SocketAddr),
+    /// A serial device and its baud rate.
+    Serial {
+        /// Device path, e.g. `/dev/ttyACM0`.
+        device: PathBuf,
+        /// Baud rate.
+        baud: u32,
+    },
+}
+
+impl Endpoint {
+    /// Parses `udpin:<host>:<port>`, `udpout:<host>:<port>` or `serial:<device>:<baud>`.
+    pub fn parse(url: &str) -> Result<Self, LinkError> {
+        let bad = |why: &str| LinkError::InvalidUrl {
+            url: url.to_owned(),
+            reason: why.to_owned(),
+        };
+        let (scheme, rest) = url.split_once(':').ok_or_else(|| bad("no scheme"))?;
+        let resolve = |rest: &str| -> Result<SocketAddr, LinkError> {
+            rest.to_socket_addrs()
+                .map_err(|e| bad(&format!("bad address: {e}")))?
+                .next()
+                .ok_or_else(|| bad("address resolves to nothing"))
+        };
+        match scheme {
+            "udpin" => Ok(Self::UdpIn(resolve(rest)?)),
+            "udpout" => Ok(Self::UdpOut(resolve(rest)?)),
+            "serial" => {
+                let (device, baud) = rest
+                    .rsplit_once(':')
+                    .ok_or_else(|| bad("expected serial:<device>:<baud>"))?;
+                let baud: u32 = baud.parse().map_err(|_| bad("bad baud rate"))?;
+                if device.is_empty() || baud == 0 {
+                    return Err(bad("empty device or zero baud rate"));
+                }
+                Ok(Self::Serial {
+                    device: PathBuf::from(device),
+                    baud,
+                })
+            }
+            _ => Err(bad("scheme must be udpin, udpout or serial")),
+        }
+    }
+}
+
+/// Settings of a link.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct LinkConfig {
+    /// `udpin:…`, `udpout:…` or `serial:…` (see the module docs).
+    pub url: String,
+    /// Our system id in sent headers.
+    pub system_id: u8,
+    /// Our component id in sent headers (191 for the onboard computer).
+    pub component_id: u8,
+    /// MAVLink 2 signing, if any.
+    pub signing: Option<SigningSettings>,
+}
+
+impl LinkConfig {
+    /// An unsigned link.
+    pub fn new(url: impl Into<String>, system_id: u8, component_id: u8) -> Self {
+        Self {
+            url: url.into(),
+            system_id,
+            component_id,
+            signing: None,
+        }
+    }
+}
+
+/// Counters of a link, since it was opened.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct LinkStats {
+    /// Messages received and decoded.
+    pub rx_messages: u64,
+    /// UDP datagrams received (any content).
+    pub rx_datagrams: u64,
+    /// UDP datagrams with no valid MAVLink frame, dropped.
+    pub rx_garbage_datagrams: u64,
+    /// Frames dropped because of a missing or wrong signature.
+    pub rx_bad_signature: u64,
+    /// CRC-valid frames whose payload did not decode (e.g. a bad enum value).
+    pub rx_parse_errors: u64,
+    /// Receive errors of the socket or device (other than timeouts).
+    pub rx_io_errors: u64,
+    /// Messages sent.
+    pub tx_messages: u64,
+    /// Sends that failed.
+    pub tx_errors: u64,
+    /// Sends skipped because a `udpin` link has not heard from a peer yet.
+    pub tx_no_peer: u64,
+}
+
+#[derive(Default)]
+struct Counters {
+    rx_messages: AtomicU64,
+    rx_datagrams: AtomicU64,
+    rx_garbage_datagrams: AtomicU64,
+    rx_bad_signature: AtomicU64,
+    rx_parse_errors: AtomicU64,
+    rx_io_errors: AtomicU64,
+    tx_messages: AtomicU64,
+    tx_errors: AtomicU64,
+    tx_no_peer: AtomicU64,
+}
+
+fn bump(c: &AtomicU64) {
+    c.fetch_add(1, Ordering::Relaxed);
+}
+
+struct UdpRx {
+    buf: Vec<u8>,
+    queue: VecDeque<(MavHeader, MavMessage)>,
+}
+
+struct UdpLink {
+    socket: UdpSocket,
+    learn_peer: bool,
+    peer: Mutex<Option<SocketAddr>>,
+    rx: Mutex<UdpRx>,
+}
+
+enum Transport {
+    Udp(UdpLink),
+    Serial(Box<mavlink::Connection<MavMessage>>),
+}
+
+/// A MAVLink 2 link. All methods take `&self`: one thread may block in
+/// [`MavLink::recv_timeout`] while another sends.
+pub struct MavLink {
+    transport: Transport,
+    system_id: u8,
+    component_id: u8,
+    sequence: AtomicU8,
+    signing: Option<SigningData>,
+    allow_unsigned: bool,
+    counters: Counters,
+}
+
+fn io_err(context: impl Into<String>) -> impl FnOnce(io::Error) -> LinkError {
+    let context = context.into();
+    move |source| LinkError::Io { context, source }
+}
+
+fn is_timeout(e: &io::Error) -> bool {
+    matches!(
+        e.kind(),
+        io::ErrorKind::WouldBlock | io::ErrorKind::TimedOut | io::ErrorKind::Interrupted
+    )
+}
+
+impl MavLink {
+    /// Opens the link of `config`.
+    pub fn open(config: &LinkConfig) -> Result<Self, LinkError> {
+        let transport = match Endpoint::parse(&config.url)? {
+            Endpoint::UdpIn(addr) => {
+                let socket = UdpSocket::bind(addr).map_err(io_err(format!("binding {addr}")))?;
+                Self::udp(socket, None)
+            }
+            Endpoint::UdpOut(addr) => {
+                let local: SocketAddr = if addr.is_ipv4() {
+                    ([0, 0, 0, 0], 0).into()
+                } else {
+                    (std::net::Ipv6Addr::UNSPECIFIED, 0).into()
+                };
+                let socket = UdpSocket::bind(local).map_err(io_err("binding an ephemeral port"))?;
+                Self::udp(socket, Some(addr))
+            }
+            Endpoint::Serial { .. } => {
+                let mut conn = mavlink::connect::<MavMessage>(&config.url)
+                    .map_err(io_err(format!("opening {}", config.url)))?;
+                conn.set_protocol_version(MavlinkVersion::V2);
+                conn.set_allow_recv_any_version(true);
+                conn.setup_signing(config.signing.as_ref().map(SigningSettings::config));
+                Transport::Serial(Box::new(conn))
+            }
+        };
+        Ok(Self {
+            transport,
+            system_id: config.system_id,
+            component_id: config.component_id,
+            sequence: AtomicU8::new(0),
+            signing: config
+                .signing
+                .as_ref()
+                .map(|s| SigningData::from_config(s.config())),
+            allow_unsigned: config.signing.as_ref().is_none_or(|s| s.allow_unsigned),
+            counters: Counters::default(),
+        })
+    }
+
+    fn udp(socket: UdpSocket, peer: Option<SocketAddr>) -> Transport {
+        Transport::Udp(UdpLink {
+            socket,
+            learn_peer: peer.is_none(),
+            peer: Mutex::new(peer),
+            rx: Mutex::new(UdpRx {
+                buf: vec![0; MAX_DATAGRAM],
+                queue: VecDeque::new(),
+            }),
+        })
+    }
+
+    /// Our system id.
+    pub fn system_id(&self) -> u8 {
+        self.system_id
+    }
+
+    /// Our component id.
+    pub fn component_id(&self) -> u8 {
+        self.component_id
+    }
+
+    /// The bound local address of a UDP link (`None` for serial).
+    pub fn local_addr(&self) -> Option<SocketAddr> {
+        match &self.transport {
+            Transport::Udp(u) => u.socket.local_addr().ok(),
+            Transport::Serial(_) => None,
+        }
+    }
+
+    /// Where a UDP link sends to now (`None` before a `udpin` link heard a peer, and for serial).
+    pub fn peer_addr(&self) -> Option<SocketAddr> {
+        match &self.transport {
+            Transport::Udp(u) => *u.peer.lock().unwrap_or_else(|p| p.into_inner()),
+            Transport::Serial(_) => None,
+        }
+    }
+
+    /// A snapshot of the counters.
+    pub fn stats(&self) -> LinkStats {
+        let c = &self.counters;
+        let g = |a: &AtomicU64| a.load(Ordering::Relaxed);
+        LinkStats {
+            rx_messages: g(&c.rx_messages),
+            rx_datagrams: g(&c.rx_datagrams),
+            rx_garbage_datagrams: g(&c.rx_garbage_datagrams),
+            rx_bad_signature: g(&c.rx_bad_signature),
+            rx_parse_errors: g(&c.rx_parse_errors),
+            rx_io_errors: g(&c.rx_io_errors),
+            tx_messages: g(&c.tx_messages),
+            tx_errors: g(&c.tx_errors),
+            tx_no_peer: g(&c.tx_no_peer),
+        }
+    }
+
+    /// Sends `msg` with our system and component id. Returns the bytes written,
+    /// 0 when a `udpin` link has no peer yet (counted, not an error).
+    pub fn send(&self, msg: &MavMessage) -> Result<usize, LinkError> {
+        self.send_as(self.component_id, msg)
+    }
+
+    /// Like [`MavLink::send`] with another component id of our system.
+    pub fn send_as(&self, component_id: u8, msg: &MavMessage) -> Result<usize, LinkError> {
+        let header = MavHeader {
+            system_id: u32::from(self.system_id),
+            component_id,
+            sequence: self.sequence.fetch_add(1, Ordering::Relaxed),
+        };
+        let result = match &self.transport {
+            Transport::Udp(u) => {
+                let Some(peer) = *u.peer.lock().unwrap_or_else(|p| p.into_inner()) else {
+                    bump(&self.counters.tx_no_peer);
+                    return Ok(0);
+                };
+                let mut frame = Vec::with_capacity(300);
+                mavlink::write_versioned_msg_signed(
+                    &mut frame,
+                    MavlinkVersion::V2,
+                    header,
+                    msg,
+                    self.signing.as_ref(),
+                )
+                .map_err(|e| LinkError::Encode(e.to_string()))
+                .and_then(|_| {
+                    u.socket
+                        .send_to(&frame, peer)
+                        .map_err(io_err(format!("sending to {peer}")))
+                })
+            }
+            Transport::Serial(conn) => conn.send(&header, msg).map_err(|e| match e {
+                mavlink::error::MessageWriteError::Io(source) => LinkError::Io {
+                    context: "writing to the serial port".into(),
+                    source,
+                },
+                other => LinkError::Encode(other.to_string()),
+            }),
+        };
+        match &result {
+            Ok(_) => bump(&self.counters.tx_messages),
+            Err(_) => bump(&self.counters.tx_errors),
+        }
+        result
+    }
+
+    /// The next message if one is already there; never blocks (beyond the
+    /// serial driver's 1 ms read timeout).
+    pub fn try_recv(&self) -> Result<Option<(MavHeader, MavMessage)>, LinkError> {
+        self.recv_timeout(Duration::ZERO)
+    }
+
+    /// Waits up to `timeout` for the next valid message. `Ok(None)` on timeout.
+    /// Garbage, bad signatures and undecodable frames are counted and skipped.
+    /// An `Err` is a socket or device error; the link stays usable.
+    pub fn recv_timeout(
+        &self,
+        timeout: Duration,
+    ) -> Result<Option<(MavHeader, MavMessage)>, LinkError> {
+        let deadline = Instant::now() + timeout;
+        match &self.transport {
+            Transport::Udp(u) => self.recv_udp(u, deadline),
+            Transport::Serial(conn) => self.recv_serial(conn, deadline),
+        }
+    }
+
+    fn recv_udp(
+        &self,
+        u: &UdpLink,
+        deadline: Instant,
+    ) -> Result<Option<(MavHeader, MavMessage)>, LinkError> {
+        let mut rx = u.rx.lock().unwrap_or_else(|p| p.into_inner());
+        // After the deadline keep draining datagrams already queued (garbage
+        // must not hide a valid frame behind it), but boundedly, so that a
+        // flood cannot hold the caller.
+        let mut after_deadline = 0;
+        loop {
+            if let Some(m) = rx.queue.pop_front() {
+                return Ok(Some(m));
+            }
+            let remaining = deadline.saturating_duration_since(Instant::now());
+            // A zero read timeout means "block forever" to the OS: use the smallest non-zero one.
+            let wait = remaining.max(Duration::from_micros(1));
+            u.socket
+                .set_read_timeout(Some(wait))
+                .map_err(io_err("setting the read timeout"))?;
+            let UdpRx { buf, queue } = &mut *rx;
+            match u.socket.recv_from(buf) {
+                Ok((n, from)) => {
+                    bump(&self.counters.rx_datagrams);
+                    let accepted = self.decode_datagram(&buf[..n], queue);
+                    if accepted == 0 {
+                        bump(&self.counters.rx_garbage_datagrams);
+                    } else if u.learn_peer {
+                        *u.peer.lock().unwrap_or_else(|p| p.into_inner()) = Some(from);
+                    }
+                }
+                Err(e) if is_timeout(&e) => {
+                    if Instant::now() >= deadline {
+                        return Ok(rx.queue.pop_front());
+                    }
+                }
+                Err(e)
+                    if matches!(
+                        e.kind(),
+                        io::ErrorKind::ConnectionRefused | io::ErrorKind::ConnectionReset
+                    ) =>
+                {
+                    // An ICMP error for an earlier send; nothing to read.
+                    bump(&self.counters.rx_io_errors);
+                }
+                Err(e) => {
+                    bump(&self.counters.rx_io_errors);
+                    return Err(LinkError::Io {
+                        context: "receiving".into(),
+                        source: e,
+                    });
+                }
+            }
+            if rx.queue.is_empty() && Instant::now() >= deadline {
+                after_deadline += 1;
+                if after_deadline > MAX_DRAIN_AFTER_DEADLINE {
+                    return Ok(None);
+                }
+            }
+        }
+    }
+
+    /// Decodes every frame of one datagram into `queue`; returns how many were accepted.
+    fn decode_datagram(
+        &self,
+        datagram: &[u8],
+        queue: &mut VecDeque<(MavHeader, MavMessage)>,
+    ) -> usize {
+        let mut reader = MavlinkReader::new(datagram);
+        let mut accepted = 0;
+        // Each raw read consumes at least one frame; a datagram holds at most len/12 frames.
+        for _ in 0..=datagram.len() / 12 {
+            let raw = match reader.read_any_raw_message::<MavMessage>() {
+                Ok(raw) => raw,
+                Err(MessageReadError::Io(_)) => break,
+                Err(MessageReadError::Parse(_)) => {
+                    bump(&self.counters.rx_parse_errors);
+                    continue;
+                }
+            };
+            if !self.signature_ok(&raw) {
+                bump(&self.counters.rx_bad_signature);
+                continue;
+            }
+            match MavMessage::parse(raw.version(), raw.message_id(), raw.payload()) {
+                Ok(msg) => {
+                    let header = MavHeader {
+                        system_id: raw.system_id(),
+                        component_id: raw.component_id(),
+                        sequence: raw.sequence(),
+                    };
+                    bump(&self.counters.rx_messages);
+                    queue.push_back((header, msg));
+                    accepted += 1;
+                }
+                Err(_) => bump(&self.counters.rx_parse_errors),
+            }
+        }
+        accepted
+    }
+
+    fn signature_ok(&self, raw: &MAVLinkMessageRaw) -> bool {
+        let Some(signing) = &self.signing else {
+            return true;
+        };
+        match raw {
+            MAVLinkMessageRaw::V1(_) => self.allow_unsigned,
+            MAVLinkMessageRaw::V2(m) => signing.verify_signature(m),
+        }
+    }
+
+    fn recv_serial(
+        &self,
+        conn: &mavlink::Connection<MavMessage>,
+        deadline: Instant,
+    ) -> Result<Option<(MavHeader, MavMessage)>, LinkError> {
+        loop {
+            match conn.try_recv() {
+                Ok(m) => {
+                    bump(&self.counters.rx_messages);
+                    return Ok(Some(m));
+                }
+                Err(MessageReadError::Parse(_)) => bump(&self.counters.rx_parse_errors),
+                Err(MessageReadError::Io(e)) if is_timeout(&e) => {}
+                Err(MessageReadError::Io(e)) => {
+                    bump(&self.counters.rx_io_errors);
+                    return Err(LinkError::Io {
+                        context: "reading the serial port".into(),
+                        source: e,
+                    });
+                }
+            }
+            if Instant::now() >= deadline {
+                return Ok(None);
+            }
+        }
+    }
+}

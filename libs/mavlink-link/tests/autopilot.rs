@@ -1,0 +1,97 @@
+//! The threaded emulated autopilot over loopback UDP, on a clock the test owns.
+
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use uam_mavlink_link::mavlink::dialects::common::MavResult;
+use uam_mavlink_link::messages::{arm_disarm, set_mode, velocity_setpoint};
+use uam_mavlink_link::telemetry::{Telemetry, parse_telemetry};
+use uam_mavlink_link::{
+    Clock, EmulatedAutopilot, EmulatorConfig, LinkConfig, ManualClock, MavLink, PlantState,
+    Px4Mode, Target, VelocitySetpoint,
+};
+
+const MS: u64 = 1_000_000;
+
+fn wait_for(mut ok: impl FnMut() -> bool) -> bool {
+    let deadline = Instant::now() + Duration::from_secs(3);
+    while Instant::now() < deadline {
+        if ok() {
+            return true;
+        }
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    false
+}
+
+fn ack_of(link: &MavLink) -> Option<MavResult> {
+    let deadline = Instant::now() + Duration::from_secs(2);
+    while Instant::now() < deadline {
+        if let Ok(Some((_, m))) = link.recv_timeout(Duration::from_millis(20))
+            && let Some(Telemetry::CommandAck(a)) = parse_telemetry(&m)
+        {
+            return Some(a.result);
+        }
+    }
+    None
+}
+
+#[test]
+fn serves_commands_setpoints_and_telemetry_on_the_owners_clock() {
+    let clock = Arc::new(ManualClock::new(0));
+    let ap = EmulatedAutopilot::spawn(
+        &LinkConfig::new("udpin:127.0.0.1:0", 1, 1),
+        EmulatorConfig::default(),
+        clock.clone(),
+    )
+    .unwrap();
+    let handle = ap.handle();
+    handle.set_plant(PlantState {
+        position_enu_m: [0.0, 0.0, 2.0],
+        ..PlantState::default()
+    });
+    let port = ap.local_addr().unwrap().port();
+    let gcs = MavLink::open(&LinkConfig::new(format!("udpout:127.0.0.1:{port}"), 1, 191)).unwrap();
+    let sp = VelocitySetpoint {
+        velocity_enu_mps: [0.0, 0.0, 0.5],
+        yaw_rate_radps: 0.0,
+    };
+    for i in 0..10 {
+        clock.set_ns(i * 100 * MS);
+        gcs.send(&velocity_setpoint(0, Target::default(), &sp))
+            .unwrap();
+        assert!(wait_for(|| handle.status().stats.setpoints == i + 1));
+    }
+    gcs.send(&set_mode(Target::default(), Px4Mode::Offboard))
+        .unwrap();
+    assert_eq!(ack_of(&gcs), Some(MavResult::MAV_RESULT_ACCEPTED));
+    gcs.send(&arm_disarm(Target::default(), true)).unwrap();
+    assert_eq!(ack_of(&gcs), Some(MavResult::MAV_RESULT_ACCEPTED));
+    let cmd = handle.command();
+    assert!(cmd.armed && cmd.mode == Px4Mode::Offboard);
+    assert!((cmd.setpoint.velocity_enu_mps[2] - 0.5).abs() < 1e-6);
+
+    // Telemetry flows and reports the plant in ENU (2 m up).
+    let mut up = None;
+    let deadline = Instant::now() + Duration::from_secs(2);
+    while up.is_none() && Instant::now() < deadline {
+        clock.advance_ns(MS);
+        if let Ok(Some((_, m))) = gcs.recv_timeout(Duration::from_millis(5))
+            && let Some(Telemetry::LocalPosition(p)) = parse_telemetry(&m)
+        {
+            up = Some(p.position_enu_m[2]);
+        }
+    }
+    assert!((up.expect("LOCAL_POSITION_NED") - 2.0).abs() < 1e-6);
+
+    // Real time passes but the clock stands still: no offboard loss.
+    let frozen = clock.now_ns();
+    std::thread::sleep(Duration::from_millis(1_200));
+    assert_eq!(handle.command().mode, Px4Mode::Offboard);
+    // The owner's clock passes COM_OF_LOSS_T: hold, zero velocity.
+    clock.set_ns(frozen.max(900 * MS) + 1_100 * MS);
+    assert!(wait_for(|| handle.command().mode == Px4Mode::AutoLoiter));
+    assert_eq!(handle.command().setpoint, VelocitySetpoint::ZERO);
+    assert!(handle.status().link.rx_messages >= 12);
+    ap.stop();
+}

@@ -1,0 +1,226 @@
+//! The PX4-like state machine, driven with explicit times (no sockets).
+
+use uam_mavlink_link::mavlink::dialects::common::{MavCmd, MavResult};
+use uam_mavlink_link::messages::{
+    arm_disarm, message_id, set_message_interval, set_mode, velocity_setpoint,
+};
+use uam_mavlink_link::telemetry::{Telemetry, parse_telemetry};
+use uam_mavlink_link::{
+    EmulatorConfig, MavHeader, MavMessage, PlantState, Px4Emulator, Px4Mode, Target,
+    VelocitySetpoint,
+};
+
+const MS: u64 = 1_000_000;
+const GCS: MavHeader = MavHeader {
+    system_id: 1,
+    component_id: 191,
+    sequence: 0,
+};
+
+fn ack(replies: &[MavMessage]) -> (MavCmd, MavResult) {
+    match replies {
+        [MavMessage::COMMAND_ACK(a)] => (a.command, a.result),
+        other => panic!("expected one ack, got {other:?}"),
+    }
+}
+
+fn sp(vx: f64) -> MavMessage {
+    velocity_setpoint(
+        0,
+        Target::default(),
+        &VelocitySetpoint {
+            velocity_enu_mps: [vx, -0.5, 0.25],
+            yaw_rate_radps: 0.1,
+        },
+    )
+}
+
+/// Feeds setpoints every `period` ms from `from` to `to` ms.
+fn stream(ap: &mut Px4Emulator, from: u64, to: u64, period: u64) {
+    let mut t = from;
+    while t <= to {
+        assert!(ap.handle(t * MS, &GCS, &sp(1.0)).is_empty());
+        t += period;
+    }
+}
+
+#[test]
+fn offboard_is_refused_without_setpoints_and_at_two_hertz() {
+    let mut ap = Px4Emulator::new(EmulatorConfig::default());
+    let offboard = set_mode(Target::default(), Px4Mode::Offboard);
+    assert_eq!(
+        ack(&ap.handle(0, &GCS, &offboard)),
+        (
+            MavCmd::MAV_CMD_DO_SET_MODE,
+            MavResult::MAV_RESULT_TEMPORARILY_REJECTED
+        )
+    );
+    // Exactly 2 Hz (two setpoints in the last second) is not "more than 2 Hz".
+    stream(&mut ap, 100, 600, 500);
+    assert_eq!(
+        ack(&ap.handle(1_000 * MS, &GCS, &offboard)).1,
+        MavResult::MAV_RESULT_TEMPORARILY_REJECTED
+    );
+    assert_eq!(ap.mode(), Px4Mode::AutoLoiter);
+    // A burst that is over a second old does not count either.
+    stream(&mut ap, 2_000, 2_300, 50);
+    assert_eq!(
+        ack(&ap.handle(3_400 * MS, &GCS, &offboard)).1,
+        MavResult::MAV_RESULT_TEMPORARILY_REJECTED
+    );
+    assert_eq!(ap.stats().offboard_refusals, 3);
+}
+
+#[test]
+fn offboard_accepted_when_streaming_then_arm_moves_plant_then_loss_holds() {
+    let mut ap = Px4Emulator::new(EmulatorConfig::default());
+    stream(&mut ap, 0, 1_000, 100);
+    assert!(ap.setpoint_rate_hz(1_000 * MS) > 2.0);
+    let r = ap.handle(
+        1_000 * MS,
+        &GCS,
+        &set_mode(Target::default(), Px4Mode::Offboard),
+    );
+    assert_eq!(ack(&r).1, MavResult::MAV_RESULT_ACCEPTED);
+    assert_eq!(ap.mode(), Px4Mode::Offboard);
+    // Disarmed: zero velocity even in OFFBOARD.
+    assert_eq!(ap.command().setpoint, VelocitySetpoint::ZERO);
+    let r = ap.handle(1_010 * MS, &GCS, &arm_disarm(Target::default(), true));
+    assert_eq!(
+        ack(&r),
+        (
+            MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+            MavResult::MAV_RESULT_ACCEPTED
+        )
+    );
+    let cmd = ap.command();
+    assert!(cmd.armed);
+    let v = cmd.setpoint.velocity_enu_mps;
+    assert!((v[0] - 1.0).abs() < 1e-6 && (v[1] + 0.5).abs() < 1e-6 && (v[2] - 0.25).abs() < 1e-6);
+    assert!((cmd.setpoint.yaw_rate_radps - 0.1).abs() < 1e-6);
+    // Last setpoint at 1000 ms: still OFFBOARD at 2000 ms, hold after 2000 ms.
+    ap.tick(2_000 * MS, &PlantState::default());
+    assert_eq!(ap.mode(), Px4Mode::Offboard);
+    ap.tick(2_001 * MS, &PlantState::default());
+    assert_eq!(ap.mode(), Px4Mode::AutoLoiter);
+    assert_eq!(ap.command().setpoint, VelocitySetpoint::ZERO);
+    assert!(ap.command().armed);
+    assert_eq!(ap.stats().offboard_losses, 1);
+}
+
+#[test]
+fn heartbeat_at_one_hertz_reports_mode_and_armed() {
+    let mut ap = Px4Emulator::new(EmulatorConfig {
+        local_position_rate_hz: 0.0,
+        attitude_rate_hz: 0.0,
+        ..EmulatorConfig::default()
+    });
+    let mut beats = Vec::new();
+    for t in (0..=3_000).step_by(10) {
+        for m in ap.tick(t * MS, &PlantState::default()) {
+            if let Some(Telemetry::Heartbeat(h)) = parse_telemetry(&m) {
+                beats.push((t, h.mode, h.armed));
+            }
+        }
+        if t == 1_500 {
+            ap.handle(t * MS, &GCS, &arm_disarm(Target::default(), true));
+        }
+    }
+    assert_eq!(
+        beats,
+        vec![
+            (0, Px4Mode::AutoLoiter, false),
+            (1_000, Px4Mode::AutoLoiter, false),
+            (2_000, Px4Mode::AutoLoiter, true),
+            (3_000, Px4Mode::AutoLoiter, true),
+        ]
+    );
+}
+
+fn count(ap: &mut Px4Emulator, id: u32, from_ms: u64, to_ms: u64) -> usize {
+    let mut n = 0;
+    for t in from_ms..to_ms {
+        n += ap
+            .tick(t * MS, &PlantState::default())
+            .iter()
+            .filter(|m| uam_mavlink_link::mavlink::Message::message_id(*m) == id)
+            .count();
+    }
+    n
+}
+
+#[test]
+fn streams_follow_set_message_interval() {
+    let mut ap = Px4Emulator::new(EmulatorConfig::default());
+    assert_eq!(count(&mut ap, message_id::LOCAL_POSITION_NED, 0, 1_000), 50);
+    assert_eq!(
+        count(&mut ap, message_id::ATTITUDE_QUATERNION, 1_000, 2_000),
+        0
+    );
+    let t = Target::default();
+    let r = ap.handle(
+        2_000 * MS,
+        &GCS,
+        &set_message_interval(t, message_id::ATTITUDE, 10_000),
+    );
+    assert_eq!(
+        ack(&r),
+        (
+            MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL,
+            MavResult::MAV_RESULT_ACCEPTED
+        )
+    );
+    ap.handle(
+        2_000 * MS,
+        &GCS,
+        &set_message_interval(t, message_id::ATTITUDE_QUATERNION, 40_000),
+    );
+    ap.handle(
+        2_000 * MS,
+        &GCS,
+        &set_message_interval(t, message_id::LOCAL_POSITION_NED, -1),
+    );
+    assert_eq!(ap.stream_period_ns(message_id::ATTITUDE), Some(10 * MS));
+    let mut ap2 = ap.clone();
+    assert_eq!(count(&mut ap, message_id::ATTITUDE, 2_000, 3_000), 100);
+    assert_eq!(
+        count(&mut ap2, message_id::ATTITUDE_QUATERNION, 2_000, 3_000),
+        25
+    );
+    assert_eq!(
+        count(&mut ap2, message_id::LOCAL_POSITION_NED, 3_000, 4_000),
+        0
+    );
+    let r = ap.handle(0, &GCS, &set_message_interval(t, 12_345, 1_000));
+    assert_eq!(ack(&r).1, MavResult::MAV_RESULT_UNSUPPORTED);
+}
+
+#[test]
+fn commands_for_other_systems_and_bad_setpoints_are_ignored() {
+    let mut ap = Px4Emulator::new(EmulatorConfig::default());
+    let other = Target {
+        system: 7,
+        component: 1,
+    };
+    assert!(ap.handle(0, &GCS, &arm_disarm(other, true)).is_empty());
+    assert!(!ap.armed());
+    let mut bad = sp(f64::NAN);
+    assert!(ap.handle(0, &GCS, &bad).is_empty());
+    if let MavMessage::SET_POSITION_TARGET_LOCAL_NED(d) = &mut bad {
+        d.vx = 1.0;
+        d.target_system = 7;
+    }
+    assert!(ap.handle(0, &GCS, &bad).is_empty());
+    assert_eq!(ap.stats().setpoints, 0);
+    assert_eq!(ap.stats().setpoints_ignored, 2);
+    // Unknown modes are denied, known ones accepted.
+    let r = ap.handle(
+        0,
+        &GCS,
+        &set_mode(Target::default(), Px4Mode::Other { main: 9, sub: 9 }),
+    );
+    assert_eq!(ack(&r).1, MavResult::MAV_RESULT_DENIED);
+    let r = ap.handle(0, &GCS, &set_mode(Target::default(), Px4Mode::Position));
+    assert_eq!(ack(&r).1, MavResult::MAV_RESULT_ACCEPTED);
+    assert_eq!(ap.mode(), Px4Mode::Position);
+}
