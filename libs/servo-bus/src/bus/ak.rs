@@ -1,0 +1,288 @@
+//! CubeMars AK-series motors in MIT mode on any [`CanTransport`].
+//!
+//! Position mode: each cycle sends one MIT command per motor (p = goal,
+//! v = 0 or a feed-forward rate, the configured kp and kd, t = 0) and
+//! collects the replies on the master id. A motor's reply to its command is
+//! its measurement, so [`ServoBus::read_states`] returns the replies of the
+//! last [`ServoBus::write_goals`]; called twice without a write in between it
+//! sends the last goals again (or, before any goal, a zero-gain command,
+//! which moves nothing).
+
+use std::time::Instant;
+
+use super::{
+    BusStats, JointMapping, JointReading, RetryPolicy, ServoBus, account_cycle, check_goals,
+    default_joints, due_joints, validate_joints,
+};
+use crate::ak::{DEFAULT_MASTER_ID, MitCommand, MitRanges, MitReplyRaw, MitSpecial};
+use crate::can::CanFrame;
+use crate::error::{Error, Result};
+use crate::transport::CanTransport;
+
+/// Configuration of an AK bus.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AkBusConfig {
+    /// Joints in order; `servo_id` is the motor's CAN id (default 1..=4).
+    pub joints: Vec<JointMapping>,
+    /// The motor model's field ranges (default AK80-9).
+    pub ranges: MitRanges,
+    /// Position gain sent with every goal (default 20).
+    pub kp: f64,
+    /// Velocity gain sent with every goal (default 1).
+    pub kd: f64,
+    /// CAN id the motors reply on (default 0).
+    pub master_id: u16,
+    /// Timeouts, retries and silence detection.
+    pub policy: RetryPolicy,
+}
+
+impl Default for AkBusConfig {
+    fn default() -> Self {
+        Self {
+            joints: default_joints(4),
+            ranges: MitRanges::AK80_9,
+            kp: 20.0,
+            kd: 1.0,
+            master_id: DEFAULT_MASTER_ID,
+            policy: RetryPolicy::default(),
+        }
+    }
+}
+
+/// An AK MIT-mode bus client.
+#[derive(Debug)]
+pub struct AkBus<T: CanTransport> {
+    transport: T,
+    cfg: AkBusConfig,
+    stats: BusStats,
+    last: Vec<JointReading>,
+    fresh: Option<Vec<bool>>,
+    last_goals: Option<Vec<f64>>,
+}
+
+impl<T: CanTransport> AkBus<T> {
+    /// Creates the client (validates the configuration).
+    pub fn new(transport: T, cfg: AkBusConfig) -> Result<Self> {
+        validate_joints(&cfg.joints)?;
+        cfg.policy.validate()?;
+        cfg.ranges.validate()?;
+        if !(cfg.kp.is_finite() && cfg.kd.is_finite()) || cfg.master_id > 0x7FF {
+            return Err(Error::Config(
+                "kp/kd must be finite, master id 11-bit".into(),
+            ));
+        }
+        if cfg
+            .joints
+            .iter()
+            .any(|j| u16::from(j.servo_id) == cfg.master_id)
+        {
+            return Err(Error::Config("a motor id equals the master id".into()));
+        }
+        Ok(Self {
+            transport,
+            stats: BusStats::for_joints(&cfg.joints),
+            last: vec![JointReading::default(); cfg.joints.len()],
+            cfg,
+            fresh: None,
+            last_goals: None,
+        })
+    }
+
+    /// The configuration in use.
+    pub fn config(&self) -> &AkBusConfig {
+        &self.cfg
+    }
+
+    /// The transport.
+    pub fn transport(&self) -> &T {
+        &self.transport
+    }
+
+    /// Sends goals with feed-forward joint rates (rad/s); otherwise as
+    /// [`ServoBus::write_goals`].
+    pub fn write_commands(&mut self, goals_rad: &[f64], rates_radps: &[f64]) -> Result<()> {
+        let n = self.cfg.joints.len();
+        check_goals(goals_rad, n)?;
+        check_goals(rates_radps, n)?;
+        let mut frames = Vec::with_capacity(n);
+        for ((j, &q), &qd) in self.cfg.joints.iter().zip(goals_rad).zip(rates_radps) {
+            let cmd = MitCommand {
+                p_rad: j.joint_to_servo(q),
+                v_radps: j.joint_to_servo_rate(qd),
+                kp: self.cfg.kp,
+                kd: self.cfg.kd,
+                t_nm: 0.0,
+            };
+            frames.push(CanFrame::standard(
+                u16::from(j.servo_id),
+                &cmd.encode(&self.cfg.ranges)?,
+            )?);
+        }
+        self.last_goals = Some(goals_rad.to_vec());
+        self.cycle(&frames)
+    }
+
+    /// One exchange: send each due motor its frame, collect replies, retry
+    /// the missing ones, account the cycle.
+    fn cycle(&mut self, frames: &[CanFrame]) -> Result<()> {
+        self.stats.cycles += 1;
+        let policy = self.cfg.policy;
+        let asked = due_joints(&self.stats, &policy, self.stats.cycles);
+        let answered = self.exchange(frames, &asked)?;
+        account_cycle(&mut self.stats, &policy, &asked, &answered);
+        self.fresh = Some(answered);
+        Ok(())
+    }
+
+    fn exchange(&mut self, frames: &[CanFrame], asked: &[bool]) -> Result<Vec<bool>> {
+        let mut answered = vec![false; asked.len()];
+        let mut pending: Vec<usize> = (0..asked.len()).filter(|&i| asked[i]).collect();
+        for attempt in 0..=self.cfg.policy.retries {
+            if pending.is_empty() {
+                break;
+            }
+            if attempt > 0 {
+                self.stats.retries += 1;
+            }
+            self.transport.discard_input()?;
+            for &i in &pending {
+                self.transport.send(&frames[i])?;
+            }
+            let deadline = Instant::now() + self.cfg.policy.reply_timeout;
+            while pending.iter().any(|&i| !answered[i]) {
+                let left = deadline.saturating_duration_since(Instant::now());
+                if left.is_zero() {
+                    break;
+                }
+                let Some(f) = self.transport.recv(left)? else {
+                    break;
+                };
+                if let Some(i) = self.accept(&f) {
+                    answered[i] = true;
+                }
+            }
+            pending.retain(|&i| !answered[i] && !self.stats.servos[i].silent);
+        }
+        Ok(answered)
+    }
+
+    /// Parses a reply; the joint index when it is one of ours.
+    fn accept(&mut self, f: &CanFrame) -> Option<usize> {
+        if f.is_extended() || f.is_remote() || f.id() != u32::from(self.cfg.master_id) {
+            self.stats.stray += 1;
+            return None;
+        }
+        let Ok(raw) = MitReplyRaw::unpack(f.data()) else {
+            self.stats.malformed += 1;
+            return None;
+        };
+        let Some(i) = self
+            .cfg
+            .joints
+            .iter()
+            .position(|j| j.servo_id == raw.motor_id)
+        else {
+            self.stats.stray += 1;
+            return None;
+        };
+        let r = raw.to_reply(&self.cfg.ranges);
+        let j = self.cfg.joints[i];
+        self.last[i] = JointReading {
+            position_rad: j.servo_to_joint(r.position_rad),
+            velocity_radps: j.servo_to_joint_rate(r.velocity_radps),
+            ok: true,
+        };
+        self.stats.servos[i].hardware_alert = raw.error.is_some_and(|e| e != 0);
+        Some(i)
+    }
+
+    fn special_frames(&self, s: MitSpecial) -> Result<Vec<CanFrame>> {
+        self.cfg
+            .joints
+            .iter()
+            .map(|j| CanFrame::standard(u16::from(j.servo_id), &s.encode()))
+            .collect()
+    }
+}
+
+impl<T: CanTransport> ServoBus for AkBus<T> {
+    fn joint_count(&self) -> usize {
+        self.cfg.joints.len()
+    }
+
+    fn start(&mut self) -> Result<()> {
+        let frames = self.special_frames(MitSpecial::Enter)?;
+        let all = vec![true; frames.len()];
+        let answered = self.exchange(&frames, &all)?;
+        for (s, &ok) in self.stats.servos.iter_mut().zip(&answered) {
+            s.silent = !ok;
+            s.consecutive_misses = if ok { 0 } else { self.cfg.policy.silent_after };
+        }
+        self.fresh = Some(answered.clone());
+        if answered.iter().any(|&a| a) {
+            Ok(())
+        } else {
+            Err(Error::NoServo(
+                self.cfg
+                    .joints
+                    .iter()
+                    .map(|j| u32::from(j.servo_id))
+                    .collect(),
+            ))
+        }
+    }
+
+    fn write_goals(&mut self, goals_rad: &[f64]) -> Result<()> {
+        let zeros = vec![0.0; self.cfg.joints.len()];
+        self.write_commands(goals_rad, &zeros)
+    }
+
+    fn read_states(&mut self) -> Result<Vec<JointReading>> {
+        if self.fresh.is_none() {
+            match self.last_goals.clone() {
+                Some(goals) => self.write_goals(&goals)?,
+                None => {
+                    // Zero gains and zero torque: a measurement that moves nothing.
+                    let mut frames = Vec::with_capacity(self.cfg.joints.len());
+                    for j in &self.cfg.joints {
+                        let c = MitCommand {
+                            p_rad: 0.0,
+                            v_radps: 0.0,
+                            kp: 0.0,
+                            kd: 0.0,
+                            t_nm: 0.0,
+                        };
+                        let data = c.encode(&self.cfg.ranges)?;
+                        frames.push(CanFrame::standard(u16::from(j.servo_id), &data)?);
+                    }
+                    self.cycle(&frames)?;
+                }
+            }
+        }
+        let answered = self.fresh.take().unwrap_or_default();
+        Ok(self
+            .last
+            .iter()
+            .enumerate()
+            .map(|(i, r)| JointReading {
+                ok: answered.get(i).copied().unwrap_or(false),
+                ..*r
+            })
+            .collect())
+    }
+
+    fn stop(&mut self) -> Result<()> {
+        for f in self.special_frames(MitSpecial::Exit)? {
+            self.transport.send(&f)?;
+        }
+        Ok(())
+    }
+
+    fn stats(&self) -> BusStats {
+        let mut s = self.stats.clone();
+        let c = self.transport.counters();
+        s.malformed += c.malformed;
+        s.adapter_errors += c.adapter_errors;
+        s
+    }
+}

@@ -1,0 +1,332 @@
+//! The servo bus abstraction the arm driver uses, with joint mapping and
+//! statistics shared by the Dynamixel and AK implementations.
+
+pub mod ak;
+pub mod dynamixel;
+
+pub use ak::{AkBus, AkBusConfig};
+pub use dynamixel::{DynamixelBus, DynamixelBusConfig};
+
+use std::time::Duration;
+
+use crate::error::{Error, Result};
+
+/// How one joint maps onto its servo:
+/// `servo_rad = offset_rad + direction · scale · joint_rad`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct JointMapping {
+    /// Servo id on the bus (Dynamixel id, or AK CAN id).
+    pub servo_id: u8,
+    /// Servo angle at joint angle 0, rad.
+    pub offset_rad: f64,
+    /// +1 or −1.
+    pub direction: f64,
+    /// Servo radians per joint radian (gear ratio), positive.
+    pub scale: f64,
+}
+
+impl JointMapping {
+    /// Identity mapping for `servo_id`.
+    pub fn new(servo_id: u8) -> Self {
+        Self {
+            servo_id,
+            offset_rad: 0.0,
+            direction: 1.0,
+            scale: 1.0,
+        }
+    }
+
+    /// Checks direction = ±1, a finite positive scale and a finite offset.
+    pub fn validate(&self) -> Result<()> {
+        if self.direction != 1.0 && self.direction != -1.0 {
+            return Err(Error::Config(format!(
+                "joint on servo {}: direction must be +1 or -1, got {}",
+                self.servo_id, self.direction
+            )));
+        }
+        if !(self.scale.is_finite() && self.scale > 0.0 && self.offset_rad.is_finite()) {
+            return Err(Error::Config(format!(
+                "joint on servo {}: scale must be finite and positive, offset finite",
+                self.servo_id
+            )));
+        }
+        Ok(())
+    }
+
+    /// Servo angle for a joint angle.
+    pub fn joint_to_servo(&self, joint_rad: f64) -> f64 {
+        self.offset_rad + self.direction * self.scale * joint_rad
+    }
+
+    /// Joint angle for a servo angle.
+    pub fn servo_to_joint(&self, servo_rad: f64) -> f64 {
+        (servo_rad - self.offset_rad) / (self.direction * self.scale)
+    }
+
+    /// Joint rate for a servo rate.
+    pub fn servo_to_joint_rate(&self, servo_radps: f64) -> f64 {
+        servo_radps / (self.direction * self.scale)
+    }
+
+    /// Servo rate for a joint rate.
+    pub fn joint_to_servo_rate(&self, joint_radps: f64) -> f64 {
+        self.direction * self.scale * joint_radps
+    }
+}
+
+/// Default joint mappings: identity on servo ids 1..=n.
+pub fn default_joints(n: u8) -> Vec<JointMapping> {
+    (1..=n).map(JointMapping::new).collect()
+}
+
+/// Validates a joint list: each mapping valid, ids unique, at least one joint.
+pub fn validate_joints(joints: &[JointMapping]) -> Result<()> {
+    if joints.is_empty() {
+        return Err(Error::Config("no joints configured".into()));
+    }
+    for (i, j) in joints.iter().enumerate() {
+        j.validate()?;
+        if joints[..i].iter().any(|k| k.servo_id == j.servo_id) {
+            return Err(Error::Config(format!("servo id {} used twice", j.servo_id)));
+        }
+    }
+    Ok(())
+}
+
+/// One joint's measurement from the last bus cycle, in joint coordinates.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct JointReading {
+    /// Joint angle, rad (the last good value when `ok` is false; 0 before any).
+    pub position_rad: f64,
+    /// Joint rate, rad/s (as for `position_rad`).
+    pub velocity_radps: f64,
+    /// True when the servo answered in this cycle.
+    pub ok: bool,
+}
+
+/// Per-servo health.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct ServoStats {
+    /// Servo id.
+    pub servo_id: u8,
+    /// Flagged after `silent_after` consecutive cycles without an answer;
+    /// cleared by the next answer. A silent servo is only probed every
+    /// `probe_every` cycles so it does not slow the others down.
+    pub silent: bool,
+    /// Good answers received.
+    pub replies: u64,
+    /// Cycles in which the servo did not answer.
+    pub misses: u64,
+    /// Current run of cycles without an answer.
+    pub consecutive_misses: u32,
+    /// The servo reports a hardware alert (Dynamixel error bit 7).
+    pub hardware_alert: bool,
+}
+
+/// Bus-wide counters.
+#[derive(Debug, Clone, PartialEq, Eq, Default)]
+pub struct BusStats {
+    /// Read cycles run.
+    pub cycles: u64,
+    /// Status packets reporting an instruction error.
+    pub status_errors: u64,
+    /// Packets dropped for a bad CRC (Dynamixel).
+    pub crc_errors: u64,
+    /// Structurally bad packets, lines or replies.
+    pub malformed: u64,
+    /// Servo answers that did not arrive in time (per servo, per cycle).
+    pub timeouts: u64,
+    /// Requests sent again within a cycle.
+    pub retries: u64,
+    /// Bytes skipped while resynchronising (Dynamixel).
+    pub garbage_bytes: u64,
+    /// Commands the CAN adapter rejected (SLCAN BEL).
+    pub adapter_errors: u64,
+    /// Answers from unexpected ids or for no pending request.
+    pub stray: u64,
+    /// Per servo, in joint order.
+    pub servos: Vec<ServoStats>,
+}
+
+impl BusStats {
+    fn for_joints(joints: &[JointMapping]) -> Self {
+        Self {
+            servos: joints
+                .iter()
+                .map(|j| ServoStats {
+                    servo_id: j.servo_id,
+                    ..ServoStats::default()
+                })
+                .collect(),
+            ..Self::default()
+        }
+    }
+
+    /// True when any servo is flagged silent.
+    pub fn any_silent(&self) -> bool {
+        self.servos.iter().any(|s| s.silent)
+    }
+}
+
+/// Retry and silence policy of a bus.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RetryPolicy {
+    /// How long to wait for the answers to one request.
+    pub reply_timeout: Duration,
+    /// How many times a request is repeated within a cycle for the servos
+    /// that did not answer correctly.
+    pub retries: u32,
+    /// Consecutive missed cycles before a servo is flagged silent.
+    pub silent_after: u32,
+    /// A silent servo is asked once every this many cycles.
+    pub probe_every: u32,
+}
+
+impl Default for RetryPolicy {
+    fn default() -> Self {
+        Self {
+            reply_timeout: Duration::from_millis(3),
+            retries: 1,
+            silent_after: 3,
+            probe_every: 10,
+        }
+    }
+}
+
+impl RetryPolicy {
+    fn validate(&self) -> Result<()> {
+        if self.reply_timeout.is_zero() || self.silent_after == 0 || self.probe_every == 0 {
+            return Err(Error::Config(
+                "reply_timeout, silent_after and probe_every must be positive".into(),
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// A servo bus as the arm driver sees it: goals out, measurements in, all
+/// in joint coordinates (the bus applies each joint's [`JointMapping`]).
+pub trait ServoBus: Send {
+    /// Number of joints on this bus.
+    fn joint_count(&self) -> usize;
+    /// Brings the servos up (Dynamixel: ping and torque enable; AK: enter
+    /// MIT mode). Servos that do not answer are flagged silent; it fails
+    /// only when none answers.
+    fn start(&mut self) -> Result<()>;
+    /// Sends goal positions (joint rad, one per joint). Non-finite values
+    /// or a wrong count are rejected before anything is sent.
+    fn write_goals(&mut self, goals_rad: &[f64]) -> Result<()>;
+    /// Measures every joint. Servos that do not answer come back with
+    /// `ok = false` and their last good values; the others are unaffected.
+    fn read_states(&mut self) -> Result<Vec<JointReading>>;
+    /// Releases the servos (torque off / exit MIT mode).
+    fn stop(&mut self) -> Result<()>;
+    /// Counters and per-servo health.
+    fn stats(&self) -> BusStats;
+}
+
+/// Checks a goal vector: right length, every value finite.
+pub(crate) fn check_goals(goals: &[f64], n: usize) -> Result<()> {
+    if goals.len() != n {
+        return Err(Error::Count {
+            expected: n,
+            got: goals.len(),
+        });
+    }
+    if goals.iter().any(|g| !g.is_finite()) {
+        return Err(Error::NonFinite("goal positions"));
+    }
+    Ok(())
+}
+
+/// Updates per-servo health after a cycle. `answered[i]` says whether joint
+/// `i` answered; `asked[i]` whether it was asked at all.
+pub(crate) fn account_cycle(
+    stats: &mut BusStats,
+    policy: &RetryPolicy,
+    asked: &[bool],
+    answered: &[bool],
+) {
+    for ((s, &a), &ok) in stats.servos.iter_mut().zip(asked).zip(answered) {
+        if !a {
+            continue;
+        }
+        if ok {
+            s.replies += 1;
+            s.consecutive_misses = 0;
+            s.silent = false;
+        } else {
+            s.misses += 1;
+            s.consecutive_misses = s.consecutive_misses.saturating_add(1);
+            stats.timeouts += 1;
+            if s.consecutive_misses >= policy.silent_after {
+                s.silent = true;
+            }
+        }
+    }
+}
+
+/// Which joints to ask this cycle: all that are not silent, plus the silent
+/// ones whose probe is due.
+pub(crate) fn due_joints(stats: &BusStats, policy: &RetryPolicy, cycle: u64) -> Vec<bool> {
+    let probe = cycle.is_multiple_of(u64::from(policy.probe_every));
+    stats.servos.iter().map(|s| !s.silent || probe).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn mapping_roundtrip_and_validation() {
+        let m = JointMapping {
+            servo_id: 2,
+            offset_rad: 0.3,
+            direction: -1.0,
+            scale: 2.0,
+        };
+        assert!(m.validate().is_ok());
+        assert!((m.joint_to_servo(0.5) - (0.3 - 1.0)).abs() < 1e-12);
+        assert!((m.servo_to_joint(m.joint_to_servo(0.77)) - 0.77).abs() < 1e-12);
+        assert!((m.servo_to_joint_rate(m.joint_to_servo_rate(-1.5)) + 1.5).abs() < 1e-12);
+        let bad = JointMapping {
+            direction: 0.5,
+            ..m
+        };
+        assert!(bad.validate().is_err());
+        let bad = JointMapping { scale: 0.0, ..m };
+        assert!(bad.validate().is_err());
+        assert!(validate_joints(&[m, m]).is_err());
+        assert!(validate_joints(&[]).is_err());
+        assert!(validate_joints(&default_joints(4)).is_ok());
+    }
+
+    #[test]
+    fn silence_is_flagged_and_cleared() {
+        let mut stats = BusStats::for_joints(&default_joints(2));
+        let p = RetryPolicy {
+            silent_after: 2,
+            ..RetryPolicy::default()
+        };
+        account_cycle(&mut stats, &p, &[true, true], &[true, false]);
+        assert!(!stats.servos[1].silent);
+        account_cycle(&mut stats, &p, &[true, true], &[true, false]);
+        assert!(stats.servos[1].silent && !stats.servos[0].silent);
+        assert_eq!(stats.timeouts, 2);
+        assert_eq!(due_joints(&stats, &p, 3), vec![true, false]);
+        assert_eq!(due_joints(&stats, &p, 10), vec![true, true]);
+        account_cycle(&mut stats, &p, &[true, true], &[true, true]);
+        assert!(!stats.servos[1].silent);
+        assert_eq!(stats.servos[0].replies, 3);
+    }
+
+    #[test]
+    fn goals_checked() {
+        assert!(check_goals(&[0.0, 1.0], 2).is_ok());
+        assert!(matches!(check_goals(&[0.0], 2), Err(Error::Count { .. })));
+        assert!(matches!(
+            check_goals(&[0.0, f64::INFINITY], 2),
+            Err(Error::NonFinite(_))
+        ));
+    }
+}

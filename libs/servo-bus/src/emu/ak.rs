@@ -1,0 +1,349 @@
+//! Emulated CubeMars AK motors in MIT mode behind an emulated SLCAN
+//! adapter on a pseudo-terminal.
+//!
+//! The adapter acknowledges `O`, `C`, `Sn` with `\r` and rejects with BEL
+//! what a Lawicel adapter rejects (open twice, bitrate while open, frames
+//! while closed, unknown lines); every accepted frame is acknowledged with
+//! `z\r`/`Z\r` and delivered to the motors. A motor answers every special
+//! frame, and commands while in motor mode, with a reply on the master id.
+//! Commands with kp > 0 move the [`ServoModel`] towards p; kp = 0 leaves
+//! the motor limp (no motion).
+
+use super::model::{EmuCounters, Faults, Noise, ServoModel};
+use super::pty::{Clock, Device, Runner};
+use crate::ak::{DEFAULT_MASTER_ID, MitRanges, MitReply, MitRequest, MitSpecial, decode_request};
+use crate::can::CanFrame;
+use crate::error::{Error, Result};
+use crate::slcan::{Bitrate, Decoder, Message};
+
+/// Configuration of the emulated motors.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AkEmuConfig {
+    /// Motor CAN ids (default 1..=4).
+    pub ids: Vec<u8>,
+    /// Initial motor angles, rad (default all 0).
+    pub initial_positions_rad: Vec<f64>,
+    /// Field ranges (default AK80-9).
+    pub ranges: MitRanges,
+    /// Reply id (default 0).
+    pub master_id: u16,
+    /// Response time constant, s (default 0.05).
+    pub tau_s: f64,
+    /// Velocity cap, rad/s (default 5.0).
+    pub max_velocity_radps: f64,
+    /// How time advances.
+    pub clock: Clock,
+}
+
+impl Default for AkEmuConfig {
+    fn default() -> Self {
+        Self {
+            ids: vec![1, 2, 3, 4],
+            initial_positions_rad: Vec::new(),
+            ranges: MitRanges::AK80_9,
+            master_id: DEFAULT_MASTER_ID,
+            tau_s: 0.05,
+            max_velocity_radps: 5.0,
+            clock: Clock::default(),
+        }
+    }
+}
+
+#[derive(Debug)]
+struct EmuMotor {
+    id: u8,
+    model: ServoModel,
+    motor_mode: bool,
+    torque_nm: f64,
+    faults: Faults,
+    answers: u64,
+}
+
+/// Shared state of the emulated adapter and motors.
+#[derive(Debug)]
+pub(crate) struct AkState {
+    motors: Vec<EmuMotor>,
+    ranges: MitRanges,
+    master_id: u16,
+    open: bool,
+    bitrate: Option<Bitrate>,
+    counters: EmuCounters,
+    noise: Noise,
+}
+
+impl AkState {
+    fn motor(&mut self, id: u8) -> Option<&mut EmuMotor> {
+        self.motors.iter_mut().find(|m| m.id == id)
+    }
+}
+
+struct AkDevice {
+    decoder: Decoder,
+}
+
+impl Device for AkDevice {
+    type State = AkState;
+
+    fn on_input(&mut self, bytes: &[u8], st: &mut AkState, out: &mut Vec<u8>) {
+        self.decoder.push(bytes);
+        while let Some(m) = self.decoder.next_message() {
+            let reply = match m {
+                Ok(Message::Open) if !st.open => {
+                    st.open = true;
+                    Message::Ack
+                }
+                Ok(Message::Close) if st.open => {
+                    st.open = false;
+                    Message::Ack
+                }
+                Ok(Message::Bitrate(b)) if !st.open => {
+                    st.bitrate = Some(b);
+                    Message::Ack
+                }
+                Ok(Message::Frame(f)) if st.open => {
+                    st.counters.requests += 1;
+                    Message::TxAck {
+                        extended: f.is_extended(),
+                    }
+                    .encode_into(out);
+                    deliver(st, &f, out);
+                    continue;
+                }
+                // Replies from elsewhere are ignored.
+                Ok(Message::Ack | Message::TxAck { .. } | Message::Error) => continue,
+                Ok(_) => Message::Error,
+                Err(_) => {
+                    st.counters.bad_input += 1;
+                    Message::Error
+                }
+            };
+            reply.encode_into(out);
+        }
+    }
+
+    fn advance(st: &mut AkState, dt: f64) {
+        for m in &mut st.motors {
+            m.model.step(dt);
+        }
+    }
+}
+
+fn deliver(st: &mut AkState, f: &CanFrame, out: &mut Vec<u8>) {
+    if f.is_extended() || f.is_remote() {
+        return;
+    }
+    let Ok(id) = u8::try_from(f.id()) else {
+        return;
+    };
+    let ranges = st.ranges;
+    let Ok(req) = decode_request(f.data()) else {
+        return;
+    };
+    let Some(m) = st.motor(id) else {
+        return;
+    };
+    if m.faults.silent {
+        return;
+    }
+    match req {
+        MitRequest::Special(MitSpecial::Enter) => m.motor_mode = true,
+        MitRequest::Special(MitSpecial::Exit) => {
+            m.motor_mode = false;
+            m.model.enabled = false;
+            m.torque_nm = 0.0;
+        }
+        MitRequest::Special(MitSpecial::Zero) => {
+            m.model.goal_rad -= m.model.position_rad;
+            m.model.position_rad = 0.0;
+        }
+        MitRequest::Command(raw) => {
+            if !m.motor_mode {
+                return;
+            }
+            let c = raw.to_command(&ranges);
+            m.model.goal_rad = c.p_rad;
+            m.model.enabled = c.kp > 0.0;
+            let t = c.kp * (c.p_rad - m.model.position_rad)
+                + c.kd * (c.v_radps - m.model.velocity_radps)
+                + c.t_nm;
+            m.torque_nm = t.clamp(ranges.t.min, ranges.t.max);
+        }
+    }
+    answer(st, id, out);
+}
+
+fn answer(st: &mut AkState, id: u8, out: &mut Vec<u8>) {
+    let (ranges, master) = (st.ranges, st.master_id);
+    let Some(m) = st.motors.iter_mut().find(|m| m.id == id) else {
+        return;
+    };
+    m.answers += 1;
+    let (n, f) = (m.answers, m.faults);
+    let reply = MitReply {
+        motor_id: id,
+        position_rad: m.model.position_rad,
+        velocity_radps: m.model.velocity_radps,
+        current: m.torque_nm,
+    }
+    .to_raw(&ranges);
+    if Faults::hits(f.garbage_every, n) {
+        for _ in 0..f.garbage_len {
+            // Printable noise, never CR or BEL, closed by a CR: a bad line.
+            out.push(b'!' + st.noise.next_byte() % 94);
+        }
+        out.push(b'\r');
+        st.counters.garbage_bursts += 1;
+    }
+    let Ok(frame) = CanFrame::standard(master, &reply.pack()) else {
+        return;
+    };
+    let start = out.len();
+    Message::Frame(frame).encode_into(out);
+    if Faults::hits(f.corrupt_every, n) {
+        // Replace the first data digit: the line no longer parses.
+        if let Some(c) = out.get_mut(start + 5) {
+            *c = b'X';
+        }
+        st.counters.corrupted += 1;
+    }
+    st.counters.replies += 1;
+}
+
+/// Running emulated AK motors behind an SLCAN adapter. Dropping it stops the thread.
+#[derive(Debug)]
+pub struct EmulatedAkMotors {
+    runner: Runner<AkState>,
+    ids: Vec<u8>,
+}
+
+impl EmulatedAkMotors {
+    /// Opens a pty and starts serving it on a background thread.
+    pub fn spawn(cfg: AkEmuConfig) -> Result<Self> {
+        cfg.ranges.validate()?;
+        if cfg.ids.is_empty() || cfg.ids.iter().any(|&i| u16::from(i) == cfg.master_id) {
+            return Err(Error::Config(
+                "motor ids must be non-empty and differ from the master id".into(),
+            ));
+        }
+        let motors = cfg
+            .ids
+            .iter()
+            .enumerate()
+            .map(|(k, &id)| EmuMotor {
+                id,
+                model: ServoModel::new(
+                    cfg.initial_positions_rad.get(k).copied().unwrap_or(0.0),
+                    cfg.tau_s,
+                    cfg.max_velocity_radps,
+                ),
+                motor_mode: false,
+                torque_nm: 0.0,
+                faults: Faults::none(),
+                answers: 0,
+            })
+            .collect();
+        let state = AkState {
+            motors,
+            ranges: cfg.ranges,
+            master_id: cfg.master_id,
+            open: false,
+            bitrate: None,
+            counters: EmuCounters::default(),
+            noise: Noise::new(0xD1B5_4A32_D192_ED03),
+        };
+        let device = AkDevice {
+            decoder: Decoder::new(),
+        };
+        Ok(Self {
+            runner: Runner::spawn(device, state, cfg.clock)?,
+            ids: cfg.ids,
+        })
+    }
+
+    /// The pty slave path to open as the SLCAN adapter's serial device.
+    pub fn device_path(&self) -> &str {
+        &self.runner.path
+    }
+
+    /// Motor ids in configuration order.
+    pub fn ids(&self) -> &[u8] {
+        &self.ids
+    }
+
+    /// True motor angles, rad, in id order.
+    pub fn positions(&self) -> Vec<f64> {
+        self.runner
+            .state()
+            .motors
+            .iter()
+            .map(|m| m.model.position_rad)
+            .collect()
+    }
+
+    /// Motor rates, rad/s, in id order.
+    pub fn velocities(&self) -> Vec<f64> {
+        self.runner
+            .state()
+            .motors
+            .iter()
+            .map(|m| m.model.velocity_radps)
+            .collect()
+    }
+
+    /// Current goals, rad, in id order.
+    pub fn goals(&self) -> Vec<f64> {
+        self.runner
+            .state()
+            .motors
+            .iter()
+            .map(|m| m.model.goal_rad)
+            .collect()
+    }
+
+    /// Whether each motor is in MIT motor mode, in id order.
+    pub fn motor_mode(&self) -> Vec<bool> {
+        self.runner
+            .state()
+            .motors
+            .iter()
+            .map(|m| m.motor_mode)
+            .collect()
+    }
+
+    /// The adapter's state: channel open, bitrate set.
+    pub fn adapter(&self) -> (bool, Option<Bitrate>) {
+        let s = self.runner.state();
+        (s.open, s.bitrate)
+    }
+
+    /// Moves motor `id` to `rad` (goal too).
+    pub fn set_position(&self, id: u8, rad: f64) {
+        if let Some(m) = self.runner.state().motor(id) {
+            m.model.position_rad = rad;
+            m.model.goal_rad = rad;
+            m.model.velocity_radps = 0.0;
+        }
+    }
+
+    /// Sets the faults of motor `id` (replacing earlier ones).
+    pub fn set_fault(&self, id: u8, faults: Faults) {
+        if let Some(m) = self.runner.state().motor(id) {
+            m.faults = faults;
+        }
+    }
+
+    /// Advances every motor by `dt_s` simulated seconds (for [`Clock::External`]).
+    pub fn step(&self, dt_s: f64) {
+        AkDevice::advance(&mut self.runner.state(), dt_s);
+    }
+
+    /// What the emulator has done so far.
+    pub fn counters(&self) -> EmuCounters {
+        self.runner.state().counters
+    }
+
+    /// Stops the thread (also done on drop).
+    pub fn stop(mut self) {
+        self.runner.stop();
+    }
+}

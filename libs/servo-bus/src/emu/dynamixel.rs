@@ -1,0 +1,401 @@
+//! An emulated bus of Dynamixel X-series servos on a pseudo-terminal.
+//!
+//! Each servo has a 256-byte control table. Ping, Read, Write, Sync Read and
+//! Sync Write are served; Torque Enable (64) and Goal Position (116) drive
+//! the [`ServoModel`]; Present Velocity (128) and Position (132) are
+//! refreshed from it before every read. Servo angles follow the bus
+//! convention: tick `zero_tick` (2048) is 0 rad.
+
+use super::model::{EmuCounters, Faults, Noise, ServoModel};
+use super::pty::{Clock, Device, Runner};
+use crate::dynamixel::packet::{code, encode_raw};
+use crate::dynamixel::table::{self, TickScale};
+use crate::dynamixel::{BROADCAST_ID, Decoder, Instruction, Packet};
+use crate::error::{Error, Result};
+
+/// Size of each emulated control table.
+const TABLE_SIZE: usize = 256;
+/// Status error: data range error (address or length out of the table).
+const ERR_DATA_RANGE: u8 = 4;
+/// Status error: instruction error (unsupported instruction).
+const ERR_INSTRUCTION: u8 = 2;
+
+/// Configuration of an emulated Dynamixel bus.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DynamixelEmuConfig {
+    /// Servo ids (default 1..=4).
+    pub ids: Vec<u8>,
+    /// Initial servo angles, rad (default all 0; shorter lists pad with 0).
+    pub initial_positions_rad: Vec<f64>,
+    /// Response time constant, s (default 0.05).
+    pub tau_s: f64,
+    /// Velocity cap, rad/s (default 5.0).
+    pub max_velocity_radps: f64,
+    /// Tick conversion (default X series).
+    pub ticks: TickScale,
+    /// Model number reported by ping (default XL430-W250).
+    pub model_number: u16,
+    /// How time advances.
+    pub clock: Clock,
+}
+
+impl Default for DynamixelEmuConfig {
+    fn default() -> Self {
+        Self {
+            ids: vec![1, 2, 3, 4],
+            initial_positions_rad: Vec::new(),
+            tau_s: 0.05,
+            max_velocity_radps: 5.0,
+            ticks: TickScale::default(),
+            model_number: table::MODEL_XL430_W250,
+            clock: Clock::default(),
+        }
+    }
+}
+
+#[derive(Debug)]
+struct EmuServo {
+    id: u8,
+    table: [u8; TABLE_SIZE],
+    model: ServoModel,
+    faults: Faults,
+    answers: u64,
+}
+
+/// Shared state of the emulated bus.
+#[derive(Debug)]
+pub(crate) struct DxlState {
+    servos: Vec<EmuServo>,
+    ticks: TickScale,
+    counters: EmuCounters,
+    noise: Noise,
+}
+
+impl DxlState {
+    fn servo(&mut self, id: u8) -> Option<&mut EmuServo> {
+        self.servos.iter_mut().find(|s| s.id == id)
+    }
+}
+
+struct DxlDevice {
+    decoder: Decoder,
+}
+
+impl Device for DxlDevice {
+    type State = DxlState;
+
+    fn on_input(&mut self, bytes: &[u8], st: &mut DxlState, out: &mut Vec<u8>) {
+        self.decoder.push(bytes);
+        while let Some(r) = self.decoder.next_packet() {
+            match r {
+                Ok(Packet::Instruction { id, instruction }) => {
+                    st.counters.requests += 1;
+                    serve(st, id, &instruction, out);
+                }
+                // Status packets from other devices are not for us.
+                Ok(Packet::Status(_)) => {}
+                Err(_) => st.counters.bad_input += 1,
+            }
+        }
+    }
+
+    fn advance(st: &mut DxlState, dt: f64) {
+        for s in &mut st.servos {
+            s.model.step(dt);
+        }
+    }
+}
+
+fn refresh(s: &mut EmuServo, t: &TickScale) {
+    let pos = f64::from(t.zero_tick) + s.model.position_rad / t.rad_per_tick();
+    let pos = pos.round().clamp(f64::from(i32::MIN), f64::from(i32::MAX)) as i32;
+    let vel = t.radps_to_raw(s.model.velocity_radps);
+    let p = usize::from(table::PRESENT_POSITION);
+    let v = usize::from(table::PRESENT_VELOCITY);
+    s.table[p..p + 4].copy_from_slice(&pos.to_le_bytes());
+    s.table[v..v + 4].copy_from_slice(&vel.to_le_bytes());
+    s.table[usize::from(table::TORQUE_ENABLE)] = u8::from(s.model.enabled);
+}
+
+fn write_table(s: &mut EmuServo, t: &TickScale, address: u16, data: &[u8]) -> bool {
+    let a = usize::from(address);
+    let Some(end) = a.checked_add(data.len()).filter(|&e| e <= TABLE_SIZE) else {
+        return false;
+    };
+    s.table[a..end].copy_from_slice(data);
+    let covers = |x: u16, len: usize| a < usize::from(x) + len && usize::from(x) < end;
+    if covers(table::TORQUE_ENABLE, 1) {
+        s.model.enabled = s.table[usize::from(table::TORQUE_ENABLE)] != 0;
+    }
+    if covers(table::GOAL_POSITION, 4) {
+        let g = usize::from(table::GOAL_POSITION);
+        let ticks =
+            i32::from_le_bytes([s.table[g], s.table[g + 1], s.table[g + 2], s.table[g + 3]]);
+        s.model.goal_rad = t.ticks_to_rad(ticks);
+    }
+    true
+}
+
+fn read_table(s: &mut EmuServo, t: &TickScale, address: u16, length: u16) -> Option<Vec<u8>> {
+    refresh(s, t);
+    let a = usize::from(address);
+    let end = a + usize::from(length);
+    (end <= TABLE_SIZE).then(|| s.table[a..end].to_vec())
+}
+
+/// Appends servo `id`'s answer, applying its faults.
+fn answer(st: &mut DxlState, id: u8, error: u8, params: &[u8], out: &mut Vec<u8>) {
+    let Some(s) = st.servos.iter_mut().find(|s| s.id == id) else {
+        return;
+    };
+    s.answers += 1;
+    let (n, f) = (s.answers, s.faults);
+    if Faults::hits(f.garbage_every, n) {
+        for _ in 0..f.garbage_len {
+            out.push(st.noise.next_byte());
+        }
+        st.counters.garbage_bursts += 1;
+    }
+    let start = out.len();
+    let mut p = Vec::with_capacity(params.len() + 1);
+    p.push(error);
+    p.extend_from_slice(params);
+    if encode_raw(id, code::STATUS, &p, out).is_err() {
+        return;
+    }
+    if Faults::hits(f.corrupt_every, n) && out.len() > start {
+        if let Some(last) = out.last_mut() {
+            *last ^= 0x5A;
+        }
+        st.counters.corrupted += 1;
+    }
+    st.counters.replies += 1;
+}
+
+fn serve(st: &mut DxlState, id: u8, inst: &Instruction, out: &mut Vec<u8>) {
+    let t = st.ticks;
+    let live = |st: &mut DxlState, id: u8| st.servo(id).is_some_and(|s| !s.faults.silent);
+    match inst {
+        Instruction::Ping => {
+            let ids: Vec<u8> = if id == BROADCAST_ID {
+                st.servos.iter().map(|s| s.id).collect()
+            } else {
+                vec![id]
+            };
+            for i in ids {
+                if live(st, i)
+                    && let Some(s) = st.servo(i)
+                {
+                    let info = [
+                        s.table[0],
+                        s.table[1],
+                        s.table[usize::from(table::FIRMWARE_VERSION)],
+                    ];
+                    answer(st, i, 0, &info, out);
+                }
+            }
+        }
+        Instruction::Read { address, length } if id != BROADCAST_ID => {
+            if !live(st, id) {
+                return;
+            }
+            let data = st
+                .servo(id)
+                .and_then(|s| read_table(s, &t, *address, *length));
+            match data {
+                Some(d) => answer(st, id, 0, &d, out),
+                None => answer(st, id, ERR_DATA_RANGE, &[], out),
+            }
+        }
+        Instruction::Write { address, data } => {
+            let targets: Vec<u8> = if id == BROADCAST_ID {
+                st.servos.iter().map(|s| s.id).collect()
+            } else {
+                vec![id]
+            };
+            for i in targets {
+                if !live(st, i) {
+                    continue;
+                }
+                let ok = st
+                    .servo(i)
+                    .is_some_and(|s| write_table(s, &t, *address, data));
+                if id != BROADCAST_ID {
+                    answer(st, i, if ok { 0 } else { ERR_DATA_RANGE }, &[], out);
+                }
+            }
+        }
+        Instruction::SyncRead {
+            address,
+            length,
+            ids,
+        } => {
+            for &i in ids {
+                if !live(st, i) {
+                    continue;
+                }
+                match st
+                    .servo(i)
+                    .and_then(|s| read_table(s, &t, *address, *length))
+                {
+                    Some(d) => answer(st, i, 0, &d, out),
+                    None => answer(st, i, ERR_DATA_RANGE, &[], out),
+                }
+            }
+        }
+        Instruction::SyncWrite {
+            address, entries, ..
+        } => {
+            for e in entries {
+                if live(st, e.id)
+                    && let Some(s) = st.servo(e.id)
+                {
+                    write_table(s, &t, *address, &e.data);
+                }
+            }
+        }
+        _ => {
+            if id != BROADCAST_ID && live(st, id) {
+                answer(st, id, ERR_INSTRUCTION, &[], out);
+            }
+        }
+    }
+}
+
+/// A running emulated Dynamixel bus. Dropping it stops the thread.
+#[derive(Debug)]
+pub struct EmulatedDynamixelBus {
+    runner: Runner<DxlState>,
+    ids: Vec<u8>,
+}
+
+impl EmulatedDynamixelBus {
+    /// Opens a pty and starts serving it on a background thread.
+    pub fn spawn(cfg: DynamixelEmuConfig) -> Result<Self> {
+        if cfg.ids.is_empty() || cfg.ids.contains(&BROADCAST_ID) {
+            return Err(Error::Config(
+                "emulated ids must be non-empty and not 0xFE".into(),
+            ));
+        }
+        let servos = cfg
+            .ids
+            .iter()
+            .enumerate()
+            .map(|(k, &id)| {
+                let q0 = cfg.initial_positions_rad.get(k).copied().unwrap_or(0.0);
+                let mut table = [0u8; TABLE_SIZE];
+                table[..2].copy_from_slice(&cfg.model_number.to_le_bytes());
+                table[usize::from(table::FIRMWARE_VERSION)] = 46;
+                table[usize::from(table::ID)] = id;
+                table[usize::from(table::OPERATING_MODE)] = 3;
+                let mut s = EmuServo {
+                    id,
+                    table,
+                    model: ServoModel::new(q0, cfg.tau_s, cfg.max_velocity_radps),
+                    faults: Faults::none(),
+                    answers: 0,
+                };
+                let goal = cfg.ticks.rad_to_ticks(q0).to_le_bytes();
+                let g = usize::from(table::GOAL_POSITION);
+                s.table[g..g + 4].copy_from_slice(&goal);
+                refresh(&mut s, &cfg.ticks);
+                s
+            })
+            .collect();
+        let state = DxlState {
+            servos,
+            ticks: cfg.ticks,
+            counters: EmuCounters::default(),
+            noise: Noise::new(0x9E37_79B9_7F4A_7C15),
+        };
+        let device = DxlDevice {
+            decoder: Decoder::new(),
+        };
+        Ok(Self {
+            runner: Runner::spawn(device, state, cfg.clock)?,
+            ids: cfg.ids,
+        })
+    }
+
+    /// The pty slave path to open as the serial device.
+    pub fn device_path(&self) -> &str {
+        &self.runner.path
+    }
+
+    /// Servo ids in configuration order.
+    pub fn ids(&self) -> &[u8] {
+        &self.ids
+    }
+
+    /// True servo angles, rad, in id order.
+    pub fn positions(&self) -> Vec<f64> {
+        self.runner
+            .state()
+            .servos
+            .iter()
+            .map(|s| s.model.position_rad)
+            .collect()
+    }
+
+    /// Servo rates, rad/s, in id order.
+    pub fn velocities(&self) -> Vec<f64> {
+        self.runner
+            .state()
+            .servos
+            .iter()
+            .map(|s| s.model.velocity_radps)
+            .collect()
+    }
+
+    /// Current goals, rad, in id order.
+    pub fn goals(&self) -> Vec<f64> {
+        self.runner
+            .state()
+            .servos
+            .iter()
+            .map(|s| s.model.goal_rad)
+            .collect()
+    }
+
+    /// Torque-enable state, in id order.
+    pub fn torque_enabled(&self) -> Vec<bool> {
+        self.runner
+            .state()
+            .servos
+            .iter()
+            .map(|s| s.model.enabled)
+            .collect()
+    }
+
+    /// Moves servo `id` to `rad` (goal too), e.g. to set an initial pose.
+    pub fn set_position(&self, id: u8, rad: f64) {
+        if let Some(s) = self.runner.state().servo(id) {
+            s.model.position_rad = rad;
+            s.model.goal_rad = rad;
+            s.model.velocity_radps = 0.0;
+        }
+    }
+
+    /// Sets the faults of servo `id` (replacing earlier ones).
+    pub fn set_fault(&self, id: u8, faults: Faults) {
+        if let Some(s) = self.runner.state().servo(id) {
+            s.faults = faults;
+        }
+    }
+
+    /// Advances every servo by `dt_s` simulated seconds (for [`Clock::External`];
+    /// with a wall clock it adds to the automatic advance).
+    pub fn step(&self, dt_s: f64) {
+        DxlDevice::advance(&mut self.runner.state(), dt_s);
+    }
+
+    /// What the emulator has done so far.
+    pub fn counters(&self) -> EmuCounters {
+        self.runner.state().counters
+    }
+
+    /// Stops the thread (also done on drop).
+    pub fn stop(mut self) {
+        self.runner.stop();
+    }
+}

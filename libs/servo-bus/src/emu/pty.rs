@@ -1,0 +1,191 @@
+//! A pseudo-terminal pair in raw mode, and the background thread that
+//! serves an emulated device on its master side.
+
+use std::os::fd::{AsFd, OwnedFd};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex, MutexGuard};
+use std::thread::JoinHandle;
+use std::time::Instant;
+
+use nix::fcntl::{FcntlArg, OFlag, fcntl};
+use nix::poll::{PollFd, PollFlags, PollTimeout, poll};
+use nix::sys::termios::{SetArg, cfmakeraw, tcgetattr, tcsetattr};
+
+use crate::error::{Error, Result};
+
+/// A pseudo-terminal: the emulator owns the master; clients open
+/// [`Pty::path`] (the slave) like any serial device.
+#[derive(Debug)]
+pub struct Pty {
+    master: OwnedFd,
+    // Held open so that the pty survives clients closing and reopening it.
+    _slave: OwnedFd,
+    path: String,
+}
+
+impl Pty {
+    /// Opens a pair, puts the slave in raw mode (cfmakeraw) and the master
+    /// in non-blocking mode.
+    pub fn open() -> Result<Self> {
+        let pair = nix::pty::openpty(None, None)?;
+        let mut t = tcgetattr(pair.slave.as_fd())?;
+        cfmakeraw(&mut t);
+        tcsetattr(pair.slave.as_fd(), SetArg::TCSANOW, &t)?;
+        let flags = OFlag::from_bits_truncate(fcntl(pair.master.as_fd(), FcntlArg::F_GETFL)?);
+        fcntl(
+            pair.master.as_fd(),
+            FcntlArg::F_SETFL(flags | OFlag::O_NONBLOCK),
+        )?;
+        let path = nix::unistd::ttyname(pair.slave.as_fd())?
+            .to_str()
+            .ok_or(Error::Config("pty path is not UTF-8".into()))?
+            .to_owned();
+        Ok(Self {
+            master: pair.master,
+            _slave: pair.slave,
+            path,
+        })
+    }
+
+    /// The slave device path (e.g. `/dev/pts/7`).
+    pub fn path(&self) -> &str {
+        &self.path
+    }
+
+    /// Waits up to `timeout_ms` for input and reads it; 0 on timeout.
+    pub fn read(&self, buf: &mut [u8], timeout_ms: u16) -> Result<usize> {
+        let mut fds = [PollFd::new(self.master.as_fd(), PollFlags::POLLIN)];
+        if poll(&mut fds, PollTimeout::from(timeout_ms))? == 0 {
+            return Ok(0);
+        }
+        match nix::unistd::read(self.master.as_fd(), buf) {
+            Ok(n) => Ok(n),
+            Err(nix::errno::Errno::EAGAIN | nix::errno::Errno::EINTR) => Ok(0),
+            // No slave open at the moment (cannot happen while we hold one).
+            Err(nix::errno::Errno::EIO) => Ok(0),
+            Err(e) => Err(e.into()),
+        }
+    }
+
+    /// Writes as much as the pty accepts; bytes that do not fit (nobody
+    /// reading) are dropped, as on a wire.
+    pub fn write(&self, mut bytes: &[u8]) -> Result<()> {
+        while !bytes.is_empty() {
+            match nix::unistd::write(self.master.as_fd(), bytes) {
+                Ok(n) => bytes = &bytes[n..],
+                Err(nix::errno::Errno::EINTR) => {}
+                Err(nix::errno::Errno::EAGAIN | nix::errno::Errno::EIO) => return Ok(()),
+                Err(e) => return Err(e.into()),
+            }
+        }
+        Ok(())
+    }
+}
+
+/// How an emulator's servos advance in time.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Clock {
+    /// The emulator thread advances the model by elapsed wall time × `speed`.
+    Wall {
+        /// Simulated seconds per wall second.
+        speed: f64,
+    },
+    /// The model advances only when the owner calls `step(dt)`.
+    External,
+}
+
+impl Default for Clock {
+    fn default() -> Self {
+        Clock::Wall { speed: 1.0 }
+    }
+}
+
+/// The protocol side of an emulated device.
+pub(crate) trait Device: Send + 'static {
+    /// Shared state (servo models, faults, counters).
+    type State: Send + 'static;
+    /// Handles received bytes; appends the bytes to send back to `out`.
+    fn on_input(&mut self, bytes: &[u8], state: &mut Self::State, out: &mut Vec<u8>);
+    /// Advances the servo models by `dt` seconds.
+    fn advance(state: &mut Self::State, dt: f64);
+}
+
+/// Locks a mutex, recovering the data if a holder panicked.
+pub(crate) fn lock<S>(m: &Mutex<S>) -> MutexGuard<'_, S> {
+    m.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+/// A running emulator thread serving one pty.
+#[derive(Debug)]
+pub(crate) struct Runner<S> {
+    pub(crate) path: String,
+    pub(crate) shared: Arc<Mutex<S>>,
+    stop: Arc<AtomicBool>,
+    thread: Option<JoinHandle<()>>,
+}
+
+impl<S: Send + 'static> Runner<S> {
+    pub(crate) fn spawn<D: Device<State = S>>(
+        mut device: D,
+        state: S,
+        clock: Clock,
+    ) -> Result<Self> {
+        let pty = Pty::open()?;
+        let path = pty.path().to_owned();
+        let shared = Arc::new(Mutex::new(state));
+        let stop = Arc::new(AtomicBool::new(false));
+        let (sh, st) = (shared.clone(), stop.clone());
+        let thread = std::thread::Builder::new()
+            .name("servo-emulator".into())
+            .spawn(move || {
+                let mut buf = [0u8; 1024];
+                let mut out = Vec::with_capacity(256);
+                let mut last = Instant::now();
+                while !st.load(Ordering::Relaxed) {
+                    let Ok(n) = pty.read(&mut buf, 1) else {
+                        break;
+                    };
+                    let mut state = lock(&sh);
+                    if let Clock::Wall { speed } = clock {
+                        let now = Instant::now();
+                        D::advance(&mut state, (now - last).as_secs_f64() * speed);
+                        last = now;
+                    }
+                    if n > 0 {
+                        out.clear();
+                        device.on_input(&buf[..n], &mut state, &mut out);
+                        drop(state);
+                        if pty.write(&out).is_err() {
+                            break;
+                        }
+                    }
+                }
+            })?;
+        Ok(Self {
+            path,
+            shared,
+            stop,
+            thread: Some(thread),
+        })
+    }
+
+    pub(crate) fn state(&self) -> MutexGuard<'_, S> {
+        lock(&self.shared)
+    }
+
+    pub(crate) fn stop(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}
+
+impl<S> Drop for Runner<S> {
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}

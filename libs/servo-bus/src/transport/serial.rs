@@ -1,0 +1,94 @@
+//! A serial port opened through the `serialport` crate (raw termios), with
+//! deadline-based reads for request/reply buses.
+
+use std::io::{ErrorKind, Read, Write};
+use std::time::{Duration, Instant};
+
+use serialport::{ClearBuffer, SerialPort};
+
+use crate::error::Result;
+
+/// How to open a serial port.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SerialConfig {
+    /// Device path, e.g. `/dev/ttyUSB0` or a pseudo-terminal `/dev/pts/7`.
+    pub path: String,
+    /// Baud rate (default 1 000 000).
+    pub baud: u32,
+    /// Longest single blocking read or write (default 2 ms); reads are
+    /// further bounded by each transaction's deadline.
+    pub io_timeout: Duration,
+}
+
+impl SerialConfig {
+    /// 1 Mbaud, 2 ms I/O timeout.
+    pub fn new(path: impl Into<String>) -> Self {
+        Self {
+            path: path.into(),
+            baud: 1_000_000,
+            io_timeout: Duration::from_millis(2),
+        }
+    }
+}
+
+/// An open serial port.
+pub struct SerialLink {
+    port: Box<dyn SerialPort>,
+    io_timeout: Duration,
+}
+
+impl std::fmt::Debug for SerialLink {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("SerialLink")
+            .field("port", &self.port.name())
+            .finish()
+    }
+}
+
+impl SerialLink {
+    /// Opens the port: 8N1, no flow control, raw mode, exclusive access.
+    pub fn open(cfg: &SerialConfig) -> Result<Self> {
+        let port = serialport::new(cfg.path.as_str(), cfg.baud)
+            .timeout(cfg.io_timeout)
+            .open()?;
+        Ok(Self::from_port(port, cfg.io_timeout))
+    }
+
+    /// Wraps an already open port.
+    pub fn from_port(port: Box<dyn SerialPort>, io_timeout: Duration) -> Self {
+        Self { port, io_timeout }
+    }
+
+    /// Writes all bytes.
+    pub fn write_all(&mut self, bytes: &[u8]) -> Result<()> {
+        self.port
+            .set_timeout(self.io_timeout.max(Duration::from_millis(20)))?;
+        self.port.write_all(bytes)?;
+        Ok(())
+    }
+
+    /// Reads what is available, waiting at most until `deadline`.
+    /// Returns 0 when the deadline passed with nothing received.
+    pub fn read_until(&mut self, buf: &mut [u8], deadline: Instant) -> Result<usize> {
+        loop {
+            let now = Instant::now();
+            if now >= deadline {
+                return Ok(0);
+            }
+            let wait = (deadline - now).min(self.io_timeout.max(Duration::from_micros(100)));
+            self.port.set_timeout(wait)?;
+            match self.port.read(buf) {
+                Ok(n) => return Ok(n),
+                Err(e) if e.kind() == ErrorKind::TimedOut => continue,
+                Err(e) if e.kind() == ErrorKind::Interrupted => continue,
+                Err(e) => return Err(e.into()),
+            }
+        }
+    }
+
+    /// Discards bytes received but not yet read.
+    pub fn discard_input(&mut self) -> Result<()> {
+        self.port.clear(ClearBuffer::Input)?;
+        Ok(())
+    }
+}

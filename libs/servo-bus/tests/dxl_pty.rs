@@ -1,0 +1,198 @@
+//! The Dynamixel bus client against the emulated X-series bus over a real
+//! pseudo-terminal.
+
+use std::time::{Duration, Instant};
+
+use uam_servo_bus::bus::{DynamixelBus, DynamixelBusConfig, JointMapping, RetryPolicy, ServoBus};
+use uam_servo_bus::emu::{DynamixelEmuConfig, EmulatedDynamixelBus, Faults};
+use uam_servo_bus::transport::SerialConfig;
+use uam_servo_bus::{Error, JointReading};
+
+const TICK: f64 = std::f64::consts::TAU / 4096.0;
+
+fn policy() -> RetryPolicy {
+    // Generous: tests share two cores with other builds.
+    RetryPolicy {
+        reply_timeout: Duration::from_millis(25),
+        retries: 2,
+        silent_after: 3,
+        probe_every: 5,
+    }
+}
+
+fn setup(joints: Vec<JointMapping>) -> (EmulatedDynamixelBus, DynamixelBus) {
+    let emu = EmulatedDynamixelBus::spawn(DynamixelEmuConfig::default()).unwrap();
+    let cfg = DynamixelBusConfig {
+        joints,
+        policy: policy(),
+        ..DynamixelBusConfig::default()
+    };
+    let bus = DynamixelBus::open(&SerialConfig::new(emu.device_path()), cfg).unwrap();
+    (emu, bus)
+}
+
+/// Runs 100 Hz cycles for `secs`; returns every cycle's readings.
+fn run(bus: &mut DynamixelBus, goals: &[f64], secs: f64) -> Vec<Vec<JointReading>> {
+    let period = Duration::from_millis(10);
+    let end = Instant::now() + Duration::from_secs_f64(secs);
+    let mut all = Vec::new();
+    let mut next = Instant::now();
+    while Instant::now() < end {
+        bus.write_goals(goals).unwrap();
+        all.push(bus.read_states().unwrap());
+        next += period;
+        if let Some(d) = next.checked_duration_since(Instant::now()) {
+            std::thread::sleep(d);
+        }
+    }
+    all
+}
+
+#[test]
+fn start_enables_torque_and_goals_are_followed() {
+    let (emu, mut bus) = setup(uam_servo_bus::bus::default_joints(4));
+    emu.set_position(2, 0.25);
+    bus.start().unwrap();
+    assert_eq!(emu.torque_enabled(), vec![true; 4]);
+    let first = bus.read_states().unwrap();
+    assert!(first.iter().all(|r| r.ok));
+    assert!((first[1].position_rad - 0.25).abs() <= TICK);
+
+    let goals = [0.3, -0.5, 0.8, -0.2];
+    let cycles = run(&mut bus, &goals, 1.0);
+    let last = cycles.last().unwrap();
+    for (k, (r, g)) in last.iter().zip(goals).enumerate() {
+        assert!(r.ok, "joint {k}");
+        assert!(
+            (r.position_rad - g).abs() < 2.0 * TICK,
+            "joint {k}: {} vs {g}",
+            r.position_rad
+        );
+        assert!(r.velocity_radps.abs() < 0.1);
+    }
+    for (p, g) in emu.positions().iter().zip(goals) {
+        assert!((p - g).abs() < 2.0 * TICK);
+    }
+    // Somewhere on the way a joint moved at a measurable rate.
+    assert!(cycles.iter().any(|c| c[2].velocity_radps > 1.0));
+    let s = bus.stats();
+    assert_eq!((s.crc_errors, s.status_errors, s.timeouts), (0, 0, 0));
+    bus.stop().unwrap();
+    std::thread::sleep(Duration::from_millis(50));
+    assert_eq!(emu.torque_enabled(), vec![false; 4]);
+}
+
+#[test]
+fn joint_mapping_is_applied_both_ways() {
+    let joints = vec![
+        JointMapping::new(1),
+        JointMapping {
+            servo_id: 2,
+            offset_rad: 0.1,
+            direction: -1.0,
+            scale: 2.0,
+        },
+    ];
+    let (emu, mut bus) = setup(joints);
+    bus.start().unwrap();
+    let cycles = run(&mut bus, &[0.2, 0.3], 0.8);
+    let last = cycles.last().unwrap();
+    // Servo 2 sits at 0.1 − 2·0.3 = −0.5 rad; the joint reads 0.3 again.
+    assert!((emu.positions()[1] + 0.5).abs() < 2.0 * TICK);
+    assert!((last[1].position_rad - 0.3).abs() < 2.0 * TICK);
+    assert!((last[0].position_rad - 0.2).abs() < 2.0 * TICK);
+}
+
+#[test]
+fn silent_servo_is_flagged_while_others_keep_going() {
+    let (emu, mut bus) = setup(uam_servo_bus::bus::default_joints(4));
+    bus.start().unwrap();
+    run(&mut bus, &[0.0; 4], 0.1);
+    emu.set_fault(3, Faults::silent());
+    let goals = [0.4, 0.4, 0.4, 0.4];
+    let cycles = run(&mut bus, &goals, 1.0);
+    let s = bus.stats();
+    assert!(s.servos[2].silent);
+    assert!(
+        s.servos
+            .iter()
+            .enumerate()
+            .all(|(i, v)| i == 2 || !v.silent)
+    );
+    assert!(s.timeouts >= 3);
+    let last = cycles.last().unwrap();
+    assert!(!last[2].ok);
+    for k in [0, 1, 3] {
+        assert!(
+            last[k].ok && (last[k].position_rad - 0.4).abs() < 2.0 * TICK,
+            "joint {k}"
+        );
+    }
+    // The silent servo did not move: it was disconnected.
+    assert!(emu.positions()[2].abs() < 1e-9);
+    // Back on the bus: the next probe clears the flag.
+    emu.set_fault(3, Faults::none());
+    let cycles = run(&mut bus, &goals, 0.8);
+    assert!(!bus.stats().servos[2].silent);
+    assert!(cycles.last().unwrap()[2].ok);
+}
+
+#[test]
+fn crc_corruption_and_garbage_are_counted_and_survived() {
+    let (emu, mut bus) = setup(uam_servo_bus::bus::default_joints(4));
+    bus.start().unwrap();
+    emu.set_fault(1, Faults::corrupt_every(3));
+    emu.set_fault(
+        2,
+        Faults {
+            garbage_every: 2,
+            garbage_len: 24,
+            ..Faults::none()
+        },
+    );
+    let goals = [-0.3, 0.6, 0.1, 0.2];
+    let cycles = run(&mut bus, &goals, 1.0);
+    let s = bus.stats();
+    let e = emu.counters();
+    assert!(e.corrupted > 5 && e.garbage_bursts > 5, "{e:?}");
+    assert!(s.crc_errors > 5, "{s:?}");
+    assert!(s.garbage_bytes > 24 * 5, "{s:?}");
+    assert!(s.retries > 5, "{s:?}");
+    assert!(!s.any_silent());
+    // Retries within the cycle keep every joint measured almost always.
+    let ok = cycles.iter().flatten().filter(|r| r.ok).count();
+    assert!(
+        ok * 100 >= cycles.len() * 4 * 95,
+        "{ok} of {}",
+        cycles.len() * 4
+    );
+    for (r, g) in cycles.last().unwrap().iter().zip(goals) {
+        assert!((r.position_rad - g).abs() < 2.0 * TICK);
+    }
+}
+
+#[test]
+fn start_fails_when_no_servo_answers() {
+    let (emu, mut bus) = setup(uam_servo_bus::bus::default_joints(2));
+    emu.set_fault(1, Faults::silent());
+    emu.set_fault(2, Faults::silent());
+    assert!(matches!(bus.start(), Err(Error::NoServo(_))));
+    assert!(bus.stats().servos.iter().all(|s| s.silent));
+}
+
+#[test]
+fn bad_goals_never_reach_the_servos() {
+    let (emu, mut bus) = setup(uam_servo_bus::bus::default_joints(4));
+    bus.start().unwrap();
+    assert!(matches!(
+        bus.write_goals(&[0.0, f64::NAN, 0.0, 0.0]),
+        Err(Error::NonFinite(_))
+    ));
+    assert!(matches!(
+        bus.write_goals(&[0.0; 3]),
+        Err(Error::Count { .. })
+    ));
+    bus.read_states().unwrap();
+    assert_eq!(emu.goals(), vec![0.0; 4]);
+    assert_eq!(emu.counters().requests, 4 * 2 + 1);
+}
