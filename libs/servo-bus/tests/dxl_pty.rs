@@ -1,24 +1,18 @@
 //! The Dynamixel bus client against the emulated X-series bus over a real
 //! pseudo-terminal.
 
-use std::time::{Duration, Instant};
+mod common;
 
-use uam_servo_bus::bus::{DynamixelBus, DynamixelBusConfig, JointMapping, RetryPolicy, ServoBus};
+use std::time::Duration;
+
+use common::{policy, run};
+
+use uam_servo_bus::Error;
+use uam_servo_bus::bus::{DynamixelBus, DynamixelBusConfig, JointMapping, ServoBus};
 use uam_servo_bus::emu::{DynamixelEmuConfig, EmulatedDynamixelBus, Faults};
 use uam_servo_bus::transport::SerialConfig;
-use uam_servo_bus::{Error, JointReading};
 
 const TICK: f64 = std::f64::consts::TAU / 4096.0;
-
-fn policy() -> RetryPolicy {
-    // Generous: tests share two cores with other builds.
-    RetryPolicy {
-        reply_timeout: Duration::from_millis(25),
-        retries: 2,
-        silent_after: 3,
-        probe_every: 5,
-    }
-}
 
 fn setup(joints: Vec<JointMapping>) -> (EmulatedDynamixelBus, DynamixelBus) {
     let emu = EmulatedDynamixelBus::spawn(DynamixelEmuConfig::default()).unwrap();
@@ -29,23 +23,6 @@ fn setup(joints: Vec<JointMapping>) -> (EmulatedDynamixelBus, DynamixelBus) {
     };
     let bus = DynamixelBus::open(&SerialConfig::new(emu.device_path()), cfg).unwrap();
     (emu, bus)
-}
-
-/// Runs 100 Hz cycles for `secs`; returns every cycle's readings.
-fn run(bus: &mut DynamixelBus, goals: &[f64], secs: f64) -> Vec<Vec<JointReading>> {
-    let period = Duration::from_millis(10);
-    let end = Instant::now() + Duration::from_secs_f64(secs);
-    let mut all = Vec::new();
-    let mut next = Instant::now();
-    while Instant::now() < end {
-        bus.write_goals(goals).unwrap();
-        all.push(bus.read_states().unwrap());
-        next += period;
-        if let Some(d) = next.checked_duration_since(Instant::now()) {
-            std::thread::sleep(d);
-        }
-    }
-    all
 }
 
 #[test]

@@ -10,11 +10,14 @@
 //! the motor limp (no motion).
 
 use super::model::{EmuCounters, Faults, Noise, ServoModel};
-use super::pty::{Clock, Device, Runner};
+use std::time::Duration;
+
+use super::pty::{Clock, Device, Runner, Ticker, lock};
 use crate::ak::{DEFAULT_MASTER_ID, MitRanges, MitReply, MitRequest, MitSpecial, decode_request};
 use crate::can::CanFrame;
 use crate::error::{Error, Result};
 use crate::slcan::{Bitrate, Decoder, Message};
+use crate::transport::CanTransport;
 
 /// Configuration of the emulated motors.
 #[derive(Debug, Clone, PartialEq)]
@@ -129,21 +132,22 @@ impl Device for AkDevice {
 }
 
 fn deliver(st: &mut AkState, f: &CanFrame, out: &mut Vec<u8>) {
-    if f.is_extended() || f.is_remote() {
-        return;
+    if let Some(id) = execute(st, f) {
+        answer(st, id, out);
     }
-    let Ok(id) = u8::try_from(f.id()) else {
-        return;
-    };
+}
+
+/// Executes a frame on the addressed motor; the id when it answers.
+fn execute(st: &mut AkState, f: &CanFrame) -> Option<u8> {
+    if f.is_extended() || f.is_remote() {
+        return None;
+    }
+    let id = u8::try_from(f.id()).ok()?;
     let ranges = st.ranges;
-    let Ok(req) = decode_request(f.data()) else {
-        return;
-    };
-    let Some(m) = st.motor(id) else {
-        return;
-    };
+    let req = decode_request(f.data()).ok()?;
+    let m = st.motor(id)?;
     if m.faults.silent {
-        return;
+        return None;
     }
     match req {
         MitRequest::Special(MitSpecial::Enter) => m.motor_mode = true,
@@ -158,7 +162,7 @@ fn deliver(st: &mut AkState, f: &CanFrame, out: &mut Vec<u8>) {
         }
         MitRequest::Command(raw) => {
             if !m.motor_mode {
-                return;
+                return None;
             }
             let c = raw.to_command(&ranges);
             m.model.goal_rad = c.p_rad;
@@ -169,16 +173,14 @@ fn deliver(st: &mut AkState, f: &CanFrame, out: &mut Vec<u8>) {
             m.torque_nm = t.clamp(ranges.t.min, ranges.t.max);
         }
     }
-    answer(st, id, out);
+    Some(id)
 }
 
-fn answer(st: &mut AkState, id: u8, out: &mut Vec<u8>) {
+/// The reply frame of motor `id`, with its fault schedule position.
+fn reply_frame(st: &mut AkState, id: u8) -> Option<(CanFrame, Faults, u64)> {
     let (ranges, master) = (st.ranges, st.master_id);
-    let Some(m) = st.motors.iter_mut().find(|m| m.id == id) else {
-        return;
-    };
+    let m = st.motors.iter_mut().find(|m| m.id == id)?;
     m.answers += 1;
-    let (n, f) = (m.answers, m.faults);
     let reply = MitReply {
         motor_id: id,
         position_rad: m.model.position_rad,
@@ -186,6 +188,15 @@ fn answer(st: &mut AkState, id: u8, out: &mut Vec<u8>) {
         current: m.torque_nm,
     }
     .to_raw(&ranges);
+    let frame = CanFrame::standard(master, &reply.pack()).ok()?;
+    st.counters.replies += 1;
+    Some((frame, m.faults, m.answers))
+}
+
+fn answer(st: &mut AkState, id: u8, out: &mut Vec<u8>) {
+    let Some((frame, f, n)) = reply_frame(st, id) else {
+        return;
+    };
     if Faults::hits(f.garbage_every, n) {
         for _ in 0..f.garbage_len {
             // Printable noise, never CR or BEL, closed by a CR: a bad line.
@@ -194,9 +205,6 @@ fn answer(st: &mut AkState, id: u8, out: &mut Vec<u8>) {
         out.push(b'\r');
         st.counters.garbage_bursts += 1;
     }
-    let Ok(frame) = CanFrame::standard(master, &reply.pack()) else {
-        return;
-    };
     let start = out.len();
     Message::Frame(frame).encode_into(out);
     if Faults::hits(f.corrupt_every, n) {
@@ -206,7 +214,41 @@ fn answer(st: &mut AkState, id: u8, out: &mut Vec<u8>) {
         }
         st.counters.corrupted += 1;
     }
-    st.counters.replies += 1;
+}
+
+fn initial_state(cfg: &AkEmuConfig) -> Result<AkState> {
+    cfg.ranges.validate()?;
+    if cfg.ids.is_empty() || cfg.ids.iter().any(|&i| u16::from(i) == cfg.master_id) {
+        return Err(Error::Config(
+            "motor ids must be non-empty and differ from the master id".into(),
+        ));
+    }
+    let motors = cfg
+        .ids
+        .iter()
+        .enumerate()
+        .map(|(k, &id)| EmuMotor {
+            id,
+            model: ServoModel::new(
+                cfg.initial_positions_rad.get(k).copied().unwrap_or(0.0),
+                cfg.tau_s,
+                cfg.max_velocity_radps,
+            ),
+            motor_mode: false,
+            torque_nm: 0.0,
+            faults: Faults::none(),
+            answers: 0,
+        })
+        .collect();
+    Ok(AkState {
+        motors,
+        ranges: cfg.ranges,
+        master_id: cfg.master_id,
+        open: false,
+        bitrate: None,
+        counters: EmuCounters::default(),
+        noise: Noise::new(0xD1B5_4A32_D192_ED03),
+    })
 }
 
 /// Running emulated AK motors behind an SLCAN adapter. Dropping it stops the thread.
@@ -217,45 +259,49 @@ pub struct EmulatedAkMotors {
 }
 
 impl EmulatedAkMotors {
-    /// Opens a pty and starts serving it on a background thread.
+    /// Opens a pty and starts serving it (as an SLCAN adapter) on a background thread.
     pub fn spawn(cfg: AkEmuConfig) -> Result<Self> {
-        cfg.ranges.validate()?;
-        if cfg.ids.is_empty() || cfg.ids.iter().any(|&i| u16::from(i) == cfg.master_id) {
-            return Err(Error::Config(
-                "motor ids must be non-empty and differ from the master id".into(),
-            ));
-        }
-        let motors = cfg
-            .ids
-            .iter()
-            .enumerate()
-            .map(|(k, &id)| EmuMotor {
-                id,
-                model: ServoModel::new(
-                    cfg.initial_positions_rad.get(k).copied().unwrap_or(0.0),
-                    cfg.tau_s,
-                    cfg.max_velocity_radps,
-                ),
-                motor_mode: false,
-                torque_nm: 0.0,
-                faults: Faults::none(),
-                answers: 0,
-            })
-            .collect();
-        let state = AkState {
-            motors,
-            ranges: cfg.ranges,
-            master_id: cfg.master_id,
-            open: false,
-            bitrate: None,
-            counters: EmuCounters::default(),
-            noise: Noise::new(0xD1B5_4A32_D192_ED03),
-        };
+        let state = initial_state(&cfg)?;
         let device = AkDevice {
             decoder: Decoder::new(),
         };
         Ok(Self {
             runner: Runner::spawn(device, state, cfg.clock)?,
+            ids: cfg.ids,
+        })
+    }
+
+    /// Serves the motors directly on a CAN transport (e.g. a SocketCAN
+    /// socket on `vcan0`) instead of a pty; `name` is what
+    /// [`EmulatedAkMotors::device_path`] returns. Only the silent fault
+    /// applies (CAN has no byte stream to corrupt).
+    pub fn spawn_on_can<T: CanTransport + 'static>(
+        mut transport: T,
+        name: &str,
+        cfg: AkEmuConfig,
+    ) -> Result<Self> {
+        let mut state = initial_state(&cfg)?;
+        state.open = true;
+        let mut ticker = Ticker::new(cfg.clock);
+        let runner = Runner::spawn_loop(name.to_owned(), state, move |shared| {
+            let Ok(rx) = transport.recv(Duration::from_millis(1)) else {
+                return false;
+            };
+            let mut st = lock(shared);
+            ticker.advance::<AkDevice>(&mut st);
+            let Some(f) = rx else {
+                return true;
+            };
+            st.counters.requests += 1;
+            let reply = execute(&mut st, &f).and_then(|id| reply_frame(&mut st, id));
+            drop(st);
+            match reply {
+                Some((frame, _, _)) => transport.send(&frame).is_ok(),
+                None => true,
+            }
+        })?;
+        Ok(Self {
+            runner,
             ids: cfg.ids,
         })
     }

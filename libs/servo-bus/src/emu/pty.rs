@@ -115,7 +115,30 @@ pub(crate) fn lock<S>(m: &Mutex<S>) -> MutexGuard<'_, S> {
     m.lock().unwrap_or_else(|e| e.into_inner())
 }
 
-/// A running emulator thread serving one pty.
+/// Advances a device's models by wall time (or not, for an external clock).
+pub(crate) struct Ticker {
+    clock: Clock,
+    last: Instant,
+}
+
+impl Ticker {
+    pub(crate) fn new(clock: Clock) -> Self {
+        Self {
+            clock,
+            last: Instant::now(),
+        }
+    }
+
+    pub(crate) fn advance<D: Device>(&mut self, state: &mut D::State) {
+        if let Clock::Wall { speed } = self.clock {
+            let now = Instant::now();
+            D::advance(state, (now - self.last).as_secs_f64() * speed);
+            self.last = now;
+        }
+    }
+}
+
+/// A running emulator thread serving one pty (or CAN interface).
 #[derive(Debug)]
 pub(crate) struct Runner<S> {
     pub(crate) path: String,
@@ -125,6 +148,7 @@ pub(crate) struct Runner<S> {
 }
 
 impl<S: Send + 'static> Runner<S> {
+    /// Serves `device` on a fresh pty.
     pub(crate) fn spawn<D: Device<State = S>>(
         mut device: D,
         state: S,
@@ -132,35 +156,37 @@ impl<S: Send + 'static> Runner<S> {
     ) -> Result<Self> {
         let pty = Pty::open()?;
         let path = pty.path().to_owned();
+        let mut buf = [0u8; 1024];
+        let mut out = Vec::with_capacity(256);
+        let mut ticker = Ticker::new(clock);
+        Self::spawn_loop(path, state, move |shared| {
+            let Ok(n) = pty.read(&mut buf, 1) else {
+                return false;
+            };
+            let mut state = lock(shared);
+            ticker.advance::<D>(&mut state);
+            if n > 0 {
+                out.clear();
+                device.on_input(&buf[..n], &mut state, &mut out);
+                drop(state);
+                return pty.write(&out).is_ok();
+            }
+            true
+        })
+    }
+
+    /// Runs `body` on a thread until it returns false or stop is requested;
+    /// `body` should block for at most a few milliseconds per call.
+    pub(crate) fn spawn_loop<F>(path: String, state: S, mut body: F) -> Result<Self>
+    where
+        F: FnMut(&Mutex<S>) -> bool + Send + 'static,
+    {
         let shared = Arc::new(Mutex::new(state));
         let stop = Arc::new(AtomicBool::new(false));
         let (sh, st) = (shared.clone(), stop.clone());
         let thread = std::thread::Builder::new()
             .name("servo-emulator".into())
-            .spawn(move || {
-                let mut buf = [0u8; 1024];
-                let mut out = Vec::with_capacity(256);
-                let mut last = Instant::now();
-                while !st.load(Ordering::Relaxed) {
-                    let Ok(n) = pty.read(&mut buf, 1) else {
-                        break;
-                    };
-                    let mut state = lock(&sh);
-                    if let Clock::Wall { speed } = clock {
-                        let now = Instant::now();
-                        D::advance(&mut state, (now - last).as_secs_f64() * speed);
-                        last = now;
-                    }
-                    if n > 0 {
-                        out.clear();
-                        device.on_input(&buf[..n], &mut state, &mut out);
-                        drop(state);
-                        if pty.write(&out).is_err() {
-                            break;
-                        }
-                    }
-                }
-            })?;
+            .spawn(move || while !st.load(Ordering::Relaxed) && body(&sh) {})?;
         Ok(Self {
             path,
             shared,

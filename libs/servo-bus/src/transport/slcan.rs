@@ -40,7 +40,9 @@ impl SlcanTransport {
         };
         t.link.discard_input()?;
         t.command(Message::Close)?;
-        t.await_ack().ok();
+        // Rejected when already closed: expected, not counted.
+        let _ = t.await_ack();
+        t.counters.adapter_errors = 0;
         t.command(Message::Bitrate(bitrate))?;
         t.await_ack()?;
         t.command(Message::Open)?;
