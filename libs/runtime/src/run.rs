@@ -1,0 +1,326 @@
+//! The wait loop: sleep on a WaitSet until an input arrives or a timer is
+//! due; health, sd_notify and clean shutdown around it.
+
+use crate::clock::{Clock, ClockMode, mono_ns};
+use crate::ports::{Ipc, Publisher, Subscriber};
+use crate::{CommonArgs, RuntimeError};
+use iceoryx2::port::listener::Listener;
+use iceoryx2::prelude::*;
+use iceoryx2::waitset::WaitSetRunResult;
+use std::time::Duration;
+use uam_config::Airframe;
+use uam_msgs::{Health, Message, NodeId, ServiceState, Text, topics};
+
+/// Something the wait loop can sleep on: a subscriber's wake-up listener.
+pub trait Input {
+    /// The listener to attach.
+    fn listener(&self) -> &Listener<ipc::Service>;
+    /// Consumes pending wake-ups.
+    fn clear_wakeups(&self);
+}
+
+impl<T: Message> Input for Subscriber<T> {
+    fn listener(&self) -> &Listener<ipc::Service> {
+        Subscriber::listener(self)
+    }
+    fn clear_wakeups(&self) {
+        Subscriber::clear_wakeups(self)
+    }
+}
+
+/// Why the callback is called.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Event {
+    /// The input with this index (in the slice given to [`Runtime::run`])
+    /// has new messages: receive them all.
+    Input(usize),
+    /// The timer with this index is due.
+    Timer(usize),
+}
+
+/// What the loop does after a callback.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Flow {
+    /// Keep going.
+    Continue,
+    /// Leave the loop (clean shutdown, exit status 0).
+    Stop,
+}
+
+/// A periodic timer in the service's clock (sim time in sim-clock mode).
+#[derive(Debug, Clone)]
+pub struct Timer {
+    period_ns: u64,
+    next_ns: Option<u64>,
+}
+
+impl Timer {
+    /// A timer firing every `period`; the first time one period after the loop starts.
+    pub fn every(period: Duration) -> Self {
+        Timer {
+            period_ns: (period.as_nanos() as u64).max(1),
+            next_ns: None,
+        }
+    }
+
+    /// A timer firing at `hz`.
+    pub fn hz(hz: f64) -> Self {
+        Self::every(Duration::from_secs_f64(1.0 / hz.max(1e-6)))
+    }
+
+    /// The period, ns.
+    pub fn period_ns(&self) -> u64 {
+        self.period_ns
+    }
+
+    /// Time until due, ns (0 when due); arms the timer on first use.
+    fn until(&mut self, now: u64) -> u64 {
+        let next = *self.next_ns.get_or_insert(now + self.period_ns);
+        next.saturating_sub(now)
+    }
+
+    /// Fires if due, and schedules the next time (skipping missed periods).
+    fn fire(&mut self, now: u64) -> bool {
+        if self.until(now) > 0 {
+            return false;
+        }
+        let next = self.next_ns.unwrap_or(now) + self.period_ns;
+        self.next_ns = Some(if next <= now {
+            now + self.period_ns
+        } else {
+            next
+        });
+        true
+    }
+}
+
+/// The health a service reports; the loop publishes it at the configured rate.
+#[derive(Debug, Clone, Default)]
+pub struct HealthReport {
+    /// Life-cycle state.
+    pub state: Option<ServiceState>,
+    /// Service-specific flags.
+    pub flags: u64,
+    /// Service-specific counters.
+    pub counters: [u64; 8],
+    /// Inputs handled.
+    pub messages_in: u64,
+    /// Outputs sent.
+    pub messages_out: u64,
+    /// A short detail.
+    pub detail: String,
+}
+
+/// What a callback can reach: the clock and the health report.
+pub struct Ctx {
+    clock: Clock,
+    /// The health to publish.
+    pub health: HealthReport,
+    node_id: NodeId,
+}
+
+impl Ctx {
+    /// Now in the service's clock, ns (`None` in sim mode before the first tick).
+    pub fn now_ns(&mut self) -> Option<u64> {
+        self.clock.now_ns()
+    }
+
+    /// The clock.
+    pub fn clock(&mut self) -> &mut Clock {
+        &mut self.clock
+    }
+
+    /// The node id of this service.
+    pub fn node_id(&self) -> NodeId {
+        self.node_id
+    }
+}
+
+/// A running service: its IPC node, clock, health publisher and sd_notify state.
+pub struct Runtime {
+    ipc: Ipc,
+    ctx: Ctx,
+    service: String,
+    health_pub: Publisher<Health>,
+    health_period: Duration,
+    watchdog_period: Option<Duration>,
+}
+
+impl Runtime {
+    /// Sets up a service named `service` (`estimator`, ...): its node, its
+    /// clock and its health topic.
+    pub fn new(
+        service: &str,
+        node_id: NodeId,
+        args: &CommonArgs,
+        airframe: &Airframe,
+    ) -> Result<Self, RuntimeError> {
+        let ipc = Ipc::new(&format!("uam-{service}"), &args.ipc_prefix)?;
+        let clock = match args.clock {
+            ClockMode::Monotonic => Clock::monotonic(),
+            ClockMode::Sim => {
+                let tick = (1e9 / airframe.rates.sim_clock_hz) as u64;
+                Clock::sim(ipc.subscriber(&topics::SIM_CLOCK)?, tick)
+            }
+        };
+        let health_pub = ipc.publisher(&topics::health(service))?;
+        let watchdog_period = sd_notify::watchdog_enabled().map(|d| d / 2);
+        Ok(Runtime {
+            ipc,
+            ctx: Ctx {
+                clock,
+                health: HealthReport::default(),
+                node_id,
+            },
+            service: service.to_string(),
+            health_pub,
+            health_period: Duration::from_secs_f64(1.0 / airframe.rates.health_hz),
+            watchdog_period,
+        })
+    }
+
+    /// The IPC node, for creating ports.
+    pub fn ipc(&self) -> &Ipc {
+        &self.ipc
+    }
+
+    /// The callback context (clock, health) outside the loop.
+    pub fn ctx(&mut self) -> &mut Ctx {
+        &mut self.ctx
+    }
+
+    /// The service name.
+    pub fn service(&self) -> &str {
+        &self.service
+    }
+
+    fn publish_health(&mut self, state: ServiceState) {
+        let h = &self.ctx.health;
+        let mut m = Health {
+            node_id: self.ctx.node_id as u64,
+            state: h.state.unwrap_or(state) as u64,
+            flags: h.flags,
+            counters: h.counters,
+            messages_in: h.messages_in,
+            messages_out: h.messages_out,
+            detail: Text::new(&h.detail),
+            ..Default::default()
+        };
+        let mono = mono_ns();
+        m.header.stamp_ns = self.ctx.clock.now_ns().unwrap_or(0);
+        m.header.trace = crate::trace::start(0, self.ctx.node_id, mono, mono);
+        if let Err(e) = self.health_pub.publish(m) {
+            tracing::warn!("health: {e}");
+        }
+    }
+
+    /// Runs the loop until SIGTERM/SIGINT or a callback returns [`Flow::Stop`].
+    /// Sends `READY=1` first, `WATCHDOG=1` at half of `WATCHDOG_USEC`, and
+    /// `STOPPING=1` last.
+    pub fn run<F>(
+        &mut self,
+        inputs: &[&dyn Input],
+        timers: &mut [Timer],
+        mut f: F,
+    ) -> Result<(), RuntimeError>
+    where
+        F: FnMut(&mut Ctx, Event) -> Flow,
+    {
+        let waitset = WaitSetBuilder::new()
+            .create::<ipc::Service>()
+            .map_err(|e| RuntimeError::ipc("create waitset", e))?;
+        let mut guards = Vec::with_capacity(inputs.len());
+        for i in inputs {
+            guards.push(
+                waitset
+                    .attach_notification(i.listener())
+                    .map_err(|e| RuntimeError::ipc("attach listener", e))?,
+            );
+        }
+        // A wall-clock interval keeps the WaitSet non-empty and bounds every sleep.
+        let max_sleep = Duration::from_millis(50);
+        let _tick = waitset
+            .attach_interval(max_sleep)
+            .map_err(|e| RuntimeError::ipc("attach interval", e))?;
+        let _ = sd_notify::notify(&[sd_notify::NotifyState::Ready]);
+        tracing::info!("{} ready", self.service);
+        self.publish_health(ServiceState::Ok);
+        let mut fired: Vec<usize> = Vec::with_capacity(inputs.len());
+        let mut next_health = mono_ns() + self.health_period.as_nanos() as u64;
+        let mut next_watchdog = self
+            .watchdog_period
+            .map(|p| mono_ns() + p.as_nanos() as u64);
+        let _ = self
+            .watchdog_period
+            .map(|_| sd_notify::notify(&[sd_notify::NotifyState::Watchdog]));
+        let mut stop = false;
+        while !stop {
+            // Sleep until the earliest of: a timer, health, watchdog, max_sleep.
+            let now = self.ctx.clock.now_ns();
+            let speed = self.ctx.clock.speed();
+            let mono = mono_ns();
+            let mut sleep = max_sleep;
+            match now {
+                Some(now) => {
+                    for t in timers.iter_mut() {
+                        let wall = Duration::from_nanos((t.until(now) as f64 / speed) as u64);
+                        sleep = sleep.min(wall);
+                    }
+                }
+                None => sleep = sleep.min(Duration::from_millis(5)),
+            }
+            sleep = sleep.min(Duration::from_nanos(next_health.saturating_sub(mono)));
+            if let Some(w) = next_watchdog {
+                sleep = sleep.min(Duration::from_nanos(w.saturating_sub(mono)));
+            }
+            fired.clear();
+            let result = waitset.wait_and_process_once_with_timeout(
+                |id| {
+                    for (i, g) in guards.iter().enumerate() {
+                        if id.has_event_from(g) {
+                            fired.push(i);
+                        }
+                    }
+                    CallbackProgression::Continue
+                },
+                sleep,
+            );
+            match result {
+                Ok(WaitSetRunResult::TerminationRequest) => break,
+                Ok(_) => {}
+                Err(e) => return Err(RuntimeError::ipc("wait", e)),
+            }
+            fired.sort_unstable();
+            fired.dedup();
+            for &i in &fired {
+                inputs[i].clear_wakeups();
+                if f(&mut self.ctx, Event::Input(i)) == Flow::Stop {
+                    stop = true;
+                }
+            }
+            if let Some(now) = self.ctx.clock.now_ns() {
+                for (i, t) in timers.iter_mut().enumerate() {
+                    if !stop && t.fire(now) && f(&mut self.ctx, Event::Timer(i)) == Flow::Stop {
+                        stop = true;
+                    }
+                }
+            }
+            let mono = mono_ns();
+            if let (Some(w), Some(p)) = (next_watchdog, self.watchdog_period)
+                && mono >= w
+            {
+                let _ = sd_notify::notify(&[sd_notify::NotifyState::Watchdog]);
+                next_watchdog = Some(mono + p.as_nanos() as u64);
+            }
+            if mono >= next_health {
+                self.publish_health(ServiceState::Ok);
+                next_health = mono + self.health_period.as_nanos() as u64;
+            }
+        }
+        tracing::info!("{} stopping", self.service);
+        let _ = sd_notify::notify(&[sd_notify::NotifyState::Stopping]);
+        self.ctx.health.state = Some(ServiceState::Stopping);
+        self.publish_health(ServiceState::Stopping);
+        Ok(())
+    }
+}
