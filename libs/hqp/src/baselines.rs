@@ -9,7 +9,7 @@
 
 use std::time::Instant;
 
-use nalgebra::{DMatrix, DVector, SVD};
+use nalgebra::{DMatrix, DVector};
 
 use crate::clarabel_hqp::{active_bounds, clip_into_box, level_residual};
 use crate::lsqp::{CachedQp, solve_lsqp};
@@ -218,21 +218,18 @@ fn damped_pinv(j: &DMatrix<f64>, damping: f64, rank_tol: f64) -> (DMatrix<f64>, 
     if m == 0 {
         return (DMatrix::zeros(n, 0), DMatrix::zeros(n, n));
     }
-    let svd = SVD::new(j.clone(), true, true);
-    let (Some(u), Some(v_t)) = (svd.u, svd.v_t) else {
-        return (DMatrix::zeros(n, m), DMatrix::zeros(n, n));
-    };
-    let smax = svd.singular_values.iter().fold(0.0_f64, |a, &b| a.max(b));
+    let (w, sv, v) = crate::linalg::svd(j);
+    let smax = sv.iter().fold(0.0_f64, |a, &b| a.max(b));
     let mut pinv = DMatrix::zeros(n, m);
     let mut proj = DMatrix::zeros(n, n);
-    for (i, &s) in svd.singular_values.iter().enumerate() {
+    for (i, &s) in sv.iter().enumerate() {
         if s <= rank_tol * smax.max(1.0) {
             continue;
         }
-        let vi = v_t.row(i).transpose();
-        let ui = u.column(i);
-        pinv += (s / (s * s + damping * damping)) * &vi * ui.transpose();
-        proj += &vi * vi.transpose();
+        let vi = v.column(i);
+        let ui = w.column(i) / s;
+        pinv += (s / (s * s + damping * damping)) * vi * ui.transpose();
+        proj += vi * vi.transpose();
     }
     (pinv, proj)
 }

@@ -21,6 +21,7 @@
 mod baselines;
 mod clarabel_hqp;
 mod error;
+mod jacobi;
 mod linalg;
 mod lsqp;
 mod problem;

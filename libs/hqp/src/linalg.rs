@@ -1,7 +1,19 @@
 //! Small dense helpers over nalgebra used by the clarabel backend and the
 //! baselines (these allocate; the native backend has its own kernels).
 
-use nalgebra::{DMatrix, DVector, SVD};
+use nalgebra::{DMatrix, DVector};
+
+use crate::jacobi::{col_norm, jacobi_svd};
+
+/// Thin SVD pieces of `a` (m × p): `W = A V` (columns `σ_j u_j`), `σ`, `V`.
+pub(crate) fn svd(a: &DMatrix<f64>) -> (DMatrix<f64>, Vec<f64>, DMatrix<f64>) {
+    let (m, p) = a.shape();
+    let mut w = a.clone();
+    let mut v = DMatrix::zeros(p, p);
+    jacobi_svd(w.as_mut_slice(), v.as_mut_slice(), m, p);
+    let s = (0..p).map(|j| col_norm(w.as_slice(), m, j)).collect();
+    (w, s, v)
+}
 
 /// Orthonormal basis of the null space of `r` (rows × p): the right singular
 /// vectors whose singular value is at most `tol`. Rows should be normalised
@@ -11,15 +23,9 @@ pub(crate) fn null_space(r: &DMatrix<f64>, tol: f64) -> DMatrix<f64> {
     if r.nrows() == 0 || p == 0 {
         return DMatrix::identity(p, p);
     }
-    let rows = r.nrows().max(p);
-    let mut padded = DMatrix::zeros(rows, p);
-    padded.view_mut((0, 0), (r.nrows(), p)).copy_from(r);
-    let svd = SVD::new(padded, false, true);
-    let Some(v_t) = svd.v_t else {
-        return DMatrix::zeros(p, 0);
-    };
-    let keep: Vec<usize> = (0..p).filter(|&i| svd.singular_values[i] <= tol).collect();
-    DMatrix::from_fn(p, keep.len(), |i, j| v_t[(keep[j], i)])
+    let (_, s, v) = svd(r);
+    let keep: Vec<usize> = (0..p).filter(|&j| s[j] <= tol).collect();
+    DMatrix::from_fn(p, keep.len(), |i, j| v[(i, keep[j])])
 }
 
 /// Minimum-norm least-squares solution of `F y ≈ f` (pseudo-inverse with a
@@ -29,15 +35,19 @@ pub(crate) fn lstsq(f_mat: &DMatrix<f64>, f: &DVector<f64>, tol: f64) -> DVector
     if f_mat.nrows() == 0 || p == 0 {
         return DVector::zeros(p);
     }
-    let svd = SVD::new(f_mat.clone(), true, true);
-    let smax = svd.singular_values.iter().fold(0.0_f64, |a, &b| a.max(b));
+    let (w, s, v) = svd(f_mat);
+    let smax = s.iter().fold(0.0_f64, |a, &b| a.max(b));
     let cut = tol * smax.max(f64::MIN_POSITIVE);
-    match svd.solve(f, cut) {
-        Ok(y) => y,
-        Err(_) => DVector::zeros(p),
+    let mut y = DVector::zeros(p);
+    for j in 0..p {
+        if s[j] > cut {
+            // u_j = w_j / σ_j; y += v_j (u_j · f) / σ_j
+            let c = w.column(j).dot(f) / (s[j] * s[j]);
+            y += v.column(j) * c;
+        }
     }
+    y
 }
-
 /// `min ½‖F y − f‖²` s.t. `G y = h`: returns `y` and the multipliers `μ`
 /// with `F'(F y − f) + G' μ = 0` (least-squares `μ` when `G` is dependent).
 pub(crate) fn eq_ls(

@@ -203,6 +203,19 @@ fn polish(
             active[worst] = true;
             continue;
         }
+        // Multipliers by non-negative least squares: at a degenerate vertex
+        // (more active rows than free directions) the minimum-norm
+        // multipliers can be negative although a valid set exists.
+        let grad = fm.transpose() * (fm * &y - f);
+        let gt = gw.transpose();
+        let mu_nn = nnls(&gt, &(-&grad));
+        if (&gt * &mu_nn + &grad).amax() <= 1e-9 * grad_scale {
+            let mut lambda = DVector::zeros(mi);
+            for (r, &i) in idx.iter().enumerate() {
+                lambda[i] = mu_nn[r];
+            }
+            return Some((y, lambda));
+        }
         let (neg, nv) = mu
             .iter()
             .enumerate()
@@ -220,4 +233,49 @@ fn polish(
         return Some((y, lambda));
     }
     None
+}
+
+/// Lawson–Hanson non-negative least squares `min ‖E μ − t‖`, `μ ≥ 0`.
+pub(crate) fn nnls(e: &DMatrix<f64>, t: &DVector<f64>) -> DVector<f64> {
+    let m = e.ncols();
+    let mut mu = DVector::zeros(m);
+    let mut passive = vec![false; m];
+    let scale = 1.0 + e.amax() * (1.0 + t.amax());
+    for _ in 0..(3 * m + 3) {
+        let w = e.transpose() * (t - e * &mu);
+        let cand = (0..m).filter(|&j| !passive[j]).max_by(|&a, &b| w[a].total_cmp(&w[b]));
+        let Some(j) = cand else { break };
+        if w[j] <= 1e-12 * scale {
+            break;
+        }
+        passive[j] = true;
+        for _ in 0..(3 * m + 3) {
+            let idx: Vec<usize> = (0..m).filter(|&k| passive[k]).collect();
+            let ep = DMatrix::from_fn(e.nrows(), idx.len(), |r, c| e[(r, idx[c])]);
+            let zp = lstsq(&ep, t, 1e-12);
+            if zp.iter().all(|&v| v > 0.0) {
+                mu.fill(0.0);
+                for (c, &k) in idx.iter().enumerate() {
+                    mu[k] = zp[c];
+                }
+                break;
+            }
+            // Step back to the boundary of the feasible region.
+            let mut alpha = 1.0_f64;
+            for (c, &k) in idx.iter().enumerate() {
+                if zp[c] <= 0.0 {
+                    let a = mu[k] / (mu[k] - zp[c]);
+                    alpha = alpha.min(a);
+                }
+            }
+            for (c, &k) in idx.iter().enumerate() {
+                mu[k] += alpha * (zp[c] - mu[k]);
+                if mu[k] <= 1e-15 {
+                    mu[k] = 0.0;
+                    passive[k] = false;
+                }
+            }
+        }
+    }
+    mu
 }

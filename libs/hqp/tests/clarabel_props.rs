@@ -12,7 +12,7 @@ fn solve(p: &Problem) -> hqp::Solution {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 64, ..ProptestConfig::default() })]
+    #![proptest_config(ProptestConfig::with_cases(common::cases(64)))]
 
     /// Adding or changing lower levels never changes a higher level's residual.
     #[test]

@@ -150,3 +150,8 @@ pub fn random_problem(seed: u64, shape: Shape) -> Problem {
 pub fn close(a: f64, b: f64, rel: f64) -> bool {
     (a - b).abs() <= rel * 1f64.max(a.abs()).max(b.abs())
 }
+
+/// Number of proptest cases: `default`, or `HQP_PROPTEST_CASES` for a longer run.
+pub fn cases(default: u32) -> u32 {
+    std::env::var("HQP_PROPTEST_CASES").ok().and_then(|v| v.parse().ok()).unwrap_or(default)
+}
