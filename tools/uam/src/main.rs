@@ -1,3 +1,14 @@
-//! The operator's command line of the UAM flight stack.
+//! `uam`: the operator's command line of the UAM flight stack.
 
-fn main() {}
+use clap::Parser;
+
+fn main() -> std::process::ExitCode {
+    let cli = uam::Cli::parse();
+    match uam::run(cli) {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("uam: {e:#}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}
