@@ -1,3 +1,110 @@
-//! Bus cycle benchmark over pseudo-terminals.
+//! Bus cycle benchmark over pseudo-terminals: the Dynamixel bus against the
+//! emulated X-series bus, and the AK bus over SLCAN against the emulated
+//! motors, each cycling write+read at 100 Hz with the default retry policy.
+//! Prints p50/p99/max of the goal write and of the whole cycle.
+//!
+//! `cargo bench -p uam-servo-bus --bench bus_cycle`; `BUS_BENCH_CYCLES`
+//! sets the number of cycles per bus (default 1000).
 
-fn main() {}
+use std::time::{Duration, Instant};
+
+use uam_servo_bus::bus::{AkBus, AkBusConfig, DynamixelBus, DynamixelBusConfig, ServoBus};
+use uam_servo_bus::emu::{AkEmuConfig, DynamixelEmuConfig, EmulatedAkMotors, EmulatedDynamixelBus};
+use uam_servo_bus::slcan::Bitrate;
+use uam_servo_bus::transport::{SerialConfig, SlcanTransport};
+
+struct Samples {
+    write_us: Vec<f64>,
+    cycle_us: Vec<f64>,
+    not_ok: usize,
+}
+
+fn measure(bus: &mut dyn ServoBus, cycles: usize) -> Samples {
+    let n = bus.joint_count();
+    let mut s = Samples {
+        write_us: Vec::with_capacity(cycles),
+        cycle_us: Vec::with_capacity(cycles),
+        not_ok: 0,
+    };
+    let period = Duration::from_millis(10);
+    let mut next = Instant::now();
+    for k in 0..cycles {
+        let phase = k as f64 * 0.01;
+        let goals: Vec<f64> = (0..n).map(|j| 0.5 * (phase + j as f64).sin()).collect();
+        let t0 = Instant::now();
+        if bus.write_goals(&goals).is_err() {
+            s.not_ok += n;
+        }
+        let t1 = Instant::now();
+        match bus.read_states() {
+            Ok(r) => s.not_ok += r.iter().filter(|x| !x.ok).count(),
+            Err(_) => s.not_ok += n,
+        }
+        let t2 = Instant::now();
+        s.write_us.push((t1 - t0).as_secs_f64() * 1e6);
+        s.cycle_us.push((t2 - t0).as_secs_f64() * 1e6);
+        next += period;
+        if let Some(d) = next.checked_duration_since(Instant::now()) {
+            std::thread::sleep(d);
+        }
+    }
+    s
+}
+
+fn pct(v: &mut [f64], p: f64) -> f64 {
+    v.sort_by(f64::total_cmp);
+    let i = ((v.len() as f64 - 1.0) * p).round() as usize;
+    v.get(i).copied().unwrap_or(f64::NAN)
+}
+
+fn row(name: &str, what: &str, v: &mut [f64]) {
+    println!(
+        "{name:<22} {what:<7} {:>9.0} {:>9.0} {:>9.0}",
+        pct(v, 0.5),
+        pct(v, 0.99),
+        pct(v, 1.0)
+    );
+}
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let cycles: usize = std::env::var("BUS_BENCH_CYCLES")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(1000);
+
+    let dxl_emu = EmulatedDynamixelBus::spawn(DynamixelEmuConfig::default())?;
+    let mut dxl = DynamixelBus::open(
+        &SerialConfig::new(dxl_emu.device_path()),
+        DynamixelBusConfig::default(),
+    )?;
+    dxl.start()?;
+    let mut d = measure(&mut dxl, cycles);
+    let ds = dxl.stats();
+
+    let ak_emu = EmulatedAkMotors::spawn(AkEmuConfig::default())?;
+    let t = SlcanTransport::open(&SerialConfig::new(ak_emu.device_path()), Bitrate::M1)?;
+    let mut ak = AkBus::new(t, AkBusConfig::default())?;
+    ak.start()?;
+    let mut a = measure(&mut ak, cycles);
+    let as_ = ak.stats();
+
+    println!("bus cycle over a pty at 100 Hz, 4 joints, {cycles} cycles (µs)");
+    println!(
+        "{:<22} {:<7} {:>9} {:>9} {:>9}",
+        "bus", "what", "p50", "p99", "max"
+    );
+    row("dynamixel 1 Mbaud", "write", &mut d.write_us);
+    row("dynamixel 1 Mbaud", "cycle", &mut d.cycle_us);
+    row("ak mit / slcan S8", "write", &mut a.write_us);
+    row("ak mit / slcan S8", "cycle", &mut a.cycle_us);
+    println!(
+        "dynamixel: {} joint readings missing, timeouts {}, retries {}, crc {}",
+        d.not_ok, ds.timeouts, ds.retries, ds.crc_errors
+    );
+    println!(
+        "ak:        {} joint readings missing, timeouts {}, retries {}, malformed {}",
+        a.not_ok, as_.timeouts, as_.retries, as_.malformed
+    );
+    println!("(ak: the write is the whole exchange; read returns its replies)");
+    Ok(())
+}
