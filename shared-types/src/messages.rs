@@ -451,3 +451,41 @@ pub struct SimClock {
     pub running: u64,
 }
 message!(SimClock, "uam::SimClock", 256);
+
+/// Ground truth of the simulator (SITL only), with each mocap frame: what
+/// the report scores against, never an input of the onboard services.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[type_name("uam::SimTruth")]
+pub struct SimTruth {
+    /// Header; `stamp_ns` is sim time.
+    pub header: Header,
+    /// True body position (ENU), m.
+    pub body_position_w_m: [f64; 3],
+    /// True body velocity (ENU), m/s.
+    pub body_velocity_w_mps: [f64; 3],
+    /// True body attitude, ZYX Euler, rad.
+    pub body_rpy_rad: [f64; 3],
+    /// Number of valid joints.
+    pub joint_count: u64,
+    /// True joint positions, rad.
+    pub q_rad: [f64; MAX_JOINTS],
+    /// True end-effector position (ENU), m.
+    pub ee_position_w_m: [f64; 3],
+    /// True target position (ENU), m.
+    pub target_position_w_m: [f64; 3],
+    /// True horizontal CoG offset of the arm from the body's vertical, m.
+    pub cog_shift_m: f64,
+    /// 1 once the gripper has closed on the object.
+    pub grasped: u64,
+    /// 1 while the gripper is closed (or closing).
+    pub gripper_closed: u64,
+    /// EE-to-target distance when the gripper closed, m (0 before).
+    pub ee_error_at_grasp_m: f64,
+    /// Sim time the gripper closed, ns (0 before).
+    pub grasp_time_ns: u64,
+    /// Autopilot mode as a [`FlightMode`] number.
+    pub autopilot_mode: u64,
+}
+message!(SimTruth, "uam::SimTruth", 472);

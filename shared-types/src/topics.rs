@@ -3,7 +3,7 @@
 
 use crate::{
     AutopilotState, BodyVelocityRef, GripperCmd, Health, HopTrace, JointState, JointVelocityRef,
-    Message, MocapPose, PlannerStatus, SimClock, UamState,
+    Message, MocapPose, PlannerStatus, SimClock, SimTruth, UamState,
 };
 use std::borrow::Cow;
 use std::marker::PhantomData;
@@ -66,6 +66,9 @@ pub const TRACE_HOPS: Topic<HopTrace> = Topic::new("trace/hops");
 /// The simulator's clock, 1 kHz of sim time.
 pub const SIM_CLOCK: Topic<SimClock> = Topic::new("sim/clock");
 
+/// The simulator's ground truth (SITL only), with each mocap frame.
+pub const SIM_TRUTH: Topic<SimTruth> = Topic::new("sim/truth");
+
 /// The health topic of a service (`health/estimator`, ...), 10 Hz.
 pub fn health(service: &str) -> Topic<Health> {
     Topic::owned(format!("health/{service}"))
@@ -82,7 +85,7 @@ pub const SERVICES: [&str; 5] = [
 
 /// The names and type names of every fixed topic, for tools that list or
 /// record them.
-pub const ALL: [(&str, &str); 11] = [
+pub const ALL: [(&str, &str); 12] = [
     ("mocap/body", MocapPose::TYPE_NAME),
     ("mocap/target", MocapPose::TYPE_NAME),
     ("arm/joint_state", JointState::TYPE_NAME),
@@ -94,4 +97,5 @@ pub const ALL: [(&str, &str); 11] = [
     ("plan/status", PlannerStatus::TYPE_NAME),
     ("trace/hops", HopTrace::TYPE_NAME),
     ("sim/clock", SimClock::TYPE_NAME),
+    ("sim/truth", SimTruth::TYPE_NAME),
 ];

@@ -20,6 +20,7 @@ fn sizes() {
         ("HopTrace", size_of::<HopTrace>()),
         ("Health", size_of::<Health>()),
         ("SimClock", size_of::<SimClock>()),
+        ("SimTruth", size_of::<SimTruth>()),
     ];
     println!("{got:?}");
     let want = [
@@ -37,6 +38,7 @@ fn sizes() {
         ("HopTrace", 256),
         ("Health", 384),
         ("SimClock", 256),
+        ("SimTruth", 472),
     ];
     assert_eq!(got, want);
 }
@@ -92,6 +94,9 @@ fn field_offsets() {
     assert_eq!(offset_of!(Health, detail), 336);
     assert_eq!(offset_of!(SimClock, sim_ns), 232);
     assert_eq!(offset_of!(SimClock, speed), 240);
+    assert_eq!(offset_of!(SimTruth, body_position_w_m), 232);
+    assert_eq!(offset_of!(SimTruth, q_rad), 312);
+    assert_eq!(offset_of!(SimTruth, grasped), 432);
 }
 
 #[test]
