@@ -72,39 +72,61 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .and_then(|s| s.parse().ok())
         .unwrap_or(1000);
 
-    let dxl_emu = EmulatedDynamixelBus::spawn(DynamixelEmuConfig::default())?;
-    let mut dxl = DynamixelBus::open(
-        &SerialConfig::new(dxl_emu.device_path()),
-        DynamixelBusConfig::default(),
-    )?;
-    dxl.start()?;
-    let mut d = measure(&mut dxl, cycles);
-    let ds = dxl.stats();
-
-    let ak_emu = EmulatedAkMotors::spawn(AkEmuConfig::default())?;
-    let t = SlcanTransport::open(&SerialConfig::new(ak_emu.device_path()), Bitrate::M1)?;
-    let mut ak = AkBus::new(t, AkBusConfig::default())?;
-    ak.start()?;
-    let mut a = measure(&mut ak, cycles);
-    let as_ = ak.stats();
-
-    println!("bus cycle over a pty at 100 Hz, 4 joints, {cycles} cycles (µs)");
+    println!("bus cycle over a pty at 100 Hz, 4 joints, {cycles} cycles per row (µs)");
     println!(
         "{:<22} {:<7} {:>9} {:>9} {:>9}",
         "bus", "what", "p50", "p99", "max"
     );
-    row("dynamixel 1 Mbaud", "write", &mut d.write_us);
-    row("dynamixel 1 Mbaud", "cycle", &mut d.cycle_us);
-    row("ak mit / slcan S8", "write", &mut a.write_us);
-    row("ak mit / slcan S8", "cycle", &mut a.cycle_us);
-    println!(
-        "dynamixel: {} joint readings missing, timeouts {}, retries {}, crc {}",
-        d.not_ok, ds.timeouts, ds.retries, ds.crc_errors
-    );
-    println!(
-        "ak:        {} joint readings missing, timeouts {}, retries {}, malformed {}",
-        a.not_ok, as_.timeouts, as_.retries, as_.malformed
-    );
-    println!("(ak: the write is the whole exchange; read returns its replies)");
+    let mut notes = Vec::new();
+    for wire in [false, true] {
+        let dxl_emu = EmulatedDynamixelBus::spawn(DynamixelEmuConfig {
+            wire_baud: wire.then_some(1_000_000),
+            ..DynamixelEmuConfig::default()
+        })?;
+        let mut dxl = DynamixelBus::open(
+            &SerialConfig::new(dxl_emu.device_path()),
+            DynamixelBusConfig::default(),
+        )?;
+        dxl.start()?;
+        let mut d = measure(&mut dxl, cycles);
+        let name = if wire {
+            "dynamixel 1 Mbaud wire"
+        } else {
+            "dynamixel pty"
+        };
+        row(name, "write", &mut d.write_us);
+        row(name, "cycle", &mut d.cycle_us);
+        let s = dxl.stats();
+        notes.push(format!(
+            "{name}: {} readings missing, timeouts {}, retries {}, crc {}",
+            d.not_ok, s.timeouts, s.retries, s.crc_errors
+        ));
+
+        let ak_emu = EmulatedAkMotors::spawn(AkEmuConfig {
+            can_bitrate: wire.then_some(1_000_000),
+            ..AkEmuConfig::default()
+        })?;
+        let t = SlcanTransport::open(&SerialConfig::new(ak_emu.device_path()), Bitrate::M1)?;
+        let mut ak = AkBus::new(t, AkBusConfig::default())?;
+        ak.start()?;
+        let mut a = measure(&mut ak, cycles);
+        let name = if wire {
+            "ak slcan, 1 Mbit CAN"
+        } else {
+            "ak slcan pty"
+        };
+        row(name, "write", &mut a.write_us);
+        row(name, "cycle", &mut a.cycle_us);
+        let s = ak.stats();
+        notes.push(format!(
+            "{name}: {} readings missing, timeouts {}, retries {}, malformed {}",
+            a.not_ok, s.timeouts, s.retries, s.malformed
+        ));
+    }
+    for n in notes {
+        println!("{n}");
+    }
+    println!("(wire rows delay each answer by the bytes'/frames' time on the wire;");
+    println!(" ak: the write is the whole exchange, the read returns its replies)");
     Ok(())
 }

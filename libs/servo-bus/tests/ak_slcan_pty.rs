@@ -163,3 +163,34 @@ fn same_frames_over_a_can_transport() {
     }
     assert_eq!(emu.device_path(), "mem");
 }
+
+#[test]
+fn late_replies_are_not_taken_for_fresh_ones() {
+    // At 20 kbit/s a request and its reply take 13 ms on the wire: longer
+    // than the 4 ms reply timeout.
+    let emu = EmulatedAkMotors::spawn(AkEmuConfig {
+        ids: vec![1],
+        can_bitrate: Some(20_000),
+        ..AkEmuConfig::default()
+    })
+    .unwrap();
+    let t = SlcanTransport::open(&SerialConfig::new(emu.device_path()), Bitrate::K20).unwrap();
+    let mut policy = policy();
+    policy.reply_timeout = Duration::from_millis(4);
+    policy.retries = 0;
+    policy.probe_every = 1;
+    let cfg = AkBusConfig {
+        joints: default_joints(1),
+        policy,
+        ..AkBusConfig::default()
+    };
+    let mut bus = AkBus::new(t, cfg).unwrap();
+    assert!(bus.start().is_err());
+    for _ in 0..4 {
+        std::thread::sleep(Duration::from_millis(40));
+        bus.write_goals(&[0.0]).unwrap();
+        let r = bus.read_states().unwrap();
+        assert!(!r[0].ok, "a late reply was accepted as this cycle's");
+    }
+    assert!(emu.counters().replies >= 4);
+}

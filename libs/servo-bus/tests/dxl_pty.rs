@@ -173,3 +173,29 @@ fn bad_goals_never_reach_the_servos() {
     assert_eq!(emu.goals(), vec![0.0; 4]);
     assert_eq!(emu.counters().requests, 4 * 2 + 1);
 }
+
+#[test]
+fn late_replies_are_not_taken_for_fresh_ones() {
+    // At 9600 baud a Sync Read and its answer take 35 ms on the wire.
+    let emu = EmulatedDynamixelBus::spawn(DynamixelEmuConfig {
+        ids: vec![1],
+        wire_baud: Some(9600),
+        ..DynamixelEmuConfig::default()
+    })
+    .unwrap();
+    let mut policy = policy();
+    policy.reply_timeout = Duration::from_millis(5);
+    policy.retries = 0;
+    let cfg = DynamixelBusConfig {
+        joints: uam_servo_bus::bus::default_joints(1),
+        policy,
+        ..DynamixelBusConfig::default()
+    };
+    let mut bus = DynamixelBus::open(&SerialConfig::new(emu.device_path()), cfg).unwrap();
+    for _ in 0..4 {
+        let r = bus.read_states().unwrap();
+        assert!(!r[0].ok, "a late reply was accepted as this cycle's");
+        std::thread::sleep(Duration::from_millis(60));
+    }
+    assert!(emu.counters().replies >= 3);
+}

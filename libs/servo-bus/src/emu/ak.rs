@@ -36,6 +36,11 @@ pub struct AkEmuConfig {
     pub max_velocity_radps: f64,
     /// How time advances.
     pub clock: Clock,
+    /// When set, answers are delayed by the time the request and reply
+    /// frames take on a CAN bus of this bitrate (standard data frame:
+    /// 47 + 8·len bits before stuffing; stuffing taken as +20 %). The SLCAN
+    /// serial link is taken as USB (no delay of its own).
+    pub can_bitrate: Option<u32>,
 }
 
 impl Default for AkEmuConfig {
@@ -48,6 +53,7 @@ impl Default for AkEmuConfig {
             tau_s: 0.05,
             max_velocity_radps: 5.0,
             clock: Clock::default(),
+            can_bitrate: None,
         }
     }
 }
@@ -82,6 +88,13 @@ impl AkState {
 
 struct AkDevice {
     decoder: Decoder,
+    can_bitrate: Option<u32>,
+    wire_bits: f64,
+}
+
+/// Bits of a standard CAN data frame on the wire, with 20 % bit stuffing.
+fn can_frame_bits(len: usize) -> f64 {
+    (47.0 + 8.0 * len as f64) * 1.2
 }
 
 impl Device for AkDevice {
@@ -109,7 +122,10 @@ impl Device for AkDevice {
                         extended: f.is_extended(),
                     }
                     .encode_into(out);
-                    deliver(st, &f, out);
+                    self.wire_bits += can_frame_bits(f.len());
+                    if deliver(st, &f, out) {
+                        self.wire_bits += can_frame_bits(8);
+                    }
                     continue;
                 }
                 // Replies from elsewhere are ignored.
@@ -129,11 +145,24 @@ impl Device for AkDevice {
             m.model.step(dt);
         }
     }
+
+    fn take_wire_time(&mut self) -> Duration {
+        let bits = std::mem::take(&mut self.wire_bits);
+        match self.can_bitrate {
+            Some(b) if b > 0 => Duration::from_secs_f64(bits / f64::from(b)),
+            _ => Duration::ZERO,
+        }
+    }
 }
 
-fn deliver(st: &mut AkState, f: &CanFrame, out: &mut Vec<u8>) {
-    if let Some(id) = execute(st, f) {
-        answer(st, id, out);
+/// Executes a frame and appends the answer; true when the motor answered.
+fn deliver(st: &mut AkState, f: &CanFrame, out: &mut Vec<u8>) -> bool {
+    match execute(st, f) {
+        Some(id) => {
+            answer(st, id, out);
+            true
+        }
+        None => false,
     }
 }
 
@@ -264,6 +293,8 @@ impl EmulatedAkMotors {
         let state = initial_state(&cfg)?;
         let device = AkDevice {
             decoder: Decoder::new(),
+            can_bitrate: cfg.can_bitrate,
+            wire_bits: 0.0,
         };
         Ok(Self {
             runner: Runner::spawn(device, state, cfg.clock)?,

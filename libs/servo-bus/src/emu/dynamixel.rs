@@ -6,6 +6,8 @@
 //! refreshed from it before every read. Servo angles follow the bus
 //! convention: tick `zero_tick` (2048) is 0 rad.
 
+use std::time::Duration;
+
 use super::model::{EmuCounters, Faults, Noise, ServoModel};
 use super::pty::{Clock, Device, Runner};
 use crate::dynamixel::packet::{code, encode_raw};
@@ -37,6 +39,10 @@ pub struct DynamixelEmuConfig {
     pub model_number: u16,
     /// How time advances.
     pub clock: Clock,
+    /// When set, answers are delayed by the time the request and answer
+    /// bytes take on a wire of this baud rate (10 bits per byte); a pty
+    /// itself moves bytes as fast as the CPU does.
+    pub wire_baud: Option<u32>,
 }
 
 impl Default for DynamixelEmuConfig {
@@ -49,6 +55,7 @@ impl Default for DynamixelEmuConfig {
             ticks: TickScale::default(),
             model_number: table::MODEL_XL430_W250,
             clock: Clock::default(),
+            wire_baud: None,
         }
     }
 }
@@ -79,12 +86,36 @@ impl DxlState {
 
 struct DxlDevice {
     decoder: Decoder,
+    wire_baud: Option<u32>,
+    wire_bytes: usize,
 }
 
 impl Device for DxlDevice {
     type State = DxlState;
 
     fn on_input(&mut self, bytes: &[u8], st: &mut DxlState, out: &mut Vec<u8>) {
+        let before = out.len();
+        self.on_bytes(bytes, st, out);
+        self.wire_bytes += bytes.len() + out.len() - before;
+    }
+
+    fn advance(st: &mut DxlState, dt: f64) {
+        for s in &mut st.servos {
+            s.model.step(dt);
+        }
+    }
+
+    fn take_wire_time(&mut self) -> Duration {
+        let bytes = std::mem::take(&mut self.wire_bytes);
+        match self.wire_baud {
+            Some(b) if b > 0 => Duration::from_secs_f64(bytes as f64 * 10.0 / f64::from(b)),
+            _ => Duration::ZERO,
+        }
+    }
+}
+
+impl DxlDevice {
+    fn on_bytes(&mut self, bytes: &[u8], st: &mut DxlState, out: &mut Vec<u8>) {
         self.decoder.push(bytes);
         while let Some(r) = self.decoder.next_packet() {
             match r {
@@ -96,12 +127,6 @@ impl Device for DxlDevice {
                 Ok(Packet::Status(_)) => {}
                 Err(_) => st.counters.bad_input += 1,
             }
-        }
-    }
-
-    fn advance(st: &mut DxlState, dt: f64) {
-        for s in &mut st.servos {
-            s.model.step(dt);
         }
     }
 }
@@ -310,6 +335,8 @@ impl EmulatedDynamixelBus {
         };
         let device = DxlDevice {
             decoder: Decoder::new(),
+            wire_baud: cfg.wire_baud,
+            wire_bytes: 0,
         };
         Ok(Self {
             runner: Runner::spawn(device, state, cfg.clock)?,

@@ -108,6 +108,11 @@ pub(crate) trait Device: Send + 'static {
     fn on_input(&mut self, bytes: &[u8], state: &mut Self::State, out: &mut Vec<u8>);
     /// Advances the servo models by `dt` seconds.
     fn advance(state: &mut Self::State, dt: f64);
+    /// Time the bytes handled since the last call would have spent on the
+    /// emulated wire; the runner waits that long before answering.
+    fn take_wire_time(&mut self) -> std::time::Duration {
+        std::time::Duration::ZERO
+    }
 }
 
 /// Locks a mutex, recovering the data if a holder panicked.
@@ -169,6 +174,10 @@ impl<S: Send + 'static> Runner<S> {
                 out.clear();
                 device.on_input(&buf[..n], &mut state, &mut out);
                 drop(state);
+                let wire = device.take_wire_time();
+                if !wire.is_zero() {
+                    std::thread::sleep(wire);
+                }
                 return pty.write(&out).is_ok();
             }
             true

@@ -124,7 +124,7 @@ impl CanTransport for SlcanTransport {
     }
 
     fn discard_input(&mut self) -> Result<()> {
-        // Decode what has arrived so that its errors are still counted.
+        // Count the errors in what has been decoded already.
         while let Some(m) = self.decoder.next_message() {
             match m {
                 Ok(Message::Error) => self.counters.adapter_errors += 1,
@@ -133,6 +133,10 @@ impl CanTransport for SlcanTransport {
             }
         }
         self.frames.clear();
+        // Late answers to an earlier request may already sit in the kernel
+        // buffer; they must not pass for answers to the next one.
+        self.link.discard_input()?;
+        self.decoder.clear();
         Ok(())
     }
 
