@@ -18,8 +18,8 @@ pub mod slcan;
 pub mod transport;
 
 pub use bus::{
-    AkBus, AkBusConfig, BusStats, DynamixelBus, DynamixelBusConfig, JointMapping, JointReading,
-    RetryPolicy, ServoBus, ServoStats,
+    AkBus, AkBusConfig, BusSpec, BusStats, DynamixelBus, DynamixelBusConfig, JointMapping,
+    JointReading, RetryPolicy, ServoBus, ServoStats, open_bus,
 };
 pub use can::CanFrame;
 pub use error::{Error, Result};

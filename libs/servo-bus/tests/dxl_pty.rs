@@ -199,3 +199,31 @@ fn late_replies_are_not_taken_for_fresh_ones() {
     }
     assert!(emu.counters().replies >= 3);
 }
+
+#[test]
+fn open_bus_gives_a_working_trait_object() {
+    let emu = EmulatedDynamixelBus::spawn(DynamixelEmuConfig::default()).unwrap();
+    let spec = uam_servo_bus::BusSpec::Dynamixel {
+        serial: SerialConfig::new(emu.device_path()),
+        config: DynamixelBusConfig {
+            policy: policy(),
+            ..DynamixelBusConfig::default()
+        },
+    };
+    let mut bus = uam_servo_bus::open_bus(&spec).unwrap();
+    bus.start().unwrap();
+    assert_eq!(bus.joint_count(), 4);
+    let cycles = run(bus.as_mut(), &[0.1; 4], 0.5);
+    assert!(
+        cycles
+            .last()
+            .unwrap()
+            .iter()
+            .all(|r| r.ok && (r.position_rad - 0.1).abs() < 2.0 * TICK)
+    );
+    let missing = uam_servo_bus::BusSpec::AkSocketCan {
+        iface: "nonexistent-can9".into(),
+        config: uam_servo_bus::AkBusConfig::default(),
+    };
+    assert!(uam_servo_bus::open_bus(&missing).is_err());
+}

@@ -3,9 +3,11 @@
 
 pub mod ak;
 pub mod dynamixel;
+pub mod open;
 
 pub use ak::{AkBus, AkBusConfig};
 pub use dynamixel::{DynamixelBus, DynamixelBusConfig};
+pub use open::{BusSpec, open_bus};
 
 use std::time::Duration;
 
