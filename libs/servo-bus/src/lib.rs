@@ -7,6 +7,25 @@
 //! - [`transport`]: serial port, SocketCAN and SLCAN transports.
 //! - [`emu`]: emulated Dynamixel servos and AK motors (behind SLCAN) on pseudo-terminals.
 //! - [`bus`]: the [`ServoBus`] trait the arm driver uses, with Dynamixel and AK implementations.
+//!
+//! All bus values are in joint coordinates: each joint's [`JointMapping`]
+//! turns them into servo angles (`servo = offset + direction·scale·joint`).
+//! Decoders never panic on any input; bad frames are counted in
+//! [`BusStats`] and retried within the cycle.
+//!
+//! ```
+//! use uam_servo_bus::emu::{DynamixelEmuConfig, EmulatedDynamixelBus};
+//! use uam_servo_bus::transport::SerialConfig;
+//! use uam_servo_bus::{DynamixelBus, DynamixelBusConfig, ServoBus};
+//!
+//! let emu = EmulatedDynamixelBus::spawn(DynamixelEmuConfig::default())?;
+//! let mut bus = DynamixelBus::open(&SerialConfig::new(emu.device_path()), DynamixelBusConfig::default())?;
+//! bus.start()?; // ping + torque enable
+//! let q0: Vec<f64> = bus.read_states()?.iter().map(|r| r.position_rad).collect();
+//! bus.write_goals(&q0)?;
+//! assert_eq!(bus.stats().crc_errors, 0);
+//! # Ok::<(), uam_servo_bus::Error>(())
+//! ```
 
 pub mod ak;
 pub mod bus;
