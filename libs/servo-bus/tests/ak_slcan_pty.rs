@@ -194,3 +194,20 @@ fn late_replies_are_not_taken_for_fresh_ones() {
     }
     assert!(emu.counters().replies >= 4);
 }
+
+#[test]
+fn port_can_be_reopened_after_the_client_goes() {
+    let emu = EmulatedAkMotors::spawn(AkEmuConfig::default()).unwrap();
+    let mut serial = SerialConfig::new(emu.device_path());
+    serial.exclusive = false;
+    for _ in 0..2 {
+        let t = SlcanTransport::open(&serial, Bitrate::M1).unwrap();
+        let cfg = AkBusConfig {
+            policy: policy(),
+            ..AkBusConfig::default()
+        };
+        let mut bus = AkBus::new(t, cfg).unwrap();
+        bus.start().unwrap();
+        assert!(bus.read_states().unwrap().iter().all(|r| r.ok));
+    }
+}

@@ -173,7 +173,10 @@ impl BusStats {
 /// Retry and silence policy of a bus.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RetryPolicy {
-    /// How long to wait for the answers to one request.
+    /// How long to wait for all answers to one request (the whole Sync Read:
+    /// with X-series servos at their default Return Delay Time of 500 µs,
+    /// four answers take about 2.8 ms at 1 Mbaud; set Return Delay Time to 0
+    /// or raise this).
     pub reply_timeout: Duration,
     /// How many times a request is repeated within a cycle for the servos
     /// that did not answer correctly.

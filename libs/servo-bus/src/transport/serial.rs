@@ -18,15 +18,21 @@ pub struct SerialConfig {
     /// Longest single blocking read or write (default 2 ms); reads are
     /// further bounded by each transaction's deadline.
     pub io_timeout: Duration,
+    /// Open with exclusive access (TIOCEXCL + flock; default true). A
+    /// process killed without closing leaves TIOCEXCL set on a pty whose
+    /// other side stays open, so a restarted non-root driver cannot reopen
+    /// it: use `false` on emulated (SITL) ports.
+    pub exclusive: bool,
 }
 
 impl SerialConfig {
-    /// 1 Mbaud, 2 ms I/O timeout.
+    /// 1 Mbaud, 2 ms I/O timeout, exclusive.
     pub fn new(path: impl Into<String>) -> Self {
         Self {
             path: path.into(),
             baud: 1_000_000,
             io_timeout: Duration::from_millis(2),
+            exclusive: true,
         }
     }
 }
@@ -46,10 +52,11 @@ impl std::fmt::Debug for SerialLink {
 }
 
 impl SerialLink {
-    /// Opens the port: 8N1, no flow control, raw mode, exclusive access.
+    /// Opens the port: 8N1, no flow control, raw mode.
     pub fn open(cfg: &SerialConfig) -> Result<Self> {
         let port = serialport::new(cfg.path.as_str(), cfg.baud)
             .timeout(cfg.io_timeout)
+            .exclusive(cfg.exclusive)
             .open()?;
         Ok(Self::from_port(port, cfg.io_timeout))
     }
