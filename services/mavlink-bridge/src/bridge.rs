@@ -1,0 +1,377 @@
+//! The bridge core: references and autopilot messages in, actions out.
+
+use uam_mavlink_link::mavlink::dialects::common::{MavCmd, MavMessage};
+use uam_mavlink_link::messages::{
+    interval_us_of_rate, onboard_heartbeat, set_message_interval, velocity_setpoint,
+};
+use uam_mavlink_link::telemetry::{
+    Attitude, CommandAck, Heartbeat, LocalPosition, Odometry, Telemetry, parse_telemetry,
+};
+use uam_mavlink_link::{MavHeader, VelocitySetpoint};
+
+use crate::BridgeError;
+use crate::config::BridgeConfig;
+use crate::engagement::{Engagement, EngagementConfig, EngagementState, EngagementStats};
+use crate::setpoint::{Checked, Decision, Reference, SetpointSource, check_reference, decide};
+
+/// Something to send to the autopilot, in order.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Action {
+    /// A heartbeat or a command.
+    Send(MavMessage),
+    /// A SET_POSITION_TARGET_LOCAL_NED; after sending it, a sink reports its hop.
+    SendSetpoint {
+        /// The message.
+        msg: MavMessage,
+        /// The setpoint it carries (ENU).
+        setpoint: VelocitySetpoint,
+        /// A forwarded reference, or hover.
+        source: SetpointSource,
+    },
+}
+
+impl Action {
+    /// The message to send.
+    pub fn message(&self) -> &MavMessage {
+        match self {
+            Self::Send(m) | Self::SendSetpoint { msg: m, .. } => m,
+        }
+    }
+}
+
+/// A value with the time it was received, ns.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Stamped<T> {
+    /// When it arrived, ns (bridge clock).
+    pub rx_ns: u64,
+    /// The value.
+    pub value: T,
+}
+
+/// What the bridge knows about the autopilot (ENU/FLU), for `autopilot/state`.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct AutopilotView {
+    /// The last autopilot heartbeat.
+    pub heartbeat: Option<Stamped<Heartbeat>>,
+    /// No heartbeat for longer than the configured timeout (or never one).
+    pub lost: bool,
+    /// Last LOCAL_POSITION_NED.
+    pub local_position: Option<Stamped<LocalPosition>>,
+    /// Last ATTITUDE or ATTITUDE_QUATERNION.
+    pub attitude: Option<Stamped<Attitude>>,
+    /// Last ODOMETRY.
+    pub odometry: Option<Stamped<Odometry>>,
+}
+
+/// Counters of the bridge.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct BridgeStats {
+    /// References accepted unchanged.
+    pub references: u64,
+    /// References clamped to the bounds.
+    pub clamped: u64,
+    /// References rejected (non-finite).
+    pub rejected: u64,
+    /// Setpoints forwarding a fresh reference.
+    pub forwarded: u64,
+    /// Zero-velocity (hover) setpoints.
+    pub hover: u64,
+    /// Heartbeats sent.
+    pub heartbeats: u64,
+    /// Messages from systems or components other than the autopilot, ignored.
+    pub foreign: u64,
+    /// Times the autopilot heartbeat was lost.
+    pub autopilot_lost: u64,
+    /// SET_MESSAGE_INTERVAL requests sent.
+    pub stream_requests: u64,
+}
+
+/// Everything the health topic needs.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BridgeStatus {
+    /// Engagement state.
+    pub state: EngagementState,
+    /// Setpoints are being streamed.
+    pub streaming: bool,
+    /// The autopilot's heartbeat is lost.
+    pub autopilot_lost: bool,
+    /// Age of the last valid reference by its sample time, ns (`None`: none yet).
+    pub reference_age_ns: Option<u64>,
+    /// Bridge counters.
+    pub stats: BridgeStats,
+    /// Engagement counters.
+    pub engagement: EngagementStats,
+}
+
+#[derive(Debug, Clone, Copy)]
+struct StreamRequests {
+    next: usize,
+    attempts: u32,
+    retry_at_ns: u64,
+}
+
+/// The bridge core. Call [`Bridge::on_reference`] and [`Bridge::on_message`]
+/// as inputs arrive and [`Bridge::poll`] at least every setpoint period (see
+/// [`Bridge::next_deadline_ns`]); send the returned actions in order.
+#[derive(Debug, Clone)]
+pub struct Bridge {
+    config: BridgeConfig,
+    start_ns: Option<u64>,
+    last_ref: Option<Reference>,
+    unsent_ref: bool,
+    last_sent_forwarded: bool,
+    streaming: bool,
+    last_setpoint_ns: Option<u64>,
+    next_heartbeat_ns: u64,
+    engagement: Engagement,
+    autopilot: AutopilotView,
+    streams: Option<StreamRequests>,
+    stats: BridgeStats,
+}
+
+impl Bridge {
+    /// A bridge with validated settings.
+    pub fn new(config: BridgeConfig) -> Result<Self, BridgeError> {
+        config.validate()?;
+        let engagement = Engagement::new(EngagementConfig {
+            target: config.target,
+            arm: config.arm,
+            prestream_ns: config.prestream_ns,
+            command_timeout_ns: config.command_timeout_ns,
+            retry_interval_ns: config.retry_interval_ns,
+        });
+        Ok(Self {
+            config,
+            start_ns: None,
+            last_ref: None,
+            unsent_ref: false,
+            last_sent_forwarded: false,
+            streaming: false,
+            last_setpoint_ns: None,
+            next_heartbeat_ns: 0,
+            engagement,
+            autopilot: AutopilotView {
+                lost: true,
+                ..AutopilotView::default()
+            },
+            streams: None,
+            stats: BridgeStats::default(),
+        })
+    }
+
+    /// The settings.
+    pub fn config(&self) -> &BridgeConfig {
+        &self.config
+    }
+
+    /// Engagement state.
+    pub fn state(&self) -> EngagementState {
+        self.engagement.state()
+    }
+
+    /// The autopilot as last seen.
+    pub fn autopilot(&self) -> &AutopilotView {
+        &self.autopilot
+    }
+
+    /// Status for the health topic.
+    pub fn status(&self, now_ns: u64) -> BridgeStatus {
+        BridgeStatus {
+            state: self.engagement.state(),
+            streaming: self.streaming,
+            autopilot_lost: self.autopilot.lost,
+            reference_age_ns: self.last_ref.map(|r| now_ns.saturating_sub(r.stamp_ns)),
+            stats: self.stats,
+            engagement: self.engagement.stats(),
+        }
+    }
+
+    fn start(&mut self, now_ns: u64) -> u64 {
+        *self.start_ns.get_or_insert(now_ns)
+    }
+
+    /// A planner reference. Non-finite ones are dropped, the rest clamped to
+    /// the bounds; returns what was done. A fresh one is forwarded at the next poll.
+    pub fn on_reference(&mut self, now_ns: u64, reference: Reference) -> Checked {
+        self.start(now_ns);
+        let checked = check_reference(reference, &self.config.limits);
+        match checked {
+            Checked::Accepted(r) | Checked::Clamped(r) => {
+                if matches!(checked, Checked::Clamped(_)) {
+                    self.stats.clamped += 1;
+                } else {
+                    self.stats.references += 1;
+                }
+                // Out-of-order samples do not replace a newer one.
+                if self.last_ref.is_none_or(|l| r.stamp_ns >= l.stamp_ns) {
+                    self.last_ref = Some(r);
+                    self.unsent_ref = true;
+                }
+            }
+            Checked::Rejected => self.stats.rejected += 1,
+        }
+        checked
+    }
+
+    /// A message from the link. Only the target autopilot's messages count.
+    pub fn on_message(&mut self, now_ns: u64, header: &MavHeader, msg: &MavMessage) {
+        self.start(now_ns);
+        let target = self.config.target;
+        if header.system_id != u32::from(target.system) || header.component_id != target.component {
+            self.stats.foreign += 1;
+            return;
+        }
+        let rx_ns = now_ns;
+        match parse_telemetry(msg) {
+            Some(Telemetry::Heartbeat(hb)) if hb.is_autopilot() => {
+                if self.autopilot.lost || self.autopilot.heartbeat.is_none() {
+                    // (Re)connected: ask for the telemetry streams.
+                    self.streams = Some(StreamRequests {
+                        next: 0,
+                        attempts: 0,
+                        retry_at_ns: now_ns,
+                    });
+                }
+                self.autopilot.heartbeat = Some(Stamped { rx_ns, value: hb });
+                self.autopilot.lost = false;
+                self.engagement.on_heartbeat(now_ns, &hb);
+            }
+            Some(Telemetry::LocalPosition(p)) => {
+                self.autopilot.local_position = Some(Stamped { rx_ns, value: p })
+            }
+            Some(Telemetry::Attitude(a)) => {
+                self.autopilot.attitude = Some(Stamped { rx_ns, value: a })
+            }
+            Some(Telemetry::Odometry(o)) => {
+                self.autopilot.odometry = Some(Stamped { rx_ns, value: o })
+            }
+            Some(Telemetry::CommandAck(ack)) => self.on_ack(now_ns, &ack),
+            _ => {}
+        }
+    }
+
+    fn on_ack(&mut self, now_ns: u64, ack: &CommandAck) {
+        if ack.command == MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL {
+            if let Some(s) = &mut self.streams
+                && s.attempts > 0
+            {
+                // Accepted or refused, this stream is settled: go on with the next.
+                s.next += 1;
+                s.attempts = 0;
+                s.retry_at_ns = now_ns;
+            }
+            return;
+        }
+        self.engagement.on_ack(now_ns, ack);
+    }
+
+    /// The latest time by which [`Bridge::poll`] must be called again, ns.
+    pub fn next_deadline_ns(&self) -> u64 {
+        let mut t = self.next_heartbeat_ns;
+        if let Some(last) = self.last_setpoint_ns {
+            t = t.min(last.saturating_add(self.config.setpoint_period_ns));
+        } else if let Some(start) = self.start_ns {
+            t = t.min(start);
+        }
+        if let Some(s) = &self.streams {
+            t = t.min(s.retry_at_ns);
+        }
+        if let Some(r) = &self.last_ref
+            && self.last_sent_forwarded
+        {
+            t = t.min(r.stamp_ns.saturating_add(self.config.stale_after_ns));
+        }
+        t
+    }
+
+    /// Advances time to `now_ns`; returns what to send, in order.
+    pub fn poll(&mut self, now_ns: u64) -> Vec<Action> {
+        let start = self.start(now_ns);
+        let mut out = Vec::new();
+        if now_ns >= self.next_heartbeat_ns {
+            out.push(Action::Send(onboard_heartbeat()));
+            self.stats.heartbeats += 1;
+            let p = self.config.heartbeat_period_ns;
+            let next = self.next_heartbeat_ns.saturating_add(p);
+            // Keep the 1 Hz grid; after a long gap restart it from now.
+            self.next_heartbeat_ns = if next > now_ns {
+                next
+            } else {
+                now_ns.saturating_add(p)
+            };
+        }
+        self.check_autopilot(now_ns);
+
+        let decision = decide(now_ns, self.last_ref.as_ref(), start, &self.config);
+        self.streaming = !matches!(decision, Decision::Stop);
+        self.engagement.set_streaming(now_ns, self.streaming);
+        if let Decision::Stream(setpoint, source) = decision {
+            let due = self
+                .last_setpoint_ns
+                .is_none_or(|t| now_ns >= t.saturating_add(self.config.setpoint_period_ns));
+            let new_ref = self.unsent_ref && matches!(source, SetpointSource::Reference { .. });
+            // The moment a reference goes stale, hover at once rather than at the next period.
+            let went_stale = source == SetpointSource::Hover && self.last_sent_forwarded;
+            if due || new_ref || went_stale {
+                let t_ms = (now_ns.saturating_sub(start) / 1_000_000) as u32;
+                out.push(Action::SendSetpoint {
+                    msg: velocity_setpoint(t_ms, self.config.target, &setpoint),
+                    setpoint,
+                    source,
+                });
+                self.last_setpoint_ns = Some(now_ns);
+                self.unsent_ref = false;
+                self.last_sent_forwarded = source != SetpointSource::Hover;
+                match source {
+                    SetpointSource::Reference { .. } => self.stats.forwarded += 1,
+                    SetpointSource::Hover => self.stats.hover += 1,
+                }
+            }
+        } else {
+            self.unsent_ref = false;
+        }
+        if let Some(cmd) = self.engagement.poll(now_ns) {
+            out.push(Action::Send(cmd));
+        }
+        if let Some(cmd) = self.poll_streams(now_ns) {
+            out.push(Action::Send(cmd));
+        }
+        out
+    }
+
+    fn check_autopilot(&mut self, now_ns: u64) {
+        let lost = self
+            .autopilot
+            .heartbeat
+            .is_none_or(|h| now_ns.saturating_sub(h.rx_ns) > self.config.autopilot_timeout_ns);
+        if lost && !self.autopilot.lost {
+            self.stats.autopilot_lost += 1;
+            self.streams = None;
+        }
+        self.autopilot.lost = lost;
+        self.engagement.set_autopilot_alive(!lost);
+    }
+
+    fn poll_streams(&mut self, now_ns: u64) -> Option<MavMessage> {
+        let s = self.streams.as_mut()?;
+        if s.attempts >= self.config.stream_request_attempts {
+            s.next += 1;
+            s.attempts = 0;
+        }
+        let Some(&(id, hz)) = self.config.streams.get(s.next) else {
+            self.streams = None;
+            return None;
+        };
+        if now_ns < s.retry_at_ns {
+            return None;
+        }
+        s.attempts += 1;
+        s.retry_at_ns = now_ns.saturating_add(self.config.command_timeout_ns);
+        self.stats.stream_requests += 1;
+        Some(set_message_interval(
+            self.config.target,
+            id,
+            interval_us_of_rate(hz),
+        ))
+    }
+}

@@ -1,0 +1,120 @@
+//! Settings of the bridge core, in the units the core works in (ns, m/s, rad/s).
+
+use uam_mavlink_link::Target;
+use uam_mavlink_link::messages::message_id;
+
+use crate::BridgeError;
+
+const MS: u64 = 1_000_000;
+
+/// Per-axis bounds of the forwarded setpoint (defence in depth: the planner
+/// already respects them).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct VelocityLimits {
+    /// `[lower, upper]` per world axis x (east), y (north), z (up), m/s.
+    pub velocity_enu_mps: [[f64; 2]; 3],
+    /// `[lower, upper]` yaw rate about up, rad/s.
+    pub yaw_rate_radps: [f64; 2],
+}
+
+impl Default for VelocityLimits {
+    fn default() -> Self {
+        Self {
+            velocity_enu_mps: [[-1.0, 1.0], [-1.0, 1.0], [-0.5, 0.5]],
+            yaw_rate_radps: [-0.5, 0.5],
+        }
+    }
+}
+
+/// Settings of [`crate::Bridge`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct BridgeConfig {
+    /// The autopilot (system 1, component 1 by default).
+    pub target: Target,
+    /// Arm the vehicle once OFFBOARD is engaged.
+    pub arm: bool,
+    /// Setpoint period, ns (20 ms: 50 Hz; must give ≥ 10 Hz).
+    pub setpoint_period_ns: u64,
+    /// A reference older than this (by its sample time) is stale: hover, ns (100 ms).
+    pub stale_after_ns: u64,
+    /// No fresh reference for this long: stop streaming, ns (1 s).
+    pub stop_streaming_after_ns: u64,
+    /// Setpoints streamed this long before OFFBOARD is requested, ns (1 s).
+    pub prestream_ns: u64,
+    /// A command with no COMMAND_ACK after this long is sent again, ns (500 ms).
+    pub command_timeout_ns: u64,
+    /// Wait after a refused command before asking again, ns (500 ms).
+    pub retry_interval_ns: u64,
+    /// Own heartbeat period, ns (1 s).
+    pub heartbeat_period_ns: u64,
+    /// The autopilot is flagged lost after this long without its heartbeat, ns (3 s).
+    pub autopilot_timeout_ns: u64,
+    /// Attempts per SET_MESSAGE_INTERVAL request (3).
+    pub stream_request_attempts: u32,
+    /// Telemetry streams to ask for: `(message id, rate Hz)`.
+    pub streams: Vec<(u32, f64)>,
+    /// Setpoint bounds.
+    pub limits: VelocityLimits,
+}
+
+impl Default for BridgeConfig {
+    fn default() -> Self {
+        Self {
+            target: Target::default(),
+            arm: true,
+            setpoint_period_ns: 20 * MS,
+            stale_after_ns: 100 * MS,
+            stop_streaming_after_ns: 1_000 * MS,
+            prestream_ns: 1_000 * MS,
+            command_timeout_ns: 500 * MS,
+            retry_interval_ns: 500 * MS,
+            heartbeat_period_ns: 1_000 * MS,
+            autopilot_timeout_ns: 3_000 * MS,
+            stream_request_attempts: 3,
+            streams: vec![
+                (message_id::LOCAL_POSITION_NED, 50.0),
+                (message_id::ATTITUDE, 50.0),
+            ],
+            limits: VelocityLimits::default(),
+        }
+    }
+}
+
+/// Nanoseconds of a time in milliseconds from a configuration file (negative or non-finite: `None`).
+pub fn ns_of_ms(ms: f64) -> Option<u64> {
+    (ms.is_finite() && ms >= 0.0).then_some((ms * 1e6) as u64)
+}
+
+impl BridgeConfig {
+    /// Checks the settings: rates, orderings of the timeouts, finite ordered bounds.
+    pub fn validate(&self) -> Result<(), BridgeError> {
+        let bad = |what: &str| Err(BridgeError::InvalidConfig(what.to_owned()));
+        if self.setpoint_period_ns == 0 || self.setpoint_period_ns > 100 * MS {
+            return bad("setpoint period must give at least 10 Hz");
+        }
+        if self.stale_after_ns == 0 || self.stop_streaming_after_ns < self.stale_after_ns {
+            return bad("stop-streaming time must be at least the staleness time (> 0)");
+        }
+        if self.command_timeout_ns == 0
+            || self.heartbeat_period_ns == 0
+            || self.autopilot_timeout_ns == 0
+        {
+            return bad("command timeout, heartbeat period and autopilot timeout must be > 0");
+        }
+        let ordered =
+            |b: [f64; 2]| b[0].is_finite() && b[1].is_finite() && b[0] <= 0.0 && 0.0 <= b[1];
+        if !self.limits.velocity_enu_mps.iter().all(|&b| ordered(b))
+            || !ordered(self.limits.yaw_rate_radps)
+        {
+            return bad("velocity and yaw-rate bounds must be finite with lower <= 0 <= upper");
+        }
+        if self
+            .streams
+            .iter()
+            .any(|&(_, hz)| !hz.is_finite() || hz < 0.0)
+        {
+            return bad("stream rates must be finite and >= 0");
+        }
+        Ok(())
+    }
+}

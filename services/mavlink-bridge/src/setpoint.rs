@@ -1,0 +1,181 @@
+//! The setpoint decision: forward a fresh reference, hover on a stale one,
+//! stop streaming when references have been absent for long; and the
+//! defence-in-depth checks on every reference (finite, clamped to bounds).
+
+use uam_mavlink_link::VelocitySetpoint;
+
+use crate::config::{BridgeConfig, VelocityLimits};
+
+/// A body-velocity reference from the planner (world ENU).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Reference {
+    /// Sample time of the reference (the planner's input), ns, on the bridge's clock.
+    pub stamp_ns: u64,
+    /// Velocity and yaw rate, ENU.
+    pub setpoint: VelocitySetpoint,
+}
+
+/// What [`check_reference`] made of a reference.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Checked {
+    /// Within bounds, unchanged.
+    Accepted(Reference),
+    /// Outside the bounds; clamped.
+    Clamped(Reference),
+    /// A non-finite value: dropped.
+    Rejected,
+}
+
+fn clamp(x: f64, b: [f64; 2]) -> f64 {
+    x.clamp(b[0], b[1])
+}
+
+/// Rejects non-finite references and clamps the rest to `limits` per axis.
+pub fn check_reference(reference: Reference, limits: &VelocityLimits) -> Checked {
+    let sp = reference.setpoint;
+    if !sp.is_finite() {
+        return Checked::Rejected;
+    }
+    let mut out = sp;
+    for (v, b) in out.velocity_enu_mps.iter_mut().zip(limits.velocity_enu_mps) {
+        *v = clamp(*v, b);
+    }
+    out.yaw_rate_radps = clamp(sp.yaw_rate_radps, limits.yaw_rate_radps);
+    let r = Reference {
+        stamp_ns: reference.stamp_ns,
+        setpoint: out,
+    };
+    if out == sp {
+        Checked::Accepted(r)
+    } else {
+        Checked::Clamped(r)
+    }
+}
+
+/// Where a sent setpoint came from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SetpointSource {
+    /// A fresh planner reference with this sample time.
+    Reference {
+        /// The reference's sample time, ns.
+        stamp_ns: u64,
+    },
+    /// No fresh reference: zero velocity, hover.
+    Hover,
+}
+
+/// What to stream now.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Decision {
+    /// Stream this setpoint.
+    Stream(VelocitySetpoint, SetpointSource),
+    /// Stream nothing: references have been absent too long, the autopilot's
+    /// offboard-loss failsafe takes over.
+    Stop,
+}
+
+/// The setpoint decision at `now_ns`, from the last valid reference and the
+/// time the bridge started (absence before the first reference counts from there).
+///
+/// - age `< stale_after_ns` → forward it;
+/// - otherwise, no fresh reference for `> stop_streaming_after_ns` → stop;
+/// - otherwise → hover (zero velocity).
+///
+/// A reference stamped in the future by more than the staleness time is not trusted (hover).
+pub fn decide(
+    now_ns: u64,
+    last: Option<&Reference>,
+    start_ns: u64,
+    cfg: &BridgeConfig,
+) -> Decision {
+    let hover = Decision::Stream(VelocitySetpoint::ZERO, SetpointSource::Hover);
+    let Some(r) = last else {
+        return if now_ns.saturating_sub(start_ns) > cfg.stop_streaming_after_ns {
+            Decision::Stop
+        } else {
+            hover
+        };
+    };
+    if r.stamp_ns > now_ns.saturating_add(cfg.stale_after_ns) {
+        return hover;
+    }
+    let age = now_ns.saturating_sub(r.stamp_ns);
+    if age < cfg.stale_after_ns {
+        Decision::Stream(
+            r.setpoint,
+            SetpointSource::Reference {
+                stamp_ns: r.stamp_ns,
+            },
+        )
+    } else if age > cfg.stop_streaming_after_ns {
+        Decision::Stop
+    } else {
+        hover
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const MS: u64 = 1_000_000;
+
+    fn reference(stamp_ms: u64, v: [f64; 3], r: f64) -> Reference {
+        Reference {
+            stamp_ns: stamp_ms * MS,
+            setpoint: VelocitySetpoint {
+                velocity_enu_mps: v,
+                yaw_rate_radps: r,
+            },
+        }
+    }
+
+    #[test]
+    fn fresh_forwards_stale_hovers_absent_stops() {
+        let cfg = BridgeConfig::default();
+        let r = reference(1_000, [0.3, -0.2, 0.1], 0.05);
+        let fwd = Decision::Stream(
+            r.setpoint,
+            SetpointSource::Reference {
+                stamp_ns: r.stamp_ns,
+            },
+        );
+        let hover = Decision::Stream(VelocitySetpoint::ZERO, SetpointSource::Hover);
+        assert_eq!(decide(1_000 * MS, Some(&r), 0, &cfg), fwd);
+        assert_eq!(decide(1_099 * MS, Some(&r), 0, &cfg), fwd);
+        assert_eq!(decide(1_100 * MS, Some(&r), 0, &cfg), hover);
+        assert_eq!(decide(2_000 * MS, Some(&r), 0, &cfg), hover);
+        assert_eq!(decide(2_001 * MS, Some(&r), 0, &cfg), Decision::Stop);
+        // Before any reference: hover for the stop time after start, then stop.
+        assert_eq!(decide(500 * MS, None, 0, &cfg), hover);
+        assert_eq!(decide(1_001 * MS, None, 0, &cfg), Decision::Stop);
+        // A reference from the far future is not trusted.
+        assert_eq!(decide(0, Some(&r), 0, &cfg), hover);
+        // Slightly ahead (clock granularity) is fine.
+        assert_eq!(decide(950 * MS, Some(&r), 0, &cfg), fwd);
+    }
+
+    #[test]
+    fn non_finite_rejected_out_of_bounds_clamped() {
+        let lim = VelocityLimits::default();
+        for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+            assert_eq!(
+                check_reference(reference(0, [bad, 0.0, 0.0], 0.0), &lim),
+                Checked::Rejected
+            );
+            assert_eq!(
+                check_reference(reference(0, [0.0; 3], bad), &lim),
+                Checked::Rejected
+            );
+        }
+        let ok = reference(3, [0.5, -0.5, 0.2], -0.1);
+        assert_eq!(check_reference(ok, &lim), Checked::Accepted(ok));
+        let Checked::Clamped(c) = check_reference(reference(3, [5.0, -5.0, -2.0], 9.0), &lim)
+        else {
+            panic!()
+        };
+        assert_eq!(c.setpoint.velocity_enu_mps, [1.0, -1.0, -0.5]);
+        assert_eq!(c.setpoint.yaw_rate_radps, 0.5);
+        assert_eq!(c.stamp_ns, 3 * MS);
+    }
+}

@@ -1,0 +1,385 @@
+//! The bridge core against the emulated autopilot's state machine, in
+//! lockstep on a shared simulated time (no sockets, no wall clock).
+
+use uam_mavlink_bridge::{
+    Action, Bridge, BridgeConfig, Checked, EngagementState, Reference, SetpointSource,
+};
+use uam_mavlink_link::mavlink::dialects::common::{MavCmd, MavMessage, MavType};
+use uam_mavlink_link::messages::{message_id, parse_velocity_setpoint, px4_heartbeat};
+use uam_mavlink_link::{
+    EmulatorConfig, MavHeader, PlantState, Px4Emulator, Px4Mode, VelocitySetpoint,
+};
+
+const MS: u64 = 1_000_000;
+const FROM_AP: MavHeader = MavHeader {
+    system_id: 1,
+    component_id: 1,
+    sequence: 0,
+};
+const FROM_BRIDGE: MavHeader = MavHeader {
+    system_id: 1,
+    component_id: 191,
+    sequence: 0,
+};
+
+struct Rig {
+    bridge: Bridge,
+    ap: Px4Emulator,
+    sent: Vec<(u64, Action)>,
+}
+
+impl Rig {
+    fn new(config: BridgeConfig) -> Self {
+        Self {
+            bridge: Bridge::new(config).unwrap(),
+            ap: Px4Emulator::new(EmulatorConfig::default()),
+            sent: Vec::new(),
+        }
+    }
+
+    /// Runs 1 ms steps over `[from, to)` ms; `reference(t_ms)` may give a reference to feed.
+    fn run(&mut self, from: u64, to: u64, reference: impl Fn(u64) -> Option<VelocitySetpoint>) {
+        for t in from..to {
+            let now = t * MS;
+            if let Some(sp) = reference(t) {
+                self.bridge.on_reference(
+                    now,
+                    Reference {
+                        stamp_ns: now,
+                        setpoint: sp,
+                    },
+                );
+            }
+            for a in self.bridge.poll(now) {
+                for reply in self.ap.handle(now, &FROM_BRIDGE, a.message()) {
+                    self.bridge.on_message(now, &FROM_AP, &reply);
+                }
+                self.sent.push((now, a));
+            }
+            for m in self.ap.tick(now, &PlantState::default()) {
+                self.bridge.on_message(now, &FROM_AP, &m);
+            }
+        }
+    }
+
+    fn setpoints_in(&self, from: u64, to: u64) -> Vec<(u64, VelocitySetpoint, SetpointSource)> {
+        self.sent
+            .iter()
+            .filter(|(t, _)| (from * MS..to * MS).contains(t))
+            .filter_map(|(t, a)| match a {
+                Action::SendSetpoint {
+                    setpoint,
+                    source,
+                    msg,
+                } => {
+                    let MavMessage::SET_POSITION_TARGET_LOCAL_NED(d) = msg else {
+                        panic!()
+                    };
+                    let wire = parse_velocity_setpoint(d).expect("a velocity setpoint");
+                    let err = (0..3)
+                        .map(|i| (wire.velocity_enu_mps[i] - setpoint.velocity_enu_mps[i]).abs())
+                        .fold(
+                            (wire.yaw_rate_radps - setpoint.yaw_rate_radps).abs(),
+                            f64::max,
+                        );
+                    assert!(err < 1e-6, "message matches the setpoint");
+                    Some((*t, *setpoint, *source))
+                }
+                Action::Send(_) => None,
+            })
+            .collect()
+    }
+
+    fn commands(&self, cmd: MavCmd) -> usize {
+        self.sent
+            .iter()
+            .filter(|(_, a)| matches!(a.message(), MavMessage::COMMAND_LONG(c) if c.command == cmd))
+            .count()
+    }
+}
+
+fn v(x: f64, y: f64, z: f64, r: f64) -> VelocitySetpoint {
+    VelocitySetpoint {
+        velocity_enu_mps: [x, y, z],
+        yaw_rate_radps: r,
+    }
+}
+
+#[test]
+fn heartbeat_at_one_hertz_and_setpoints_at_the_configured_rate() {
+    let mut rig = Rig::new(BridgeConfig::default());
+    rig.run(0, 3_000, |t| {
+        Some(v(0.1, 0.0, 0.0, 0.0)).filter(|_| t % 10 == 0)
+    });
+    let beats: Vec<u64> = rig
+        .sent
+        .iter()
+        .filter(|(_, a)| matches!(a.message(), MavMessage::HEARTBEAT(h) if h.mavtype == MavType::MAV_TYPE_ONBOARD_CONTROLLER))
+        .map(|(t, _)| t / MS)
+        .collect();
+    assert_eq!(beats, [0, 1_000, 2_000]);
+    // Before engagement the bridge already streams (≥ 10 Hz); here a fresh
+    // reference every 10 ms is forwarded as it comes.
+    let n = rig.setpoints_in(0, 1_000).len();
+    assert!((99..=101).contains(&n), "{n}");
+}
+
+#[test]
+fn engages_offboard_and_arms_then_forwards_references() {
+    let mut rig = Rig::new(BridgeConfig::default());
+    rig.run(0, 1_500, |t| {
+        Some(v(0.5, -0.25, 0.2, 0.1)).filter(|_| t % 20 == 0)
+    });
+    assert_eq!(rig.bridge.state(), EngagementState::Engaged);
+    assert_eq!(rig.ap.mode(), Px4Mode::Offboard);
+    assert!(rig.ap.armed());
+    assert_eq!(rig.commands(MavCmd::MAV_CMD_DO_SET_MODE), 1);
+    assert_eq!(rig.commands(MavCmd::MAV_CMD_COMPONENT_ARM_DISARM), 1);
+    let cmd = rig.ap.command().setpoint;
+    assert!((cmd.velocity_enu_mps[0] - 0.5).abs() < 1e-6);
+    assert!((cmd.velocity_enu_mps[1] + 0.25).abs() < 1e-6);
+    assert!((cmd.velocity_enu_mps[2] - 0.2).abs() < 1e-6);
+    assert!((cmd.yaw_rate_radps - 0.1).abs() < 1e-6);
+    // Telemetry rates were asked for, one request per configured stream.
+    assert_eq!(rig.commands(MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL), 2);
+    assert_eq!(rig.ap.stream_period_ns(message_id::ATTITUDE), Some(20 * MS));
+    assert!(rig.bridge.autopilot().local_position.is_some());
+    assert!(rig.bridge.autopilot().attitude.is_some());
+    assert!(!rig.bridge.status(1_500 * MS).autopilot_lost);
+}
+
+#[test]
+fn refused_offboard_is_retried_until_accepted() {
+    // Streaming starts only once references come, but prestream is short here,
+    // so the first request goes out before the autopilot has seen 2 Hz.
+    let config = BridgeConfig {
+        prestream_ns: 0,
+        ..BridgeConfig::default()
+    };
+    let mut rig = Rig::new(config);
+    rig.run(0, 3_000, |t| {
+        Some(v(0.0, 0.0, 0.1, 0.0)).filter(|_| t % 20 == 0)
+    });
+    assert!(rig.ap.stats().offboard_refusals >= 1);
+    assert!(rig.commands(MavCmd::MAV_CMD_DO_SET_MODE) >= 2);
+    assert_eq!(rig.bridge.state(), EngagementState::Engaged);
+    assert!(rig.bridge.status(3_000 * MS).engagement.refusals >= 1);
+}
+
+#[test]
+fn stale_references_hover_then_absent_references_stop_the_stream_and_the_autopilot_holds() {
+    let mut rig = Rig::new(BridgeConfig::default());
+    rig.run(0, 2_000, |t| {
+        Some(v(0.5, 0.0, 0.0, 0.0)).filter(|_| t % 10 == 0)
+    });
+    assert_eq!(rig.bridge.state(), EngagementState::Engaged);
+    // The planner stops at 2000 ms (its last reference was at 1990 ms).
+    rig.run(2_000, 4_500, |_| None);
+    let after = rig.setpoints_in(1_990, 4_500);
+    for (t, sp, src) in &after {
+        let age = t / MS - 1_990;
+        if age < 100 {
+            assert_eq!(
+                *src,
+                SetpointSource::Reference {
+                    stamp_ns: 1_990 * MS
+                }
+            );
+        } else {
+            assert_eq!(
+                (*sp, *src),
+                (VelocitySetpoint::ZERO, SetpointSource::Hover),
+                "at {t}"
+            );
+        }
+    }
+    // Zero within 150 ms of the last reference, and a hover stream at 50 Hz until 1 s.
+    let first_zero = after
+        .iter()
+        .find(|(_, _, s)| *s == SetpointSource::Hover)
+        .unwrap()
+        .0
+        / MS;
+    // Hover is sent the moment the reference turns stale (100 ms), not a period later.
+    assert_eq!(first_zero, 1_990 + 100);
+    let last = after.last().unwrap().0 / MS;
+    assert!(
+        (2_970..=2_991).contains(&last),
+        "streaming stops 1 s after the last sample: {last}"
+    );
+    assert_eq!(rig.bridge.state(), EngagementState::NotStreaming);
+    assert!(!rig.bridge.status(4_500 * MS).streaming);
+    // The autopilot fell back to hold about 1 s after the last setpoint.
+    assert_eq!(rig.ap.mode(), Px4Mode::AutoLoiter);
+    assert_eq!(rig.ap.stats().offboard_losses, 1);
+    assert_eq!(rig.ap.command().setpoint, VelocitySetpoint::ZERO);
+    // Heartbeats continue while not streaming.
+    let late_beats = rig
+        .sent
+        .iter()
+        .filter(|(t, a)| *t >= 3_000 * MS && matches!(a, Action::Send(MavMessage::HEARTBEAT(_))))
+        .count();
+    assert_eq!(late_beats, 2);
+}
+
+#[test]
+fn a_new_reference_after_a_stop_starts_a_new_engagement() {
+    let mut rig = Rig::new(BridgeConfig::default());
+    rig.run(0, 2_000, |t| {
+        Some(v(0.5, 0.0, 0.0, 0.0)).filter(|_| t % 10 == 0)
+    });
+    rig.run(2_000, 4_500, |_| None);
+    assert_eq!(rig.ap.mode(), Px4Mode::AutoLoiter);
+    rig.run(4_500, 7_000, |t| {
+        Some(v(-0.3, 0.0, 0.0, 0.0)).filter(|_| t % 10 == 0)
+    });
+    assert_eq!(rig.bridge.state(), EngagementState::Engaged);
+    assert_eq!(rig.ap.mode(), Px4Mode::Offboard);
+    assert!((rig.ap.command().setpoint.velocity_enu_mps[0] + 0.3).abs() < 1e-6);
+}
+
+#[test]
+fn references_are_checked_again() {
+    let mut b = Bridge::new(BridgeConfig::default()).unwrap();
+    assert_eq!(
+        b.on_reference(
+            0,
+            Reference {
+                stamp_ns: 0,
+                setpoint: v(f64::NAN, 0.0, 0.0, 0.0)
+            }
+        ),
+        Checked::Rejected
+    );
+    assert!(matches!(
+        b.on_reference(
+            0,
+            Reference {
+                stamp_ns: 0,
+                setpoint: v(9.0, 0.0, 0.0, 0.0)
+            }
+        ),
+        Checked::Clamped(_)
+    ));
+    let sent: Vec<_> = b
+        .poll(MS)
+        .into_iter()
+        .filter_map(|a| match a {
+            Action::SendSetpoint { setpoint, .. } => Some(setpoint),
+            Action::Send(_) => None,
+        })
+        .collect();
+    assert_eq!(sent, [v(1.0, 0.0, 0.0, 0.0)]);
+    // An older sample does not replace a newer one.
+    b.on_reference(
+        2 * MS,
+        Reference {
+            stamp_ns: 0,
+            setpoint: v(0.2, 0.0, 0.0, 0.0),
+        },
+    );
+    b.on_reference(
+        2 * MS,
+        Reference {
+            stamp_ns: MS / 2,
+            setpoint: v(0.3, 0.0, 0.0, 0.0),
+        },
+    );
+    let s = b.status(2 * MS);
+    assert_eq!(
+        (s.stats.rejected, s.stats.clamped, s.stats.references),
+        (1, 1, 2)
+    );
+    assert_eq!(s.reference_age_ns, Some(2 * MS - MS / 2));
+}
+
+#[test]
+fn foreign_messages_are_ignored_and_a_lost_autopilot_is_flagged() {
+    let mut b = Bridge::new(BridgeConfig::default()).unwrap();
+    b.poll(0);
+    assert!(b.autopilot().lost, "no heartbeat yet");
+    let gcs = MavHeader {
+        system_id: 255,
+        component_id: 190,
+        sequence: 0,
+    };
+    b.on_message(0, &gcs, &px4_heartbeat(Px4Mode::Offboard, true));
+    assert!(b.autopilot().heartbeat.is_none());
+    assert_eq!(b.status(0).stats.foreign, 1);
+    b.on_message(
+        10 * MS,
+        &FROM_AP,
+        &px4_heartbeat(Px4Mode::AutoLoiter, false),
+    );
+    b.poll(10 * MS);
+    assert!(!b.autopilot().lost);
+    b.poll(3_010 * MS);
+    assert!(!b.autopilot().lost);
+    b.poll(3_011 * MS);
+    assert!(b.autopilot().lost);
+    assert!(b.status(3_011 * MS).autopilot_lost);
+    assert_eq!(b.status(3_011 * MS).stats.autopilot_lost, 1);
+}
+
+#[test]
+fn stream_requests_are_bounded_and_repeated_after_reconnect() {
+    let mut b = Bridge::new(BridgeConfig::default()).unwrap();
+    b.on_message(0, &FROM_AP, &px4_heartbeat(Px4Mode::AutoLoiter, false));
+    let mut requests = 0;
+    // No ACKs at all: each of the 2 streams is tried 3 times.
+    for t in (0..5_000).step_by(10) {
+        if t % 1_000 == 0 {
+            b.on_message(t * MS, &FROM_AP, &px4_heartbeat(Px4Mode::AutoLoiter, false));
+        }
+        requests += b
+            .poll(t * MS)
+            .iter()
+            .filter(|a| matches!(a.message(), MavMessage::COMMAND_LONG(c) if c.command == MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL))
+            .count();
+    }
+    assert_eq!(requests, 6);
+    // Lost for > 3 s, then back: asked again.
+    b.poll(9_000 * MS);
+    assert!(b.autopilot().lost);
+    b.on_message(
+        9_001 * MS,
+        &FROM_AP,
+        &px4_heartbeat(Px4Mode::AutoLoiter, false),
+    );
+    let again = b.poll(9_001 * MS);
+    assert!(again.iter().any(|a| matches!(a.message(), MavMessage::COMMAND_LONG(c) if c.command == MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL)));
+}
+
+#[test]
+fn invalid_configurations_are_refused() {
+    let bad = [
+        BridgeConfig {
+            setpoint_period_ns: 200 * MS,
+            ..BridgeConfig::default()
+        },
+        BridgeConfig {
+            stop_streaming_after_ns: 50 * MS,
+            ..BridgeConfig::default()
+        },
+        BridgeConfig {
+            command_timeout_ns: 0,
+            ..BridgeConfig::default()
+        },
+        BridgeConfig {
+            limits: uam_mavlink_bridge::VelocityLimits {
+                yaw_rate_radps: [0.1, 0.5],
+                ..Default::default()
+            },
+            ..BridgeConfig::default()
+        },
+        BridgeConfig {
+            streams: vec![(30, f64::NAN)],
+            ..BridgeConfig::default()
+        },
+    ];
+    for c in bad {
+        assert!(Bridge::new(c).is_err());
+    }
+    assert_eq!(uam_mavlink_bridge::ns_of_ms(100.0), Some(100 * MS));
+    assert_eq!(uam_mavlink_bridge::ns_of_ms(-1.0), None);
+}
