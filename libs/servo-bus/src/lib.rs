@@ -30,6 +30,7 @@
 pub mod ak;
 pub mod bus;
 pub mod can;
+pub mod config;
 pub mod dynamixel;
 pub mod emu;
 pub mod error;
