@@ -7,12 +7,16 @@
 //!   variables with `lower == upper` are held (they are locked, not
 //!   bounded). The box violation of its answer is reported, never clipped.
 
+// Dense kernels index several buffers with one loop variable.
+#![allow(clippy::needless_range_loop)]
+
 use std::time::Instant;
 
 use nalgebra::{DMatrix, DVector};
 
-use crate::clarabel_hqp::{active_bounds, clip_into_box, level_residual};
-use crate::lsqp::{CachedQp, solve_lsqp};
+use crate::active_set::{QpOutcome, QpWork};
+use crate::hierarchy::{Guess, push_active, residual};
+use crate::lsqp::IpmGuess;
 use crate::{BackendKind, Error, LevelReport, LevelStatus, Problem, Solution, Status, Tolerances};
 
 /// Settings of the weighted QP.
@@ -61,7 +65,8 @@ impl WeightedOptions {
 /// One weighted QP over all levels, through clarabel.
 #[derive(Default)]
 pub struct WeightedQp {
-    cache: Option<CachedQp>,
+    qp: QpWork,
+    ipm: IpmGuess,
 }
 
 impl std::fmt::Debug for WeightedQp {
@@ -96,36 +101,53 @@ impl WeightedQp {
         let nf = free.len();
         let nv = p.total_ineq_rows();
         let ny = nf + nv;
-        let nobj: usize = p.levels.iter().map(|l| l.a.nrows()).sum::<usize>() + nv + nf;
-        let mut fm = DMatrix::zeros(nobj, ny);
-        let mut f = DVector::zeros(nobj);
-        let mut g_rows: Vec<(Vec<f64>, f64)> = Vec::new();
-        let (mut o, mut v) = (0, 0);
+        let mf: usize = p.levels.iter().map(|l| l.a.nrows()).sum::<usize>() + nv + nf;
+        let mut mi = 0;
+        for l in &p.levels {
+            if let Some(iq) = &l.ineq {
+                mi += iq.upper.iter().filter(|u| u.is_finite()).count()
+                    + iq.lower.iter().filter(|u| u.is_finite()).count();
+            }
+        }
+        for &i in &free {
+            mi += usize::from(p.upper[i].is_finite()) + usize::from(p.lower[i].is_finite());
+        }
+        let qp = &mut self.qp;
+        qp.reset(ny, mf, mi);
+        qp.rank_tol = opts.tol.rank;
+        let mut x = x0.clone();
+        for &i in &free {
+            x[i] = 0.0_f64.clamp(p.lower[i], p.upper[i]);
+        }
+        let (mut o, mut v, mut gi) = (0, 0, 0);
         for (k, l) in p.levels.iter().enumerate() {
             let sw = opts.weight(k).max(0.0).sqrt();
             let ax0 = &l.a * &x0;
             for r in 0..l.a.nrows() {
                 for (j, &i) in free.iter().enumerate() {
-                    fm[(o, j)] = sw * l.a[(r, i)];
+                    qp.set_f(o, j, sw * l.a[(r, i)]);
                 }
-                f[o] = sw * (l.b[r] - ax0[r]);
+                qp.f[o] = sw * (l.b[r] - ax0[r]);
                 o += 1;
             }
             if let Some(iq) = &l.ineq {
                 let cx0 = &iq.c * &x0;
+                let cx = &iq.c * &x;
                 for r in 0..iq.c.nrows() {
-                    fm[(o, nf + v)] = sw;
+                    qp.set_f(o, nf + v, sw);
                     o += 1;
-                    let mut row = vec![0.0; ny];
-                    for (j, &i) in free.iter().enumerate() {
-                        row[j] = iq.c[(r, i)];
-                    }
-                    row[nf + v] = -1.0;
-                    if iq.upper[r].is_finite() {
-                        g_rows.push((row.clone(), iq.upper[r] - cx0[r]));
-                    }
-                    if iq.lower[r].is_finite() {
-                        g_rows.push((row.iter().map(|x| -x).collect(), cx0[r] - iq.lower[r]));
+                    qp.y[nf + v] = dist(cx[r], iq.lower[r], iq.upper[r]);
+                    for (upper, bound) in [(true, iq.upper[r]), (false, iq.lower[r])] {
+                        if !bound.is_finite() {
+                            continue;
+                        }
+                        let sg = if upper { 1.0 } else { -1.0 };
+                        for (j, &i) in free.iter().enumerate() {
+                            qp.set_g(gi, j, sg * iq.c[(r, i)]);
+                        }
+                        qp.set_g(gi, nf + v, -sg);
+                        qp.h[gi] = sg * (bound - cx0[r]);
+                        gi += 1;
                     }
                     v += 1;
                 }
@@ -136,30 +158,35 @@ impl WeightedQp {
             .fold(1.0_f64, f64::min);
         let sr = (opts.regularization * wmin).max(0.0).sqrt();
         for j in 0..nf {
-            fm[(o + j, j)] = sr;
+            qp.set_f(o + j, j, sr);
         }
         for (j, &i) in free.iter().enumerate() {
-            let mut row = vec![0.0; ny];
-            if p.upper[i].is_finite() {
-                row[j] = 1.0;
-                g_rows.push((row.clone(), p.upper[i]));
-            }
-            if p.lower[i].is_finite() {
-                row[j] = -1.0;
-                g_rows.push((row, -p.lower[i]));
+            qp.y[j] = x[i];
+            for (upper, bound) in [(true, p.upper[i]), (false, p.lower[i])] {
+                if !bound.is_finite() {
+                    continue;
+                }
+                let sg = if upper { 1.0 } else { -1.0 };
+                qp.set_g(gi, j, sg);
+                qp.h[gi] = sg * bound;
+                gi += 1;
             }
         }
-        let g = DMatrix::from_fn(g_rows.len(), ny, |i, j| g_rows[i].0[j]);
-        let h = DVector::from_fn(g_rows.len(), |i, _| g_rows[i].1);
-        let res = solve_lsqp(&mut self.cache, &fm, &f, &g, &h, opts.tol.rank);
-        let mut x = x0;
+        let info = self.ipm.guess(0, qp, &[]);
+        let (outcome, iters) = qp.solve(200, &mut vec![0.0; ny]);
+        let mut exact = outcome == QpOutcome::Optimal;
+        if let Some(r) = info.reference_objective
+            && qp.objective() > r + 1e-7 * (1.0 + r.abs())
+        {
+            exact = false;
+        }
         for (j, &i) in free.iter().enumerate() {
-            x[i] = res.y[j];
+            x[i] = qp.y[j];
         }
         let violation = clip_into_box(p, &mut x);
-        let status = if !res.ok {
+        let status = if outcome != QpOutcome::Optimal {
             Status::Failed
-        } else if !res.exact || violation > opts.tol.clip {
+        } else if !exact || violation > opts.tol.clip {
             Status::Inaccurate
         } else {
             Status::Solved
@@ -174,10 +201,10 @@ impl WeightedQp {
             .levels
             .iter()
             .map(|l| LevelReport {
-                residual_norm: level_residual(l, &x),
+                residual_norm: residual(l, x.as_slice()),
                 active_bounds: ab.clone(),
                 status: lstatus,
-                iterations: res.iterations,
+                iterations: iters + info.iterations,
             })
             .collect();
         Ok(Solution {
@@ -191,6 +218,31 @@ impl WeightedQp {
             box_violation: violation,
         })
     }
+}
+
+fn dist(x: f64, l: f64, u: f64) -> f64 {
+    if x < l {
+        x - l
+    } else if x > u {
+        x - u
+    } else {
+        0.0
+    }
+}
+
+fn active_bounds(p: &Problem, x: &DVector<f64>, tol: f64) -> Vec<usize> {
+    let mut v = Vec::new();
+    push_active(p, x.as_slice(), tol, &mut v);
+    v
+}
+
+fn clip_into_box(p: &Problem, x: &mut DVector<f64>) -> f64 {
+    let mut worst = 0.0_f64;
+    for i in 0..p.n {
+        worst = worst.max(dist(x[i], p.lower[i], p.upper[i]).abs());
+        x[i] = x[i].clamp(p.lower[i], p.upper[i]);
+    }
+    worst
 }
 
 /// Settings of the null-space projection baseline.
@@ -270,7 +322,7 @@ pub fn solve_nsb(p: &Problem, opts: &NsbOptions) -> Result<Solution, Error> {
         .fold(0.0_f64, f64::max);
     let ab = active_bounds(p, &x, opts.tol.active);
     for (r, l) in levels.iter_mut().zip(&p.levels) {
-        r.residual_norm = level_residual(l, &x);
+        r.residual_norm = residual(l, x.as_slice());
         r.active_bounds = ab.clone();
     }
     Ok(Solution {

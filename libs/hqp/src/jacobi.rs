@@ -6,6 +6,9 @@
 //! even when there are fewer rows than columns, which gives null spaces
 //! directly.
 
+// Dense kernels index several buffers with one loop variable.
+#![allow(clippy::needless_range_loop)]
+
 /// Orthogonalises the columns of `w` (m × n, column-major) by plane
 /// rotations, accumulating them in `v` (n × n, column-major, set to the
 /// identity here). Afterwards `w = A V` has orthogonal columns whose norms
@@ -58,5 +61,9 @@ pub(crate) fn jacobi_svd(w: &mut [f64], v: &mut [f64], m: usize, n: usize) -> u3
 
 /// Norm of column `j` of a column-major m-row matrix.
 pub(crate) fn col_norm(w: &[f64], m: usize, j: usize) -> f64 {
-    w[j * m..(j + 1) * m].iter().map(|x| x * x).sum::<f64>().sqrt()
+    w[j * m..(j + 1) * m]
+        .iter()
+        .map(|x| x * x)
+        .sum::<f64>()
+        .sqrt()
 }

@@ -18,12 +18,15 @@
 //! (at most [`Tolerances::clip`]; the removed violation is reported in
 //! [`Solution::box_violation`]).
 
+mod active_set;
 mod baselines;
 mod clarabel_hqp;
 mod error;
+mod hierarchy;
 mod jacobi;
 mod linalg;
 mod lsqp;
+mod native;
 mod problem;
 mod solution;
 mod spec;
@@ -31,6 +34,7 @@ mod spec;
 pub use baselines::{NsbOptions, WeightedOptions, WeightedQp, solve_nsb};
 pub use clarabel_hqp::ClarabelHqp;
 pub use error::Error;
+pub use native::NativeHqp;
 pub use problem::{Inequality, Level, Problem};
 pub use solution::{
     BackendKind, LevelReport, LevelStatus, Options, Regularization, Solution, Status, Tolerances,

@@ -1,29 +1,16 @@
-//! Inequality-constrained least squares `min ½‖F y − f‖²` s.t. `G y ≤ h`
-//! through clarabel, followed by an active-set polish that makes the answer
-//! exact when the interior-point iterate identifies the active set.
+//! Clarabel as an interior-point engine for the level QPs: it solves
+//! `min ½‖F y − f‖²`, `G y ≤ h` and hands its active set (rows whose dual
+//! exceeds their slack) to the active-set kernel, which finishes exactly
+//! and is checked against the interior-point objective.
 
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
     DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
 };
-use nalgebra::{DMatrix, DVector};
+use nalgebra::DMatrix;
 
-use crate::linalg::{eq_ls, lstsq};
-
-/// Outcome of one least-squares QP.
-#[derive(Debug, Clone)]
-pub(crate) struct LsQpResult {
-    /// The minimiser.
-    pub y: DVector<f64>,
-    /// Multiplier of each inequality row (0 for inactive rows).
-    pub lambda: DVector<f64>,
-    /// Exact (polished) answer; false for a raw interior-point iterate.
-    pub exact: bool,
-    /// False when clarabel did not return a usable answer.
-    pub ok: bool,
-    /// Interior-point iterations.
-    pub iterations: u32,
-}
+use crate::active_set::QpWork;
+use crate::hierarchy::{Guess, GuessInfo, Tag};
 
 /// A clarabel solver kept for reuse while the problem shape stays the same.
 pub(crate) struct CachedQp {
@@ -42,7 +29,7 @@ fn settings() -> DefaultSettings<f64> {
         .unwrap_or_default()
 }
 
-/// Dense upper triangle of `P` in CSC, explicit zeros kept.
+/// Dense upper triangle of `P` in CSC, explicit zeros kept (fixed pattern).
 fn csc_upper(p: &DMatrix<f64>) -> CscMatrix<f64> {
     let n = p.ncols();
     let mut colptr = Vec::with_capacity(n + 1);
@@ -59,7 +46,7 @@ fn csc_upper(p: &DMatrix<f64>) -> CscMatrix<f64> {
     CscMatrix::new(n, n, colptr, rowval, nzval)
 }
 
-/// Dense `A` in CSC, explicit zeros kept.
+/// Dense `A` in CSC, explicit zeros kept (fixed pattern).
 fn csc_full(a: &DMatrix<f64>) -> CscMatrix<f64> {
     let (m, n) = a.shape();
     let mut colptr = Vec::with_capacity(n + 1);
@@ -76,206 +63,108 @@ fn csc_full(a: &DMatrix<f64>) -> CscMatrix<f64> {
     CscMatrix::new(m, n, colptr, rowval, nzval)
 }
 
-fn run_clarabel(
-    cache: &mut Option<CachedQp>,
-    p: &DMatrix<f64>,
-    q: &[f64],
-    g: &DMatrix<f64>,
-    h: &[f64],
-) -> Option<(Vec<f64>, Vec<f64>, SolverStatus, u32)> {
-    let pc = csc_upper(p);
-    let ac = csc_full(g);
-    let reuse = matches!(cache, Some(c) if c.rows == g.nrows() && c.cols == g.ncols());
+/// Result of one interior-point solve.
+pub(crate) struct IpmResult {
+    /// Primal solution.
+    pub y: Vec<f64>,
+    /// Duals of the inequality rows.
+    pub z: Vec<f64>,
+    /// Slacks of the inequality rows.
+    pub s: Vec<f64>,
+    /// Clarabel's status.
+    pub status: SolverStatus,
+    /// Iterations.
+    pub iterations: u32,
+}
+
+/// Solves the QP in `qp` with clarabel, reusing `cache` when the shape matches.
+pub(crate) fn run_ipm(cache: &mut Option<CachedQp>, qp: &QpWork) -> Option<IpmResult> {
+    let (ny, mf, mi) = (qp.ny, qp.mf, qp.mi);
+    let fm = DMatrix::from_column_slice(mf, ny, &qp.fm[..mf * ny]);
+    let f = nalgebra::DVector::from_column_slice(&qp.f[..mf]);
+    let g = DMatrix::from_column_slice(mi, ny, &qp.g[..mi * ny]);
+    let p = fm.transpose() * &fm;
+    let q: Vec<f64> = (-(fm.transpose() * f)).iter().copied().collect();
+    let h: Vec<f64> = qp.h[..mi].to_vec();
+    let pc = csc_upper(&p);
+    let ac = csc_full(&g);
     let mut updated = false;
-    if reuse && let Some(c) = cache.as_mut() {
+    if let Some(c) = cache.as_mut()
+        && c.rows == mi
+        && c.cols == ny
+    {
         updated = c.solver.update_P(&pc.nzval).is_ok()
-            && c.solver.update_q(&q.to_vec()).is_ok()
+            && c.solver.update_q(&q).is_ok()
             && c.solver.update_A(&ac.nzval).is_ok()
-            && c.solver.update_b(&h.to_vec()).is_ok();
+            && c.solver.update_b(&h).is_ok();
     }
     if !updated {
-        let cones = [SupportedConeT::NonnegativeConeT(g.nrows())];
-        let solver = DefaultSolver::new(&pc, q, &ac, h, &cones, settings()).ok()?;
+        let cones = [SupportedConeT::NonnegativeConeT(mi)];
+        let solver = DefaultSolver::new(&pc, &q, &ac, &h, &cones, settings()).ok()?;
         *cache = Some(CachedQp {
-            rows: g.nrows(),
-            cols: g.ncols(),
+            rows: mi,
+            cols: ny,
             solver,
         });
     }
     let c = cache.as_mut()?;
     c.solver.solve();
     let sol = &c.solver.solution;
-    Some((sol.x.clone(), sol.z.clone(), sol.status, sol.iterations))
+    Some(IpmResult {
+        y: sol.x.clone(),
+        z: sol.z.clone(),
+        s: sol.s.clone(),
+        status: sol.status,
+        iterations: sol.iterations,
+    })
 }
 
-/// Solves `min ½‖F y − f‖²` s.t. `G y ≤ h`.
-pub(crate) fn solve_lsqp(
-    cache: &mut Option<CachedQp>,
-    fm: &DMatrix<f64>,
-    f: &DVector<f64>,
-    g: &DMatrix<f64>,
-    h: &DVector<f64>,
-    rank_tol: f64,
-) -> LsQpResult {
-    let ny = fm.ncols();
-    let mi = g.nrows();
-    if mi == 0 {
-        return LsQpResult {
-            y: lstsq(fm, f, rank_tol),
-            lambda: DVector::zeros(0),
-            exact: true,
-            ok: true,
-            iterations: 0,
-        };
-    }
-    let p = fm.transpose() * fm;
-    let q = -(fm.transpose() * f);
-    let Some((x, z, status, iterations)) = run_clarabel(cache, &p, q.as_slice(), g, h.as_slice())
-    else {
-        return LsQpResult {
-            y: DVector::zeros(ny),
-            lambda: DVector::zeros(mi),
-            exact: false,
-            ok: false,
-            iterations: 0,
-        };
-    };
-    let ok = matches!(status, SolverStatus::Solved | SolverStatus::AlmostSolved);
-    let y_ipm = DVector::from_vec(x);
-    let lam_ipm = DVector::from_vec(z);
-    if !ok {
-        return LsQpResult {
-            y: y_ipm,
-            lambda: lam_ipm,
-            exact: false,
-            ok: false,
-            iterations,
-        };
-    }
-    match polish(fm, f, g, h, &y_ipm, rank_tol) {
-        Some((y, lambda)) => LsQpResult {
-            y,
-            lambda,
-            exact: true,
-            ok: true,
-            iterations,
-        },
-        None => LsQpResult {
-            y: y_ipm,
-            lambda: lam_ipm,
-            exact: false,
-            ok: true,
-            iterations,
-        },
-    }
+/// Interior-point guesses of the working set, one cached solver per level.
+#[derive(Default)]
+pub(crate) struct IpmGuess {
+    cache: Vec<Option<CachedQp>>,
+    /// Levels whose interior-point solve failed in the last run.
+    pub failures: u32,
 }
 
-/// Active-set refinement from the interior-point iterate: guess the active
-/// rows from the slacks, solve the equality-constrained least squares,
-/// then add violated rows / drop negative multipliers until the KKT
-/// conditions hold (a few rounds at most).
-fn polish(
-    fm: &DMatrix<f64>,
-    f: &DVector<f64>,
-    g: &DMatrix<f64>,
-    h: &DVector<f64>,
-    y0: &DVector<f64>,
-    rank_tol: f64,
-) -> Option<(DVector<f64>, DVector<f64>)> {
-    let mi = g.nrows();
-    let row_scale: Vec<f64> = (0..mi)
-        .map(|i| 1.0 + g.row(i).norm() * y0.norm().max(1.0) + h[i].abs())
-        .collect();
-    let slack = h - g * y0;
-    let mut active: Vec<bool> = (0..mi).map(|i| slack[i] <= 1e-6 * row_scale[i]).collect();
-    let grad_scale = 1.0 + (fm.transpose() * f).amax() + fm.norm_squared();
-    for _ in 0..(2 * mi + 4) {
-        let idx: Vec<usize> = (0..mi).filter(|&i| active[i]).collect();
-        let gw = DMatrix::from_fn(idx.len(), g.ncols(), |r, c| g[(idx[r], c)]);
-        let hw = DVector::from_fn(idx.len(), |r, _| h[idx[r]]);
-        let (y, mu) = eq_ls(fm, f, &gw, &hw, rank_tol);
-        let viol = g * &y - h;
-        let (worst, wv) = (0..mi)
-            .filter(|&i| !active[i])
-            .map(|i| (i, viol[i] / row_scale[i]))
-            .fold((usize::MAX, 1e-10), |a, b| if b.1 > a.1 { b } else { a });
-        if worst != usize::MAX && wv > 1e-10 {
-            active[worst] = true;
-            continue;
+impl Guess for IpmGuess {
+    fn guess(&mut self, level: usize, qp: &mut QpWork, _tags: &[Tag]) -> GuessInfo {
+        if qp.mi == 0 {
+            return GuessInfo::default();
         }
-        // Multipliers by non-negative least squares: at a degenerate vertex
-        // (more active rows than free directions) the minimum-norm
-        // multipliers can be negative although a valid set exists.
-        let grad = fm.transpose() * (fm * &y - f);
-        let gt = gw.transpose();
-        let mu_nn = nnls(&gt, &(-&grad));
-        if (&gt * &mu_nn + &grad).amax() <= 1e-9 * grad_scale {
-            let mut lambda = DVector::zeros(mi);
-            for (r, &i) in idx.iter().enumerate() {
-                lambda[i] = mu_nn[r];
+        while self.cache.len() <= level {
+            self.cache.push(None);
+        }
+        let Some(res) = run_ipm(&mut self.cache[level], qp) else {
+            self.failures += 1;
+            return GuessInfo::default();
+        };
+        if !matches!(
+            res.status,
+            SolverStatus::Solved | SolverStatus::AlmostSolved
+        ) {
+            self.failures += 1;
+            return GuessInfo {
+                iterations: res.iterations,
+                reference_objective: None,
+            };
+        }
+        for i in 0..qp.mi {
+            if res.z[i] > res.s[i] && qp.work.len() < qp.ny {
+                qp.work.push(i);
             }
-            return Some((y, lambda));
         }
-        let (neg, nv) = mu
-            .iter()
-            .enumerate()
-            .fold((usize::MAX, -1e-10 * grad_scale), |a, (r, &m)| {
-                if m < a.1 { (r, m) } else { a }
-            });
-        if neg != usize::MAX && nv < -1e-10 * grad_scale {
-            active[idx[neg]] = false;
-            continue;
+        let (ny, mf) = (qp.ny, qp.mf);
+        let mut obj = 0.0;
+        for i in 0..mf {
+            let fy: f64 = (0..ny).map(|j| qp.fm[j * mf + i] * res.y[j]).sum();
+            obj += (fy - qp.f[i]).powi(2);
         }
-        let mut lambda = DVector::zeros(mi);
-        for (r, &i) in idx.iter().enumerate() {
-            lambda[i] = mu[r].max(0.0);
+        GuessInfo {
+            iterations: res.iterations,
+            reference_objective: Some(0.5 * obj),
         }
-        return Some((y, lambda));
     }
-    None
-}
 
-/// Lawson–Hanson non-negative least squares `min ‖E μ − t‖`, `μ ≥ 0`.
-pub(crate) fn nnls(e: &DMatrix<f64>, t: &DVector<f64>) -> DVector<f64> {
-    let m = e.ncols();
-    let mut mu = DVector::zeros(m);
-    let mut passive = vec![false; m];
-    let scale = 1.0 + e.amax() * (1.0 + t.amax());
-    for _ in 0..(3 * m + 3) {
-        let w = e.transpose() * (t - e * &mu);
-        let cand = (0..m).filter(|&j| !passive[j]).max_by(|&a, &b| w[a].total_cmp(&w[b]));
-        let Some(j) = cand else { break };
-        if w[j] <= 1e-12 * scale {
-            break;
-        }
-        passive[j] = true;
-        for _ in 0..(3 * m + 3) {
-            let idx: Vec<usize> = (0..m).filter(|&k| passive[k]).collect();
-            let ep = DMatrix::from_fn(e.nrows(), idx.len(), |r, c| e[(r, idx[c])]);
-            let zp = lstsq(&ep, t, 1e-12);
-            if zp.iter().all(|&v| v > 0.0) {
-                mu.fill(0.0);
-                for (c, &k) in idx.iter().enumerate() {
-                    mu[k] = zp[c];
-                }
-                break;
-            }
-            // Step back to the boundary of the feasible region.
-            let mut alpha = 1.0_f64;
-            for (c, &k) in idx.iter().enumerate() {
-                if zp[c] <= 0.0 {
-                    let a = mu[k] / (mu[k] - zp[c]);
-                    alpha = alpha.min(a);
-                }
-            }
-            for (c, &k) in idx.iter().enumerate() {
-                mu[k] += alpha * (zp[c] - mu[k]);
-                if mu[k] <= 1e-15 {
-                    mu[k] = 0.0;
-                    passive[k] = false;
-                }
-            }
-        }
-    }
-    mu
+    fn remember(&mut self, _level: usize, _qp: &QpWork, _tags: &[Tag]) {}
 }

@@ -112,31 +112,29 @@ impl Problem {
     }
 
     /// Checks dimensions, finiteness and bound order; names the first fault.
+    /// Does not allocate unless it reports an error.
     pub fn validate(&self) -> Result<(), Error> {
         if self.n == 0 {
             return Err(Error::Empty);
         }
-        check_len("box lower", self.n, self.lower.len())?;
-        check_len("box upper", self.n, self.upper.len())?;
-        check_bounds("box", self.lower.as_slice(), self.upper.as_slice())?;
+        check_len(None, "box lower", self.n, self.lower.len())?;
+        check_len(None, "box upper", self.n, self.upper.len())?;
+        check_bounds(None, "box", self.lower.as_slice(), self.upper.as_slice())?;
         for (k, level) in self.levels.iter().enumerate() {
-            let name = format!("level {}", k + 1);
-            check_len(&format!("{name} A columns"), self.n, level.a.ncols())?;
-            check_len(
-                &format!("{name} b (rows of A)"),
-                level.a.nrows(),
-                level.b.len(),
-            )?;
-            check_matrix(&format!("{name} A"), &level.a)?;
-            check_vector(&format!("{name} b"), level.b.as_slice())?;
+            let k = Some(k + 1);
+            check_len(k, "A columns", self.n, level.a.ncols())?;
+            check_len(k, "b (rows of A)", level.a.nrows(), level.b.len())?;
+            check_matrix(k, "A", &level.a)?;
+            check_vector(k, "b", level.b.as_slice())?;
             if let Some(ineq) = &level.ineq {
                 let m = ineq.c.nrows();
-                check_len(&format!("{name} C columns"), self.n, ineq.c.ncols())?;
-                check_len(&format!("{name} c_lower (rows of C)"), m, ineq.lower.len())?;
-                check_len(&format!("{name} c_upper (rows of C)"), m, ineq.upper.len())?;
-                check_matrix(&format!("{name} C"), &ineq.c)?;
+                check_len(k, "C columns", self.n, ineq.c.ncols())?;
+                check_len(k, "c_lower (rows of C)", m, ineq.lower.len())?;
+                check_len(k, "c_upper (rows of C)", m, ineq.upper.len())?;
+                check_matrix(k, "C", &ineq.c)?;
                 check_bounds(
-                    &format!("{name} inequality"),
+                    k,
+                    "inequality",
                     ineq.lower.as_slice(),
                     ineq.upper.as_slice(),
                 )?;
@@ -161,25 +159,32 @@ impl Problem {
     }
 }
 
-fn check_len(what: &str, expected: usize, got: usize) -> Result<(), Error> {
+fn name(level: Option<usize>, what: &str) -> String {
+    match level {
+        Some(k) => format!("level {k} {what}"),
+        None => what.to_string(),
+    }
+}
+
+fn check_len(level: Option<usize>, what: &str, expected: usize, got: usize) -> Result<(), Error> {
     if expected == got {
         Ok(())
     } else {
         Err(Error::Dimension {
-            what: what.to_string(),
+            what: name(level, what),
             expected,
             got,
         })
     }
 }
 
-fn check_matrix(what: &str, m: &DMatrix<f64>) -> Result<(), Error> {
+fn check_matrix(level: Option<usize>, what: &str, m: &DMatrix<f64>) -> Result<(), Error> {
     for j in 0..m.ncols() {
         for i in 0..m.nrows() {
             let v = m[(i, j)];
             if !v.is_finite() {
                 return Err(Error::NonFinite {
-                    what: what.to_string(),
+                    what: name(level, what),
                     index: format!("({i}, {j})"),
                     value: v,
                 });
@@ -189,10 +194,10 @@ fn check_matrix(what: &str, m: &DMatrix<f64>) -> Result<(), Error> {
     Ok(())
 }
 
-fn check_vector(what: &str, v: &[f64]) -> Result<(), Error> {
+fn check_vector(level: Option<usize>, what: &str, v: &[f64]) -> Result<(), Error> {
     match v.iter().position(|x| !x.is_finite()) {
         Some(i) => Err(Error::NonFinite {
-            what: what.to_string(),
+            what: name(level, what),
             index: i.to_string(),
             value: v[i],
         }),
@@ -202,25 +207,30 @@ fn check_vector(what: &str, v: &[f64]) -> Result<(), Error> {
 
 /// Bounds may be infinite on their open side, never NaN, never `lower = +inf`
 /// or `upper = -inf`, never inverted.
-fn check_bounds(what: &str, lower: &[f64], upper: &[f64]) -> Result<(), Error> {
+fn check_bounds(
+    level: Option<usize>,
+    what: &str,
+    lower: &[f64],
+    upper: &[f64],
+) -> Result<(), Error> {
     for (i, (&l, &u)) in lower.iter().zip(upper).enumerate() {
         if l.is_nan() || l == f64::INFINITY {
             return Err(Error::NonFinite {
-                what: format!("{what} lower"),
+                what: name(level, &format!("{what} lower")),
                 index: i.to_string(),
                 value: l,
             });
         }
         if u.is_nan() || u == f64::NEG_INFINITY {
             return Err(Error::NonFinite {
-                what: format!("{what} upper"),
+                what: name(level, &format!("{what} upper")),
                 index: i.to_string(),
                 value: u,
             });
         }
         if l > u {
             return Err(Error::InvertedBounds {
-                what: what.to_string(),
+                what: name(level, what),
                 index: i,
                 lower: l,
                 upper: u,

@@ -153,5 +153,8 @@ pub fn close(a: f64, b: f64, rel: f64) -> bool {
 
 /// Number of proptest cases: `default`, or `HQP_PROPTEST_CASES` for a longer run.
 pub fn cases(default: u32) -> u32 {
-    std::env::var("HQP_PROPTEST_CASES").ok().and_then(|v| v.parse().ok()).unwrap_or(default)
+    std::env::var("HQP_PROPTEST_CASES")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(default)
 }

@@ -1,0 +1,412 @@
+//! Dense primal active-set solver for one level:
+//! `min ½‖F y − f‖²` subject to `G y ≤ h`, from a feasible start.
+//!
+//! Every iteration solves the equality-constrained least squares on the
+//! working set through the null space of the working rows (one-sided
+//! Jacobi SVD, rank cut [`QpWork::rank_tol`]), takes the minimum-norm step
+//! to the face minimiser, and either stops at a blocking row (added) or
+//! checks the multipliers (the most negative one is dropped). The working
+//! rows stay linearly independent: a blocking row always has a component
+//! in the current null space. After [`BLAND_AFTER`] iterations the choices
+//! switch to the smallest index (Bland's rule) so degenerate vertices
+//! cannot cycle; a hard cap ends the solve as failed.
+//!
+//! All buffers live in [`QpWork`] and only grow; a solve of a size seen
+//! before does not allocate.
+
+// Dense kernels index several buffers with one loop variable.
+#![allow(clippy::needless_range_loop)]
+
+use crate::jacobi::{col_norm, jacobi_svd};
+
+/// Iterations after which ties are broken by the smallest index.
+pub(crate) const BLAND_AFTER: u32 = 24;
+
+/// Problem data, state and scratch of the level solver (column-major).
+#[derive(Debug, Default, Clone)]
+pub(crate) struct QpWork {
+    /// Number of unknowns.
+    pub ny: usize,
+    /// Objective rows.
+    pub mf: usize,
+    /// Inequality rows.
+    pub mi: usize,
+    /// `F` (mf × ny, leading dimension mf).
+    pub fm: Vec<f64>,
+    /// `f` (mf).
+    pub f: Vec<f64>,
+    /// `G` (mi × ny, leading dimension mi).
+    pub g: Vec<f64>,
+    /// `h` (mi).
+    pub h: Vec<f64>,
+    /// Current iterate; holds the feasible start on entry.
+    pub y: Vec<f64>,
+    /// Working set (row indices of `G`).
+    pub work: Vec<usize>,
+    /// Multiplier of each working row, valid after a successful solve.
+    pub mu: Vec<f64>,
+    /// Relative rank cut.
+    pub rank_tol: f64,
+    in_work: Vec<bool>,
+    row_norm: Vec<f64>,
+    gw: Vec<f64>,
+    v: Vec<f64>,
+    zb: Vec<f64>,
+    fz: Vec<f64>,
+    v2: Vec<f64>,
+    r: Vec<f64>,
+    p: Vec<f64>,
+    t: Vec<f64>,
+    s: Vec<f64>,
+    nz: usize,
+}
+
+/// Result of a level solve.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum QpOutcome {
+    /// KKT conditions hold.
+    Optimal,
+    /// Iteration cap reached.
+    Capped,
+}
+
+fn grow(v: &mut Vec<f64>, n: usize) {
+    if v.len() < n {
+        v.resize(n, 0.0);
+    }
+}
+
+impl QpWork {
+    /// Makes every buffer large enough for problems up to these sizes.
+    pub fn reserve(&mut self, ny: usize, mf: usize, mi: usize) {
+        grow(&mut self.fm, mf * ny);
+        grow(&mut self.f, mf);
+        grow(&mut self.g, mi * ny);
+        grow(&mut self.h, mi);
+        grow(&mut self.y, ny);
+        grow(&mut self.mu, ny.max(1));
+        grow(&mut self.row_norm, mi);
+        grow(&mut self.gw, ny * ny);
+        grow(&mut self.v, ny * ny);
+        grow(&mut self.zb, ny * ny);
+        grow(&mut self.fz, mf * ny);
+        grow(&mut self.v2, ny * ny);
+        grow(&mut self.r, mf.max(ny));
+        grow(&mut self.p, ny);
+        grow(&mut self.t, mi.max(ny));
+        grow(&mut self.s, ny);
+        if self.in_work.len() < mi {
+            self.in_work.resize(mi, false);
+        }
+        self.work.clear();
+        if self.work.capacity() < ny {
+            self.work.reserve(ny);
+        }
+    }
+
+    /// Sets the sizes and clears the data (allocates only when a size
+    /// exceeds what [`Self::reserve`] prepared).
+    pub fn reset(&mut self, ny: usize, mf: usize, mi: usize) {
+        self.reserve(ny, mf, mi);
+        self.ny = ny;
+        self.mf = mf;
+        self.mi = mi;
+        self.fm[..mf * ny].fill(0.0);
+        self.g[..mi * ny].fill(0.0);
+        self.y[..ny].fill(0.0);
+    }
+
+    /// `F[i, j]`.
+    pub fn set_f(&mut self, i: usize, j: usize, v: f64) {
+        self.fm[j * self.mf + i] = v;
+    }
+
+    /// `G[i, j]`.
+    pub fn set_g(&mut self, i: usize, j: usize, v: f64) {
+        self.g[j * self.mi + i] = v;
+    }
+
+    fn g_row_dot(&self, i: usize, x: &[f64]) -> f64 {
+        (0..self.ny).map(|j| self.g[j * self.mi + i] * x[j]).sum()
+    }
+
+    /// `½‖F y − f‖²` at the current iterate.
+    pub fn objective(&self) -> f64 {
+        let mut s = 0.0;
+        for i in 0..self.mf {
+            let fy: f64 = (0..self.ny)
+                .map(|j| self.fm[j * self.mf + i] * self.y[j])
+                .sum();
+            s += (fy - self.f[i]).powi(2);
+        }
+        0.5 * s
+    }
+
+    /// Scale of the gradient, for relative multiplier tolerances.
+    pub fn grad_scale(&self) -> f64 {
+        let mut fnorm2 = 0.0;
+        let mut ftf = 0.0_f64;
+        for j in 0..self.ny {
+            let mut c = 0.0;
+            for i in 0..self.mf {
+                let a = self.fm[j * self.mf + i];
+                fnorm2 += a * a;
+                c += a * self.f[i];
+            }
+            ftf = ftf.max(c.abs());
+        }
+        1.0 + ftf + fnorm2
+    }
+
+    /// Largest violation `G y − h` (scaled by row norms) at `y`.
+    fn max_violation(&self, y: &[f64]) -> f64 {
+        let mut worst = 0.0_f64;
+        for i in 0..self.mi {
+            let d = self.g_row_dot(i, y) - self.h[i];
+            worst = worst.max(d / (1.0 + self.row_norm[i]));
+        }
+        worst
+    }
+
+    /// SVD of the normalised working rows: leaves the null-space basis in
+    /// `zb` (ny × nz) and the factors for the multipliers in `gw`, `v`.
+    /// Returns false when the working rows are dependent.
+    fn factor_work(&mut self) -> bool {
+        let (ny, w) = (self.ny, self.work.len());
+        for (k, &i) in self.work.iter().enumerate() {
+            let nr = self.row_norm[i].max(f64::MIN_POSITIVE);
+            for j in 0..ny {
+                self.gw[j * w + k] = self.g[j * self.mi + i] / nr;
+            }
+        }
+        let mut independent = true;
+        if w > 0 {
+            jacobi_svd(&mut self.gw[..w * ny], &mut self.v[..ny * ny], w, ny);
+        } else {
+            self.v[..ny * ny].fill(0.0);
+            for j in 0..ny {
+                self.v[j * ny + j] = 1.0;
+            }
+        }
+        let mut nz = 0;
+        let mut rank = 0;
+        for j in 0..ny {
+            let sj = if w > 0 {
+                col_norm(&self.gw[..w * ny], w, j)
+            } else {
+                0.0
+            };
+            if sj <= self.rank_tol {
+                self.zb[nz * ny..(nz + 1) * ny].copy_from_slice(&self.v[j * ny..(j + 1) * ny]);
+                nz += 1;
+            } else {
+                rank += 1;
+            }
+        }
+        if rank < w {
+            independent = false;
+        }
+        self.nz = nz;
+        independent
+    }
+
+    /// Minimum-norm step `p = Z s` to the minimiser of the face.
+    fn face_step(&mut self) {
+        let (ny, mf, nz) = (self.ny, self.mf, self.nz);
+        // r = f − F y
+        for i in 0..mf {
+            let fy: f64 = (0..ny).map(|j| self.fm[j * mf + i] * self.y[j]).sum();
+            self.r[i] = self.f[i] - fy;
+        }
+        self.p[..ny].fill(0.0);
+        if nz == 0 || mf == 0 {
+            return;
+        }
+        // FZ (mf × nz)
+        for c in 0..nz {
+            for i in 0..mf {
+                let mut acc = 0.0;
+                for j in 0..ny {
+                    acc += self.fm[j * mf + i] * self.zb[c * ny + j];
+                }
+                self.fz[c * mf + i] = acc;
+            }
+        }
+        jacobi_svd(&mut self.fz[..mf * nz], &mut self.v2[..nz * nz], mf, nz);
+        let mut smax = 0.0_f64;
+        for c in 0..nz {
+            self.s[c] = col_norm(&self.fz[..mf * nz], mf, c);
+            smax = smax.max(self.s[c]);
+        }
+        let cut = self.rank_tol * smax.max(f64::MIN_POSITIVE);
+        // s_vec = Σ (w_c · r)/σ_c² v2_c, p = Z s_vec; t holds s_vec.
+        self.t[..nz].fill(0.0);
+        for c in 0..nz {
+            let sc = self.s[c];
+            if sc <= cut {
+                continue;
+            }
+            let dot: f64 = (0..mf).map(|i| self.fz[c * mf + i] * self.r[i]).sum();
+            let coef = dot / (sc * sc);
+            for k in 0..nz {
+                self.t[k] += coef * self.v2[c * nz + k];
+            }
+        }
+        for k in 0..nz {
+            let tk = self.t[k];
+            if tk != 0.0 {
+                for j in 0..ny {
+                    self.p[j] += tk * self.zb[k * ny + j];
+                }
+            }
+        }
+    }
+
+    /// Multipliers of the working rows at the current iterate
+    /// (`G_Wᵀ μ = Fᵀ(f − F y)`), from the factors of [`Self::factor_work`].
+    fn multipliers(&mut self) {
+        let (ny, mf, w) = (self.ny, self.mf, self.work.len());
+        // t = Fᵀ r
+        for j in 0..ny {
+            self.t[j] = (0..mf).map(|i| self.fm[j * mf + i] * self.r[i]).sum();
+        }
+        self.mu[..w].fill(0.0);
+        for j in 0..ny {
+            let sj2: f64 = (0..w).map(|k| self.gw[j * w + k].powi(2)).sum();
+            if sj2.sqrt() <= self.rank_tol {
+                continue;
+            }
+            let vg: f64 = (0..ny).map(|i| self.v[j * ny + i] * self.t[i]).sum();
+            let coef = vg / sj2;
+            for k in 0..w {
+                self.mu[k] += coef * self.gw[j * w + k];
+            }
+        }
+        for (k, &i) in self.work.iter().enumerate() {
+            self.mu[k] /= self.row_norm[i].max(f64::MIN_POSITIVE);
+        }
+    }
+
+    /// Tries to start on the face of the guessed working set `work`
+    /// (already in `self.work`): moves `y` onto the face and to its
+    /// minimiser; keeps it when feasible, else restores the cold start.
+    fn try_warm(&mut self, y0: &mut [f64]) -> bool {
+        let ny = self.ny;
+        y0[..ny].copy_from_slice(&self.y[..ny]);
+        if self.work.is_empty() || self.work.len() > ny || !self.factor_work() {
+            return false;
+        }
+        // δ = G_W⁺ (h_W − G_W y): through the SVD of the normalised rows.
+        let w = self.work.len();
+        for k in 0..w {
+            let i = self.work[k];
+            self.t[k] = (self.h[i] - self.g_row_dot(i, &y0[..ny]))
+                / self.row_norm[i].max(f64::MIN_POSITIVE);
+        }
+        for j in 0..ny {
+            let sj2: f64 = (0..w).map(|k| self.gw[j * w + k].powi(2)).sum();
+            if sj2.sqrt() <= self.rank_tol {
+                continue;
+            }
+            let ut: f64 = (0..w).map(|k| self.gw[j * w + k] * self.t[k]).sum();
+            let coef = ut / sj2;
+            for i in 0..ny {
+                self.y[i] += coef * self.v[j * ny + i];
+            }
+        }
+        self.face_step();
+        for j in 0..ny {
+            self.y[j] += self.p[j];
+        }
+        if self.max_violation(&self.y[..ny]) <= 1e-12 {
+            true
+        } else {
+            self.y[..ny].copy_from_slice(&y0[..ny]);
+            false
+        }
+    }
+
+    /// Solves from the feasible start in `y`, first trying the working-set
+    /// guess in `work`. `y0` is scratch of length ≥ ny. Returns the outcome
+    /// and the iteration count.
+    pub fn solve(&mut self, max_iter: u32, y0: &mut [f64]) -> (QpOutcome, u32) {
+        let (ny, mi) = (self.ny, self.mi);
+        for i in 0..mi {
+            self.row_norm[i] = (0..ny)
+                .map(|j| self.g[j * mi + i].powi(2))
+                .sum::<f64>()
+                .sqrt();
+        }
+        if !self.try_warm(y0) {
+            self.work.clear();
+        }
+        self.in_work[..mi].fill(false);
+        for &i in &self.work {
+            self.in_work[i] = true;
+        }
+        let mscale = self.grad_scale();
+        let mut iter = 0;
+        loop {
+            iter += 1;
+            if iter > max_iter {
+                return (QpOutcome::Capped, iter - 1);
+            }
+            let bland = iter > BLAND_AFTER;
+            self.factor_work();
+            self.face_step();
+            let pmax = self.p[..ny].iter().fold(0.0_f64, |a, &b| a.max(b.abs()));
+            let ymax = self.y[..ny].iter().fold(0.0_f64, |a, &b| a.max(b.abs()));
+            if pmax <= 1e-13 * (1.0 + ymax) {
+                self.multipliers();
+                let w = self.work.len();
+                let mut drop: Option<usize> = None;
+                let mut most = -1e-10 * mscale;
+                for k in 0..w {
+                    if self.mu[k] < most {
+                        if bland {
+                            if drop.is_none_or(|d| self.work[k] < self.work[d]) {
+                                drop = Some(k);
+                            }
+                        } else {
+                            most = self.mu[k];
+                            drop = Some(k);
+                        }
+                    }
+                }
+                match drop {
+                    None => return (QpOutcome::Optimal, iter),
+                    Some(k) => {
+                        let i = self.work.remove(k);
+                        self.in_work[i] = false;
+                    }
+                }
+                continue;
+            }
+            // Ratio test.
+            let mut alpha = 1.0_f64;
+            let mut block: Option<usize> = None;
+            for i in 0..mi {
+                if self.in_work[i] {
+                    continue;
+                }
+                let gp = self.g_row_dot(i, &self.p[..ny]);
+                if gp <= 1e-14 * self.row_norm[i] * pmax {
+                    continue;
+                }
+                let slack = (self.h[i] - self.g_row_dot(i, &self.y[..ny])).max(0.0);
+                let a = slack / gp;
+                if a < alpha || (bland && a == alpha && block.is_some_and(|b| i < b)) {
+                    alpha = a;
+                    block = Some(i);
+                }
+            }
+            for j in 0..ny {
+                self.y[j] += alpha * self.p[j];
+            }
+            if let Some(i) = block {
+                self.work.push(i);
+                self.in_work[i] = true;
+            }
+        }
+    }
+}

@@ -1,0 +1,685 @@
+//! The strict-priority driver shared by both HQP backends.
+//!
+//! Level `k` is solved in the null space of everything the levels above
+//! fixed: `x = x₀ + N z` with `N` an orthonormal basis (n × p). After the
+//! level, its task rows, its violated (or equality) inequality rows, the
+//! carried inequality rows it made strongly active and the bounds it made
+//! strongly active (positive multiplier: active at every optimum of the
+//! level) are added to the fixed rows, and `N ← N · null(R N)` by a Jacobi
+//! SVD of the normalised rows with the cut [`crate::Tolerances::rank`].
+//! Inequality rows a level satisfies are carried down as hard rows, the box
+//! holds at every level. Because the lower levels only move inside `N`, a
+//! higher level's residual cannot change, whatever the rank of its rows.
+//!
+//! The level QP `min ½‖F y − f‖²`, `G y ≤ h` over `y = (z, v)` (`v` the
+//! slacks of the level's own inequality rows) is solved by the active-set
+//! kernel; a [`Guess`] supplies the working-set guess (the previous cycle's
+//! for the native backend, an interior-point solve for clarabel). All
+//! buffers only grow: a solve of a shape seen before does not allocate.
+
+// Dense kernels index several buffers with one loop variable.
+#![allow(clippy::needless_range_loop)]
+
+use std::time::Instant;
+
+use crate::active_set::{QpOutcome, QpWork};
+use crate::jacobi::{col_norm, jacobi_svd};
+use crate::{
+    Inequality, Level, LevelReport, LevelStatus, Options, Problem, Regularization, Solution, Status,
+};
+
+/// What a row of the level QP's `G` stands for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Tag {
+    /// Upper bound of variable `i`.
+    BoxUpper(u32),
+    /// Lower bound of variable `i`.
+    BoxLower(u32),
+    /// Upper side of own inequality row `r`.
+    OwnUpper(u32),
+    /// Lower side of own inequality row `r`.
+    OwnLower(u32),
+    /// Upper side of row `r` of level `k`, carried from above.
+    CarriedUpper(u32, u32),
+    /// Lower side of row `r` of level `k`, carried from above.
+    CarriedLower(u32, u32),
+}
+
+/// What a [`Guess`] reports about a level.
+#[derive(Debug, Clone, Copy, Default)]
+pub(crate) struct GuessInfo {
+    /// Iterations the guess spent (interior-point iterations).
+    pub iterations: u32,
+    /// An independent optimal objective to check the active-set answer against.
+    pub reference_objective: Option<f64>,
+}
+
+/// Supplies working-set guesses to the level solver.
+pub(crate) trait Guess {
+    /// Called with the level QP filled and `qp.work` empty; may push row
+    /// indices of a guessed working set into `qp.work`.
+    fn guess(&mut self, level: usize, qp: &mut QpWork, tags: &[Tag]) -> GuessInfo;
+    /// Called after a successful level solve with its final working set.
+    fn remember(&mut self, level: usize, qp: &QpWork, tags: &[Tag]);
+}
+
+/// One level's data, or the regularising level `‖x − x_ref‖²`.
+#[derive(Clone, Copy)]
+enum Lv<'a> {
+    User(&'a Level),
+    Reg,
+}
+
+impl Lv<'_> {
+    fn rows(&self, n: usize) -> usize {
+        match self {
+            Lv::User(l) => l.a.nrows(),
+            Lv::Reg => n,
+        }
+    }
+    fn a(&self, r: usize, j: usize) -> f64 {
+        match self {
+            Lv::User(l) => l.a[(r, j)],
+            Lv::Reg => f64::from(u8::from(r == j)),
+        }
+    }
+    fn ineq(&self) -> Option<&Inequality> {
+        match self {
+            Lv::User(l) => l.ineq.as_ref(),
+            Lv::Reg => None,
+        }
+    }
+}
+
+fn dist(x: f64, l: f64, u: f64) -> f64 {
+    if x < l {
+        x - l
+    } else if x > u {
+        x - u
+    } else {
+        0.0
+    }
+}
+
+fn c_row_dot(iq: &Inequality, r: usize, x: &[f64]) -> f64 {
+    (0..x.len()).map(|j| iq.c[(r, j)] * x[j]).sum()
+}
+
+fn c_row_norm(iq: &Inequality, r: usize) -> f64 {
+    (0..iq.c.ncols())
+        .map(|j| iq.c[(r, j)].powi(2))
+        .sum::<f64>()
+        .sqrt()
+}
+
+fn is_equality(iq: &Inequality, r: usize, tol: f64) -> bool {
+    iq.upper[r].is_finite()
+        && iq.lower[r].is_finite()
+        && iq.upper[r] - iq.lower[r] <= tol * (1.0 + iq.upper[r].abs())
+}
+
+fn grow(v: &mut Vec<f64>, n: usize) {
+    if v.len() < n {
+        v.resize(n, 0.0);
+    }
+}
+
+/// Workspace of the hierarchical driver.
+#[derive(Debug, Default, Clone)]
+pub(crate) struct Hierarchy {
+    x: Vec<f64>,
+    xref: Vec<f64>,
+    nb: Vec<f64>,
+    nb2: Vec<f64>,
+    p: usize,
+    fixed: Vec<bool>,
+    carried: Vec<(u32, u32)>,
+    pinned: Vec<(u32, u32)>,
+    units: Vec<usize>,
+    own: Vec<u32>,
+    obj: Vec<u32>,
+    tags: Vec<Tag>,
+    row: Vec<f64>,
+    rn: Vec<f64>,
+    vr: Vec<f64>,
+    y0: Vec<f64>,
+    qp: QpWork,
+}
+
+impl Hierarchy {
+    fn ensure(&mut self, p: &Problem) {
+        let n = p.n;
+        let ctot = p.total_ineq_rows();
+        let cmax = p.max_ineq_rows();
+        let rmax = p.max_task_rows().max(n);
+        grow(&mut self.x, n);
+        grow(&mut self.xref, n);
+        grow(&mut self.nb, n * n);
+        grow(&mut self.nb2, n * n);
+        grow(&mut self.row, n.max(cmax) + n);
+        let rows_fixed = rmax + cmax + n + ctot;
+        grow(&mut self.rn, rows_fixed * n);
+        grow(&mut self.vr, n * n);
+        grow(&mut self.y0, n + cmax);
+        if self.fixed.len() < n {
+            self.fixed.resize(n, false);
+        }
+        let mi = 2 * (n + cmax + ctot);
+        for (v, cap) in [(&mut self.carried, ctot), (&mut self.pinned, ctot)] {
+            if v.capacity() < cap {
+                v.reserve(cap);
+            }
+        }
+        if self.units.capacity() < n {
+            self.units.reserve(n);
+        }
+        if self.own.capacity() < cmax {
+            self.own.reserve(cmax);
+        }
+        if self.obj.capacity() < rmax {
+            self.obj.reserve(rmax);
+        }
+        if self.tags.capacity() < mi {
+            self.tags.reserve(mi);
+        }
+        self.qp.reserve(n + cmax, rmax + cmax, mi);
+    }
+
+    /// Upper bound of the working-set size of any level of `p`.
+    pub fn max_unknowns(p: &Problem) -> usize {
+        p.n + p.max_ineq_rows()
+    }
+
+    /// `out_c = Σ_j row_j N[j, c]` for c < p.
+    fn project(&self, n: usize, row: &[f64], out: &mut [f64]) {
+        for (c, o) in out.iter_mut().enumerate().take(self.p) {
+            *o = (0..n).map(|j| row[j] * self.nb[c * n + j]).sum();
+        }
+    }
+
+    /// Solves `prob` into `out`. `x_prev` is the reference of
+    /// [`Regularization::TowardPrevious`].
+    pub fn solve<G: Guess>(
+        &mut self,
+        prob: &Problem,
+        opts: &Options,
+        x_prev: Option<&[f64]>,
+        guess: &mut G,
+        out: &mut Solution,
+    ) -> Status {
+        let start = Instant::now();
+        self.ensure(prob);
+        let n = prob.n;
+        let tol = opts.tol;
+        let nlev = prob.levels.len();
+        let reg = opts.regularization != Regularization::Off;
+        // Start: fixed variables at their value, the others at the box point nearest 0.
+        self.carried.clear();
+        self.p = 0;
+        for i in 0..n {
+            self.fixed[i] = prob.lower[i] == prob.upper[i];
+            self.x[i] = 0.0_f64.clamp(prob.lower[i], prob.upper[i]);
+            self.xref[i] = match (opts.regularization, x_prev) {
+                (Regularization::TowardPrevious, Some(xp)) if xp.len() == n => xp[i],
+                _ => 0.0,
+            };
+        }
+        self.nb[..n * n].fill(0.0);
+        for i in 0..n {
+            if !self.fixed[i] {
+                self.nb[self.p * n + i] = 1.0;
+                self.p += 1;
+            }
+        }
+        if out.levels.len() > nlev {
+            out.levels.truncate(nlev);
+        }
+        while out.levels.len() < nlev {
+            out.levels.push(LevelReport::default());
+        }
+        let mut status = Status::Solved;
+        let total = nlev + usize::from(reg);
+        for k in 0..total {
+            let lv = if k < nlev {
+                Lv::User(&prob.levels[k])
+            } else {
+                Lv::Reg
+            };
+            let ls = self.solve_level(prob, opts, k, lv, guess);
+            if k < nlev {
+                let rep = &mut out.levels[k];
+                rep.status = ls.0;
+                rep.iterations = ls.1;
+                rep.active_bounds.clear();
+                push_active(prob, &self.x[..n], tol.active, &mut rep.active_bounds);
+            }
+            match ls.0 {
+                LevelStatus::Failed => status = Status::Failed,
+                LevelStatus::Inaccurate if status == Status::Solved => status = Status::Inaccurate,
+                _ => {}
+            }
+        }
+        // Final answer, clipped into the box (round-off only, see crate docs).
+        if out.x.len() != n {
+            out.x = nalgebra::DVector::zeros(n);
+        }
+        let mut worst = 0.0_f64;
+        for i in 0..n {
+            let d = dist(self.x[i], prob.lower[i], prob.upper[i]);
+            worst = worst.max(d.abs());
+            out.x[i] = self.x[i].clamp(prob.lower[i], prob.upper[i]);
+        }
+        if worst > tol.clip && status == Status::Solved {
+            status = Status::Inaccurate;
+        }
+        for k in 0..nlev {
+            out.levels[k].residual_norm = residual(&prob.levels[k], out.x.as_slice());
+        }
+        out.active_bounds.clear();
+        push_active(prob, out.x.as_slice(), tol.active, &mut out.active_bounds);
+        out.status = status;
+        out.box_violation = worst;
+        out.solve_time = start.elapsed();
+        status
+    }
+
+    /// Builds and solves level `k`, then shrinks the null space.
+    fn solve_level<G: Guess>(
+        &mut self,
+        prob: &Problem,
+        opts: &Options,
+        k: usize,
+        lv: Lv<'_>,
+        guess: &mut G,
+    ) -> (LevelStatus, u32) {
+        let n = prob.n;
+        let tol = opts.tol;
+        let pd = self.p;
+        let is_reg = matches!(lv, Lv::Reg);
+        // Objective rows that still move.
+        self.obj.clear();
+        for r in 0..lv.rows(n) {
+            for j in 0..n {
+                self.row[j] = lv.a(r, j);
+            }
+            let nx = self.row[..n].iter().map(|v| v * v).sum::<f64>().sqrt();
+            if nx == 0.0 {
+                continue;
+            }
+            let mut tmp = std::mem::take(&mut self.rn);
+            self.project(n, &self.row[..n], &mut tmp[..pd]);
+            let np = tmp[..pd].iter().map(|v| v * v).sum::<f64>().sqrt();
+            self.rn = tmp;
+            if np > tol.rank * nx {
+                self.obj.push(r as u32);
+            }
+        }
+        // Own inequality rows that still move and have a finite side.
+        self.own.clear();
+        if let Some(iq) = lv.ineq() {
+            for r in 0..iq.c.nrows() {
+                let nx = c_row_norm(iq, r);
+                if nx == 0.0 || !(iq.lower[r].is_finite() || iq.upper[r].is_finite()) {
+                    continue;
+                }
+                for j in 0..n {
+                    self.row[j] = iq.c[(r, j)];
+                }
+                let mut tmp = std::mem::take(&mut self.rn);
+                self.project(n, &self.row[..n], &mut tmp[..pd]);
+                let np = tmp[..pd].iter().map(|v| v * v).sum::<f64>().sqrt();
+                self.rn = tmp;
+                if np > tol.rank * nx {
+                    self.own.push(r as u32);
+                }
+            }
+        }
+        let nv = self.own.len();
+        let (status, iters) = if pd == 0 || (self.obj.is_empty() && nv == 0) {
+            (LevelStatus::Skipped, 0)
+        } else {
+            self.build_and_solve(prob, opts, k, lv, guess)
+        };
+        if is_reg {
+            return (status, iters);
+        }
+        self.fix_rows(prob, k, lv, tol.rank, tol.active);
+        (status, iters)
+    }
+
+    fn build_and_solve<G: Guess>(
+        &mut self,
+        prob: &Problem,
+        opts: &Options,
+        k: usize,
+        lv: Lv<'_>,
+        guess: &mut G,
+    ) -> (LevelStatus, u32) {
+        let n = prob.n;
+        let tol = opts.tol;
+        let pd = self.p;
+        let nv = self.own.len();
+        let ny = pd + nv;
+        let nobj = self.obj.len();
+        let mf = nobj + nv;
+        // Count inequality rows.
+        let mut mi = 0;
+        if let Some(iq) = lv.ineq() {
+            for &r in &self.own {
+                mi += usize::from(iq.upper[r as usize].is_finite())
+                    + usize::from(iq.lower[r as usize].is_finite());
+            }
+        }
+        for i in 0..n {
+            if !self.fixed[i] {
+                mi +=
+                    usize::from(prob.upper[i].is_finite()) + usize::from(prob.lower[i].is_finite());
+            }
+        }
+        for &(kk, r) in &self.carried {
+            if let Some(iq) = &prob.levels[kk as usize].ineq {
+                let r = r as usize;
+                mi += usize::from(iq.upper[r].is_finite()) + usize::from(iq.lower[r].is_finite());
+            }
+        }
+        let mut qp = std::mem::take(&mut self.qp);
+        qp.reset(ny, mf, mi);
+        qp.rank_tol = tol.rank;
+        let mut tmp = std::mem::take(&mut self.rn);
+        let mut rowbuf = std::mem::take(&mut self.row);
+        // Objective.
+        for (o, &r) in self.obj.iter().enumerate() {
+            let r = r as usize;
+            for j in 0..n {
+                rowbuf[j] = lv.a(r, j);
+            }
+            self.project(n, &rowbuf[..n], &mut tmp[..pd]);
+            for c in 0..pd {
+                qp.set_f(o, c, tmp[c]);
+            }
+            let b = match lv {
+                Lv::User(l) => l.b[r],
+                Lv::Reg => self.xref[r],
+            };
+            let ax: f64 = (0..n).map(|j| rowbuf[j] * self.x[j]).sum();
+            qp.f[o] = b - ax;
+        }
+        for jv in 0..nv {
+            qp.set_f(nobj + jv, pd + jv, 1.0);
+            qp.f[nobj + jv] = 0.0;
+        }
+        // Inequality rows, feasible start y = (0, violation).
+        self.tags.clear();
+        let mut gi = 0;
+        if let Some(iq) = lv.ineq() {
+            for (jv, &r) in self.own.iter().enumerate() {
+                let r = r as usize;
+                for j in 0..n {
+                    rowbuf[j] = iq.c[(r, j)];
+                }
+                self.project(n, &rowbuf[..n], &mut tmp[..pd]);
+                let cx = c_row_dot(iq, r, &self.x[..n]);
+                qp.y[pd + jv] = dist(cx, iq.lower[r], iq.upper[r]);
+                for (upper, bound) in [(true, iq.upper[r]), (false, iq.lower[r])] {
+                    if !bound.is_finite() {
+                        continue;
+                    }
+                    let sg = if upper { 1.0 } else { -1.0 };
+                    for c in 0..pd {
+                        qp.set_g(gi, c, sg * tmp[c]);
+                    }
+                    qp.set_g(gi, pd + jv, -sg);
+                    qp.h[gi] = sg * (bound - cx);
+                    self.tags.push(if upper {
+                        Tag::OwnUpper(r as u32)
+                    } else {
+                        Tag::OwnLower(r as u32)
+                    });
+                    gi += 1;
+                }
+            }
+        }
+        for i in 0..n {
+            if self.fixed[i] {
+                continue;
+            }
+            for (upper, bound) in [(true, prob.upper[i]), (false, prob.lower[i])] {
+                if !bound.is_finite() {
+                    continue;
+                }
+                let sg = if upper { 1.0 } else { -1.0 };
+                for c in 0..pd {
+                    qp.set_g(gi, c, sg * self.nb[c * n + i]);
+                }
+                qp.h[gi] = sg * (bound - self.x[i]);
+                self.tags.push(if upper {
+                    Tag::BoxUpper(i as u32)
+                } else {
+                    Tag::BoxLower(i as u32)
+                });
+                gi += 1;
+            }
+        }
+        for &(kk, r) in &self.carried {
+            let Some(iq) = &prob.levels[kk as usize].ineq else {
+                continue;
+            };
+            let ru = r as usize;
+            for j in 0..n {
+                rowbuf[j] = iq.c[(ru, j)];
+            }
+            self.project(n, &rowbuf[..n], &mut tmp[..pd]);
+            let cx = c_row_dot(iq, ru, &self.x[..n]);
+            for (upper, bound) in [(true, iq.upper[ru]), (false, iq.lower[ru])] {
+                if !bound.is_finite() {
+                    continue;
+                }
+                let sg = if upper { 1.0 } else { -1.0 };
+                for c in 0..pd {
+                    qp.set_g(gi, c, sg * tmp[c]);
+                }
+                qp.h[gi] = sg * (bound - cx);
+                self.tags.push(if upper {
+                    Tag::CarriedUpper(kk, r)
+                } else {
+                    Tag::CarriedLower(kk, r)
+                });
+                gi += 1;
+            }
+        }
+        self.rn = tmp;
+        self.row = rowbuf;
+        let info = guess.guess(k, &mut qp, &self.tags);
+        let (outcome, iters) = qp.solve(opts.max_iter, &mut self.y0);
+        let mut status = match outcome {
+            QpOutcome::Optimal => LevelStatus::Solved,
+            QpOutcome::Capped => LevelStatus::Failed,
+        };
+        if status == LevelStatus::Solved
+            && let Some(reference) = info.reference_objective
+        {
+            // The active-set answer must be at least as good as the
+            // interior-point one (up to its tolerance).
+            let obj = qp.objective();
+            if obj > reference + 1e-7 * (1.0 + reference.abs()) {
+                status = LevelStatus::Inaccurate;
+            }
+        }
+        if status == LevelStatus::Failed {
+            self.qp = qp;
+            return (status, iters + info.iterations);
+        }
+        guess.remember(k, &qp, &self.tags);
+        // x ← x + N z.
+        for c in 0..pd {
+            let zc = qp.y[c];
+            if zc != 0.0 {
+                for j in 0..n {
+                    self.x[j] += zc * self.nb[c * n + j];
+                }
+            }
+        }
+        // Strongly active rows.
+        self.units.clear();
+        self.pinned.clear();
+        let mthr = tol.multiplier * qp.grad_scale();
+        for (w, &gi) in qp.work.iter().enumerate() {
+            if qp.mu[w] <= mthr {
+                continue;
+            }
+            match self.tags[gi] {
+                Tag::BoxUpper(i) => {
+                    self.x[i as usize] = prob.upper[i as usize];
+                    self.units.push(i as usize);
+                }
+                Tag::BoxLower(i) => {
+                    self.x[i as usize] = prob.lower[i as usize];
+                    self.units.push(i as usize);
+                }
+                Tag::CarriedUpper(kk, r) | Tag::CarriedLower(kk, r) => self.pinned.push((kk, r)),
+                Tag::OwnUpper(_) | Tag::OwnLower(_) => {}
+            }
+        }
+        self.qp = qp;
+        (status, iters + info.iterations)
+    }
+
+    /// Adds what level `k` fixed to the null space and the carried rows.
+    fn fix_rows(&mut self, prob: &Problem, k: usize, lv: Lv<'_>, rank_tol: f64, act_tol: f64) {
+        let n = prob.n;
+        let pd = self.p;
+        // Rows of R (normalised, x-space), written straight as R N into rn (r × p).
+        let mut rcount = 0;
+        let lvl_rows = lv.rows(n);
+        let iq = lv.ineq();
+        let n_ineq = iq.map_or(0, |q| q.c.nrows());
+        let total_rows = lvl_rows + n_ineq + self.units.len() + self.pinned.len();
+        if pd == 0 {
+            self.finish_carry(prob, k, act_tol);
+            self.units.clear();
+            return;
+        }
+        let mut tmp = std::mem::take(&mut self.rn);
+        let mut rowbuf = std::mem::take(&mut self.row);
+        let mut proj = std::mem::take(&mut self.y0);
+        let stride = total_rows;
+        for idx in 0..total_rows {
+            let take = if idx < lvl_rows {
+                for j in 0..n {
+                    rowbuf[j] = lv.a(idx, j);
+                }
+                true
+            } else if idx < lvl_rows + n_ineq {
+                let r = idx - lvl_rows;
+                let Some(q) = iq else { continue };
+                for j in 0..n {
+                    rowbuf[j] = q.c[(r, j)];
+                }
+                let cx = c_row_dot(q, r, &self.x[..n]);
+                let viol = dist(cx, q.lower[r], q.upper[r]);
+                viol.abs() > act_tol * (1.0 + cx.abs()) || is_equality(q, r, act_tol)
+            } else if idx < lvl_rows + n_ineq + self.units.len() {
+                rowbuf[..n].fill(0.0);
+                rowbuf[self.units[idx - lvl_rows - n_ineq]] = 1.0;
+                true
+            } else {
+                let (kk, r) = self.pinned[idx - lvl_rows - n_ineq - self.units.len()];
+                let Some(q) = &prob.levels[kk as usize].ineq else {
+                    continue;
+                };
+                for j in 0..n {
+                    rowbuf[j] = q.c[(r as usize, j)];
+                }
+                true
+            };
+            if !take {
+                continue;
+            }
+            let nx = rowbuf[..n].iter().map(|v| v * v).sum::<f64>().sqrt();
+            if nx == 0.0 {
+                continue;
+            }
+            self.project(n, &rowbuf[..n], &mut proj[..pd]);
+            for c in 0..pd {
+                tmp[c * stride + rcount] = proj[c] / nx;
+            }
+            rcount += 1;
+        }
+        self.row = rowbuf;
+        self.y0 = proj;
+        // Pack to leading dimension rcount.
+        if rcount > 0 {
+            for c in 0..pd {
+                for r in 0..rcount {
+                    tmp[c * rcount + r] = tmp[c * stride + r];
+                }
+            }
+            jacobi_svd(&mut tmp[..rcount * pd], &mut self.vr[..pd * pd], rcount, pd);
+            let mut np = 0;
+            for c in 0..pd {
+                if col_norm(&tmp[..rcount * pd], rcount, c) <= rank_tol {
+                    // N2[:, np] = N · V[:, c]
+                    for j in 0..n {
+                        self.nb2[np * n + j] = (0..pd)
+                            .map(|q| self.nb[q * n + j] * self.vr[c * pd + q])
+                            .sum();
+                    }
+                    np += 1;
+                }
+            }
+            std::mem::swap(&mut self.nb, &mut self.nb2);
+            self.p = np;
+        }
+        self.rn = tmp;
+        for &i in &self.units {
+            self.fixed[i] = true;
+        }
+        let pinned = std::mem::take(&mut self.pinned);
+        self.carried.retain(|kr| !pinned.contains(kr));
+        self.pinned = pinned;
+        self.finish_carry(prob, k, act_tol);
+    }
+
+    /// Carries level `k`'s satisfied, non-equality inequality rows down.
+    fn finish_carry(&mut self, prob: &Problem, k: usize, act_tol: f64) {
+        let n = prob.n;
+        let Some(q) = &prob.levels[k].ineq else {
+            return;
+        };
+        for r in 0..q.c.nrows() {
+            let cx = c_row_dot(q, r, &self.x[..n]);
+            let viol = dist(cx, q.lower[r], q.upper[r]);
+            if viol.abs() <= act_tol * (1.0 + cx.abs()) && !is_equality(q, r, act_tol) {
+                self.carried.push((k as u32, r as u32));
+            }
+        }
+    }
+}
+
+/// `sqrt(‖A x − b‖² + ‖violation‖²)` without allocation.
+pub(crate) fn residual(level: &Level, x: &[f64]) -> f64 {
+    let n = x.len();
+    let mut s = 0.0;
+    for r in 0..level.a.nrows() {
+        let ax: f64 = (0..n).map(|j| level.a[(r, j)] * x[j]).sum();
+        s += (ax - level.b[r]).powi(2);
+    }
+    if let Some(iq) = &level.ineq {
+        for r in 0..iq.c.nrows() {
+            s += dist(c_row_dot(iq, r, x), iq.lower[r], iq.upper[r]).powi(2);
+        }
+    }
+    s.sqrt()
+}
+
+/// Pushes the indices of `x` within `tol·(1+|bound|)` of a finite bound.
+pub(crate) fn push_active(p: &Problem, x: &[f64], tol: f64, out: &mut Vec<usize>) {
+    for i in 0..p.n {
+        let (l, u) = (p.lower[i], p.upper[i]);
+        if (l.is_finite() && (x[i] - l).abs() <= tol * (1.0 + l.abs()))
+            || (u.is_finite() && (x[i] - u).abs() <= tol * (1.0 + u.abs()))
+        {
+            out.push(i);
+        }
+    }
+}

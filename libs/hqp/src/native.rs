@@ -1,0 +1,80 @@
+//! The native backend: the shared hierarchical driver with the dense
+//! active-set kernel, warm-started from the previous cycle's working sets.
+//! No allocation per solve once the workspace has seen the problem's sizes.
+
+use crate::active_set::QpWork;
+use crate::hierarchy::{Guess, GuessInfo, Hierarchy, Tag};
+use crate::{BackendKind, Error, Options, Problem, Solution, Status};
+
+/// The previous cycle's working set of every level, by meaning (which
+/// bound, which row), so it survives changes of the row order.
+#[derive(Debug, Default, Clone)]
+pub(crate) struct WarmStart {
+    sets: Vec<Vec<Tag>>,
+    cap: usize,
+}
+
+impl Guess for WarmStart {
+    fn guess(&mut self, level: usize, qp: &mut QpWork, tags: &[Tag]) -> GuessInfo {
+        if let Some(set) = self.sets.get(level) {
+            for t in set {
+                if qp.work.len() >= qp.ny {
+                    break;
+                }
+                if let Some(i) = tags.iter().position(|x| x == t) {
+                    qp.work.push(i);
+                }
+            }
+        }
+        GuessInfo::default()
+    }
+
+    fn remember(&mut self, level: usize, qp: &QpWork, tags: &[Tag]) {
+        while self.sets.len() <= level {
+            self.sets.push(Vec::new());
+        }
+        let s = &mut self.sets[level];
+        s.clear();
+        if s.capacity() < self.cap {
+            s.reserve(self.cap);
+        }
+        s.extend(qp.work.iter().map(|&i| tags[i]));
+    }
+}
+
+/// Dense hierarchical active-set HQP.
+#[derive(Debug, Default, Clone)]
+pub struct NativeHqp {
+    hier: Hierarchy,
+    warm: WarmStart,
+}
+
+impl NativeHqp {
+    /// A solver with an empty workspace (it grows on the first solve).
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Forgets the warm start.
+    pub fn reset(&mut self) {
+        for s in &mut self.warm.sets {
+            s.clear();
+        }
+    }
+
+    /// Solves `p` into `out`; returns the status (a failed level means the
+    /// caller should fall back, see [`crate::Solver`]).
+    pub fn solve_into(
+        &mut self,
+        p: &Problem,
+        opts: &Options,
+        x_prev: Option<&[f64]>,
+        out: &mut Solution,
+    ) -> Result<Status, Error> {
+        p.validate()?;
+        self.warm.cap = Hierarchy::max_unknowns(p);
+        let st = self.hier.solve(p, opts, x_prev, &mut self.warm, out);
+        out.backend = BackendKind::Native;
+        Ok(st)
+    }
+}
