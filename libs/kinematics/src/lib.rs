@@ -11,7 +11,9 @@
 //! - Hard joint limits as velocity bounds; [`limits`].
 //! - All of it at one configuration; [`snapshot::evaluate`].
 //! - Frame conversions to the autopilot's NED/FRD; [`frames`].
+//! - The model of an airframe file: [`UamModel::from_airframe`].
 
+mod config;
 pub mod fk;
 pub mod frames;
 pub mod jacobian;
