@@ -1,1 +1,37 @@
-//! State estimation service of the UAM flight stack.
+//! State estimation service of the UAM flight stack (`uam-estimator`).
+//!
+//! Fuses motion capture (body and target), the arm's joint states and the
+//! autopilot's attitude into one [`uam_msgs::UamState`] per body mocap sample.
+//!
+//! | direction | topic | type | use |
+//! |---|---|---|---|
+//! | in | `mocap/body` | `MocapPose` | body track; each sample produces a state |
+//! | in | `mocap/target` | `MocapPose` | target track (ẋ_t of Eq. 8) |
+//! | in | `arm/joint_state` | `JointState` | q, q̇, gripper; EE pose by FK |
+//! | in | `autopilot/state` | `AutopilotState` | roll and pitch while fresh |
+//! | out | `state` | `UamState` | per body sample, the body sample's trace plus this hop |
+//! | out | `health/estimator` | `Health` | counters below, 10 Hz |
+//!
+//! - Body and target: a constant-velocity Kalman filter per axis
+//!   ([`filter::CvFilter`]) for x, y, z and yaw; yaw is filtered on the
+//!   wrapped innovation, so a crossing of ±π is seamless.
+//! - A position farther than the gate (`estimator.gate_m`) from the
+//!   prediction is rejected and counted; after `reset_after_outliers`
+//!   consecutive outliers the track restarts on the measurement.
+//! - Untracked mocap frames and dropouts shorter than the mocap timeout are
+//!   bridged by prediction; longer ones make the state invalid
+//!   (`invalid::BODY_STALE`/`TARGET_STALE`).
+//! - Roll and pitch come from the autopilot while its state is fresh, from
+//!   mocap otherwise (`invalid::AUTOPILOT_STALE`, not fatal).
+//!
+//! Health counters: 0 outliers, 1 non-finite drops, 2 states published,
+//! 3 invalid states, 4 out-of-order drops, 5 untracked frames, 6 track restarts.
+
+pub mod filter;
+mod fusion;
+
+pub use filter::{CvFilter, Track, TrackEstimate, TrackParams, Update};
+pub use fusion::{Counters, Estimator, EstimatorParams};
+
+#[cfg(test)]
+mod tests;

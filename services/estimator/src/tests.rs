@@ -1,0 +1,347 @@
+//! Tests of the estimator's pure core.
+
+use std::f64::consts::PI;
+
+use uam_config::Airframe;
+use uam_kinematics::{BodyPose, UamModel, ee_pose_world, frames::wrap_angle};
+use uam_msgs::{AutopilotState, JointState, MocapPose, UamState, invalid};
+
+use crate::{Estimator, EstimatorParams};
+
+/// A small seeded Gaussian generator (xorshift64* and Box–Muller).
+struct Rng(u64);
+impl Rng {
+    fn uniform(&mut self) -> f64 {
+        self.0 ^= self.0 >> 12;
+        self.0 ^= self.0 << 25;
+        self.0 ^= self.0 >> 27;
+        let x = self.0.wrapping_mul(0x2545_F491_4F6C_DD1D);
+        ((x >> 11) as f64 + 0.5) / (1u64 << 53) as f64
+    }
+    fn gauss(&mut self, sigma: f64) -> f64 {
+        let (u1, u2) = (self.uniform(), self.uniform());
+        sigma * (-2.0 * u1.ln()).sqrt() * (2.0 * PI * u2).cos()
+    }
+}
+
+const DT_NS: u64 = 1_000_000_000 / 120;
+
+fn pose(t_ns: u64, p: [f64; 3], yaw: f64) -> MocapPose {
+    let mut m = MocapPose {
+        position_w_m: p,
+        rpy_rad: [0.0, 0.0, yaw],
+        tracked: 1,
+        ..Default::default()
+    };
+    m.header.stamp_ns = t_ns;
+    m
+}
+
+fn joints(t_ns: u64, q: [f64; 4]) -> JointState {
+    let mut j = JointState {
+        count: 4,
+        ..Default::default()
+    };
+    j.q_rad[..4].copy_from_slice(&q);
+    j.header.stamp_ns = t_ns;
+    j
+}
+
+fn autopilot(t_ns: u64, roll: f64, pitch: f64) -> AutopilotState {
+    let mut a = AutopilotState {
+        rpy_rad: [roll, pitch, 0.3],
+        attitude_valid: 1,
+        ..Default::default()
+    };
+    a.header.stamp_ns = t_ns;
+    a
+}
+
+fn estimator() -> Estimator {
+    Estimator::from_airframe(&Airframe::paper())
+}
+
+/// Feeds body and target at 120 Hz from `t0` for `n` samples (joints and
+/// autopilot along), returns the last state.
+fn run(
+    e: &mut Estimator,
+    t0: u64,
+    n: u64,
+    body: impl Fn(f64) -> [f64; 3],
+    target: impl Fn(f64) -> [f64; 3],
+) -> UamState {
+    let mut s = UamState::default();
+    for k in 0..n {
+        let t = t0 + k * DT_NS;
+        let ts = t as f64 * 1e-9;
+        e.on_joints(&joints(t, [0.0, 0.2, 0.1, 0.0]));
+        e.on_autopilot(&autopilot(t, 0.0, 0.0));
+        e.on_target(&pose(t, target(ts), 0.0));
+        s = e.on_body(&pose(t, body(ts), 0.0), t);
+    }
+    s
+}
+
+#[test]
+fn converges_on_noisy_constant_velocity_data() {
+    // Acceleration noise matched to constant-velocity motion; the shipped
+    // 2 m/s² (a manoeuvring vehicle) leaves about 3 cm/s of velocity noise
+    // at 1 mm of position noise.
+    let mut a = Airframe::paper();
+    a.estimator.accel_noise_mps2 = 0.3;
+    let mut e = Estimator::from_airframe(&a);
+    let mut rng = Rng(0x1234_5678_9abc_def1);
+    let v = [0.3, -0.2, 0.1];
+    let p0 = [1.0, 2.0, 1.5];
+    let mut worst = 0.0_f64;
+    for k in 0..240u64 {
+        let t = k * DT_NS;
+        let ts = t as f64 * 1e-9;
+        let truth = [0, 1, 2].map(|i| p0[i] + v[i] * ts);
+        let z = truth.map(|x| x + rng.gauss(0.001));
+        e.on_joints(&joints(t, [0.0; 4]));
+        e.on_target(&pose(t, z, 0.0));
+        let s = e.on_body(&pose(t, z, 0.0), t);
+        if k >= 120 {
+            for (i, vi) in v.iter().enumerate() {
+                worst = worst
+                    .max((s.body_velocity_w_mps[i] - vi).abs())
+                    .max((s.target_velocity_w_mps[i] - vi).abs());
+            }
+        }
+    }
+    assert!(worst < 0.02, "velocity error {worst} m/s after 1 s");
+}
+
+#[test]
+fn valid_state_carries_fk_and_target_velocity() {
+    let mut e = estimator();
+    let s = run(
+        &mut e,
+        0,
+        120,
+        |_| [0.5, 0.0, 1.0],
+        |t| [2.0 + 0.1 * t, 0.0, 0.75],
+    );
+    assert_eq!(s.valid, 1, "reasons {:#x}", s.invalid_reasons);
+    assert!((s.target_velocity_w_mps[0] - 0.1).abs() < 0.01);
+    let body = BodyPose {
+        position: s.body_position_w_m,
+        rpy: s.body_rpy_rad,
+    };
+    let x = ee_pose_world(&UamModel::paper(), &body, &s.q_rad[..4]).unwrap();
+    for (e, x) in s.ee_position_w_m.iter().zip(x) {
+        assert!((e - x).abs() < 1e-12);
+    }
+    assert_eq!(s.joint_count, 4);
+}
+
+#[test]
+fn outlier_is_rejected_then_track_restarts() {
+    let mut a = Airframe::paper();
+    a.estimator.reset_after_outliers = 3;
+    let mut e = Estimator::from_airframe(&a);
+    let mut t = 0;
+    for _ in 0..60 {
+        e.on_joints(&joints(t, [0.0; 4]));
+        e.on_target(&pose(t, [2.0, 0.0, 0.7], 0.0));
+        e.on_body(&pose(t, [0.0, 0.0, 1.0], 0.0), t);
+        t += DT_NS;
+    }
+    // One jump of 0.5 m: rejected, counted, flagged but still plannable.
+    e.on_joints(&joints(t, [0.0; 4]));
+    e.on_target(&pose(t, [2.0, 0.0, 0.7], 0.0));
+    let s = e.on_body(&pose(t, [0.5, 0.0, 1.0], 0.0), t);
+    assert_eq!(
+        s.invalid_reasons & invalid::BODY_OUTLIER,
+        invalid::BODY_OUTLIER
+    );
+    assert_eq!(s.valid, 1);
+    assert!(s.body_position_w_m[0].abs() < 0.01);
+    assert_eq!(s.outliers_rejected, 1);
+    assert_eq!(e.counters.outliers, 1);
+    // Back on track: the flag clears.
+    t += DT_NS;
+    e.on_target(&pose(t, [2.0, 0.0, 0.7], 0.0));
+    let s = e.on_body(&pose(t, [0.0, 0.0, 1.0], 0.0), t);
+    assert_eq!(s.invalid_reasons & invalid::BODY_OUTLIER, 0);
+    // The body really moved: after three outliers in a row the track restarts there.
+    let mut last = s;
+    for _ in 0..3 {
+        t += DT_NS;
+        e.on_joints(&joints(t, [0.0; 4]));
+        e.on_target(&pose(t, [2.0, 0.0, 0.7], 0.0));
+        last = e.on_body(&pose(t, [0.5, 0.0, 1.0], 0.0), t);
+    }
+    assert!((last.body_position_w_m[0] - 0.5).abs() < 1e-9);
+    assert_eq!(last.invalid_reasons & invalid::BODY_OUTLIER, 0);
+    assert_eq!(e.counters.outliers, 3);
+    assert_eq!(e.counters.resets, 1);
+}
+
+#[test]
+fn stale_inputs_make_the_state_invalid() {
+    let mut e = estimator();
+    // Nothing but a body sample: target and joints absent.
+    let s = e.on_body(&pose(0, [0.0, 0.0, 1.0], 0.0), 0);
+    assert_eq!(s.valid, 0);
+    assert_ne!(s.invalid_reasons & invalid::TARGET_STALE, 0);
+    assert_ne!(s.invalid_reasons & invalid::JOINTS_STALE, 0);
+    assert_eq!(s.invalid_reasons & invalid::BODY_STALE, 0);
+
+    let mut e = estimator();
+    let s = run(&mut e, 0, 60, |_| [0.0, 0.0, 1.0], |_| [2.0, 0.0, 0.7]);
+    assert_eq!(s.valid, 1);
+    let t_last = 59 * DT_NS;
+    // Joints and target stop; the body goes on. Within the timeout: still valid.
+    let t = t_last + 50_000_000;
+    let s = e.on_body(&pose(t, [0.0, 0.0, 1.0], 0.0), t);
+    assert_eq!(s.valid, 1, "reasons {:#x}", s.invalid_reasons);
+    // Past it (100 ms): invalid, with the reasons.
+    let t = t_last + 250_000_000;
+    let s = e.on_body(&pose(t, [0.0, 0.0, 1.0], 0.0), t);
+    assert_eq!(s.valid, 0);
+    assert_ne!(s.invalid_reasons & invalid::TARGET_STALE, 0);
+    assert_ne!(s.invalid_reasons & invalid::JOINTS_STALE, 0);
+    assert_ne!(s.invalid_reasons & invalid::AUTOPILOT_STALE, 0);
+    // A body sample received long after it was taken is stale too.
+    let late = t + DT_NS;
+    let s = e.state_at(late, late + 200_000_000);
+    assert_ne!(s.invalid_reasons & invalid::BODY_STALE, 0);
+}
+
+#[test]
+fn attitude_from_autopilot_when_fresh_else_mocap() {
+    let mut e = estimator();
+    let mut t = 0;
+    for _ in 0..10 {
+        e.on_joints(&joints(t, [0.0; 4]));
+        e.on_target(&pose(t, [2.0, 0.0, 0.7], 0.0));
+        e.on_autopilot(&autopilot(t, 0.05, -0.04));
+        let mut m = pose(t, [0.0, 0.0, 1.0], 0.2);
+        m.rpy_rad[0] = 0.01;
+        m.rpy_rad[1] = 0.02;
+        let s = e.on_body(&m, t);
+        assert_eq!(s.body_rpy_rad[0], 0.05);
+        assert_eq!(s.body_rpy_rad[1], -0.04);
+        t += DT_NS;
+    }
+    // Autopilot silent for 300 ms (> 200 ms): mocap roll and pitch, not fatal.
+    let mut s = UamState::default();
+    for _ in 0..36 {
+        e.on_joints(&joints(t, [0.0; 4]));
+        e.on_target(&pose(t, [2.0, 0.0, 0.7], 0.0));
+        let mut m = pose(t, [0.0, 0.0, 1.0], 0.2);
+        m.rpy_rad[0] = 0.01;
+        m.rpy_rad[1] = 0.02;
+        s = e.on_body(&m, t);
+        t += DT_NS;
+    }
+    assert_eq!(s.body_rpy_rad[0], 0.01);
+    assert_eq!(s.body_rpy_rad[1], 0.02);
+    assert_ne!(s.invalid_reasons & invalid::AUTOPILOT_STALE, 0);
+    assert_eq!(s.valid, 1);
+}
+
+#[test]
+fn yaw_is_tracked_across_plus_minus_pi() {
+    let mut e = estimator();
+    let rate = 0.5;
+    let mut s = UamState::default();
+    // From 2.5 rad through π to about −2.6 rad in 2 s.
+    for k in 0..240u64 {
+        let t = k * DT_NS;
+        let yaw = wrap_angle(2.5 + rate * t as f64 * 1e-9);
+        e.on_joints(&joints(t, [0.0; 4]));
+        e.on_target(&pose(t, [2.0, 0.0, 0.7], yaw));
+        s = e.on_body(&pose(t, [0.0, 0.0, 1.0], yaw), t);
+        if k > 60 {
+            assert!(wrap_angle(s.body_rpy_rad[2] - yaw).abs() < 0.01, "k {k}");
+            assert!((s.body_yaw_rate_radps - rate).abs() < 0.05, "k {k}");
+            assert!(s.body_rpy_rad[2] > -PI && s.body_rpy_rad[2] <= PI);
+        }
+    }
+    assert!(s.body_rpy_rad[2] < -2.0);
+    assert!((s.target_yaw_rate_radps - rate).abs() < 0.05);
+    assert_eq!(s.invalid_reasons & invalid::BODY_OUTLIER, 0);
+}
+
+#[test]
+fn dropouts_shorter_than_the_timeout_are_bridged() {
+    let mut e = estimator();
+    let v = 0.2;
+    run(&mut e, 0, 120, |t| [v * t, 0.0, 1.0], |_| [2.0, 0.0, 0.7]);
+    // 60 ms without body or target tracking.
+    let mut t = 120 * DT_NS;
+    let mut s = UamState::default();
+    for _ in 0..7 {
+        e.on_joints(&joints(t, [0.0; 4]));
+        let mut m = pose(t, [0.0; 3], 0.0);
+        m.tracked = 0;
+        e.on_target(&m);
+        s = e.on_body(&m, t);
+        assert_eq!(s.valid, 1);
+        t += DT_NS;
+    }
+    let truth = v * (t - DT_NS) as f64 * 1e-9;
+    assert!((s.body_position_w_m[0] - truth).abs() < 0.005);
+    assert!((s.target_position_w_m[0] - 2.0).abs() < 0.005);
+    assert_eq!(e.counters.untracked, 14);
+    // Longer than the timeout: stale.
+    for _ in 0..10 {
+        let mut m = pose(t, [0.0; 3], 0.0);
+        m.tracked = 0;
+        e.on_joints(&joints(t, [0.0; 4]));
+        s = e.on_body(&m, t);
+        t += DT_NS;
+    }
+    assert_eq!(s.valid, 0);
+    assert_ne!(s.invalid_reasons & invalid::BODY_STALE, 0);
+}
+
+#[test]
+fn non_finite_inputs_are_dropped_and_flagged() {
+    let mut e = estimator();
+    run(&mut e, 0, 30, |_| [0.0, 0.0, 1.0], |_| [2.0, 0.0, 0.7]);
+    let t = 30 * DT_NS;
+    e.on_target(&pose(t, [2.0, 0.0, 0.7], 0.0));
+    let s = e.on_body(&pose(t, [f64::NAN, 0.0, 1.0], 0.0), t);
+    assert_eq!(s.valid, 0);
+    assert_ne!(s.invalid_reasons & invalid::NON_FINITE, 0);
+    assert!(s.body_position_w_m.iter().all(|x| x.is_finite()));
+    assert_eq!(e.counters.non_finite, 1);
+    // A NaN joint reading.
+    let mut j = joints(t, [0.0; 4]);
+    j.q_rad[2] = f64::INFINITY;
+    e.on_joints(&j);
+    let t = t + DT_NS;
+    e.on_target(&pose(t, [2.0, 0.0, 0.7], 0.0));
+    let s = e.on_body(&pose(t, [0.0, 0.0, 1.0], 0.0), t);
+    assert_ne!(s.invalid_reasons & invalid::NON_FINITE, 0);
+    assert!(s.q_rad.iter().all(|x| x.is_finite()));
+    // Good inputs again: valid.
+    e.on_joints(&joints(t, [0.0; 4]));
+    let t = t + DT_NS;
+    e.on_target(&pose(t, [2.0, 0.0, 0.7], 0.0));
+    let s = e.on_body(&pose(t, [0.0, 0.0, 1.0], 0.0), t);
+    assert_eq!(s.valid, 1, "reasons {:#x}", s.invalid_reasons);
+    assert_eq!(e.counters.non_finite, 2);
+}
+
+#[test]
+fn out_of_order_and_short_joint_states() {
+    let mut e = estimator();
+    run(&mut e, 0, 30, |_| [0.0, 0.0, 1.0], |_| [2.0, 0.0, 0.7]);
+    let s = e.on_body(&pose(10 * DT_NS, [9.0, 0.0, 1.0], 0.0), 30 * DT_NS);
+    assert_eq!(e.counters.out_of_order, 1);
+    assert!(s.body_position_w_m[0].abs() < 0.01);
+    let t = 31 * DT_NS;
+    let mut j = joints(t, [0.0; 4]);
+    j.count = 3;
+    e.on_joints(&j);
+    e.on_target(&pose(t, [2.0, 0.0, 0.7], 0.0));
+    let s = e.on_body(&pose(t, [0.0, 0.0, 1.0], 0.0), t);
+    assert_ne!(s.invalid_reasons & invalid::JOINT_COUNT, 0);
+    assert_eq!(s.valid, 0);
+    let _ = EstimatorParams::from_airframe(&Airframe::paper());
+}
