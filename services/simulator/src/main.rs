@@ -1,3 +1,334 @@
-//! Loopback simulator of the UAM flight stack (SITL).
+//! `uam-simulator`: the loopback plant of SITL (see the crate docs).
 
-fn main() {}
+use anyhow::{Context, Result, bail};
+use clap::Parser;
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering};
+use uam_config::{BusKind, Scenario};
+use uam_mavlink_link::{EmulatedAutopilot, EmulatorConfig, LinkConfig, PlantState, Px4Mode};
+use uam_msgs::{FlightMode, MocapPose, NodeId, ServiceState, SimClock, SimTruth, topics};
+use uam_runtime::{CommonArgs, Event, Flow, Runtime, Timer, mono_ns, trace};
+use uam_servo_bus::emu::{
+    AkEmuConfig, Clock as EmuClock, DynamixelEmuConfig, EmulatedAkMotors, EmulatedDynamixelBus,
+};
+use uam_servo_bus::{JointMapping, config as buscfg};
+use uam_simulator::{Mocap, MocapSample, Plant, VelocityCommand};
+
+#[derive(Parser, Debug)]
+#[command(
+    name = "uam-simulator",
+    about = "Loopback simulator of the UAM flight stack (SITL)"
+)]
+struct Cli {
+    #[command(flatten)]
+    common: CommonArgs,
+    /// Scenario file (default: the shipped grasp-moving-target scenario).
+    #[arg(long, value_name = "FILE")]
+    scenario: Option<PathBuf>,
+    /// Sim seconds per wall second.
+    #[arg(long, default_value_t = 1.0)]
+    speed: f64,
+    /// Hold the sim clock at 0 until every named service reports healthy
+    /// (comma separated, e.g. estimator,planner,arm-driver,mavlink-bridge).
+    #[arg(long, value_delimiter = ',')]
+    wait_for: Vec<String>,
+}
+
+enum Servos {
+    Dynamixel(EmulatedDynamixelBus),
+    Ak(EmulatedAkMotors),
+}
+
+impl Servos {
+    fn device(&self) -> &str {
+        match self {
+            Servos::Dynamixel(b) => b.device_path(),
+            Servos::Ak(b) => b.device_path(),
+        }
+    }
+    fn step(&self, dt: f64) {
+        match self {
+            Servos::Dynamixel(b) => b.step(dt),
+            Servos::Ak(b) => b.step(dt),
+        }
+    }
+    fn positions(&self) -> Vec<f64> {
+        match self {
+            Servos::Dynamixel(b) => b.positions(),
+            Servos::Ak(b) => b.positions(),
+        }
+    }
+}
+
+fn start_servos(a: &uam_config::Airframe, s: &Scenario, map: &[JointMapping]) -> Result<Servos> {
+    let ids: Vec<u8> = map.iter().map(|m| m.servo_id).collect();
+    let initial: Vec<f64> = map
+        .iter()
+        .zip(&s.initial.q_rad)
+        .map(|(m, q)| m.joint_to_servo(*q))
+        .collect();
+    Ok(match a.arm.bus.kind {
+        BusKind::Dynamixel => Servos::Dynamixel(EmulatedDynamixelBus::spawn(DynamixelEmuConfig {
+            ids,
+            initial_positions_rad: initial,
+            tau_s: s.plant.servo_tau_s,
+            max_velocity_radps: s.plant.servo_max_radps,
+            ticks: buscfg::tick_scale(&a.arm.bus),
+            clock: EmuClock::External,
+            ..Default::default()
+        })?),
+        BusKind::AkSlcan => Servos::Ak(EmulatedAkMotors::spawn(AkEmuConfig {
+            ids,
+            initial_positions_rad: initial,
+            ranges: buscfg::mit_ranges(&a.arm.bus.ak),
+            master_id: a.arm.bus.ak.master_id,
+            tau_s: s.plant.servo_tau_s,
+            max_velocity_radps: s.plant.servo_max_radps,
+            clock: EmuClock::External,
+            ..Default::default()
+        })?),
+        BusKind::AkSocketcan => bail!(
+            "arm.bus.kind = ak-socketcan: the simulator serves servos on a pty only (use ak-slcan or dynamixel)"
+        ),
+    })
+}
+
+fn flight_mode(m: Px4Mode) -> FlightMode {
+    match m {
+        Px4Mode::Offboard => FlightMode::Offboard,
+        Px4Mode::AutoLoiter => FlightMode::Hold,
+        Px4Mode::Position => FlightMode::Position,
+        Px4Mode::AutoLand => FlightMode::Land,
+        Px4Mode::Manual => FlightMode::Manual,
+        _ => FlightMode::Unknown,
+    }
+}
+
+fn main() -> Result<()> {
+    let cli = Cli::parse();
+    uam_runtime::init_logging();
+    if !(cli.speed.is_finite() && cli.speed > 0.0 && cli.speed <= 100.0) {
+        bail!("--speed {}: must be in (0, 100]", cli.speed);
+    }
+    let airframe = cli.common.load_airframe()?;
+    let scenario = match &cli.scenario {
+        Some(p) => Scenario::load(p, &[], Some(&airframe))?,
+        None => Scenario::paper(Some(&airframe))?,
+    };
+    let mut common = cli.common.clone();
+    common.clock = uam_runtime::ClockMode::Monotonic;
+    let mut rt = Runtime::new("simulator", NodeId::Simulator, &common, &airframe)?;
+
+    let map = buscfg::joint_mappings(&airframe);
+    let servos =
+        start_servos(&airframe, &scenario, &map).context("starting the emulated servos")?;
+    let sim_ns = Arc::new(AtomicU64::new(0));
+    let clock = {
+        let sim_ns = sim_ns.clone();
+        Arc::new(move || sim_ns.load(Ordering::Relaxed))
+    };
+    let ap_cfg = EmulatorConfig {
+        system_id: airframe.mavlink.target_system,
+        component_id: airframe.mavlink.target_component,
+        ..Default::default()
+    };
+    let autopilot = EmulatedAutopilot::spawn(
+        &LinkConfig::new("udpin:127.0.0.1:0", ap_cfg.system_id, ap_cfg.component_id),
+        ap_cfg,
+        clock,
+    )
+    .context("starting the emulated autopilot")?;
+    let ap_port = autopilot
+        .local_addr()
+        .map(|a| a.port())
+        .context("the emulated autopilot has no UDP port")?;
+    let ap = autopilot.handle();
+    let endpoints = format!(
+        "servo-device={} mavlink-url=udpout:127.0.0.1:{ap_port}",
+        servos.device()
+    );
+    println!("uam-simulator: {endpoints}");
+    let _ = sd_notify::notify(&[sd_notify::NotifyState::Status(&endpoints)]);
+
+    let mut pub_body = rt.ipc().publisher(&topics::MOCAP_BODY)?;
+    let mut pub_target = rt.ipc().publisher(&topics::MOCAP_TARGET)?;
+    let mut pub_clock = rt.ipc().publisher(&topics::SIM_CLOCK)?;
+    let mut pub_truth = rt.ipc().publisher(&topics::SIM_TRUTH)?;
+    let joints_sub = rt.ipc().subscriber(&topics::ARM_JOINT_STATE)?;
+    let health_subs: Vec<_> = cli
+        .wait_for
+        .iter()
+        .map(|s| rt.ipc().subscriber(&topics::health(s)))
+        .collect::<Result<_, _>>()?;
+    let mut healthy = vec![false; health_subs.len()];
+
+    let mut plant = Plant::new(&airframe, &scenario);
+    let mut mocap = Mocap::new(&scenario);
+    let step_ns = (scenario.plant.step_s * 1e9).round() as u64;
+    let clock_ns = (1e9 / airframe.rates.sim_clock_hz).round() as u64;
+    let mocap_ns = (1e9 / airframe.rates.mocap_hz).round() as u64;
+    let end_ns = (scenario.duration_s * 1e9) as u64;
+    let n = map.len();
+    let mut q: Vec<f64> = scenario.initial.q_rad.clone();
+    let mut t_ns: u64 = 0;
+    let mut started: Option<(u64, u64)> = None; // (mono at start, sim at start)
+    let mut close = false;
+    let mut frame: u64 = 0;
+    let mut grasp_logged = false;
+
+    let publish_clock = |p: &mut uam_runtime::Publisher<SimClock>, t: u64, running: bool| {
+        let mono = mono_ns();
+        let m = SimClock {
+            sim_ns: t,
+            speed: cli.speed,
+            running: running as u64,
+            header: uam_msgs::Header {
+                stamp_ns: t,
+                trace: trace::start(0, NodeId::Simulator, mono, mono),
+                ..Default::default()
+            },
+        };
+        let _ = p.publish_quiet(m);
+    };
+
+    let mut timers = [Timer::hz(1000.0)];
+    rt.ctx().health.detail = "waiting for services".into();
+    rt.ctx().health.state = Some(ServiceState::Starting);
+    rt.run(&[&joints_sub], &mut timers, |ctx, ev| {
+        if let Event::Input(0) = ev {
+            if let Some(j) = joints_sub.latest() {
+                close = j.msg.gripper_closed != 0;
+            }
+            return Flow::Continue;
+        }
+        let mono = mono_ns();
+        let Some((mono0, sim0)) = started else {
+            for (i, s) in health_subs.iter().enumerate() {
+                while let Some(h) = s.receive() {
+                    healthy[i] |= h.msg.state == ServiceState::Ok as u64;
+                }
+            }
+            publish_clock(&mut pub_clock, 0, true);
+            if healthy.iter().all(|h| *h) {
+                tracing::info!("all services up: sim starts at speed {}", cli.speed);
+                started = Some((mono, t_ns));
+                ctx.health.state = None;
+                ctx.health.detail = "running".into();
+            }
+            return Flow::Continue;
+        };
+        let target = sim0 + ((mono - mono0) as f64 * cli.speed) as u64;
+        // Catch up in fixed steps, at most 100 ms of sim time per wake-up.
+        let target = target.min(t_ns + 100_000_000);
+        let cmd = ap.command();
+        let vcmd = VelocityCommand {
+            velocity_w_mps: cmd.setpoint.velocity_enu_mps,
+            yaw_rate_radps: cmd.setpoint.yaw_rate_radps,
+        };
+        while t_ns + step_ns <= target {
+            servos.step(scenario.plant.step_s);
+            let pos = servos.positions();
+            for (i, m) in map.iter().enumerate() {
+                if let Some(p) = pos.get(i) {
+                    q[i] = m.servo_to_joint(*p);
+                }
+            }
+            plant.step(scenario.plant.step_s, &vcmd, &q, close);
+            t_ns += step_ns;
+            sim_ns.store(t_ns, Ordering::Relaxed);
+            if t_ns % clock_ns < step_ns {
+                publish_clock(&mut pub_clock, t_ns, true);
+            }
+            if t_ns % mocap_ns < step_ns {
+                frame += 1;
+                let body = MocapSample {
+                    stamp_ns: t_ns,
+                    position_w_m: plant.body.position_w_m,
+                    rpy_rad: plant.body.rpy_rad(),
+                };
+                let target = MocapSample {
+                    stamp_ns: t_ns,
+                    position_w_m: plant.object_position(&q),
+                    rpy_rad: [0.0, 0.0, plant.object_yaw()],
+                };
+                for (b, t) in mocap.capture(body, target, t_ns) {
+                    let mono = mono_ns();
+                    for (p, s) in [(&mut pub_body, b), (&mut pub_target, t)] {
+                        let m = MocapPose {
+                            position_w_m: s.position_w_m,
+                            rpy_rad: s.rpy_rad,
+                            tracked: 1,
+                            header: uam_msgs::Header {
+                                stamp_ns: s.stamp_ns,
+                                trace: trace::start(frame, NodeId::Simulator, mono, mono_ns()),
+                                ..Default::default()
+                            },
+                        };
+                        let _ = p.publish(m);
+                    }
+                }
+                let e = plant.ee_position(&q);
+                let (grasped, err, t_grasp) = match plant.gripper.closed {
+                    Some((t, d, ok)) => (ok, d, (t * 1e9) as u64),
+                    None => (false, 0.0, 0),
+                };
+                if plant.gripper.closed.is_some() && !grasp_logged {
+                    grasp_logged = true;
+                    tracing::info!(
+                        "gripper closed at {:.2} s, EE error {:.1} mm: {}",
+                        t_grasp as f64 * 1e-9,
+                        err * 1e3,
+                        if grasped { "grasped" } else { "missed" }
+                    );
+                }
+                let mut qa = [0.0; uam_msgs::MAX_JOINTS];
+                qa[..n].copy_from_slice(&q[..n]);
+                let mono = mono_ns();
+                let truth = SimTruth {
+                    header: uam_msgs::Header {
+                        stamp_ns: t_ns,
+                        trace: trace::start(frame, NodeId::Simulator, mono, mono),
+                        ..Default::default()
+                    },
+                    body_position_w_m: plant.body.position_w_m,
+                    body_velocity_w_mps: plant.body.velocity_w_mps,
+                    body_rpy_rad: plant.body.rpy_rad(),
+                    joint_count: n as u64,
+                    q_rad: qa,
+                    ee_position_w_m: e,
+                    target_position_w_m: plant.object_position(&q),
+                    cog_shift_m: plant.cog_shift(&q),
+                    grasped: grasped as u64,
+                    gripper_closed: close as u64,
+                    ee_error_at_grasp_m: err,
+                    grasp_time_ns: t_grasp,
+                    autopilot_mode: flight_mode(cmd.mode) as u64,
+                };
+                let _ = pub_truth.publish(truth);
+            }
+        }
+        let body = &plant.body;
+        let rpy = body.rpy_rad();
+        ap.set_plant(PlantState {
+            position_enu_m: body.position_w_m,
+            velocity_enu_mps: body.velocity_w_mps,
+            rpy_rad: rpy,
+            body_rates_flu_radps: [0.0, 0.0, body.yaw_rate_radps],
+        });
+        ctx.health.messages_out = frame;
+        ctx.health.counters[0] = t_ns / 1_000_000;
+        if t_ns >= end_ns {
+            publish_clock(&mut pub_clock, t_ns, false);
+            tracing::info!(
+                "scenario `{}` ended at {:.2} s",
+                scenario.name,
+                t_ns as f64 * 1e-9
+            );
+            return Flow::Stop;
+        }
+        Flow::Continue
+    })?;
+    drop(autopilot);
+    Ok(())
+}
