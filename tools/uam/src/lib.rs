@@ -17,6 +17,7 @@ use clap::{Parser, Subcommand};
 pub mod config_cmd;
 pub mod hqp_cmd;
 pub mod model;
+pub mod sitl;
 
 /// The command line.
 #[derive(Parser, Debug)]
