@@ -56,8 +56,8 @@ impl fmt::Display for MissingBinary {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         write!(
             f,
-            "{} does not exist: build the workspace first (`cargo test --workspace` \
-             or `cargo build --workspace` builds every binary)",
+            "{} does not exist: build the workspace first (`cargo build --workspace`; \
+             `cargo test --workspace` builds a binary only when its crate has tests/)",
             self.path.display()
         )
     }
