@@ -414,6 +414,7 @@ fn units_follow_the_deployment_rules() {
         assert_eq!(one("ExecStart"), format!("/usr/local/bin/{s}"), "{s}");
         assert_eq!(one("EnvironmentFile"), "/etc/uam/uam.env", "{s}");
         assert_eq!(one("StandardError"), "journal", "{s}");
+        assert_eq!(one("WantedBy"), TARGET, "{s}");
         let rw: Vec<&str> = values(&e, "ReadWritePaths")
             .iter()
             .flat_map(|v| v.split_whitespace())
@@ -444,13 +445,13 @@ fn units_follow_the_deployment_rules() {
             }
         }
     }
+    // Enabling the target enables every service, and each joins the target
+    // through its own WantedBy=, so a disabled service stays out.
     let target = entries(&fs::read_to_string(dir.join(TARGET)).unwrap());
-    let wants = values(&target, "Wants").join(" ");
+    let also = values(&target, "Also").join(" ");
+    assert!(values(&target, "Wants").is_empty() && values(&target, "Requires").is_empty());
     for s in SERVICES {
-        assert!(
-            wants.contains(&format!("{s}.service")),
-            "{TARGET} Wants {s}"
-        );
+        assert!(also.contains(&format!("{s}.service")), "{TARGET} Also= {s}");
     }
     let rt = entries(&fs::read_to_string(dir.join("uam-rt.conf")).unwrap());
     for k in [
