@@ -305,6 +305,12 @@ impl Bridge {
         let decision = decide(now_ns, self.last_ref.as_ref(), start, &self.config);
         self.streaming = !matches!(decision, Decision::Stop);
         self.engagement.set_streaming(now_ns, self.streaming);
+        let fresh = matches!(
+            decision,
+            Decision::Stream(_, SetpointSource::Reference { .. })
+        );
+        self.engagement
+            .set_planner_ready(fresh || self.config.engage_without_reference);
         if let Decision::Stream(setpoint, source) = decision {
             let due = self
                 .last_setpoint_ns

@@ -33,6 +33,10 @@ pub struct BridgeConfig {
     pub target: Target,
     /// Arm the vehicle once OFFBOARD is engaged.
     pub arm: bool,
+    /// Ask for OFFBOARD while only zero setpoints stream (before the planner
+    /// has sent a fresh reference). Off by default: the vehicle is not taken
+    /// over for a planner that is not there.
+    pub engage_without_reference: bool,
     /// Setpoint period, ns (20 ms: 50 Hz; must give ≥ 10 Hz).
     pub setpoint_period_ns: u64,
     /// A reference older than this (by its sample time) is stale: hover, ns (100 ms).
@@ -62,6 +66,7 @@ impl Default for BridgeConfig {
         Self {
             target: Target::default(),
             arm: true,
+            engage_without_reference: false,
             setpoint_period_ns: 20 * MS,
             stale_after_ns: 100 * MS,
             stop_streaming_after_ns: 1_000 * MS,

@@ -1,7 +1,7 @@
 //! The offboard engagement state machine.
 //!
 //! ```text
-//!  NotStreaming ──stream on──► Streaming ──prestream elapsed, autopilot seen──► RequestingOffboard
+//!  NotStreaming ──stream on──► Streaming ──prestream elapsed, autopilot seen, planner ready──► RequestingOffboard
 //!       ▲                        │  (autopilot already OFFBOARD: skip ahead)      │ ACK accepted or
 //!       │ stream off             │                                                │ heartbeat OFFBOARD
 //!       │ (from any state)       ▼                                                ▼
@@ -125,6 +125,7 @@ pub struct Engagement {
     state: EngagementState,
     seen: Option<Seen>,
     autopilot_alive: bool,
+    planner_ready: bool,
     /// A request was sent and neither answered nor refused yet.
     awaiting_ack: bool,
     stats: EngagementStats,
@@ -145,6 +146,7 @@ impl Engagement {
             state: EngagementState::NotStreaming,
             seen: None,
             autopilot_alive: false,
+            planner_ready: true,
             awaiting_ack: false,
             stats: EngagementStats::default(),
         }
@@ -203,6 +205,12 @@ impl Engagement {
     /// Whether the autopilot's heartbeat is current (not lost).
     pub fn set_autopilot_alive(&mut self, alive: bool) {
         self.autopilot_alive = alive;
+    }
+
+    /// Whether the first OFFBOARD request may go out as far as the planner is
+    /// concerned (true by default; the bridge holds it until a fresh reference).
+    pub fn set_planner_ready(&mut self, ready: bool) {
+        self.planner_ready = ready;
     }
 
     /// An autopilot heartbeat.
@@ -286,7 +294,9 @@ impl Engagement {
         let c = self.config;
         match self.state {
             EngagementState::Streaming { since_ns }
-                if now_ns.saturating_sub(since_ns) >= c.prestream_ns && self.autopilot_alive =>
+                if now_ns.saturating_sub(since_ns) >= c.prestream_ns
+                    && self.autopilot_alive
+                    && self.planner_ready =>
             {
                 if self.offboard_seen() {
                     self.state = self.after_offboard(now_ns);

@@ -239,6 +239,32 @@ fn a_new_reference_after_a_stop_starts_a_new_engagement() {
 }
 
 #[test]
+fn zeros_stream_without_a_planner_but_offboard_is_not_requested() {
+    let mut rig = Rig::new(BridgeConfig::default());
+    rig.run(0, 2_500, |_| None);
+    assert_eq!(rig.commands(MavCmd::MAV_CMD_DO_SET_MODE), 0);
+    assert_eq!(rig.ap.mode(), Px4Mode::AutoLoiter);
+    let zeros = rig.setpoints_in(0, 2_500);
+    assert!(
+        zeros
+            .iter()
+            .all(|(_, v, s)| *v == VelocitySetpoint::ZERO && *s == SetpointSource::Hover)
+    );
+    // 50 Hz for the first second, then the stream stops.
+    assert!((50..=52).contains(&zeros.len()), "{}", zeros.len());
+    assert_eq!(rig.bridge.state(), EngagementState::NotStreaming);
+    // With engage_without_reference the zero stream alone engages.
+    let mut rig = Rig::new(BridgeConfig {
+        engage_without_reference: true,
+        stop_streaming_after_ns: 5_000 * MS,
+        ..BridgeConfig::default()
+    });
+    rig.run(0, 2_000, |_| None);
+    assert_eq!(rig.bridge.state(), EngagementState::Engaged);
+    assert_eq!(rig.ap.command().setpoint, VelocitySetpoint::ZERO);
+}
+
+#[test]
 fn references_are_checked_again() {
     let mut b = Bridge::new(BridgeConfig::default()).unwrap();
     assert_eq!(

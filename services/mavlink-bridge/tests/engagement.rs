@@ -331,3 +331,15 @@ fn state_codes_and_names_are_distinct() {
     names.dedup();
     assert_eq!(names.len(), 6);
 }
+
+#[test]
+fn no_request_until_the_planner_is_ready() {
+    let mut e = Engagement::new(cfg(true));
+    e.set_streaming(0, true);
+    e.on_heartbeat(0, &hb(Px4Mode::AutoLoiter, false));
+    e.set_planner_ready(false);
+    assert_eq!(e.poll(2_000 * MS), None);
+    assert_eq!(e.state(), S::Streaming { since_ns: 0 });
+    e.set_planner_ready(true);
+    assert_eq!(command_of(e.poll(2_001 * MS)), SET_OFFBOARD);
+}
