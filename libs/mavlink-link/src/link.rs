@@ -38,8 +38,8 @@ const MAX_DATAGRAM: usize = 65_536;
 /// Datagrams still read after a receive deadline when they are already queued.
 const MAX_DRAIN_AFTER_DEADLINE: u32 = 1024;
 
-/// MAVLink 2 signing of a link.
-#[derive(Debug, Clone, PartialEq, Eq)]
+/// MAVLink 2 signing of a link. Its `Debug` output hides the key.
+#[derive(Clone, PartialEq, Eq)]
 pub struct SigningSettings {
     /// The 32-byte secret key.
     pub key: [u8; 32],
@@ -49,6 +49,17 @@ pub struct SigningSettings {
     pub sign_outgoing: bool,
     /// Accept unsigned (and MAVLink 1) frames too. `false` is the safe default.
     pub allow_unsigned: bool,
+}
+
+impl std::fmt::Debug for SigningSettings {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("SigningSettings")
+            .field("key", &"<secret>")
+            .field("link_id", &self.link_id)
+            .field("sign_outgoing", &self.sign_outgoing)
+            .field("allow_unsigned", &self.allow_unsigned)
+            .finish()
+    }
 }
 
 impl SigningSettings {

@@ -216,6 +216,11 @@ fn signing_key_files_raw_or_hex() {
     assert_eq!(load_signing_key(&hex).unwrap(), key);
     let s = SigningSettings::from_key_file(&hex, 3).unwrap();
     assert!(s.sign_outgoing && !s.allow_unsigned && s.link_id == 3);
+    let shown = format!("{s:?}");
+    assert!(
+        shown.contains("<secret>") && !shown.contains("7, 14"),
+        "{shown}"
+    );
     assert!(matches!(
         parse_signing_key(&[1; 31]),
         Err(LinkError::SigningKey(_))
