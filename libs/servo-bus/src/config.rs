@@ -4,7 +4,7 @@
 use crate::JointMapping;
 use crate::ak::{MitRanges, Range};
 use crate::dynamixel::table::TickScale;
-use uam_config::{AkParams, Airframe, Bus};
+use uam_config::{Airframe, AkParams, Bus};
 
 /// The joint-to-servo mapping of every joint (ids, offsets, directions, scales).
 pub fn joint_mappings(a: &Airframe) -> Vec<JointMapping> {
@@ -49,10 +49,19 @@ mod tests {
     fn paper_airframe_maps_to_x_series_defaults() {
         let a = Airframe::paper();
         let m = joint_mappings(&a);
-        assert_eq!(m.iter().map(|j| j.servo_id).collect::<Vec<_>>(), [1, 2, 3, 4]);
-        assert!(m.iter().all(|j| j.direction == 1.0 && j.scale == 1.0 && j.offset_rad == 0.0));
+        assert_eq!(
+            m.iter().map(|j| j.servo_id).collect::<Vec<_>>(),
+            [1, 2, 3, 4]
+        );
+        assert!(
+            m.iter()
+                .all(|j| j.direction == 1.0 && j.scale == 1.0 && j.offset_rad == 0.0)
+        );
         let t = tick_scale(&a.arm.bus);
-        assert_eq!((t.ticks_per_rev, t.zero_tick, t.max_tick), (4096, 2048, 4095));
+        assert_eq!(
+            (t.ticks_per_rev, t.zero_tick, t.max_tick),
+            (4096, 2048, 4095)
+        );
         let r = mit_ranges(&a.arm.bus.ak);
         assert_eq!(r, MitRanges::AK80_9);
     }

@@ -424,3 +424,92 @@ impl EmulatedAkMotors {
         self.runner.stop();
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::ak::MitCommand;
+    use proptest::prelude::*;
+
+    fn device() -> (AkDevice, AkState) {
+        let d = AkDevice {
+            decoder: Decoder::new(),
+            can_bitrate: None,
+            wire_bits: 0.0,
+        };
+        (d, initial_state(&AkEmuConfig::default()).unwrap())
+    }
+
+    fn feed(dev: &mut AkDevice, st: &mut AkState, bytes: &[u8]) -> Vec<u8> {
+        let mut out = Vec::new();
+        dev.on_input(bytes, st, &mut out);
+        out
+    }
+
+    #[test]
+    fn lawicel_rules() {
+        let (mut dev, mut st) = device();
+        let enter =
+            Message::Frame(CanFrame::standard(1, &MitSpecial::Enter.encode()).unwrap()).encode();
+        assert_eq!(
+            feed(&mut dev, &mut st, &enter),
+            b"\x07",
+            "frame while closed"
+        );
+        assert_eq!(
+            feed(&mut dev, &mut st, b"C\r"),
+            b"\x07",
+            "close while closed"
+        );
+        assert_eq!(feed(&mut dev, &mut st, b"S6\rO\r"), b"\r\r");
+        assert_eq!(
+            feed(&mut dev, &mut st, b"S8\r"),
+            b"\x07",
+            "bitrate while open"
+        );
+        assert_eq!(feed(&mut dev, &mut st, b"O\r"), b"\x07", "open twice");
+        assert_eq!(feed(&mut dev, &mut st, b"what\r"), b"\x07");
+        let out = feed(&mut dev, &mut st, &enter);
+        assert!(
+            out.starts_with(b"z\rt0006"),
+            "{:?}",
+            String::from_utf8_lossy(&out)
+        );
+        assert_eq!(st.bitrate, Some(Bitrate::K500));
+        assert!(st.motors[0].motor_mode);
+    }
+
+    #[test]
+    fn commands_are_ignored_outside_motor_mode() {
+        let (mut dev, mut st) = device();
+        feed(&mut dev, &mut st, b"O\r");
+        let cmd = MitCommand {
+            p_rad: 1.0,
+            v_radps: 0.0,
+            kp: 10.0,
+            kd: 1.0,
+            t_nm: 0.0,
+        }
+        .encode(&st.ranges)
+        .unwrap();
+        let f = Message::Frame(CanFrame::standard(2, &cmd).unwrap()).encode();
+        assert_eq!(feed(&mut dev, &mut st, &f), b"z\r");
+        assert_eq!(st.motors[1].model.goal_rad, 0.0);
+    }
+
+    proptest! {
+        #[test]
+        fn any_input_is_survived(chunks in prop::collection::vec(prop::collection::vec(any::<u8>(), 0..64), 0..6),
+                                 id in 0u16..8, data in prop::collection::vec(any::<u8>(), 0..9)) {
+            let (mut dev, mut st) = device();
+            feed(&mut dev, &mut st, b"O\r");
+            for c in &chunks {
+                feed(&mut dev, &mut st, c);
+            }
+            let f = Message::Frame(CanFrame::standard(id, &data).unwrap()).encode();
+            feed(&mut dev, &mut st, &f);
+            AkDevice::advance(&mut st, 0.01);
+            prop_assert!(st.motors.iter().all(|m| m.model.position_rad.is_finite()));
+        }
+    }
+}

@@ -287,6 +287,46 @@ fn serve(st: &mut DxlState, id: u8, inst: &Instruction, out: &mut Vec<u8>) {
     }
 }
 
+fn initial_state(cfg: &DynamixelEmuConfig) -> Result<DxlState> {
+    if cfg.ids.is_empty() || cfg.ids.contains(&BROADCAST_ID) {
+        return Err(Error::Config(
+            "emulated ids must be non-empty and not 0xFE".into(),
+        ));
+    }
+    let servos = cfg
+        .ids
+        .iter()
+        .enumerate()
+        .map(|(k, &id)| {
+            let q0 = cfg.initial_positions_rad.get(k).copied().unwrap_or(0.0);
+            let mut table = [0u8; TABLE_SIZE];
+            table[..2].copy_from_slice(&cfg.model_number.to_le_bytes());
+            table[usize::from(table::FIRMWARE_VERSION)] = 46;
+            table[usize::from(table::ID)] = id;
+            table[usize::from(table::OPERATING_MODE)] = 3;
+            let mut s = EmuServo {
+                id,
+                table,
+                model: ServoModel::new(q0, cfg.tau_s, cfg.max_velocity_radps),
+                faults: Faults::none(),
+                answers: 0,
+            };
+            let goal = cfg.ticks.rad_to_ticks(q0).to_le_bytes();
+            let g = usize::from(table::GOAL_POSITION);
+            s.table[g..g + 4].copy_from_slice(&goal);
+            refresh(&mut s, &cfg.ticks);
+            s
+        })
+        .collect();
+    let state = DxlState {
+        servos,
+        ticks: cfg.ticks,
+        counters: EmuCounters::default(),
+        noise: Noise::new(0x9E37_79B9_7F4A_7C15),
+    };
+    Ok(state)
+}
+
 /// A running emulated Dynamixel bus. Dropping it stops the thread.
 #[derive(Debug)]
 pub struct EmulatedDynamixelBus {
@@ -297,42 +337,7 @@ pub struct EmulatedDynamixelBus {
 impl EmulatedDynamixelBus {
     /// Opens a pty and starts serving it on a background thread.
     pub fn spawn(cfg: DynamixelEmuConfig) -> Result<Self> {
-        if cfg.ids.is_empty() || cfg.ids.contains(&BROADCAST_ID) {
-            return Err(Error::Config(
-                "emulated ids must be non-empty and not 0xFE".into(),
-            ));
-        }
-        let servos = cfg
-            .ids
-            .iter()
-            .enumerate()
-            .map(|(k, &id)| {
-                let q0 = cfg.initial_positions_rad.get(k).copied().unwrap_or(0.0);
-                let mut table = [0u8; TABLE_SIZE];
-                table[..2].copy_from_slice(&cfg.model_number.to_le_bytes());
-                table[usize::from(table::FIRMWARE_VERSION)] = 46;
-                table[usize::from(table::ID)] = id;
-                table[usize::from(table::OPERATING_MODE)] = 3;
-                let mut s = EmuServo {
-                    id,
-                    table,
-                    model: ServoModel::new(q0, cfg.tau_s, cfg.max_velocity_radps),
-                    faults: Faults::none(),
-                    answers: 0,
-                };
-                let goal = cfg.ticks.rad_to_ticks(q0).to_le_bytes();
-                let g = usize::from(table::GOAL_POSITION);
-                s.table[g..g + 4].copy_from_slice(&goal);
-                refresh(&mut s, &cfg.ticks);
-                s
-            })
-            .collect();
-        let state = DxlState {
-            servos,
-            ticks: cfg.ticks,
-            counters: EmuCounters::default(),
-            noise: Noise::new(0x9E37_79B9_7F4A_7C15),
-        };
+        let state = initial_state(&cfg)?;
         let device = DxlDevice {
             decoder: Decoder::new(),
             wire_baud: cfg.wire_baud,
@@ -424,5 +429,88 @@ impl EmulatedDynamixelBus {
     /// Stops the thread (also done on drop).
     pub fn stop(mut self) {
         self.runner.stop();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    fn device() -> (DxlDevice, DxlState) {
+        let d = DxlDevice {
+            decoder: Decoder::new(),
+            wire_baud: None,
+            wire_bytes: 0,
+        };
+        (d, initial_state(&DynamixelEmuConfig::default()).unwrap())
+    }
+
+    fn answers(out: &[u8]) -> Vec<Packet> {
+        let mut d = Decoder::new();
+        d.push(out);
+        std::iter::from_fn(|| d.next_packet())
+            .filter_map(|r| r.ok())
+            .collect()
+    }
+
+    #[test]
+    fn out_of_table_read_is_a_data_range_error() {
+        let (mut dev, mut st) = device();
+        let req = Packet::Instruction {
+            id: 2,
+            instruction: Instruction::Read {
+                address: 250,
+                length: 10,
+            },
+        };
+        let mut out = Vec::new();
+        dev.on_input(&req.encode().unwrap(), &mut st, &mut out);
+        match answers(&out).as_slice() {
+            [Packet::Status(s)] => assert_eq!((s.id, s.error), (2, ERR_DATA_RANGE)),
+            other => panic!("{other:?}"),
+        }
+    }
+
+    #[test]
+    fn broadcast_ping_answers_in_id_order() {
+        let (mut dev, mut st) = device();
+        let req = Packet::Instruction {
+            id: BROADCAST_ID,
+            instruction: Instruction::Ping,
+        };
+        let mut out = Vec::new();
+        dev.on_input(&req.encode().unwrap(), &mut st, &mut out);
+        let ids: Vec<u8> = answers(&out)
+            .iter()
+            .filter_map(|p| match p {
+                Packet::Status(s) => Some(s.id),
+                _ => None,
+            })
+            .collect();
+        assert_eq!(ids, vec![1, 2, 3, 4]);
+    }
+
+    proptest! {
+        #[test]
+        fn any_input_is_survived(chunks in prop::collection::vec(prop::collection::vec(any::<u8>(), 0..64), 0..6),
+                                 addr: u16, len: u16, data in prop::collection::vec(any::<u8>(), 0..12), id: u8) {
+            let (mut dev, mut st) = device();
+            let mut out = Vec::new();
+            for c in &chunks {
+                dev.on_input(c, &mut st, &mut out);
+            }
+            for inst in [
+                Instruction::Read { address: addr, length: len },
+                Instruction::Write { address: addr, data: data.clone() },
+                Instruction::SyncRead { address: addr, length: len, ids: data.clone() },
+                Instruction::Other { code: 0x08, params: data.clone() },
+            ] {
+                let p = Packet::Instruction { id, instruction: inst };
+                dev.on_input(&p.encode().unwrap(), &mut st, &mut out);
+            }
+            DxlDevice::advance(&mut st, 0.01);
+            prop_assert!(st.servos.iter().all(|s| s.model.position_rad.is_finite()));
+        }
     }
 }
