@@ -2,9 +2,10 @@
 //! `min ½‖F y − f‖²` subject to `G y ≤ h`, from a feasible start.
 //!
 //! Every iteration solves the equality-constrained least squares on the
-//! working set through the null space of the working rows (one-sided
-//! Jacobi SVD, rank cut [`QpWork::rank_tol`]), takes the minimum-norm step
-//! to the face minimiser, and either stops at a blocking row (added) or
+//! working set through the null space of the working rows (Householder QR
+//! of the normalised working rows with column pivoting, rank cut
+//! [`QpWork::rank_tol`]), takes a step to the face minimiser (pivoted QR
+//! least squares, basic solution), and either stops at a blocking row (added) or
 //! checks the multipliers (the most negative one is dropped). The working
 //! rows stay linearly independent: a blocking row always has a component
 //! in the current null space. After [`BLAND_AFTER`] iterations the choices
@@ -17,7 +18,7 @@
 // Dense kernels index several buffers with one loop variable.
 #![allow(clippy::needless_range_loop)]
 
-use crate::jacobi::{col_norm, jacobi_svd};
+use crate::qr::{apply_q, apply_qt, qr_pivot, solve_upper, solve_upper_t};
 
 /// Iterations after which ties are broken by the smallest index.
 pub(crate) const BLAND_AFTER: u32 = 24;
@@ -50,15 +51,19 @@ pub(crate) struct QpWork {
     in_work: Vec<bool>,
     row_norm: Vec<f64>,
     gw: Vec<f64>,
-    v: Vec<f64>,
     zb: Vec<f64>,
     fz: Vec<f64>,
-    v2: Vec<f64>,
     r: Vec<f64>,
     p: Vec<f64>,
     t: Vec<f64>,
     s: Vec<f64>,
+    tau: Vec<f64>,
+    tau2: Vec<f64>,
+    perm: Vec<usize>,
+    perm2: Vec<usize>,
+    norms: Vec<f64>,
     nz: usize,
+    rank: usize,
 }
 
 /// Result of a level solve.
@@ -87,14 +92,20 @@ impl QpWork {
         grow(&mut self.mu, ny.max(1));
         grow(&mut self.row_norm, mi);
         grow(&mut self.gw, ny * ny);
-        grow(&mut self.v, ny * ny);
         grow(&mut self.zb, ny * ny);
         grow(&mut self.fz, mf * ny);
-        grow(&mut self.v2, ny * ny);
         grow(&mut self.r, mf.max(ny));
         grow(&mut self.p, ny);
-        grow(&mut self.t, mi.max(ny));
+        grow(&mut self.t, mi.max(ny).max(mf));
         grow(&mut self.s, ny);
+        grow(&mut self.tau, ny);
+        grow(&mut self.tau2, ny);
+        grow(&mut self.norms, ny.max(1));
+        grow(&mut self.r, mf.max(ny));
+        if self.perm.len() < ny {
+            self.perm.resize(ny, 0);
+            self.perm2.resize(ny, 0);
+        }
         if self.in_work.len() < mi {
             self.in_work.resize(mi, false);
         }
@@ -168,61 +179,51 @@ impl QpWork {
         worst
     }
 
-    /// SVD of the normalised working rows: leaves the null-space basis in
-    /// `zb` (ny × nz) and the factors for the multipliers in `gw`, `v`.
-    /// Returns false when the working rows are dependent.
+    /// Pivoted QR of the normalised working rows (`G̃_Wᵀ`, ny × w): leaves
+    /// the null-space basis in `zb` (ny × nz) and the factors for the
+    /// multipliers in `gw`. Returns false when the working rows are dependent.
     fn factor_work(&mut self) -> bool {
         let (ny, w) = (self.ny, self.work.len());
         for (k, &i) in self.work.iter().enumerate() {
             let nr = self.row_norm[i].max(f64::MIN_POSITIVE);
             for j in 0..ny {
-                self.gw[j * w + k] = self.g[j * self.mi + i] / nr;
+                self.gw[k * ny + j] = self.g[j * self.mi + i] / nr;
             }
         }
-        let mut independent = true;
-        if w > 0 {
-            jacobi_svd(&mut self.gw[..w * ny], &mut self.v[..ny * ny], w, ny);
+        let r = if w > 0 {
+            qr_pivot(
+                &mut self.gw[..ny * w],
+                ny,
+                w,
+                &mut self.tau,
+                &mut self.perm,
+                &mut self.norms,
+                self.rank_tol,
+                1.0,
+            )
         } else {
-            self.v[..ny * ny].fill(0.0);
-            for j in 0..ny {
-                self.v[j * ny + j] = 1.0;
-            }
+            0
+        };
+        self.rank = r;
+        self.nz = ny - r;
+        for c in 0..self.nz {
+            let col = &mut self.zb[c * ny..(c + 1) * ny];
+            col.fill(0.0);
+            col[r + c] = 1.0;
+            apply_q(&self.gw[..ny * w.max(1)], ny, r, &self.tau, col);
         }
-        let mut nz = 0;
-        let mut rank = 0;
-        for j in 0..ny {
-            let sj = if w > 0 {
-                col_norm(&self.gw[..w * ny], w, j)
-            } else {
-                0.0
-            };
-            if sj <= self.rank_tol {
-                self.zb[nz * ny..(nz + 1) * ny].copy_from_slice(&self.v[j * ny..(j + 1) * ny]);
-                nz += 1;
-            } else {
-                rank += 1;
-            }
-        }
-        if rank < w {
-            independent = false;
-        }
-        self.nz = nz;
-        independent
+        r == w
     }
 
-    /// Minimum-norm step `p = Z s` to the minimiser of the face.
+    /// Step `p = Z s` to a minimiser of the face (basic least-squares
+    /// solution of `F Z s ≈ f − F y` by pivoted QR).
     fn face_step(&mut self) {
         let (ny, mf, nz) = (self.ny, self.mf, self.nz);
-        // r = f − F y
-        for i in 0..mf {
-            let fy: f64 = (0..ny).map(|j| self.fm[j * mf + i] * self.y[j]).sum();
-            self.r[i] = self.f[i] - fy;
-        }
+        self.residual();
         self.p[..ny].fill(0.0);
         if nz == 0 || mf == 0 {
             return;
         }
-        // FZ (mf × nz)
         for c in 0..nz {
             for i in 0..mf {
                 let mut acc = 0.0;
@@ -232,33 +233,34 @@ impl QpWork {
                 self.fz[c * mf + i] = acc;
             }
         }
-        jacobi_svd(&mut self.fz[..mf * nz], &mut self.v2[..nz * nz], mf, nz);
-        let mut smax = 0.0_f64;
-        for c in 0..nz {
-            self.s[c] = col_norm(&self.fz[..mf * nz], mf, c);
-            smax = smax.max(self.s[c]);
+        let r2 = qr_pivot(
+            &mut self.fz[..mf * nz],
+            mf,
+            nz,
+            &mut self.tau2,
+            &mut self.perm2,
+            &mut self.norms,
+            self.rank_tol,
+            0.0,
+        );
+        self.t[..mf].copy_from_slice(&self.r[..mf]);
+        apply_qt(&self.fz[..mf * nz], mf, r2, &self.tau2, &mut self.t[..mf]);
+        solve_upper(&self.fz[..mf * nz], mf, r2, &mut self.t[..mf]);
+        for k in 0..r2 {
+            let sk = self.t[k];
+            let c = self.perm2[k];
+            for j in 0..ny {
+                self.p[j] += sk * self.zb[c * ny + j];
+            }
         }
-        let cut = self.rank_tol * smax.max(f64::MIN_POSITIVE);
-        // s_vec = Σ (w_c · r)/σ_c² v2_c, p = Z s_vec; t holds s_vec.
-        self.t[..nz].fill(0.0);
-        for c in 0..nz {
-            let sc = self.s[c];
-            if sc <= cut {
-                continue;
-            }
-            let dot: f64 = (0..mf).map(|i| self.fz[c * mf + i] * self.r[i]).sum();
-            let coef = dot / (sc * sc);
-            for k in 0..nz {
-                self.t[k] += coef * self.v2[c * nz + k];
-            }
-        }
-        for k in 0..nz {
-            let tk = self.t[k];
-            if tk != 0.0 {
-                for j in 0..ny {
-                    self.p[j] += tk * self.zb[k * ny + j];
-                }
-            }
+    }
+
+    /// `r = f − F y`.
+    fn residual(&mut self) {
+        let (ny, mf) = (self.ny, self.mf);
+        for i in 0..mf {
+            let fy: f64 = (0..ny).map(|j| self.fm[j * mf + i] * self.y[j]).sum();
+            self.r[i] = self.f[i] - fy;
         }
     }
 
@@ -266,53 +268,49 @@ impl QpWork {
     /// (`G_Wᵀ μ = Fᵀ(f − F y)`), from the factors of [`Self::factor_work`].
     fn multipliers(&mut self) {
         let (ny, mf, w) = (self.ny, self.mf, self.work.len());
-        // t = Fᵀ r
         for j in 0..ny {
             self.t[j] = (0..mf).map(|i| self.fm[j * mf + i] * self.r[i]).sum();
         }
+        let r = self.rank;
+        apply_qt(
+            &self.gw[..ny * w.max(1)],
+            ny,
+            r,
+            &self.tau,
+            &mut self.t[..ny],
+        );
+        solve_upper(&self.gw[..ny * w.max(1)], ny, r, &mut self.t[..ny]);
         self.mu[..w].fill(0.0);
-        for j in 0..ny {
-            let sj2: f64 = (0..w).map(|k| self.gw[j * w + k].powi(2)).sum();
-            if sj2.sqrt() <= self.rank_tol {
-                continue;
-            }
-            let vg: f64 = (0..ny).map(|i| self.v[j * ny + i] * self.t[i]).sum();
-            let coef = vg / sj2;
-            for k in 0..w {
-                self.mu[k] += coef * self.gw[j * w + k];
-            }
+        for k in 0..r {
+            self.mu[self.perm[k]] = self.t[k];
         }
         for (k, &i) in self.work.iter().enumerate() {
             self.mu[k] /= self.row_norm[i].max(f64::MIN_POSITIVE);
         }
     }
 
-    /// Tries to start on the face of the guessed working set `work`
-    /// (already in `self.work`): moves `y` onto the face and to its
-    /// minimiser; keeps it when feasible, else restores the cold start.
+    /// Tries to start on the face of the guessed working set (already in
+    /// `self.work`): moves `y` onto the face and to its minimiser; keeps it
+    /// when feasible, else restores the cold start.
     fn try_warm(&mut self, y0: &mut [f64]) -> bool {
         let ny = self.ny;
         y0[..ny].copy_from_slice(&self.y[..ny]);
         if self.work.is_empty() || self.work.len() > ny || !self.factor_work() {
             return false;
         }
-        // δ = G_W⁺ (h_W − G_W y): through the SVD of the normalised rows.
+        // Minimum-norm δ with G̃_W (y + δ) = t̃: G̃_W = P R₁ᵀ Q₁ᵀ.
         let w = self.work.len();
         for k in 0..w {
-            let i = self.work[k];
-            self.t[k] = (self.h[i] - self.g_row_dot(i, &y0[..ny]))
+            let i = self.work[self.perm[k]];
+            self.s[k] = (self.h[i] - self.g_row_dot(i, &y0[..ny]))
                 / self.row_norm[i].max(f64::MIN_POSITIVE);
         }
+        solve_upper_t(&self.gw[..ny * w], ny, w, &mut self.s[..w]);
+        self.t[..ny].fill(0.0);
+        self.t[..w].copy_from_slice(&self.s[..w]);
+        apply_q(&self.gw[..ny * w], ny, w, &self.tau, &mut self.t[..ny]);
         for j in 0..ny {
-            let sj2: f64 = (0..w).map(|k| self.gw[j * w + k].powi(2)).sum();
-            if sj2.sqrt() <= self.rank_tol {
-                continue;
-            }
-            let ut: f64 = (0..w).map(|k| self.gw[j * w + k] * self.t[k]).sum();
-            let coef = ut / sj2;
-            for i in 0..ny {
-                self.y[i] += coef * self.v[j * ny + i];
-            }
+            self.y[j] += self.t[j];
         }
         self.face_step();
         for j in 0..ny {
@@ -337,7 +335,8 @@ impl QpWork {
                 .sum::<f64>()
                 .sqrt();
         }
-        if !self.try_warm(y0) {
+        let warm = self.try_warm(y0);
+        if !warm {
             self.work.clear();
         }
         self.in_work[..mi].fill(false);
@@ -346,66 +345,83 @@ impl QpWork {
         }
         let mscale = self.grad_scale();
         let mut iter = 0;
+        // `fresh`: the factorisation matches the working set; `at_min`: y
+        // minimises the objective on the working face (after a full step).
+        let mut fresh = warm;
+        let mut at_min = warm;
         loop {
             iter += 1;
             if iter > max_iter {
                 return (QpOutcome::Capped, iter - 1);
             }
             let bland = iter > BLAND_AFTER;
-            self.factor_work();
-            self.face_step();
-            let pmax = self.p[..ny].iter().fold(0.0_f64, |a, &b| a.max(b.abs()));
-            let ymax = self.y[..ny].iter().fold(0.0_f64, |a, &b| a.max(b.abs()));
-            if pmax <= 1e-13 * (1.0 + ymax) {
-                self.multipliers();
-                let w = self.work.len();
-                let mut drop: Option<usize> = None;
-                let mut most = -1e-10 * mscale;
-                for k in 0..w {
-                    if self.mu[k] < most {
-                        if bland {
-                            if drop.is_none_or(|d| self.work[k] < self.work[d]) {
-                                drop = Some(k);
-                            }
-                        } else {
-                            most = self.mu[k];
-                            drop = Some(k);
+            if !fresh {
+                self.factor_work();
+                fresh = true;
+            }
+            if !at_min {
+                self.face_step();
+                let pmax = self.p[..ny].iter().fold(0.0_f64, |a, &b| a.max(b.abs()));
+                let ymax = self.y[..ny].iter().fold(0.0_f64, |a, &b| a.max(b.abs()));
+                if pmax > 1e-14 * (1.0 + ymax) {
+                    // Ratio test.
+                    let mut alpha = 1.0_f64;
+                    let mut block: Option<usize> = None;
+                    for i in 0..mi {
+                        if self.in_work[i] {
+                            continue;
+                        }
+                        let gp = self.g_row_dot(i, &self.p[..ny]);
+                        if gp <= 1e-14 * self.row_norm[i] * pmax {
+                            continue;
+                        }
+                        let slack = (self.h[i] - self.g_row_dot(i, &self.y[..ny])).max(0.0);
+                        let a = slack / gp;
+                        if a < alpha || (bland && a == alpha && block.is_some_and(|b| i < b)) {
+                            alpha = a;
+                            block = Some(i);
                         }
                     }
+                    for j in 0..ny {
+                        self.y[j] += alpha * self.p[j];
+                    }
+                    match block {
+                        Some(i) => {
+                            self.work.push(i);
+                            self.in_work[i] = true;
+                            fresh = false;
+                        }
+                        None => at_min = true,
+                    }
+                    continue;
                 }
-                match drop {
-                    None => return (QpOutcome::Optimal, iter),
-                    Some(k) => {
-                        let i = self.work.remove(k);
-                        self.in_work[i] = false;
+            }
+            // At the face minimiser: check the multipliers.
+            self.residual();
+            self.multipliers();
+            let w = self.work.len();
+            let mut drop: Option<usize> = None;
+            let mut most = -1e-10 * mscale;
+            for k in 0..w {
+                if self.mu[k] < most {
+                    if bland {
+                        if drop.is_none_or(|d| self.work[k] < self.work[d]) {
+                            drop = Some(k);
+                        }
+                    } else {
+                        most = self.mu[k];
+                        drop = Some(k);
                     }
                 }
-                continue;
             }
-            // Ratio test.
-            let mut alpha = 1.0_f64;
-            let mut block: Option<usize> = None;
-            for i in 0..mi {
-                if self.in_work[i] {
-                    continue;
+            match drop {
+                None => return (QpOutcome::Optimal, iter),
+                Some(k) => {
+                    let i = self.work.remove(k);
+                    self.in_work[i] = false;
+                    fresh = false;
+                    at_min = false;
                 }
-                let gp = self.g_row_dot(i, &self.p[..ny]);
-                if gp <= 1e-14 * self.row_norm[i] * pmax {
-                    continue;
-                }
-                let slack = (self.h[i] - self.g_row_dot(i, &self.y[..ny])).max(0.0);
-                let a = slack / gp;
-                if a < alpha || (bland && a == alpha && block.is_some_and(|b| i < b)) {
-                    alpha = a;
-                    block = Some(i);
-                }
-            }
-            for j in 0..ny {
-                self.y[j] += alpha * self.p[j];
-            }
-            if let Some(i) = block {
-                self.work.push(i);
-                self.in_work[i] = true;
             }
         }
     }

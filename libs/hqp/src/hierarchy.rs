@@ -23,7 +23,7 @@
 use std::time::Instant;
 
 use crate::active_set::{QpOutcome, QpWork};
-use crate::jacobi::{col_norm, jacobi_svd};
+use crate::qr::{apply_q, qr_pivot};
 use crate::{
     Inequality, Level, LevelReport, LevelStatus, Options, Problem, Regularization, Solution, Status,
 };
@@ -141,7 +141,11 @@ pub(crate) struct Hierarchy {
     tags: Vec<Tag>,
     row: Vec<f64>,
     rn: Vec<f64>,
-    vr: Vec<f64>,
+    rt: Vec<f64>,
+    tau: Vec<f64>,
+    perm: Vec<usize>,
+    norms: Vec<f64>,
+    col: Vec<f64>,
     y0: Vec<f64>,
     qp: QpWork,
 }
@@ -159,7 +163,13 @@ impl Hierarchy {
         grow(&mut self.row, n.max(cmax) + n);
         let rows_fixed = rmax + cmax + n + ctot;
         grow(&mut self.rn, rows_fixed * n);
-        grow(&mut self.vr, n * n);
+        grow(&mut self.rt, rows_fixed * n);
+        grow(&mut self.tau, n);
+        grow(&mut self.norms, rows_fixed);
+        grow(&mut self.col, n);
+        if self.perm.len() < rows_fixed {
+            self.perm.resize(rows_fixed, 0);
+        }
         grow(&mut self.y0, n + cmax);
         if self.fixed.len() < n {
             self.fixed.resize(n, false);
@@ -251,6 +261,9 @@ impl Hierarchy {
                 rep.status = ls.0;
                 rep.iterations = ls.1;
                 rep.active_bounds.clear();
+                if rep.active_bounds.capacity() < n {
+                    rep.active_bounds.reserve(n);
+                }
                 push_active(prob, &self.x[..n], tol.active, &mut rep.active_bounds);
             }
             match ls.0 {
@@ -276,6 +289,9 @@ impl Hierarchy {
             out.levels[k].residual_norm = residual(&prob.levels[k], out.x.as_slice());
         }
         out.active_bounds.clear();
+        if out.active_bounds.capacity() < n {
+            out.active_bounds.reserve(n);
+        }
         push_active(prob, out.x.as_slice(), tol.active, &mut out.active_bounds);
         out.status = status;
         out.box_violation = worst;
@@ -607,25 +623,39 @@ impl Hierarchy {
         }
         self.row = rowbuf;
         self.y0 = proj;
-        // Pack to leading dimension rcount.
+        // (R N)ᵀ (p × rcount); its pivoted QR gives the null space of R N
+        // as the trailing columns of Q.
         if rcount > 0 {
-            for c in 0..pd {
-                for r in 0..rcount {
-                    tmp[c * rcount + r] = tmp[c * stride + r];
+            for r in 0..rcount {
+                for c in 0..pd {
+                    self.rt[r * pd + c] = tmp[c * stride + r];
                 }
             }
-            jacobi_svd(&mut tmp[..rcount * pd], &mut self.vr[..pd * pd], rcount, pd);
+            let rank = qr_pivot(
+                &mut self.rt[..pd * rcount],
+                pd,
+                rcount,
+                &mut self.tau,
+                &mut self.perm,
+                &mut self.norms,
+                rank_tol,
+                1.0,
+            );
             let mut np = 0;
-            for c in 0..pd {
-                if col_norm(&tmp[..rcount * pd], rcount, c) <= rank_tol {
-                    // N2[:, np] = N · V[:, c]
-                    for j in 0..n {
-                        self.nb2[np * n + j] = (0..pd)
-                            .map(|q| self.nb[q * n + j] * self.vr[c * pd + q])
-                            .sum();
-                    }
-                    np += 1;
+            for c in rank..pd {
+                self.col[..pd].fill(0.0);
+                self.col[c] = 1.0;
+                apply_q(
+                    &self.rt[..pd * rcount],
+                    pd,
+                    rank,
+                    &self.tau,
+                    &mut self.col[..pd],
+                );
+                for j in 0..n {
+                    self.nb2[np * n + j] = (0..pd).map(|q| self.nb[q * n + j] * self.col[q]).sum();
                 }
+                np += 1;
             }
             std::mem::swap(&mut self.nb, &mut self.nb2);
             self.p = np;

@@ -28,6 +28,7 @@ mod linalg;
 mod lsqp;
 mod native;
 mod problem;
+mod qr;
 mod solution;
 mod spec;
 

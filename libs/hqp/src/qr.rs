@@ -1,0 +1,178 @@
+//! Householder QR with column pivoting on column-major slices, without
+//! allocation: the rank-revealing factorisation of the native backend.
+//!
+//! `A P = Q R`, columns chosen by largest remaining norm; the numerical
+//! rank is the number of pivots with `|R_kk| > tol · scale` (the caller
+//! states `scale`: 1 for normalised rows, `|R_00|` for a relative cut).
+
+// Dense kernels index several buffers with one loop variable.
+#![allow(clippy::needless_range_loop)]
+
+/// Factorises `a` (m × n, leading dimension m) in place: R in the upper
+/// triangle, Householder vectors (unit first entry implied) below it,
+/// scalars in `tau`, the column order in `perm`. `norms` is scratch (n).
+/// Returns the rank: pivots stop once the largest remaining column norm
+/// falls to `tol · scale` (if `scale` is 0, `|R_00|` is used).
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn qr_pivot(
+    a: &mut [f64],
+    m: usize,
+    n: usize,
+    tau: &mut [f64],
+    perm: &mut [usize],
+    norms: &mut [f64],
+    tol: f64,
+    scale: f64,
+) -> usize {
+    for j in 0..n {
+        perm[j] = j;
+        norms[j] = a[j * m..j * m + m].iter().map(|x| x * x).sum::<f64>();
+    }
+    let kmax = m.min(n);
+    let mut scale = scale;
+    for k in 0..kmax {
+        // Pivot: the remaining column of largest norm (recomputed exactly,
+        // the sizes are small).
+        let mut best = k;
+        let mut bn = -1.0;
+        for j in k..n {
+            let s: f64 = a[j * m + k..j * m + m].iter().map(|x| x * x).sum();
+            norms[j] = s;
+            if s > bn {
+                bn = s;
+                best = j;
+            }
+        }
+        let bn = bn.max(0.0).sqrt();
+        if k == 0 && scale == 0.0 {
+            scale = bn;
+        }
+        if bn <= tol * scale || bn == 0.0 {
+            return k;
+        }
+        if best != k {
+            for i in 0..m {
+                a.swap(k * m + i, best * m + i);
+            }
+            perm.swap(k, best);
+            norms.swap(k, best);
+        }
+        // Householder reflector for column k, rows k..m.
+        let x0 = a[k * m + k];
+        let alpha = if x0 >= 0.0 { -bn } else { bn };
+        let v0 = x0 - alpha;
+        a[k * m + k] = alpha;
+        if v0 == 0.0 {
+            tau[k] = 0.0;
+            continue;
+        }
+        for i in k + 1..m {
+            a[k * m + i] /= v0;
+        }
+        tau[k] = -v0 / alpha;
+        // Apply to the remaining columns: a_j -= tau v (vᵀ a_j).
+        for j in k + 1..n {
+            let mut dot = a[j * m + k];
+            for i in k + 1..m {
+                dot += a[k * m + i] * a[j * m + i];
+            }
+            let f = tau[k] * dot;
+            a[j * m + k] -= f;
+            for i in k + 1..m {
+                a[j * m + i] -= f * a[k * m + i];
+            }
+        }
+    }
+    kmax
+}
+
+/// `x ← Qᵀ x` with the first `r` reflectors of a factorised `a` (m rows).
+pub(crate) fn apply_qt(a: &[f64], m: usize, r: usize, tau: &[f64], x: &mut [f64]) {
+    for k in 0..r {
+        let mut dot = x[k];
+        for i in k + 1..m {
+            dot += a[k * m + i] * x[i];
+        }
+        let f = tau[k] * dot;
+        x[k] -= f;
+        for i in k + 1..m {
+            x[i] -= f * a[k * m + i];
+        }
+    }
+}
+
+/// `x ← Q x` with the first `r` reflectors of a factorised `a` (m rows).
+pub(crate) fn apply_q(a: &[f64], m: usize, r: usize, tau: &[f64], x: &mut [f64]) {
+    for k in (0..r).rev() {
+        let mut dot = x[k];
+        for i in k + 1..m {
+            dot += a[k * m + i] * x[i];
+        }
+        let f = tau[k] * dot;
+        x[k] -= f;
+        for i in k + 1..m {
+            x[i] -= f * a[k * m + i];
+        }
+    }
+}
+
+/// Solves `R[..r, ..r] s = rhs[..r]` (upper triangular, in `a`) in place.
+pub(crate) fn solve_upper(a: &[f64], m: usize, r: usize, rhs: &mut [f64]) {
+    for k in (0..r).rev() {
+        let mut s = rhs[k];
+        for j in k + 1..r {
+            s -= a[j * m + k] * rhs[j];
+        }
+        rhs[k] = s / a[k * m + k];
+    }
+}
+
+/// Solves `R[..r, ..r]ᵀ s = rhs[..r]` in place.
+pub(crate) fn solve_upper_t(a: &[f64], m: usize, r: usize, rhs: &mut [f64]) {
+    for k in 0..r {
+        let mut s = rhs[k];
+        for j in 0..k {
+            s -= a[k * m + j] * rhs[j];
+        }
+        rhs[k] = s / a[k * m + k];
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn factorisation_reproduces_the_matrix_and_its_rank() {
+        // 4 × 3 of rank 2 (third column = first + second).
+        let cols = [
+            [1.0, 2.0, 0.0, 1.0],
+            [0.0, 1.0, 3.0, -1.0],
+            [1.0, 3.0, 3.0, 0.0],
+        ];
+        let mut a: Vec<f64> = cols.iter().flatten().copied().collect();
+        let orig = a.clone();
+        let (mut tau, mut perm, mut nrm) = ([0.0; 3], [0usize; 3], [0.0; 3]);
+        let r = qr_pivot(&mut a, 4, 3, &mut tau, &mut perm, &mut nrm, 1e-12, 0.0);
+        assert_eq!(r, 2);
+        // Q R e_j equals column perm[j] of the input for the first r columns.
+        for j in 0..r {
+            let mut x = [0.0; 4];
+            for i in 0..=j {
+                x[i] = a[j * 4 + i];
+            }
+            apply_q(&a, 4, r, &tau, &mut x);
+            for i in 0..4 {
+                assert!((x[i] - orig[perm[j] * 4 + i]).abs() < 1e-12);
+            }
+        }
+        // Qᵀ Q = I on a vector.
+        let mut y = [0.3, -1.0, 2.0, 0.5];
+        let y0 = y;
+        apply_qt(&a, 4, r, &tau, &mut y);
+        apply_q(&a, 4, r, &tau, &mut y);
+        for i in 0..4 {
+            assert!((y[i] - y0[i]).abs() < 1e-12);
+        }
+    }
+}
