@@ -227,3 +227,29 @@ fn open_bus_gives_a_working_trait_object() {
     };
     assert!(uam_servo_bus::open_bus(&missing).is_err());
 }
+
+#[test]
+fn external_clock_moves_only_when_stepped() {
+    let emu = EmulatedDynamixelBus::spawn(DynamixelEmuConfig {
+        clock: uam_servo_bus::emu::Clock::External,
+        ..DynamixelEmuConfig::default()
+    })
+    .unwrap();
+    let cfg = DynamixelBusConfig {
+        policy: policy(),
+        ..DynamixelBusConfig::default()
+    };
+    let mut bus = DynamixelBus::open(&SerialConfig::new(emu.device_path()), cfg).unwrap();
+    bus.start().unwrap();
+    run(&mut bus, &[0.5; 4], 0.2);
+    assert_eq!(emu.positions(), vec![0.0; 4]);
+    assert!((emu.goals()[0] - 0.5).abs() < TICK);
+    for _ in 0..100 {
+        emu.step(0.01);
+    }
+    let r = bus.read_states().unwrap();
+    assert!(
+        r.iter()
+            .all(|x| x.ok && (x.position_rad - 0.5).abs() < 2.0 * TICK)
+    );
+}
