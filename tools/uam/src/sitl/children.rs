@@ -1,0 +1,294 @@
+//! Child processes managed the way systemd manages units: each gets its own
+//! `NOTIFY_SOCKET` and `WATCHDOG_USEC`; `READY=1`, `STATUS=`, `WATCHDOG=1`
+//! and `STOPPING=1` are read back; a child that dies or stops pinging is
+//! named with its exit status.
+
+use anyhow::{Context, Result, bail};
+use nix::sys::signal::{Signal, kill};
+use nix::unistd::Pid;
+use std::os::unix::net::UnixDatagram;
+use std::path::{Path, PathBuf};
+use std::process::{Command, ExitStatus, Stdio};
+use std::time::{Duration, Instant};
+
+/// One managed child.
+pub struct Child {
+    /// Its name (`uam-planner`).
+    pub name: String,
+    proc: std::process::Child,
+    sock: UnixDatagram,
+    sock_path: PathBuf,
+    /// `READY=1` received.
+    pub ready: bool,
+    /// The last `STATUS=` text.
+    pub status: Option<String>,
+    /// The last `WATCHDOG=1` (or start).
+    pub last_ping: Instant,
+    /// Its log file (stdout and stderr).
+    pub log: PathBuf,
+    exited: Option<ExitStatus>,
+}
+
+/// Why a child is no longer running.
+#[derive(Debug, Clone)]
+pub struct Death {
+    /// The child's name.
+    pub name: String,
+    /// What happened, e.g. "exited with status 1" or "stopped pinging the watchdog for 2.0 s".
+    pub what: String,
+    /// The child's log file.
+    pub log: PathBuf,
+}
+
+impl std::fmt::Display for Death {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "{} {} (log: {})",
+            self.name,
+            self.what,
+            self.log.display()
+        )?;
+        if let Some(tail) = tail(&self.log, 5) {
+            write!(f, "\n  last lines:\n{tail}")?;
+        }
+        Ok(())
+    }
+}
+
+fn tail(path: &Path, n: usize) -> Option<String> {
+    let text = std::fs::read_to_string(path).ok()?;
+    let lines: Vec<&str> = text.lines().collect();
+    let start = lines.len().saturating_sub(n);
+    Some(
+        lines[start..]
+            .iter()
+            .map(|l| format!("    {l}"))
+            .collect::<Vec<_>>()
+            .join("\n"),
+    )
+}
+
+/// Describes an exit status.
+pub fn describe(status: ExitStatus) -> String {
+    use std::os::unix::process::ExitStatusExt;
+    match (status.code(), status.signal()) {
+        (Some(c), _) => format!("exited with status {c}"),
+        (None, Some(s)) => format!(
+            "was killed by signal {}",
+            Signal::try_from(s).map_or(s.to_string(), |s| s.as_str().to_string())
+        ),
+        _ => format!("ended ({status:?})"),
+    }
+}
+
+/// The managed children; dropping it stops them all.
+pub struct Children {
+    list: Vec<Child>,
+    sock_dir: PathBuf,
+    log_dir: PathBuf,
+    watchdog: Duration,
+}
+
+impl Children {
+    /// Children with notify sockets under `sock_dir` and logs under `log_dir`;
+    /// each child gets `WATCHDOG_USEC` = `watchdog`.
+    pub fn new(sock_dir: &Path, log_dir: &Path, watchdog: Duration) -> Result<Self> {
+        std::fs::create_dir_all(sock_dir)
+            .with_context(|| format!("creating {}", sock_dir.display()))?;
+        std::fs::create_dir_all(log_dir)
+            .with_context(|| format!("creating {}", log_dir.display()))?;
+        Ok(Children {
+            list: Vec::new(),
+            sock_dir: sock_dir.to_path_buf(),
+            log_dir: log_dir.to_path_buf(),
+            watchdog,
+        })
+    }
+
+    /// Starts `exe` with `args` under the name `name`.
+    pub fn spawn(&mut self, name: &str, exe: &Path, args: &[String]) -> Result<()> {
+        let sock_path = self.sock_dir.join(format!("{name}.sock"));
+        let _ = std::fs::remove_file(&sock_path);
+        let sock = UnixDatagram::bind(&sock_path)
+            .with_context(|| format!("binding {}", sock_path.display()))?;
+        sock.set_nonblocking(true)?;
+        let log = self.log_dir.join(format!("{name}.log"));
+        let out =
+            std::fs::File::create(&log).with_context(|| format!("creating {}", log.display()))?;
+        let err = out.try_clone()?;
+        let proc = Command::new(exe)
+            .args(args)
+            .env("NOTIFY_SOCKET", &sock_path)
+            .env("WATCHDOG_USEC", self.watchdog.as_micros().to_string())
+            .env_remove("WATCHDOG_PID")
+            .stdin(Stdio::null())
+            .stdout(out)
+            .stderr(err)
+            .spawn()
+            .with_context(|| format!("starting {}", exe.display()))?;
+        self.list.push(Child {
+            name: name.to_string(),
+            proc,
+            sock,
+            sock_path,
+            ready: false,
+            status: None,
+            last_ping: Instant::now(),
+            log,
+            exited: None,
+        });
+        Ok(())
+    }
+
+    /// Reads every pending notification.
+    pub fn poll(&mut self) {
+        let mut buf = [0u8; 4096];
+        for c in &mut self.list {
+            while let Ok(n) = c.sock.recv(&mut buf) {
+                for line in String::from_utf8_lossy(&buf[..n]).lines() {
+                    match line {
+                        "READY=1" => {
+                            c.ready = true;
+                            c.last_ping = Instant::now();
+                        }
+                        "WATCHDOG=1" => c.last_ping = Instant::now(),
+                        l if l.starts_with("STATUS=") => {
+                            c.status = Some(l["STATUS=".len()..].to_string())
+                        }
+                        _ => {}
+                    }
+                }
+            }
+        }
+    }
+
+    /// The child called `name`.
+    pub fn get(&self, name: &str) -> Option<&Child> {
+        self.list.iter().find(|c| c.name == name)
+    }
+
+    /// Waits until every child named in `names` sent `READY=1` (and, with
+    /// `status`, a `STATUS=`), failing on a death or after `timeout`.
+    pub fn wait_ready(
+        &mut self,
+        names: &[&str],
+        need_status: bool,
+        timeout: Duration,
+    ) -> Result<()> {
+        let start = Instant::now();
+        loop {
+            self.poll();
+            if let Some(d) = self.check() {
+                bail!("{d}");
+            }
+            let pending: Vec<&str> = names
+                .iter()
+                .copied()
+                .filter(|n| {
+                    self.get(n)
+                        .is_none_or(|c| !c.ready || (need_status && c.status.is_none()))
+                })
+                .collect();
+            if pending.is_empty() {
+                return Ok(());
+            }
+            if start.elapsed() > timeout {
+                bail!(
+                    "{} did not report READY=1 within {:.0} s",
+                    pending.join(", "),
+                    timeout.as_secs_f64()
+                );
+            }
+            std::thread::sleep(Duration::from_millis(5));
+        }
+    }
+
+    /// The first child that has exited or stopped pinging its watchdog (a
+    /// hung child is killed, as systemd does).
+    pub fn check(&mut self) -> Option<Death> {
+        let wd = self.watchdog;
+        for c in &mut self.list {
+            if c.exited.is_some() {
+                continue;
+            }
+            if let Ok(Some(st)) = c.proc.try_wait() {
+                c.exited = Some(st);
+                return Some(Death {
+                    name: c.name.clone(),
+                    what: describe(st),
+                    log: c.log.clone(),
+                });
+            }
+            if c.ready && c.last_ping.elapsed() > wd {
+                let _ = c.proc.kill();
+                let st = c.proc.wait().ok();
+                c.exited = st;
+                return Some(Death {
+                    name: c.name.clone(),
+                    what: format!(
+                        "stopped pinging its watchdog for {:.1} s and was killed",
+                        wd.as_secs_f64()
+                    ),
+                    log: c.log.clone(),
+                });
+            }
+        }
+        None
+    }
+
+    /// Exit status of `name` once it has exited.
+    pub fn exited(&mut self, name: &str) -> Option<ExitStatus> {
+        let c = self.list.iter_mut().find(|c| c.name == name)?;
+        if c.exited.is_none() {
+            c.exited = c.proc.try_wait().ok().flatten();
+        }
+        c.exited
+    }
+
+    /// Sends SIGTERM to every running child, waits up to `grace`, then SIGKILLs
+    /// the rest. Returns the children that did not exit with status 0.
+    pub fn stop_all(&mut self, grace: Duration) -> Vec<String> {
+        for c in &mut self.list {
+            if c.exited.is_none() && c.proc.try_wait().ok().flatten().is_none() {
+                let _ = kill(Pid::from_raw(c.proc.id() as i32), Signal::SIGTERM);
+            }
+        }
+        let start = Instant::now();
+        let mut bad = Vec::new();
+        for c in &mut self.list {
+            let st = loop {
+                if let Some(st) = c.exited {
+                    break Some(st);
+                }
+                match c.proc.try_wait() {
+                    Ok(Some(st)) => break Some(st),
+                    Ok(None) if start.elapsed() < grace => {
+                        std::thread::sleep(Duration::from_millis(10))
+                    }
+                    _ => {
+                        let _ = c.proc.kill();
+                        break c.proc.wait().ok();
+                    }
+                }
+            };
+            c.exited = st;
+            if let Some(st) = st
+                && !st.success()
+            {
+                bad.push(format!("{} {}", c.name, describe(st)));
+            }
+        }
+        bad
+    }
+}
+
+impl Drop for Children {
+    fn drop(&mut self) {
+        self.stop_all(Duration::from_secs(3));
+        for c in &self.list {
+            let _ = std::fs::remove_file(&c.sock_path);
+        }
+        let _ = std::fs::remove_dir(&self.sock_dir);
+    }
+}
