@@ -77,12 +77,6 @@ impl Lv<'_> {
             Lv::Reg => n,
         }
     }
-    fn a(&self, r: usize, j: usize) -> f64 {
-        match self {
-            Lv::User(l) => l.a[(r, j)],
-            Lv::Reg => f64::from(u8::from(r == j)),
-        }
-    }
     fn ineq(&self) -> Option<&Inequality> {
         match self {
             Lv::User(l) => l.ineq.as_ref(),
@@ -103,13 +97,6 @@ fn dist(x: f64, l: f64, u: f64) -> f64 {
 
 fn c_row_dot(iq: &Inequality, r: usize, x: &[f64]) -> f64 {
     (0..x.len()).map(|j| iq.c[(r, j)] * x[j]).sum()
-}
-
-fn c_row_norm(iq: &Inequality, r: usize) -> f64 {
-    (0..iq.c.ncols())
-        .map(|j| iq.c[(r, j)].powi(2))
-        .sum::<f64>()
-        .sqrt()
 }
 
 fn is_equality(iq: &Inequality, r: usize, tol: f64) -> bool {
@@ -141,6 +128,10 @@ pub(crate) struct Hierarchy {
     tags: Vec<Tag>,
     row: Vec<f64>,
     rn: Vec<f64>,
+    an: Vec<f64>,
+    anorm: Vec<f64>,
+    cn: Vec<f64>,
+    cnorm: Vec<f64>,
     rt: Vec<f64>,
     tau: Vec<f64>,
     perm: Vec<usize>,
@@ -164,6 +155,10 @@ impl Hierarchy {
         let rows_fixed = rmax + cmax + n + ctot;
         grow(&mut self.rn, rows_fixed * n);
         grow(&mut self.rt, rows_fixed * n);
+        grow(&mut self.an, rmax * n);
+        grow(&mut self.anorm, rmax);
+        grow(&mut self.cn, cmax.max(1) * n);
+        grow(&mut self.cnorm, cmax.max(1));
         grow(&mut self.tau, n);
         grow(&mut self.norms, rows_fixed);
         grow(&mut self.col, n);
@@ -312,39 +307,48 @@ impl Hierarchy {
         let tol = opts.tol;
         let pd = self.p;
         let is_reg = matches!(lv, Lv::Reg);
+        // A N and C N once per level (reused by the QP and the null-space update).
+        let rows = lv.rows(n);
+        match lv {
+            Lv::User(l) => {
+                times_n(l.a.as_slice(), rows, n, &self.nb, pd, &mut self.an);
+                row_norms(l.a.as_slice(), rows, n, &mut self.anorm);
+            }
+            Lv::Reg => {
+                self.an[..n * pd].copy_from_slice(&self.nb[..n * pd]);
+                self.anorm[..n].fill(1.0);
+            }
+        }
+        if let Some(iq) = lv.ineq() {
+            let m = iq.c.nrows();
+            times_n(iq.c.as_slice(), m, n, &self.nb, pd, &mut self.cn);
+            row_norms(iq.c.as_slice(), m, n, &mut self.cnorm);
+        }
         // Objective rows that still move.
         self.obj.clear();
-        for r in 0..lv.rows(n) {
-            for j in 0..n {
-                self.row[j] = lv.a(r, j);
-            }
-            let nx = self.row[..n].iter().map(|v| v * v).sum::<f64>().sqrt();
-            if nx == 0.0 {
-                continue;
-            }
-            let mut tmp = std::mem::take(&mut self.rn);
-            self.project(n, &self.row[..n], &mut tmp[..pd]);
-            let np = tmp[..pd].iter().map(|v| v * v).sum::<f64>().sqrt();
-            self.rn = tmp;
-            if np > tol.rank * nx {
+        for r in 0..rows {
+            let nx = self.anorm[r];
+            let np = (0..pd)
+                .map(|c| self.an[c * rows + r].powi(2))
+                .sum::<f64>()
+                .sqrt();
+            if nx > 0.0 && np > tol.rank * nx {
                 self.obj.push(r as u32);
             }
         }
         // Own inequality rows that still move and have a finite side.
         self.own.clear();
         if let Some(iq) = lv.ineq() {
-            for r in 0..iq.c.nrows() {
-                let nx = c_row_norm(iq, r);
+            let m = iq.c.nrows();
+            for r in 0..m {
+                let nx = self.cnorm[r];
                 if nx == 0.0 || !(iq.lower[r].is_finite() || iq.upper[r].is_finite()) {
                     continue;
                 }
-                for j in 0..n {
-                    self.row[j] = iq.c[(r, j)];
-                }
-                let mut tmp = std::mem::take(&mut self.rn);
-                self.project(n, &self.row[..n], &mut tmp[..pd]);
-                let np = tmp[..pd].iter().map(|v| v * v).sum::<f64>().sqrt();
-                self.rn = tmp;
+                let np = (0..pd)
+                    .map(|c| self.cn[c * m + r].powi(2))
+                    .sum::<f64>()
+                    .sqrt();
                 if np > tol.rank * nx {
                     self.own.push(r as u32);
                 }
@@ -404,21 +408,19 @@ impl Hierarchy {
         let mut tmp = std::mem::take(&mut self.rn);
         let mut rowbuf = std::mem::take(&mut self.row);
         // Objective.
+        let rows = lv.rows(n);
         for (o, &r) in self.obj.iter().enumerate() {
             let r = r as usize;
-            for j in 0..n {
-                rowbuf[j] = lv.a(r, j);
-            }
-            self.project(n, &rowbuf[..n], &mut tmp[..pd]);
             for c in 0..pd {
-                qp.set_f(o, c, tmp[c]);
+                qp.set_f(o, c, self.an[c * rows + r]);
             }
-            let b = match lv {
-                Lv::User(l) => l.b[r],
-                Lv::Reg => self.xref[r],
+            qp.f[o] = match lv {
+                Lv::User(l) => {
+                    let a = l.a.as_slice();
+                    l.b[r] - (0..n).map(|j| a[j * rows + r] * self.x[j]).sum::<f64>()
+                }
+                Lv::Reg => self.xref[r] - self.x[r],
             };
-            let ax: f64 = (0..n).map(|j| rowbuf[j] * self.x[j]).sum();
-            qp.f[o] = b - ax;
         }
         for jv in 0..nv {
             qp.set_f(nobj + jv, pd + jv, 1.0);
@@ -428,12 +430,12 @@ impl Hierarchy {
         self.tags.clear();
         let mut gi = 0;
         if let Some(iq) = lv.ineq() {
+            let m = iq.c.nrows();
             for (jv, &r) in self.own.iter().enumerate() {
                 let r = r as usize;
-                for j in 0..n {
-                    rowbuf[j] = iq.c[(r, j)];
+                for c in 0..pd {
+                    tmp[c] = self.cn[c * m + r];
                 }
-                self.project(n, &rowbuf[..n], &mut tmp[..pd]);
                 let cx = c_row_dot(iq, r, &self.x[..n]);
                 qp.y[pd + jv] = dist(cx, iq.lower[r], iq.upper[r]);
                 for (upper, bound) in [(true, iq.upper[r]), (false, iq.lower[r])] {
@@ -575,29 +577,39 @@ impl Hierarchy {
             self.units.clear();
             return;
         }
-        let mut tmp = std::mem::take(&mut self.rn);
+        // Columns of (R N)ᵀ (p × rcount), rows of R normalised in x-space;
+        // rows with nothing left in the null space are skipped.
         let mut rowbuf = std::mem::take(&mut self.row);
-        let mut proj = std::mem::take(&mut self.y0);
-        let stride = total_rows;
+        let m_ineq = n_ineq;
         for idx in 0..total_rows {
-            let take = if idx < lvl_rows {
-                for j in 0..n {
-                    rowbuf[j] = lv.a(idx, j);
+            let col = &mut self.rt[rcount * pd..(rcount + 1) * pd];
+            if idx < lvl_rows {
+                let nx = self.anorm[idx];
+                if nx == 0.0 {
+                    continue;
                 }
-                true
+                for c in 0..pd {
+                    col[c] = self.an[c * lvl_rows + idx] / nx;
+                }
             } else if idx < lvl_rows + n_ineq {
                 let r = idx - lvl_rows;
                 let Some(q) = iq else { continue };
-                for j in 0..n {
-                    rowbuf[j] = q.c[(r, j)];
-                }
                 let cx = c_row_dot(q, r, &self.x[..n]);
                 let viol = dist(cx, q.lower[r], q.upper[r]);
-                viol.abs() > act_tol * (1.0 + cx.abs()) || is_equality(q, r, act_tol)
+                let nx = self.cnorm[r];
+                if nx == 0.0
+                    || !(viol.abs() > act_tol * (1.0 + cx.abs()) || is_equality(q, r, act_tol))
+                {
+                    continue;
+                }
+                for c in 0..pd {
+                    col[c] = self.cn[c * m_ineq + r] / nx;
+                }
             } else if idx < lvl_rows + n_ineq + self.units.len() {
-                rowbuf[..n].fill(0.0);
-                rowbuf[self.units[idx - lvl_rows - n_ineq]] = 1.0;
-                true
+                let i = self.units[idx - lvl_rows - n_ineq];
+                for c in 0..pd {
+                    col[c] = self.nb[c * n + i];
+                }
             } else {
                 let (kk, r) = self.pinned[idx - lvl_rows - n_ineq - self.units.len()];
                 let Some(q) = &prob.levels[kk as usize].ineq else {
@@ -606,31 +618,23 @@ impl Hierarchy {
                 for j in 0..n {
                     rowbuf[j] = q.c[(r as usize, j)];
                 }
-                true
-            };
-            if !take {
-                continue;
-            }
-            let nx = rowbuf[..n].iter().map(|v| v * v).sum::<f64>().sqrt();
-            if nx == 0.0 {
-                continue;
-            }
-            self.project(n, &rowbuf[..n], &mut proj[..pd]);
-            for c in 0..pd {
-                tmp[c * stride + rcount] = proj[c] / nx;
-            }
-            rcount += 1;
-        }
-        self.row = rowbuf;
-        self.y0 = proj;
-        // (R N)ᵀ (p × rcount); its pivoted QR gives the null space of R N
-        // as the trailing columns of Q.
-        if rcount > 0 {
-            for r in 0..rcount {
+                let nx = rowbuf[..n].iter().map(|v| v * v).sum::<f64>().sqrt();
+                if nx == 0.0 {
+                    continue;
+                }
                 for c in 0..pd {
-                    self.rt[r * pd + c] = tmp[c * stride + r];
+                    col[c] = (0..n).map(|j| rowbuf[j] * self.nb[c * n + j]).sum::<f64>() / nx;
                 }
             }
+            let np = col.iter().map(|v| v * v).sum::<f64>().sqrt();
+            if np > rank_tol {
+                rcount += 1;
+            }
+        }
+        self.row = rowbuf;
+        // Its pivoted QR gives the null space of R N as the trailing
+        // columns of Q.
+        if rcount > 0 {
             let rank = qr_pivot(
                 &mut self.rt[..pd * rcount],
                 pd,
@@ -660,7 +664,6 @@ impl Hierarchy {
             std::mem::swap(&mut self.nb, &mut self.nb2);
             self.p = np;
         }
-        self.rn = tmp;
         for &i in &self.units {
             self.fixed[i] = true;
         }
@@ -711,5 +714,35 @@ pub(crate) fn push_active(p: &Problem, x: &[f64], tol: f64, out: &mut Vec<usize>
         {
             out.push(i);
         }
+    }
+}
+
+/// `out (rows × p) = A (rows × n, column-major) · N (n × p)`.
+fn times_n(a: &[f64], rows: usize, n: usize, nb: &[f64], p: usize, out: &mut [f64]) {
+    out[..rows * p].fill(0.0);
+    for c in 0..p {
+        let o = &mut out[c * rows..(c + 1) * rows];
+        for j in 0..n {
+            let v = nb[c * n + j];
+            if v != 0.0 {
+                let col = &a[j * rows..(j + 1) * rows];
+                for r in 0..rows {
+                    o[r] += col[r] * v;
+                }
+            }
+        }
+    }
+}
+
+/// Euclidean norms of the rows of `a` (rows × n, column-major).
+fn row_norms(a: &[f64], rows: usize, n: usize, out: &mut [f64]) {
+    out[..rows].fill(0.0);
+    for j in 0..n {
+        for r in 0..rows {
+            out[r] += a[j * rows + r].powi(2);
+        }
+    }
+    for v in &mut out[..rows] {
+        *v = v.sqrt();
     }
 }

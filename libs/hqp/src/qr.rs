@@ -31,15 +31,12 @@ pub(crate) fn qr_pivot(
     let kmax = m.min(n);
     let mut scale = scale;
     for k in 0..kmax {
-        // Pivot: the remaining column of largest norm (recomputed exactly,
-        // the sizes are small).
+        // Pivot: the remaining column of largest (downdated) norm.
         let mut best = k;
         let mut bn = -1.0;
         for j in k..n {
-            let s: f64 = a[j * m + k..j * m + m].iter().map(|x| x * x).sum();
-            norms[j] = s;
-            if s > bn {
-                bn = s;
+            if norms[j] > bn {
+                bn = norms[j];
                 best = j;
             }
         }
@@ -51,36 +48,48 @@ pub(crate) fn qr_pivot(
             return k;
         }
         if best != k {
-            for i in 0..m {
-                a.swap(k * m + i, best * m + i);
-            }
+            let (lo, hi) = a.split_at_mut(best * m);
+            lo[k * m..k * m + m].swap_with_slice(&mut hi[..m]);
             perm.swap(k, best);
             norms.swap(k, best);
         }
         // Householder reflector for column k, rows k..m.
-        let x0 = a[k * m + k];
+        let (head, tail) = a.split_at_mut((k + 1) * m);
+        let vk = &mut head[k * m..k * m + m];
+        let bn = vk[k..].iter().map(|x| x * x).sum::<f64>().sqrt();
+        let x0 = vk[k];
         let alpha = if x0 >= 0.0 { -bn } else { bn };
         let v0 = x0 - alpha;
-        a[k * m + k] = alpha;
+        vk[k] = alpha;
         if v0 == 0.0 {
             tau[k] = 0.0;
             continue;
         }
-        for i in k + 1..m {
-            a[k * m + i] /= v0;
+        for x in &mut vk[k + 1..] {
+            *x /= v0;
         }
-        tau[k] = -v0 / alpha;
-        // Apply to the remaining columns: a_j -= tau v (vᵀ a_j).
-        for j in k + 1..n {
-            let mut dot = a[j * m + k];
-            for i in k + 1..m {
-                dot += a[k * m + i] * a[j * m + i];
+        let t = -v0 / alpha;
+        tau[k] = t;
+        let v = &vk[k + 1..];
+        // Apply to the remaining columns: a_j -= tau v (vᵀ a_j); downdate norms.
+        for (jj, col) in tail.chunks_exact_mut(m).take(n - k - 1).enumerate() {
+            let j = k + 1 + jj;
+            let Some((ck, rest)) = col[k..].split_first_mut() else {
+                continue;
+            };
+            let dot = *ck + v.iter().zip(rest.iter()).map(|(a, b)| a * b).sum::<f64>();
+            let f = t * dot;
+            *ck -= f;
+            for (x, vi) in rest.iter_mut().zip(v) {
+                *x -= f * vi;
             }
-            let f = tau[k] * dot;
-            a[j * m + k] -= f;
-            for i in k + 1..m {
-                a[j * m + i] -= f * a[k * m + i];
-            }
+            let old = norms[j];
+            let new = old - *ck * *ck;
+            norms[j] = if new <= 1e-4 * old {
+                rest.iter().map(|x| x * x).sum()
+            } else {
+                new
+            };
         }
     }
     kmax
