@@ -17,6 +17,7 @@ use clap::{Parser, Subcommand};
 pub mod config_cmd;
 pub mod hqp_cmd;
 pub mod model;
+pub mod report_cmd;
 pub mod sitl;
 
 /// The command line.
@@ -36,6 +37,8 @@ pub enum Command {
     Hqp(hqp_cmd::HqpCommand),
     /// Print the UAM model (EE pose, Jacobians, task values) at a configuration.
     Model(model::ModelArgs),
+    /// Regenerate the report and plots of a run folder from its recording.
+    Report(report_cmd::ReportArgs),
     /// Configuration tools.
     #[command(subcommand)]
     Config(config_cmd::ConfigCommand),
@@ -46,6 +49,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Hqp(c) => hqp_cmd::run(c),
         Command::Model(a) => model::run(a),
+        Command::Report(a) => report_cmd::run(a),
         Command::Config(c) => config_cmd::run(c),
     }
 }

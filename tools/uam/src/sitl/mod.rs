@@ -12,7 +12,13 @@
 //! | `trace.json` | Chrome trace events of the hops (opens in Perfetto) |
 //! | `plots/*.png` | the paper's Figs. 4–8 |
 
+pub mod mcap;
+pub mod outputs;
+pub mod plots;
 pub mod recording;
+pub mod report;
+#[cfg(test)]
+pub(crate) mod synthetic;
 
 use serde::{Deserialize, Serialize};
 
