@@ -27,6 +27,8 @@ use std::io::Read;
 use std::path::Path;
 use std::time::Instant;
 
+use crate::stats::quantile;
+
 /// HQP commands.
 #[derive(clap::Subcommand, Debug)]
 pub enum HqpCommand {
@@ -177,15 +179,6 @@ pub struct BenchResult {
     pub fallbacks: u64,
     /// Residual norms per case (last repetition), one entry per level.
     pub residuals: Vec<Vec<f64>>,
-}
-
-/// The `q`-quantile (0..=1) of sorted values, nearest rank.
-pub fn quantile(sorted: &[f64], q: f64) -> f64 {
-    if sorted.is_empty() {
-        return 0.0;
-    }
-    let rank = (q * sorted.len() as f64).ceil() as usize;
-    sorted[rank.clamp(1, sorted.len()) - 1]
 }
 
 /// Solves `cases` in order `reps` times with one solver and times each solve.

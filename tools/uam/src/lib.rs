@@ -11,14 +11,22 @@
 //! | `uam hqp solve FILE` | solve one HQP given as JSON |
 //! | `uam model` | the UAM model at a configuration |
 //! | `uam config check` | validate airframe and scenario files |
+//! | `uam bench latency` / `scaling` | one-hop latency and HQP scaling benchmarks (tables, CSV) |
 
 use clap::{Parser, Subcommand};
 
+pub mod bench;
 pub mod config_cmd;
+pub mod echo;
 pub mod hqp_cmd;
 pub mod model;
+pub mod procinfo;
 pub mod report_cmd;
 pub mod sitl;
+pub mod stats;
+pub mod tap;
+pub mod top;
+pub mod trace_cmd;
 
 /// The command line.
 #[derive(Parser, Debug)]
@@ -42,6 +50,16 @@ pub enum Command {
     /// Configuration tools.
     #[command(subcommand)]
     Config(config_cmd::ConfigCommand),
+    /// Decode and print messages of a topic as they arrive.
+    Echo(echo::EchoArgs),
+    /// Live rates, hop latencies and service health.
+    Top(top::TopArgs),
+    /// Chrome trace events (Perfetto) of the hops.
+    #[command(subcommand)]
+    Trace(trace_cmd::TraceCommand),
+    /// Latency and scaling benchmarks (tables and CSV).
+    #[command(subcommand)]
+    Bench(bench::BenchCommand),
 }
 
 /// Runs a command.
@@ -51,5 +69,9 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Model(a) => model::run(a),
         Command::Report(a) => report_cmd::run(a),
         Command::Config(c) => config_cmd::run(c),
+        Command::Echo(a) => echo::run(a),
+        Command::Top(a) => top::run(a),
+        Command::Trace(c) => trace_cmd::run(c),
+        Command::Bench(c) => bench::run(c),
     }
 }
