@@ -53,7 +53,13 @@ impl ClarabelHqp {
     ) -> Result<(), Error> {
         p.validate()?;
         self.ipm.failures = 0;
-        self.hier.solve(p, opts, x_prev, &mut self.ipm, out);
+        // The interior point seeds the active set; its finishing iterations
+        // get a generous cap of their own (this backend is the fallback).
+        let opts = Options {
+            max_iter: opts.max_iter.max(500),
+            ..opts.clone()
+        };
+        self.hier.solve(p, &opts, x_prev, &mut self.ipm, out);
         out.backend = BackendKind::Clarabel;
         Ok(())
     }

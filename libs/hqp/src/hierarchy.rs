@@ -5,8 +5,8 @@
 //! level, its task rows, its violated (or equality) inequality rows, the
 //! carried inequality rows it made strongly active and the bounds it made
 //! strongly active (positive multiplier: active at every optimum of the
-//! level) are added to the fixed rows, and `N ← N · null(R N)` by a Jacobi
-//! SVD of the normalised rows with the cut [`crate::Tolerances::rank`].
+//! level) are added to the fixed rows, and `N ← N · null(R N)` by a pivoted
+//! Householder QR of the normalised rows with the cut [`crate::Tolerances::rank`].
 //! Inequality rows a level satisfies are carried down as hard rows, the box
 //! holds at every level. Because the lower levels only move inside `N`, a
 //! higher level's residual cannot change, whatever the rank of its rows.

@@ -8,9 +8,11 @@
 //! of Kanoun et al. and Escande et al.); the box is hard everywhere. A last
 //! regularising level (`min ‖x‖²` by default) makes the answer unique.
 //!
-//! Backends: [`ClarabelHqp`] (one interior-point QP per level, polished to
-//! an exact active set), and two baselines, [`WeightedQp`] and
-//! [`solve_nsb`]. The [`Solver`] front end selects one.
+//! Backends: [`NativeHqp`] (dense hierarchical active set, warm-started,
+//! allocation-free after warm-up), [`ClarabelHqp`] (one interior-point QP
+//! per level, finished exactly by the active-set kernel), and two
+//! baselines, [`WeightedQp`] and [`solve_nsb`]. The [`Solver`] front end
+//! selects one and falls back from native to clarabel when a level fails.
 //!
 //! Numerical conventions: variables with `lower == upper` are fixed (an
 //! equality, never a box); all-zero rows are dropped; the final `x` is

@@ -141,7 +141,9 @@ pub enum Regularization {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Tolerances {
     /// Rank decision: after normalising each carried row to unit length, a
-    /// direction counts as constrained when its singular value exceeds this.
+    /// direction counts as constrained when its pivot in the rank-revealing
+    /// (column-pivoted Householder) QR exceeds this; least-squares pivots
+    /// are cut at this fraction of the largest one.
     pub rank: f64,
     /// A variable within this distance (absolute, scaled by `1 + |bound|`)
     /// of a bound is reported as active.

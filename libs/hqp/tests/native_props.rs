@@ -97,3 +97,32 @@ proptest! {
         prop_assert_eq!(native.fallbacks(), 0);
     }
 }
+
+#[test]
+fn capped_native_solve_falls_back_to_clarabel() {
+    // Many bounds become active: more than one active-set iteration is needed.
+    let p = pushed(7);
+    let mut capped = Solver::with_options(
+        BackendKind::Native,
+        hqp::Options {
+            max_iter: 1,
+            ..Default::default()
+        },
+    );
+    let mut reference = Solver::new(BackendKind::Clarabel);
+    let mut fell_back = 0;
+    for seed in 0..20u64 {
+        let p = if seed == 0 { p.clone() } else { pushed(seed) };
+        let a = capped.solve(&p).unwrap();
+        let b = reference.solve(&p).unwrap();
+        if a.backend == BackendKind::Clarabel {
+            fell_back += 1;
+            assert_eq!(a.fallbacks, capped.fallbacks());
+            for i in 0..p.n {
+                assert!((a.x[i] - b.x[i]).abs() < 1e-8);
+            }
+        }
+    }
+    assert!(fell_back > 0);
+    assert_eq!(capped.fallbacks(), fell_back);
+}
