@@ -1,0 +1,121 @@
+//! The simulator binary: mocap at 120 Hz of sim time, a clock, the ground
+//! truth, an emulated autopilot that answers on UDP, emulated servos on a pty,
+//! and a clean exit at the end of the scenario.
+
+use std::io::{BufRead, BufReader};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+use uam_mavlink_link::{LinkConfig, MavLink, MavMessage};
+use uam_msgs::topics;
+use uam_runtime::Ipc;
+
+struct Kill(Child);
+impl Drop for Kill {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+fn scenario_file(duration_s: f64) -> std::path::PathBuf {
+    let text = uam_config::PAPER_SCENARIO_TOML
+        .replace("duration_s = 32.0", &format!("duration_s = {duration_s}"));
+    assert_ne!(
+        text,
+        uam_config::PAPER_SCENARIO_TOML,
+        "the shipped scenario changed its duration line"
+    );
+    let path = std::env::temp_dir().join(format!("uam-sim-test-{}.toml", std::process::id()));
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+#[test]
+fn publishes_mocap_clock_and_truth_serves_autopilot_and_ends_cleanly() {
+    let prefix = format!("simtest-{}", std::process::id());
+    let ipc = Ipc::new("sim-test", &prefix).unwrap();
+    let body = ipc.subscriber(&topics::MOCAP_BODY).unwrap();
+    let truth = ipc.subscriber(&topics::SIM_TRUTH).unwrap();
+    let clock = ipc.subscriber(&topics::SIM_CLOCK).unwrap();
+    let scenario = scenario_file(3.0);
+    let mut child = Kill(
+        Command::new(env!("CARGO_BIN_EXE_uam-simulator"))
+            .args(["--ipc-prefix", &prefix, "--speed", "3", "--scenario"])
+            .arg(&scenario)
+            .stdout(Stdio::piped())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap(),
+    );
+    let mut line = String::new();
+    BufReader::new(child.0.stdout.take().unwrap())
+        .read_line(&mut line)
+        .unwrap();
+    let field = |k: &str| {
+        line.split_whitespace()
+            .find_map(|w| w.strip_prefix(k))
+            .map(str::to_string)
+    };
+    let device = field("servo-device=").expect(&line);
+    let url = field("mavlink-url=").expect(&line);
+    assert!(std::path::Path::new(&device).exists(), "{device}");
+
+    // The emulated autopilot answers with a PX4 heartbeat.
+    let link = MavLink::open(&LinkConfig::new(&url, 1, 191)).unwrap();
+    link.send(&uam_mavlink_link::messages::onboard_heartbeat())
+        .unwrap();
+    let start = Instant::now();
+    let mut heartbeat = false;
+    while !heartbeat && start.elapsed() < Duration::from_secs(5) {
+        link.send(&uam_mavlink_link::messages::onboard_heartbeat())
+            .unwrap();
+        if let Ok(Some((h, MavMessage::HEARTBEAT(_)))) =
+            link.recv_timeout(Duration::from_millis(100))
+        {
+            heartbeat = h.system_id == 1;
+        }
+    }
+    assert!(
+        heartbeat,
+        "no heartbeat from the emulated autopilot at {url}"
+    );
+
+    let mut stamps = Vec::new();
+    let mut truths = 0;
+    let mut last_clock = None;
+    let status = loop {
+        while let Some(m) = body.receive() {
+            stamps.push(m.msg.header.stamp_ns);
+        }
+        while truth.receive().is_some() {
+            truths += 1;
+        }
+        if let Some(c) = clock.latest() {
+            last_clock = Some(c.msg);
+        }
+        if let Some(st) = child.0.try_wait().unwrap() {
+            break st;
+        }
+        assert!(
+            start.elapsed() < Duration::from_secs(20),
+            "the simulator did not end"
+        );
+        std::thread::sleep(Duration::from_millis(2));
+    };
+    assert!(status.success(), "{status:?}");
+    // 3 s at 120 Hz of sim time.
+    assert!(
+        (340..=362).contains(&stamps.len()),
+        "{} mocap samples",
+        stamps.len()
+    );
+    let period = 1e9 / 120.0;
+    for w in stamps.windows(2) {
+        let dt = (w[1] - w[0]) as f64;
+        assert!((dt - period).abs() < 1.5e6, "mocap spacing {dt} ns");
+    }
+    assert!(truths >= stamps.len() - 2);
+    let c = last_clock.expect("no sim clock");
+    assert!(c.sim_ns >= 2_900_000_000 && c.speed == 3.0, "{c:?}");
+    let _ = std::fs::remove_file(scenario);
+}
