@@ -14,7 +14,40 @@
 //! | in | `plan/gripper` | `GripperCmd` | gripper servo |
 //! | out | `arm/joint_state` | `JointState` | measured joints each bus cycle, goals from [`ArmDriverCore::goals`] |
 //! | out | `trace/hops` | `HopTrace` | after each bus write |
-//! | out | `health/arm-driver` | `Health` | [`RefStatus`] and [`CoreCounters`] |
+//! | out | `health/arm-driver` | `Health` | state, detail, flags and counters below |
+//!
+//! [`driver::ArmDriver`] runs one bus cycle per timer tick at
+//! `arm.bus.rate_hz` in the service clock: [`ArmDriverCore::step`] →
+//! `write_goals` → `read_states` → `arm/joint_state`. When the cycle used a
+//! reference that arrived since the previous cycle, a `HopTrace` follows
+//! the write (the reference's trace plus this driver's hop, sent at the
+//! time `write_goals` returned) and the joint state carries the same trace;
+//! otherwise the joint state starts a trace of its own.
+//! [`spec::bus_spec`] and [`spec::core_config`] read the airframe.
+//!
+//! Health counters (`Health::counters[i]`, since start):
+//!
+//! | i | counter |
+//! |---|---|
+//! | 0 | bus cycles |
+//! | 1 | answers dropped for a bad CRC, plus malformed packets/frames |
+//! | 2 | servo answers that timed out (per servo, per cycle) |
+//! | 3 | requests retried within a cycle |
+//! | 4 | bit mask of the joints whose servo is flagged silent (current) |
+//! | 5 | references rejected (non-finite or wrong joint count) |
+//! | 6 | cycles that held the goals on a stale reference |
+//! | 7 | bus calls that failed (I/O, adapter rejections) |
+//!
+//! Health flags: bit 0 stale reference (holding), bit 1 no reference yet,
+//! bit 2 a servo did not answer in the last cycle, bit 3 the last bus call
+//! failed. Degraded when any of bits 0, 2, 3 is set; the detail names it
+//! ("stale refs: holding; no answer: ids [3]", at most 48 bytes).
+
+pub mod driver;
+pub mod spec;
+
+pub use driver::{ArmDriver, CycleOutput, DriverError, DriverHealth};
+pub use spec::{bus_spec, core_config};
 
 /// Default staleness timeout of the joint-rate reference: 100 ms.
 pub const DEFAULT_STALE_TIMEOUT_NS: u64 = 100_000_000;
