@@ -399,7 +399,9 @@ pub fn faults_reported(emu: &dyn Emu, kind: &str, prefix: &str, crc_expected: bo
     let pos = emu.positions();
     assert!((pos[1] - last.goal_rad[1]).abs() < 0.02, "{pos:?}");
     assert!((pos[3] - last.goal_rad[3]).abs() < 0.02, "{pos:?}");
-    assert!((pos[2] - stuck).abs() < 1e-9);
+    // Its goal moved by 0.3 rad; the servo only settles within a tick.
+    assert!(last.goal_rad[2] - stuck > 0.25);
+    assert!((pos[2] - stuck).abs() < 0.005, "{pos:?} vs {stuck}");
     stack.idle(0.2);
     let h = stack.last_health();
     assert_eq!(h.state, ServiceState::Degraded as u64);
