@@ -11,7 +11,14 @@
 //! - the driver's cycle (`ArmDriver::cycle`: integrate, write, read) timed
 //!   in this process against the same emulators.
 //!
+//! References and cycles both run at 100 Hz, so "ref publish → written"
+//! is mostly the wait for the next cycle and depends on the phase between
+//! the two clocks (0–10 ms); "ref receive → written" likewise. On the AK
+//! bus `write_goals` is the whole exchange (a motor's reply to its command
+//! is its measurement), so "written" comes after the replies there.
+//!
 //! `cargo bench -p uam-arm-driver --bench bus_cycle [-- SECONDS]`
+//! (`--profile dev` reuses the test build's dependencies).
 
 #[path = "../tests/common/mod.rs"]
 mod common;
