@@ -89,6 +89,7 @@ pub struct ArmDriver {
     last_error: Option<String>,
     cycles: u64,
     trace_ids: u64,
+    last_readings: Vec<JointReading>,
 }
 
 impl std::fmt::Debug for ArmDriver {
@@ -145,9 +146,11 @@ impl ArmDriver {
             last_error,
             cycles: 0,
             trace_ids: 0,
+            last_readings: vec![JointReading::default(); n],
         };
         let readings = d.bus.read_states().map_err(DriverError::Bus)?;
         d.seed(&readings);
+        d.last_readings = readings;
         Ok(d)
     }
 
@@ -231,10 +234,15 @@ impl ArmDriver {
             Ok(r) => r,
             Err(e) => {
                 self.bus_failed(format!("read: {e}"));
-                Vec::new()
+                // The last measurement, marked as not answered.
+                self.last_readings
+                    .iter()
+                    .map(|r| JointReading { ok: false, ..*r })
+                    .collect()
             }
         };
         self.seed(&readings);
+        self.last_readings.clone_from(&readings);
         let mut s = JointState {
             count: self.core.config().joints() as u64,
             servo_ok_mask: self.ok_mask,
