@@ -3,18 +3,19 @@
 //! at half of `WATCHDOG_USEC`, no ping while the process hangs (SIGSTOP),
 //! pings again after SIGCONT, and `STOPPING=1` and exit status 0 on SIGTERM.
 //!
-//! The drivers start without hardware: the arm driver gets a pseudo-terminal
-//! as its servo bus, the MAVLink bridge a UDP port of this test.
+//! The drivers start without hardware: the arm driver gets emulated Dynamixel
+//! servos on a pseudo-terminal as its bus, the MAVLink bridge a UDP port of
+//! this test.
 
 use nix::sys::signal::{Signal, kill};
 use nix::unistd::Pid;
 use std::fs::File;
 use std::net::UdpSocket;
-use std::os::fd::{AsRawFd, OwnedFd};
 use std::os::unix::net::UnixDatagram;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
+use uam_servo_bus::emu::{DynamixelEmuConfig, EmulatedDynamixelBus};
 use uam_system_tests::procs::{ChildGuard, find_bin, repo_root, unique_prefix, wait_for};
 
 /// WATCHDOG_USEC the test sets: pings every 150 ms.
@@ -24,8 +25,8 @@ const PING: Duration = Duration::from_micros(WATCHDOG_USEC / 2);
 /// What a service needs in place of its hardware; dropped after the child.
 #[derive(Default)]
 struct Hardware {
-    /// The servo bus: the master side of a pty whose slave the driver opens.
-    _pty: Option<OwnedFd>,
+    /// The servo bus on a pty whose slave the driver opens.
+    _servos: Option<EmulatedDynamixelBus>,
     /// The autopilot's UDP port the bridge sends to.
     _udp: Option<UdpSocket>,
 }
@@ -33,18 +34,16 @@ struct Hardware {
 fn hardware_for(service: &str) -> (Vec<String>, Hardware) {
     match service {
         "uam-arm-driver" => {
-            let pty = nix::pty::openpty(None, None).unwrap();
-            let slave =
-                std::fs::read_link(format!("/proc/self/fd/{}", pty.slave.as_raw_fd())).unwrap();
-            // The driver opens the slave by name; the master keeps it alive.
-            drop(pty.slave);
+            // Dynamixel X servos (ids 1..=4, as the airframe's joints)
+            // answering on a pseudo-terminal.
+            let bus = EmulatedDynamixelBus::spawn(DynamixelEmuConfig::default()).unwrap();
             (
                 vec![
                     "--set".into(),
-                    format!("arm.bus.device={}", slave.display()),
+                    format!("arm.bus.device={}", bus.device_path()),
                 ],
                 Hardware {
-                    _pty: Some(pty.master),
+                    _servos: Some(bus),
                     ..Default::default()
                 },
             )
