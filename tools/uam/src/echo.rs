@@ -71,7 +71,7 @@ pub fn run(a: EchoArgs) -> Result<()> {
     let mut closed = false;
     while printed < limit && !closed {
         match ws.wait_and_process_once(|_| CallbackProgression::Continue) {
-            Ok(WaitSetRunResult::TerminationRequest) | Ok(WaitSetRunResult::Interrupt) => break,
+            Ok(WaitSetRunResult::TerminationRequest) => break,
             Ok(_) => {}
             Err(e) => return Err(anyhow!("wait: {e:?}")),
         }

@@ -224,7 +224,7 @@ pub fn record_live(prefix: &str, seconds: f64) -> Result<Vec<HopTrace>> {
             Duration::from_nanos(end - now),
         );
         match r {
-            Ok(WaitSetRunResult::TerminationRequest) | Ok(WaitSetRunResult::Interrupt) => break,
+            Ok(WaitSetRunResult::TerminationRequest) => break,
             Ok(_) => {}
             Err(e) => return Err(anyhow!("wait: {e:?}")),
         }

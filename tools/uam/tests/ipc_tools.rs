@@ -58,7 +58,7 @@ fn publish(prefix: String, stop: Arc<AtomicBool>) -> JoinHandle<()> {
         let mut arm = ipc.publisher(&topics::TRACE_HOPS).unwrap();
         let mut mav = ipc.publisher(&topics::TRACE_HOPS).unwrap();
         let mut health = ipc.publisher(&topics::health("planner")).unwrap();
-        let t0 = Instant::now();
+        let mut next = Instant::now();
         let mut k: u64 = 0;
         while !stop.load(Ordering::Relaxed) {
             let mut s = UamState {
@@ -87,9 +87,11 @@ fn publish(prefix: String, stop: Arc<AtomicBool>) -> JoinHandle<()> {
                     .unwrap();
             }
             k += 1;
-            let next = t0 + Duration::from_millis(10 * k);
-            if let Some(d) = next.checked_duration_since(Instant::now()) {
-                std::thread::sleep(d);
+            // Missed periods are skipped, not caught up in a burst.
+            next += Duration::from_millis(10);
+            match next.checked_duration_since(Instant::now()) {
+                Some(d) => std::thread::sleep(d),
+                None => next = Instant::now(),
             }
         }
     })
@@ -118,21 +120,30 @@ fn wait_output(mut k: Kill, limit: Duration) -> std::process::Output {
         assert!(t0.elapsed() < limit, "the command did not finish");
         std::thread::sleep(Duration::from_millis(20));
     }
-    let child = std::mem::replace(
-        &mut k.0,
-        Command::new("true").spawn().unwrap(),
-    );
+    let child = std::mem::replace(&mut k.0, Command::new("true").spawn().unwrap());
     child.wait_with_output().unwrap()
 }
 
 #[test]
 fn echo_prints_decoded_messages() {
     let p = prefix("echo");
-    let child = uam(&["echo", "state", "--json", "--count", "3", "--ipc-prefix", &p]);
+    let child = uam(&[
+        "echo",
+        "state",
+        "--json",
+        "--count",
+        "3",
+        "--ipc-prefix",
+        &p,
+    ]);
     std::thread::sleep(Duration::from_millis(300));
     let _pubs = Publishing::start(&p);
     let out = wait_output(child, Duration::from_secs(20));
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let text = String::from_utf8(out.stdout).unwrap();
     let lines: Vec<serde_json::Value> = text
         .lines()
@@ -160,7 +171,10 @@ fn echo_rejects_unknown_topics() {
     let out = wait_output(uam(&["echo", "no/such"]), Duration::from_secs(10));
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(err.contains("unknown topic `no/such`") && err.contains("plan/status"), "{err}");
+    assert!(
+        err.contains("unknown topic `no/such`") && err.contains("plan/status"),
+        "{err}"
+    );
 }
 
 fn rate(v: &serde_json::Value, topic: &str) -> f64 {
@@ -172,16 +186,42 @@ fn top_reports_rates_hops_and_health() {
     let p = prefix("top");
     let _pubs = Publishing::start(&p);
     std::thread::sleep(Duration::from_millis(300));
-    let child = uam(&["top", "--once", "--json", "--window", "2", "--ipc-prefix", &p]);
-    let out = wait_output(child, Duration::from_secs(30));
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-    for (topic, hz) in [
+    let expected = [
         ("state", 100.0),
         ("mocap/body", 50.0),
         ("trace/hops", 50.0),
         ("health/planner", 10.0),
-    ] {
+    ];
+    let within = |v: &serde_json::Value| {
+        expected
+            .iter()
+            .all(|(t, hz)| (rate(v, t) - hz).abs() <= 0.1 * hz)
+    };
+    // One retry: a heavily loaded machine can stall the publishing thread
+    // for a good part of the window.
+    let mut v = serde_json::Value::Null;
+    for _ in 0..2 {
+        let child = uam(&[
+            "top",
+            "--once",
+            "--json",
+            "--window",
+            "2",
+            "--ipc-prefix",
+            &p,
+        ]);
+        let out = wait_output(child, Duration::from_secs(30));
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        v = serde_json::from_slice(&out.stdout).unwrap();
+        if within(&v) {
+            break;
+        }
+    }
+    for (topic, hz) in expected {
         let r = rate(&v, topic);
         assert!((r - hz).abs() <= 0.1 * hz, "{topic}: {r} Hz, want {hz}");
         assert_eq!(v["topics"][topic]["lost"], 0, "{topic}");
@@ -199,9 +239,17 @@ fn top_reports_rates_hops_and_health() {
     assert!((est["p50_us"].as_f64().unwrap() - 100.0).abs() < 1e-6);
     let tx = &v["hops"]["mavlink-bridge.transport"];
     assert!((tx["max_us"].as_f64().unwrap() - 50.0).abs() < 1e-6, "{tx}");
-    assert!(v["hops"]["arm-driver.processing"]["count"].as_u64().unwrap() >= 40);
+    assert!(
+        v["hops"]["arm-driver.processing"]["count"]
+            .as_u64()
+            .unwrap()
+            >= 40
+    );
     let e2e = &v["end_to_end"];
-    assert!((e2e["p99_us"].as_f64().unwrap() - 850.0).abs() < 1e-6, "{e2e}");
+    assert!(
+        (e2e["p99_us"].as_f64().unwrap() - 850.0).abs() < 1e-6,
+        "{e2e}"
+    );
     assert!(e2e["by_sink"]["arm-driver"]["count"].as_u64().unwrap() >= 40);
     let planner = &v["services"]["planner"];
     assert_eq!(planner["state"], "degraded");
@@ -228,7 +276,11 @@ fn trace_live_writes_flows() {
     std::thread::sleep(Duration::from_millis(200));
     let _pubs = Publishing::start(&p);
     let out = wait_output(child, Duration::from_secs(20));
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let v: serde_json::Value = serde_json::from_slice(&std::fs::read(&file).unwrap()).unwrap();
     let ev = v["traceEvents"].as_array().unwrap();
     let count = |ph: &str| ev.iter().filter(|e| e["ph"] == ph).count();

@@ -128,7 +128,7 @@ fn slice_factory(
         .publish_subscribe::<[u8]>()
         .max_publishers(1)
         .max_subscribers(16)
-        .subscriber_max_buffer_size(4)
+        .subscriber_max_buffer_size(16)
         .history_size(0)
         .enable_safe_overflow(true)
         .open_or_create()
@@ -450,8 +450,10 @@ fn wait_loop(
             idle,
         );
         match r {
+            // EINTR from any signal: wait again (SIGINT/SIGTERM come back as a termination request).
+            Ok(WaitSetRunResult::Interrupt) => continue,
             Ok(WaitSetRunResult::AllEventsHandled) | Ok(WaitSetRunResult::StopRequest) => {}
-            Ok(_) => return Ok(()),
+            Ok(WaitSetRunResult::TerminationRequest) => return Ok(()),
             Err(e) => return Err(anyhow!("wait: {e:?}")),
         }
         if !woke {
