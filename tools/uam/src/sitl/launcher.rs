@@ -527,27 +527,43 @@ pub fn mode_by_name(name: &str) -> Option<PlannerMode> {
 fn write_outputs(
     out: &Path,
     rec: &Recording,
-    _airframe: &Airframe,
-    _scenario: &Scenario,
+    airframe: &Airframe,
+    scenario: &Scenario,
     info: &RunInfo,
     print: bool,
 ) -> Result<()> {
-    let mut hops = String::new();
-    for h in &rec.hops {
-        hops.push_str(&serde_json::to_string(&h.msg)?);
-        hops.push('\n');
-    }
-    std::fs::write(out.join(files::HOPS), hops)?;
+    let r = super::outputs::write_outputs(out, rec, airframe, scenario, info)?;
     if print {
-        let last = rec.truth.last().map(|r| r.msg);
+        let opt_mm = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{:.1} mm", v * 1e3));
         println!(
-            "uam sitl: {} after {:.1} s sim; grasped: {}; {} messages recorded; run folder {}",
+            "uam sitl: {} after {:.1} s sim, {} messages recorded",
             info.ended,
             info.sim_time_s,
-            last.is_some_and(|t| t.grasped != 0),
-            rec.len(),
-            out.display()
+            rec.len()
         );
+        println!(
+            "  grasped {}  at {}  EE error at grasp {}",
+            r.grasped,
+            r.grasp_time_s
+                .map_or("-".to_string(), |t| format!("{t:.2} s")),
+            opt_mm(r.ee_error_at_grasp_m)
+        );
+        println!(
+            "  CoG shift at motion start {}  velocity-bound violations {}  chatter flips {}  joint-limit excess {:.4} rad",
+            opt_mm(r.cog_shift_at_motion_start_m),
+            r.velocity_bound_violations,
+            r.chatter_flips,
+            r.joint_limit_max_excess_rad
+        );
+        println!(
+            "  HQP solve p50 {:.1} µs p99 {:.1} µs  end to end p50 {:.0} µs p99 {:.0} µs  messages lost {}",
+            r.hqp_solve_us.p50,
+            r.hqp_solve_us.p99,
+            r.end_to_end_us.p50,
+            r.end_to_end_us.p99,
+            r.messages_lost
+        );
+        println!("  run folder {}", out.display());
     }
     Ok(())
 }

@@ -12,6 +12,8 @@
 //! | `trace.json` | Chrome trace events of the hops (opens in Perfetto) |
 //! | `plots/*.png` | the paper's Figs. 4–8 |
 
+pub mod children;
+pub mod launcher;
 pub mod mcap;
 pub mod outputs;
 pub mod plots;
