@@ -1,5 +1,5 @@
-//! `uam report RUN_DIR`: regenerates a run folder's report, plots and hop
-//! lines from its recording and configuration.
+//! `uam report RUN_DIR`: regenerates a run folder's report, plots, hop
+//! lines and trace events from its recording and configuration.
 
 use crate::sitl::{RunInfo, files, mcap, outputs};
 use anyhow::Context;
@@ -45,7 +45,13 @@ pub fn run(args: ReportArgs) -> anyhow::Result<()> {
         info.sim_time_s
     );
     println!("{}", outputs::summary(&report));
-    println!("wrote {}, {}, {}/", files::REPORT, files::HOPS, files::PLOTS);
+    println!(
+        "wrote {}, {}, {}, {}/",
+        files::REPORT,
+        files::HOPS,
+        files::TRACE,
+        files::PLOTS
+    );
     Ok(())
 }
 
@@ -76,6 +82,9 @@ mod tests {
         assert!(r.grasped);
         assert_eq!((r.mode.as_str(), r.speed), ("hard-limits", 8.0));
         assert!(d.join(files::HOPS).is_file());
+        let trace: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(d.join(files::TRACE)).unwrap()).unwrap();
+        assert!(!trace["traceEvents"].as_array().unwrap().is_empty());
         assert_eq!(std::fs::read_dir(d.join(files::PLOTS)).unwrap().count(), 5);
     }
 

@@ -22,7 +22,8 @@ pub fn write_outputs(
 }
 
 /// Writes the files derived from a recording: `report.json` (pretty),
-/// `hops.jsonl` and `plots/*.png`; returns the report.
+/// `hops.jsonl`, `trace.json` (Chrome trace events) and `plots/*.png`;
+/// returns the report.
 pub fn write_derived(
     dir: &Path,
     rec: &Recording,
@@ -38,6 +39,9 @@ pub fn write_derived(
 
     let hops: Vec<uam_msgs::HopTrace> = rec.hops.iter().map(|r| r.msg).collect();
     write_hops(&dir.join(files::HOPS), &hops)?;
+    let path = dir.join(files::TRACE);
+    let trace = serde_json::to_vec(&crate::trace_cmd::chrome_trace(&hops))?;
+    std::fs::write(&path, trace).with_context(|| format!("writing {}", path.display()))?;
 
     let plots_dir = dir.join(files::PLOTS);
     std::fs::create_dir_all(&plots_dir)
@@ -96,6 +100,10 @@ mod tests {
     use super::*;
     use crate::sitl::synthetic;
 
+    fn hops_of(rec: &Recording) -> Vec<uam_msgs::HopTrace> {
+        rec.hops.iter().map(|r| r.msg).collect()
+    }
+
     #[test]
     fn writes_every_file_of_a_run_folder() {
         let dir = tempfile::tempdir().unwrap();
@@ -119,6 +127,9 @@ mod tests {
         assert_eq!(hops.lines().count(), rec.hops.len());
         let first: uam_msgs::HopTrace = serde_json::from_str(hops.lines().next().unwrap()).unwrap();
         assert_eq!(first, rec.hops[0].msg);
+        let trace: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(dir.path().join(files::TRACE)).unwrap()).unwrap();
+        assert_eq!(trace, crate::trace_cmd::chrome_trace(&hops_of(&rec)));
         let back = mcap::read_mcap(&dir.path().join(files::RECORDING)).unwrap();
         assert_eq!(back.len(), rec.len());
         assert_eq!(
