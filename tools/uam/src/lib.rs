@@ -47,6 +47,10 @@ pub enum Command {
     Model(model::ModelArgs),
     /// Regenerate the report, plots and trace events of a run folder from its recording.
     Report(report_cmd::ReportArgs),
+    /// The paper's grasp experiment in SITL: simulator and services as processes, report, recording, plots.
+    Sitl(sitl::launcher::SitlArgs),
+    /// The four onboard services alone, without the simulator, for bench use.
+    Launch(sitl::launcher::LaunchArgs),
     /// Configuration tools.
     #[command(subcommand)]
     Config(config_cmd::ConfigCommand),
@@ -73,5 +77,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Top(a) => top::run(a),
         Command::Trace(c) => trace_cmd::run(c),
         Command::Bench(c) => bench::run(c),
+        Command::Sitl(a) => sitl::launcher::sitl(a),
+        Command::Launch(a) => sitl::launcher::launch(a),
     }
 }
