@@ -1,7 +1,10 @@
 //! Settings of the bridge core, in the units the core works in (ns, m/s, rad/s).
 
-use uam_mavlink_link::Target;
+use std::path::Path;
+
+use uam_config::Airframe;
 use uam_mavlink_link::messages::message_id;
+use uam_mavlink_link::{LinkConfig, SigningSettings, Target};
 
 use crate::BridgeError;
 
@@ -122,4 +125,59 @@ impl BridgeConfig {
         }
         Ok(())
     }
+}
+
+impl BridgeConfig {
+    /// The settings of an airframe: `mavlink.*` (target ids, `arm`,
+    /// `setpoint_rate_hz`, `telemetry_rate_hz` for LOCAL_POSITION_NED and
+    /// ATTITUDE), `timeouts.reference_ms` (stale: hover),
+    /// `timeouts.no_reference_ms` (stop streaming), `timeouts.heartbeat_ms`
+    /// (autopilot lost) and the `body` velocity and yaw-rate bounds. Values the
+    /// airframe does not name keep their defaults. Check the result with
+    /// [`BridgeConfig::validate`] (done by [`crate::Bridge::new`]).
+    pub fn from_airframe(airframe: &Airframe) -> Self {
+        let m = &airframe.mavlink;
+        let t = &airframe.timeouts;
+        let d = Self::default();
+        let period_ns = if m.setpoint_rate_hz.is_finite() && m.setpoint_rate_hz > 0.0 {
+            (1e9 / m.setpoint_rate_hz).round() as u64
+        } else {
+            // Not a rate: 0 is refused by `validate`.
+            0
+        };
+        Self {
+            target: Target {
+                system: m.target_system,
+                component: m.target_component,
+            },
+            arm: m.arm,
+            setpoint_period_ns: period_ns,
+            stale_after_ns: ns_of_ms(t.reference_ms).unwrap_or(0),
+            stop_streaming_after_ns: ns_of_ms(t.no_reference_ms).unwrap_or(0),
+            autopilot_timeout_ns: ns_of_ms(t.heartbeat_ms).unwrap_or(0),
+            streams: vec![
+                (message_id::LOCAL_POSITION_NED, m.telemetry_rate_hz),
+                (message_id::ATTITUDE, m.telemetry_rate_hz),
+            ],
+            limits: VelocityLimits {
+                velocity_enu_mps: airframe.body.velocity_mps,
+                yaw_rate_radps: airframe.body.yaw_rate_radps,
+            },
+            ..d
+        }
+    }
+}
+
+/// The link settings of an airframe: `mavlink.url`, `system_id`,
+/// `component_id`, and signing with the key in `signing_key_file` (signed
+/// outgoing frames, only signed frames accepted) under `signing_link_id`.
+pub fn link_config(airframe: &Airframe) -> Result<LinkConfig, BridgeError> {
+    let m = &airframe.mavlink;
+    let mut link = LinkConfig::new(m.url.clone(), m.system_id, m.component_id);
+    if let Some(file) = &m.signing_key_file {
+        let signing = SigningSettings::from_key_file(Path::new(file), m.signing_link_id)
+            .map_err(|e| BridgeError::Signing(e.to_string()))?;
+        link.signing = Some(signing);
+    }
+    Ok(link)
 }

@@ -2,17 +2,39 @@
 //!
 //! This library is the bridge's pure core: plain structs that take the time
 //! and the inputs and return the messages to send, so that every behaviour is
-//! tested without sockets. The binary wires it to the IPC ports and a
-//! [`uam_mavlink_link::MavLink`].
+//! tested without sockets. The binary `uam-mavlink-bridge` wires it to the IPC
+//! ports and a [`uam_mavlink_link::MavLink`] ([`stack`] holds the conversions
+//! to and from the stack's messages, [`BridgeConfig::from_airframe`] and
+//! [`link_config`] the settings).
 //!
 //! | direction | topic / link | type | use |
 //! |---|---|---|---|
 //! | in | `plan/body_velocity` | `BodyVelocityRef` | → [`Reference`] → [`Bridge::on_reference`] |
 //! | in | MAVLink | HEARTBEAT, LOCAL_POSITION_NED, ATTITUDE(_QUATERNION), ODOMETRY, COMMAND_ACK | [`Bridge::on_message`] |
 //! | out | MAVLink | SET_POSITION_TARGET_LOCAL_NED, HEARTBEAT, COMMAND_LONG | [`Bridge::poll`] → [`Action`]s |
-//! | out | `autopilot/state` | `AutopilotState` | from [`Bridge::autopilot`] (ENU/FLU) |
-//! | out | `trace/hops` | `HopTrace` | after each [`Action::SendSetpoint`] |
-//! | out | `health/mavlink-bridge` | `Health` | [`Bridge::status`], [`EngagementState::code`] |
+//! | out | `autopilot/state` | `AutopilotState` | [`stack::autopilot_state`] (ENU/FLU), at `rates.autopilot_hz` when new telemetry arrived |
+//! | out | `trace/hops` | `HopTrace` | [`stack::HopTracer`]: at the first send of each forwarded reference |
+//! | out | `health/mavlink-bridge` | `Health` | see below |
+//!
+//! Health: state `Ok` when engaged with a live autopilot, `Degraded`
+//! otherwise; detail [`stack::health_detail`] (engagement state, `port=` of
+//! the local UDP socket); flags [`stack::health_flags`] (bits 0–7 the
+//! [`EngagementState::code`], bit 8 autopilot lost, bit 9 streaming);
+//! counters ([`stack::health_counters`]):
+//!
+//! | index | counter |
+//! |---|---|
+//! | 0 | garbage datagrams (no valid MAVLink frame) |
+//! | 1 | frames dropped: bad signature or undecodable payload |
+//! | 2 | setpoints forwarding a fresh reference |
+//! | 3 | hover (zero) setpoints |
+//! | 4 | references rejected (non-finite) |
+//! | 5 | references clamped to the bounds |
+//! | 6 | COMMAND_ACKs received from the autopilot |
+//! | 7 | link send errors, and received messages dropped on a full queue |
+//!
+//! `messages_in` counts references and MAVLink messages received,
+//! `messages_out` MAVLink messages sent.
 //!
 //! Safety behaviour:
 //! - A reference younger than 100 ms (by its sample time) is forwarded; an
@@ -30,9 +52,10 @@ pub mod bridge;
 pub mod config;
 pub mod engagement;
 pub mod setpoint;
+pub mod stack;
 
 pub use bridge::{Action, AutopilotView, Bridge, BridgeStats, BridgeStatus, Stamped};
-pub use config::{BridgeConfig, VelocityLimits, ns_of_ms};
+pub use config::{BridgeConfig, VelocityLimits, link_config, ns_of_ms};
 pub use engagement::{Engagement, EngagementConfig, EngagementState, EngagementStats};
 pub use setpoint::{Checked, Decision, Reference, SetpointSource, check_reference, decide};
 
@@ -42,4 +65,7 @@ pub enum BridgeError {
     /// A setting is out of range; the text says which.
     #[error("invalid MAVLink bridge configuration: {0}")]
     InvalidConfig(String),
+    /// The signing key file could not be read or is malformed; the text says why.
+    #[error("MAVLink signing: {0}")]
+    Signing(String),
 }
