@@ -1,0 +1,226 @@
+//! Helpers for the multi-process tests and the bench: the real bridge binary
+//! against the emulated autopilot (in this process, with a kinematic plant),
+//! and a reference generator child (this test binary again, in child mode).
+
+#![allow(dead_code)]
+
+use std::process::{Child, Command, ExitStatus, Stdio};
+use std::sync::atomic::{AtomicBool, AtomicU32, Ordering};
+use std::sync::{Arc, Mutex};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+use uam_mavlink_link::{
+    AutopilotHandle, EmulatedAutopilot, EmulatorConfig, LinkConfig, PlantState, WallClock,
+};
+use uam_msgs::{BodyVelocityRef, NodeId, Topic, topics};
+use uam_runtime::{CommonArgs, Event, Flow, Runtime, Timer, mono_ns, trace};
+
+/// The topic on which a test tells the reference generator what to send.
+pub fn command_topic() -> Topic<BodyVelocityRef> {
+    Topic::owned("test/velocity".into())
+}
+
+/// A unique IPC prefix per test.
+pub fn prefix(name: &str) -> String {
+    static N: AtomicU32 = AtomicU32::new(0);
+    format!(
+        "t{}-{}-{}",
+        std::process::id(),
+        name,
+        N.fetch_add(1, Ordering::Relaxed)
+    )
+}
+
+/// A child process killed when dropped, also when the test fails.
+pub struct ChildGuard(pub Child);
+
+impl ChildGuard {
+    /// Sends SIGTERM and waits up to `timeout` for the exit.
+    pub fn terminate(&mut self, timeout: Duration) -> Option<ExitStatus> {
+        use nix::sys::signal::{Signal, kill};
+        use nix::unistd::Pid;
+        kill(Pid::from_raw(self.0.id() as i32), Signal::SIGTERM).ok()?;
+        wait_for(timeout, || self.0.try_wait().ok().flatten())
+    }
+
+    /// Whether the process is still running.
+    pub fn alive(&mut self) -> bool {
+        matches!(self.0.try_wait(), Ok(None))
+    }
+}
+
+impl Drop for ChildGuard {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+/// Starts the bridge binary on `prefix`, sending to the autopilot at `ap_port`.
+pub fn spawn_bridge(exe: &str, prefix: &str, ap_port: u16, extra: &[String]) -> ChildGuard {
+    let mut cmd = Command::new(exe);
+    cmd.args(["--ipc-prefix", prefix, "--set"])
+        .arg(format!("mavlink.url=udpout:127.0.0.1:{ap_port}"))
+        .env("RUST_LOG", "warn")
+        .env_remove("UAM_CLOCK")
+        .env_remove("UAM_AIRFRAME")
+        .env_remove("NOTIFY_SOCKET")
+        .env_remove("WATCHDOG_USEC")
+        .stdout(Stdio::null())
+        .stderr(Stdio::inherit());
+    for s in extra {
+        cmd.args(["--set", s]);
+    }
+    ChildGuard(cmd.spawn().expect("spawn the bridge"))
+}
+
+/// Spawns this test binary running only the test `entry`, in child mode `mode`.
+pub fn spawn_child(entry: &str, mode: &str, prefix: &str, env: &[(&str, &str)]) -> ChildGuard {
+    let exe = std::env::current_exe().expect("current exe");
+    let mut cmd = Command::new(exe);
+    cmd.args(["--exact", entry, "--nocapture", "--test-threads=1"])
+        .env("UAM_TEST_CHILD", mode)
+        .env("UAM_IPC_PREFIX", prefix)
+        .env_remove("NOTIFY_SOCKET")
+        .env_remove("WATCHDOG_USEC")
+        .stdout(Stdio::null())
+        .stderr(Stdio::inherit());
+    for (k, v) in env {
+        cmd.env(k, v);
+    }
+    ChildGuard(cmd.spawn().expect("spawn child"))
+}
+
+/// Polls `f` every millisecond until it returns `Some` or `timeout` passes.
+pub fn wait_for<T>(timeout: Duration, mut f: impl FnMut() -> Option<T>) -> Option<T> {
+    let start = Instant::now();
+    loop {
+        if let Some(v) = f() {
+            return Some(v);
+        }
+        if start.elapsed() >= timeout {
+            return None;
+        }
+        std::thread::sleep(Duration::from_millis(1));
+    }
+}
+
+/// Child mode `refgen`: publishes `plan/body_velocity` at `UAM_REF_HZ`
+/// (100 Hz by default) with the velocity last received on [`command_topic`],
+/// stamped now, with a trace that starts here (id = sequence number).
+pub fn refgen_main() {
+    let args = CommonArgs {
+        ipc_prefix: std::env::var("UAM_IPC_PREFIX").unwrap(),
+        ..Default::default()
+    };
+    let hz: f64 = std::env::var("UAM_REF_HZ")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(100.0);
+    let airframe = uam_config::Airframe::paper();
+    let mut rt = Runtime::new("refgen", NodeId::Planner, &args, &airframe).unwrap();
+    let cmd = rt.ipc().subscriber(&command_topic()).unwrap();
+    let mut out = rt.ipc().publisher(&topics::PLAN_BODY_VELOCITY).unwrap();
+    let mut latest = BodyVelocityRef::default();
+    let mut seq = 0u64;
+    rt.run(&[&cmd], &mut [Timer::hz(hz)], |ctx, ev| {
+        match ev {
+            Event::Input(_) => {
+                if let Some(r) = cmd.latest() {
+                    latest = r.msg;
+                }
+            }
+            Event::Timer(_) => {
+                let mut m = latest;
+                m.header.stamp_ns = ctx.now_ns().unwrap_or(0);
+                let t = mono_ns();
+                m.header.trace = trace::start(seq, NodeId::Planner, t, mono_ns());
+                seq += 1;
+                out.publish(m).unwrap();
+            }
+        }
+        Flow::Continue
+    })
+    .unwrap();
+}
+
+/// The emulated autopilot on an ephemeral UDP port with a kinematic plant:
+/// position and yaw integrate the commanded velocity and yaw rate; roll and
+/// pitch stay at fixed values.
+pub struct Vehicle {
+    pub ap: Option<EmulatedAutopilot>,
+    pub handle: AutopilotHandle,
+    pub plant: Arc<Mutex<PlantState>>,
+    stop: Arc<AtomicBool>,
+    thread: Option<JoinHandle<()>>,
+}
+
+impl Vehicle {
+    /// Starts the autopilot and the plant at `initial`.
+    pub fn start(initial: PlantState) -> Self {
+        let ap = EmulatedAutopilot::spawn(
+            &LinkConfig::new("udpin:127.0.0.1:0", 1, 1),
+            EmulatorConfig::default(),
+            Arc::new(WallClock::new()),
+        )
+        .expect("emulated autopilot");
+        let handle = ap.handle();
+        handle.set_plant(initial);
+        let plant = Arc::new(Mutex::new(initial));
+        let stop = Arc::new(AtomicBool::new(false));
+        let thread = {
+            let (handle, plant, stop) = (handle.clone(), plant.clone(), stop.clone());
+            std::thread::spawn(move || {
+                let mut last = Instant::now();
+                while !stop.load(Ordering::Relaxed) {
+                    std::thread::sleep(Duration::from_millis(2));
+                    let dt = last.elapsed().as_secs_f64();
+                    last = Instant::now();
+                    let sp = handle.command().setpoint;
+                    let mut p = plant.lock().unwrap();
+                    for i in 0..3 {
+                        p.position_enu_m[i] += sp.velocity_enu_mps[i] * dt;
+                    }
+                    p.velocity_enu_mps = sp.velocity_enu_mps;
+                    p.rpy_rad[2] += sp.yaw_rate_radps * dt;
+                    p.body_rates_flu_radps = [0.0, 0.0, sp.yaw_rate_radps];
+                    handle.set_plant(*p);
+                }
+            })
+        };
+        Self {
+            ap: Some(ap),
+            handle,
+            plant,
+            stop,
+            thread: Some(thread),
+        }
+    }
+
+    /// The autopilot's UDP port.
+    pub fn port(&self) -> u16 {
+        self.ap
+            .as_ref()
+            .and_then(|a| a.local_addr())
+            .expect("autopilot address")
+            .port()
+    }
+
+    /// The plant state now.
+    pub fn state(&self) -> PlantState {
+        *self.plant.lock().unwrap()
+    }
+}
+
+impl Drop for Vehicle {
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+        if let Some(ap) = self.ap.take() {
+            ap.stop();
+        }
+    }
+}

@@ -1,0 +1,373 @@
+//! The real bridge binary against the emulated autopilot over loopback UDP,
+//! with a reference generator in a child process: engagement and arming,
+//! the sign of every axis and of yaw, `autopilot/state` in ENU/FLU,
+//! `trace/hops`, hover after the reference publisher dies, hold after the
+//! bridge stops, and a flood of garbage datagrams.
+
+mod common;
+
+use std::net::UdpSocket;
+use std::time::{Duration, Instant};
+
+use common::*;
+use rand::{Rng, SeedableRng};
+use uam_mavlink_link::{PlantState, Px4Mode, VelocitySetpoint};
+use uam_msgs::{
+    AutopilotState, BodyVelocityRef, FlightMode, Health, HopTrace, NodeId, ServiceState, topics,
+};
+use uam_runtime::{Ipc, Publisher, Subscriber};
+
+const BRIDGE: &str = env!("CARGO_BIN_EXE_uam-mavlink-bridge");
+const ENTRY: &str = "child_entry";
+const LONG: Duration = Duration::from_secs(15);
+
+#[test]
+fn child_entry() {
+    if std::env::var("UAM_TEST_CHILD").as_deref() == Ok("refgen") {
+        refgen_main();
+    }
+}
+
+/// The test's side of the stack: the vehicle, the bridge, the reference
+/// generator, and the topics the bridge publishes.
+struct Rig {
+    prefix: String,
+    vehicle: Vehicle,
+    bridge: ChildGuard,
+    refgen: Option<ChildGuard>,
+    cmd: Publisher<BodyVelocityRef>,
+    velocity: VelocitySetpoint,
+    state_sub: Subscriber<AutopilotState>,
+    hops_sub: Subscriber<HopTrace>,
+    health_sub: Subscriber<Health>,
+    state: Option<AutopilotState>,
+    hops: Vec<HopTrace>,
+    health: Option<Health>,
+    _ipc: Ipc,
+}
+
+impl Rig {
+    fn new(name: &str, initial: PlantState) -> Self {
+        let prefix = prefix(name);
+        let ipc = Ipc::new("test-parent", &prefix).unwrap();
+        let vehicle = Vehicle::start(initial);
+        let bridge = spawn_bridge(BRIDGE, &prefix, vehicle.port(), &[]);
+        Self {
+            cmd: ipc.publisher(&command_topic()).unwrap(),
+            state_sub: ipc.subscriber(&topics::AUTOPILOT_STATE).unwrap(),
+            hops_sub: ipc.subscriber(&topics::TRACE_HOPS).unwrap(),
+            health_sub: ipc.subscriber(&topics::health("mavlink-bridge")).unwrap(),
+            _ipc: ipc,
+            prefix,
+            vehicle,
+            bridge,
+            refgen: None,
+            velocity: VelocitySetpoint::ZERO,
+            state: None,
+            hops: Vec::new(),
+            health: None,
+        }
+    }
+
+    fn start_refgen(&mut self) {
+        self.refgen = Some(spawn_child(ENTRY, "refgen", &self.prefix, &[]));
+    }
+
+    /// Tells the generator the velocity and takes what the bridge published.
+    fn pump(&mut self) {
+        let m = BodyVelocityRef {
+            velocity_w_mps: self.velocity.velocity_enu_mps,
+            yaw_rate_radps: self.velocity.yaw_rate_radps,
+            ..Default::default()
+        };
+        self.cmd.publish(m).unwrap();
+        while let Some(r) = self.state_sub.receive() {
+            self.state = Some(r.msg);
+        }
+        while let Some(r) = self.hops_sub.receive() {
+            self.hops.push(r.msg);
+        }
+        while let Some(r) = self.health_sub.receive() {
+            self.health = Some(r.msg);
+        }
+    }
+
+    /// Pumps every 2 ms until `f` holds (true) or `timeout` passes (false).
+    fn until(&mut self, timeout: Duration, mut f: impl FnMut(&mut Self) -> bool) -> bool {
+        let start = Instant::now();
+        loop {
+            self.pump();
+            if f(self) {
+                return true;
+            }
+            if start.elapsed() >= timeout {
+                return false;
+            }
+            std::thread::sleep(Duration::from_millis(2));
+        }
+    }
+
+    fn run_for(&mut self, d: Duration) {
+        self.until(d, |_| false);
+    }
+
+    fn set(&mut self, v: [f64; 3], yaw_rate: f64) {
+        self.velocity = VelocitySetpoint {
+            velocity_enu_mps: v,
+            yaw_rate_radps: yaw_rate,
+        };
+    }
+
+    /// Waits until the autopilot follows the current velocity.
+    fn wait_followed(&mut self) {
+        let want = self.velocity;
+        let ok = self.until(Duration::from_secs(2), |r| {
+            close_sp(&r.vehicle.handle.command().setpoint, &want, 1e-6)
+        });
+        assert!(
+            ok,
+            "autopilot setpoint {:?}, wanted {want:?}",
+            self.vehicle.handle.command()
+        );
+    }
+
+    fn engaged(&self) -> bool {
+        let c = self.vehicle.handle.command();
+        c.mode == Px4Mode::Offboard && c.armed
+    }
+
+    fn health_port(&self) -> u16 {
+        let h = self.health.as_ref().expect("health");
+        let d = h.detail.as_str();
+        d.split("port=")
+            .nth(1)
+            .and_then(|p| p.split_whitespace().next())
+            .and_then(|p| p.parse().ok())
+            .unwrap_or_else(|| panic!("no port in health detail {d:?}"))
+    }
+
+    /// Starts the generator and waits until the vehicle is OFFBOARD and armed.
+    fn engage(&mut self) {
+        self.start_refgen();
+        let ok = self.until(LONG, |r| r.engaged());
+        assert!(ok, "not engaged: {:?}", self.vehicle.handle.status());
+        let ok = self.until(Duration::from_secs(2), |r| {
+            r.health
+                .is_some_and(|h| h.state == ServiceState::Ok as u64 && h.flags & 0xff == 4)
+        });
+        assert!(ok, "health not ok/engaged: {:?}", self.health);
+        assert!(self.health.unwrap().detail.as_str().starts_with("engaged"));
+    }
+}
+
+fn close(a: f64, b: f64, tol: f64) -> bool {
+    (a - b).abs() <= tol
+}
+
+fn close_sp(a: &VelocitySetpoint, b: &VelocitySetpoint, tol: f64) -> bool {
+    (0..3).all(|i| close(a.velocity_enu_mps[i], b.velocity_enu_mps[i], tol))
+        && close(a.yaw_rate_radps, b.yaw_rate_radps, tol)
+}
+
+fn initial_plant() -> PlantState {
+    PlantState {
+        position_enu_m: [1.0, 2.0, 3.0],
+        velocity_enu_mps: [0.0; 3],
+        rpy_rad: [0.05, -0.03, 0.5],
+        body_rates_flu_radps: [0.0; 3],
+    }
+}
+
+#[test]
+fn bridge_flies_the_emulated_vehicle_and_fails_safe() {
+    let mut rig = Rig::new("fly", initial_plant());
+    assert!(
+        rig.until(LONG, |r| r.health.is_some()),
+        "no health from the bridge"
+    );
+    rig.engage();
+
+    // Each axis and yaw, both signs: the autopilot gets the velocity and the
+    // plant moves that way, and only that way.
+    let phases: [([f64; 3], f64); 8] = [
+        ([0.3, 0.0, 0.0], 0.0),
+        ([-0.3, 0.0, 0.0], 0.0),
+        ([0.0, 0.3, 0.0], 0.0),
+        ([0.0, -0.3, 0.0], 0.0),
+        ([0.0, 0.0, 0.15], 0.0),
+        ([0.0, 0.0, -0.15], 0.0),
+        ([0.0, 0.0, 0.0], 0.3),
+        ([0.0, 0.0, 0.0], -0.3),
+    ];
+    for (v, r) in phases {
+        rig.set(v, r);
+        rig.wait_followed();
+        let p0 = rig.vehicle.state();
+        let t0 = Instant::now();
+        rig.run_for(Duration::from_millis(400));
+        let p1 = rig.vehicle.state();
+        let dt = t0.elapsed().as_secs_f64();
+        for i in 0..3 {
+            let d = p1.position_enu_m[i] - p0.position_enu_m[i];
+            if v[i] == 0.0 {
+                assert!(d.abs() < 0.01, "axis {i} moved {d} for {v:?}");
+            } else {
+                assert!(d * v[i] > 0.0, "axis {i} moved {d} for {v:?}");
+                assert!(close(d, v[i] * dt, 0.5 * v[i].abs() * dt), "{d} {v:?}");
+            }
+        }
+        let dyaw = p1.rpy_rad[2] - p0.rpy_rad[2];
+        if r == 0.0 {
+            assert!(dyaw.abs() < 0.01, "yaw moved {dyaw}");
+        } else {
+            assert!(dyaw * r > 0.0, "yaw moved {dyaw} for rate {r}");
+        }
+    }
+
+    // autopilot/state: ENU/FLU values of the plant, mode and flags.
+    rig.set([0.2, -0.1, 0.05], 0.25);
+    rig.wait_followed();
+    rig.run_for(Duration::from_millis(300));
+    let s = rig.state.expect("autopilot/state");
+    let p = rig.vehicle.state();
+    for i in 0..3 {
+        assert!(
+            close(s.velocity_w_mps[i], p.velocity_enu_mps[i], 1e-5),
+            "{s:?}"
+        );
+        assert!(
+            close(s.position_w_m[i], p.position_enu_m[i], 0.03),
+            "{s:?} {p:?}"
+        );
+    }
+    assert!(close(s.rpy_rad[0], 0.05, 1e-5) && close(s.rpy_rad[1], -0.03, 1e-5));
+    assert!(close(s.rpy_rad[2], p.rpy_rad[2], 0.03), "{s:?} {p:?}");
+    assert!(close(s.angular_velocity_b_radps[2], 0.25, 1e-5), "{s:?}");
+    assert_eq!(s.mode, FlightMode::Offboard as u64);
+    assert_eq!(s.custom_mode, u64::from(Px4Mode::Offboard.to_custom_mode()));
+    assert_eq!(
+        (s.armed, s.heartbeat_ok, s.position_valid, s.attitude_valid),
+        (1, 1, 1, 1)
+    );
+    let age = uam_runtime::mono_ns().saturating_sub(s.header.stamp_ns);
+    assert!(age < 500_000_000, "stamp {} ms old", age / 1_000_000);
+    rig.set([0.0; 3], 0.0);
+    rig.wait_followed();
+    rig.run_for(Duration::from_millis(200));
+    let (s, p) = (rig.state.unwrap(), rig.vehicle.state());
+    for i in 0..3 {
+        assert!(
+            close(s.position_w_m[i], p.position_enu_m[i], 1e-4),
+            "{s:?} {p:?}"
+        );
+    }
+    assert!(close(s.rpy_rad[2], p.rpy_rad[2], 1e-4), "{s:?} {p:?}");
+
+    // trace/hops: the generator's trace plus the bridge's hop, once per reference.
+    assert!(rig.hops.len() > 200, "{} hop traces", rig.hops.len());
+    let mut last_seq = None;
+    for h in &rig.hops {
+        assert_eq!(h.sink, NodeId::MavlinkBridge as u64);
+        let hops = h.header.trace.hops();
+        assert_eq!(hops.len(), 2, "{hops:?}");
+        assert_eq!(hops[0].node_id, NodeId::Planner as u64);
+        assert_eq!(hops[1].node_id, NodeId::MavlinkBridge as u64);
+        assert_eq!(
+            h.header.trace.trace_id, h.ref_seq,
+            "the generator's id is its seq"
+        );
+        assert!(hops[0].send_ns <= hops[1].recv_ns && hops[1].recv_ns <= hops[1].send_ns);
+        assert_eq!(h.wire_ns, hops[1].send_ns);
+        assert!(
+            last_seq.is_none_or(|s| h.ref_seq > s),
+            "ref_seq not increasing"
+        );
+        last_seq = Some(h.ref_seq);
+    }
+
+    // The reference publisher dies: zero velocity within 150 ms, still OFFBOARD.
+    rig.set([0.3, 0.0, 0.0], 0.0);
+    rig.wait_followed();
+    drop(rig.refgen.take());
+    let killed = Instant::now();
+    let zero = wait_for(Duration::from_secs(1), || {
+        let c = rig.vehicle.handle.command();
+        (c.setpoint == VelocitySetpoint::ZERO).then(|| killed.elapsed())
+    })
+    .expect("setpoint never became zero");
+    assert!(zero <= Duration::from_millis(150), "zero after {zero:?}");
+    assert!(rig.engaged(), "{:?}", rig.vehicle.handle.command());
+
+    // A new publisher is followed again.
+    rig.start_refgen();
+    rig.set([0.0, 0.2, 0.0], 0.0);
+    rig.wait_followed();
+    assert!(rig.engaged());
+
+    // The bridge stops (SIGTERM, exit 0): the autopilot holds after 1 s.
+    let stopped = Instant::now();
+    let status = rig
+        .bridge
+        .terminate(Duration::from_secs(5))
+        .expect("bridge exit");
+    assert!(status.success(), "bridge exit {status:?}");
+    let held = wait_for(Duration::from_secs(3), || {
+        (rig.vehicle.handle.command().mode != Px4Mode::Offboard).then(|| stopped.elapsed())
+    })
+    .expect("still OFFBOARD 3 s after the bridge stopped");
+    let c = rig.vehicle.handle.command();
+    assert_eq!(c.mode, Px4Mode::AutoLoiter);
+    assert_eq!(c.setpoint, VelocitySetpoint::ZERO);
+    assert!(
+        held >= Duration::from_millis(900) && held <= Duration::from_millis(1_500),
+        "hold after {held:?}"
+    );
+    assert_eq!(rig.vehicle.handle.status().stats.offboard_losses, 1);
+}
+
+#[test]
+fn garbage_datagrams_do_not_stop_the_bridge() {
+    let mut rig = Rig::new("garbage", initial_plant());
+    rig.engage();
+    let port = rig.health_port();
+    let setpoints_before = rig.vehicle.handle.status().stats.setpoints;
+    let sock = UdpSocket::bind("127.0.0.1:0").unwrap();
+    let mut rng = rand::rngs::StdRng::seed_from_u64(7);
+    let mut buf = [0u8; 300];
+    for i in 0..10_000 {
+        let n = rng.random_range(1..=buf.len());
+        rng.fill(&mut buf[..n]);
+        // Some look like MAVLink 2 or 1 frames, to reach deeper into the decoder.
+        match i % 4 {
+            0 => buf[0] = 0xFD,
+            1 => buf[0] = 0xFE,
+            _ => {}
+        }
+        sock.send_to(&buf[..n], ("127.0.0.1", port)).unwrap();
+        if i % 50 == 49 {
+            rig.pump();
+            std::thread::sleep(Duration::from_millis(1));
+        }
+    }
+    // Still alive, still engaged, still streaming, and it counted the garbage.
+    let ok = rig.until(Duration::from_secs(3), |r| {
+        r.health.is_some_and(|h| h.counters[0] >= 9_500)
+    });
+    let h = rig.health.unwrap();
+    assert!(ok, "garbage counter {} (health {h:?})", h.counters[0]);
+    assert!(h.counters[0] <= 10_000, "{h:?}");
+    assert!(rig.bridge.alive(), "the bridge died");
+    assert!(rig.engaged(), "{:?}", rig.vehicle.handle.status());
+    rig.set([0.0, 0.0, -0.1], -0.2);
+    rig.wait_followed();
+    let after = rig.vehicle.handle.status().stats.setpoints;
+    assert!(
+        after > setpoints_before + 20,
+        "{setpoints_before} → {after}"
+    );
+    let status = rig
+        .bridge
+        .terminate(Duration::from_secs(5))
+        .expect("bridge exit");
+    assert!(status.success(), "bridge exit {status:?}");
+}
