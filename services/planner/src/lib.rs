@@ -1,1 +1,59 @@
-//! HQP planning service of the UAM flight stack.
+//! HQP planning service of the UAM flight stack (`uam-planner`).
+//!
+//! On each valid state: the mission phase machine ([`Mission`]: steady →
+//! approach → grasp → disengage → hold, parameters from the scenario), then
+//! the paper's three-level HQP through the `hqp` crate ([`tasks::build`]:
+//! level 1 EE tracking, Eq. 7–8, on the phase's rows; level 2 joint-limit
+//! avoidance, Eq. 9–12; level 3 CoG alignment, Eq. 13–18, damped near its
+//! minimum; a regularising last level `min ‖ξ‖²`; the box of ξ_c), then the
+//! references. [`Planner::step`] is the whole cycle, without IPC.
+//!
+//! | direction | topic | type | when |
+//! |---|---|---|---|
+//! | in | `state` | `UamState` | per body mocap sample |
+//! | out | `plan/body_velocity` | `BodyVelocityRef` | per valid, fresh state |
+//! | out | `plan/joint_velocity` | `JointVelocityRef` | per valid, fresh state |
+//! | out | `plan/gripper` | `GripperCmd` | on change and at `rates.gripper_hz` |
+//! | out | `plan/status` | `PlannerStatus` | per state; `skip::NO_STATE` at 10 Hz when none arrives |
+//! | out | `health/planner` | `Health` | 10 Hz |
+//!
+//! An invalid or stale state (older than `timeouts.state_ms`) produces no
+//! actuator message; the status carries the `skip` reason. Modes
+//! (`planner.mode`): `paper` (soft joint limits, level 2), `hard-limits`
+//! (also position-dependent joint-rate bounds), `weighted` and `nsb`
+//! baselines; the NSB answer is not clamped, its bound violations are
+//! flagged ([`FLAG_BOX_VIOLATED`]) and left to the drivers.
+//!
+//! Steady phase: hold the EE position and yaw captured at the first valid
+//! state; the pitch row is left out (with it held, the CoG cannot come under
+//! the body). Approach: track the target's grasp pose and velocity with the
+//! approach rows, yaw at the captured value.
+
+mod mission;
+pub mod params;
+mod planner;
+pub mod tasks;
+
+pub use mission::{Goal, Mission};
+pub use params::{PhaseParams, PlannerParams};
+pub use planner::{
+    FLAG_BOX_VIOLATED, FLAG_EE_NEAR_SINGULAR, FLAG_INACCURATE, Output, Planner, backend_kind,
+    backend_number,
+};
+
+/// Errors of the planner core.
+#[derive(Debug, thiserror::Error)]
+pub enum PlannerError {
+    /// The kinematic model or a state's joints are unusable.
+    #[error("kinematics: {0}")]
+    Kinematics(#[from] uam_kinematics::KinematicsError),
+    /// The problem handed to the HQP is malformed.
+    #[error("hqp: {0}")]
+    Hqp(#[from] hqp::Error),
+    /// The airframe and scenario do not fit together.
+    #[error("configuration: {0}")]
+    Config(String),
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,182 @@
+//! The mission phase machine: steady → approach → grasp → disengage → hold.
+
+use uam_msgs::{Phase, UamState};
+
+use crate::params::PhaseParams;
+
+/// What level 1 tracks in this cycle.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Goal {
+    /// Current phase.
+    pub phase: Phase,
+    /// Target pose `x_t = [x, y, z, roll, pitch, yaw]`.
+    pub x_t: [f64; 6],
+    /// Target rate `ẋ_t` (Eq. 8).
+    pub xdot_t: [f64; 6],
+    /// Level-1 rows tracked.
+    pub rows: [bool; 6],
+    /// Gripper commanded closed.
+    pub gripper_close: bool,
+    /// EE position error to `x_t`, m.
+    pub ee_error_m: f64,
+}
+
+/// The phase machine. Times are state stamps (sample time), ns.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Mission {
+    p: PhaseParams,
+    phase: Phase,
+    start_ns: u64,
+    phase_ns: u64,
+    setpoint: [f64; 3],
+    yaw: f64,
+    moving_since: Option<u64>,
+    within_since: Option<u64>,
+    rise_from: [f64; 3],
+}
+
+fn secs(from: u64, to: u64) -> f64 {
+    to.saturating_sub(from) as f64 * 1e-9
+}
+
+fn norm(v: [f64; 3]) -> f64 {
+    (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt()
+}
+
+impl Mission {
+    /// A mission waiting for its first valid state.
+    pub fn new(p: PhaseParams) -> Self {
+        Mission {
+            p,
+            phase: Phase::Init,
+            start_ns: 0,
+            phase_ns: 0,
+            setpoint: [0.0; 3],
+            yaw: 0.0,
+            moving_since: None,
+            within_since: None,
+            rise_from: [0.0; 3],
+        }
+    }
+
+    /// The current phase.
+    pub fn phase(&self) -> Phase {
+        self.phase
+    }
+
+    /// The EE position setpoint captured at the first valid state.
+    pub fn setpoint(&self) -> [f64; 3] {
+        self.setpoint
+    }
+
+    /// A cycle without a usable state: running dwell and motion timers restart.
+    pub fn interrupt(&mut self) {
+        self.moving_since = None;
+        self.within_since = None;
+    }
+
+    fn enter(&mut self, phase: Phase, t: u64) {
+        self.phase = phase;
+        self.phase_ns = t;
+    }
+
+    fn grasp_pose(&self, s: &UamState) -> [f64; 3] {
+        let o = self.p.grasp_offset_m;
+        let t = s.target_position_w_m;
+        [t[0] + o[0], t[1] + o[1], t[2] + o[2]]
+    }
+
+    /// Advances the phases with a valid state and returns the goal.
+    pub fn update(&mut self, s: &UamState) -> Goal {
+        let t = s.header.stamp_ns;
+        let ee = s.ee_position_w_m;
+        if self.phase == Phase::Init {
+            self.start_ns = t;
+            self.setpoint = ee;
+            self.yaw = s.ee_rpy_rad[2];
+            self.enter(Phase::Steady, t);
+        }
+        if self.phase == Phase::Steady {
+            let speed = norm(s.target_velocity_w_mps);
+            self.moving_since = if speed > self.p.approach_speed_mps {
+                self.moving_since.or(Some(t))
+            } else {
+                None
+            };
+            let moving = self
+                .moving_since
+                .is_some_and(|m| secs(m, t) >= self.p.approach_debounce_s);
+            let timed =
+                self.p.approach_at_s > 0.0 && secs(self.start_ns, t) >= self.p.approach_at_s;
+            if moving || timed {
+                self.enter(Phase::Approach, t);
+            }
+        }
+        if matches!(self.phase, Phase::Approach) {
+            let g = self.grasp_pose(s);
+            let err = norm([g[0] - ee[0], g[1] - ee[1], g[2] - ee[2]]);
+            self.within_since = if err < self.p.grasp_tolerance_m {
+                self.within_since.or(Some(t))
+            } else {
+                None
+            };
+            if self
+                .within_since
+                .is_some_and(|w| secs(w, t) >= self.p.grasp_dwell_s)
+            {
+                self.enter(Phase::Grasp, t);
+            }
+        }
+        if self.phase == Phase::Grasp && secs(self.phase_ns, t) >= self.p.gripper_close_s {
+            self.rise_from = self.grasp_pose(s);
+            self.enter(Phase::Disengage, t);
+        }
+        if self.phase == Phase::Disengage && secs(self.phase_ns, t) >= self.p.disengage_s {
+            self.enter(Phase::Hold, t);
+        }
+        self.goal(s)
+    }
+
+    fn goal(&self, s: &UamState) -> Goal {
+        let t = s.header.stamp_ns;
+        let p = &self.p;
+        let (pos, vel, pitch, rows) = match self.phase {
+            Phase::Init | Phase::Steady => (self.setpoint, [0.0; 3], 0.0, p.steady_rows),
+            Phase::Approach | Phase::Grasp => (
+                self.grasp_pose(s),
+                s.target_velocity_w_mps,
+                p.grasp_pitch_rad,
+                p.approach_rows,
+            ),
+            Phase::Disengage | Phase::Hold => {
+                let rising = self.phase == Phase::Disengage && p.disengage_s > 0.0;
+                let frac = if rising {
+                    (secs(self.phase_ns, t) / p.disengage_s).clamp(0.0, 1.0)
+                } else {
+                    1.0
+                };
+                let r = self.rise_from;
+                let vz = if rising {
+                    p.disengage_height_m / p.disengage_s
+                } else {
+                    0.0
+                };
+                (
+                    [r[0], r[1], r[2] + p.disengage_height_m * frac],
+                    [0.0, 0.0, vz],
+                    p.grasp_pitch_rad,
+                    p.approach_rows,
+                )
+            }
+        };
+        let ee = s.ee_position_w_m;
+        Goal {
+            phase: self.phase,
+            x_t: [pos[0], pos[1], pos[2], 0.0, pitch, self.yaw],
+            xdot_t: [vel[0], vel[1], vel[2], 0.0, 0.0, 0.0],
+            rows,
+            gripper_close: matches!(self.phase, Phase::Grasp | Phase::Disengage | Phase::Hold),
+            ee_error_m: norm([pos[0] - ee[0], pos[1] - ee[1], pos[2] - ee[2]]),
+        }
+    }
+}

@@ -1,0 +1,260 @@
+//! The planner step: a state in, references and a status out.
+
+use hqp::{BackendKind, Options, Regularization, Solver, Status, WeightedOptions};
+use uam_config::{Airframe, PlannerMode, Scenario, SolverBackend};
+use uam_msgs::{
+    BodyVelocityRef, GripperCmd, JointVelocityRef, MAX_LEVELS, Phase, PlannerStatus, UamState, skip,
+};
+
+use crate::PlannerError;
+use crate::mission::Mission;
+use crate::params::PlannerParams;
+use crate::tasks::build;
+
+/// `PlannerStatus::flags`: the EE Euler map was near singular (damped inverse).
+pub const FLAG_EE_NEAR_SINGULAR: u64 = 1 << 0;
+/// `PlannerStatus::flags`: the answer breaks the velocity box (NSB only; not clamped).
+pub const FLAG_BOX_VIOLATED: u64 = 1 << 1;
+/// `PlannerStatus::flags`: a level was solved with reduced accuracy.
+pub const FLAG_INACCURATE: u64 = 1 << 2;
+
+/// A strict-priority answer outside the box by more than this is rejected.
+const BOX_TOLERANCE: f64 = 1e-6;
+
+/// The solver backend for a mode and a configured backend: the one place
+/// that maps configuration to the `hqp` crate's backends.
+pub fn backend_kind(mode: PlannerMode, backend: SolverBackend) -> BackendKind {
+    match mode {
+        PlannerMode::Weighted => BackendKind::Weighted,
+        PlannerMode::Nsb => BackendKind::Nsb,
+        PlannerMode::Paper | PlannerMode::HardLimits => match backend {
+            SolverBackend::Native => BackendKind::Native,
+            SolverBackend::Clarabel => BackendKind::Clarabel,
+        },
+    }
+}
+
+/// `PlannerStatus::backend` number of a backend.
+pub fn backend_number(b: BackendKind) -> u64 {
+    match b {
+        BackendKind::Clarabel => 0,
+        BackendKind::Native => 1,
+        BackendKind::Weighted => 2,
+        BackendKind::Nsb => 3,
+    }
+}
+
+/// What one step produces. Actuator messages are `None` when the state
+/// could not be planned on; the status always says why.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Output {
+    /// Body-velocity reference.
+    pub body: Option<BodyVelocityRef>,
+    /// Joint-rate reference.
+    pub joints: Option<JointVelocityRef>,
+    /// Gripper command, on change and at the repetition rate.
+    pub gripper: Option<GripperCmd>,
+    /// Status of the step.
+    pub status: PlannerStatus,
+}
+
+/// The planner: mission phases, the HQP and the bookkeeping of one control loop.
+#[derive(Debug)]
+pub struct Planner {
+    p: PlannerParams,
+    mission: Mission,
+    solver: Solver,
+    last_input_ns: Option<u64>,
+    gripper: Option<(bool, u64)>,
+}
+
+impl Planner {
+    /// A planner with these settings.
+    pub fn new(p: PlannerParams) -> Self {
+        let options = Options {
+            regularization: if p.regularize {
+                Regularization::MinNorm
+            } else {
+                Regularization::Off
+            },
+            ..Options::default()
+        };
+        let mut solver = Solver::with_options(backend_kind(p.mode, p.backend), options);
+        solver.weighted_options = WeightedOptions {
+            weights: p.weights.to_vec(),
+            ..WeightedOptions::default()
+        };
+        Planner {
+            mission: Mission::new(p.phases.clone()),
+            p,
+            solver,
+            last_input_ns: None,
+            gripper: None,
+        }
+    }
+
+    /// A planner for an airframe and a scenario.
+    pub fn from_config(a: &Airframe, s: &Scenario) -> Result<Self, PlannerError> {
+        Ok(Self::new(PlannerParams::new(a, s)?))
+    }
+
+    /// The settings.
+    pub fn params(&self) -> &PlannerParams {
+        &self.p
+    }
+
+    /// The current mission phase.
+    pub fn phase(&self) -> Phase {
+        self.mission.phase()
+    }
+
+    /// The mission (setpoint, phase).
+    pub fn mission(&self) -> &Mission {
+        &self.mission
+    }
+
+    fn base_status(&self, stamp_ns: u64) -> PlannerStatus {
+        let mut st = PlannerStatus {
+            phase: self.mission.phase() as u64,
+            mode: self.p.mode.as_u64(),
+            backend: backend_number(self.solver.backend),
+            fallbacks: self.solver.fallbacks(),
+            ..Default::default()
+        };
+        st.header.stamp_ns = stamp_ns;
+        st
+    }
+
+    /// The status to publish when no state arrived for the staleness timeout
+    /// (`skip::NO_STATE`); `None` while states arrive.
+    pub fn idle(&mut self, now_ns: u64) -> Option<PlannerStatus> {
+        let quiet = self
+            .last_input_ns
+            .is_none_or(|t| now_ns.saturating_sub(t) > self.p.state_timeout_ns);
+        if !quiet {
+            return None;
+        }
+        self.mission.interrupt();
+        let mut st = self.base_status(now_ns);
+        st.skip_reason = skip::NO_STATE;
+        Some(st)
+    }
+
+    fn skipped(&mut self, mut status: PlannerStatus, reason: u64) -> Output {
+        self.mission.interrupt();
+        status.skip_reason = reason;
+        status.phase = self.mission.phase() as u64;
+        Output {
+            body: None,
+            joints: None,
+            gripper: None,
+            status,
+        }
+    }
+
+    /// One cycle: plans on `s`, received at `now_ns` in the service clock.
+    pub fn step(&mut self, s: &UamState, now_ns: u64) -> Output {
+        self.last_input_ns = Some(now_ns);
+        let stamp = s.header.stamp_ns;
+        let status = self.base_status(stamp);
+        if s.valid == 0 {
+            return self.skipped(status, skip::STATE_INVALID);
+        }
+        if now_ns.saturating_sub(stamp) > self.p.state_timeout_ns {
+            return self.skipped(status, skip::STATE_STALE);
+        }
+        let goal = self.mission.update(s);
+        let mut status = self.base_status(stamp);
+        status.ee_error_m = goal.ee_error_m;
+        let tasks = match build(&self.p, s, &goal) {
+            Ok(t) => t,
+            Err(e) => {
+                tracing::debug!("tasks: {e}");
+                return self.skipped(status, skip::STATE_INVALID);
+            }
+        };
+        status.sigma_l = tasks.sigma_l;
+        status.sigma_g = tasks.sigma_g;
+        status.cog_shift_m = tasks.sigma_g.sqrt();
+        if tasks.near_singular {
+            status.flags |= FLAG_EE_NEAR_SINGULAR;
+        }
+        let sol = match self.solver.solve(&tasks.problem) {
+            Ok(sol) if sol.status != Status::Failed => sol,
+            Ok(_) | Err(_) => return self.skipped(status, skip::SOLVER_FAILED),
+        };
+        status.backend = backend_number(sol.backend);
+        status.fallbacks = sol.fallbacks;
+        status.solve_time_us = sol.solve_time.as_secs_f64() * 1e6;
+        status.level_count = sol.levels.len().min(MAX_LEVELS) as u64;
+        for (r, l) in status.residual_norm.iter_mut().zip(&sol.levels) {
+            *r = l.residual_norm;
+        }
+        status.iterations = sol.levels.iter().map(|l| u64::from(l.iterations)).sum();
+        for &i in &sol.active_bounds {
+            if i < 64 {
+                status.active_bounds_mask |= 1 << i;
+            }
+        }
+        if sol.status == Status::Inaccurate {
+            status.flags |= FLAG_INACCURATE;
+        }
+        let pr = &tasks.problem;
+        let mut x: Vec<f64> = sol.x.iter().copied().collect();
+        if x.len() != pr.n || x.iter().any(|v| !v.is_finite()) {
+            return self.skipped(status, skip::BAD_SOLUTION);
+        }
+        let violation = (0..pr.n)
+            .map(|i| (pr.lower[i] - x[i]).max(x[i] - pr.upper[i]).max(0.0))
+            .fold(0.0, f64::max);
+        if self.p.mode == PlannerMode::Nsb {
+            // The baseline as it is: its bound violations stay visible downstream.
+            if violation > 0.0 {
+                status.flags |= FLAG_BOX_VIOLATED;
+            }
+        } else {
+            if violation > BOX_TOLERANCE {
+                return self.skipped(status, skip::BAD_SOLUTION);
+            }
+            for (i, v) in x.iter_mut().enumerate() {
+                *v = v.clamp(pr.lower[i], pr.upper[i]);
+            }
+        }
+
+        let n = self.p.model.n_joints();
+        let mut body = BodyVelocityRef {
+            velocity_w_mps: [x[0], x[1], x[2]],
+            yaw_rate_radps: x[3],
+            ..Default::default()
+        };
+        body.header.stamp_ns = stamp;
+        let mut joints = JointVelocityRef {
+            count: n as u64,
+            ..Default::default()
+        };
+        joints.qdot_radps[..n].copy_from_slice(&x[4..4 + n]);
+        joints.header.stamp_ns = stamp;
+        let close = goal.gripper_close;
+        let due = match self.gripper {
+            None => true,
+            Some((c, t)) => c != close || now_ns.saturating_sub(t) >= self.p.gripper_period_ns,
+        };
+        let gripper = due.then(|| {
+            self.gripper = Some((close, now_ns));
+            let mut g = GripperCmd {
+                close: u64::from(close),
+                ..Default::default()
+            };
+            g.header.stamp_ns = stamp;
+            g
+        });
+        status.published = 1;
+        status.skip_reason = skip::NONE;
+        Output {
+            body: Some(body),
+            joints: Some(joints),
+            gripper,
+            status,
+        }
+    }
+}

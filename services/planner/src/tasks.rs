@@ -1,0 +1,220 @@
+//! The paper's three tasks as an HQP problem (Eq. 7–18), with the box of
+//! ξ_c and, in hard-limit mode, position-dependent joint-rate bounds.
+
+use std::f64::consts::PI;
+
+use hqp::{Level, Problem};
+use nalgebra::{DMatrix, DVector};
+use uam_config::PlannerMode;
+use uam_kinematics::frames::wrap_angle;
+use uam_kinematics::{
+    BodyPose, EulerInverseSettings, ee_desired_rate, evaluate, joint_limit_rate_bounds,
+};
+use uam_msgs::UamState;
+
+use crate::PlannerError;
+use crate::mission::Goal;
+use crate::params::PlannerParams;
+
+/// The problem of one cycle and the task values that go into the status.
+#[derive(Debug, Clone)]
+pub struct Tasks {
+    /// Box and the three levels.
+    pub problem: Problem,
+    /// `σ_L` (Eq. 9).
+    pub sigma_l: f64,
+    /// `σ_G` (Eq. 15), m².
+    pub sigma_g: f64,
+    /// The EE Euler map was near singular (damped inverse used).
+    pub near_singular: bool,
+}
+
+/// The ZYX triple of an attitude whose yaw is nearer `yaw_ref`, and whether
+/// it is the non-principal one.
+pub fn branch_near(rpy: [f64; 3], yaw_ref: f64) -> ([f64; 3], bool) {
+    let other = [
+        wrap_angle(rpy[0] + PI),
+        wrap_angle(PI - rpy[1]),
+        wrap_angle(rpy[2] + PI),
+    ];
+    if wrap_angle(yaw_ref - other[2]).abs() < wrap_angle(yaw_ref - rpy[2]).abs() {
+        (other, true)
+    } else {
+        (rpy, false)
+    }
+}
+
+/// Level 2, joint-limit avoidance, as rate bounds of priority 2:
+/// `(K2/2)(q̲ − q) ≤ q̇ ≤ (K2/2)(q̄ − q)` for every free joint.
+///
+/// Outside a limit this is the paper's Eq. 12 per joint (`σ̇_L = −K2 σ_L`
+/// gives `ė = −(K2/2) e` for an excursion `e`); inside, it brakes the
+/// approach to the limit instead of being zero. The paper's form, a row
+/// that appears the moment a joint crosses its limit, changes the answer
+/// discontinuously and makes the joint rate flip on every cycle while a
+/// lower level pushes the joint outward; these bounds change continuously
+/// with `q`. Level 1 still outranks them (soft limits).
+fn limit_rows(p: &PlannerParams, q: &[f64], lower: &DVector<f64>, upper: &DVector<f64>) -> Level {
+    let nv = p.n_vars();
+    let free: Vec<usize> = (0..q.len())
+        .filter(|&j| lower[4 + j] < upper[4 + j])
+        .collect();
+    let m = free.len();
+    let half = 0.5 * p.k2;
+    let c = DMatrix::from_fn(m, nv, |r, col| f64::from(u8::from(col == 4 + free[r])));
+    let lo = DVector::from_fn(m, |r, _| half * (p.q_min[free[r]] - q[free[r]]));
+    let hi = DVector::from_fn(m, |r, _| half * (p.q_max[free[r]] - q[free[r]]));
+    Level::inequality_only(c, lo, hi)
+}
+
+/// Share of the body's velocity bounds the EE position rate may ask for.
+const POSITION_RATE_SHARE: f64 = 0.9;
+
+/// Scales the position part of the desired EE rate (keeping its direction)
+/// so that the body alone could provide it. Far from the target, Eq. 8 asks
+/// for more than the body's bounds; level 1 would then stretch the arm
+/// toward the target with every joint, leaving nothing to the lower levels
+/// and ending in whichever posture the stretch left (up or down).
+pub fn limit_position_rate(xdot_d: &mut [f64; 6], lower: &[f64], upper: &[f64]) {
+    let mut ratio = 1.0_f64;
+    for i in 0..3 {
+        let v = xdot_d[i];
+        let bound = if v >= 0.0 { upper[i] } else { -lower[i] };
+        let cap = POSITION_RATE_SHARE * bound.max(0.0);
+        if v.abs() > cap {
+            ratio = ratio.min(if cap > 0.0 { cap / v.abs() } else { 0.0 });
+        }
+    }
+    for v in xdot_d.iter_mut().take(3) {
+        *v *= ratio;
+    }
+}
+
+fn row_is_zero(m: &DMatrix<f64>, i: usize) -> bool {
+    m.row(i).iter().all(|v| *v == 0.0)
+}
+
+/// Builds the cycle's problem. The body is planned level (φ_b = θ_b = 0,
+/// paper IV-A); the EE error uses the measured EE pose of the state.
+pub fn build(p: &PlannerParams, s: &UamState, goal: &Goal) -> Result<Tasks, PlannerError> {
+    let n = p.model.n_joints();
+    let nv = p.n_vars();
+    let q = &s.q_rad[..n];
+    let body = BodyPose::level(s.body_position_w_m, s.body_rpy_rad[2]);
+    let snap = evaluate(
+        &p.model,
+        &body,
+        q,
+        &p.q_min,
+        &p.q_max,
+        &EulerInverseSettings::default(),
+    )?;
+
+    // Box, and in hard-limit mode the joint-rate bounds of the next period.
+    let mut lower = DVector::from_column_slice(&p.xi_lower);
+    let mut upper = DVector::from_column_slice(&p.xi_upper);
+    if p.mode == PlannerMode::HardLimits {
+        let b = joint_limit_rate_bounds(
+            q,
+            &p.q_min,
+            &p.q_max,
+            &p.xi_lower[4..],
+            &p.xi_upper[4..],
+            p.period_s,
+            p.hard_limit_gain,
+        )?;
+        for j in 0..n {
+            lower[4 + j] = b.lower[j];
+            upper[4 + j] = b.upper[j];
+        }
+    }
+    // A nearly closed interval is a fixed variable, not a sliver of a box.
+    for i in 0..nv {
+        if upper[i] - lower[i] < 1e-9 {
+            let m = 0.5 * (upper[i] + lower[i]);
+            lower[i] = m;
+            upper[i] = m;
+        }
+    }
+
+    // Level 1: EE tracking (Eq. 7–8) on the phase's rows, all-zero rows dropped.
+    // Each attitude has two ZYX triples, (φ, θ, ψ) and (φ+π, π−θ, ψ+π); the
+    // principal one (|θ| ≤ π/2) flips the yaw by π when the EE pitches past
+    // vertical. Use the triple whose yaw is nearer the target's, for the
+    // error and for the Jacobian rows (θ̇ changes sign on the other branch).
+    let target_yaw = goal.x_t[5];
+    let (rpy, _) = branch_near(s.ee_rpy_rad, target_yaw);
+    let (_, jac_other) = branch_near(
+        [snap.ee.ee_pose[3], snap.ee.ee_pose[4], snap.ee.ee_pose[5]],
+        target_yaw,
+    );
+    let x_e = [
+        s.ee_position_w_m[0],
+        s.ee_position_w_m[1],
+        s.ee_position_w_m[2],
+        rpy[0],
+        rpy[1],
+        rpy[2],
+    ];
+    let mut xdot_d = ee_desired_rate(&goal.x_t, &goal.xdot_t, &x_e, &p.k1);
+    limit_position_rate(&mut xdot_d, &p.xi_lower, &p.xi_upper);
+    let rows: Vec<usize> = (0..6)
+        .filter(|&i| goal.rows[i] && !row_is_zero(&snap.ee.j_c, i))
+        .collect();
+    let a1 = DMatrix::from_fn(rows.len(), nv, |r, c| {
+        let v = snap.ee.j_c[(rows[r], c)];
+        if jac_other && rows[r] == 4 { -v } else { v }
+    });
+    let b1 = DVector::from_fn(rows.len(), |r, _| xdot_d[rows[r]]);
+
+    let level2 = match p.mode {
+        PlannerMode::Paper | PlannerMode::HardLimits => limit_rows(p, q, &lower, &upper),
+        PlannerMode::Weighted | PlannerMode::Nsb => {
+            // The baselines take Eq. 12 literally: one row, zero inside the limits.
+            if snap.j_l.iter().any(|v| *v != 0.0) {
+                Level::new(
+                    DMatrix::from_fn(1, nv, |_, c| snap.j_l[c]),
+                    DVector::from_element(1, -p.k2 * snap.sigma_l),
+                )
+            } else {
+                Level::new(DMatrix::zeros(0, nv), DVector::zeros(0))
+            }
+        }
+    };
+
+    // Level 3: CoG alignment (Eq. 13–18), σ̇_G = −K3 σ_G, with the desired
+    // rate damped below the knee (× σ_G/(σ_G + knee)). The row is scaled to
+    // the CoG offset d = √σ_G (ḋ = J_G ξ / 2d), which keeps its size near the
+    // minimum, where J_G itself vanishes; the joints are damped toward
+    // the preferred posture, so that where the offset cannot change within
+    // the higher levels' freedom they neither run to a bound nor pick a side
+    // by numerical noise.
+    let sigma_g = snap.cog.sigma_g;
+    let scale = 1.0 / (2.0 * (sigma_g + p.cog_norm_m2).sqrt());
+    let free: Vec<usize> = (0..n).filter(|&j| lower[4 + j] < upper[4 + j]).collect();
+    let m3 = 1 + free.len();
+    let mut a3 = DMatrix::zeros(m3, nv);
+    let mut b3 = DVector::zeros(m3);
+    for c in 0..nv {
+        a3[(0, c)] = snap.cog.j_g[c] * scale;
+    }
+    b3[0] = -p.k3 * sigma_g * sigma_g / (sigma_g + p.cog_knee_m2) * scale;
+    for (r, &j) in free.iter().enumerate() {
+        let u = (p.posture_gain * (p.preferred_q[j] - q[j])).clamp(lower[4 + j], upper[4 + j]);
+        a3[(1 + r, 4 + j)] = p.cog_damping;
+        b3[1 + r] = p.cog_damping * u;
+    }
+
+    let problem = Problem::new(
+        nv,
+        lower,
+        upper,
+        vec![Level::new(a1, b1), level2, Level::new(a3, b3)],
+    )?;
+    Ok(Tasks {
+        problem,
+        sigma_l: snap.sigma_l,
+        sigma_g,
+        near_singular: snap.ee.ee_euler_near_singular,
+    })
+}

@@ -1,0 +1,365 @@
+//! Tests of the planner's pure core.
+
+use std::f64::consts::PI;
+
+use hqp::BackendKind;
+use uam_config::{Airframe, PlannerMode, Scenario, SolverBackend};
+use uam_kinematics::{BodyPose, UamModel, ee_pose_world};
+use uam_msgs::{Phase, UamState, skip};
+
+use crate::tasks::{branch_near, limit_position_rate};
+use crate::{FLAG_BOX_VIOLATED, Mission, PhaseParams, Planner, PlannerParams, backend_kind};
+
+const DT_NS: u64 = 1_000_000_000 / 120;
+
+fn paper() -> (Airframe, Scenario) {
+    let a = Airframe::paper();
+    let s = Scenario::paper(Some(&a)).unwrap();
+    (a, s)
+}
+
+/// A valid state at `t_ns` with the body at `body`, joints `q`, the EE by FK.
+fn state(t_ns: u64, body: [f64; 3], q: [f64; 4], target: [f64; 3], tv: [f64; 3]) -> UamState {
+    let mut s = UamState {
+        valid: 1,
+        body_position_w_m: body,
+        joint_count: 4,
+        target_position_w_m: target,
+        target_velocity_w_mps: tv,
+        ..Default::default()
+    };
+    s.header.stamp_ns = t_ns;
+    s.q_rad[..4].copy_from_slice(&q);
+    let x = ee_pose_world(&UamModel::paper(), &BodyPose::level(body, 0.0), &q).unwrap();
+    s.ee_position_w_m = [x[0], x[1], x[2]];
+    s.ee_rpy_rad = [x[3], x[4], x[5]];
+    s
+}
+
+fn phases() -> PhaseParams {
+    PhaseParams::from_scenario(&paper().1.phases)
+}
+
+#[test]
+fn phase_machine_follows_a_scripted_mission() {
+    let p = phases();
+    let mut m = Mission::new(p.clone());
+    let q = [0.0, 0.3, 0.2, 0.0];
+    let body = [0.0, 0.0, 1.0];
+    let mut t = 0;
+    let g = m.update(&state(t, body, q, [2.6, 0.0, 0.75], [0.0; 3]));
+    assert_eq!(g.phase, Phase::Steady);
+    assert_eq!(g.rows, [true, true, true, false, false, true]);
+    let sp = m.setpoint();
+    assert!(g.ee_error_m < 1e-12);
+    // A single fast sample is noise, not motion.
+    t += DT_NS;
+    m.update(&state(t, body, q, [2.6, 0.0, 0.75], [0.05, 0.0, 0.0]));
+    t += DT_NS;
+    assert_eq!(
+        m.update(&state(t, body, q, [2.6, 0.0, 0.75], [0.0; 3]))
+            .phase,
+        Phase::Steady
+    );
+    // Sustained motion for the debounce time: approach, tracking the target.
+    for _ in 0..13 {
+        t += DT_NS;
+        m.update(&state(t, body, q, [2.6, 0.0, 0.75], [0.1, 0.0, 0.0]));
+    }
+    let g = m.update(&state(
+        t + DT_NS,
+        body,
+        q,
+        [2.6, 0.0, 0.75],
+        [0.1, 0.0, 0.0],
+    ));
+    t += DT_NS;
+    assert_eq!(g.phase, Phase::Approach);
+    assert_eq!(g.x_t[..3], [2.6, 0.0, 0.75]);
+    assert_eq!(g.xdot_t[0], 0.1);
+    assert_eq!(g.x_t[4], p.grasp_pitch_rad);
+    assert_eq!(g.rows, [true, true, true, false, true, true]);
+    assert!(!g.gripper_close);
+    // The EE reaches the target: after the dwell, grasp (gripper closes).
+    let ee = state(t, body, q, [0.0; 3], [0.0; 3]).ee_position_w_m;
+    let near = [ee[0] + 0.01, ee[1], ee[2]];
+    let dwell = (p.grasp_dwell_s * 120.0).ceil() as u64;
+    for k in 0..=dwell {
+        t += DT_NS;
+        let g = m.update(&state(t, body, q, near, [0.1, 0.0, 0.0]));
+        if k < dwell - 1 {
+            assert_eq!(g.phase, Phase::Approach, "k {k}");
+        }
+    }
+    t += DT_NS;
+    let g = m.update(&state(t, body, q, near, [0.1, 0.0, 0.0]));
+    assert_eq!(g.phase, Phase::Grasp);
+    assert!(g.gripper_close);
+    // After the gripper's closing time: disengage, rising without the target's velocity.
+    let close = (p.gripper_close_s * 120.0).ceil() as u64 + 1;
+    for _ in 0..close {
+        t += DT_NS;
+        m.update(&state(t, body, q, near, [0.1, 0.0, 0.0]));
+    }
+    let t_dis = t;
+    let g = m.update(&state(t + DT_NS, body, q, near, [0.1, 0.0, 0.0]));
+    assert_eq!(g.phase, Phase::Disengage);
+    assert_eq!(g.xdot_t[0], 0.0);
+    assert!(g.xdot_t[2] > 0.0);
+    let start_z = g.x_t[2];
+    let half = t_dis + (p.disengage_s * 0.5e9) as u64;
+    let g = m.update(&state(half, body, q, [9.0, 9.0, 9.0], [0.1, 0.0, 0.0]));
+    assert!((g.x_t[2] - start_z - 0.5 * p.disengage_height_m).abs() < 0.01);
+    assert!(
+        (g.x_t[0] - near[0]).abs() < 1e-9,
+        "the target no longer matters"
+    );
+    let end = t_dis + (p.disengage_s * 1e9) as u64 + 2 * DT_NS;
+    let g = m.update(&state(end, body, q, near, [0.1, 0.0, 0.0]));
+    assert_eq!(g.phase, Phase::Hold);
+    assert!((g.x_t[2] - start_z - p.disengage_height_m).abs() < 0.01);
+    assert_eq!(g.xdot_t, [0.0; 6]);
+    assert!(g.gripper_close);
+    let _ = sp;
+}
+
+#[test]
+fn an_interruption_restarts_the_dwell_and_approach_can_be_timed() {
+    let mut p = phases();
+    p.approach_at_s = 1.0;
+    let mut m = Mission::new(p);
+    let q = [0.0, 0.3, 0.2, 0.0];
+    let body = [0.0, 0.0, 1.0];
+    m.update(&state(0, body, q, [2.6, 0.0, 0.75], [0.0; 3]));
+    let g = m.update(&state(900_000_000, body, q, [2.6, 0.0, 0.75], [0.0; 3]));
+    assert_eq!(g.phase, Phase::Steady);
+    let g = m.update(&state(1_000_000_000, body, q, [2.6, 0.0, 0.75], [0.0; 3]));
+    assert_eq!(g.phase, Phase::Approach);
+    let ee = state(0, body, q, [0.0; 3], [0.0; 3]).ee_position_w_m;
+    let mut t = 1_000_000_000;
+    for _ in 0..30 {
+        t += DT_NS;
+        m.update(&state(t, body, q, ee, [0.0; 3]));
+    }
+    m.interrupt();
+    for _ in 0..30 {
+        t += DT_NS;
+        assert_eq!(
+            m.update(&state(t, body, q, ee, [0.0; 3])).phase,
+            Phase::Approach
+        );
+    }
+}
+
+fn planner(mode: PlannerMode) -> Planner {
+    let (mut a, s) = paper();
+    a.planner.mode = mode;
+    Planner::from_config(&a, &s).unwrap()
+}
+
+#[test]
+fn invalid_stale_and_absent_states_reach_no_actuator() {
+    let mut p = planner(PlannerMode::Paper);
+    assert_eq!(p.idle(0).map(|s| s.skip_reason), Some(skip::NO_STATE));
+    let mut s = state(
+        0,
+        [0.0, 0.0, 1.0],
+        [0.0, 0.3, 0.2, 0.0],
+        [2.6, 0.0, 0.75],
+        [0.0; 3],
+    );
+    s.valid = 0;
+    let out = p.step(&s, 0);
+    assert!(out.body.is_none() && out.joints.is_none() && out.gripper.is_none());
+    assert_eq!(out.status.skip_reason, skip::STATE_INVALID);
+    assert_eq!(out.status.published, 0);
+    assert_eq!(p.phase(), Phase::Init, "an invalid state starts no mission");
+    s.valid = 1;
+    let out = p.step(&s, 150_000_000);
+    assert!(out.body.is_none() && out.joints.is_none());
+    assert_eq!(out.status.skip_reason, skip::STATE_STALE);
+    let out = p.step(&s, 50_000_000);
+    assert_eq!(out.status.skip_reason, skip::NONE);
+    assert!(out.body.is_some() && out.joints.is_some());
+    assert_eq!(out.status.published, 1);
+    assert_eq!(p.idle(100_000_000), None);
+    assert_eq!(
+        p.idle(160_000_000).map(|s| s.skip_reason),
+        Some(skip::NO_STATE)
+    );
+}
+
+#[test]
+fn gripper_on_change_and_at_its_rate() {
+    let mut p = planner(PlannerMode::Paper);
+    let q = [0.0, 0.3, 0.2, 0.0];
+    let mut sent = Vec::new();
+    for k in 0..130u64 {
+        let t = k * DT_NS;
+        let out = p.step(&state(t, [0.0, 0.0, 1.0], q, [2.6, 0.0, 0.75], [0.0; 3]), t);
+        if let Some(g) = out.gripper {
+            sent.push((k, g.close));
+        }
+    }
+    // Open at the start, then again once 0.5 s (2 Hz) have passed: 61 cycles of 8.33 ms.
+    assert_eq!(sent, vec![(0, 0), (61, 0), (122, 0)]);
+}
+
+/// Configurations along a sweep of the joints and the target.
+fn configurations() -> Vec<UamState> {
+    let mut out = Vec::new();
+    for i in 0..24 {
+        let f = i as f64 / 23.0;
+        let q = [
+            0.0,
+            -1.3 + 2.6 * f,
+            1.05 * (6.0 * f).sin(),
+            0.55 * (9.0 * f).cos(),
+        ];
+        let target = [0.3 + 2.5 * f, 0.4 * (3.0 * f).sin(), 0.6 + 0.3 * f];
+        out.push(state(
+            i * DT_NS,
+            [0.0, 0.0, 1.0],
+            q,
+            target,
+            [0.1, 0.0, 0.0],
+        ));
+    }
+    out
+}
+
+#[test]
+fn references_stay_inside_the_box_except_nsb() {
+    let (lo, hi) = Airframe::paper().xi_bounds();
+    for mode in [
+        PlannerMode::Paper,
+        PlannerMode::HardLimits,
+        PlannerMode::Weighted,
+        PlannerMode::Nsb,
+    ] {
+        let mut p = planner(mode);
+        // Through steady into the approach (timed), so both row sets are exercised.
+        p.step(&configurations()[0], 0);
+        let mut outside = 0;
+        for (k, s) in configurations().iter().enumerate() {
+            let mut s = *s;
+            s.header.stamp_ns = 20_000_000_000 + k as u64 * DT_NS;
+            s.target_velocity_w_mps = [0.1, 0.0, 0.0];
+            let out = p.step(&s, s.header.stamp_ns);
+            assert_eq!(out.status.skip_reason, skip::NONE, "{mode:?} k {k}");
+            let b = out.body.unwrap();
+            let j = out.joints.unwrap();
+            let mut xi = b.velocity_w_mps.to_vec();
+            xi.push(b.yaw_rate_radps);
+            xi.extend_from_slice(&j.qdot_radps[..4]);
+            let inside = xi
+                .iter()
+                .enumerate()
+                .all(|(i, v)| *v >= lo[i] - 1e-12 && *v <= hi[i] + 1e-12);
+            if mode == PlannerMode::Nsb {
+                assert_eq!(!inside, out.status.flags & FLAG_BOX_VIOLATED != 0);
+                outside += usize::from(!inside);
+            } else {
+                assert!(inside, "{mode:?} k {k}: {xi:?}");
+            }
+            assert!(xi.iter().all(|v| v.is_finite()));
+            assert_eq!(xi[4], 0.0, "the locked joint never moves");
+        }
+        if mode == PlannerMode::Nsb {
+            assert!(
+                outside > 0,
+                "NSB ignores the box; some answers must show it"
+            );
+        }
+    }
+}
+
+#[test]
+fn hard_limit_mode_never_crosses_a_limit() {
+    let (a, _) = paper();
+    let mut p = planner(PlannerMode::HardLimits);
+    let period = a.planner.period_s;
+    // q2 just below its upper limit, the target far below: the joint must not pass.
+    let q = [0.0, 1.249, 0.0, 0.0];
+    for k in 0..5u64 {
+        let t = k * DT_NS;
+        let out = p.step(&state(t, [0.0, 0.0, 1.0], q, [0.3, 0.0, 0.2], [0.0; 3]), t);
+        let qd = out.joints.unwrap().qdot_radps;
+        assert!(q[1] + qd[1] * period <= 1.25 + 1e-12, "q̇2 = {}", qd[1]);
+    }
+}
+
+#[test]
+fn euler_branch_follows_the_target_yaw() {
+    let (r, other) = branch_near([-PI / 2.0, 1.2, -PI + 0.01], 0.0);
+    assert!(other);
+    assert!((r[1] - (PI - 1.2)).abs() < 1e-12);
+    assert!(r[2].abs() < 0.02);
+    let (r, other) = branch_near([0.1, 0.2, 0.3], 0.25);
+    assert!(!other);
+    assert_eq!(r, [0.1, 0.2, 0.3]);
+}
+
+#[test]
+fn position_rate_is_scaled_to_what_the_body_can_fly() {
+    let (lo, hi) = Airframe::paper().xi_bounds();
+    let mut v = [2.0, 0.2, -0.4, 0.0, 0.3, 0.1];
+    limit_position_rate(&mut v, &lo, &hi);
+    assert!((v[0] - 0.45).abs() < 1e-12);
+    assert!((v[1] / v[0] - 0.1).abs() < 1e-12, "direction kept");
+    assert!(v[2] >= -0.18 - 1e-12);
+    assert_eq!(v[4], 0.3, "orientation rows untouched");
+    let mut small = [0.1, 0.0, 0.05, 0.0, 0.0, 0.0];
+    limit_position_rate(&mut small, &lo, &hi);
+    assert_eq!(small, [0.1, 0.0, 0.05, 0.0, 0.0, 0.0]);
+}
+
+#[test]
+fn backends_map_in_one_place() {
+    assert_eq!(
+        backend_kind(PlannerMode::Paper, SolverBackend::Native),
+        BackendKind::Native
+    );
+    assert_eq!(
+        backend_kind(PlannerMode::HardLimits, SolverBackend::Clarabel),
+        BackendKind::Clarabel
+    );
+    assert_eq!(
+        backend_kind(PlannerMode::Weighted, SolverBackend::Native),
+        BackendKind::Weighted
+    );
+    assert_eq!(
+        backend_kind(PlannerMode::Nsb, SolverBackend::Clarabel),
+        BackendKind::Nsb
+    );
+}
+
+#[test]
+fn the_stretched_arm_leaves_downward_by_the_preferred_posture() {
+    // Exactly q = 0: J_G vanishes; the preferred posture (the scenario's
+    // q2 = 0.02) decides, never the sign of round-off.
+    let mut p = planner(PlannerMode::Paper);
+    let out = p.step(
+        &state(0, [0.0, 0.0, 1.0], [0.0; 4], [2.6, 0.0, 0.75], [0.0; 3]),
+        0,
+    );
+    let qd = out.joints.unwrap().qdot_radps;
+    assert!(qd[1] > 0.0, "q̇2 = {}", qd[1]);
+    // And with a preferred posture on the other side, the other way.
+    let (a, s) = paper();
+    let mut pp = PlannerParams::new(&a, &s).unwrap();
+    pp.preferred_q = vec![0.0, -0.02, 0.0, 0.0];
+    let mut p = Planner::new(pp);
+    let out = p.step(
+        &state(0, [0.0, 0.0, 1.0], [0.0; 4], [2.6, 0.0, 0.75], [0.0; 3]),
+        0,
+    );
+    assert!(out.joints.unwrap().qdot_radps[1] < 0.0);
+}
+
+#[test]
+fn mismatched_scenario_is_a_config_error() {
+    let (a, mut s) = paper();
+    s.initial.q_rad.pop();
+    assert!(PlannerParams::new(&a, &s).is_err());
+}
