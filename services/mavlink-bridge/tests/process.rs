@@ -2,20 +2,26 @@
 //! with a reference generator in a child process: engagement and arming,
 //! the sign of every axis and of yaw, `autopilot/state` in ENU/FLU,
 //! `trace/hops`, hover after the reference publisher dies, hold after the
-//! bridge stops, and a flood of garbage datagrams.
+//! bridge stops, a flood of garbage datagrams; and the bridge on a sim clock
+//! shared with the autopilot, as in SITL.
 
 mod common;
 
 use std::net::UdpSocket;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
 use common::*;
 use rand::{Rng, SeedableRng};
-use uam_mavlink_link::{PlantState, Px4Mode, VelocitySetpoint};
-use uam_msgs::{
-    AutopilotState, BodyVelocityRef, FlightMode, Health, HopTrace, NodeId, ServiceState, topics,
+use uam_mavlink_link::{
+    EmulatedAutopilot, EmulatorConfig, LinkConfig, PlantState, Px4Mode, VelocitySetpoint,
 };
-use uam_runtime::{Ipc, Publisher, Subscriber};
+use uam_msgs::{
+    AutopilotState, BodyVelocityRef, FlightMode, Header, Health, HopTrace, NodeId, ServiceState,
+    SimClock, topics,
+};
+use uam_runtime::{Ipc, Publisher, Subscriber, mono_ns, trace};
 
 const BRIDGE: &str = env!("CARGO_BIN_EXE_uam-mavlink-bridge");
 const ENTRY: &str = "child_entry";
@@ -370,4 +376,94 @@ fn garbage_datagrams_do_not_stop_the_bridge() {
         .terminate(Duration::from_secs(5))
         .expect("bridge exit");
     assert!(status.success(), "bridge exit {status:?}");
+}
+
+#[test]
+fn bridge_on_the_sim_clock_waits_for_it_then_engages() {
+    let prefix = prefix("sim");
+    let ipc = Ipc::new("test-sim", &prefix).unwrap();
+    let mut clock = ipc.publisher(&topics::SIM_CLOCK).unwrap();
+    let mut refs = ipc.publisher(&topics::PLAN_BODY_VELOCITY).unwrap();
+    let sim_ns = Arc::new(AtomicU64::new(0));
+    let ap = {
+        let sim_ns = sim_ns.clone();
+        EmulatedAutopilot::spawn(
+            &LinkConfig::new("udpin:127.0.0.1:0", 1, 1),
+            EmulatorConfig::default(),
+            Arc::new(move || sim_ns.load(Ordering::Relaxed)),
+        )
+        .unwrap()
+    };
+    let port = ap.local_addr().unwrap().port();
+    let handle = ap.handle();
+    let mut bridge = spawn_bridge(BRIDGE, &prefix, port, &["--clock", "sim"]);
+
+    // No sim clock yet: the bridge decides nothing and sends nothing.
+    std::thread::sleep(Duration::from_millis(1_500));
+    assert!(bridge.alive());
+    assert_eq!(handle.status().link.rx_messages, 0, "{:?}", handle.status());
+
+    // The clock runs (1 kHz ticks, speed 1, starting at 5 s of sim time);
+    // references stamped in sim time at 100 Hz.
+    let start = Instant::now();
+    let v = VelocitySetpoint {
+        velocity_enu_mps: [0.1, -0.05, 0.02],
+        yaw_rate_radps: -0.1,
+    };
+    let mut refs_on = true;
+    let mut stopped_at: Option<u64> = None;
+    let mut next_ref = 0u64;
+    let mut zero_after = None;
+    while start.elapsed() < LONG {
+        let t = 5_000_000_000 + start.elapsed().as_nanos() as u64;
+        sim_ns.store(t, Ordering::Relaxed);
+        let mono = mono_ns();
+        clock
+            .publish_quiet(SimClock {
+                header: Header {
+                    stamp_ns: t,
+                    trace: trace::start(0, NodeId::Simulator, mono, mono),
+                    ..Default::default()
+                },
+                sim_ns: t,
+                speed: 1.0,
+                running: 1,
+            })
+            .unwrap();
+        if refs_on && t >= next_ref {
+            let mut m = BodyVelocityRef {
+                velocity_w_mps: v.velocity_enu_mps,
+                yaw_rate_radps: v.yaw_rate_radps,
+                ..Default::default()
+            };
+            m.header.stamp_ns = t;
+            refs.publish(m).unwrap();
+            next_ref = t + 10_000_000;
+        }
+        let c = handle.command();
+        if refs_on && c.mode == Px4Mode::Offboard && c.armed && close_sp(&c.setpoint, &v, 1e-6) {
+            // Engaged and following: now the references stop.
+            refs_on = false;
+            stopped_at = Some(t);
+        }
+        if let Some(s) = stopped_at
+            && c.setpoint == VelocitySetpoint::ZERO
+        {
+            zero_after = Some(t - s);
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    assert!(stopped_at.is_some(), "never engaged: {:?}", handle.status());
+    let zero = zero_after.expect("no hover after the references stopped");
+    assert!(
+        zero <= 150_000_000,
+        "hover after {} ms of sim time",
+        zero / 1_000_000
+    );
+    assert_eq!(handle.command().mode, Px4Mode::Offboard);
+    let status = bridge
+        .terminate(Duration::from_secs(5))
+        .expect("bridge exit");
+    assert!(status.success(), "{status:?}");
 }

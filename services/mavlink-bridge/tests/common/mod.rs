@@ -57,8 +57,9 @@ impl Drop for ChildGuard {
     }
 }
 
-/// Starts the bridge binary on `prefix`, sending to the autopilot at `ap_port`.
-pub fn spawn_bridge(exe: &str, prefix: &str, ap_port: u16, extra: &[String]) -> ChildGuard {
+/// Starts the bridge binary on `prefix`, sending to the autopilot at
+/// `ap_port`, with `extra` command-line arguments.
+pub fn spawn_bridge(exe: &str, prefix: &str, ap_port: u16, extra: &[&str]) -> ChildGuard {
     let mut cmd = Command::new(exe);
     cmd.args(["--ipc-prefix", prefix, "--set"])
         .arg(format!("mavlink.url=udpout:127.0.0.1:{ap_port}"))
@@ -69,9 +70,7 @@ pub fn spawn_bridge(exe: &str, prefix: &str, ap_port: u16, extra: &[String]) -> 
         .env_remove("WATCHDOG_USEC")
         .stdout(Stdio::null())
         .stderr(Stdio::inherit());
-    for s in extra {
-        cmd.args(["--set", s]);
-    }
+    cmd.args(extra);
     ChildGuard(cmd.spawn().expect("spawn the bridge"))
 }
 
