@@ -9,9 +9,9 @@ use std::cell::RefCell;
 use std::io::{IsTerminal, Write};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
-use uam_config::{Airframe, PlannerMode, Scenario};
+use uam_config::{Airframe, Scenario};
 use uam_msgs::*;
-use uam_runtime::{CommonArgs, Event, Flow, Input, Ipc, Runtime, Subscriber, Timer, mono_ns};
+use uam_runtime::{CommonArgs, Event, Flow, Input, Ipc, Runtime, Subscriber, Timer};
 
 /// The four onboard services, in start order.
 pub const SERVICES: [&str; 4] = [
@@ -443,7 +443,6 @@ fn run_stack(
         t.drain(&mut rec);
     }
     progress.done();
-    let _ = mono_ns();
     let bad = kids.stop_all(Duration::from_secs(5));
     if death.is_none() && !bad.is_empty() && ended == "completed" {
         ended = format!("completed; on stop: {}", bad.join(", "));
@@ -509,18 +508,6 @@ pub fn launch(a: LaunchArgs) -> Result<()> {
         bail!("on stop: {}", bad.join(", "));
     }
     Ok(())
-}
-
-/// The planner mode by name, for tests and tools.
-pub fn mode_by_name(name: &str) -> Option<PlannerMode> {
-    [
-        PlannerMode::Paper,
-        PlannerMode::HardLimits,
-        PlannerMode::Weighted,
-        PlannerMode::Nsb,
-    ]
-    .into_iter()
-    .find(|m| m.name() == name)
 }
 
 /// Writes the run's outputs into its folder and prints a summary.
