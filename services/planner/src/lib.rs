@@ -34,7 +34,7 @@ pub mod params;
 mod planner;
 pub mod tasks;
 
-pub use mission::{Goal, Mission};
+pub use mission::{GRIP_REPORT_TIMEOUT_S, GRIP_SETTLE_S, Goal, Mission};
 pub use params::{PhaseParams, PlannerParams};
 pub use planner::{
     FLAG_BOX_VIOLATED, FLAG_EE_NEAR_SINGULAR, FLAG_INACCURATE, Output, Planner, backend_kind,

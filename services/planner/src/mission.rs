@@ -32,8 +32,19 @@ pub struct Mission {
     yaw: f64,
     moving_since: Option<u64>,
     within_since: Option<u64>,
+    closed_since: Option<u64>,
     rise_from: [f64; 3],
 }
+
+/// Time the gripper is given beyond its closing time once the arm driver
+/// reports it applied, before the UAM rises, s: the simulator (or the real
+/// gripper) judges the grasp when the closing ends, and the object must not
+/// be pulled away before.
+pub const GRIP_SETTLE_S: f64 = 0.1;
+
+/// Longest wait in the grasp phase for the arm driver to report the gripper
+/// applied, beyond the closing time, s; then the UAM rises anyway.
+pub const GRIP_REPORT_TIMEOUT_S: f64 = 1.0;
 
 fn secs(from: u64, to: u64) -> f64 {
     to.saturating_sub(from) as f64 * 1e-9
@@ -55,6 +66,7 @@ impl Mission {
             yaw: 0.0,
             moving_since: None,
             within_since: None,
+            closed_since: None,
             rise_from: [0.0; 3],
         }
     }
@@ -127,9 +139,21 @@ impl Mission {
                 self.enter(Phase::Grasp, t);
             }
         }
-        if self.phase == Phase::Grasp && secs(self.phase_ns, t) >= self.p.gripper_close_s {
-            self.rise_from = self.grasp_pose(s);
-            self.enter(Phase::Disengage, t);
+        if self.phase == Phase::Grasp {
+            // The gripper closes from when the arm driver applied the command
+            // (reported in the joint state); the UAM keeps tracking the target
+            // until the closing is over, then rises from where the EE is.
+            if s.gripper_closed != 0 {
+                self.closed_since = self.closed_since.or(Some(t));
+            }
+            let close = self.p.gripper_close_s;
+            let closed = self
+                .closed_since
+                .is_some_and(|c| secs(c, t) >= close + GRIP_SETTLE_S);
+            if closed || secs(self.phase_ns, t) >= close + GRIP_REPORT_TIMEOUT_S {
+                self.rise_from = ee;
+                self.enter(Phase::Disengage, t);
+            }
         }
         if self.phase == Phase::Disengage && secs(self.phase_ns, t) >= self.p.disengage_s {
             self.enter(Phase::Hold, t);

@@ -8,7 +8,7 @@ use uam_kinematics::{BodyPose, UamModel, ee_pose_world};
 use uam_msgs::{Phase, UamState, skip};
 
 use crate::tasks::{branch_near, limit_position_rate};
-use crate::{FLAG_BOX_VIOLATED, Mission, PhaseParams, Planner, PlannerParams, backend_kind};
+use crate::{FLAG_BOX_VIOLATED, GRIP_SETTLE_S, Mission, PhaseParams, Planner, PlannerParams, backend_kind};
 
 const DT_NS: u64 = 1_000_000_000 / 120;
 
@@ -95,15 +95,35 @@ fn phase_machine_follows_a_scripted_mission() {
     let g = m.update(&state(t, body, q, near, [0.1, 0.0, 0.0]));
     assert_eq!(g.phase, Phase::Grasp);
     assert!(g.gripper_close);
-    // After the gripper's closing time: disengage, rising without the target's velocity.
-    let close = (p.gripper_close_s * 120.0).ceil() as u64 + 1;
-    for _ in 0..close {
+    // Until the arm driver reports the gripper applied, the UAM stays on the target.
+    for _ in 0..(p.gripper_close_s * 120.0) as u64 + 12 {
         t += DT_NS;
-        m.update(&state(t, body, q, near, [0.1, 0.0, 0.0]));
+        let g = m.update(&state(t, body, q, near, [0.1, 0.0, 0.0]));
+        assert_eq!(g.phase, Phase::Grasp, "no rise before the gripper is applied");
+        assert_eq!(g.x_t[..3], near);
+    }
+    // Applied: after its closing time and the settle time, disengage, rising
+    // from the EE without the target's velocity.
+    let closed = |t| {
+        let mut s = state(t, body, q, near, [0.1, 0.0, 0.0]);
+        s.gripper_closed = 1;
+        s
+    };
+    let close = ((p.gripper_close_s + GRIP_SETTLE_S) * 120.0).ceil() as u64 + 1;
+    for k in 0..close {
+        t += DT_NS;
+        let g = m.update(&closed(t));
+        if k + 2 < close {
+            assert_eq!(g.phase, Phase::Grasp, "k {k}");
+        }
     }
     let t_dis = t;
-    let g = m.update(&state(t + DT_NS, body, q, near, [0.1, 0.0, 0.0]));
+    let g = m.update(&closed(t + DT_NS));
     assert_eq!(g.phase, Phase::Disengage);
+    assert!(
+        (g.x_t[0] - ee[0]).abs() < 1e-9,
+        "rises from the EE, not the target"
+    );
     assert_eq!(g.xdot_t[0], 0.0);
     assert!(g.xdot_t[2] > 0.0);
     let start_z = g.x_t[2];
@@ -111,7 +131,7 @@ fn phase_machine_follows_a_scripted_mission() {
     let g = m.update(&state(half, body, q, [9.0, 9.0, 9.0], [0.1, 0.0, 0.0]));
     assert!((g.x_t[2] - start_z - 0.5 * p.disengage_height_m).abs() < 0.01);
     assert!(
-        (g.x_t[0] - near[0]).abs() < 1e-9,
+        (g.x_t[0] - ee[0]).abs() < 1e-9,
         "the target no longer matters"
     );
     let end = t_dis + (p.disengage_s * 1e9) as u64 + 2 * DT_NS;

@@ -12,6 +12,10 @@
 //! ...fields}`); without it, a `--- TOPIC seq N stamp_ns T` line followed
 //! by the message as indented JSON. Ends after `--count N` messages, on
 //! Ctrl-C or SIGTERM, or when stdout is closed.
+//!
+//! `--from RUN_DIR/recording.mcap` prints the topic's messages from a SITL
+//! recording instead (in reception order, same formats), so that a run can
+//! be inspected with the same command and piped into any JSON tool.
 
 use anyhow::{Result, anyhow};
 use iceoryx2::prelude::*;
@@ -35,6 +39,57 @@ pub struct EchoArgs {
     /// Stop after this many messages.
     #[arg(long, value_name = "N")]
     pub count: Option<u64>,
+    /// Read the topic from a recording (`recording.mcap` of a run folder, or
+    /// the run folder itself) instead of the live stack.
+    #[arg(long, value_name = "FILE")]
+    pub from: Option<std::path::PathBuf>,
+}
+
+/// Prints the topic's messages from a recording.
+fn run_from(a: &EchoArgs, path: &std::path::Path) -> Result<()> {
+    let file = if path.is_dir() {
+        path.join("recording.mcap")
+    } else {
+        path.to_path_buf()
+    };
+    let bytes = std::fs::read(&file).map_err(|e| anyhow!("reading {}: {e}", file.display()))?;
+    let stream = mcap::MessageStream::new(&bytes)
+        .map_err(|e| anyhow!("opening {}: {e}", file.display()))?;
+    let limit = a.count.unwrap_or(u64::MAX);
+    let mut printed = 0u64;
+    let mut found = false;
+    let mut out = std::io::stdout().lock();
+    for m in stream {
+        let m = m.map_err(|e| anyhow!("reading {}: {e}", file.display()))?;
+        if m.channel.topic != a.topic {
+            continue;
+        }
+        found = true;
+        if printed >= limit {
+            break;
+        }
+        let v: serde_json::Value = serde_json::from_slice(&m.data)
+            .map_err(|e| anyhow!("{} #{}: not JSON: {e}", a.topic, m.sequence))?;
+        let line = if a.json {
+            v.to_string()
+        } else {
+            format!(
+                "--- {} seq {} stamp_ns {}\n{}",
+                a.topic,
+                m.sequence,
+                m.publish_time,
+                serde_json::to_string_pretty(&v).unwrap_or_default()
+            )
+        };
+        if writeln!(out, "{line}").is_err() {
+            break;
+        }
+        printed += 1;
+    }
+    if !found {
+        return Err(anyhow!("{}: no topic `{}` recorded", file.display(), a.topic));
+    }
+    Ok(())
 }
 
 /// Formats one message for `uam echo`.
@@ -54,6 +109,9 @@ pub fn format_message(topic: &str, msg: &dyn tap::Erased, meta: &tap::Meta, json
 
 /// Runs `uam echo`.
 pub fn run(a: EchoArgs) -> Result<()> {
+    if let Some(path) = &a.from {
+        return run_from(&a, path);
+    }
     let node = tap::tool_node("echo")?;
     let t = tap::open(&node, &a.ipc_prefix, &a.topic)?;
     let ws = WaitSetBuilder::new()
