@@ -67,6 +67,9 @@ pub struct EeJacobians {
     pub j_c: DMatrix<f64>,
     /// Columns of `full` for `ξ_uc = [φ̇_b, θ̇_b]`, 6×2, Eq. 6.
     pub j_uc: DMatrix<f64>,
+    /// World twist `[Ṗ_e; ω_e]` of the EE per unit of `ξ_c`, 6×(4+n): `j_c`
+    /// before the Euler-rate map, defined at every pitch (no `T_e⁻¹`).
+    pub twist_c: DMatrix<f64>,
     /// `cos` of the end-effector pitch at which `T_e` was inverted.
     pub ee_cos_pitch: f64,
     /// True when the end-effector pitch is near ±90° and `T_e⁻¹` was damped; the
@@ -120,6 +123,7 @@ pub fn ee_jacobians(
 
     let j_c = full.select_columns(controlled_columns(n).iter());
     let j_uc = full.select_columns(UNCONTROLLED_COLUMNS.iter());
+    let twist_c = twist.select_columns(controlled_columns(n).iter());
     Ok(EeJacobians {
         ee_pose,
         j_q,
@@ -127,6 +131,7 @@ pub fn ee_jacobians(
         full,
         j_c,
         j_uc,
+        twist_c,
         ee_cos_pitch: t_e_inv.cos_pitch,
         ee_euler_near_singular: t_e_inv.near_singular,
         body_euler_near_singular: body_cos.abs() < settings.cos_pitch_threshold,

@@ -230,6 +230,13 @@ fn twist_jacobians_match_finite_differences() {
                     assert!((col[r] - v[r]).abs() < TOL);
                     assert!((col[r + 3] - w[r]).abs() < TOL);
                 }
+                // twist_c: the same columns for ξ_c = [Ṗ_b, ψ̇_b, q̇].
+                if let Some(k) = controlled_columns(n).iter().position(|&cc| cc == c) {
+                    for r in 0..3 {
+                        assert!((jac.twist_c[(r, k)] - v[r]).abs() < TOL);
+                        assert!((jac.twist_c[(r + 3, k)] - w[r]).abs() < TOL);
+                    }
+                }
             }
         }
     }

@@ -94,6 +94,21 @@ fn row_is_zero(m: &DMatrix<f64>, i: usize) -> bool {
     m.row(i).iter().all(|v| *v == 0.0)
 }
 
+/// Below this `|cos θ|` of the EE pitch the yaw row is the EE's world yaw
+/// rate alone, with no error feedback (pitch beyond about ±84°).
+pub const YAW_FADE_COS_LOW: f64 = 0.1;
+/// Above this `|cos θ|` the yaw row is the paper's ZYX yaw rate (pitch
+/// within about ±72.5°).
+pub const YAW_FADE_COS_HIGH: f64 = 0.3;
+
+/// Weight of the ZYX yaw row against the world yaw rate: 1 away from the
+/// Euler singularity, 0 at it, smooth (C¹) in between.
+pub fn yaw_row_weight(cos_pitch: f64) -> f64 {
+    let x = ((cos_pitch.abs() - YAW_FADE_COS_LOW) / (YAW_FADE_COS_HIGH - YAW_FADE_COS_LOW))
+        .clamp(0.0, 1.0);
+    x * x * (3.0 - 2.0 * x)
+}
+
 /// Builds the cycle's problem. The body is planned level (φ_b = θ_b = 0,
 /// paper IV-A); the EE error uses the measured EE pose of the state.
 pub fn build(p: &PlannerParams, s: &UamState, goal: &Goal) -> Result<Tasks, PlannerError> {
@@ -161,11 +176,23 @@ pub fn build(p: &PlannerParams, s: &UamState, goal: &Goal) -> Result<Tasks, Plan
     let rows: Vec<usize> = (0..6)
         .filter(|&i| goal.rows[i] && !row_is_zero(&snap.ee.j_c, i))
         .collect();
+    // Near EE pitch ±90° the ZYX yaw is not defined (only φ − ψ or φ + ψ
+    // is) and its rate row couples the joints through tan θ: the yaw row
+    // fades into the EE's world yaw rate ω_z, and its error feedback fades
+    // out, so that the heading is held where it cannot be measured.
+    let w = yaw_row_weight(snap.ee.ee_cos_pitch);
     let a1 = DMatrix::from_fn(rows.len(), nv, |r, c| {
         let v = snap.ee.j_c[(rows[r], c)];
-        if jac_other && rows[r] == 4 { -v } else { v }
+        match rows[r] {
+            4 if jac_other => -v,
+            5 => w * v + (1.0 - w) * snap.ee.twist_c[(5, c)],
+            _ => v,
+        }
     });
-    let b1 = DVector::from_fn(rows.len(), |r, _| xdot_d[rows[r]]);
+    let b1 = DVector::from_fn(rows.len(), |r, _| match rows[r] {
+        5 => goal.xdot_t[5] + w * (xdot_d[5] - goal.xdot_t[5]),
+        i => xdot_d[i],
+    });
 
     let level2 = match p.mode {
         PlannerMode::Paper | PlannerMode::HardLimits => limit_rows(p, q, &lower, &upper),

@@ -383,3 +383,43 @@ fn mismatched_scenario_is_a_config_error() {
     s.initial.q_rad.pop();
     assert!(PlannerParams::new(&a, &s).is_err());
 }
+
+#[test]
+fn yaw_row_fades_out_at_the_euler_singularity() {
+    use crate::tasks::{YAW_FADE_COS_HIGH, YAW_FADE_COS_LOW, yaw_row_weight};
+    assert_eq!(yaw_row_weight(1.0), 1.0);
+    assert_eq!(yaw_row_weight(-YAW_FADE_COS_HIGH), 1.0);
+    assert_eq!(yaw_row_weight(YAW_FADE_COS_LOW), 0.0);
+    assert_eq!(yaw_row_weight(0.0), 0.0);
+    let mid = yaw_row_weight(0.5 * (YAW_FADE_COS_LOW + YAW_FADE_COS_HIGH));
+    assert!((mid - 0.5).abs() < 1e-12);
+
+    // The arm points the gripper almost straight down (EE pitch 89.7°): the
+    // measured ZYX yaw is dominated by noise there (here 0.3 rad off, with
+    // roll trading against it as it does at the singularity). The body must
+    // not be turned by it, nor the joints flung by the tan θ coupling.
+    let body = [0.0, 0.0, 1.0];
+    let target = [2.6, 0.0, 0.75];
+    let mut p = planner(PlannerMode::Paper);
+    p.step(&state(0, body, [0.0, 0.02, 0.0, 0.0], target, [0.0; 3]), 0);
+    let q = [0.0, 1.2, 0.37, -0.005];
+    let mut s = state(DT_NS, body, q, target, [0.0; 3]);
+    assert!(
+        (s.ee_rpy_rad[1].abs() - PI / 2.0).abs() < 0.01,
+        "pitch {}",
+        s.ee_rpy_rad[1]
+    );
+    s.ee_rpy_rad[0] += 0.3;
+    s.ee_rpy_rad[2] += 0.3;
+    let out = p.step(&s, DT_NS);
+    let yaw_rate = out.body.unwrap().yaw_rate_radps;
+    assert!(yaw_rate.abs() < 1e-3, "yaw rate {yaw_rate}");
+    let qd = out.joints.unwrap().qdot_radps;
+    // Away from the singularity, the same yaw error turns the body.
+    let q = [0.0, 0.6, 0.2, 0.0];
+    let mut s = state(2 * DT_NS, body, q, target, [0.0; 3]);
+    s.ee_rpy_rad[2] += 0.1;
+    let far = p.step(&s, 2 * DT_NS).body.unwrap().yaw_rate_radps;
+    assert!(far < -0.1, "yaw rate {far} against a +0.1 rad error");
+    assert!(qd.iter().all(|v| v.is_finite()));
+}
