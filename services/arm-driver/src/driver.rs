@@ -74,6 +74,28 @@ pub struct DriverHealth {
     pub flags: u64,
 }
 
+/// The limits pulled in by half the bus's goal step, so that a goal
+/// rounded on the wire never lies beyond a limit. A locked joint (or a
+/// range narrower than one step) keeps its midpoint.
+fn inside_resolution(mut cfg: CoreConfig, bus: &dyn ServoBus) -> CoreConfig {
+    for i in 0..cfg.joints() {
+        let half = 0.5 * bus.goal_resolution_rad(i).abs();
+        let (lo, hi) = (cfg.q_min_rad[i], cfg.q_max_rad[i]);
+        if !half.is_finite() || half == 0.0 {
+            continue;
+        }
+        if hi - lo > 2.0 * half {
+            cfg.q_min_rad[i] = lo + half;
+            cfg.q_max_rad[i] = hi - half;
+        } else {
+            let mid = 0.5 * (lo + hi);
+            cfg.q_min_rad[i] = mid;
+            cfg.q_max_rad[i] = mid;
+        }
+    }
+    cfg
+}
+
 /// The arm driver: a core and a bus.
 pub struct ArmDriver {
     bus: Box<dyn ServoBus>,
@@ -131,6 +153,7 @@ impl ArmDriver {
             }
             Err(e) => return Err(DriverError::Bus(e)),
         }
+        let cfg = inside_resolution(cfg, bus.as_ref());
         let core = ArmDriverCore::new(cfg, &vec![0.0; n])?;
         let mut d = Self {
             bus,

@@ -210,6 +210,15 @@ impl<T: CanTransport> ServoBus for AkBus<T> {
         self.cfg.joints.len()
     }
 
+    fn goal_resolution_rad(&self, joint: usize) -> f64 {
+        // The MIT command's position field: 16 bits over the model's range.
+        let p = self.cfg.ranges.p;
+        self.cfg
+            .joints
+            .get(joint)
+            .map_or(0.0, |j| (p.max - p.min) / 65535.0 / j.scale)
+    }
+
     fn start(&mut self) -> Result<()> {
         let frames = self.special_frames(MitSpecial::Enter)?;
         let all = vec![true; frames.len()];

@@ -173,6 +173,13 @@ impl ServoBus for DynamixelBus {
         self.cfg.joints.len()
     }
 
+    fn goal_resolution_rad(&self, joint: usize) -> f64 {
+        self.cfg
+            .joints
+            .get(joint)
+            .map_or(0.0, |j| self.cfg.ticks.rad_per_tick() / j.scale)
+    }
+
     fn start(&mut self) -> Result<()> {
         let mut any = false;
         for i in 0..self.cfg.joints.len() {

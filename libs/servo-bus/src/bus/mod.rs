@@ -228,6 +228,14 @@ pub trait ServoBus: Send {
     fn stop(&mut self) -> Result<()>;
     /// Counters and per-servo health.
     fn stats(&self) -> BusStats;
+    /// Step of the goal positions this bus can send for `joint`, in joint
+    /// radians (a goal is rounded to the nearest step on the wire). The
+    /// driver keeps its goals half a step inside the joint limits, so that
+    /// rounding never puts a goal beyond a limit. 0 for an exact bus.
+    fn goal_resolution_rad(&self, joint: usize) -> f64 {
+        let _ = joint;
+        0.0
+    }
 }
 
 /// Checks a goal vector: right length, every value finite.

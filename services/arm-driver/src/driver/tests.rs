@@ -139,3 +139,28 @@ fn a_silent_servo_is_reported_and_the_others_keep_going() {
     // The others followed their goals.
     assert!(emu.positions()[1] > 0.01 && emu.positions()[3] > 0.005);
 }
+
+#[test]
+fn goals_rounded_to_ticks_stay_inside_the_limits() {
+    // q2's limit 1.25 rad lies between two ticks (814.87 ticks from zero):
+    // the nearest tick would be 0.19 mrad beyond it. Driven into the limit,
+    // neither the goal nor the servo's measured position passes it.
+    let (emu, mut d) = setup(vec![0.0, 1.2, -0.9, -0.45]);
+    let mut t = 1000 * MS;
+    let mut max_excess = f64::NEG_INFINITY;
+    for k in 0..200u64 {
+        d.on_reference(&reference(t, k, [0.0, 0.45, -0.3, -0.15]), t)
+            .unwrap();
+        let out = d.cycle(t);
+        emu.step(0.01);
+        t += 10 * MS;
+        let a = Airframe::paper();
+        for (q, j) in out.state.q_rad[..4].iter().zip(&a.arm.joints) {
+            max_excess = max_excess.max(q - j.limit_rad[1]).max(j.limit_rad[0] - q);
+        }
+    }
+    assert!(max_excess <= 1e-12, "a joint passed its limit by {max_excess} rad");
+    // And it did reach the limits (within a tick).
+    let g = d.goals();
+    assert!((g[1] - 1.25).abs() < 2e-3 && (g[2] + 1.0).abs() < 2e-3, "{g:?}");
+}
