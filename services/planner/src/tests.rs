@@ -8,7 +8,9 @@ use uam_kinematics::{BodyPose, UamModel, ee_pose_world};
 use uam_msgs::{Phase, UamState, skip};
 
 use crate::tasks::{branch_near, limit_position_rate};
-use crate::{FLAG_BOX_VIOLATED, GRIP_SETTLE_S, Mission, PhaseParams, Planner, PlannerParams, backend_kind};
+use crate::{
+    FLAG_BOX_VIOLATED, GRIP_SETTLE_S, Mission, PhaseParams, Planner, PlannerParams, backend_kind,
+};
 
 const DT_NS: u64 = 1_000_000_000 / 120;
 
@@ -99,7 +101,11 @@ fn phase_machine_follows_a_scripted_mission() {
     for _ in 0..(p.gripper_close_s * 120.0) as u64 + 12 {
         t += DT_NS;
         let g = m.update(&state(t, body, q, near, [0.1, 0.0, 0.0]));
-        assert_eq!(g.phase, Phase::Grasp, "no rise before the gripper is applied");
+        assert_eq!(
+            g.phase,
+            Phase::Grasp,
+            "no rise before the gripper is applied"
+        );
         assert_eq!(g.x_t[..3], near);
     }
     // Applied: after its closing time and the settle time, disengage, rising

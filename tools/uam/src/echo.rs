@@ -53,8 +53,8 @@ fn run_from(a: &EchoArgs, path: &std::path::Path) -> Result<()> {
         path.to_path_buf()
     };
     let bytes = std::fs::read(&file).map_err(|e| anyhow!("reading {}: {e}", file.display()))?;
-    let stream = mcap::MessageStream::new(&bytes)
-        .map_err(|e| anyhow!("opening {}: {e}", file.display()))?;
+    let stream =
+        mcap::MessageStream::new(&bytes).map_err(|e| anyhow!("opening {}: {e}", file.display()))?;
     let limit = a.count.unwrap_or(u64::MAX);
     let mut printed = 0u64;
     let mut found = false;
@@ -87,7 +87,11 @@ fn run_from(a: &EchoArgs, path: &std::path::Path) -> Result<()> {
         printed += 1;
     }
     if !found {
-        return Err(anyhow!("{}: no topic `{}` recorded", file.display(), a.topic));
+        return Err(anyhow!(
+            "{}: no topic `{}` recorded",
+            file.display(),
+            a.topic
+        ));
     }
     Ok(())
 }

@@ -159,8 +159,14 @@ fn goals_rounded_to_ticks_stay_inside_the_limits() {
             max_excess = max_excess.max(q - j.limit_rad[1]).max(j.limit_rad[0] - q);
         }
     }
-    assert!(max_excess <= 1e-12, "a joint passed its limit by {max_excess} rad");
+    assert!(
+        max_excess <= 1e-12,
+        "a joint passed its limit by {max_excess} rad"
+    );
     // And it did reach the limits (within a tick).
     let g = d.goals();
-    assert!((g[1] - 1.25).abs() < 2e-3 && (g[2] + 1.0).abs() < 2e-3, "{g:?}");
+    assert!(
+        (g[1] - 1.25).abs() < 2e-3 && (g[2] + 1.0).abs() < 2e-3,
+        "{g:?}"
+    );
 }

@@ -7,6 +7,7 @@ use anyhow::{Context, Result, bail};
 use nix::sys::signal::{Signal, kill};
 use nix::unistd::Pid;
 use std::os::unix::net::UnixDatagram;
+use std::os::unix::process::CommandExt;
 use std::path::{Path, PathBuf};
 use std::process::{Command, ExitStatus, Stdio};
 use std::time::{Duration, Instant};
@@ -117,7 +118,17 @@ impl Children {
         let out =
             std::fs::File::create(&log).with_context(|| format!("creating {}", log.display()))?;
         let err = out.try_clone()?;
-        let proc = Command::new(exe)
+        let mut cmd = Command::new(exe);
+        // A child outlives no launcher: should `uam sitl` itself be killed,
+        // the kernel sends its children SIGTERM (they stop cleanly).
+        // SAFETY: prctl is async-signal-safe; nothing else runs between fork and exec.
+        unsafe {
+            cmd.pre_exec(|| {
+                nix::sys::prctl::set_pdeathsig(nix::sys::signal::Signal::SIGTERM)
+                    .map_err(std::io::Error::from)
+            });
+        }
+        let proc = cmd
             .args(args)
             .env("NOTIFY_SOCKET", &sock_path)
             .env("WATCHDOG_USEC", self.watchdog.as_micros().to_string())

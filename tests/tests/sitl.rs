@@ -1,0 +1,251 @@
+//! The README's main job, `uam sitl`, run end to end as a user runs it: the
+//! simulator and the four services as processes on a sim clock at a high
+//! speed factor, then the run folder's report checked against the paper's
+//! grasp experiment.
+//!
+//! - paper mode grasps within 2 cm, with no velocity-bound violation, the
+//!   CoG centred (< 5 mm) when the target starts to move, q2 on its limit
+//!   (the paper's Fig. 5) but never past it, and no chattering reference;
+//! - the same scenario at two speed factors grasps within 0.5 s of sim time;
+//! - hard-limit mode never passes a limit; the weighted QP does not grasp
+//!   (it trades the EE task against the joint-limit task, runs the arm into
+//!   its limits and is held there by the driver); NSB breaks the bounds;
+//! - the run folder holds the MCAP recording, the five plots and the trace
+//!   events, and `uam report` regenerates the report from the recording.
+//!
+//! The runs share the machine's two cores, so they run one at a time.
+
+use serde_json::Value;
+use std::path::Path;
+use std::process::{Command, Stdio};
+use std::sync::Mutex;
+use std::time::Duration;
+use uam_system_tests::procs::{ChildGuard, find_bin};
+
+/// One SITL run at a time.
+static SERIAL: Mutex<()> = Mutex::new(());
+
+/// The wall-clock limit of one run (32 s sim at ≥ 4×, plus start and report).
+const RUN_TIMEOUT: Duration = Duration::from_secs(180);
+
+/// q2's upper limit in the paper's airframe, rad.
+const Q2_MAX: f64 = 1.25;
+
+/// Runs `uam sitl --mode MODE --speed SPEED` into `out` and returns its report.
+fn sitl(mode: &str, speed: f64, out: &Path) -> Value {
+    let _one = SERIAL.lock().unwrap_or_else(|p| p.into_inner());
+    let uam = find_bin("uam").unwrap_or_else(|e| panic!("{e}"));
+    let mut child = ChildGuard::spawn(
+        Command::new(&uam)
+            .args(["sitl", "--quiet", "--mode", mode, "--speed"])
+            .arg(speed.to_string())
+            .arg("--out")
+            .arg(out)
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped()),
+    )
+    .expect("start uam sitl");
+    let status = child
+        .wait_timeout(RUN_TIMEOUT)
+        .expect("wait for uam sitl")
+        .unwrap_or_else(|| panic!("uam sitl --mode {mode} did not finish in {RUN_TIMEOUT:?}"));
+    let mut err = String::new();
+    if let Some(mut e) = child.child_mut().stderr.take() {
+        use std::io::Read;
+        let _ = e.read_to_string(&mut err);
+    }
+    assert!(
+        status.success(),
+        "uam sitl --mode {mode} failed ({status}):\n{err}\nlogs: {}",
+        logs(out)
+    );
+    read_report(out)
+}
+
+fn read_report(dir: &Path) -> Value {
+    let text = std::fs::read_to_string(dir.join("report.json"))
+        .unwrap_or_else(|e| panic!("{}/report.json: {e}", dir.display()));
+    serde_json::from_str(&text).expect("report.json is JSON")
+}
+
+/// The tails of the children's logs, for a failure message.
+fn logs(out: &Path) -> String {
+    let mut s = String::new();
+    if let Ok(rd) = std::fs::read_dir(out.join("logs")) {
+        for e in rd.flatten() {
+            let text = std::fs::read_to_string(e.path()).unwrap_or_default();
+            let tail: Vec<&str> = text.lines().rev().take(8).collect();
+            s.push_str(&format!("\n== {}\n", e.path().display()));
+            for l in tail.iter().rev() {
+                s.push_str(l);
+                s.push('\n');
+            }
+        }
+    }
+    s
+}
+
+fn f(r: &Value, key: &str) -> f64 {
+    r[key]
+        .as_f64()
+        .unwrap_or_else(|| panic!("report: `{key}` is not a number: {}", r[key]))
+}
+
+fn n(r: &Value, key: &str) -> u64 {
+    r[key]
+        .as_u64()
+        .unwrap_or_else(|| panic!("report: `{key}` is not a count: {}", r[key]))
+}
+
+fn grasped(r: &Value) -> bool {
+    r["grasped"].as_bool().expect("report: grasped is a bool")
+}
+
+fn q2_max(r: &Value) -> f64 {
+    r["joint_range_rad"]["q2"][1]
+        .as_f64()
+        .expect("report: joint_range_rad.q2")
+}
+
+fn summary(r: &Value) -> String {
+    format!(
+        "grasped {} at {} err {} violations {} cog {} chatter {} excess {} q2max {}",
+        r["grasped"],
+        r["grasp_time_s"],
+        r["ee_error_at_grasp_m"],
+        r["velocity_bound_violations"],
+        r["cog_shift_at_motion_start_m"],
+        r["chatter_flips"],
+        r["joint_limit_max_excess_rad"],
+        r["joint_range_rad"]["q2"],
+    )
+}
+
+/// What every mode must do: complete, with finite references and every
+/// measured joint inside its limits (the arm driver clamps, whatever the
+/// planner asks).
+fn check_common(r: &Value, mode: &str) {
+    assert_eq!(r["mode"], mode);
+    assert_eq!(r["ended"], "completed", "{}", summary(r));
+    assert_eq!(n(r, "non_finite_references"), 0);
+    assert!(
+        f(r, "joint_limit_max_excess_rad") <= 1e-9,
+        "{mode}: a joint passed its limit: {}",
+        summary(r)
+    );
+    assert!(
+        r["messages_by_topic"]["plan/body_velocity"]
+            .as_u64()
+            .unwrap()
+            > 1000
+    );
+}
+
+#[test]
+fn paper_mode_grasps_the_moving_target_at_two_speeds() {
+    let a = tempfile::tempdir().unwrap();
+    let r = sitl("paper", 8.0, a.path());
+    check_common(&r, "paper");
+    let s = summary(&r);
+    assert!(grasped(&r), "{s}");
+    assert!(f(&r, "ee_error_at_grasp_m") < 0.02, "{s}");
+    assert_eq!(n(&r, "velocity_bound_violations"), 0, "{s}");
+    assert!(f(&r, "cog_shift_at_motion_start_m") < 0.005, "{s}");
+    assert_eq!(n(&r, "chatter_flips"), 0, "{s}");
+    assert!(q2_max(&r) > Q2_MAX - 0.005, "q2 reaches its limit: {s}");
+    // The grasp happens after the target started moving (10 s) and the
+    // approach, and the UAM then rises.
+    let t8 = f(&r, "grasp_time_s");
+    assert!(t8 > 11.0 && t8 < 30.0, "{s}");
+    assert!(r["phase_times_s"]["hold"].as_f64().is_some(), "{s}");
+
+    // The run folder.
+    let mcap = std::fs::read(a.path().join("recording.mcap")).unwrap();
+    assert!(mcap.starts_with(b"\x89MCAP0\r\n"), "MCAP magic");
+    assert!(mcap.ends_with(b"\x89MCAP0\r\n"), "MCAP footer magic");
+    for p in [
+        "fig4_ee_target.png",
+        "fig5_joints.png",
+        "fig6_quadrotor.png",
+        "fig7_references.png",
+        "fig8_cog.png",
+    ] {
+        let png = std::fs::read(a.path().join("plots").join(p)).unwrap();
+        assert!(
+            png.starts_with(b"\x89PNG\r\n\x1a\n") && png.len() > 10_000,
+            "{p}"
+        );
+    }
+    let trace: Value =
+        serde_json::from_slice(&std::fs::read(a.path().join("trace.json")).unwrap()).unwrap();
+    let events = trace["traceEvents"].as_array().expect("traceEvents");
+    assert!(events.iter().any(|e| e["ph"] == "s") && events.iter().any(|e| e["ph"] == "f"));
+
+    // `uam report` regenerates the same numbers from the recording alone.
+    std::fs::remove_file(a.path().join("report.json")).unwrap();
+    std::fs::remove_dir_all(a.path().join("plots")).unwrap();
+    let st = Command::new(find_bin("uam").unwrap())
+        .arg("report")
+        .arg(a.path())
+        .stdout(Stdio::null())
+        .status()
+        .unwrap();
+    assert!(st.success());
+    let again = read_report(a.path());
+    assert_eq!(again["grasped"], r["grasped"]);
+    assert_eq!(again["grasp_time_s"], r["grasp_time_s"]);
+    assert_eq!(again["chatter_flips"], r["chatter_flips"]);
+    assert_eq!(
+        again["velocity_bound_violations"],
+        r["velocity_bound_violations"]
+    );
+    assert!(a.path().join("plots/fig5_joints.png").is_file());
+
+    // The same scenario at half the speed: the same grasp, in sim time.
+    let b = tempfile::tempdir().unwrap();
+    let r4 = sitl("paper", 4.0, b.path());
+    check_common(&r4, "paper");
+    assert!(grasped(&r4), "{}", summary(&r4));
+    let t4 = f(&r4, "grasp_time_s");
+    assert!(
+        (t8 - t4).abs() < 0.5,
+        "grasp at {t8:.3} s (8×) and {t4:.3} s (4×)"
+    );
+}
+
+#[test]
+fn hard_limit_mode_grasps_without_passing_a_limit() {
+    let d = tempfile::tempdir().unwrap();
+    let r = sitl("hard-limits", 8.0, d.path());
+    check_common(&r, "hard-limits");
+    let s = summary(&r);
+    assert!(grasped(&r), "{s}");
+    assert!(f(&r, "ee_error_at_grasp_m") < 0.02, "{s}");
+    assert_eq!(n(&r, "velocity_bound_violations"), 0, "{s}");
+    assert_eq!(n(&r, "chatter_flips"), 0, "{s}");
+    assert_eq!(f(&r, "joint_limit_max_excess_rad"), 0.0, "{s}");
+}
+
+#[test]
+fn the_baselines_are_told_apart_by_the_report() {
+    // Weighted QP: no strict priority. The EE task is traded against the
+    // weighted joint-limit and CoG tasks; the arm runs into its limits,
+    // where the driver holds it, and the EE never gets within tolerance.
+    let w = tempfile::tempdir().unwrap();
+    let rw = sitl("weighted", 8.0, w.path());
+    check_common(&rw, "weighted");
+    assert!(!grasped(&rw), "weighted: {}", summary(&rw));
+    assert_eq!(n(&rw, "velocity_bound_violations"), 0);
+
+    // NSB: pseudo-inverses without bounds: references beyond the bounds.
+    let b = tempfile::tempdir().unwrap();
+    let rn = sitl("nsb", 8.0, b.path());
+    check_common(&rn, "nsb");
+    assert!(
+        n(&rn, "velocity_bound_violations") > 100,
+        "nsb: {}",
+        summary(&rn)
+    );
+    assert!(f(&rn, "bound_violation_max") > 0.1);
+}
