@@ -67,28 +67,35 @@ fn percentile(sorted: &[f64], p: f64) -> f64 {
 fn table(problems: &[Problem]) {
     println!("per solve over 100 approach configurations × 20 sweeps (µs)");
     println!(
-        "{:<10} {:>9} {:>9} {:>9} {:>10}",
-        "backend", "median", "p99", "max", "fallbacks"
+        "{:<10} {:>9} {:>9} {:>9} {:>10} {:>12} {:>13}",
+        "backend", "median", "p99", "max", "fallbacks", "iters/solve", "µs/iteration"
     );
     for b in BACKENDS {
         let mut solver = Solver::new(b);
         let mut times = Vec::with_capacity(problems.len() * 20);
+        let mut iterations = 0u64;
         for _ in 0..20 {
             for p in problems {
                 let t = Instant::now();
                 let sol = solver.solve(p).expect("solve");
                 times.push(t.elapsed().as_secs_f64() * 1e6);
+                // Interior-point (clarabel) or active-set (native) iterations.
+                iterations += sol.levels.iter().map(|l| u64::from(l.iterations)).sum::<u64>();
                 black_box(sol);
             }
         }
+        let total: f64 = times.iter().sum();
+        let iters = iterations as f64 / times.len() as f64;
         times.sort_by(f64::total_cmp);
         println!(
-            "{:<10} {:>9.1} {:>9.1} {:>9.1} {:>10}",
+            "{:<10} {:>9.1} {:>9.1} {:>9.1} {:>10} {:>12.1} {:>13.2}",
             b.as_str(),
             percentile(&times, 0.5),
             percentile(&times, 0.99),
             times[times.len() - 1],
-            solver.fallbacks()
+            solver.fallbacks(),
+            iters,
+            if iterations > 0 { total / iterations as f64 } else { f64::NAN }
         );
     }
 }
