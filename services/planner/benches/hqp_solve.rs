@@ -80,7 +80,11 @@ fn table(problems: &[Problem]) {
                 let sol = solver.solve(p).expect("solve");
                 times.push(t.elapsed().as_secs_f64() * 1e6);
                 // Interior-point (clarabel) or active-set (native) iterations.
-                iterations += sol.levels.iter().map(|l| u64::from(l.iterations)).sum::<u64>();
+                iterations += sol
+                    .levels
+                    .iter()
+                    .map(|l| u64::from(l.iterations))
+                    .sum::<u64>();
                 black_box(sol);
             }
         }
@@ -95,7 +99,11 @@ fn table(problems: &[Problem]) {
             times[times.len() - 1],
             solver.fallbacks(),
             iters,
-            if iterations > 0 { total / iterations as f64 } else { f64::NAN }
+            if iterations > 0 {
+                total / iterations as f64
+            } else {
+                f64::NAN
+            }
         );
     }
 }

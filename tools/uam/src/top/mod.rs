@@ -100,7 +100,18 @@ impl Monitor {
             }
         }
         m.discover()?;
+        m.discard_history();
         Ok(m)
+    }
+
+    /// Drops the samples the taps hold from before they were opened (a
+    /// service's history, delivered in one burst on the first receive):
+    /// counted, they would inflate the rates of the first window. The
+    /// services' last health is kept.
+    fn discard_history(&mut self) {
+        let mut topics = self.topics.clone();
+        let mut hops = HopStats::default();
+        drain(&self.taps, &mut topics, &mut hops, &mut self.services);
     }
 
     fn add_tap(&mut self, name: &str) -> Result<()> {
