@@ -1,4 +1,4 @@
-//! `uam bench latency|scaling|all [--quick] [--csv DIR]`: the latency and
+//! `uam bench latency|scaling|chain|all [--quick] [--csv DIR]`: the latency and
 //! scaling benchmark suite, in one run on one machine.
 //!
 //! Latency (one hop, `CLOCK_MONOTONIC` send → receive across two processes;
@@ -15,9 +15,13 @@
 //! Scaling ([`scaling`]): HQP solve time against arm DOF (4, 7, 12 joints of
 //! a synthetic DH arm with the three tasks) and number of levels (1–6).
 //!
-//! Prints tables (µs) and, with `--csv DIR`, writes `DIR/latency.csv` and
-//! `DIR/scaling.csv`. Run it from a release build.
+//! Chain ([`chain`]): the full chain mocap → estimator → planner → drivers
+//! under the SITL load, per hop and end to end, from a `uam sitl` run.
+//!
+//! Prints tables (µs) and, with `--csv DIR`, writes `DIR/latency.csv`,
+//! `DIR/scaling.csv` and `DIR/chain.csv`. Run it from a release build.
 
+pub mod chain;
 pub mod scaling;
 pub mod wire;
 
@@ -62,7 +66,9 @@ pub enum BenchCommand {
     Latency(BenchOpts),
     /// HQP solve time against arm DOF and number of levels.
     Scaling(BenchOpts),
-    /// Both.
+    /// The full chain mocap → estimator → planner → drivers under the SITL load.
+    Chain(BenchOpts),
+    /// All three.
     All(BenchOpts),
     /// The receiving side of a latency measurement.
     #[command(hide = true)]
@@ -411,11 +417,12 @@ fn machine() -> String {
 
 /// Runs a benchmark command.
 pub fn run(c: BenchCommand) -> Result<()> {
-    let (opts, lat, scal) = match c {
+    let (opts, lat, scal, chn) = match c {
         BenchCommand::Peer(a) => return peer(a),
-        BenchCommand::Latency(o) => (o, true, false),
-        BenchCommand::Scaling(o) => (o, false, true),
-        BenchCommand::All(o) => (o, true, true),
+        BenchCommand::Latency(o) => (o, true, false, false),
+        BenchCommand::Scaling(o) => (o, false, true, false),
+        BenchCommand::Chain(o) => (o, false, false, true),
+        BenchCommand::All(o) => (o, true, true, true),
     };
     let t0 = Instant::now();
     println!("machine: {}", machine());
@@ -434,6 +441,14 @@ pub fn run(c: BenchCommand) -> Result<()> {
         println!("\nHQP solve time (µs per solve)\n{}", scaling::table(&rows));
         if let Some(d) = &opts.csv {
             write_csv(d, "scaling.csv", &scaling::csv(&rows))?;
+        }
+    }
+    if chn {
+        println!("\nfull chain under the SITL load (µs; running the grasp scenario...)");
+        let (rows, report) = chain::run(opts.quick)?;
+        println!("{}", chain::table(&rows, &report));
+        if let Some(d) = &opts.csv {
+            write_csv(d, "chain.csv", &chain::csv(&rows))?;
         }
     }
     println!("total {:.1} s", t0.elapsed().as_secs_f64());
