@@ -1,9 +1,10 @@
 //! The bridge core: references and autopilot messages in, actions out.
 
-use uam_mavlink_link::mavlink::dialects::common::{MavCmd, MavMessage};
+use uam_mavlink_link::mavlink::dialects::common::{MavCmd, MavMessage, MavResult};
 use uam_mavlink_link::messages::{
     interval_us_of_rate, onboard_heartbeat, set_message_interval, velocity_setpoint,
 };
+use uam_mavlink_link::px4::Px4Mode;
 use uam_mavlink_link::telemetry::{
     Attitude, CommandAck, Heartbeat, LocalPosition, Odometry, Telemetry, parse_telemetry,
 };
@@ -262,7 +263,30 @@ impl Bridge {
             }
             return;
         }
+        let asked = self.engagement.state();
         self.engagement.on_ack(now_ns, ack);
+        // The acceptance of the bridge's own mode switch or arming request is
+        // as good as a heartbeat saying so: report it now rather than at the
+        // next (1 Hz) heartbeat.
+        if ack.result != MavResult::MAV_RESULT_ACCEPTED {
+            return;
+        }
+        let Some(hb) = &mut self.autopilot.heartbeat else {
+            return;
+        };
+        match (asked, ack.command) {
+            (EngagementState::RequestingOffboard { .. }, MavCmd::MAV_CMD_DO_SET_MODE) => {
+                hb.value.mode = Px4Mode::Offboard;
+                hb.value.custom_mode = Px4Mode::Offboard.to_custom_mode();
+                hb.value.custom_mode_enabled = true;
+                hb.rx_ns = now_ns;
+            }
+            (EngagementState::RequestingArm { .. }, MavCmd::MAV_CMD_COMPONENT_ARM_DISARM) => {
+                hb.value.armed = true;
+                hb.rx_ns = now_ns;
+            }
+            _ => {}
+        }
     }
 
     /// The latest time by which [`Bridge::poll`] must be called again, ns.

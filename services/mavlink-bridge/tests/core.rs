@@ -409,3 +409,35 @@ fn invalid_configurations_are_refused() {
     assert_eq!(uam_mavlink_bridge::ns_of_ms(100.0), Some(100 * MS));
     assert_eq!(uam_mavlink_bridge::ns_of_ms(-1.0), None);
 }
+
+#[test]
+fn accepted_mode_switch_and_arming_are_reported_before_the_next_heartbeat() {
+    // The autopilot's heartbeat comes at 1 Hz; `autopilot/state` must not
+    // say "not in offboard" for up to a second after the autopilot accepted.
+    let mut rig = Rig::new(BridgeConfig::default());
+    let mut engaged_at = None;
+    for t in 0..3_000 {
+        rig.run(t, t + 1, |t| {
+            Some(v(0.0, 0.0, 0.0, 0.0)).filter(|_| t % 10 == 0)
+        });
+        if rig.bridge.state() == EngagementState::Engaged {
+            engaged_at = Some(t);
+            break;
+        }
+    }
+    let t = engaged_at.expect("engaged within 3 s");
+    assert_ne!(t % 1_000, 0, "engaged between two heartbeats");
+    let hb = rig.bridge.autopilot().heartbeat.expect("a heartbeat").value;
+    assert!(
+        hb.armed && hb.mode == Px4Mode::Offboard,
+        "at {t} ms: {hb:?}"
+    );
+    assert_eq!(rig.ap.mode(), Px4Mode::Offboard);
+    // The next real heartbeat agrees.
+    let next = (t / 1_000 + 1) * 1_000;
+    rig.run(t + 1, next + 100, |t| {
+        Some(v(0.0, 0.0, 0.0, 0.0)).filter(|_| t % 10 == 0)
+    });
+    let hb = rig.bridge.autopilot().heartbeat.unwrap();
+    assert!(hb.rx_ns >= next * MS && hb.value.armed && hb.value.mode == Px4Mode::Offboard);
+}

@@ -41,7 +41,7 @@ fn main() {
     let refs = ipc.subscriber(&topics::PLAN_JOINT_VELOCITY).expect("sub");
     let mut src = Sources::new(&ipc);
     let est = spawn(&estimator_bin, &p, &[]);
-    let planner = spawn(&planner_bin, &p, &[]);
+    let planner = spawn(&planner_bin, &p, &["--no-autopilot-gate"]);
 
     let period = Duration::from_nanos(1_000_000_000 / 120);
     // Warm up until references flow.

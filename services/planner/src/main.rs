@@ -20,6 +20,12 @@ struct Cli {
     /// posture (default: the shipped paper experiment).
     #[arg(long, value_name = "FILE", env = "UAM_SCENARIO")]
     scenario: Option<PathBuf>,
+    /// Plan without waiting for the autopilot to be armed in offboard mode
+    /// (bench use without an autopilot). By default the planner holds, with
+    /// zero references, until `autopilot/state` says armed and offboard, and
+    /// whenever it leaves offboard.
+    #[arg(long)]
+    no_autopilot_gate: bool,
 }
 
 fn skip_name(r: u64) -> &'static str {
@@ -52,6 +58,10 @@ fn main() -> anyhow::Result<()> {
 
     let mut rt = Runtime::new("planner", NodeId::Planner, &cli.common, &airframe)?;
     let states = rt.ipc().subscriber(&topics::STATE)?;
+    let autopilot = rt.ipc().subscriber(&topics::AUTOPILOT_STATE)?;
+    if !cli.no_autopilot_gate {
+        planner.gate_on_autopilot();
+    }
     let mut body_pub = rt.ipc().publisher(&topics::PLAN_BODY_VELOCITY)?;
     let mut joint_pub = rt.ipc().publisher(&topics::PLAN_JOINT_VELOCITY)?;
     let mut gripper_pub = rt.ipc().publisher(&topics::PLAN_GRIPPER)?;
@@ -60,8 +70,25 @@ fn main() -> anyhow::Result<()> {
     // Counters: 0 published, 1 invalid, 2 stale, 3 solver failures, 4 bad solutions, 5 no-state reports.
     let mut counters = [0u64; 8];
 
-    rt.run(&[&states], &mut timers, |ctx, ev| {
+    rt.run(&[&states, &autopilot], &mut timers, |ctx, ev| {
         match ev {
+            Event::Input(1) => {
+                while let Some(a) = autopilot.receive() {
+                    ctx.health.messages_in += 1;
+                    let was = planner.holding();
+                    planner.on_autopilot(&a.msg);
+                    if was != planner.holding() {
+                        tracing::info!(
+                            "autopilot {}",
+                            if was {
+                                "engaged: planning"
+                            } else {
+                                "not engaged: holding"
+                            }
+                        );
+                    }
+                }
+            }
             Event::Input(_) => {
                 while let Some(r) = states.receive() {
                     ctx.health.messages_in += 1;
@@ -99,7 +126,11 @@ fn main() -> anyhow::Result<()> {
                     ctx.health.flags = st.flags;
                     if st.skip_reason == skip::NONE {
                         ctx.health.state = Some(ServiceState::Ok);
-                        ctx.health.detail = Phase::from_u64(st.phase).name().to_string();
+                        ctx.health.detail = if planner.holding() {
+                            "holding: autopilot not in offboard".to_string()
+                        } else {
+                            Phase::from_u64(st.phase).name().to_string()
+                        };
                     } else {
                         ctx.health.state = Some(ServiceState::Degraded);
                         ctx.health.detail = skip_name(st.skip_reason).to_string();

@@ -3,7 +3,8 @@
 use hqp::{BackendKind, Options, Regularization, Solver, Status, WeightedOptions};
 use uam_config::{Airframe, PlannerMode, Scenario, SolverBackend};
 use uam_msgs::{
-    BodyVelocityRef, GripperCmd, JointVelocityRef, MAX_LEVELS, Phase, PlannerStatus, UamState, skip,
+    AutopilotState, BodyVelocityRef, FlightMode, GripperCmd, JointVelocityRef, MAX_LEVELS, Phase,
+    PlannerStatus, UamState, skip,
 };
 
 use crate::PlannerError;
@@ -17,6 +18,9 @@ pub const FLAG_EE_NEAR_SINGULAR: u64 = 1 << 0;
 pub const FLAG_BOX_VIOLATED: u64 = 1 << 1;
 /// `PlannerStatus::flags`: a level was solved with reduced accuracy.
 pub const FLAG_INACCURATE: u64 = 1 << 2;
+/// `PlannerStatus::flags`: holding (zero references, mission not started or
+/// paused) because the autopilot is not armed in offboard mode.
+pub const FLAG_AUTOPILOT_HOLD: u64 = 1 << 3;
 
 /// A strict-priority answer outside the box by more than this is rejected.
 const BOX_TOLERANCE: f64 = 1e-6;
@@ -66,6 +70,13 @@ pub struct Planner {
     solver: Solver,
     last_input_ns: Option<u64>,
     gripper: Option<(bool, u64)>,
+    engaged: Option<bool>,
+}
+
+/// True when the autopilot follows offboard setpoints: heartbeat fresh,
+/// armed, in offboard mode.
+pub fn autopilot_engaged(a: &AutopilotState) -> bool {
+    a.heartbeat_ok != 0 && a.armed != 0 && FlightMode::from_u64(a.mode) == FlightMode::Offboard
 }
 
 impl Planner {
@@ -90,6 +101,52 @@ impl Planner {
             solver,
             last_input_ns: None,
             gripper: None,
+            engaged: None,
+        }
+    }
+
+    /// Plans only while the autopilot follows the body references: until
+    /// [`Planner::on_autopilot`] reports it armed in offboard mode (and
+    /// whenever it leaves that mode) the planner holds: zero body and joint
+    /// rates, the mission not started or paused. Without this gate (the
+    /// default of [`Planner::new`]) it plans on every valid state.
+    pub fn gate_on_autopilot(&mut self) {
+        self.engaged.get_or_insert(false);
+    }
+
+    /// Takes the autopilot's state (used when gated).
+    pub fn on_autopilot(&mut self, a: &AutopilotState) {
+        if let Some(e) = self.engaged.as_mut() {
+            *e = autopilot_engaged(a);
+        }
+    }
+
+    /// True while gated and the autopilot is not engaged.
+    pub fn holding(&self) -> bool {
+        self.engaged == Some(false)
+    }
+
+    /// Zero references: the body hovers, the arm holds. Streaming them lets
+    /// the MAVLink bridge request offboard mode.
+    fn hold(&mut self, mut status: PlannerStatus, stamp: u64) -> Output {
+        self.mission.interrupt();
+        let n = self.p.model.n_joints();
+        let mut body = BodyVelocityRef::default();
+        body.header.stamp_ns = stamp;
+        let mut joints = JointVelocityRef {
+            count: n as u64,
+            ..Default::default()
+        };
+        joints.header.stamp_ns = stamp;
+        status.flags |= FLAG_AUTOPILOT_HOLD;
+        status.published = 1;
+        status.skip_reason = skip::NONE;
+        status.phase = self.mission.phase() as u64;
+        Output {
+            body: Some(body),
+            joints: Some(joints),
+            gripper: None,
+            status,
         }
     }
 
@@ -162,6 +219,9 @@ impl Planner {
         }
         if now_ns.saturating_sub(stamp) > self.p.state_timeout_ns {
             return self.skipped(status, skip::STATE_STALE);
+        }
+        if self.holding() {
+            return self.hold(status, stamp);
         }
         let goal = self.mission.update(s);
         let mut status = self.base_status(stamp);

@@ -429,3 +429,60 @@ fn yaw_row_fades_out_at_the_euler_singularity() {
     assert!(far < -0.1, "yaw rate {far} against a +0.1 rad error");
     assert!(qd.iter().all(|v| v.is_finite()));
 }
+
+#[test]
+fn gated_planner_holds_until_the_autopilot_is_armed_in_offboard() {
+    use crate::FLAG_AUTOPILOT_HOLD;
+    use uam_msgs::{AutopilotState, FlightMode};
+    let autopilot = |armed: bool, mode: FlightMode| AutopilotState {
+        armed: u64::from(armed),
+        mode: mode as u64,
+        heartbeat_ok: 1,
+        ..Default::default()
+    };
+    let body = [0.0, 0.0, 1.0];
+    let target = [2.6, 0.0, 0.75];
+    let q = [0.0, 0.02, 0.0, 0.0];
+    let mut p = planner(PlannerMode::Paper);
+    p.gate_on_autopilot();
+    let zero = |out: &crate::Output| {
+        let b = out.body.expect("zero body reference streams");
+        let j = out.joints.expect("zero joint reference streams");
+        b.velocity_w_mps == [0.0; 3] && b.yaw_rate_radps == 0.0 && j.qdot_radps == [0.0; 8]
+    };
+    // No autopilot yet, then armed but not in offboard: hold, mission not started.
+    let mut t = 0;
+    for a in [None, Some(autopilot(true, FlightMode::Position))] {
+        if let Some(a) = a {
+            p.on_autopilot(&a);
+        }
+        let out = p.step(&state(t, body, q, target, [0.0; 3]), t);
+        assert!(zero(&out), "holds");
+        assert_ne!(out.status.flags & FLAG_AUTOPILOT_HOLD, 0);
+        assert_eq!(out.status.published, 1);
+        assert_eq!(p.phase(), Phase::Init);
+        t += DT_NS;
+    }
+    // Armed in offboard: the mission starts and the arm moves.
+    p.on_autopilot(&autopilot(true, FlightMode::Offboard));
+    let out = p.step(&state(t, body, q, target, [0.0; 3]), t);
+    assert_eq!(out.status.flags & FLAG_AUTOPILOT_HOLD, 0);
+    assert!(!zero(&out));
+    assert_eq!(p.phase(), Phase::Steady);
+    t += DT_NS;
+    // The pilot takes over (position mode): hold again, the phase kept.
+    p.on_autopilot(&autopilot(true, FlightMode::Position));
+    let out = p.step(&state(t, body, q, target, [0.0; 3]), t);
+    assert!(zero(&out));
+    assert_eq!(p.phase(), Phase::Steady);
+    // A lost heartbeat counts as not engaged.
+    let mut a = autopilot(true, FlightMode::Offboard);
+    a.heartbeat_ok = 0;
+    p.on_autopilot(&a);
+    assert!(p.holding());
+    // Ungated (the default), autopilot states are ignored.
+    let mut u = planner(PlannerMode::Paper);
+    u.on_autopilot(&autopilot(false, FlightMode::Manual));
+    assert!(!u.holding());
+    assert!(!zero(&u.step(&state(0, body, q, target, [0.0; 3]), 0)));
+}

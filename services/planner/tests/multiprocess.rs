@@ -42,7 +42,8 @@ fn estimator_and_planner_processes_follow_the_target_and_stop_on_loss() {
     let statuses = ipc.subscriber(&topics::PLAN_STATUS).unwrap();
     let mut src = Sources::new(&ipc);
     let mut estimator = spawn(&estimator_bin, &p, &[]);
-    let _planner = spawn(&planner_bin, &p, &[]);
+    // No autopilot in this test: plan on the states alone.
+    let _planner = spawn(&planner_bin, &p, &["--no-autopilot-gate"]);
 
     let airframe = Airframe::paper();
     let (lo, hi) = airframe.xi_bounds();
