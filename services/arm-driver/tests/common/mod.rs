@@ -304,7 +304,13 @@ pub fn follow_hold_trace(emu: &dyn Emu, kind: &str, prefix: &str, pos_tol: f64) 
         );
     }
     assert_eq!(last.goal_rad[0], 0.0);
-    assert!((last.goal_rad[3] - 0.5).abs() < 1e-9, "q4 at its limit");
+    // At its limit, kept inside by up to half a bus step (so that the goal
+    // rounded on the wire never passes it).
+    assert!(
+        (0.5 - 1e-3..=0.5).contains(&last.goal_rad[3]),
+        "q4 at its limit: {}",
+        last.goal_rad[3]
+    );
     for (p, g) in emu.positions().iter().zip(&last.goal_rad) {
         assert!((p - g).abs() < pos_tol);
     }
