@@ -330,6 +330,11 @@ pub struct Estimator {
     pub mocap_yaw_noise_rad: f64,
     /// Acceleration noise density of the constant-velocity model, m/s².
     pub accel_noise_mps2: f64,
+    /// Acceleration noise of the target's track, m/s². The target rides a
+    /// slow platform: with the vehicle's 2 m/s² its velocity estimate would
+    /// carry about 2.5 cm/s of noise at 0.5 mm of mocap noise, above a 2 cm/s
+    /// approach trigger; 0.1 m/s² leaves about 3 mm/s.
+    pub target_accel_noise_mps2: f64,
     /// Yaw acceleration noise, rad/s².
     pub yaw_accel_noise_radps2: f64,
     /// A position sample farther than this from the prediction is an outlier, m.
@@ -344,6 +349,7 @@ impl Default for Estimator {
             mocap_noise_m: 0.001,
             mocap_yaw_noise_rad: 0.002,
             accel_noise_mps2: 2.0,
+            target_accel_noise_mps2: 0.1,
             yaw_accel_noise_radps2: 2.0,
             gate_m: 0.15,
             reset_after_outliers: 12,

@@ -161,6 +161,10 @@ pub(crate) fn airframe(a: &Airframe, file: &str) -> Result<(), ConfigError> {
     c.positive(e.mocap_noise_m, "estimator.mocap_noise_m");
     c.positive(e.mocap_yaw_noise_rad, "estimator.mocap_yaw_noise_rad");
     c.positive(e.accel_noise_mps2, "estimator.accel_noise_mps2");
+    c.positive(
+        e.target_accel_noise_mps2,
+        "estimator.target_accel_noise_mps2",
+    );
     c.positive(e.yaw_accel_noise_radps2, "estimator.yaw_accel_noise_radps2");
     c.positive(e.gate_m, "estimator.gate_m");
     c.rule(

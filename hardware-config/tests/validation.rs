@@ -102,6 +102,11 @@ fn broken_rules_name_file_key_and_rule() {
         ),
         (&["estimator.gate_m=0"], "estimator.gate_m", "must be > 0"),
         (
+            &["estimator.target_accel_noise_mps2=-0.1"],
+            "estimator.target_accel_noise_mps2",
+            "must be > 0",
+        ),
+        (
             &["arm.bus.ak.kp=900"],
             "arm.bus.ak.kp",
             "must be in [0, kp_max",

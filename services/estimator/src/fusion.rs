@@ -28,7 +28,8 @@ fn ms_to_ns(ms: f64) -> u64 {
 
 impl EstimatorParams {
     /// The settings of an airframe: both tracks use its estimator noises and
-    /// gate; a track restarts after a gap longer than the mocap timeout.
+    /// gate (the target its own acceleration noise); a track restarts after a
+    /// gap longer than the mocap timeout.
     pub fn from_airframe(a: &Airframe) -> Self {
         let e = &a.estimator;
         let track = TrackParams {
@@ -42,7 +43,10 @@ impl EstimatorParams {
         };
         EstimatorParams {
             body: track,
-            target: track,
+            target: TrackParams {
+                accel_noise_mps2: e.target_accel_noise_mps2,
+                ..track
+            },
             mocap_timeout_ns: ms_to_ns(a.timeouts.mocap_ms),
             joint_timeout_ns: ms_to_ns(a.timeouts.joint_state_ms),
             autopilot_timeout_ns: ms_to_ns(a.timeouts.autopilot_ms),

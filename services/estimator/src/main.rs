@@ -13,12 +13,6 @@ use uam_estimator::{Estimator, EstimatorParams};
 struct Cli {
     #[command(flatten)]
     common: CommonArgs,
-    /// Acceleration noise of the target track, m/s². The target rides a
-    /// slow platform: with the vehicle's 2 m/s² its velocity estimate would
-    /// carry about 2.5 cm/s of noise at 0.5 mm of mocap noise, above the
-    /// scenario's 2 cm/s approach trigger; 0.1 m/s² leaves about 3 mm/s.
-    #[arg(long, value_name = "MPS2", default_value_t = 0.1)]
-    target_accel_noise: f64,
 }
 
 fn reasons_text(bits: u64) -> String {
@@ -35,13 +29,7 @@ fn main() -> anyhow::Result<()> {
     let cli = Cli::parse();
     uam_runtime::init_logging();
     let airframe = cli.common.load_airframe().context("airframe")?;
-    let mut params = EstimatorParams::from_airframe(&airframe);
-    let a = cli.target_accel_noise;
-    anyhow::ensure!(
-        a.is_finite() && a > 0.0,
-        "--target-accel-noise must be positive"
-    );
-    params.target.accel_noise_mps2 = a;
+    let params = EstimatorParams::from_airframe(&airframe);
     let mut est = Estimator::new(params, uam_kinematics::UamModel::from_airframe(&airframe));
 
     let mut rt = Runtime::new("estimator", NodeId::Estimator, &cli.common, &airframe)?;

@@ -345,3 +345,17 @@ fn out_of_order_and_short_joint_states() {
     assert_eq!(s.valid, 0);
     let _ = EstimatorParams::from_airframe(&Airframe::paper());
 }
+
+#[test]
+fn the_target_track_takes_its_own_acceleration_noise() {
+    let mut a = Airframe::paper();
+    let p = EstimatorParams::from_airframe(&a);
+    assert_eq!(p.body.accel_noise_mps2, 2.0);
+    assert_eq!(p.target.accel_noise_mps2, 0.1);
+    assert_eq!(p.target.gate_m, p.body.gate_m);
+    a.estimator.target_accel_noise_mps2 = 0.4;
+    assert_eq!(
+        EstimatorParams::from_airframe(&a).target.accel_noise_mps2,
+        0.4
+    );
+}
