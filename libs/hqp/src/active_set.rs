@@ -36,7 +36,7 @@ pub(crate) struct QpWork {
     pub fm: Vec<f64>,
     /// `f` (mf).
     pub f: Vec<f64>,
-    /// `G` (mi × ny, leading dimension mi).
+    /// `G` (mi × ny, row-major: row `i` is `g[i·ny..(i+1)·ny]`).
     pub g: Vec<f64>,
     /// `h` (mi).
     pub h: Vec<f64>,
@@ -50,6 +50,15 @@ pub(crate) struct QpWork {
     pub rank_tol: f64,
     in_work: Vec<bool>,
     row_norm: Vec<f64>,
+    slack: Vec<f64>,
+    gp: Vec<f64>,
+    mscale: f64,
+    /// Z is a selection of coordinates (`zsel`): every working row has one
+    /// non-zero, in `wcol` (the identity when there are no working rows).
+    z_sel: bool,
+    zsel: Vec<usize>,
+    wcol: Vec<usize>,
+    col_used: Vec<bool>,
     gw: Vec<f64>,
     zb: Vec<f64>,
     fz: Vec<f64>,
@@ -91,6 +100,8 @@ impl QpWork {
         grow(&mut self.y, ny);
         grow(&mut self.mu, ny.max(1));
         grow(&mut self.row_norm, mi);
+        grow(&mut self.slack, mi);
+        grow(&mut self.gp, mi);
         grow(&mut self.gw, ny * ny);
         grow(&mut self.zb, ny * ny);
         grow(&mut self.fz, mf * ny);
@@ -105,6 +116,14 @@ impl QpWork {
         if self.perm.len() < ny {
             self.perm.resize(ny, 0);
             self.perm2.resize(ny, 0);
+        }
+        for v in [&mut self.zsel, &mut self.wcol] {
+            if v.len() < ny {
+                v.resize(ny, 0);
+            }
+        }
+        if self.col_used.len() < ny {
+            self.col_used.resize(ny, false);
         }
         if self.in_work.len() < mi {
             self.in_work.resize(mi, false);
@@ -134,27 +153,47 @@ impl QpWork {
 
     /// `G[i, j]`.
     pub fn set_g(&mut self, i: usize, j: usize, v: f64) {
-        self.g[j * self.mi + i] = v;
+        self.g[i * self.ny + j] = v;
+    }
+
+    /// Row `i` of `G`.
+    pub fn g_row(&self, i: usize) -> &[f64] {
+        &self.g[i * self.ny..(i + 1) * self.ny]
     }
 
     fn g_row_dot(&self, i: usize, x: &[f64]) -> f64 {
-        (0..self.ny).map(|j| self.g[j * self.mi + i] * x[j]).sum()
+        dot(self.g_row(i), &x[..self.ny])
     }
 
     /// `½‖F y − f‖²` at the current iterate.
     pub fn objective(&self) -> f64 {
+        let (ny, mf) = (self.ny, self.mf);
+        let mut r = [0.0; 64];
+        if mf <= r.len() {
+            // r = F y − f by columns.
+            for (i, v) in r[..mf].iter_mut().enumerate() {
+                *v = -self.f[i];
+            }
+            for j in 0..ny {
+                axpy(self.y[j], &self.fm[j * mf..(j + 1) * mf], &mut r[..mf]);
+            }
+            return 0.5 * dot(&r[..mf], &r[..mf]);
+        }
         let mut s = 0.0;
-        for i in 0..self.mf {
-            let fy: f64 = (0..self.ny)
-                .map(|j| self.fm[j * self.mf + i] * self.y[j])
-                .sum();
+        for i in 0..mf {
+            let fy: f64 = (0..ny).map(|j| self.fm[j * mf + i] * self.y[j]).sum();
             s += (fy - self.f[i]).powi(2);
         }
         0.5 * s
     }
 
-    /// Scale of the gradient, for relative multiplier tolerances.
+    /// Scale of the gradient, for relative multiplier tolerances (computed
+    /// by [`Self::solve`]; `F` and `f` do not change during a solve).
     pub fn grad_scale(&self) -> f64 {
+        self.mscale
+    }
+
+    fn compute_grad_scale(&self) -> f64 {
         let mut fnorm2 = 0.0;
         let mut ftf = 0.0_f64;
         for j in 0..self.ny {
@@ -179,15 +218,29 @@ impl QpWork {
         worst
     }
 
+    /// `slack_i = max(0, h_i − G_i y)` for every row.
+    fn refresh_slack(&mut self) {
+        for i in 0..self.mi {
+            self.slack[i] = (self.h[i] - self.g_row_dot(i, &self.y[..self.ny])).max(0.0);
+        }
+    }
+
     /// Pivoted QR of the normalised working rows (`G̃_Wᵀ`, ny × w): leaves
     /// the null-space basis in `zb` (ny × nz) and the factors for the
     /// multipliers in `gw`. Returns false when the working rows are dependent.
     fn factor_work(&mut self) -> bool {
         let (ny, w) = (self.ny, self.work.len());
+        if self.factor_unit_rows() {
+            return true;
+        }
         for (k, &i) in self.work.iter().enumerate() {
-            let nr = self.row_norm[i].max(f64::MIN_POSITIVE);
-            for j in 0..ny {
-                self.gw[k * ny + j] = self.g[j * self.mi + i] / nr;
+            let nr = 1.0 / self.row_norm[i].max(f64::MIN_POSITIVE);
+            let (src, dst) = (
+                &self.g[i * ny..(i + 1) * ny],
+                &mut self.gw[k * ny..(k + 1) * ny],
+            );
+            for (d, s) in dst.iter_mut().zip(src) {
+                *d = s * nr;
             }
         }
         let r = if w > 0 {
@@ -206,6 +259,7 @@ impl QpWork {
         };
         self.rank = r;
         self.nz = ny - r;
+        self.z_sel = false;
         for c in 0..self.nz {
             let col = &mut self.zb[c * ny..(c + 1) * ny];
             col.fill(0.0);
@@ -213,6 +267,46 @@ impl QpWork {
             apply_q(&self.gw[..ny * w.max(1)], ny, r, &self.tau, col);
         }
         r == w
+    }
+
+    /// When every working row has a single non-zero, in distinct columns,
+    /// Z is the selection of the other coordinates: no factorisation.
+    fn factor_unit_rows(&mut self) -> bool {
+        let (ny, w) = (self.ny, self.work.len());
+        if w > ny {
+            return false;
+        }
+        self.col_used[..ny].fill(false);
+        for k in 0..w {
+            let row = &self.g[self.work[k] * ny..(self.work[k] + 1) * ny];
+            let mut col = None;
+            for (j, &v) in row.iter().enumerate() {
+                if v != 0.0 {
+                    if col.is_some() {
+                        return false;
+                    }
+                    col = Some(j);
+                }
+            }
+            match col {
+                Some(j) if !self.col_used[j] => {
+                    self.col_used[j] = true;
+                    self.wcol[k] = j;
+                }
+                _ => return false,
+            }
+        }
+        let mut c = 0;
+        for j in 0..ny {
+            if !self.col_used[j] {
+                self.zsel[c] = j;
+                c += 1;
+            }
+        }
+        self.rank = w;
+        self.nz = c;
+        self.z_sel = true;
+        true
     }
 
     /// Step `p = Z s` to a minimiser of the face (basic least-squares
@@ -224,13 +318,24 @@ impl QpWork {
         if nz == 0 || mf == 0 {
             return;
         }
-        for c in 0..nz {
-            for i in 0..mf {
-                let mut acc = 0.0;
+        if self.z_sel {
+            for c in 0..nz {
+                let j = self.zsel[c];
+                self.fz[c * mf..(c + 1) * mf].copy_from_slice(&self.fm[j * mf..(j + 1) * mf]);
+            }
+        } else {
+            // F Z by columns: column c is Σ_j Z[j, c] F[:, j].
+            for c in 0..nz {
+                let (fz, zc) = (
+                    &mut self.fz[c * mf..(c + 1) * mf],
+                    &self.zb[c * ny..(c + 1) * ny],
+                );
+                fz.fill(0.0);
                 for j in 0..ny {
-                    acc += self.fm[j * mf + i] * self.zb[c * ny + j];
+                    if zc[j] != 0.0 {
+                        axpy(zc[j], &self.fm[j * mf..(j + 1) * mf], fz);
+                    }
                 }
-                self.fz[c * mf + i] = acc;
             }
         }
         let r2 = qr_pivot(
@@ -249,8 +354,10 @@ impl QpWork {
         for k in 0..r2 {
             let sk = self.t[k];
             let c = self.perm2[k];
-            for j in 0..ny {
-                self.p[j] += sk * self.zb[c * ny + j];
+            if self.z_sel {
+                self.p[self.zsel[c]] += sk;
+            } else {
+                axpy(sk, &self.zb[c * ny..(c + 1) * ny], &mut self.p[..ny]);
             }
         }
     }
@@ -258,9 +365,12 @@ impl QpWork {
     /// `r = f − F y`.
     fn residual(&mut self) {
         let (ny, mf) = (self.ny, self.mf);
-        for i in 0..mf {
-            let fy: f64 = (0..ny).map(|j| self.fm[j * mf + i] * self.y[j]).sum();
-            self.r[i] = self.f[i] - fy;
+        self.r[..mf].copy_from_slice(&self.f[..mf]);
+        for j in 0..ny {
+            let yj = self.y[j];
+            if yj != 0.0 {
+                axpy(-yj, &self.fm[j * mf..(j + 1) * mf], &mut self.r[..mf]);
+            }
         }
     }
 
@@ -269,7 +379,14 @@ impl QpWork {
     fn multipliers(&mut self) {
         let (ny, mf, w) = (self.ny, self.mf, self.work.len());
         for j in 0..ny {
-            self.t[j] = (0..mf).map(|i| self.fm[j * mf + i] * self.r[i]).sum();
+            self.t[j] = dot(&self.fm[j * mf..(j + 1) * mf], &self.r[..mf]);
+        }
+        if self.z_sel {
+            for k in 0..w {
+                let (i, j) = (self.work[k], self.wcol[k]);
+                self.mu[k] = self.t[j] / self.g[i * ny + j];
+            }
+            return;
         }
         let r = self.rank;
         apply_qt(
@@ -298,8 +415,16 @@ impl QpWork {
         if self.work.is_empty() || self.work.len() > ny || !self.factor_work() {
             return false;
         }
-        // Minimum-norm δ with G̃_W (y + δ) = t̃: G̃_W = P R₁ᵀ Q₁ᵀ.
         let w = self.work.len();
+        if self.z_sel {
+            // Unit rows: move each working coordinate onto its bound.
+            for k in 0..w {
+                let (i, j) = (self.work[k], self.wcol[k]);
+                self.y[j] = self.h[i] / self.g[i * ny + j];
+            }
+            return self.finish_warm(y0);
+        }
+        // Minimum-norm δ with G̃_W (y + δ) = t̃: G̃_W = P R₁ᵀ Q₁ᵀ.
         for k in 0..w {
             let i = self.work[self.perm[k]];
             self.s[k] = (self.h[i] - self.g_row_dot(i, &y0[..ny]))
@@ -312,6 +437,12 @@ impl QpWork {
         for j in 0..ny {
             self.y[j] += self.t[j];
         }
+        self.finish_warm(y0)
+    }
+
+    /// Steps to the face minimiser; keeps it when feasible.
+    fn finish_warm(&mut self, y0: &[f64]) -> bool {
+        let ny = self.ny;
         self.face_step();
         for j in 0..ny {
             self.y[j] += self.p[j];
@@ -330,11 +461,11 @@ impl QpWork {
     pub fn solve(&mut self, max_iter: u32, y0: &mut [f64]) -> (QpOutcome, u32) {
         let (ny, mi) = (self.ny, self.mi);
         for i in 0..mi {
-            self.row_norm[i] = (0..ny)
-                .map(|j| self.g[j * mi + i].powi(2))
-                .sum::<f64>()
-                .sqrt();
+            let g = self.g_row(i);
+            self.row_norm[i] = dot(g, g).sqrt();
         }
+        self.mscale = self.compute_grad_scale();
+        self.z_sel = false;
         let warm = self.try_warm(y0);
         if !warm {
             self.work.clear();
@@ -343,7 +474,8 @@ impl QpWork {
         for &i in &self.work {
             self.in_work[i] = true;
         }
-        let mscale = self.grad_scale();
+        self.refresh_slack();
+        let mscale = self.mscale;
         let mut iter = 0;
         // `fresh`: the factorisation matches the working set; `at_min`: y
         // minimises the objective on the working face (after a full step).
@@ -368,15 +500,12 @@ impl QpWork {
                     let mut alpha = 1.0_f64;
                     let mut block: Option<usize> = None;
                     for i in 0..mi {
-                        if self.in_work[i] {
+                        let gp = dot(&self.g[i * ny..(i + 1) * ny], &self.p[..ny]);
+                        self.gp[i] = gp;
+                        if self.in_work[i] || gp <= 1e-14 * self.row_norm[i] * pmax {
                             continue;
                         }
-                        let gp = self.g_row_dot(i, &self.p[..ny]);
-                        if gp <= 1e-14 * self.row_norm[i] * pmax {
-                            continue;
-                        }
-                        let slack = (self.h[i] - self.g_row_dot(i, &self.y[..ny])).max(0.0);
-                        let a = slack / gp;
+                        let a = self.slack[i] / gp;
                         if a < alpha || (bland && a == alpha && block.is_some_and(|b| i < b)) {
                             alpha = a;
                             block = Some(i);
@@ -385,8 +514,12 @@ impl QpWork {
                     for j in 0..ny {
                         self.y[j] += alpha * self.p[j];
                     }
+                    for i in 0..mi {
+                        self.slack[i] = (self.slack[i] - alpha * self.gp[i]).max(0.0);
+                    }
                     match block {
                         Some(i) => {
+                            self.slack[i] = 0.0;
                             self.work.push(i);
                             self.in_work[i] = true;
                             fresh = false;
@@ -424,5 +557,19 @@ impl QpWork {
                 }
             }
         }
+    }
+}
+
+/// `Σ a_i b_i`.
+#[inline]
+pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+/// `y ← y + a x`.
+#[inline]
+pub(crate) fn axpy(a: f64, x: &[f64], y: &mut [f64]) {
+    for (yi, xi) in y.iter_mut().zip(x) {
+        *yi += a * xi;
     }
 }

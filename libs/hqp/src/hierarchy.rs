@@ -355,8 +355,14 @@ impl Hierarchy {
             }
         }
         let nv = self.own.len();
+        self.units.clear();
+        self.pinned.clear();
         let (status, iters) = if pd == 0 || (self.obj.is_empty() && nv == 0) {
             (LevelStatus::Skipped, 0)
+        } else if self.obj.is_empty() && self.own_rows_hold(lv, n) {
+            // Inequality rows only, all satisfied: the level's optimum (no
+            // slack) is the current x, where every multiplier is zero.
+            (LevelStatus::Solved, 0)
         } else {
             self.build_and_solve(prob, opts, k, lv, guess)
         };
@@ -365,6 +371,17 @@ impl Hierarchy {
         }
         self.fix_rows(prob, k, lv, tol.rank, tol.active);
         (status, iters)
+    }
+
+    /// True when `x` satisfies every own inequality row that still moves.
+    fn own_rows_hold(&self, lv: Lv<'_>, n: usize) -> bool {
+        let Some(iq) = lv.ineq() else {
+            return true;
+        };
+        self.own.iter().all(|&r| {
+            let r = r as usize;
+            dist(c_row_dot(iq, r, &self.x[..n]), iq.lower[r], iq.upper[r]) == 0.0
+        })
     }
 
     fn build_and_solve<G: Guess>(

@@ -82,7 +82,7 @@ pub(crate) fn run_ipm(cache: &mut Option<CachedQp>, qp: &QpWork) -> Option<IpmRe
     let (ny, mf, mi) = (qp.ny, qp.mf, qp.mi);
     let fm = DMatrix::from_column_slice(mf, ny, &qp.fm[..mf * ny]);
     let f = nalgebra::DVector::from_column_slice(&qp.f[..mf]);
-    let g = DMatrix::from_column_slice(mi, ny, &qp.g[..mi * ny]);
+    let g = DMatrix::from_row_slice(mi, ny, &qp.g[..mi * ny]);
     let p = fm.transpose() * &fm;
     let q: Vec<f64> = (-(fm.transpose() * f)).iter().copied().collect();
     let h: Vec<f64> = qp.h[..mi].to_vec();

@@ -179,6 +179,15 @@ fn check_len(level: Option<usize>, what: &str, expected: usize, got: usize) -> R
 }
 
 fn check_matrix(level: Option<usize>, what: &str, m: &DMatrix<f64>) -> Result<(), Error> {
+    // Fast path: one pass over the storage (finite entries have a finite sum
+    // of absolute values, barring overflow, which the slow path sorts out).
+    if m.as_slice()
+        .iter()
+        .fold(0.0_f64, |a, v| a + v.abs())
+        .is_finite()
+    {
+        return Ok(());
+    }
     for j in 0..m.ncols() {
         for i in 0..m.nrows() {
             let v = m[(i, j)];
@@ -195,6 +204,9 @@ fn check_matrix(level: Option<usize>, what: &str, m: &DMatrix<f64>) -> Result<()
 }
 
 fn check_vector(level: Option<usize>, what: &str, v: &[f64]) -> Result<(), Error> {
+    if v.iter().fold(0.0_f64, |a, x| a + x.abs()).is_finite() {
+        return Ok(());
+    }
     match v.iter().position(|x| !x.is_finite()) {
         Some(i) => Err(Error::NonFinite {
             what: name(level, what),

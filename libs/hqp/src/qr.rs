@@ -24,20 +24,22 @@ pub(crate) fn qr_pivot(
     tol: f64,
     scale: f64,
 ) -> usize {
-    for j in 0..n {
+    let a = &mut a[..m * n];
+    for (j, col) in a.chunks_exact(m).enumerate() {
         perm[j] = j;
-        norms[j] = a[j * m..j * m + m].iter().map(|x| x * x).sum::<f64>();
+        norms[j] = col.iter().map(|x| x * x).sum::<f64>();
     }
     let kmax = m.min(n);
     let mut scale = scale;
     for k in 0..kmax {
-        // Pivot: the remaining column of largest (downdated) norm.
+        // Pivot: the remaining column of largest norm (recomputed exactly
+        // below the diagonal at every step, not downdated).
         let mut best = k;
         let mut bn = -1.0;
-        for j in k..n {
-            if norms[j] > bn {
-                bn = norms[j];
-                best = j;
+        for (j, &v) in norms[k..n].iter().enumerate() {
+            if v > bn {
+                bn = v;
+                best = k + j;
             }
         }
         let bn = bn.max(0.0).sqrt();
@@ -48,48 +50,46 @@ pub(crate) fn qr_pivot(
             return k;
         }
         if best != k {
-            let (lo, hi) = a.split_at_mut(best * m);
-            lo[k * m..k * m + m].swap_with_slice(&mut hi[..m]);
+            for i in 0..m {
+                a.swap(k * m + i, best * m + i);
+            }
             perm.swap(k, best);
             norms.swap(k, best);
         }
         // Householder reflector for column k, rows k..m.
         let (head, tail) = a.split_at_mut((k + 1) * m);
-        let vk = &mut head[k * m..k * m + m];
-        let bn = vk[k..].iter().map(|x| x * x).sum::<f64>().sqrt();
-        let x0 = vk[k];
+        let vk = &mut head[k * m + k..];
+        let x0 = vk[0];
         let alpha = if x0 >= 0.0 { -bn } else { bn };
         let v0 = x0 - alpha;
-        vk[k] = alpha;
+        vk[0] = alpha;
         if v0 == 0.0 {
             tau[k] = 0.0;
             continue;
         }
-        for x in &mut vk[k + 1..] {
-            *x /= v0;
+        let inv = 1.0 / v0;
+        for x in &mut vk[1..] {
+            *x *= inv;
         }
         let t = -v0 / alpha;
         tau[k] = t;
-        let v = &vk[k + 1..];
-        // Apply to the remaining columns: a_j -= tau v (vᵀ a_j); downdate norms.
+        let v = &vk[1..];
+        // Apply to the remaining columns, a_j -= t v (vᵀ a_j), and take the
+        // norms of what remains below row k on the way.
         for (jj, col) in tail.chunks_exact_mut(m).take(n - k - 1).enumerate() {
-            let j = k + 1 + jj;
-            let Some((ck, rest)) = col[k..].split_first_mut() else {
-                continue;
-            };
-            let dot = *ck + v.iter().zip(rest.iter()).map(|(a, b)| a * b).sum::<f64>();
+            let (ck, rest) = col[k..].split_first_mut().expect("k < m");
+            let mut dot = *ck;
+            for (x, vi) in rest.iter().zip(v) {
+                dot += x * vi;
+            }
             let f = t * dot;
             *ck -= f;
+            let mut nrm = 0.0;
             for (x, vi) in rest.iter_mut().zip(v) {
                 *x -= f * vi;
+                nrm += *x * *x;
             }
-            let old = norms[j];
-            let new = old - *ck * *ck;
-            norms[j] = if new <= 1e-4 * old {
-                rest.iter().map(|x| x * x).sum()
-            } else {
-                new
-            };
+            norms[k + 1 + jj] = nrm;
         }
     }
     kmax
