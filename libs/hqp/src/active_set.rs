@@ -53,6 +53,7 @@ pub(crate) struct QpWork {
     slack: Vec<f64>,
     gp: Vec<f64>,
     mscale: f64,
+    fnorm: f64,
     /// Z is a selection of coordinates (`zsel`): every working row has one
     /// non-zero, in `wcol` (the identity when there are no working rows).
     z_sel: bool,
@@ -193,7 +194,8 @@ impl QpWork {
         self.mscale
     }
 
-    fn compute_grad_scale(&self) -> f64 {
+    /// The gradient scale, and `‖F‖_F` into `fnorm`.
+    fn compute_grad_scale(&mut self) -> f64 {
         let mut fnorm2 = 0.0;
         let mut ftf = 0.0_f64;
         for j in 0..self.ny {
@@ -205,17 +207,8 @@ impl QpWork {
             }
             ftf = ftf.max(c.abs());
         }
+        self.fnorm = fnorm2.sqrt();
         1.0 + ftf + fnorm2
-    }
-
-    /// Largest violation `G y − h` (scaled by row norms) at `y`.
-    fn max_violation(&self, y: &[f64]) -> f64 {
-        let mut worst = 0.0_f64;
-        for i in 0..self.mi {
-            let d = self.g_row_dot(i, y) - self.h[i];
-            worst = worst.max(d / (1.0 + self.row_norm[i]));
-        }
-        worst
     }
 
     /// `slack_i = max(0, h_i − G_i y)` for every row.
@@ -348,6 +341,14 @@ impl QpWork {
             self.rank_tol,
             0.0,
         );
+        // Pivots are cut relative to the largest column of F Z; where the
+        // face leaves nothing but round-off of F, that would take the
+        // round-off for directions: then there is no step.
+        let r2 = if r2 > 0 && self.fz[0].abs() <= self.rank_tol * self.fnorm {
+            0
+        } else {
+            r2
+        };
         self.t[..mf].copy_from_slice(&self.r[..mf]);
         apply_qt(&self.fz[..mf * nz], mf, r2, &self.tau2, &mut self.t[..mf]);
         solve_upper(&self.fz[..mf * nz], mf, r2, &mut self.t[..mf]);
@@ -447,7 +448,14 @@ impl QpWork {
         for j in 0..ny {
             self.y[j] += self.p[j];
         }
-        if self.max_violation(&self.y[..ny]) <= 1e-12 {
+        // Slacks at the new point; feasible when no row is violated.
+        let mut worst = 0.0_f64;
+        for i in 0..self.mi {
+            let d = self.h[i] - self.g_row_dot(i, &self.y[..ny]);
+            worst = worst.max(-d / (1.0 + self.row_norm[i]));
+            self.slack[i] = d.max(0.0);
+        }
+        if worst <= 1e-12 {
             true
         } else {
             self.y[..ny].copy_from_slice(&y0[..ny]);
@@ -474,7 +482,9 @@ impl QpWork {
         for &i in &self.work {
             self.in_work[i] = true;
         }
-        self.refresh_slack();
+        if !warm {
+            self.refresh_slack();
+        }
         let mscale = self.mscale;
         let mut iter = 0;
         // `fresh`: the factorisation matches the working set; `at_min`: y

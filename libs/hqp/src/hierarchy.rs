@@ -96,7 +96,9 @@ fn dist(x: f64, l: f64, u: f64) -> f64 {
 }
 
 fn c_row_dot(iq: &Inequality, r: usize, x: &[f64]) -> f64 {
-    (0..x.len()).map(|j| iq.c[(r, j)] * x[j]).sum()
+    let m = iq.c.nrows();
+    let c = iq.c.as_slice();
+    x.iter().enumerate().map(|(j, xj)| c[j * m + r] * xj).sum()
 }
 
 fn is_equality(iq: &Inequality, r: usize, tol: f64) -> bool {
@@ -116,6 +118,9 @@ fn grow(v: &mut Vec<f64>, n: usize) {
 pub(crate) struct Hierarchy {
     x: Vec<f64>,
     xref: Vec<f64>,
+    /// The box, tightened by the carried inequality rows on one variable.
+    lo: Vec<f64>,
+    hi: Vec<f64>,
     nb: Vec<f64>,
     nb2: Vec<f64>,
     p: usize,
@@ -149,6 +154,8 @@ impl Hierarchy {
         let rmax = p.max_task_rows().max(n);
         grow(&mut self.x, n);
         grow(&mut self.xref, n);
+        grow(&mut self.lo, n);
+        grow(&mut self.hi, n);
         grow(&mut self.nb, n * n);
         grow(&mut self.nb2, n * n);
         grow(&mut self.row, n.max(cmax) + n);
@@ -224,6 +231,8 @@ impl Hierarchy {
         for i in 0..n {
             self.fixed[i] = prob.lower[i] == prob.upper[i];
             self.x[i] = 0.0_f64.clamp(prob.lower[i], prob.upper[i]);
+            self.lo[i] = prob.lower[i];
+            self.hi[i] = prob.upper[i];
             self.xref[i] = match (opts.regularization, x_prev) {
                 (Regularization::TowardPrevious, Some(xp)) if xp.len() == n => xp[i],
                 _ => 0.0,
@@ -409,8 +418,7 @@ impl Hierarchy {
         }
         for i in 0..n {
             if !self.fixed[i] {
-                mi +=
-                    usize::from(prob.upper[i].is_finite()) + usize::from(prob.lower[i].is_finite());
+                mi += usize::from(self.hi[i].is_finite()) + usize::from(self.lo[i].is_finite());
             }
         }
         for &(kk, r) in &self.carried {
@@ -478,7 +486,7 @@ impl Hierarchy {
             if self.fixed[i] {
                 continue;
             }
-            for (upper, bound) in [(true, prob.upper[i]), (false, prob.lower[i])] {
+            for (upper, bound) in [(true, self.hi[i]), (false, self.lo[i])] {
                 if !bound.is_finite() {
                     continue;
                 }
@@ -564,11 +572,11 @@ impl Hierarchy {
             }
             match self.tags[gi] {
                 Tag::BoxUpper(i) => {
-                    self.x[i as usize] = prob.upper[i as usize];
+                    self.x[i as usize] = self.hi[i as usize];
                     self.units.push(i as usize);
                 }
                 Tag::BoxLower(i) => {
-                    self.x[i as usize] = prob.lower[i as usize];
+                    self.x[i as usize] = self.lo[i as usize];
                     self.units.push(i as usize);
                 }
                 Tag::CarriedUpper(kk, r) | Tag::CarriedLower(kk, r) => self.pinned.push((kk, r)),
@@ -696,11 +704,37 @@ impl Hierarchy {
         let Some(q) = &prob.levels[k].ineq else {
             return;
         };
-        for r in 0..q.c.nrows() {
+        let m = q.c.nrows();
+        let c = q.c.as_slice();
+        for r in 0..m {
             let cx = c_row_dot(q, r, &self.x[..n]);
             let viol = dist(cx, q.lower[r], q.upper[r]);
-            if viol.abs() <= act_tol * (1.0 + cx.abs()) && !is_equality(q, r, act_tol) {
-                self.carried.push((k as u32, r as u32));
+            if viol.abs() > act_tol * (1.0 + cx.abs()) || is_equality(q, r, act_tol) {
+                continue;
+            }
+            // A row on one variable tightens the box instead (the
+            // intersection holds x, so it is not empty).
+            let mut single = None;
+            for j in 0..n {
+                if c[j * m + r] != 0.0 {
+                    single = if single.is_none() { Some(j) } else { None };
+                    if single.is_none() {
+                        break;
+                    }
+                }
+            }
+            match single {
+                Some(j) if !self.fixed[j] => {
+                    let a = c[j * m + r];
+                    let (l, u) = if a > 0.0 {
+                        (q.lower[r] / a, q.upper[r] / a)
+                    } else {
+                        (q.upper[r] / a, q.lower[r] / a)
+                    };
+                    self.lo[j] = self.lo[j].max(l.min(self.x[j]));
+                    self.hi[j] = self.hi[j].min(u.max(self.x[j]));
+                }
+                _ => self.carried.push((k as u32, r as u32)),
             }
         }
     }

@@ -3,7 +3,8 @@
 mod common;
 
 use common::{Rng, Shape, random_problem};
-use hqp::{BackendKind, Problem, Solver, Status};
+use hqp::{BackendKind, Level, Problem, Solver, Status};
+use nalgebra::{DMatrix, DVector};
 use proptest::prelude::*;
 
 const WIDE: Shape = Shape {
@@ -125,4 +126,47 @@ fn capped_native_solve_falls_back_to_clarabel() {
     }
     assert!(fell_back > 0);
     assert_eq!(capped.fallbacks(), fell_back);
+}
+
+/// An inequality-only level in conflict with the box: its slack is the only
+/// cost, so the face it ends on is flat in every other direction. The step
+/// there must be zero, not a solve of round-off (which once sent an
+/// unbounded variable to −5e13 and broke the box by 6e-3).
+#[test]
+fn flat_face_after_a_conflicting_inequality_level_takes_no_step() {
+    let n = 6;
+    let inf = f64::INFINITY;
+    let lower = DVector::from_column_slice(&[-0.2865, -0.8335, -0.9704, -1.0224, -inf, -0.6129]);
+    let upper = DVector::from_column_slice(&[0.3285, 0.3192, 0.6621, 0.8607, inf, 0.4494]);
+    let mut c = DMatrix::zeros(1, n);
+    c[(0, 5)] = 1.045;
+    // Asks x5 ≤ −0.6463 / 1.045 < −0.6129, its lower bound.
+    let l1 = Level::inequality_only(
+        c,
+        DVector::from_element(1, -0.7172),
+        DVector::from_element(1, -0.6463),
+    );
+    let a2 = DMatrix::from_row_slice(
+        3,
+        n,
+        &[
+            -0.10, 0.51, 0.005, -0.067, 0.80, 0.040, //
+            0.38, -0.24, -0.93, 1.0, -0.49, -0.32, //
+            0.92, -0.88, -0.33, 0.29, 0.073, 0.074,
+        ],
+    );
+    let l2 = Level::new(a2, DVector::from_column_slice(&[1.55, 0.23, -1.38]));
+    let p = Problem::new(n, lower, upper, vec![l1, l2]).unwrap();
+    let mut native = Solver::new(BackendKind::Native);
+    let mut clarabel = Solver::new(BackendKind::Clarabel);
+    for s in [native.solve(&p).unwrap(), clarabel.solve(&p).unwrap()] {
+        assert_eq!(s.status, Status::Solved, "{:?}", s.backend);
+        assert_eq!(s.box_violation, 0.0);
+        assert!((s.x[5] - -0.6129).abs() < 1e-12, "x5 = {}", s.x[5]);
+        assert!(s.x[4].abs() < 10.0, "x4 = {}", s.x[4]);
+    }
+    let (a, b) = (native.solve(&p).unwrap(), clarabel.solve(&p).unwrap());
+    for k in 0..2 {
+        assert!((a.levels[k].residual_norm - b.levels[k].residual_norm).abs() < 1e-8);
+    }
 }

@@ -95,7 +95,20 @@ pub fn random_level(
     let mut level = Level::new(a, b);
     if shape.ineq && rng.chance(0.3) {
         let m = rng.int(1, 2);
-        let c = DMatrix::from_fn(m, n, |_, _| rng.uniform(-1.0, 1.0));
+        let mut c = DMatrix::from_fn(m, n, |_, _| rng.uniform(-1.0, 1.0));
+        for r in 0..m {
+            if rng.chance(0.4) {
+                // A row on one variable (a bound-like row), any scale and sign.
+                let j = rng.int(0, n - 1);
+                let v = rng.uniform(0.5, 2.0) * if rng.chance(0.5) { -1.0 } else { 1.0 };
+                c.row_mut(r).fill(0.0);
+                c[(r, j)] = v;
+            }
+        }
+        if rng.chance(0.25) {
+            // Inequality rows only.
+            level = Level::new(DMatrix::zeros(0, n), DVector::zeros(0));
+        }
         let lo = DVector::from_fn(m, |_, _| {
             if rng.chance(0.3) {
                 f64::NEG_INFINITY
