@@ -22,7 +22,7 @@
 
 use std::time::Instant;
 
-use crate::active_set::{QpOutcome, QpWork};
+use crate::active_set::{QpOutcome, QpWork, axpy, dot};
 use crate::qr::{apply_q, qr_pivot};
 use crate::{
     Inequality, Level, LevelReport, LevelStatus, Options, Problem, Regularization, Solution, Status,
@@ -142,6 +142,7 @@ pub(crate) struct Hierarchy {
     perm: Vec<usize>,
     norms: Vec<f64>,
     col: Vec<f64>,
+    ax: Vec<f64>,
     y0: Vec<f64>,
     qp: QpWork,
 }
@@ -168,7 +169,8 @@ impl Hierarchy {
         grow(&mut self.cnorm, cmax.max(1));
         grow(&mut self.tau, n);
         grow(&mut self.norms, rows_fixed);
-        grow(&mut self.col, n);
+        grow(&mut self.col, rmax);
+        grow(&mut self.ax, rmax);
         if self.perm.len() < rows_fixed {
             self.perm.resize(rows_fixed, 0);
         }
@@ -204,8 +206,8 @@ impl Hierarchy {
 
     /// `out_c = Σ_j row_j N[j, c]` for c < p.
     fn project(&self, n: usize, row: &[f64], out: &mut [f64]) {
-        for (c, o) in out.iter_mut().enumerate().take(self.p) {
-            *o = (0..n).map(|j| row[j] * self.nb[c * n + j]).sum();
+        for (o, ncol) in out.iter_mut().zip(self.nb.chunks_exact(n)).take(self.p) {
+            *o = dot(&row[..n], ncol);
         }
     }
 
@@ -335,14 +337,19 @@ impl Hierarchy {
         }
         // Objective rows that still move.
         self.obj.clear();
-        for r in 0..rows {
-            let nx = self.anorm[r];
-            let np = (0..pd)
-                .map(|c| self.an[c * rows + r].powi(2))
-                .sum::<f64>()
-                .sqrt();
-            if nx > 0.0 && np > tol.rank * nx {
-                self.obj.push(r as u32);
+        if rows > 0 {
+            let np2 = &mut self.col[..rows];
+            np2.fill(0.0);
+            for col in self.an[..rows * pd].chunks_exact(rows) {
+                for (o, v) in np2.iter_mut().zip(col) {
+                    *o += v * v;
+                }
+            }
+            for r in 0..rows {
+                let nx = self.anorm[r];
+                if nx > 0.0 && np2[r].sqrt() > tol.rank * nx {
+                    self.obj.push(r as u32);
+                }
             }
         }
         // Own inequality rows that still move and have a finite side.
@@ -434,18 +441,35 @@ impl Hierarchy {
         let mut rowbuf = std::mem::take(&mut self.row);
         // Objective.
         let rows = lv.rows(n);
-        for (o, &r) in self.obj.iter().enumerate() {
-            let r = r as usize;
-            for c in 0..pd {
-                qp.set_f(o, c, self.an[c * rows + r]);
-            }
-            qp.f[o] = match lv {
-                Lv::User(l) => {
-                    let a = l.a.as_slice();
-                    l.b[r] - (0..n).map(|j| a[j * rows + r] * self.x[j]).sum::<f64>()
+        if let Lv::User(l) = lv {
+            let ax = &mut self.ax[..rows];
+            ax.fill(0.0);
+            if rows > 0 {
+                for (acol, &xj) in l.a.as_slice().chunks_exact(rows).zip(&self.x[..n]) {
+                    if xj != 0.0 {
+                        axpy(xj, acol, ax);
+                    }
                 }
-                Lv::Reg => self.xref[r] - self.x[r],
-            };
+            }
+        }
+        {
+            let fm = &mut qp.fm[..mf * ny];
+            for (fcol, acol) in fm
+                .chunks_exact_mut(mf)
+                .zip(self.an.chunks_exact(rows.max(1)))
+                .take(pd)
+            {
+                for (fo, &r) in fcol.iter_mut().zip(&self.obj) {
+                    *fo = acol[r as usize];
+                }
+            }
+            for (fo, &r) in qp.f[..nobj].iter_mut().zip(&self.obj) {
+                let r = r as usize;
+                *fo = match lv {
+                    Lv::User(l) => l.b[r] - self.ax[r],
+                    Lv::Reg => self.xref[r] - self.x[r],
+                };
+            }
         }
         for jv in 0..nv {
             qp.set_f(nobj + jv, pd + jv, 1.0);
@@ -482,25 +506,32 @@ impl Hierarchy {
                 }
             }
         }
-        for i in 0..n {
-            if self.fixed[i] {
-                continue;
-            }
-            for (upper, bound) in [(true, self.hi[i]), (false, self.lo[i])] {
-                if !bound.is_finite() {
+        {
+            // Box rows: ±row i of N.
+            let (g, h) = (&mut qp.g[..mi * ny], &mut qp.h[..mi]);
+            let nb = &self.nb[..n * pd];
+            for i in 0..n {
+                if self.fixed[i] {
                     continue;
                 }
-                let sg = if upper { 1.0 } else { -1.0 };
-                for c in 0..pd {
-                    qp.set_g(gi, c, sg * self.nb[c * n + i]);
+                let xi = self.x[i];
+                for (upper, bound) in [(true, self.hi[i]), (false, self.lo[i])] {
+                    if !bound.is_finite() {
+                        continue;
+                    }
+                    let sg = if upper { 1.0 } else { -1.0 };
+                    let row = &mut g[gi * ny..gi * ny + pd];
+                    for (v, nv) in row.iter_mut().zip(nb.iter().skip(i).step_by(n)) {
+                        *v = sg * nv;
+                    }
+                    h[gi] = sg * (bound - xi);
+                    self.tags.push(if upper {
+                        Tag::BoxUpper(i as u32)
+                    } else {
+                        Tag::BoxLower(i as u32)
+                    });
+                    gi += 1;
                 }
-                qp.h[gi] = sg * (bound - self.x[i]);
-                self.tags.push(if upper {
-                    Tag::BoxUpper(i as u32)
-                } else {
-                    Tag::BoxLower(i as u32)
-                });
-                gi += 1;
             }
         }
         for &(kk, r) in &self.carried {
@@ -508,8 +539,12 @@ impl Hierarchy {
                 continue;
             };
             let ru = r as usize;
-            for j in 0..n {
-                rowbuf[j] = iq.c[(ru, j)];
+            let m = iq.c.nrows();
+            for (b, v) in rowbuf[..n]
+                .iter_mut()
+                .zip(iq.c.as_slice().iter().skip(ru).step_by(m))
+            {
+                *b = *v;
             }
             self.project(n, &rowbuf[..n], &mut tmp[..pd]);
             let cx = c_row_dot(iq, ru, &self.x[..n]);
@@ -554,12 +589,9 @@ impl Hierarchy {
         }
         guess.remember(k, &qp, &self.tags);
         // x ← x + N z.
-        for c in 0..pd {
-            let zc = qp.y[c];
+        for (&zc, ncol) in qp.y[..pd].iter().zip(self.nb.chunks_exact(n)) {
             if zc != 0.0 {
-                for j in 0..n {
-                    self.x[j] += zc * self.nb[c * n + j];
-                }
+                axpy(zc, ncol, &mut self.x[..n]);
             }
         }
         // Strongly active rows.
@@ -743,10 +775,23 @@ impl Hierarchy {
 /// `sqrt(‖A x − b‖² + ‖violation‖²)` without allocation.
 pub(crate) fn residual(level: &Level, x: &[f64]) -> f64 {
     let n = x.len();
+    let rows = level.a.nrows();
+    let a = level.a.as_slice();
     let mut s = 0.0;
-    for r in 0..level.a.nrows() {
-        let ax: f64 = (0..n).map(|j| level.a[(r, j)] * x[j]).sum();
-        s += (ax - level.b[r]).powi(2);
+    // A x − b by columns, 32 rows at a time on the stack.
+    let mut buf = [0.0; 32];
+    for r0 in (0..rows).step_by(32) {
+        let len = (rows - r0).min(32);
+        let acc = &mut buf[..len];
+        for (v, b) in acc.iter_mut().zip(&level.b.as_slice()[r0..r0 + len]) {
+            *v = -b;
+        }
+        for (j, &xj) in x.iter().enumerate().take(n) {
+            if xj != 0.0 {
+                axpy(xj, &a[j * rows + r0..j * rows + r0 + len], acc);
+            }
+        }
+        s += acc.iter().map(|v| v * v).sum::<f64>();
     }
     if let Some(iq) = &level.ineq {
         for r in 0..iq.c.nrows() {
@@ -758,11 +803,10 @@ pub(crate) fn residual(level: &Level, x: &[f64]) -> f64 {
 
 /// Pushes the indices of `x` within `tol·(1+|bound|)` of a finite bound.
 pub(crate) fn push_active(p: &Problem, x: &[f64], tol: f64, out: &mut Vec<usize>) {
-    for i in 0..p.n {
-        let (l, u) = (p.lower[i], p.upper[i]);
-        if (l.is_finite() && (x[i] - l).abs() <= tol * (1.0 + l.abs()))
-            || (u.is_finite() && (x[i] - u).abs() <= tol * (1.0 + u.abs()))
-        {
+    let near = |x: f64, b: f64| b.is_finite() && (x - b).abs() <= tol * (1.0 + b.abs());
+    let bounds = p.lower.as_slice().iter().zip(p.upper.as_slice());
+    for (i, (&xi, (&l, &u))) in x.iter().zip(bounds).enumerate() {
+        if near(xi, l) || near(xi, u) {
             out.push(i);
         }
     }
@@ -770,16 +814,17 @@ pub(crate) fn push_active(p: &Problem, x: &[f64], tol: f64, out: &mut Vec<usize>
 
 /// `out (rows × p) = A (rows × n, column-major) · N (n × p)`.
 fn times_n(a: &[f64], rows: usize, n: usize, nb: &[f64], p: usize, out: &mut [f64]) {
-    out[..rows * p].fill(0.0);
-    for c in 0..p {
-        let o = &mut out[c * rows..(c + 1) * rows];
-        for j in 0..n {
-            let v = nb[c * n + j];
+    if rows == 0 {
+        return;
+    }
+    for (o, ncol) in out[..rows * p]
+        .chunks_exact_mut(rows)
+        .zip(nb.chunks_exact(n))
+    {
+        o.fill(0.0);
+        for (acol, &v) in a[..rows * n].chunks_exact(rows).zip(ncol) {
             if v != 0.0 {
-                let col = &a[j * rows..(j + 1) * rows];
-                for r in 0..rows {
-                    o[r] += col[r] * v;
-                }
+                axpy(v, acol, o);
             }
         }
     }
@@ -787,13 +832,17 @@ fn times_n(a: &[f64], rows: usize, n: usize, nb: &[f64], p: usize, out: &mut [f6
 
 /// Euclidean norms of the rows of `a` (rows × n, column-major).
 fn row_norms(a: &[f64], rows: usize, n: usize, out: &mut [f64]) {
-    out[..rows].fill(0.0);
-    for j in 0..n {
-        for r in 0..rows {
-            out[r] += a[j * rows + r].powi(2);
+    let out = &mut out[..rows];
+    out.fill(0.0);
+    if rows == 0 {
+        return;
+    }
+    for col in a[..rows * n].chunks_exact(rows) {
+        for (o, v) in out.iter_mut().zip(col) {
+            *o += v * v;
         }
     }
-    for v in &mut out[..rows] {
+    for v in out {
         *v = v.sqrt();
     }
 }
