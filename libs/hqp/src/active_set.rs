@@ -540,9 +540,12 @@ impl QpWork {
                 }
             }
             // At the face minimiser: check the multipliers.
+            let w = self.work.len();
+            if w == 0 {
+                return (QpOutcome::Optimal, iter);
+            }
             self.residual();
             self.multipliers();
-            let w = self.work.len();
             let mut drop: Option<usize> = None;
             let mut most = -1e-10 * mscale;
             for k in 0..w {

@@ -144,7 +144,8 @@ pub(crate) struct Hierarchy {
     col: Vec<f64>,
     ax: Vec<f64>,
     y0: Vec<f64>,
-    qp: QpWork,
+    /// The level QP, boxed so that it moves out and back as one pointer.
+    qp: Option<Box<QpWork>>,
 }
 
 impl Hierarchy {
@@ -196,7 +197,9 @@ impl Hierarchy {
         if self.tags.capacity() < mi {
             self.tags.reserve(mi);
         }
-        self.qp.reserve(n + cmax, rmax + cmax, mi);
+        self.qp
+            .get_or_insert_with(Box::default)
+            .reserve(n + cmax, rmax + cmax, mi);
     }
 
     /// Upper bound of the working-set size of any level of `p`.
@@ -434,7 +437,7 @@ impl Hierarchy {
                 mi += usize::from(iq.upper[r].is_finite()) + usize::from(iq.lower[r].is_finite());
             }
         }
-        let mut qp = std::mem::take(&mut self.qp);
+        let mut qp = self.qp.take().unwrap_or_default();
         qp.reset(ny, mf, mi);
         qp.rank_tol = tol.rank;
         let mut tmp = std::mem::take(&mut self.rn);
@@ -584,7 +587,7 @@ impl Hierarchy {
             }
         }
         if status == LevelStatus::Failed {
-            self.qp = qp;
+            self.qp = Some(qp);
             return (status, iters + info.iterations);
         }
         guess.remember(k, &qp, &self.tags);
@@ -615,7 +618,7 @@ impl Hierarchy {
                 Tag::OwnUpper(_) | Tag::OwnLower(_) => {}
             }
         }
-        self.qp = qp;
+        self.qp = Some(qp);
         (status, iters + info.iterations)
     }
 
@@ -645,8 +648,12 @@ impl Hierarchy {
                 if nx == 0.0 {
                     continue;
                 }
-                for c in 0..pd {
-                    col[c] = self.an[c * lvl_rows + idx] / nx;
+                let inv = 1.0 / nx;
+                for (v, a) in col
+                    .iter_mut()
+                    .zip(self.an.iter().skip(idx).step_by(lvl_rows))
+                {
+                    *v = a * inv;
                 }
             } else if idx < lvl_rows + n_ineq {
                 let r = idx - lvl_rows;
@@ -713,8 +720,13 @@ impl Hierarchy {
                     &self.tau,
                     &mut self.col[..pd],
                 );
-                for j in 0..n {
-                    self.nb2[np * n + j] = (0..pd).map(|q| self.nb[q * n + j] * self.col[q]).sum();
+                // New basis column: N · (Q e_c).
+                let out = &mut self.nb2[np * n..(np + 1) * n];
+                out.fill(0.0);
+                for (ncol, &w) in self.nb.chunks_exact(n).zip(&self.col[..pd]) {
+                    if w != 0.0 {
+                        axpy(w, ncol, out);
+                    }
                 }
                 np += 1;
             }

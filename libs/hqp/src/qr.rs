@@ -25,21 +25,28 @@ pub(crate) fn qr_pivot(
     scale: f64,
 ) -> usize {
     let a = &mut a[..m * n];
-    for (j, col) in a.chunks_exact(m).enumerate() {
-        perm[j] = j;
-        norms[j] = col.iter().map(|x| x * x).sum::<f64>();
+    let perm = &mut perm[..n];
+    let norms = &mut norms[..n];
+    for (j, (col, (p, nr))) in a
+        .chunks_exact(m)
+        .zip(perm.iter_mut().zip(norms.iter_mut()))
+        .enumerate()
+    {
+        *p = j;
+        *nr = col.iter().map(|x| x * x).sum::<f64>();
     }
     let kmax = m.min(n);
+    let tau = &mut tau[..kmax];
     let mut scale = scale;
     for k in 0..kmax {
         // Pivot: the remaining column of largest norm (recomputed exactly
         // below the diagonal at every step, not downdated).
         let mut best = k;
-        let mut bn = -1.0;
-        for (j, &v) in norms[k..n].iter().enumerate() {
+        let mut bn = norms[k];
+        for (j, &v) in norms.iter().enumerate().skip(k + 1) {
             if v > bn {
                 bn = v;
-                best = k + j;
+                best = j;
             }
         }
         let bn = bn.max(0.0).sqrt();
@@ -49,15 +56,14 @@ pub(crate) fn qr_pivot(
         if bn <= tol * scale || bn == 0.0 {
             return k;
         }
+        let (head, tail) = a.split_at_mut((k + 1) * m);
         if best != k {
-            for i in 0..m {
-                a.swap(k * m + i, best * m + i);
-            }
+            let other = &mut tail[(best - k - 1) * m..(best - k) * m];
+            head[k * m..].swap_with_slice(other);
             perm.swap(k, best);
             norms.swap(k, best);
         }
         // Householder reflector for column k, rows k..m.
-        let (head, tail) = a.split_at_mut((k + 1) * m);
         let vk = &mut head[k * m + k..];
         let x0 = vk[0];
         let alpha = if x0 >= 0.0 { -bn } else { bn };
@@ -68,60 +74,63 @@ pub(crate) fn qr_pivot(
             continue;
         }
         let inv = 1.0 / v0;
-        for x in &mut vk[1..] {
+        let v = &mut vk[1..];
+        for x in v.iter_mut() {
             *x *= inv;
         }
         let t = -v0 / alpha;
         tau[k] = t;
-        let v = &vk[1..];
+        let v = &*v;
         // Apply to the remaining columns, a_j -= t v (vᵀ a_j), and take the
         // norms of what remains below row k on the way.
-        for (jj, col) in tail.chunks_exact_mut(m).take(n - k - 1).enumerate() {
-            let (ck, rest) = col[k..].split_first_mut().expect("k < m");
-            let mut dot = *ck;
+        for (col, nr) in tail.chunks_exact_mut(m).zip(&mut norms[k + 1..]) {
+            let col = &mut col[k..];
+            let (ck, rest) = col.split_at_mut(1);
+            let rest = &mut rest[..v.len()];
+            let mut dot = ck[0];
             for (x, vi) in rest.iter().zip(v) {
                 dot += x * vi;
             }
             let f = t * dot;
-            *ck -= f;
+            ck[0] -= f;
             let mut nrm = 0.0;
             for (x, vi) in rest.iter_mut().zip(v) {
                 *x -= f * vi;
                 nrm += *x * *x;
             }
-            norms[k + 1 + jj] = nrm;
+            *nr = nrm;
         }
     }
     kmax
 }
 
+/// Applies reflector `k` of a factorised `a` (m rows) to `x`.
+#[inline]
+fn reflect(a: &[f64], m: usize, k: usize, t: f64, x: &mut [f64]) {
+    let v = &a[k * m + k + 1..(k + 1) * m];
+    let (x0, rest) = x[k..m].split_at_mut(1);
+    let mut dot = x0[0];
+    for (xi, vi) in rest.iter().zip(v) {
+        dot += xi * vi;
+    }
+    let f = t * dot;
+    x0[0] -= f;
+    for (xi, vi) in rest.iter_mut().zip(v) {
+        *xi -= f * vi;
+    }
+}
+
 /// `x ← Qᵀ x` with the first `r` reflectors of a factorised `a` (m rows).
 pub(crate) fn apply_qt(a: &[f64], m: usize, r: usize, tau: &[f64], x: &mut [f64]) {
-    for k in 0..r {
-        let mut dot = x[k];
-        for i in k + 1..m {
-            dot += a[k * m + i] * x[i];
-        }
-        let f = tau[k] * dot;
-        x[k] -= f;
-        for i in k + 1..m {
-            x[i] -= f * a[k * m + i];
-        }
+    for (k, &t) in tau.iter().enumerate().take(r) {
+        reflect(a, m, k, t, x);
     }
 }
 
 /// `x ← Q x` with the first `r` reflectors of a factorised `a` (m rows).
 pub(crate) fn apply_q(a: &[f64], m: usize, r: usize, tau: &[f64], x: &mut [f64]) {
-    for k in (0..r).rev() {
-        let mut dot = x[k];
-        for i in k + 1..m {
-            dot += a[k * m + i] * x[i];
-        }
-        let f = tau[k] * dot;
-        x[k] -= f;
-        for i in k + 1..m {
-            x[i] -= f * a[k * m + i];
-        }
+    for (k, &t) in tau.iter().enumerate().take(r).rev() {
+        reflect(a, m, k, t, x);
     }
 }
 
