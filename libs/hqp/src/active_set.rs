@@ -196,16 +196,15 @@ impl QpWork {
 
     /// The gradient scale, and `‖F‖_F` into `fnorm`.
     fn compute_grad_scale(&mut self) -> f64 {
+        let (ny, mf) = (self.ny, self.mf);
         let mut fnorm2 = 0.0;
         let mut ftf = 0.0_f64;
-        for j in 0..self.ny {
-            let mut c = 0.0;
-            for i in 0..self.mf {
-                let a = self.fm[j * self.mf + i];
-                fnorm2 += a * a;
-                c += a * self.f[i];
+        if mf > 0 {
+            let f = &self.f[..mf];
+            for col in self.fm[..mf * ny].chunks_exact(mf) {
+                fnorm2 += dot(col, col);
+                ftf = ftf.max(dot(col, f).abs());
             }
-            ftf = ftf.max(c.abs());
         }
         self.fnorm = fnorm2.sqrt();
         1.0 + ftf + fnorm2

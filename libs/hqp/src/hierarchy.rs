@@ -790,20 +790,13 @@ pub(crate) fn residual(level: &Level, x: &[f64]) -> f64 {
     let rows = level.a.nrows();
     let a = level.a.as_slice();
     let mut s = 0.0;
-    // A x − b by columns, 32 rows at a time on the stack.
-    let mut buf = [0.0; 32];
-    for r0 in (0..rows).step_by(32) {
-        let len = (rows - r0).min(32);
-        let acc = &mut buf[..len];
-        for (v, b) in acc.iter_mut().zip(&level.b.as_slice()[r0..r0 + len]) {
-            *v = -b;
-        }
-        for (j, &xj) in x.iter().enumerate().take(n) {
-            if xj != 0.0 {
-                axpy(xj, &a[j * rows + r0..j * rows + r0 + len], acc);
-            }
-        }
-        s += acc.iter().map(|v| v * v).sum::<f64>();
+    for (r, b) in level.b.iter().enumerate() {
+        let ax: f64 = x[..n]
+            .iter()
+            .enumerate()
+            .map(|(j, xj)| a[j * rows + r] * xj)
+            .sum();
+        s += (ax - b).powi(2);
     }
     if let Some(iq) = &level.ineq {
         for r in 0..iq.c.nrows() {
