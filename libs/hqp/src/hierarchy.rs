@@ -518,21 +518,31 @@ impl Hierarchy {
                     continue;
                 }
                 let xi = self.x[i];
-                for (upper, bound) in [(true, self.hi[i]), (false, self.lo[i])] {
-                    if !bound.is_finite() {
-                        continue;
-                    }
-                    let sg = if upper { 1.0 } else { -1.0 };
+                let (hi, lo) = (self.hi[i], self.lo[i]);
+                let first = gi;
+                if hi.is_finite() {
                     let row = &mut g[gi * ny..gi * ny + pd];
-                    for (v, nv) in row.iter_mut().zip(nb.iter().skip(i).step_by(n)) {
-                        *v = sg * nv;
+                    for (c, v) in row.iter_mut().enumerate() {
+                        *v = nb[c * n + i];
                     }
-                    h[gi] = sg * (bound - xi);
-                    self.tags.push(if upper {
-                        Tag::BoxUpper(i as u32)
+                    h[gi] = hi - xi;
+                    self.tags.push(Tag::BoxUpper(i as u32));
+                    gi += 1;
+                }
+                if lo.is_finite() {
+                    if gi > first {
+                        let (a, b) = g.split_at_mut(gi * ny);
+                        for (v, u) in b[..pd].iter_mut().zip(&a[first * ny..first * ny + pd]) {
+                            *v = -u;
+                        }
                     } else {
-                        Tag::BoxLower(i as u32)
-                    });
+                        let row = &mut g[gi * ny..gi * ny + pd];
+                        for (c, v) in row.iter_mut().enumerate() {
+                            *v = -nb[c * n + i];
+                        }
+                    }
+                    h[gi] = xi - lo;
+                    self.tags.push(Tag::BoxLower(i as u32));
                     gi += 1;
                 }
             }
@@ -543,11 +553,9 @@ impl Hierarchy {
             };
             let ru = r as usize;
             let m = iq.c.nrows();
-            for (b, v) in rowbuf[..n]
-                .iter_mut()
-                .zip(iq.c.as_slice().iter().skip(ru).step_by(m))
-            {
-                *b = *v;
+            let c = iq.c.as_slice();
+            for (j, b) in rowbuf[..n].iter_mut().enumerate() {
+                *b = c[j * m + ru];
             }
             self.project(n, &rowbuf[..n], &mut tmp[..pd]);
             let cx = c_row_dot(iq, ru, &self.x[..n]);
@@ -649,11 +657,8 @@ impl Hierarchy {
                     continue;
                 }
                 let inv = 1.0 / nx;
-                for (v, a) in col
-                    .iter_mut()
-                    .zip(self.an.iter().skip(idx).step_by(lvl_rows))
-                {
-                    *v = a * inv;
+                for (c, v) in col.iter_mut().enumerate() {
+                    *v = self.an[c * lvl_rows + idx] * inv;
                 }
             } else if idx < lvl_rows + n_ineq {
                 let r = idx - lvl_rows;
