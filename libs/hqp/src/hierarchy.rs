@@ -23,7 +23,7 @@
 use std::time::Instant;
 
 use crate::active_set::{QpOutcome, QpWork, axpy, dot};
-use crate::qr::{apply_q, qr_pivot};
+use crate::qr::{apply_q, qr_pivot, solve_upper_t};
 use crate::{
     Inequality, Level, LevelReport, LevelStatus, Options, Problem, Regularization, Solution, Status,
 };
@@ -61,6 +61,11 @@ pub(crate) trait Guess {
     fn guess(&mut self, level: usize, qp: &mut QpWork, tags: &[Tag]) -> GuessInfo;
     /// Called after a successful level solve with its final working set.
     fn remember(&mut self, level: usize, qp: &QpWork, tags: &[Tag]);
+    /// True when level `level` is expected to end with no active row (its
+    /// unconstrained optimum is then tried first, without a level QP).
+    fn expects_free(&self, _level: usize) -> bool {
+        false
+    }
 }
 
 /// One level's data, or the regularising level `‖x − x_ref‖²`.
@@ -146,6 +151,9 @@ pub(crate) struct Hierarchy {
     y0: Vec<f64>,
     /// The level QP, boxed so that it moves out and back as one pointer.
     qp: Option<Box<QpWork>>,
+    /// Set when the factorisation of the level's rows in `rt` (with this
+    /// many columns) is already the one the null-space update needs.
+    rt_ready: Option<usize>,
 }
 
 impl Hierarchy {
@@ -321,6 +329,24 @@ impl Hierarchy {
         let tol = opts.tol;
         let pd = self.p;
         let is_reg = matches!(lv, Lv::Reg);
+        self.units.clear();
+        self.pinned.clear();
+        if let Lv::User(l) = lv
+            && l.a.nrows() == 0
+            && let Some(iq) = &l.ineq
+            && self.ineq_rows_hold_strictly(iq, n, tol.active)
+        {
+            // Inequality rows only, all satisfied and none an equality: the
+            // level's optimum (no slack) is the current x, every multiplier
+            // is zero, nothing is fixed; the rows are carried down.
+            self.finish_carry(prob, k, tol.active);
+            let status = if pd == 0 {
+                LevelStatus::Skipped
+            } else {
+                LevelStatus::Solved
+            };
+            return (status, 0);
+        }
         // A N and C N once per level (reused by the QP and the null-space update).
         let rows = lv.rows(n);
         match lv {
@@ -374,10 +400,15 @@ impl Hierarchy {
             }
         }
         let nv = self.own.len();
-        self.units.clear();
-        self.pinned.clear();
         let (status, iters) = if pd == 0 || (self.obj.is_empty() && nv == 0) {
             (LevelStatus::Skipped, 0)
+        } else if let Lv::User(l) = lv
+            && l.ineq.is_none()
+            && self.obj.len() <= pd
+            && guess.expects_free(k)
+            && self.try_free_step(prob, l, tol.rank)
+        {
+            (LevelStatus::Solved, 1)
         } else if self.obj.is_empty() && self.own_rows_hold(lv, n) {
             // Inequality rows only, all satisfied: the level's optimum (no
             // slack) is the current x, where every multiplier is zero.
@@ -390,6 +421,88 @@ impl Hierarchy {
         }
         self.fix_rows(prob, k, lv, tol.rank, tol.active);
         (status, iters)
+    }
+
+    /// Tries the level's unconstrained optimum: with its rows (normalised,
+    /// projected) of full rank, `A x = b` has an exact minimum-norm solution
+    /// in the null space; when that keeps the box and the carried rows, it
+    /// is the level's optimum with no active row. The factorisation is the
+    /// one the null-space update needs, and is kept for it.
+    fn try_free_step(&mut self, prob: &Problem, l: &Level, rank_tol: f64) -> bool {
+        let n = prob.n;
+        let pd = self.p;
+        let rows = l.a.nrows();
+        let nobj = self.obj.len();
+        // Columns of (D A N)ᵀ, as the null-space update builds them.
+        for (q, &r) in self.obj.iter().enumerate() {
+            let r = r as usize;
+            let inv = 1.0 / self.anorm[r];
+            let col = &mut self.rt[q * pd..(q + 1) * pd];
+            for (c, v) in col.iter_mut().enumerate() {
+                *v = self.an[c * rows + r] * inv;
+            }
+        }
+        let rank = qr_pivot(
+            &mut self.rt[..pd * nobj],
+            pd,
+            nobj,
+            &mut self.tau,
+            &mut self.perm,
+            &mut self.norms,
+            rank_tol,
+            1.0,
+        );
+        if rank < nobj {
+            return false;
+        }
+        // D A N z = D (b − A x): Rᵀ w = Pᵀ D (b − A x), z = Q [w; 0].
+        let a = l.a.as_slice();
+        let t = &mut self.col[..pd];
+        t.fill(0.0);
+        for (k, v) in t.iter_mut().enumerate().take(nobj) {
+            let r = self.obj[self.perm[k]] as usize;
+            let ax: f64 = self.x[..n]
+                .iter()
+                .enumerate()
+                .map(|(j, xj)| a[j * rows + r] * xj)
+                .sum();
+            *v = (l.b[r] - ax) / self.anorm[r];
+        }
+        solve_upper_t(&self.rt[..pd * nobj], pd, nobj, t);
+        apply_q(&self.rt[..pd * nobj], pd, nobj, &self.tau, t);
+        // x + N z must keep the box and the carried rows.
+        let xn = &mut self.row[..n];
+        xn.copy_from_slice(&self.x[..n]);
+        for (&zc, ncol) in t.iter().zip(self.nb.chunks_exact(n)) {
+            if zc != 0.0 {
+                axpy(zc, ncol, xn);
+            }
+        }
+        for i in 0..n {
+            let inside = xn[i] >= self.lo[i] && xn[i] <= self.hi[i];
+            if !self.fixed[i] && !inside {
+                return false;
+            }
+        }
+        for &(kk, r) in &self.carried {
+            if let Some(iq) = &prob.levels[kk as usize].ineq {
+                let r = r as usize;
+                if dist(c_row_dot(iq, r, xn), iq.lower[r], iq.upper[r]) != 0.0 {
+                    return false;
+                }
+            }
+        }
+        self.x[..n].copy_from_slice(xn);
+        self.rt_ready = Some(nobj);
+        true
+    }
+
+    /// True when `x` satisfies every row of `iq` and none is an equality.
+    fn ineq_rows_hold_strictly(&self, iq: &Inequality, n: usize, act_tol: f64) -> bool {
+        (0..iq.c.nrows()).all(|r| {
+            dist(c_row_dot(iq, r, &self.x[..n]), iq.lower[r], iq.upper[r]) == 0.0
+                && !is_equality(iq, r, act_tol)
+        })
     }
 
     /// True when `x` satisfies every own inequality row that still moves.
@@ -440,6 +553,69 @@ impl Hierarchy {
         let mut qp = self.qp.take().unwrap_or_default();
         qp.reset(ny, mf, mi);
         qp.rank_tol = tol.rank;
+        self.fill_level_qp(&mut qp, prob, lv);
+        let info = guess.guess(k, &mut qp, &self.tags);
+        let (outcome, iters) = qp.solve(opts.max_iter, &mut self.y0);
+        let mut status = match outcome {
+            QpOutcome::Optimal => LevelStatus::Solved,
+            QpOutcome::Capped => LevelStatus::Failed,
+        };
+        if status == LevelStatus::Solved
+            && let Some(reference) = info.reference_objective
+        {
+            // The active-set answer must be at least as good as the
+            // interior-point one (up to its tolerance).
+            let obj = qp.objective();
+            if obj > reference + 1e-7 * (1.0 + reference.abs()) {
+                status = LevelStatus::Inaccurate;
+            }
+        }
+        if status == LevelStatus::Failed {
+            self.qp = Some(qp);
+            return (status, iters + info.iterations);
+        }
+        guess.remember(k, &qp, &self.tags);
+        // x ← x + N z.
+        for (&zc, ncol) in qp.y[..pd].iter().zip(self.nb.chunks_exact(n)) {
+            if zc != 0.0 {
+                axpy(zc, ncol, &mut self.x[..n]);
+            }
+        }
+        // Strongly active rows.
+        self.units.clear();
+        self.pinned.clear();
+        let mthr = tol.multiplier * qp.grad_scale();
+        for (w, &gi) in qp.work.iter().enumerate() {
+            if qp.mu[w] <= mthr {
+                continue;
+            }
+            match self.tags[gi] {
+                Tag::BoxUpper(i) => {
+                    self.x[i as usize] = self.hi[i as usize];
+                    self.units.push(i as usize);
+                }
+                Tag::BoxLower(i) => {
+                    self.x[i as usize] = self.lo[i as usize];
+                    self.units.push(i as usize);
+                }
+                Tag::CarriedUpper(kk, r) | Tag::CarriedLower(kk, r) => self.pinned.push((kk, r)),
+                Tag::OwnUpper(_) | Tag::OwnLower(_) => {}
+            }
+        }
+        self.qp = Some(qp);
+        (status, iters + info.iterations)
+    }
+
+    /// Fills the level QP (objective, own, box and carried rows, the
+    /// feasible start) in null-space coordinates; `qp` is already sized.
+    fn fill_level_qp(&mut self, qp: &mut QpWork, prob: &Problem, lv: Lv<'_>) {
+        let n = prob.n;
+        let pd = self.p;
+        let nv = self.own.len();
+        let ny = pd + nv;
+        let nobj = self.obj.len();
+        let mf = nobj + nv;
+        let mi = qp.mi;
         let mut tmp = std::mem::take(&mut self.rn);
         let mut rowbuf = std::mem::take(&mut self.row);
         // Objective.
@@ -578,56 +754,6 @@ impl Hierarchy {
         }
         self.rn = tmp;
         self.row = rowbuf;
-        let info = guess.guess(k, &mut qp, &self.tags);
-        let (outcome, iters) = qp.solve(opts.max_iter, &mut self.y0);
-        let mut status = match outcome {
-            QpOutcome::Optimal => LevelStatus::Solved,
-            QpOutcome::Capped => LevelStatus::Failed,
-        };
-        if status == LevelStatus::Solved
-            && let Some(reference) = info.reference_objective
-        {
-            // The active-set answer must be at least as good as the
-            // interior-point one (up to its tolerance).
-            let obj = qp.objective();
-            if obj > reference + 1e-7 * (1.0 + reference.abs()) {
-                status = LevelStatus::Inaccurate;
-            }
-        }
-        if status == LevelStatus::Failed {
-            self.qp = Some(qp);
-            return (status, iters + info.iterations);
-        }
-        guess.remember(k, &qp, &self.tags);
-        // x ← x + N z.
-        for (&zc, ncol) in qp.y[..pd].iter().zip(self.nb.chunks_exact(n)) {
-            if zc != 0.0 {
-                axpy(zc, ncol, &mut self.x[..n]);
-            }
-        }
-        // Strongly active rows.
-        self.units.clear();
-        self.pinned.clear();
-        let mthr = tol.multiplier * qp.grad_scale();
-        for (w, &gi) in qp.work.iter().enumerate() {
-            if qp.mu[w] <= mthr {
-                continue;
-            }
-            match self.tags[gi] {
-                Tag::BoxUpper(i) => {
-                    self.x[i as usize] = self.hi[i as usize];
-                    self.units.push(i as usize);
-                }
-                Tag::BoxLower(i) => {
-                    self.x[i as usize] = self.lo[i as usize];
-                    self.units.push(i as usize);
-                }
-                Tag::CarriedUpper(kk, r) | Tag::CarriedLower(kk, r) => self.pinned.push((kk, r)),
-                Tag::OwnUpper(_) | Tag::OwnLower(_) => {}
-            }
-        }
-        self.qp = Some(qp);
-        (status, iters + info.iterations)
     }
 
     /// Adds what level `k` fixed to the null space and the carried rows.
@@ -643,6 +769,12 @@ impl Hierarchy {
         if pd == 0 {
             self.finish_carry(prob, k, act_tol);
             self.units.clear();
+            return;
+        }
+        if let Some(rcount) = self.rt_ready.take() {
+            // The free step factorised exactly these rows, of full rank.
+            self.update_basis(n, pd, rcount, rcount);
+            self.finish_carry(prob, k, act_tol);
             return;
         }
         // Columns of (R N)ᵀ (p × rcount), rows of R normalised in x-space;
@@ -714,6 +846,21 @@ impl Hierarchy {
                 rank_tol,
                 1.0,
             );
+            self.update_basis(n, pd, rcount, rank);
+        }
+        for &i in &self.units {
+            self.fixed[i] = true;
+        }
+        let pinned = std::mem::take(&mut self.pinned);
+        self.carried.retain(|kr| !pinned.contains(kr));
+        self.pinned = pinned;
+        self.finish_carry(prob, k, act_tol);
+    }
+
+    /// `N ← N · Q[:, rank..pd]` from the factorisation in `rt` (`rcount`
+    /// columns of length `pd`).
+    fn update_basis(&mut self, n: usize, pd: usize, rcount: usize, rank: usize) {
+        {
             let mut np = 0;
             for c in rank..pd {
                 self.col[..pd].fill(0.0);
@@ -738,13 +885,6 @@ impl Hierarchy {
             std::mem::swap(&mut self.nb, &mut self.nb2);
             self.p = np;
         }
-        for &i in &self.units {
-            self.fixed[i] = true;
-        }
-        let pinned = std::mem::take(&mut self.pinned);
-        self.carried.retain(|kr| !pinned.contains(kr));
-        self.pinned = pinned;
-        self.finish_carry(prob, k, act_tol);
     }
 
     /// Carries level `k`'s satisfied, non-equality inequality rows down.

@@ -29,6 +29,10 @@ impl Guess for WarmStart {
         GuessInfo::default()
     }
 
+    fn expects_free(&self, level: usize) -> bool {
+        self.sets.get(level).is_none_or(|s| s.is_empty())
+    }
+
     fn remember(&mut self, level: usize, qp: &QpWork, tags: &[Tag]) {
         while self.sets.len() <= level {
             self.sets.push(Vec::new());
