@@ -88,7 +88,16 @@ fn print_table() {
     table_row("n=8 L=3 clarabel HQP", BackendKind::Clarabel, &seq, 1);
     table_row("n=8 L=3 weighted QP", BackendKind::Weighted, &seq, 1);
     table_row("n=8 L=3 NSB", BackendKind::Nsb, &seq, 1);
-    let shapes = [(11, 3), (16, 3), (8, 1), (8, 2), (8, 4), (8, 5), (8, 6), (16, 6)];
+    let shapes = [
+        (11, 3),
+        (16, 3),
+        (8, 1),
+        (8, 2),
+        (8, 4),
+        (8, 5),
+        (8, 6),
+        (16, 6),
+    ];
     for (n, levels) in shapes {
         let seq = sequence(n, levels);
         table_row(
