@@ -61,7 +61,6 @@ pub(crate) struct QpWork {
     wcol: Vec<usize>,
     col_used: Vec<bool>,
     gw: Vec<f64>,
-    zb: Vec<f64>,
     fz: Vec<f64>,
     r: Vec<f64>,
     p: Vec<f64>,
@@ -104,7 +103,6 @@ impl QpWork {
         grow(&mut self.slack, mi);
         grow(&mut self.gp, mi);
         grow(&mut self.gw, ny * ny);
-        grow(&mut self.zb, ny * ny);
         grow(&mut self.fz, mf * ny);
         grow(&mut self.r, mf.max(ny));
         grow(&mut self.p, ny);
@@ -217,9 +215,10 @@ impl QpWork {
         }
     }
 
-    /// Pivoted QR of the normalised working rows (`G̃_Wᵀ`, ny × w): leaves
-    /// the null-space basis in `zb` (ny × nz) and the factors for the
-    /// multipliers in `gw`. Returns false when the working rows are dependent.
+    /// Pivoted QR of the normalised working rows (`G̃_Wᵀ = Q R`, ny × w) in
+    /// `gw`: the null-space basis is `Z = Q[:, rank..]`, applied through the
+    /// reflectors and never formed; the same factors give the multipliers.
+    /// Returns false when the working rows are dependent.
     fn factor_work(&mut self) -> bool {
         let (ny, w) = (self.ny, self.work.len());
         if self.factor_unit_rows() {
@@ -252,12 +251,6 @@ impl QpWork {
         self.rank = r;
         self.nz = ny - r;
         self.z_sel = false;
-        for c in 0..self.nz {
-            let col = &mut self.zb[c * ny..(c + 1) * ny];
-            col.fill(0.0);
-            col[r + c] = 1.0;
-            apply_q(&self.gw[..ny * w.max(1)], ny, r, &self.tau, col);
-        }
         r == w
     }
 
@@ -316,17 +309,16 @@ impl QpWork {
                 self.fz[c * mf..(c + 1) * mf].copy_from_slice(&self.fm[j * mf..(j + 1) * mf]);
             }
         } else {
-            // F Z by columns: column c is Σ_j Z[j, c] F[:, j].
-            for c in 0..nz {
-                let (fz, zc) = (
-                    &mut self.fz[c * mf..(c + 1) * mf],
-                    &self.zb[c * ny..(c + 1) * ny],
-                );
-                fz.fill(0.0);
-                for j in 0..ny {
-                    if zc[j] != 0.0 {
-                        axpy(zc[j], &self.fm[j * mf..(j + 1) * mf], fz);
-                    }
+            // Row i of F Z is (Qᵀ f_i)[rank..].
+            let (r, w) = (self.rank, self.work.len().max(1));
+            let u = &mut self.s[..ny];
+            for i in 0..mf {
+                for (j, v) in u.iter_mut().enumerate() {
+                    *v = self.fm[j * mf + i];
+                }
+                apply_qt(&self.gw[..ny * w], ny, r, &self.tau, u);
+                for c in 0..nz {
+                    self.fz[c * mf + i] = u[r + c];
                 }
             }
         }
@@ -351,14 +343,17 @@ impl QpWork {
         self.t[..mf].copy_from_slice(&self.r[..mf]);
         apply_qt(&self.fz[..mf * nz], mf, r2, &self.tau2, &mut self.t[..mf]);
         solve_upper(&self.fz[..mf * nz], mf, r2, &mut self.t[..mf]);
-        for k in 0..r2 {
-            let sk = self.t[k];
-            let c = self.perm2[k];
-            if self.z_sel {
-                self.p[self.zsel[c]] += sk;
-            } else {
-                axpy(sk, &self.zb[c * ny..(c + 1) * ny], &mut self.p[..ny]);
+        if self.z_sel {
+            for k in 0..r2 {
+                self.p[self.zsel[self.perm2[k]]] += self.t[k];
             }
+        } else {
+            // p = Z s = Q [0; s].
+            let (r, w) = (self.rank, self.work.len().max(1));
+            for k in 0..r2 {
+                self.p[r + self.perm2[k]] = self.t[k];
+            }
+            apply_q(&self.gw[..ny * w], ny, r, &self.tau, &mut self.p[..ny]);
         }
     }
 
