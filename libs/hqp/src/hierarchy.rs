@@ -16,6 +16,17 @@
 //! kernel; a [`Guess`] supplies the working-set guess (the previous cycle's
 //! for the native backend, an interior-point solve for clarabel). All
 //! buffers only grow: a solve of a shape seen before does not allocate.
+//!
+//! Two exact shortcuts skip the level QP. An inequality-only level whose
+//! rows all hold (none an equality) has its optimum, zero, at the current
+//! `x`. A task level without inequality rows that ended free in the last
+//! cycle (the guess says so) is first solved unconstrained: when its rows,
+//! normalised and projected, have full rank, `A x = b` has an exact
+//! minimum-norm solution in the null space, found through the same pivoted
+//! QR the null-space update needs; if it keeps the box and the carried
+//! rows it is the level's optimum, else the QP runs. Inequality rows on a
+//! single variable that a level carries down tighten the box instead of
+//! adding rows.
 
 // Dense kernels index several buffers with one loop variable.
 #![allow(clippy::needless_range_loop)]
