@@ -17,9 +17,12 @@
 //! for the native backend, an interior-point solve for clarabel). All
 //! buffers only grow: a solve of a shape seen before does not allocate.
 //!
-//! Two exact shortcuts skip the level QP. An inequality-only level whose
-//! rows all hold (none an equality) has its optimum, zero, at the current
-//! `x`. A task level without inequality rows that ended free in the last
+//! Exact shortcuts skip the level QP (native backend; the first also for
+//! clarabel). An inequality-only level whose rows all hold (none an
+//! equality) has its optimum, zero, at the current `x`; where some rows
+//! are violated, the minimum-norm step in the null space that puts each on
+//! the bound it breaks reaches that optimum when it keeps every other row,
+//! the box and the carried rows. A task level without inequality rows that ended free in the last
 //! cycle (the guess says so) is first solved unconstrained: when its rows,
 //! normalised and projected, have full rank, `A x = b` has an exact
 //! minimum-norm solution in the null space, found through the same pivoted
@@ -75,6 +78,10 @@ pub(crate) trait Guess {
     /// True when level `level` is expected to end with no active row (its
     /// unconstrained optimum is then tried first, without a level QP).
     fn expects_free(&self, _level: usize) -> bool {
+        false
+    }
+    /// True when exact shortcuts may replace a level QP.
+    fn shortcuts(&self) -> bool {
         false
     }
 }
@@ -345,11 +352,13 @@ impl Hierarchy {
         if let Lv::User(l) = lv
             && l.a.nrows() == 0
             && let Some(iq) = &l.ineq
-            && self.ineq_rows_hold_strictly(iq, n, tol.active)
+            && (self.ineq_rows_hold_strictly(iq, n, tol.active)
+                || (guess.shortcuts() && self.try_satisfy_step(prob, iq, tol.rank, tol.active)))
         {
-            // Inequality rows only, all satisfied and none an equality: the
-            // level's optimum (no slack) is the current x, every multiplier
-            // is zero, nothing is fixed; the rows are carried down.
+            // Inequality rows only, all satisfied (from the start or after
+            // the step) and none an equality: the level's optimum (no
+            // slack) is the current x, every multiplier is zero, nothing is
+            // fixed; the rows are carried down.
             self.finish_carry(prob, k, tol.active);
             let status = if pd == 0 {
                 LevelStatus::Skipped
@@ -505,6 +514,113 @@ impl Hierarchy {
         }
         self.x[..n].copy_from_slice(xn);
         self.rt_ready = Some(nobj);
+        true
+    }
+
+    /// For an inequality-only level with violated rows (none an equality):
+    /// the minimum-norm step in the null space that puts every violated row
+    /// on its violated side. When those rows, projected, have full rank and
+    /// the step keeps every other row, the box and the carried rows, the
+    /// level's optimum (no slack) is reached: `x` moves, true.
+    fn try_satisfy_step(
+        &mut self,
+        prob: &Problem,
+        iq: &Inequality,
+        rank_tol: f64,
+        act_tol: f64,
+    ) -> bool {
+        let n = prob.n;
+        let pd = self.p;
+        let m = iq.c.nrows();
+        if pd == 0 || (0..m).any(|r| is_equality(iq, r, act_tol)) {
+            return false;
+        }
+        let c = iq.c.as_slice();
+        // Violated rows, normalised and projected, as columns of rt.
+        self.own.clear();
+        for r in 0..m {
+            let cx = c_row_dot(iq, r, &self.x[..n]);
+            if dist(cx, iq.lower[r], iq.upper[r]) == 0.0 {
+                continue;
+            }
+            if self.own.len() == pd {
+                return false;
+            }
+            let nx = (0..n).map(|j| c[j * m + r].powi(2)).sum::<f64>().sqrt();
+            if nx == 0.0 {
+                return false;
+            }
+            let q = self.own.len();
+            for j in 0..n {
+                self.row[j] = c[j * m + r] / nx;
+            }
+            let col = &mut self.rt[q * pd..(q + 1) * pd];
+            for (v, ncol) in col.iter_mut().zip(self.nb.chunks_exact(n)) {
+                *v = dot(&self.row[..n], ncol);
+            }
+            self.own.push(r as u32);
+        }
+        let nviol = self.own.len();
+        if nviol == 0 {
+            return false;
+        }
+        let rank = qr_pivot(
+            &mut self.rt[..pd * nviol],
+            pd,
+            nviol,
+            &mut self.tau,
+            &mut self.perm,
+            &mut self.norms,
+            rank_tol,
+            1.0,
+        );
+        if rank < nviol {
+            return false;
+        }
+        // Each violated row onto the bound it breaks: Rᵀ w = Pᵀ D d, z = Q [w; 0].
+        let t = &mut self.col[..pd];
+        t.fill(0.0);
+        for (k, v) in t.iter_mut().enumerate().take(nviol) {
+            let r = self.own[self.perm[k]] as usize;
+            let cx = c_row_dot(iq, r, &self.x[..n]);
+            let nx = (0..n).map(|j| c[j * m + r].powi(2)).sum::<f64>().sqrt();
+            let bound = if cx > iq.upper[r] {
+                iq.upper[r]
+            } else {
+                iq.lower[r]
+            };
+            *v = (bound - cx) / nx;
+        }
+        solve_upper_t(&self.rt[..pd * nviol], pd, nviol, t);
+        apply_q(&self.rt[..pd * nviol], pd, nviol, &self.tau, t);
+        let xn = &mut self.ax[..n];
+        xn.copy_from_slice(&self.x[..n]);
+        for (&zc, ncol) in t.iter().zip(self.nb.chunks_exact(n)) {
+            if zc != 0.0 {
+                axpy(zc, ncol, xn);
+            }
+        }
+        for i in 0..n {
+            let inside = xn[i] >= self.lo[i] && xn[i] <= self.hi[i];
+            if !self.fixed[i] && !inside {
+                return false;
+            }
+        }
+        for r in 0..m {
+            let cx = c_row_dot(iq, r, xn);
+            if dist(cx, iq.lower[r], iq.upper[r]).abs() > act_tol * (1.0 + cx.abs()) {
+                return false;
+            }
+        }
+        for &(kk, r) in &self.carried {
+            if let Some(q) = &prob.levels[kk as usize].ineq {
+                let r = r as usize;
+                if dist(c_row_dot(q, r, xn), q.lower[r], q.upper[r]) != 0.0 {
+                    return false;
+                }
+            }
+        }
+        self.x[..n].copy_from_slice(xn);
         true
     }
 

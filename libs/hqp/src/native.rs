@@ -29,6 +29,10 @@ impl Guess for WarmStart {
         GuessInfo::default()
     }
 
+    fn shortcuts(&self) -> bool {
+        true
+    }
+
     fn expects_free(&self, level: usize) -> bool {
         self.sets.get(level).is_none_or(|s| s.is_empty())
     }
