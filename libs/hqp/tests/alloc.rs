@@ -40,8 +40,8 @@ static GLOBAL: Counting = Counting;
 
 fn problem(t: f64) -> Problem {
     let n = 8;
-    let a1 = DMatrix::from_fn(6, n, |i, j| ((i * 3 + j * 7) as f64 * 0.37 + t).sin());
-    let b1 = DVector::from_fn(6, |i, _| 1.5 * (t + i as f64).cos());
+    let a1 = DMatrix::from_fn(4, n, |i, j| ((i * 3 + j * 7) as f64 * 0.37 + t).sin());
+    let b1 = DVector::from_fn(4, |i, _| 1.5 * (t + i as f64).cos());
     let a2 = DMatrix::from_fn(1, n, |_, j| ((j as f64) * 0.9 - t).cos());
     let a3 = DMatrix::from_fn(1, n, |_, j| ((j as f64) * 1.3 + 2.0 * t).sin());
     let mut lo = DVector::from_element(n, -0.5);
@@ -49,7 +49,7 @@ fn problem(t: f64) -> Problem {
     lo[4] = 0.0;
     hi[4] = 0.0;
     let c = DMatrix::from_fn(1, n, |_, j| if j < 3 { 1.0 } else { 0.0 });
-    let levels = vec![
+    let mut levels = vec![
         Level::new(a1, b1),
         Level::new(a2, DVector::from_element(1, 0.4 + 0.1 * t.sin())).with_inequality(
             c,
@@ -58,6 +58,16 @@ fn problem(t: f64) -> Problem {
         ),
         Level::new(a3, DVector::from_element(1, -0.3)),
     ];
+    // Soft rate limits on three variables, second, as the planner's
+    // joint-limit level: now met, now violated.
+    levels.insert(
+        1,
+        Level::inequality_only(
+            DMatrix::from_fn(3, n, |r, j| if j == 5 + r { 1.0 } else { 0.0 }),
+            DVector::from_element(3, -0.05 + 0.1 * (3.0 * t).sin()),
+            DVector::from_element(3, 0.05 + 0.1 * (3.0 * t).sin()),
+        ),
+    );
     Problem::new(n, lo, hi, levels).unwrap()
 }
 
@@ -75,11 +85,14 @@ fn no_allocation_per_solve_after_warm_up() {
     for k in 5..200 {
         // Update the data in place, as a control loop would.
         let q = problem(k as f64 * 0.01);
-        p.levels[0].a.copy_from(&q.levels[0].a);
-        p.levels[0].b.copy_from(&q.levels[0].b);
-        p.levels[1].a.copy_from(&q.levels[1].a);
-        p.levels[1].b.copy_from(&q.levels[1].b);
-        p.levels[2].a.copy_from(&q.levels[2].a);
+        for (dst, src) in p.levels.iter_mut().zip(&q.levels) {
+            dst.a.copy_from(&src.a);
+            dst.b.copy_from(&src.b);
+            if let (Some(d), Some(s)) = (dst.ineq.as_mut(), src.ineq.as_ref()) {
+                d.lower.copy_from(&s.lower);
+                d.upper.copy_from(&s.upper);
+            }
+        }
         ON.with(|c| c.set(true));
         solver.solve_into(&p, &mut out).unwrap();
         ON.with(|c| c.set(false));
