@@ -169,9 +169,6 @@ pub(crate) struct Hierarchy {
     y0: Vec<f64>,
     /// The level QP, boxed so that it moves out and back as one pointer.
     qp: Option<Box<QpWork>>,
-    /// Set when the factorisation of the level's rows in `rt` (with this
-    /// many columns) is already the one the null-space update needs.
-    rt_ready: Option<usize>,
 }
 
 impl Hierarchy {
@@ -352,8 +349,7 @@ impl Hierarchy {
         if let Lv::User(l) = lv
             && l.a.nrows() == 0
             && let Some(iq) = &l.ineq
-            && (self.ineq_rows_hold_strictly(iq, n, tol.active)
-                || (guess.shortcuts() && self.try_satisfy_step(prob, iq, tol.rank, tol.active)))
+            && self.settle_ineq_level(prob, iq, guess.shortcuts(), tol.rank, tol.active)
         {
             // Inequality rows only, all satisfied (from the start or after
             // the step) and none an equality: the level's optimum (no
@@ -420,6 +416,9 @@ impl Hierarchy {
             }
         }
         let nv = self.own.len();
+        // Set when the free step factorised the level's rows as the
+        // null-space update needs them (this many columns of `rt`).
+        let mut factored = None;
         let (status, iters) = if pd == 0 || (self.obj.is_empty() && nv == 0) {
             (LevelStatus::Skipped, 0)
         } else if let Lv::User(l) = lv
@@ -428,6 +427,7 @@ impl Hierarchy {
             && guess.expects_free(k)
             && self.try_free_step(prob, l, tol.rank)
         {
+            factored = Some(self.obj.len());
             (LevelStatus::Solved, 1)
         } else if self.obj.is_empty() && self.own_rows_hold(lv, n) {
             // Inequality rows only, all satisfied: the level's optimum (no
@@ -439,160 +439,136 @@ impl Hierarchy {
         if is_reg {
             return (status, iters);
         }
-        self.fix_rows(prob, k, lv, tol.rank, tol.active);
+        self.fix_rows(prob, k, lv, factored, tol.rank, tol.active);
         (status, iters)
     }
 
     /// Tries the level's unconstrained optimum: with its rows (normalised,
     /// projected) of full rank, `A x = b` has an exact minimum-norm solution
     /// in the null space; when that keeps the box and the carried rows, it
-    /// is the level's optimum with no active row. The factorisation is the
-    /// one the null-space update needs, and is kept for it.
+    /// is the level's optimum with no active row, and `x` moves. The
+    /// factorisation left in `rt` is the one the null-space update needs.
     fn try_free_step(&mut self, prob: &Problem, l: &Level, rank_tol: f64) -> bool {
         let n = prob.n;
         let pd = self.p;
         let rows = l.a.nrows();
-        let nobj = self.obj.len();
-        // Columns of (D A N)ᵀ, as the null-space update builds them.
+        let a = l.a.as_slice();
+        // Columns of (D A N)ᵀ, as the null-space update builds them, and
+        // the targets D (b − A x).
         for (q, &r) in self.obj.iter().enumerate() {
             let r = r as usize;
             let inv = 1.0 / self.anorm[r];
-            let col = &mut self.rt[q * pd..(q + 1) * pd];
-            for (c, v) in col.iter_mut().enumerate() {
+            for (c, v) in self.rt[q * pd..(q + 1) * pd].iter_mut().enumerate() {
                 *v = self.an[c * rows + r] * inv;
             }
-        }
-        let rank = qr_pivot(
-            &mut self.rt[..pd * nobj],
-            pd,
-            nobj,
-            &mut self.tau,
-            &mut self.perm,
-            &mut self.norms,
-            rank_tol,
-            1.0,
-        );
-        if rank < nobj {
-            return false;
-        }
-        // D A N z = D (b − A x): Rᵀ w = Pᵀ D (b − A x), z = Q [w; 0].
-        let a = l.a.as_slice();
-        let t = &mut self.col[..pd];
-        t.fill(0.0);
-        for (k, v) in t.iter_mut().enumerate().take(nobj) {
-            let r = self.obj[self.perm[k]] as usize;
             let ax: f64 = self.x[..n]
                 .iter()
                 .enumerate()
                 .map(|(j, xj)| a[j * rows + r] * xj)
                 .sum();
-            *v = (l.b[r] - ax) / self.anorm[r];
+            self.y0[q] = (l.b[r] - ax) * inv;
         }
-        solve_upper_t(&self.rt[..pd * nobj], pd, nobj, t);
-        apply_q(&self.rt[..pd * nobj], pd, nobj, &self.tau, t);
-        // x + N z must keep the box and the carried rows.
-        let xn = &mut self.row[..n];
-        xn.copy_from_slice(&self.x[..n]);
-        for (&zc, ncol) in t.iter().zip(self.nb.chunks_exact(n)) {
-            if zc != 0.0 {
-                axpy(zc, ncol, xn);
-            }
+        if !self.exact_step(prob, self.obj.len(), rank_tol) {
+            return false;
         }
-        for i in 0..n {
-            let inside = xn[i] >= self.lo[i] && xn[i] <= self.hi[i];
-            if !self.fixed[i] && !inside {
-                return false;
-            }
-        }
-        for &(kk, r) in &self.carried {
-            if let Some(iq) = &prob.levels[kk as usize].ineq {
-                let r = r as usize;
-                if dist(c_row_dot(iq, r, xn), iq.lower[r], iq.upper[r]) != 0.0 {
-                    return false;
-                }
-            }
-        }
-        self.x[..n].copy_from_slice(xn);
-        self.rt_ready = Some(nobj);
+        self.x[..n].copy_from_slice(&self.ax[..n]);
         true
     }
 
-    /// For an inequality-only level with violated rows (none an equality):
-    /// the minimum-norm step in the null space that puts every violated row
-    /// on its violated side. When those rows, projected, have full rank and
-    /// the step keeps every other row, the box and the carried rows, the
-    /// level's optimum (no slack) is reached: `x` moves, true.
-    fn try_satisfy_step(
+    /// An inequality-only level: true when its optimum (no slack, every
+    /// multiplier zero) is at `x`, as it is, or, with `step`, after the
+    /// minimum-norm step in the null space that puts each violated row on
+    /// the bound it breaks, when that keeps every row of the level, the box
+    /// and the carried rows (`x` then moves). False with an equality row.
+    fn settle_ineq_level(
         &mut self,
         prob: &Problem,
         iq: &Inequality,
+        step: bool,
         rank_tol: f64,
         act_tol: f64,
     ) -> bool {
         let n = prob.n;
         let pd = self.p;
         let m = iq.c.nrows();
-        if pd == 0 || (0..m).any(|r| is_equality(iq, r, act_tol)) {
+        if (0..m).any(|r| is_equality(iq, r, act_tol)) {
             return false;
         }
         let c = iq.c.as_slice();
-        // Violated rows, normalised and projected, as columns of rt.
-        self.own.clear();
+        // Violated rows, normalised and projected, as columns of rt, with
+        // their normalised distances to the bound they break.
+        let mut k = 0;
         for r in 0..m {
-            let cx = c_row_dot(iq, r, &self.x[..n]);
-            if dist(cx, iq.lower[r], iq.upper[r]) == 0.0 {
+            let d = dist(c_row_dot(iq, r, &self.x[..n]), iq.lower[r], iq.upper[r]);
+            if d == 0.0 {
                 continue;
             }
-            if self.own.len() == pd {
+            if !step || k == pd {
                 return false;
             }
             let nx = (0..n).map(|j| c[j * m + r].powi(2)).sum::<f64>().sqrt();
             if nx == 0.0 {
                 return false;
             }
-            let q = self.own.len();
             for j in 0..n {
                 self.row[j] = c[j * m + r] / nx;
             }
-            let col = &mut self.rt[q * pd..(q + 1) * pd];
+            let col = &mut self.rt[k * pd..(k + 1) * pd];
             for (v, ncol) in col.iter_mut().zip(self.nb.chunks_exact(n)) {
                 *v = dot(&self.row[..n], ncol);
             }
-            self.own.push(r as u32);
+            self.y0[k] = -d / nx;
+            k += 1;
         }
-        let nviol = self.own.len();
-        if nviol == 0 {
+        if k == 0 {
+            return true;
+        }
+        if !self.exact_step(prob, k, rank_tol) {
+            return false;
+        }
+        let xn = &self.ax[..n];
+        for r in 0..m {
+            let cx = c_row_dot(iq, r, xn);
+            if dist(cx, iq.lower[r], iq.upper[r]).abs() > act_tol * (1.0 + cx.abs()) {
+                return false;
+            }
+        }
+        self.x[..n].copy_from_slice(&self.ax[..n]);
+        true
+    }
+
+    /// The minimum-norm step `z` in the null space with `Mᵀ z = d` for the
+    /// `k` columns of `M` in `rt` (normalised rows, projected) and their
+    /// targets `d` in `y0` (column order), by a pivoted QR of `M` left in
+    /// `rt`. When the columns have full rank and `x + N z` keeps the box
+    /// and the carried rows, leaves `x + N z` in `ax` and returns true.
+    fn exact_step(&mut self, prob: &Problem, k: usize, rank_tol: f64) -> bool {
+        let n = prob.n;
+        let pd = self.p;
+        if k == 0 || k > pd {
             return false;
         }
         let rank = qr_pivot(
-            &mut self.rt[..pd * nviol],
+            &mut self.rt[..pd * k],
             pd,
-            nviol,
+            k,
             &mut self.tau,
             &mut self.perm,
             &mut self.norms,
             rank_tol,
             1.0,
         );
-        if rank < nviol {
+        if rank < k {
             return false;
         }
-        // Each violated row onto the bound it breaks: Rᵀ w = Pᵀ D d, z = Q [w; 0].
+        // M P = Q R: Rᵀ w = Pᵀ d, z = Q [w; 0].
         let t = &mut self.col[..pd];
         t.fill(0.0);
-        for (k, v) in t.iter_mut().enumerate().take(nviol) {
-            let r = self.own[self.perm[k]] as usize;
-            let cx = c_row_dot(iq, r, &self.x[..n]);
-            let nx = (0..n).map(|j| c[j * m + r].powi(2)).sum::<f64>().sqrt();
-            let bound = if cx > iq.upper[r] {
-                iq.upper[r]
-            } else {
-                iq.lower[r]
-            };
-            *v = (bound - cx) / nx;
+        for (q, v) in t.iter_mut().enumerate().take(k) {
+            *v = self.y0[self.perm[q]];
         }
-        solve_upper_t(&self.rt[..pd * nviol], pd, nviol, t);
-        apply_q(&self.rt[..pd * nviol], pd, nviol, &self.tau, t);
+        solve_upper_t(&self.rt[..pd * k], pd, k, t);
+        apply_q(&self.rt[..pd * k], pd, k, &self.tau, t);
         let xn = &mut self.ax[..n];
         xn.copy_from_slice(&self.x[..n]);
         for (&zc, ncol) in t.iter().zip(self.nb.chunks_exact(n)) {
@@ -606,29 +582,11 @@ impl Hierarchy {
                 return false;
             }
         }
-        for r in 0..m {
-            let cx = c_row_dot(iq, r, xn);
-            if dist(cx, iq.lower[r], iq.upper[r]).abs() > act_tol * (1.0 + cx.abs()) {
-                return false;
-            }
-        }
-        for &(kk, r) in &self.carried {
-            if let Some(q) = &prob.levels[kk as usize].ineq {
+        self.carried.iter().all(|&(kk, r)| {
+            prob.levels[kk as usize].ineq.as_ref().is_none_or(|q| {
                 let r = r as usize;
-                if dist(c_row_dot(q, r, xn), q.lower[r], q.upper[r]) != 0.0 {
-                    return false;
-                }
-            }
-        }
-        self.x[..n].copy_from_slice(xn);
-        true
-    }
-
-    /// True when `x` satisfies every row of `iq` and none is an equality.
-    fn ineq_rows_hold_strictly(&self, iq: &Inequality, n: usize, act_tol: f64) -> bool {
-        (0..iq.c.nrows()).all(|r| {
-            dist(c_row_dot(iq, r, &self.x[..n]), iq.lower[r], iq.upper[r]) == 0.0
-                && !is_equality(iq, r, act_tol)
+                dist(c_row_dot(q, r, xn), q.lower[r], q.upper[r]) == 0.0
+            })
         })
     }
 
@@ -884,7 +842,17 @@ impl Hierarchy {
     }
 
     /// Adds what level `k` fixed to the null space and the carried rows.
-    fn fix_rows(&mut self, prob: &Problem, k: usize, lv: Lv<'_>, rank_tol: f64, act_tol: f64) {
+    /// `factored`: the level's rows are already factorised in `rt` (this
+    /// many columns, full rank), by the free step.
+    fn fix_rows(
+        &mut self,
+        prob: &Problem,
+        k: usize,
+        lv: Lv<'_>,
+        factored: Option<usize>,
+        rank_tol: f64,
+        act_tol: f64,
+    ) {
         let n = prob.n;
         let pd = self.p;
         // Rows of R (normalised, x-space), written straight as R N into rn (r × p).
@@ -898,8 +866,7 @@ impl Hierarchy {
             self.units.clear();
             return;
         }
-        if let Some(rcount) = self.rt_ready.take() {
-            // The free step factorised exactly these rows, of full rank.
+        if let Some(rcount) = factored {
             self.update_basis(n, pd, rcount, rcount);
             self.finish_carry(prob, k, act_tol);
             return;
