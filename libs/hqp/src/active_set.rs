@@ -156,7 +156,7 @@ impl QpWork {
     }
 
     /// Row `i` of `G`.
-    pub fn g_row(&self, i: usize) -> &[f64] {
+    fn g_row(&self, i: usize) -> &[f64] {
         &self.g[i * self.ny..(i + 1) * self.ny]
     }
 
@@ -167,17 +167,6 @@ impl QpWork {
     /// `½‖F y − f‖²` at the current iterate.
     pub fn objective(&self) -> f64 {
         let (ny, mf) = (self.ny, self.mf);
-        let mut r = [0.0; 64];
-        if mf <= r.len() {
-            // r = F y − f by columns.
-            for (i, v) in r[..mf].iter_mut().enumerate() {
-                *v = -self.f[i];
-            }
-            for j in 0..ny {
-                axpy(self.y[j], &self.fm[j * mf..(j + 1) * mf], &mut r[..mf]);
-            }
-            return 0.5 * dot(&r[..mf], &r[..mf]);
-        }
         let mut s = 0.0;
         for i in 0..mf {
             let fy: f64 = (0..ny).map(|j| self.fm[j * mf + i] * self.y[j]).sum();
@@ -504,7 +493,7 @@ impl QpWork {
                     let mut alpha = 1.0_f64;
                     let mut block: Option<usize> = None;
                     for i in 0..mi {
-                        let gp = dot(&self.g[i * ny..(i + 1) * ny], &self.p[..ny]);
+                        let gp = dot(self.g_row(i), &self.p[..ny]);
                         self.gp[i] = gp;
                         if self.in_work[i] || gp <= 1e-14 * self.row_norm[i] * pmax {
                             continue;

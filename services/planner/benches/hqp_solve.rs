@@ -1,15 +1,17 @@
 //! The full three-level solve on the paper's UAM along an approach (a
 //! closed-loop run of the planner on a kinematic plant).
 //!
-//! 1. Every consecutive cycle of the approach, 10 ms apart, solved in
-//!    order and warm-started as in the planner (one solver, the solution
-//!    buffers reused): native and clarabel in the same run, median, p90,
-//!    p99 and max per solve.
+//! 1. Every consecutive cycle of the approach, the grasp and the rise
+//!    (1240 cycles, 10 ms apart), solved in order and warm-started as in
+//!    the planner (one solver, the solution buffers reused): native and
+//!    clarabel in the same run, median, p90, p99 and max per solve.
 //! 2. 100 configurations spread over the approach, for every backend:
 //!    native and clarabel strict priority, the weighted QP and NSB
 //!    baselines.
 //!
 //! Then criterion over the 100-solve sweep and over the consecutive run.
+//! `HQP_DUMP_CASES=FILE` also writes the consecutive cycles in the
+//! `uam hqp bench` format; `HQP_CONSECUTIVE_ONLY=1` stops after table 1.
 
 use std::hint::black_box;
 use std::time::Instant;
@@ -162,9 +164,6 @@ fn consecutive_table(cycles: &[Problem]) {
         "backend", "passes", "median", "p90", "p99", "max", "fallbacks"
     );
     for (b, reps) in [(BackendKind::Native, 20), (BackendKind::Clarabel, 1)] {
-        if b == BackendKind::Clarabel && std::env::var_os("HQP_NATIVE_ONLY").is_some() {
-            continue;
-        }
         let (t, fallbacks) = consecutive(cycles, b, reps);
         println!(
             "{:<10} {:>6} {:>9.2} {:>9.2} {:>9.2} {:>9.2} {:>10}",
