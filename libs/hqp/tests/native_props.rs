@@ -170,3 +170,117 @@ fn flat_face_after_a_conflicting_inequality_level_takes_no_step() {
         assert!((a.levels[k].residual_norm - b.levels[k].residual_norm).abs() < 1e-8);
     }
 }
+
+fn unit_rows(n: usize, cols: &[usize]) -> DMatrix<f64> {
+    DMatrix::from_fn(cols.len(), n, |r, j| f64::from(u8::from(j == cols[r])))
+}
+
+fn both(p: &Problem) -> (hqp::Solution, hqp::Solution) {
+    let a = Solver::new(BackendKind::Native).solve(p).unwrap();
+    let b = Solver::new(BackendKind::Clarabel).solve(p).unwrap();
+    assert_eq!(a.status, Status::Solved);
+    assert_eq!(b.status, Status::Solved);
+    for k in 0..p.levels.len() {
+        let (ra, rb) = (a.levels[k].residual_norm, b.levels[k].residual_norm);
+        assert!(
+            (ra - rb).abs() < 1e-8,
+            "level {} residual {ra} vs {rb}",
+            k + 1
+        );
+    }
+    for i in 0..p.n {
+        assert!(
+            (a.x[i] - b.x[i]).abs() < 1e-8,
+            "x[{i}] {} vs {}",
+            a.x[i],
+            b.x[i]
+        );
+    }
+    (a, b)
+}
+
+/// A task level whose unconstrained optimum keeps the box is solved by the
+/// free step: one iteration (the QP from a cold start reports two: the
+/// step, then the optimality check). One that breaks the box runs the QP.
+#[test]
+fn free_task_level_takes_the_unconstrained_step() {
+    let n = 4;
+    let a = DMatrix::from_row_slice(2, n, &[1.0, 0.5, 0.0, -0.3, 0.2, -1.0, 0.4, 0.0]);
+    let boxed = |b: [f64; 2]| {
+        Problem::new(
+            n,
+            DVector::from_element(n, -1.0),
+            DVector::from_element(n, 1.0),
+            vec![Level::new(a.clone(), DVector::from_column_slice(&b))],
+        )
+        .unwrap()
+    };
+    let (inside, _) = both(&boxed([0.3, -0.2]));
+    assert_eq!(inside.levels[0].iterations, 1);
+    assert!(inside.levels[0].residual_norm < 1e-12);
+    let (outside, _) = both(&boxed([3.0, -0.2]));
+    assert!(outside.levels[0].iterations >= 2);
+    assert!(!outside.active_bounds.is_empty());
+}
+
+/// Violated rows of an inequality-only level that a step can meet are met
+/// without a QP (no iteration, zero residual); where meeting them breaks
+/// the box, the QP leaves the smallest violation.
+#[test]
+fn violated_inequality_level_takes_the_step_to_its_bounds() {
+    let n = 3;
+    let (lo, hi) = (
+        DVector::from_element(n, -1.0),
+        DVector::from_element(n, 1.0),
+    );
+    let limits = |l: f64, u: f64| {
+        Level::inequality_only(
+            unit_rows(n, &[0, 1]),
+            DVector::from_element(2, l),
+            DVector::from_element(2, u),
+        )
+    };
+    let task = Level::new(unit_rows(n, &[2]), DVector::from_element(1, 0.4));
+    let p = Problem::new(
+        n,
+        lo.clone(),
+        hi.clone(),
+        vec![limits(0.3, 0.5), task.clone()],
+    )
+    .unwrap();
+    let (a, _) = both(&p);
+    assert_eq!(a.levels[0].status, hqp::LevelStatus::Solved);
+    assert_eq!(a.levels[0].iterations, 0);
+    assert!(a.levels[0].residual_norm < 1e-12);
+    for (i, v) in [0.3, 0.3, 0.4].iter().enumerate() {
+        assert!((a.x[i] - v).abs() < 1e-12, "x[{i}] = {}", a.x[i]);
+    }
+    // Out of the box's reach: x0 = x1 = 1, a residual of 0.5 · √2.
+    let p = Problem::new(n, lo, hi, vec![limits(1.5, 2.0), task]).unwrap();
+    let (a, _) = both(&p);
+    assert!(a.levels[0].iterations > 0);
+    assert!((a.levels[0].residual_norm - 0.5 * 2f64.sqrt()).abs() < 1e-9);
+}
+
+/// A satisfied row on one variable, carried down, bounds the lower levels
+/// as a hard row does (here it tightens the box).
+#[test]
+fn carried_rows_on_one_variable_bound_the_lower_levels() {
+    let n = 3;
+    let limit = Level::inequality_only(
+        DMatrix::from_row_slice(1, n, &[0.0, 2.0, 0.0]),
+        DVector::from_element(1, f64::NEG_INFINITY),
+        DVector::from_element(1, 0.4),
+    );
+    let pull = Level::new(unit_rows(n, &[1]), DVector::from_element(1, 1.0));
+    let p = Problem::new(
+        n,
+        DVector::from_element(n, -1.0),
+        DVector::from_element(n, 1.0),
+        vec![limit, pull],
+    )
+    .unwrap();
+    let (a, _) = both(&p);
+    assert!((a.x[1] - 0.2).abs() < 1e-12, "x1 = {}", a.x[1]);
+    assert!((a.levels[1].residual_norm - 0.8).abs() < 1e-12);
+}
