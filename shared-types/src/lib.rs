@@ -21,6 +21,7 @@
 
 mod header;
 mod messages;
+pub mod stamp;
 mod text;
 pub mod topics;
 
