@@ -6,12 +6,12 @@
 #[derive(Debug, thiserror::Error)]
 pub enum ConfigError {
     /// The file could not be read.
-    #[error("{file}: cannot read: {source}")]
+    #[error("{file}: cannot read: {cause}")]
     Io {
         /// The file.
         file: String,
-        /// The cause.
-        source: std::io::Error,
+        /// The cause (in the message, not repeated as the error's source).
+        cause: std::io::Error,
     },
     /// The file is not valid TOML.
     #[error("{file}: not valid TOML: {message}")]

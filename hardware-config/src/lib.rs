@@ -43,9 +43,9 @@ pub const PAPER_SCENARIO_TOML: &str = include_str!("../scenarios/grasp-moving-ta
 pub const PAPER_SCENARIO_NAME: &str = "scenarios/grasp-moving-target.toml";
 
 fn read(path: &Path) -> Result<String, ConfigError> {
-    std::fs::read_to_string(path).map_err(|source| ConfigError::Io {
+    std::fs::read_to_string(path).map_err(|cause| ConfigError::Io {
         file: path.display().to_string(),
-        source,
+        cause,
     })
 }
 

@@ -49,13 +49,12 @@ pub enum LinkError {
         reason: String,
     },
     /// A socket, device or file operation failed.
-    #[error("{context}: {source}")]
+    #[error("{context}: {cause}")]
     Io {
         /// What was being done.
         context: String,
-        /// The OS error.
-        #[source]
-        source: std::io::Error,
+        /// The OS error (in the message, not repeated as the error's source).
+        cause: std::io::Error,
     },
     /// The signing key file is not 32 raw bytes or 64 hex characters.
     #[error("invalid signing key: {0}")]

@@ -85,9 +85,9 @@ impl SigningSettings {
 
 /// Reads a signing key file: 32 raw bytes, or 64 hex characters (white space around it ignored).
 pub fn load_signing_key(path: &Path) -> Result<[u8; 32], LinkError> {
-    let bytes = std::fs::read(path).map_err(|source| LinkError::Io {
+    let bytes = std::fs::read(path).map_err(|cause| LinkError::Io {
         context: format!("reading signing key {}", path.display()),
-        source,
+        cause,
     })?;
     parse_signing_key(&bytes)
 }
@@ -267,7 +267,7 @@ pub struct MavLink {
 
 fn io_err(context: impl Into<String>) -> impl FnOnce(io::Error) -> LinkError {
     let context = context.into();
-    move |source| LinkError::Io { context, source }
+    move |cause| LinkError::Io { context, cause }
 }
 
 fn is_timeout(e: &io::Error) -> bool {
@@ -407,9 +407,9 @@ impl MavLink {
                 })
             }
             Transport::Serial(conn) => conn.send(&header, msg).map_err(|e| match e {
-                mavlink::error::MessageWriteError::Io(source) => LinkError::Io {
+                mavlink::error::MessageWriteError::Io(cause) => LinkError::Io {
                     context: "writing to the serial port".into(),
-                    source,
+                    cause,
                 },
                 other => LinkError::Encode(other.to_string()),
             }),
@@ -490,7 +490,7 @@ impl MavLink {
                     bump(&self.counters.rx_io_errors);
                     return Err(LinkError::Io {
                         context: "receiving".into(),
-                        source: e,
+                        cause: e,
                     });
                 }
             }
@@ -569,7 +569,7 @@ impl MavLink {
                     bump(&self.counters.rx_io_errors);
                     return Err(LinkError::Io {
                         context: "reading the serial port".into(),
-                        source: e,
+                        cause: e,
                     });
                 }
             }

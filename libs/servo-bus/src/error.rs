@@ -42,12 +42,26 @@ pub enum Error {
     /// The SLCAN adapter replied with an error (BEL).
     #[error("SLCAN adapter rejected a command")]
     AdapterRejected,
-    /// Opening or configuring a serial port failed.
+    /// Opening or configuring a serial port failed (the cause is in the
+    /// message, not repeated as the error's source).
     #[error("serial port: {0}")]
-    Serial(#[from] serialport::Error),
-    /// An operating-system I/O error (read, write, poll, pty, CAN socket).
+    Serial(serialport::Error),
+    /// An operating-system I/O error (read, write, poll, pty, CAN socket;
+    /// the cause is in the message, not repeated as the error's source).
     #[error("I/O: {0}")]
-    Io(#[from] std::io::Error),
+    Io(std::io::Error),
+}
+
+impl From<serialport::Error> for Error {
+    fn from(e: serialport::Error) -> Self {
+        Error::Serial(e)
+    }
+}
+
+impl From<std::io::Error> for Error {
+    fn from(e: std::io::Error) -> Self {
+        Error::Io(e)
+    }
 }
 
 impl From<nix::Error> for Error {

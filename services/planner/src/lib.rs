@@ -44,15 +44,29 @@ pub use planner::{
 /// Errors of the planner core.
 #[derive(Debug, thiserror::Error)]
 pub enum PlannerError {
-    /// The kinematic model or a state's joints are unusable.
+    /// The kinematic model or a state's joints are unusable (the cause is
+    /// in the message, not repeated as the error's source).
     #[error("kinematics: {0}")]
-    Kinematics(#[from] uam_kinematics::KinematicsError),
-    /// The problem handed to the HQP is malformed.
+    Kinematics(uam_kinematics::KinematicsError),
+    /// The problem handed to the HQP is malformed (the cause is in the
+    /// message, not repeated as the error's source).
     #[error("hqp: {0}")]
-    Hqp(#[from] hqp::Error),
+    Hqp(hqp::Error),
     /// The airframe and scenario do not fit together.
     #[error("configuration: {0}")]
     Config(String),
+}
+
+impl From<uam_kinematics::KinematicsError> for PlannerError {
+    fn from(e: uam_kinematics::KinematicsError) -> Self {
+        PlannerError::Kinematics(e)
+    }
+}
+
+impl From<hqp::Error> for PlannerError {
+    fn from(e: hqp::Error) -> Self {
+        PlannerError::Hqp(e)
+    }
 }
 
 #[cfg(test)]
