@@ -5,7 +5,8 @@
 //! | `grasped`, `grasp_time_s`, `ee_error_at_grasp_m` | the last `sim/truth` |
 //! | `velocity_bound_violations` | every published reference component outside its airframe bound by more than 1e-6 (a non-finite value counts) |
 //! | `joint_limit_max_excess_rad` | every measured joint state: the largest distance beyond a limit (≥ 0) |
-//! | `cog_shift_at_motion_start_m` | `sim/truth` at the first sample at or after the target's start |
+//! | `cog_shift_at_motion_start_m` | `sim/truth` at the first sample at or after the target's start: one sample, the end of the steady phase |
+//! | `cog_shift_while_moving_m` | `sim/truth` from the target's start to the grasp (or the run's end): p50, p99, max |
 //! | `hqp_solve_us` | `plan/status` of the cycles that published references |
 //! | `latency_us` | `trace/hops`: transport `a->b` (receive minus the previous hop's send) and processing `b` (send minus receive); every distinct hop counted once |
 //! | `end_to_end_us` | `trace/hops`: the sink's send minus the trace origin, overall and by sink |
@@ -66,8 +67,14 @@ pub struct Report {
     pub velocity_bound_violations: u64,
     /// Largest distance of a measured joint angle beyond its limit, rad (≥ 0).
     pub joint_limit_max_excess_rad: f64,
-    /// CoG shift when the target starts to move, m (null if the run ended before).
+    /// CoG shift when the target starts to move, m (null if the run ended
+    /// before): one sample, at the end of the steady phase.
     pub cog_shift_at_motion_start_m: Option<f64>,
+    /// CoG shift over every sample from the target's start to the grasp (or
+    /// the run's end), m: the approach, where the EE task leaves the CoG
+    /// task little room.
+    #[serde(default)]
+    pub cog_shift_while_moving_m: Quantiles,
     /// HQP solve times of the publishing cycles, µs.
     pub hqp_solve_us: Quantiles,
     /// Latency per hop, µs: transports `a->b` and processing `b`.
@@ -127,6 +134,13 @@ pub fn compute(
         velocity_bound_violations: violations,
         joint_limit_max_excess_rad: joint_limit_excess(rec, airframe),
         cog_shift_at_motion_start_m: cog_shift_at(rec, scenario.target.start_s),
+        cog_shift_while_moving_m: cog_shift_between(
+            rec,
+            scenario.target.start_s,
+            last_truth
+                .filter(|_| grasped)
+                .map_or(u64::MAX, |t| t.grasp_time_ns),
+        ),
         hqp_solve_us: quantiles(
             rec.status
                 .iter()
@@ -282,6 +296,18 @@ fn cog_shift_at(rec: &Recording, start_s: f64) -> Option<f64> {
         .iter()
         .find(|r| r.msg.header.stamp_ns >= start_ns)
         .map(|r| r.msg.cog_shift_m)
+}
+
+/// CoG shift over the `sim/truth` samples from `start_s` to `end_ns`.
+fn cog_shift_between(rec: &Recording, start_s: f64, end_ns: u64) -> Quantiles {
+    let start_ns = (start_s.max(0.0) * 1e9).round() as u64;
+    quantiles(
+        rec.truth
+            .iter()
+            .filter(|r| (start_ns..=end_ns).contains(&r.msg.header.stamp_ns))
+            .map(|r| r.msg.cog_shift_m)
+            .collect(),
+    )
 }
 
 /// Sim time each phase was first reported.

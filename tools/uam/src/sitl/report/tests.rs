@@ -31,6 +31,18 @@ fn clean_run_numbers() {
     assert_eq!(r.joint_range_rad["q2"], [0.02, 1.25]);
     let cog = r.cog_shift_at_motion_start_m.unwrap();
     assert!((cog - synthetic::cog_at(10.0)).abs() < 1e-12);
+    // From 10 s to the grasp at 15.2 s the synthetic shift rises with
+    // |sin(π (t − 10) / 12)|: its largest value is at the grasp.
+    let moving = r.cog_shift_while_moving_m;
+    assert!(
+        (moving.max - synthetic::cog_at(15.2)).abs() < 1e-6,
+        "{moving:?}"
+    );
+    assert!(
+        (moving.p50 - synthetic::cog_at(12.6)).abs() < 1e-3,
+        "{moving:?}"
+    );
+    assert!(moving.count > 100 && moving.count < 1000, "{moving:?}");
     assert_eq!(r.messages_lost, 0);
     assert!(r.messages_lost_by_topic.is_empty());
     assert_eq!(r.chatter_flips, 0);
@@ -195,6 +207,7 @@ fn json_has_the_report_fields() {
         "velocity_bound_violations",
         "joint_limit_max_excess_rad",
         "cog_shift_at_motion_start_m",
+        "cog_shift_while_moving_m",
         "hqp_solve_us",
         "latency_us",
         "end_to_end_us",
