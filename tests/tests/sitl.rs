@@ -10,6 +10,9 @@
 //! - hard-limit mode never passes a limit; the weighted QP does not grasp
 //!   (it trades the EE task against the joint-limit task, runs the arm into
 //!   its limits and is held there by the driver); NSB breaks the bounds;
+//! - the exit status says whether the run met its `--expect`: 0 for paper
+//!   and hard-limit mode (grasp within the bounds), 0 for the weighted QP
+//!   run with `--expect none`, 3 for NSB run with the default `--expect grasp`;
 //! - the run folder holds the MCAP recording, the five plots and the trace
 //!   events, and `uam report` regenerates the report from the recording.
 //!
@@ -31,14 +34,22 @@ const RUN_TIMEOUT: Duration = Duration::from_secs(180);
 /// q2's upper limit in the paper's airframe, rad.
 const Q2_MAX: f64 = 1.25;
 
-/// Runs `uam sitl --mode MODE --speed SPEED` into `out` and returns its report.
+/// Runs `uam sitl --mode MODE --speed SPEED` into `out`, checks that it
+/// exits 0 (completed, and grasped within the bounds), and returns its report.
 fn sitl(mode: &str, speed: f64, out: &Path) -> Value {
+    sitl_expecting(mode, speed, out, &[], 0)
+}
+
+/// Runs `uam sitl --mode MODE --speed SPEED EXTRA...` into `out`, checks its
+/// exit status, and returns its report.
+fn sitl_expecting(mode: &str, speed: f64, out: &Path, extra: &[&str], code: i32) -> Value {
     let _one = SERIAL.lock().unwrap_or_else(|p| p.into_inner());
     let uam = find_bin("uam").unwrap_or_else(|e| panic!("{e}"));
     let mut child = ChildGuard::spawn(
         Command::new(&uam)
             .args(["sitl", "--quiet", "--mode", mode, "--speed"])
             .arg(speed.to_string())
+            .args(extra)
             .arg("--out")
             .arg(out)
             .stdin(Stdio::null())
@@ -55,9 +66,10 @@ fn sitl(mode: &str, speed: f64, out: &Path) -> Value {
         use std::io::Read;
         let _ = e.read_to_string(&mut err);
     }
-    assert!(
-        status.success(),
-        "uam sitl --mode {mode} failed ({status}):\n{err}\nlogs: {}",
+    assert_eq!(
+        status.code(),
+        Some(code),
+        "uam sitl --mode {mode} {extra:?} ended {status}, expected status {code}:\n{err}\nlogs: {}",
         logs(out)
     );
     read_report(out)
@@ -233,14 +245,17 @@ fn the_baselines_are_told_apart_by_the_report() {
     // weighted joint-limit and CoG tasks; the arm runs into its limits,
     // where the driver holds it, and the EE never gets within tolerance.
     let w = tempfile::tempdir().unwrap();
-    let rw = sitl("weighted", 8.0, w.path());
+    // It is run as expected not to grasp: status 0 says it did not.
+    let rw = sitl_expecting("weighted", 8.0, w.path(), &["--expect", "none"], 0);
     check_common(&rw, "weighted");
     assert!(!grasped(&rw), "weighted: {}", summary(&rw));
     assert_eq!(n(&rw, "velocity_bound_violations"), 0);
 
     // NSB: pseudo-inverses without bounds: references beyond the bounds.
     let b = tempfile::tempdir().unwrap();
-    let rn = sitl("nsb", 8.0, b.path());
+    // Run as expected to grasp within the bounds, it completes without
+    // meeting that: status 3.
+    let rn = sitl_expecting("nsb", 8.0, b.path(), &[], 3);
     check_common(&rn, "nsb");
     assert!(
         n(&rn, "velocity_bound_violations") > 100,

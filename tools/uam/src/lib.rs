@@ -48,6 +48,14 @@ pub enum Command {
     /// Regenerate the report, plots and trace events of a run folder from its recording.
     Report(report_cmd::ReportArgs),
     /// The paper's grasp experiment in SITL: simulator and services as processes, report, recording, plots.
+    #[command(
+        after_help = "Exit status: 0 the run completed and met --expect; 3 it completed \
+without meeting --expect; 1 it could not run or did not complete (a binary missing or failing to \
+build, a process of the stack died, interrupted); 2 the command line is wrong.\n\n\
+Run from a source tree with `cargo run -p uam -- sitl`, it first builds the simulator and the \
+services with the same cargo and profile (UAM_NO_BUILD=1 skips that and uses the binaries next \
+to uam)."
+    )]
     Sitl(sitl::launcher::SitlArgs),
     /// The four onboard services alone, without the simulator, for bench use.
     Launch(sitl::launcher::LaunchArgs),
@@ -66,18 +74,37 @@ pub enum Command {
     Bench(bench::BenchCommand),
 }
 
-/// Runs a command.
-pub fn run(cli: Cli) -> anyhow::Result<()> {
+/// The exit statuses of `uam`.
+pub mod exit {
+    /// The command did what it was asked; for `uam sitl`, the run completed
+    /// and met its `--expect`.
+    pub const OK: u8 = 0;
+    /// The command failed: bad input, a missing or unbuildable binary, a
+    /// process of the stack that died, an interrupted run.
+    pub const FAILED: u8 = 1;
+    /// The command line itself is wrong (clap's usage errors).
+    pub const USAGE: u8 = 2;
+    /// `uam sitl` only: the run completed but did not meet its `--expect`.
+    pub const NOT_MET: u8 = 3;
+}
+
+/// Runs a command and returns its exit status ([`exit`]); an `Err` is
+/// [`exit::FAILED`].
+pub fn run(cli: Cli) -> anyhow::Result<u8> {
+    let ok = |r: anyhow::Result<()>| r.map(|()| exit::OK);
     match cli.command {
-        Command::Hqp(c) => hqp_cmd::run(c),
-        Command::Model(a) => model::run(a),
-        Command::Report(a) => report_cmd::run(a),
-        Command::Config(c) => config_cmd::run(c),
-        Command::Echo(a) => echo::run(a),
-        Command::Top(a) => top::run(a),
-        Command::Trace(c) => trace_cmd::run(c),
-        Command::Bench(c) => bench::run(c),
-        Command::Sitl(a) => sitl::launcher::sitl(a),
-        Command::Launch(a) => sitl::launcher::launch(a),
+        Command::Hqp(c) => ok(hqp_cmd::run(c)),
+        Command::Model(a) => ok(model::run(a)),
+        Command::Report(a) => ok(report_cmd::run(a)),
+        Command::Config(c) => ok(config_cmd::run(c)),
+        Command::Echo(a) => ok(echo::run(a)),
+        Command::Top(a) => ok(top::run(a)),
+        Command::Trace(c) => ok(trace_cmd::run(c)),
+        Command::Bench(c) => ok(bench::run(c)),
+        Command::Sitl(a) => Ok(match sitl::launcher::sitl(a)? {
+            sitl::launcher::Verdict::Met => exit::OK,
+            sitl::launcher::Verdict::NotMet(_) => exit::NOT_MET,
+        }),
+        Command::Launch(a) => ok(sitl::launcher::launch(a)),
     }
 }

@@ -5,10 +5,10 @@ use clap::Parser;
 fn main() -> std::process::ExitCode {
     let cli = uam::Cli::parse();
     match uam::run(cli) {
-        Ok(()) => std::process::ExitCode::SUCCESS,
+        Ok(code) => std::process::ExitCode::from(code),
         Err(e) => {
             eprintln!("uam: {e:#}");
-            std::process::ExitCode::FAILURE
+            std::process::ExitCode::from(uam::exit::FAILED)
         }
     }
 }

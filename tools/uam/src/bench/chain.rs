@@ -7,7 +7,7 @@
 use anyhow::{Context, Result, bail};
 use std::path::Path;
 
-use crate::sitl::launcher::{SitlArgs, sitl};
+use crate::sitl::launcher::{Expect, SitlArgs, sitl};
 use crate::sitl::report::{Latency, Report};
 use crate::sitl::{RunInfo, files};
 
@@ -75,6 +75,7 @@ pub fn run_in(dir: &Path, quick: bool) -> Result<(Report, RunInfo)> {
         mode: None,
         set: Vec::new(),
         quiet: true,
+        expect: Expect::Any,
     };
     sitl(args).context("the SITL run of the chain benchmark")?;
     let read = |name: &str| -> Result<String> {

@@ -1,6 +1,7 @@
 //! `uam sitl` and `uam launch`: start the stack as separate processes, wait
 //! for every READY, run, record, stop cleanly.
 
+use super::binaries;
 use super::children::{Children, Death};
 use super::recording::{Rec, Recording};
 use super::{RunInfo, files};
@@ -31,8 +32,13 @@ pub struct SitlArgs {
     #[arg(long, value_name = "FILE")]
     pub scenario: Option<PathBuf>,
     /// Sim seconds per wall second.
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, env = "UAM_SITL_SPEED", default_value_t = 1.0)]
     pub speed: f64,
+    /// What the run must show to exit 0: `grasp` (grasped, no velocity
+    /// bound or joint limit broken), `none` (did not grasp: the weighted and
+    /// NSB baselines), or `any` (it completed).
+    #[arg(long, value_enum, default_value_t = Expect::Grasp)]
+    pub expect: Expect,
     /// Run folder (default: a fresh folder under runs/).
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
@@ -45,6 +51,63 @@ pub struct SitlArgs {
     /// Print no progress.
     #[arg(long)]
     pub quiet: bool,
+}
+
+/// The outcome a run is expected to show (`uam sitl --expect`).
+#[derive(clap::ValueEnum, Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Expect {
+    /// Grasped, with no velocity-bound violation and no joint past a limit.
+    Grasp,
+    /// No grasp.
+    None,
+    /// Any outcome, as long as the run completed.
+    Any,
+}
+
+/// How a run that completed measured up to [`Expect`].
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Verdict {
+    /// The run met the expectation.
+    Met,
+    /// The run completed without meeting it; the reasons.
+    NotMet(Vec<String>),
+}
+
+impl Expect {
+    /// Judges a completed run's report.
+    pub fn judge(self, r: &super::report::Report) -> Verdict {
+        let mut why = Vec::new();
+        match self {
+            Expect::Grasp => {
+                if !r.grasped {
+                    why.push("the gripper never closed on the target".to_string());
+                }
+                if r.velocity_bound_violations > 0 {
+                    why.push(format!(
+                        "{} reference components outside their velocity bounds",
+                        r.velocity_bound_violations
+                    ));
+                }
+                if r.joint_limit_max_excess_rad > super::report::BOUND_TOL {
+                    why.push(format!(
+                        "a joint {:.4} rad past its limit",
+                        r.joint_limit_max_excess_rad
+                    ));
+                }
+            }
+            Expect::None => {
+                if r.grasped {
+                    why.push("the run grasped the target".to_string());
+                }
+            }
+            Expect::Any => {}
+        }
+        if why.is_empty() {
+            Verdict::Met
+        } else {
+            Verdict::NotMet(why)
+        }
+    }
 }
 
 /// Arguments of `uam launch`.
@@ -62,26 +125,6 @@ pub struct LaunchArgs {
     /// Folder for the services' logs.
     #[arg(long, value_name = "DIR", default_value = "runs/launch-logs")]
     pub logs: PathBuf,
-}
-
-/// The folder holding the service binaries: the one `uam` runs from.
-fn bin_dir() -> Result<PathBuf> {
-    let exe = std::env::current_exe().context("locating the uam binary")?;
-    exe.parent()
-        .map(Path::to_path_buf)
-        .context("the uam binary has no folder")
-}
-
-fn binary(dir: &Path, name: &str) -> Result<PathBuf> {
-    let p = dir.join(name);
-    if p.is_file() {
-        Ok(p)
-    } else {
-        bail!(
-            "{name} not found next to uam (in {}): build the workspace first (cargo build --release)",
-            dir.display()
-        )
-    }
 }
 
 fn unique_prefix() -> String {
@@ -222,8 +265,9 @@ pub struct RunOutcome {
     pub death: Option<Death>,
 }
 
-/// Runs `uam sitl`.
-pub fn sitl(a: SitlArgs) -> Result<()> {
+/// Runs `uam sitl`: `Ok` when the run completed, with its [`Verdict`];
+/// `Err` when it could not run or did not complete.
+pub fn sitl(a: SitlArgs) -> Result<Verdict> {
     if !(a.speed.is_finite() && a.speed > 0.0 && a.speed <= 100.0) {
         bail!("--speed {}: must be in (0, 100]", a.speed);
     }
@@ -236,11 +280,8 @@ pub fn sitl(a: SitlArgs) -> Result<()> {
         Some(p) => Scenario::load(p, &[], Some(&airframe))?,
         None => Scenario::paper(Some(&airframe))?,
     };
-    let bins = bin_dir()?;
-    let exes: Vec<PathBuf> = std::iter::once("uam-simulator")
-        .chain(SERVICES)
-        .map(|n| binary(&bins, n))
-        .collect::<Result<_>>()?;
+    let names: Vec<&str> = std::iter::once("uam-simulator").chain(SERVICES).collect();
+    let exes = binaries::resolve(&binaries::source()?, &names, a.quiet)?;
     let mode = airframe.planner.mode;
     let out = match &a.out {
         Some(d) => d.clone(),
@@ -285,7 +326,7 @@ pub fn sitl(a: SitlArgs) -> Result<()> {
         ended: outcome.ended.clone(),
     };
     std::fs::write(out.join(files::RUN), serde_json::to_string_pretty(&info)?)?;
-    write_outputs(
+    let report = write_outputs(
         &out,
         &outcome.recording,
         &airframe,
@@ -299,7 +340,18 @@ pub fn sitl(a: SitlArgs) -> Result<()> {
     if outcome.ended == "interrupted" {
         bail!("interrupted: partial results in {}", out.display());
     }
-    Ok(())
+    let verdict = a.expect.judge(&report);
+    if !a.quiet {
+        match &verdict {
+            Verdict::Met => println!("uam sitl: expected {:?}: met", a.expect),
+            Verdict::NotMet(why) => println!(
+                "uam sitl: expected {:?}: not met: {}",
+                a.expect,
+                why.join("; ")
+            ),
+        }
+    }
+    Ok(verdict)
 }
 
 /// A sortable local-time-free stamp for run folder names.
@@ -457,11 +509,7 @@ fn run_stack(
 /// Runs `uam launch`: the four services alone, until Ctrl-C or a death.
 pub fn launch(a: LaunchArgs) -> Result<()> {
     let airframe = load_airframe(&a.airframe, &a.set)?;
-    let bins = bin_dir()?;
-    let exes: Vec<PathBuf> = SERVICES
-        .iter()
-        .map(|n| binary(&bins, n))
-        .collect::<Result<_>>()?;
+    let exes = binaries::resolve(&binaries::source()?, &SERVICES, false)?;
     std::fs::create_dir_all(&a.logs)?;
     let af_path = a.logs.join("airframe.toml");
     std::fs::write(&af_path, toml::to_string(&airframe)?)?;
@@ -518,7 +566,7 @@ fn write_outputs(
     scenario: &Scenario,
     info: &RunInfo,
     print: bool,
-) -> Result<()> {
+) -> Result<super::report::Report> {
     let r = super::outputs::write_outputs(out, rec, airframe, scenario, info)?;
     if print {
         let opt_mm = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{:.1} mm", v * 1e3));
@@ -536,8 +584,10 @@ fn write_outputs(
             opt_mm(r.ee_error_at_grasp_m)
         );
         println!(
-            "  CoG shift at motion start {}  velocity-bound violations {}  chatter flips {}  joint-limit excess {:.4} rad",
+            "  CoG shift at motion start {}, while moving p50 {:.1} mm max {:.1} mm  velocity-bound violations {}  chatter flips {}  joint-limit excess {:.4} rad",
             opt_mm(r.cog_shift_at_motion_start_m),
+            r.cog_shift_while_moving_m.p50 * 1e3,
+            r.cog_shift_while_moving_m.max * 1e3,
             r.velocity_bound_violations,
             r.chatter_flips,
             r.joint_limit_max_excess_rad
@@ -552,5 +602,5 @@ fn write_outputs(
         );
         println!("  run folder {}", out.display());
     }
-    Ok(())
+    Ok(r)
 }

@@ -12,6 +12,7 @@
 //! | `trace.json` | Chrome trace events of the hops (opens in Perfetto) |
 //! | `plots/*.png` | the paper's Figs. 4–8 |
 
+pub mod binaries;
 pub mod children;
 pub mod launcher;
 pub mod mcap;

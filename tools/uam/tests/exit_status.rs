@@ -1,0 +1,78 @@
+//! `uam`'s exit statuses and error messages as a script sees them: the
+//! binary run as a process, its status and stderr read back.
+//!
+//! The statuses of a completed `uam sitl` run (0 met, 3 not met) are shown by
+//! the SITL runs of `tests/tests/sitl.rs`.
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+/// `uam` as installed: a copy alone in `dir`, run without the variables
+/// cargo sets for the programs it runs, so that it does not build anything.
+fn installed_uam(dir: &Path, args: &[&str]) -> Output {
+    let exe = dir.join("uam");
+    std::fs::copy(env!("CARGO_BIN_EXE_uam"), &exe).expect("copy uam");
+    Command::new(&exe)
+        .args(args)
+        .current_dir(dir)
+        .env_remove("CARGO")
+        .env_remove("CARGO_MANIFEST_DIR")
+        .env_remove("CARGO_PKG_NAME")
+        .output()
+        .expect("run uam")
+}
+
+#[test]
+fn sitl_without_its_binaries_fails_with_status_1_naming_the_missing_one() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let out = installed_uam(dir.path(), &["sitl", "--quiet", "--speed", "50"]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(err.contains("uam-simulator not found next to uam"), "{err}");
+    assert!(
+        !dir.path().join("runs").exists(),
+        "no run folder for a run that never started"
+    );
+}
+
+#[test]
+fn a_wrong_command_line_is_status_2() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let out = installed_uam(dir.path(), &["sitl", "--expect", "maybe"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--expect"));
+}
+
+#[test]
+fn the_exit_statuses_are_in_the_help_of_sitl() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let out = installed_uam(dir.path(), &["sitl", "--help"]);
+    assert!(out.status.success());
+    let help = String::from_utf8_lossy(&out.stdout);
+    for s in ["Exit status: 0", "; 3 ", "; 1 ", "; 2 "] {
+        assert!(help.contains(s), "`{s}` missing from:\n{help}");
+    }
+}
+
+#[test]
+fn an_error_names_its_cause_once() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let missing = dir.path().join("no-such-airframe.toml");
+    let out = installed_uam(
+        dir.path(),
+        &[
+            "config",
+            "check",
+            "--airframe",
+            missing.to_str().expect("utf-8"),
+        ],
+    );
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(err.contains("no-such-airframe.toml"), "{err}");
+    assert_eq!(
+        err.matches("No such file or directory").count(),
+        1,
+        "the cause is printed once: {err}"
+    );
+}
