@@ -18,6 +18,7 @@ use uam_simulator::{Mocap, MocapSample, Plant, VelocityCommand};
 #[derive(Parser, Debug)]
 #[command(
     name = "uam-simulator",
+    version,
     about = "Loopback simulator of the UAM flight stack (SITL)"
 )]
 struct Cli {
