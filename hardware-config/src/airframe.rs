@@ -375,9 +375,30 @@ pub struct Mavlink {
     /// Component id of the autopilot.
     #[serde(default = "one_u8")]
     pub target_component: u8,
-    /// Arm the vehicle once OFFBOARD is engaged.
+    /// Bench only: the companion asks for OFFBOARD itself (DO_SET_MODE)
+    /// once it streams. Off by default and in every shipped file: the pilot
+    /// (RC switch or ground station) selects OFFBOARD. With it on, a mode
+    /// change the companion did not ask for latches an override that only an
+    /// operator clears (`uam override clear`).
     #[serde(default)]
-    pub arm: bool,
+    pub request_offboard: bool,
+    /// Bench only: the companion arms the vehicle once OFFBOARD is engaged
+    /// (needs `request_offboard`). Off by default and in every shipped file.
+    #[serde(default)]
+    pub request_arm: bool,
+    /// Folder of the override latch file when neither `$RUNTIME_DIRECTORY`
+    /// (set by systemd's `RuntimeDirectory=`) nor `/run/uam` is usable.
+    #[serde(default)]
+    pub override_dir: Option<String>,
+    /// Without the link's device (serial port gone, socket unusable) for
+    /// this long the bridge exits non-zero so that systemd restarts it, ms.
+    #[serde(default = "default_link_timeout_ms")]
+    pub link_timeout_ms: f64,
+    /// The stack services whose `health/<service>` the companion's HEARTBEAT
+    /// reports: silent past `timeouts.service_health_ms` or in Error gives
+    /// `MAV_STATE_CRITICAL`.
+    #[serde(default = "default_stack_services")]
+    pub stack_services: Vec<String>,
     /// Setpoint stream rate, Hz (≥ 10).
     #[serde(default = "default_setpoint_rate")]
     pub setpoint_rate_hz: f64,
@@ -403,6 +424,14 @@ fn default_setpoint_rate() -> f64 {
 }
 fn default_telemetry_rate() -> f64 {
     50.0
+}
+fn default_link_timeout_ms() -> f64 {
+    10_000.0
+}
+fn default_stack_services() -> Vec<String> {
+    ["estimator", "planner", "arm-driver"]
+        .map(String::from)
+        .to_vec()
 }
 
 /// Publication rates, Hz.
@@ -454,6 +483,9 @@ pub struct Timeouts {
     pub no_reference_ms: f64,
     /// The autopilot's heartbeat.
     pub heartbeat_ms: f64,
+    /// A stack service's `health/<service>` topic silent this long: the
+    /// service counts as down.
+    pub service_health_ms: f64,
 }
 
 impl Default for Timeouts {
@@ -466,6 +498,7 @@ impl Default for Timeouts {
             reference_ms: 100.0,
             no_reference_ms: 1000.0,
             heartbeat_ms: 3000.0,
+            service_health_ms: 1000.0,
         }
     }
 }

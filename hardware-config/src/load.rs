@@ -21,6 +21,7 @@ pub(crate) fn parse<T: DeserializeOwned>(
     for spec in overrides {
         apply_override(&mut table, spec)?;
     }
+    check_removed(&table, file)?;
     let root = Value::Table(table);
     check_finite(&root, "", file)?;
     let Value::Table(table) = root else {
@@ -38,6 +39,32 @@ pub(crate) fn parse<T: DeserializeOwned>(
             message: e.into_inner().to_string().trim().to_string(),
         }
     })
+}
+
+/// Keys that no longer exist, with what to use instead. A file that still
+/// has one is refused with that text rather than the generic "unknown field".
+const REMOVED_KEYS: &[(&str, &str, &str)] = &[(
+    "mavlink",
+    "arm",
+    "removed: the companion no longer arms or takes OFFBOARD on its own, the pilot does; \
+     for the bench only, use mavlink.request_offboard and mavlink.request_arm",
+)];
+
+fn check_removed(table: &Table, file: &str) -> Result<(), ConfigError> {
+    for (section, key, message) in REMOVED_KEYS {
+        if table
+            .get(*section)
+            .and_then(Value::as_table)
+            .is_some_and(|t| t.contains_key(*key))
+        {
+            return Err(ConfigError::Schema {
+                file: file.to_string(),
+                key: format!("{section}.{key}"),
+                message: (*message).to_string(),
+            });
+        }
+    }
+    Ok(())
 }
 
 fn check_finite(v: &Value, path: &str, file: &str) -> Result<(), ConfigError> {

@@ -23,6 +23,38 @@ pub struct Scenario {
     /// Simulated vehicle.
     #[serde(default)]
     pub plant: Plant,
+    /// The pilot: when the RC arm and mode switches move.
+    #[serde(default)]
+    pub pilot: Pilot,
+}
+
+/// The pilot of a SITL run. The simulator acts on its emulated autopilot as
+/// an RC switch would: the companion never arms or takes OFFBOARD itself.
+/// A time past `duration_s` means "never".
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Pilot {
+    /// Sim time at which the pilot arms, s (0.5).
+    pub arm_at_s: f64,
+    /// Sim time at which the pilot switches to OFFBOARD, s (1.0). PX4 refuses
+    /// the switch without a setpoint stream; the pilot then tries again every
+    /// `retry_s`.
+    pub offboard_at_s: f64,
+    /// Time between two tries of a refused switch, s (0.5).
+    pub retry_s: f64,
+    /// Sim time at which the pilot takes over (switches to POSCTL), s; none by default.
+    pub takeover_at_s: Option<f64>,
+}
+
+impl Default for Pilot {
+    fn default() -> Self {
+        Pilot {
+            arm_at_s: 0.5,
+            offboard_at_s: 1.0,
+            retry_s: 0.5,
+            takeover_at_s: None,
+        }
+    }
 }
 
 /// Initial state.

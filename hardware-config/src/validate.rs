@@ -202,6 +202,12 @@ pub(crate) fn airframe(a: &Airframe, file: &str) -> Result<(), ConfigError> {
         },
     );
     c.positive(m.telemetry_rate_hz, "mavlink.telemetry_rate_hz");
+    c.rule(
+        !m.request_arm || m.request_offboard,
+        "mavlink.request_arm",
+        || "the companion arms only after its own OFFBOARD request: needs mavlink.request_offboard = true".into(),
+    );
+    c.positive(m.link_timeout_ms, "mavlink.link_timeout_ms");
     let r = &a.rates;
     for (v, key) in [
         (r.mocap_hz, "rates.mocap_hz"),
@@ -221,6 +227,7 @@ pub(crate) fn airframe(a: &Airframe, file: &str) -> Result<(), ConfigError> {
         (t.state_ms, "timeouts.state_ms"),
         (t.reference_ms, "timeouts.reference_ms"),
         (t.heartbeat_ms, "timeouts.heartbeat_ms"),
+        (t.service_health_ms, "timeouts.service_health_ms"),
     ] {
         c.positive(v, key);
     }
@@ -283,6 +290,13 @@ pub(crate) fn scenario(
     c.non_negative(ph.gripper_close_s, "phases.gripper_close_s");
     c.non_negative(ph.disengage_height_m, "phases.disengage_height_m");
     c.positive(ph.disengage_s, "phases.disengage_s");
+    let pl = &s.pilot;
+    c.non_negative(pl.arm_at_s, "pilot.arm_at_s");
+    c.non_negative(pl.offboard_at_s, "pilot.offboard_at_s");
+    c.positive(pl.retry_s, "pilot.retry_s");
+    if let Some(t) = pl.takeover_at_s {
+        c.non_negative(t, "pilot.takeover_at_s");
+    }
     let m = &s.mocap;
     c.non_negative(m.noise_m, "mocap.noise_m");
     c.non_negative(m.noise_rad, "mocap.noise_rad");

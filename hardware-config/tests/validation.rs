@@ -218,3 +218,69 @@ fn scenario_is_checked_against_the_airframe() {
     .unwrap_err();
     assert_eq!(e.key(), Some("initial.q_rad"), "{e}");
 }
+
+#[test]
+fn shipped_files_never_let_the_companion_arm_or_take_offboard() {
+    let a = Airframe::paper();
+    assert!(!a.mavlink.request_offboard && !a.mavlink.request_arm);
+    // Also spelled out in the file, so that nobody has to know the default.
+    for key in ["request_offboard = false", "request_arm = false"] {
+        assert!(uam_config::PAPER_AIRFRAME_TOML.contains(key), "{key}");
+    }
+    let s = Scenario::paper(Some(&a)).unwrap();
+    assert_eq!((s.pilot.arm_at_s, s.pilot.offboard_at_s), (0.5, 1.0));
+    assert_eq!(s.pilot.takeover_at_s, None);
+}
+
+#[test]
+fn the_removed_arm_key_is_refused_by_name() {
+    let text = uam_config::PAPER_AIRFRAME_TOML.replace(
+        "request_offboard = false",
+        "request_offboard = false\narm = true",
+    );
+    let e = Airframe::from_toml(&text, "old.toml", &[]).unwrap_err();
+    assert_eq!(e.key(), Some("mavlink.arm"), "{e}");
+    let msg = e.to_string();
+    assert!(msg.starts_with("old.toml: mavlink.arm: removed"), "{msg}");
+    assert!(msg.contains("mavlink.request_arm"), "{msg}");
+    // The same through an override.
+    let e = bad(&["mavlink.arm=true"]);
+    assert_eq!(e.key(), Some("mavlink.arm"), "{e}");
+    // Arming without the companion's own OFFBOARD request is refused.
+    let e = bad(&["mavlink.request_arm=true"]);
+    assert_eq!(e.key(), Some("mavlink.request_arm"), "{e}");
+    let a = Airframe::paper_with(&[
+        "mavlink.request_offboard=true".into(),
+        "mavlink.request_arm=true".into(),
+    ])
+    .unwrap();
+    assert!(a.mavlink.request_offboard && a.mavlink.request_arm);
+}
+
+#[test]
+fn pilot_section_defaults_and_rules() {
+    let a = Airframe::paper();
+    let text = uam_config::PAPER_SCENARIO_TOML;
+    let s = Scenario::from_toml(
+        text,
+        "s.toml",
+        &["pilot.takeover_at_s=20.0".into()],
+        Some(&a),
+    )
+    .unwrap();
+    assert_eq!(s.pilot.takeover_at_s, Some(20.0));
+    // Without the section: the default pilot (arm 0.5 s, OFFBOARD 1.0 s).
+    let cut = text.split("\n[pilot]").next().unwrap();
+    let s = Scenario::from_toml(cut, "s.toml", &[], Some(&a)).unwrap();
+    assert_eq!(s.pilot, uam_config::scenario::Pilot::default());
+    for (set, key) in [
+        ("pilot.arm_at_s=-1.0", "pilot.arm_at_s"),
+        ("pilot.offboard_at_s=-0.1", "pilot.offboard_at_s"),
+        ("pilot.retry_s=0.0", "pilot.retry_s"),
+        ("pilot.takeover_at_s=-2.0", "pilot.takeover_at_s"),
+        ("pilot.rc=1", "pilot.rc"),
+    ] {
+        let e = Scenario::from_toml(text, "s.toml", &[set.into()], Some(&a)).unwrap_err();
+        assert_eq!(e.key(), Some(key), "{set}: {e}");
+    }
+}

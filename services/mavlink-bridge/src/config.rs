@@ -150,7 +150,7 @@ impl BridgeConfig {
                 system: m.target_system,
                 component: m.target_component,
             },
-            arm: m.arm,
+            arm: m.request_arm,
             setpoint_period_ns: period_ns,
             stale_after_ns: ns_of_ms(t.reference_ms).unwrap_or(0),
             stop_streaming_after_ns: ns_of_ms(t.no_reference_ms).unwrap_or(0),
