@@ -25,11 +25,13 @@ use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::Duration;
 
-use mavlink::dialects::common::MavMessage;
+use mavlink::dialects::common::{MavMessage, MavResult};
 
 use crate::LinkError;
 use crate::clock::Clock;
-use crate::emulator::{AutopilotCommand, EmulatorConfig, EmulatorStats, PlantState, Px4Emulator};
+use crate::emulator::{
+    AutopilotCommand, EmulatorConfig, EmulatorStats, PilotAction, PlantState, Px4Emulator,
+};
 use crate::link::{LinkConfig, LinkStats, MavLink};
 
 /// How long the server thread waits for a datagram before it ticks anyway (wall time).
@@ -46,11 +48,14 @@ pub struct AutopilotStatus {
     pub link: LinkStats,
     /// Clock time of the last update, ns.
     pub now_ns: u64,
+    /// The last pilot action applied and its result.
+    pub last_pilot: Option<(PilotAction, MavResult)>,
 }
 
 struct Shared {
     plant: PlantState,
     status: AutopilotStatus,
+    pilot: Vec<PilotAction>,
 }
 
 /// Shared access to a running emulated autopilot; cheap to clone.
@@ -72,6 +77,12 @@ impl AutopilotHandle {
     /// The current command for the plant.
     pub fn command(&self) -> AutopilotCommand {
         self.lock().status.command
+    }
+
+    /// The pilot moves an RC switch; applied by the server thread at its
+    /// next turn (within a millisecond), result in [`AutopilotStatus::last_pilot`].
+    pub fn pilot(&self, action: PilotAction) {
+        self.lock().pilot.push(action);
     }
 
     /// Mode, armed flag, setpoint and counters.
@@ -107,7 +118,9 @@ impl EmulatedAutopilot {
                 stats: emulator.stats(),
                 link: link.stats(),
                 now_ns: clock.now_ns(),
+                last_pilot: None,
             },
+            pilot: Vec::new(),
         }));
         let handle = AutopilotHandle { shared };
         let stop = Arc::new(AtomicBool::new(false));
@@ -169,12 +182,17 @@ fn serve(
     handle: AutopilotHandle,
     stop: Arc<AtomicBool>,
 ) {
+    let mut last_pilot = None;
     while !stop.load(Ordering::Relaxed) {
         if let Ok(Some((header, msg))) = link.recv_timeout(POLL) {
             let replies = emulator.handle(clock.now_ns(), &header, &msg);
             send_all(&link, &replies);
         }
         let now = clock.now_ns();
+        let actions = std::mem::take(&mut handle.lock().pilot);
+        for a in actions {
+            last_pilot = Some((a, emulator.pilot(now, a)));
+        }
         let plant = handle.lock().plant;
         let out = emulator.tick(now, &plant);
         send_all(&link, &out);
@@ -183,6 +201,7 @@ fn serve(
             stats: emulator.stats(),
             link: link.stats(),
             now_ns: now,
+            last_pilot,
         };
         handle.lock().status = status;
     }

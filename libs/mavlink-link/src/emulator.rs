@@ -5,7 +5,10 @@
 //! Behaviour (the parts of PX4 the stack relies on):
 //! - HEARTBEAT at 1 Hz with PX4's `custom_mode` and the armed flag.
 //! - `MAV_CMD_COMPONENT_ARM_DISARM` and `MAV_CMD_DO_SET_MODE` answered with
-//!   COMMAND_ACK. OFFBOARD is refused (`MAV_RESULT_TEMPORARILY_REJECTED`)
+//!   a COMMAND_ACK addressed to the command's sender (`target_system`,
+//!   `target_component`), as PX4's `MavlinkReceiver::acknowledge` does.
+//! - The pilot's RC switches ([`Px4Emulator::pilot`]): arm, disarm, a mode
+//!   switch, with the same checks. OFFBOARD is refused (`MAV_RESULT_TEMPORARILY_REJECTED`)
 //!   unless velocity setpoints arrived at more than 2 Hz over the last second.
 //! - Velocity + yaw-rate setpoints (`type_mask` 0x05C7, `MAV_FRAME_LOCAL_NED`)
 //!   are handed to the plant in ENU while in OFFBOARD and armed; every other
@@ -31,8 +34,8 @@ use uam_kinematics::frames::{
 };
 
 use crate::messages::{
-    COMPONENT_AUTOPILOT, VelocitySetpoint, command_ack, message_id, parse_velocity_setpoint,
-    px4_heartbeat,
+    COMPONENT_AUTOPILOT, Target, VelocitySetpoint, command_ack, message_id,
+    parse_velocity_setpoint, px4_heartbeat,
 };
 use crate::px4::Px4Mode;
 
@@ -120,6 +123,23 @@ pub struct EmulatorStats {
     pub offboard_refusals: u64,
     /// Falls back to hold after an offboard loss.
     pub offboard_losses: u64,
+    /// Pilot actions (RC switches) applied.
+    pub pilot_actions: u64,
+    /// Pilot actions refused (e.g. OFFBOARD without a setpoint stream).
+    pub pilot_refusals: u64,
+}
+
+/// What the pilot does with the RC switches (or a ground station's
+/// buttons). PX4 applies the same checks as to a MAVLink command: OFFBOARD
+/// needs a setpoint stream, arming in OFFBOARD too.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PilotAction {
+    /// Arm switch on.
+    Arm,
+    /// Arm switch off (or kill).
+    Disarm,
+    /// Mode switch to this mode.
+    SetMode(Px4Mode),
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -240,18 +260,50 @@ impl Px4Emulator {
         }
     }
 
+    /// Whether OFFBOARD may be entered now: setpoints arrived within the
+    /// offboard-loss time and faster than the minimum rate.
+    fn offboard_available(&self, now_ns: u64) -> bool {
+        let recent = self
+            .last_setpoint
+            .is_some_and(|(t, _)| now_ns.saturating_sub(t) <= self.config.offboard_loss_timeout_ns);
+        recent && self.setpoint_rate_hz(now_ns) > self.config.offboard_min_rate_hz
+    }
+
+    /// The pilot moves an RC switch: applied with PX4's checks (OFFBOARD and
+    /// arming in OFFBOARD need a setpoint stream); returns the result.
+    pub fn pilot(&mut self, now_ns: u64, action: PilotAction) -> MavResult {
+        self.start(now_ns);
+        let result = match action {
+            PilotAction::Arm
+                if self.mode == Px4Mode::Offboard && !self.offboard_available(now_ns) =>
+            {
+                MavResult::MAV_RESULT_TEMPORARILY_REJECTED
+            }
+            PilotAction::Arm => {
+                self.armed = true;
+                MavResult::MAV_RESULT_ACCEPTED
+            }
+            PilotAction::Disarm => {
+                self.armed = false;
+                MavResult::MAV_RESULT_ACCEPTED
+            }
+            PilotAction::SetMode(mode) => self.set_mode(now_ns, mode),
+        };
+        if result == MavResult::MAV_RESULT_ACCEPTED {
+            self.stats.pilot_actions += 1;
+        } else {
+            self.stats.pilot_refusals += 1;
+        }
+        result
+    }
+
     fn addressed_to_us(&self, system: u8, component: u8) -> bool {
         (system == 0 || system == self.config.system_id)
             && (component == 0 || component == self.config.component_id)
     }
 
     /// Handles one received message; returns the replies.
-    pub fn handle(
-        &mut self,
-        now_ns: u64,
-        _header: &MavHeader,
-        msg: &MavMessage,
-    ) -> Vec<MavMessage> {
+    pub fn handle(&mut self, now_ns: u64, header: &MavHeader, msg: &MavMessage) -> Vec<MavMessage> {
         self.start(now_ns);
         match msg {
             MavMessage::SET_POSITION_TARGET_LOCAL_NED(d) => {
@@ -276,7 +328,12 @@ impl Px4Emulator {
             {
                 self.stats.commands += 1;
                 let result = self.command_long(now_ns, c);
-                vec![command_ack(c.command, result)]
+                // As PX4: the ACK is addressed to the command's sender.
+                let to = Target {
+                    system: u8::try_from(header.system_id).unwrap_or(0),
+                    component: header.component_id,
+                };
+                vec![command_ack(c.command, result, to)]
             }
             _ => Vec::new(),
         }
@@ -332,10 +389,7 @@ impl Px4Emulator {
     fn set_mode(&mut self, now_ns: u64, mode: Px4Mode) -> MavResult {
         match mode {
             Px4Mode::Offboard => {
-                let recent = self.last_setpoint.is_some_and(|(t, _)| {
-                    now_ns.saturating_sub(t) <= self.config.offboard_loss_timeout_ns
-                });
-                if recent && self.setpoint_rate_hz(now_ns) > self.config.offboard_min_rate_hz {
+                if self.offboard_available(now_ns) {
                     self.mode = mode;
                     MavResult::MAV_RESULT_ACCEPTED
                 } else {
@@ -458,6 +512,7 @@ pub fn attitude_quaternion(time_boot_ms: u32, plant: &PlantState) -> MavMessage 
         rollspeed: w[0],
         pitchspeed: w[1],
         yawspeed: w[2],
+        ..ATTITUDE_QUATERNION_DATA::DEFAULT
     })
 }
 
@@ -489,5 +544,6 @@ pub fn odometry(time_usec: u64, plant: &PlantState) -> MavMessage {
         velocity_covariance: unknown,
         frame_id: MavFrame::MAV_FRAME_LOCAL_NED,
         child_frame_id: MavFrame::MAV_FRAME_BODY_FRD,
+        ..ODOMETRY_DATA::DEFAULT
     })
 }

@@ -5,8 +5,8 @@
 
 use mavlink::dialects::common::{
     COMMAND_ACK_DATA, COMMAND_LONG_DATA, HEARTBEAT_DATA, MavAutopilot, MavCmd, MavFrame,
-    MavMessage, MavModeFlag, MavResult, MavState, MavType, PositionTargetTypemask,
-    SET_POSITION_TARGET_LOCAL_NED_DATA,
+    MavMessage, MavModeFlag, MavResult, MavSeverity, MavState, MavType, PositionTargetTypemask,
+    SET_POSITION_TARGET_LOCAL_NED_DATA, STATUSTEXT_DATA,
 };
 use uam_kinematics::frames::{enu_to_ned, ned_to_enu};
 
@@ -127,16 +127,37 @@ pub fn parse_velocity_setpoint(
     sp.is_finite().then_some(sp)
 }
 
-/// HEARTBEAT of an onboard controller (`MAV_TYPE_ONBOARD_CONTROLLER`, no autopilot).
-/// Send it with component id [`COMPONENT_ONBOARD_COMPUTER`].
+/// HEARTBEAT of an onboard controller (`MAV_TYPE_ONBOARD_CONTROLLER`, no
+/// autopilot), `MAV_STATE_ACTIVE`. Send it with component id
+/// [`COMPONENT_ONBOARD_COMPUTER`].
 pub fn onboard_heartbeat() -> MavMessage {
+    onboard_heartbeat_with(MavState::MAV_STATE_ACTIVE)
+}
+
+/// HEARTBEAT of an onboard controller reporting `system_status`
+/// (`MAV_STATE_CRITICAL` when part of the companion's stack is down).
+pub fn onboard_heartbeat_with(system_status: MavState) -> MavMessage {
     MavMessage::HEARTBEAT(HEARTBEAT_DATA {
         custom_mode: 0,
         mavtype: MavType::MAV_TYPE_ONBOARD_CONTROLLER,
         autopilot: MavAutopilot::MAV_AUTOPILOT_INVALID,
         base_mode: MavModeFlag::empty(),
-        system_status: MavState::MAV_STATE_ACTIVE,
+        system_status,
         mavlink_version: mavlink::dialects::common::MINOR_MAVLINK_VERSION,
+    })
+}
+
+/// STATUSTEXT with `severity`; `text` is cut to the 50 bytes of one chunk
+/// (at a character boundary).
+pub fn statustext(severity: MavSeverity, text: &str) -> MavMessage {
+    let mut end = text.len().min(50);
+    while !text.is_char_boundary(end) {
+        end -= 1;
+    }
+    MavMessage::STATUSTEXT(STATUSTEXT_DATA {
+        severity,
+        text: text[..end].into(),
+        ..STATUSTEXT_DATA::DEFAULT
     })
 }
 
@@ -238,9 +259,16 @@ pub fn interval_us_of_rate(rate_hz: f64) -> i64 {
     }
 }
 
-/// COMMAND_ACK of `command` with `result`.
-pub fn command_ack(command: MavCmd, result: MavResult) -> MavMessage {
-    MavMessage::COMMAND_ACK(COMMAND_ACK_DATA { command, result })
+/// COMMAND_ACK of `command` with `result`, addressed to `to` (the sender
+/// of the command, as PX4 does).
+pub fn command_ack(command: MavCmd, result: MavResult, to: Target) -> MavMessage {
+    MavMessage::COMMAND_ACK(COMMAND_ACK_DATA {
+        command,
+        result,
+        target_system: to.system,
+        target_component: to.component,
+        ..COMMAND_ACK_DATA::DEFAULT
+    })
 }
 
 #[cfg(test)]
@@ -413,6 +441,45 @@ mod tests {
         assert_eq!((c.param1, c.param2), (30.0, 20_000.0));
         assert_eq!(interval_us_of_rate(0.0), -1);
         assert_eq!(interval_us_of_rate(f64::NAN), -1);
+    }
+
+    #[test]
+    fn statustext_and_heartbeat_status() {
+        let MavMessage::STATUSTEXT(t) =
+            statustext(MavSeverity::MAV_SEVERITY_CRITICAL, "stack: planner down")
+        else {
+            panic!()
+        };
+        assert_eq!(t.severity, MavSeverity::MAV_SEVERITY_CRITICAL);
+        assert_eq!(
+            t.text.to_str().unwrap().trim_end_matches('\0'),
+            "stack: planner down"
+        );
+        // Cut to one 50-byte chunk, never inside a character.
+        let long = "é".repeat(40);
+        let MavMessage::STATUSTEXT(t) = statustext(MavSeverity::MAV_SEVERITY_INFO, &long) else {
+            panic!()
+        };
+        assert_eq!(
+            t.text.to_str().unwrap().trim_end_matches('\0'),
+            "é".repeat(25)
+        );
+        let MavMessage::HEARTBEAT(h) = onboard_heartbeat_with(MavState::MAV_STATE_CRITICAL) else {
+            panic!()
+        };
+        assert_eq!(h.system_status, MavState::MAV_STATE_CRITICAL);
+        let to = Target {
+            system: 1,
+            component: 191,
+        };
+        let MavMessage::COMMAND_ACK(a) = command_ack(
+            MavCmd::MAV_CMD_DO_SET_MODE,
+            MavResult::MAV_RESULT_ACCEPTED,
+            to,
+        ) else {
+            panic!()
+        };
+        assert_eq!((a.target_system, a.target_component), (1, 191));
     }
 
     #[test]

@@ -89,6 +89,18 @@ pub struct CommandAck {
     pub command: MavCmd,
     /// Its result.
     pub result: MavResult,
+    /// The system the ACK is addressed to: the sender of the command (PX4
+    /// fills it from the command's source system; 0 from senders that do not).
+    pub target_system: u8,
+    /// The component the ACK is addressed to (the command's source component).
+    pub target_component: u8,
+}
+
+impl CommandAck {
+    /// True when the ACK is addressed to `system`/`component` exactly.
+    pub fn is_for(&self, system: u8, component: u8) -> bool {
+        self.target_system == system && self.target_component == component
+    }
 }
 
 /// One piece of autopilot telemetry.
@@ -220,6 +232,8 @@ pub fn parse_command_ack(d: &COMMAND_ACK_DATA) -> CommandAck {
     CommandAck {
         command: d.command,
         result: d.result,
+        target_system: d.target_system,
+        target_component: d.target_component,
     }
 }
 

@@ -224,3 +224,67 @@ fn commands_for_other_systems_and_bad_setpoints_are_ignored() {
     assert_eq!(ack(&r).1, MavResult::MAV_RESULT_ACCEPTED);
     assert_eq!(ap.mode(), Px4Mode::Position);
 }
+
+#[test]
+fn acks_are_addressed_to_the_sender_of_the_command() {
+    let mut ap = Px4Emulator::new(EmulatorConfig::default());
+    let other = MavHeader {
+        system_id: 255,
+        component_id: 190,
+        sequence: 0,
+    };
+    for (from, to) in [(GCS, (1, 191)), (other, (255, 190))] {
+        let r = ap.handle(0, &from, &arm_disarm(Target::default(), false));
+        let [MavMessage::COMMAND_ACK(a)] = r.as_slice() else {
+            panic!("{r:?}")
+        };
+        assert_eq!((a.target_system, a.target_component), to);
+        let Some(Telemetry::CommandAck(parsed)) = parse_telemetry(&r[0]) else {
+            panic!()
+        };
+        assert!(parsed.is_for(to.0, to.1));
+        assert!(!parsed.is_for(to.0, to.1.wrapping_add(1)));
+    }
+}
+
+#[test]
+fn the_pilot_arms_and_switches_modes_with_px4s_checks() {
+    use uam_mavlink_link::emulator::PilotAction;
+    let mut ap = Px4Emulator::new(EmulatorConfig::default());
+    // Arming in hold is the pilot's call.
+    assert_eq!(
+        ap.pilot(0, PilotAction::Arm),
+        MavResult::MAV_RESULT_ACCEPTED
+    );
+    assert!(ap.armed());
+    // OFFBOARD without a setpoint stream is refused, as PX4 does.
+    assert_eq!(
+        ap.pilot(100 * MS, PilotAction::SetMode(Px4Mode::Offboard)),
+        MavResult::MAV_RESULT_TEMPORARILY_REJECTED
+    );
+    assert_eq!(ap.mode(), Px4Mode::AutoLoiter);
+    // With the companion streaming, the switch is accepted and the setpoint flies.
+    stream(&mut ap, 200, 1_200, 20);
+    assert_eq!(
+        ap.pilot(1_200 * MS, PilotAction::SetMode(Px4Mode::Offboard)),
+        MavResult::MAV_RESULT_ACCEPTED
+    );
+    assert_eq!(ap.command().setpoint.velocity_enu_mps[0], 1.0);
+    // Takeover: POSCTL, zero velocity to the plant.
+    assert_eq!(
+        ap.pilot(1_210 * MS, PilotAction::SetMode(Px4Mode::Position)),
+        MavResult::MAV_RESULT_ACCEPTED
+    );
+    assert_eq!(ap.command().setpoint, VelocitySetpoint::ZERO);
+    assert_eq!(
+        ap.pilot(1_220 * MS, PilotAction::Disarm),
+        MavResult::MAV_RESULT_ACCEPTED
+    );
+    assert!(!ap.armed());
+    assert_eq!(
+        (ap.stats().pilot_actions, ap.stats().pilot_refusals),
+        (4, 1)
+    );
+    // No COMMAND_LONG was involved.
+    assert_eq!(ap.stats().commands, 0);
+}
