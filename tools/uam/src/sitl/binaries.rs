@@ -2,14 +2,21 @@
 //!
 //! Installed on the vehicle (by `systemd/install.sh`), the service binaries
 //! sit next to `uam` and are used as they are. Run from a source tree with
-//! `cargo run -p uam -- sitl`, cargo builds only the `uam` package, so the
-//! launcher asks the same cargo to build the packages it is about to start,
+//! `cargo run --release --bin uam -- sitl`, cargo builds only `uam`, so the
+//! launcher asks the same cargo to build the binaries it is about to start,
 //! in the profile `uam` itself was built with, and takes their paths from
 //! cargo's own build messages. The set built is the set started (one list,
 //! [`crate::sitl::launcher::SERVICES`] plus the simulator), so a new service
 //! is built as soon as the launcher starts it, and an edited service is
 //! never run stale: cargo's up-to-date check makes the build a no-op when
 //! nothing changed.
+//!
+//! The build selects the whole workspace and then the binaries
+//! (`--workspace --bin NAME...`), as `cargo run --bin uam` does: cargo
+//! resolves dependency features over the selected packages, so both builds
+//! see the same features and the second one reuses every dependency the
+//! first compiled. (`-p NAME` would resolve features over those packages
+//! alone and compile most dependencies a second time.)
 
 use anyhow::{Context, Result, bail};
 use std::collections::BTreeMap;
@@ -35,7 +42,7 @@ pub enum Source {
 }
 
 /// Decides where the binaries come from: cargo when this process was
-/// started by `cargo run` of the `uam` package (cargo sets `CARGO`,
+/// started by `cargo run` of the `uam` binary (cargo sets `CARGO`,
 /// `CARGO_MANIFEST_DIR` and `CARGO_PKG_NAME` for the program it runs) and
 /// `UAM_NO_BUILD` is unset; otherwise the folder of the running `uam`.
 pub fn source() -> Result<Source> {
@@ -67,8 +74,8 @@ pub fn profile_of(dir: &Path) -> String {
     }
 }
 
-/// The paths of the binaries `names` (package and binary share a name),
-/// building them first when `source` says so.
+/// The paths of the binaries `names`, building them first when `source`
+/// says so.
 pub fn resolve(source: &Source, names: &[&str], quiet: bool) -> Result<Vec<PathBuf>> {
     match source {
         Source::Beside(dir) => names.iter().map(|n| beside(dir, n)).collect(),
@@ -103,14 +110,14 @@ fn beside(dir: &Path, name: &str) -> Result<PathBuf> {
     } else {
         bail!(
             "{name} not found next to uam (in {}): install the stack's binaries together \
-             (systemd/install.sh), or run uam through cargo (`cargo run --release -p uam -- ...`), \
+             (systemd/install.sh), or run uam through cargo (`cargo run --release --bin uam -- ...`), \
              which builds them",
             dir.display()
         )
     }
 }
 
-/// Runs `cargo build` of the packages `names` and returns the executables
+/// Runs `cargo build` of the binaries `names` and returns the executables
 /// it reports, by binary name. Cargo's progress and diagnostics go to our
 /// stderr as they come.
 fn build(
@@ -121,10 +128,10 @@ fn build(
 ) -> Result<BTreeMap<String, PathBuf>> {
     let mut cmd = Command::new(cargo);
     cmd.current_dir(dir)
-        .args(["build", "--profile", profile, "--bins"])
+        .args(["build", "--profile", profile, "--workspace"])
         .arg("--message-format=json-render-diagnostics");
     for n in names {
-        cmd.args(["-p", n]);
+        cmd.args(["--bin", n]);
     }
     let mut child = cmd
         .stdout(Stdio::piped())
