@@ -126,7 +126,9 @@ message!(AutopilotState, "uam::AutopilotState", 376);
 pub mod invalid {
     /// No body mocap yet, or older than its timeout.
     pub const BODY_STALE: u64 = 1 << 0;
-    /// No target mocap yet, or older than its timeout.
+    /// No target mocap yet, or older than its timeout. Not fatal while the
+    /// joint state reports the gripper closed: the object is in the gripper,
+    /// its marker is often hidden, and the target pose follows the EE.
     pub const TARGET_STALE: u64 = 1 << 1;
     /// No joint state yet, or older than its timeout.
     pub const JOINTS_STALE: u64 = 1 << 2;
@@ -140,14 +142,19 @@ pub mod invalid {
     pub const TARGET_OUTLIER: u64 = 1 << 6;
     /// The joint state reports fewer joints than the airframe has.
     pub const JOINT_COUNT: u64 = 1 << 7;
+    /// The last sample of an input was stamped more than
+    /// [`crate::stamp::FUTURE_MARGIN_NS`] ahead of the estimator's clock and
+    /// was dropped (not fatal by itself: the input goes stale if it goes on).
+    pub const FUTURE_STAMP: u64 = 1 << 8;
 
-    /// Bits that make a state unusable for planning. Autopilot staleness
-    /// and a rejected outlier only degrade it (mocap attitude and filter
-    /// prediction stand in).
+    /// Bits that make a state unusable for planning. Autopilot staleness,
+    /// a rejected outlier and a dropped future-stamped sample only degrade
+    /// it (mocap attitude and filter prediction stand in); target staleness
+    /// does not count while the gripper holds the target.
     pub const FATAL: u64 = BODY_STALE | TARGET_STALE | JOINTS_STALE | NON_FINITE | JOINT_COUNT;
 
     /// Names of the bits, lowest first.
-    pub const NAMES: [&str; 8] = [
+    pub const NAMES: [&str; 9] = [
         "body_stale",
         "target_stale",
         "joints_stale",
@@ -156,6 +163,7 @@ pub mod invalid {
         "body_outlier",
         "target_outlier",
         "joint_count",
+        "future_stamp",
     ];
 }
 
