@@ -3,7 +3,10 @@
 
 use uam_config::Airframe;
 use uam_kinematics::{BodyPose, UamModel, ee_pose_world};
-use uam_msgs::{AutopilotState, JointState, MAX_JOINTS, MocapPose, UamState, invalid};
+use uam_msgs::stamp;
+use uam_msgs::{
+    AutopilotState, JointState, MAX_JOINTS, MocapPose, ServiceState, UamState, invalid,
+};
 
 use crate::filter::{Track, TrackParams, Update};
 
@@ -71,6 +74,9 @@ pub struct Counters {
     pub untracked: u64,
     /// Track restarts after a gap or a run of outliers.
     pub resets: u64,
+    /// Inputs dropped because their stamp was more than
+    /// [`stamp::FUTURE_MARGIN_NS`] ahead of the estimator's clock.
+    pub future: u64,
 }
 
 fn finite(v: &[f64]) -> bool {
@@ -82,6 +88,17 @@ fn finite(v: &[f64]) -> bool {
 struct Latest<T> {
     msg: Option<T>,
     non_finite: bool,
+    /// The last sample was stamped in the future and dropped.
+    future: bool,
+}
+
+/// True (and counted) when `stamp_ns` is more than the margin ahead of `now_ns`.
+fn future(stamp_ns: u64, now_ns: u64, c: &mut Counters) -> bool {
+    let f = stamp::check(stamp_ns, now_ns, u64::MAX).is_future();
+    if f {
+        c.future += 1;
+    }
+    f
 }
 
 /// Fuses the inputs into [`UamState`]s; one per body mocap sample.
@@ -100,6 +117,13 @@ pub struct Estimator {
     target_bad: bool,
     body_outlier: bool,
     target_outlier: bool,
+    body_future: bool,
+    target_future: bool,
+    /// Service clock at the last body mocap message, whatever it held.
+    body_rx_ns: Option<u64>,
+    /// Target minus EE position at the last state with a fresh target.
+    target_from_ee: Option<[f64; 3]>,
+    last_reasons: Option<u64>,
     joints: Latest<JointState>,
     autopilot: Latest<AutopilotState>,
     /// Counters so far.
@@ -123,6 +147,11 @@ impl Estimator {
             target_bad: false,
             body_outlier: false,
             target_outlier: false,
+            body_future: false,
+            target_future: false,
+            body_rx_ns: None,
+            target_from_ee: None,
+            last_reasons: None,
             joints: Latest::default(),
             autopilot: Latest::default(),
             counters: Counters::default(),
@@ -137,8 +166,27 @@ impl Estimator {
         )
     }
 
-    /// Fuses a mocap sample into `track`. Returns (bad input, outlier).
+    /// Fuses a mocap sample into `track`. Returns (bad input, outlier,
+    /// future stamp). A future-stamped sample is dropped before anything
+    /// else, so that it never becomes the latest stamp later, correct
+    /// samples are compared against.
     fn mocap(
+        track: &mut Track,
+        last_ns: &mut Option<u64>,
+        rp: &mut [f64; 2],
+        m: &MocapPose,
+        now_ns: u64,
+        c: &mut Counters,
+    ) -> (bool, bool, bool) {
+        let t = m.header.stamp_ns;
+        if future(t, now_ns, c) {
+            return (false, false, true);
+        }
+        let (bad, outlier) = Self::fuse(track, last_ns, rp, m, c);
+        (bad, outlier, false)
+    }
+
+    fn fuse(
         track: &mut Track,
         last_ns: &mut Option<u64>,
         rp: &mut [f64; 2],
@@ -176,19 +224,26 @@ impl Estimator {
         }
     }
 
-    /// A target mocap sample.
-    pub fn on_target(&mut self, m: &MocapPose) {
-        (self.target_bad, self.target_outlier) = Self::mocap(
+    /// A target mocap sample, received at `now_ns` in the service clock.
+    pub fn on_target(&mut self, m: &MocapPose, now_ns: u64) {
+        (self.target_bad, self.target_outlier, self.target_future) = Self::mocap(
             &mut self.target,
             &mut self.target_last_ns,
             &mut self.target_rp,
             m,
+            now_ns,
             &mut self.counters,
         );
     }
 
-    /// A joint state; a non-finite one is dropped (and flagged until the next good one).
-    pub fn on_joints(&mut self, j: &JointState) {
+    /// A joint state, received at `now_ns` in the service clock; a
+    /// non-finite or future-stamped one is dropped (and flagged until the
+    /// next good one).
+    pub fn on_joints(&mut self, j: &JointState, now_ns: u64) {
+        if future(j.header.stamp_ns, now_ns, &mut self.counters) {
+            self.joints.future = true;
+            return;
+        }
         let n = (j.count as usize).min(MAX_JOINTS);
         if !finite(&j.q_rad[..n]) || !finite(&j.qdot_radps[..n]) {
             self.counters.non_finite += 1;
@@ -204,12 +259,18 @@ impl Estimator {
         self.joints = Latest {
             msg: Some(*j),
             non_finite: false,
+            future: false,
         };
     }
 
-    /// An autopilot state; a non-finite attitude is dropped (the mocap
-    /// attitude stands in until the next good one).
-    pub fn on_autopilot(&mut self, a: &AutopilotState) {
+    /// An autopilot state, received at `now_ns` in the service clock; a
+    /// non-finite attitude or a future stamp is dropped (the mocap attitude
+    /// stands in until the next good one).
+    pub fn on_autopilot(&mut self, a: &AutopilotState, now_ns: u64) {
+        if future(a.header.stamp_ns, now_ns, &mut self.counters) {
+            self.autopilot.future = true;
+            return;
+        }
         if !finite(&a.rpy_rad) || !finite(&a.angular_velocity_b_radps) {
             self.counters.non_finite += 1;
             self.autopilot.non_finite = true;
@@ -218,27 +279,73 @@ impl Estimator {
         self.autopilot = Latest {
             msg: Some(*a),
             non_finite: false,
+            future: false,
         };
     }
 
+    /// The shared stamp rule: fresh within `timeout` (a stamp up to the
+    /// future margin ahead counts as now, one beyond it never does).
     fn fresh(stamp: Option<u64>, now: u64, timeout: u64) -> bool {
-        stamp.is_some_and(|s| now.saturating_sub(s) <= timeout)
+        stamp.is_some_and(|s| stamp::check(s, now, timeout).is_fresh())
     }
 
     /// A body mocap sample: fuses it and returns the state at its stamp.
-    /// `now_ns` is the service clock at reception, for staleness.
+    /// `now_ns` is the service clock at reception, for staleness. A sample
+    /// stamped in the future is dropped; the state is then the prediction
+    /// at the last good body stamp, flagged [`invalid::FUTURE_STAMP`].
     pub fn on_body(&mut self, m: &MocapPose, now_ns: u64) -> UamState {
-        (self.body_bad, self.body_outlier) = Self::mocap(
+        self.body_rx_ns = Some(now_ns);
+        (self.body_bad, self.body_outlier, self.body_future) = Self::mocap(
             &mut self.body,
             &mut self.body_last_ns,
             &mut self.body_rp,
             m,
+            now_ns,
             &mut self.counters,
         );
-        self.state_at(
-            m.header.stamp_ns.max(self.body_last_ns.unwrap_or(0)),
-            now_ns,
-        )
+        let t = if self.body_future {
+            self.body_last_ns.unwrap_or(now_ns)
+        } else {
+            m.header.stamp_ns.max(self.body_last_ns.unwrap_or(0))
+        };
+        self.state_at(t, now_ns)
+    }
+
+    /// True while the joint state reports the gripper closed: from the
+    /// grasp on, the target is in the gripper.
+    pub fn holding_target(&self) -> bool {
+        self.joints.msg.is_some_and(|j| j.gripper_closed != 0)
+    }
+
+    /// The service's health at `now_ns`: `Error` while no body mocap
+    /// message arrived within the mocap timeout (none at all, or the source
+    /// went silent), `Degraded` while the last state was invalid or carried
+    /// a degrading reason, `Ok` otherwise; with a short detail.
+    pub fn health(&self, now_ns: u64) -> (ServiceState, String) {
+        if !Self::fresh(self.body_rx_ns, now_ns, self.params.mocap_timeout_ns) {
+            return (ServiceState::Error, "no mocap".to_string());
+        }
+        match self.last_reasons {
+            None | Some(0) => (ServiceState::Ok, String::new()),
+            Some(r) if r & self.fatal() != 0 => (
+                ServiceState::Degraded,
+                format!("invalid: {}", reasons_text(r)),
+            ),
+            Some(r) => (
+                ServiceState::Degraded,
+                format!("degraded: {}", reasons_text(r)),
+            ),
+        }
+    }
+
+    /// The reason bits that make a state invalid now: all of
+    /// [`invalid::FATAL`], except target staleness while the target is held.
+    fn fatal(&self) -> u64 {
+        if self.holding_target() {
+            invalid::FATAL & !invalid::TARGET_STALE
+        } else {
+            invalid::FATAL
+        }
     }
 
     /// The fused state at sample time `t_ns`, judged for staleness at `now_ns`.
@@ -262,6 +369,9 @@ impl Estimator {
         }
         if self.target_outlier {
             reasons |= invalid::TARGET_OUTLIER;
+        }
+        if self.body_future || self.target_future || self.joints.future || self.autopilot.future {
+            reasons |= invalid::FUTURE_STAMP;
         }
 
         // Attitude: roll and pitch from the autopilot while fresh, else mocap.
@@ -304,7 +414,8 @@ impl Estimator {
             s.qdot_radps[..m].copy_from_slice(&j.qdot_radps[..m]);
             s.gripper_closed = j.gripper_closed;
         }
-        if self.body.initialised() && self.joints.msg.is_some() {
+        let ee_known = self.body.initialised() && self.joints.msg.is_some();
+        if ee_known {
             let body = BodyPose {
                 position: s.body_position_w_m,
                 rpy: s.body_rpy_rad,
@@ -318,13 +429,38 @@ impl Estimator {
             }
         }
 
+        // From the grasp on, a lost target marker is expected: the object is
+        // in the gripper and follows the EE at its last offset, moving with
+        // the body (the arm's own motion is not added).
+        if reasons & invalid::TARGET_STALE == 0 {
+            self.target_from_ee = ee_known
+                .then(|| [0, 1, 2].map(|i| s.target_position_w_m[i] - s.ee_position_w_m[i]));
+        } else if self.holding_target() && ee_known {
+            let o = self.target_from_ee.unwrap_or([0.0; 3]);
+            s.target_position_w_m = [0, 1, 2].map(|i| s.ee_position_w_m[i] + o[i]);
+            s.target_velocity_w_mps = s.body_velocity_w_mps;
+            s.target_yaw_rate_radps = s.body_yaw_rate_radps;
+        }
+
         s.outliers_rejected = self.counters.outliers;
         s.invalid_reasons = reasons;
-        s.valid = u64::from(reasons & invalid::FATAL == 0);
+        s.valid = u64::from(reasons & self.fatal() == 0);
+        self.last_reasons = Some(reasons);
         self.counters.states += 1;
         if s.valid == 0 {
             self.counters.invalid_states += 1;
         }
         s
     }
+}
+
+/// The names of the reason bits set in `bits`, comma-separated.
+pub fn reasons_text(bits: u64) -> String {
+    let names: Vec<&str> = invalid::NAMES
+        .iter()
+        .enumerate()
+        .filter(|(i, _)| bits & (1 << i) != 0)
+        .map(|(_, n)| *n)
+        .collect();
+    names.join(",")
 }

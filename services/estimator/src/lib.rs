@@ -23,15 +23,25 @@
 //!   (`invalid::BODY_STALE`/`TARGET_STALE`).
 //! - Roll and pitch come from the autopilot while its state is fresh, from
 //!   mocap otherwise (`invalid::AUTOPILOT_STALE`, not fatal).
+//! - Every input's stamp goes through [`uam_msgs::stamp::check`] against the
+//!   service clock at reception: one more than the future margin ahead is
+//!   dropped, counted and flagged (`invalid::FUTURE_STAMP`, not fatal by
+//!   itself), and never becomes the stamp later samples are ordered against.
+//! - From the grasp on (the joint state reports the gripper closed) the
+//!   target is in the gripper: while its marker is lost the target pose
+//!   follows the EE at the last seen offset, and `TARGET_STALE` is not fatal.
 //!
-//! Health counters: 0 outliers, 1 non-finite drops, 2 states published,
-//! 3 invalid states, 4 out-of-order drops, 5 untracked frames, 6 track restarts.
+//! Health: `Error` while no body mocap arrived within the mocap timeout,
+//! `Degraded` while the state is invalid or degraded, `Ok` otherwise
+//! ([`Estimator::health`]). Counters: 0 outliers, 1 non-finite drops,
+//! 2 future-stamped drops, 3 invalid states, 4 out-of-order drops,
+//! 5 untracked frames, 6 track restarts, 7 body samples before the clock.
 
 pub mod filter;
 mod fusion;
 
 pub use filter::{CvFilter, Track, TrackEstimate, TrackParams, Update};
-pub use fusion::{Counters, Estimator, EstimatorParams};
+pub use fusion::{Counters, Estimator, EstimatorParams, reasons_text};
 
 #[cfg(test)]
 mod tests;

@@ -3,8 +3,8 @@
 
 use anyhow::Context;
 use clap::Parser;
-use uam_msgs::{NodeId, ServiceState, invalid, topics};
-use uam_runtime::{CommonArgs, Event, Flow, Runtime, mono_ns, trace};
+use uam_msgs::{NodeId, ServiceState, topics};
+use uam_runtime::{CommonArgs, Ctx, Event, Flow, Runtime, Timer, mono_ns, trace};
 
 use uam_estimator::{Estimator, EstimatorParams};
 
@@ -15,14 +15,22 @@ struct Cli {
     common: CommonArgs,
 }
 
-fn reasons_text(bits: u64) -> String {
-    let names: Vec<&str> = invalid::NAMES
-        .iter()
-        .enumerate()
-        .filter(|(i, _)| bits & (1 << i) != 0)
-        .map(|(_, n)| *n)
-        .collect();
-    names.join(",")
+/// Copies the estimator's health and counters into the report.
+fn report(ctx: &mut Ctx, est: &Estimator, now: u64, no_clock: u64) {
+    let c = &est.counters;
+    ctx.health.counters = [
+        c.outliers,
+        c.non_finite,
+        c.future,
+        c.invalid_states,
+        c.out_of_order,
+        c.untracked,
+        c.resets,
+        no_clock,
+    ];
+    let (state, detail) = est.health(now);
+    ctx.health.state = Some(state);
+    ctx.health.detail = detail;
 }
 
 fn main() -> anyhow::Result<()> {
@@ -39,26 +47,41 @@ fn main() -> anyhow::Result<()> {
     let autopilot = rt.ipc().subscriber(&topics::AUTOPILOT_STATE)?;
     let mut out = rt.ipc().publisher(&topics::STATE)?;
     let mut no_clock = 0u64;
+    // No mocap yet: an error until the first body sample.
+    rt.ctx().health.state = Some(ServiceState::Error);
+    rt.ctx().health.detail = "no mocap".to_string();
+    let mut timers = [Timer::hz(airframe.rates.health_hz)];
 
     rt.run(
         &[&body, &target, &joints, &autopilot],
-        &mut [],
+        &mut timers,
         |ctx, ev| {
-            if !matches!(ev, Event::Input(_)) {
+            // `None` in sim-clock mode before the first tick: nothing can be judged.
+            let clock = ctx.now_ns();
+            if let Event::Timer(_) = ev {
+                if let Some(now) = clock {
+                    report(ctx, &est, now, no_clock);
+                }
                 return Flow::Continue;
             }
             // Auxiliary inputs first, so that a body sample sees the newest of them.
             while let Some(r) = target.receive() {
                 ctx.health.messages_in += 1;
-                est.on_target(&r.msg);
+                if let Some(now) = clock {
+                    est.on_target(&r.msg, now);
+                }
             }
             while let Some(r) = joints.receive() {
                 ctx.health.messages_in += 1;
-                est.on_joints(&r.msg);
+                if let Some(now) = clock {
+                    est.on_joints(&r.msg, now);
+                }
             }
             while let Some(r) = autopilot.receive() {
                 ctx.health.messages_in += 1;
-                est.on_autopilot(&r.msg);
+                if let Some(now) = clock {
+                    est.on_autopilot(&r.msg, now);
+                }
             }
             while let Some(r) = body.receive() {
                 ctx.health.messages_in += 1;
@@ -73,28 +96,7 @@ fn main() -> anyhow::Result<()> {
                     Ok(_) => ctx.health.messages_out += 1,
                     Err(e) => tracing::warn!("state: {e}"),
                 }
-                let c = &est.counters;
-                ctx.health.counters = [
-                    c.outliers,
-                    c.non_finite,
-                    ctx.health.messages_out,
-                    c.invalid_states,
-                    c.out_of_order,
-                    c.untracked,
-                    c.resets,
-                    no_clock,
-                ];
-                if s.valid == 0 {
-                    ctx.health.state = Some(ServiceState::Degraded);
-                    ctx.health.detail = format!("invalid: {}", reasons_text(s.invalid_reasons));
-                } else {
-                    ctx.health.state = Some(ServiceState::Ok);
-                    ctx.health.detail = if s.invalid_reasons != 0 {
-                        format!("degraded: {}", reasons_text(s.invalid_reasons))
-                    } else {
-                        String::new()
-                    };
-                }
+                report(ctx, &est, now, no_clock);
                 ctx.health.flags = s.invalid_reasons;
             }
             Flow::Continue

@@ -74,9 +74,9 @@ fn run(
     for k in 0..n {
         let t = t0 + k * DT_NS;
         let ts = t as f64 * 1e-9;
-        e.on_joints(&joints(t, [0.0, 0.2, 0.1, 0.0]));
-        e.on_autopilot(&autopilot(t, 0.0, 0.0));
-        e.on_target(&pose(t, target(ts), 0.0));
+        e.on_joints(&joints(t, [0.0, 0.2, 0.1, 0.0]), t);
+        e.on_autopilot(&autopilot(t, 0.0, 0.0), t);
+        e.on_target(&pose(t, target(ts), 0.0), t);
         s = e.on_body(&pose(t, body(ts), 0.0), t);
     }
     s
@@ -99,8 +99,8 @@ fn converges_on_noisy_constant_velocity_data() {
         let ts = t as f64 * 1e-9;
         let truth = [0, 1, 2].map(|i| p0[i] + v[i] * ts);
         let z = truth.map(|x| x + rng.gauss(0.001));
-        e.on_joints(&joints(t, [0.0; 4]));
-        e.on_target(&pose(t, z, 0.0));
+        e.on_joints(&joints(t, [0.0; 4]), t);
+        e.on_target(&pose(t, z, 0.0), t);
         let s = e.on_body(&pose(t, z, 0.0), t);
         if k >= 120 {
             for (i, vi) in v.iter().enumerate() {
@@ -143,14 +143,14 @@ fn outlier_is_rejected_then_track_restarts() {
     let mut e = Estimator::from_airframe(&a);
     let mut t = 0;
     for _ in 0..60 {
-        e.on_joints(&joints(t, [0.0; 4]));
-        e.on_target(&pose(t, [2.0, 0.0, 0.7], 0.0));
+        e.on_joints(&joints(t, [0.0; 4]), t);
+        e.on_target(&pose(t, [2.0, 0.0, 0.7], 0.0), t);
         e.on_body(&pose(t, [0.0, 0.0, 1.0], 0.0), t);
         t += DT_NS;
     }
     // One jump of 0.5 m: rejected, counted, flagged but still plannable.
-    e.on_joints(&joints(t, [0.0; 4]));
-    e.on_target(&pose(t, [2.0, 0.0, 0.7], 0.0));
+    e.on_joints(&joints(t, [0.0; 4]), t);
+    e.on_target(&pose(t, [2.0, 0.0, 0.7], 0.0), t);
     let s = e.on_body(&pose(t, [0.5, 0.0, 1.0], 0.0), t);
     assert_eq!(
         s.invalid_reasons & invalid::BODY_OUTLIER,
@@ -162,15 +162,15 @@ fn outlier_is_rejected_then_track_restarts() {
     assert_eq!(e.counters.outliers, 1);
     // Back on track: the flag clears.
     t += DT_NS;
-    e.on_target(&pose(t, [2.0, 0.0, 0.7], 0.0));
+    e.on_target(&pose(t, [2.0, 0.0, 0.7], 0.0), t);
     let s = e.on_body(&pose(t, [0.0, 0.0, 1.0], 0.0), t);
     assert_eq!(s.invalid_reasons & invalid::BODY_OUTLIER, 0);
     // The body really moved: after three outliers in a row the track restarts there.
     let mut last = s;
     for _ in 0..3 {
         t += DT_NS;
-        e.on_joints(&joints(t, [0.0; 4]));
-        e.on_target(&pose(t, [2.0, 0.0, 0.7], 0.0));
+        e.on_joints(&joints(t, [0.0; 4]), t);
+        e.on_target(&pose(t, [2.0, 0.0, 0.7], 0.0), t);
         last = e.on_body(&pose(t, [0.5, 0.0, 1.0], 0.0), t);
     }
     assert!((last.body_position_w_m[0] - 0.5).abs() < 1e-9);
@@ -215,9 +215,9 @@ fn attitude_from_autopilot_when_fresh_else_mocap() {
     let mut e = estimator();
     let mut t = 0;
     for _ in 0..10 {
-        e.on_joints(&joints(t, [0.0; 4]));
-        e.on_target(&pose(t, [2.0, 0.0, 0.7], 0.0));
-        e.on_autopilot(&autopilot(t, 0.05, -0.04));
+        e.on_joints(&joints(t, [0.0; 4]), t);
+        e.on_target(&pose(t, [2.0, 0.0, 0.7], 0.0), t);
+        e.on_autopilot(&autopilot(t, 0.05, -0.04), t);
         let mut m = pose(t, [0.0, 0.0, 1.0], 0.2);
         m.rpy_rad[0] = 0.01;
         m.rpy_rad[1] = 0.02;
@@ -229,8 +229,8 @@ fn attitude_from_autopilot_when_fresh_else_mocap() {
     // Autopilot silent for 300 ms (> 200 ms): mocap roll and pitch, not fatal.
     let mut s = UamState::default();
     for _ in 0..36 {
-        e.on_joints(&joints(t, [0.0; 4]));
-        e.on_target(&pose(t, [2.0, 0.0, 0.7], 0.0));
+        e.on_joints(&joints(t, [0.0; 4]), t);
+        e.on_target(&pose(t, [2.0, 0.0, 0.7], 0.0), t);
         let mut m = pose(t, [0.0, 0.0, 1.0], 0.2);
         m.rpy_rad[0] = 0.01;
         m.rpy_rad[1] = 0.02;
@@ -252,8 +252,8 @@ fn yaw_is_tracked_across_plus_minus_pi() {
     for k in 0..240u64 {
         let t = k * DT_NS;
         let yaw = wrap_angle(2.5 + rate * t as f64 * 1e-9);
-        e.on_joints(&joints(t, [0.0; 4]));
-        e.on_target(&pose(t, [2.0, 0.0, 0.7], yaw));
+        e.on_joints(&joints(t, [0.0; 4]), t);
+        e.on_target(&pose(t, [2.0, 0.0, 0.7], yaw), t);
         s = e.on_body(&pose(t, [0.0, 0.0, 1.0], yaw), t);
         if k > 60 {
             assert!(wrap_angle(s.body_rpy_rad[2] - yaw).abs() < 0.01, "k {k}");
@@ -275,10 +275,10 @@ fn dropouts_shorter_than_the_timeout_are_bridged() {
     let mut t = 120 * DT_NS;
     let mut s = UamState::default();
     for _ in 0..7 {
-        e.on_joints(&joints(t, [0.0; 4]));
+        e.on_joints(&joints(t, [0.0; 4]), t);
         let mut m = pose(t, [0.0; 3], 0.0);
         m.tracked = 0;
-        e.on_target(&m);
+        e.on_target(&m, t);
         s = e.on_body(&m, t);
         assert_eq!(s.valid, 1);
         t += DT_NS;
@@ -291,7 +291,7 @@ fn dropouts_shorter_than_the_timeout_are_bridged() {
     for _ in 0..10 {
         let mut m = pose(t, [0.0; 3], 0.0);
         m.tracked = 0;
-        e.on_joints(&joints(t, [0.0; 4]));
+        e.on_joints(&joints(t, [0.0; 4]), t);
         s = e.on_body(&m, t);
         t += DT_NS;
     }
@@ -304,7 +304,7 @@ fn non_finite_inputs_are_dropped_and_flagged() {
     let mut e = estimator();
     run(&mut e, 0, 30, |_| [0.0, 0.0, 1.0], |_| [2.0, 0.0, 0.7]);
     let t = 30 * DT_NS;
-    e.on_target(&pose(t, [2.0, 0.0, 0.7], 0.0));
+    e.on_target(&pose(t, [2.0, 0.0, 0.7], 0.0), t);
     let s = e.on_body(&pose(t, [f64::NAN, 0.0, 1.0], 0.0), t);
     assert_eq!(s.valid, 0);
     assert_ne!(s.invalid_reasons & invalid::NON_FINITE, 0);
@@ -313,16 +313,16 @@ fn non_finite_inputs_are_dropped_and_flagged() {
     // A NaN joint reading.
     let mut j = joints(t, [0.0; 4]);
     j.q_rad[2] = f64::INFINITY;
-    e.on_joints(&j);
+    e.on_joints(&j, t);
     let t = t + DT_NS;
-    e.on_target(&pose(t, [2.0, 0.0, 0.7], 0.0));
+    e.on_target(&pose(t, [2.0, 0.0, 0.7], 0.0), t);
     let s = e.on_body(&pose(t, [0.0, 0.0, 1.0], 0.0), t);
     assert_ne!(s.invalid_reasons & invalid::NON_FINITE, 0);
     assert!(s.q_rad.iter().all(|x| x.is_finite()));
     // Good inputs again: valid.
-    e.on_joints(&joints(t, [0.0; 4]));
+    e.on_joints(&joints(t, [0.0; 4]), t);
     let t = t + DT_NS;
-    e.on_target(&pose(t, [2.0, 0.0, 0.7], 0.0));
+    e.on_target(&pose(t, [2.0, 0.0, 0.7], 0.0), t);
     let s = e.on_body(&pose(t, [0.0, 0.0, 1.0], 0.0), t);
     assert_eq!(s.valid, 1, "reasons {:#x}", s.invalid_reasons);
     assert_eq!(e.counters.non_finite, 2);
@@ -338,8 +338,8 @@ fn out_of_order_and_short_joint_states() {
     let t = 31 * DT_NS;
     let mut j = joints(t, [0.0; 4]);
     j.count = 3;
-    e.on_joints(&j);
-    e.on_target(&pose(t, [2.0, 0.0, 0.7], 0.0));
+    e.on_joints(&j, t);
+    e.on_target(&pose(t, [2.0, 0.0, 0.7], 0.0), t);
     let s = e.on_body(&pose(t, [0.0, 0.0, 1.0], 0.0), t);
     assert_ne!(s.invalid_reasons & invalid::JOINT_COUNT, 0);
     assert_eq!(s.valid, 0);
@@ -358,4 +358,143 @@ fn the_target_track_takes_its_own_acceleration_noise() {
         EstimatorParams::from_airframe(&a).target.accel_noise_mps2,
         0.4
     );
+}
+
+const AHEAD_NS: u64 = 10_000_000_000;
+
+#[test]
+fn a_future_stamped_body_sample_is_dropped_and_the_track_goes_on() {
+    let mut e = estimator();
+    let v = 0.2;
+    run(&mut e, 0, 60, |t| [v * t, 0.0, 1.0], |_| [2.0, 0.0, 0.7]);
+    // One body sample stamped 10 s ahead (a wall-clock or foreign publisher).
+    let t = 60 * DT_NS;
+    e.on_target(&pose(t, [2.0, 0.0, 0.7], 0.0), t);
+    let s = e.on_body(&pose(t + AHEAD_NS, [9.0, 0.0, 1.0], 0.0), t);
+    assert_eq!(e.counters.future, 1);
+    assert_ne!(s.invalid_reasons & invalid::FUTURE_STAMP, 0);
+    assert!(s.header.stamp_ns <= t, "the state took the future stamp");
+    assert!(s.body_position_w_m[0] < 1.0, "the future sample was fused");
+    let (state, detail) = e.health(t);
+    assert_eq!(state, uam_msgs::ServiceState::Degraded);
+    assert!(detail.contains("future_stamp"), "{detail}");
+    // Later, correct samples are fused: the track follows the body on.
+    let s = run(
+        &mut e,
+        61 * DT_NS,
+        120,
+        |t| [v * t, 0.0, 1.0],
+        |_| [2.0, 0.0, 0.7],
+    );
+    let truth = v * (180 * DT_NS) as f64 * 1e-9;
+    assert!((s.body_position_w_m[0] - truth).abs() < 0.01, "{s:?}");
+    assert_eq!(s.valid, 1, "reasons {:#x}", s.invalid_reasons);
+    assert_eq!(s.invalid_reasons & invalid::FUTURE_STAMP, 0);
+    assert_eq!(e.counters.out_of_order, 0);
+    assert_eq!(e.health(180 * DT_NS).0, uam_msgs::ServiceState::Ok);
+}
+
+#[test]
+fn future_stamped_target_joint_and_autopilot_samples_are_dropped_and_counted() {
+    let mut e = estimator();
+    run(&mut e, 0, 60, |_| [0.0, 0.0, 1.0], |_| [2.0, 0.0, 0.7]);
+    let t = 60 * DT_NS;
+    e.on_target(&pose(t + AHEAD_NS, [5.0, 0.0, 0.7], 0.0), t);
+    e.on_joints(&joints(t + AHEAD_NS, [1.0; 4]), t);
+    e.on_autopilot(&autopilot(t + AHEAD_NS, 0.3, 0.3), t);
+    let s = e.on_body(&pose(t, [0.0, 0.0, 1.0], 0.0), t);
+    assert_eq!(e.counters.future, 3);
+    assert_ne!(s.invalid_reasons & invalid::FUTURE_STAMP, 0);
+    assert!((s.target_position_w_m[0] - 2.0).abs() < 0.01);
+    assert_eq!(s.q_rad[0], 0.0);
+    assert_ne!(s.body_rpy_rad[0], 0.3);
+    // Just within the margin is now, not the future.
+    let t = t + DT_NS;
+    let soon = t + uam_msgs::stamp::FUTURE_MARGIN_NS;
+    e.on_joints(&joints(soon, [0.0, 0.2, 0.1, 0.0]), t);
+    e.on_autopilot(&autopilot(soon, 0.0, 0.0), t);
+    e.on_target(&pose(soon, [2.0, 0.0, 0.7], 0.0), t);
+    let s = e.on_body(&pose(t, [0.0, 0.0, 1.0], 0.0), t);
+    assert_eq!(e.counters.future, 3);
+    assert_eq!(s.invalid_reasons & invalid::FUTURE_STAMP, 0);
+    // The next correct samples are taken, none as out of order.
+    let s = run(
+        &mut e,
+        soon + DT_NS,
+        10,
+        |_| [0.0, 0.0, 1.0],
+        |_| [2.0, 0.0, 0.7],
+    );
+    assert_eq!(s.valid, 1, "reasons {:#x}", s.invalid_reasons);
+    assert_eq!(s.q_rad[1], 0.2);
+    assert_eq!(e.counters.out_of_order, 0);
+}
+
+#[test]
+fn the_estimator_reports_an_error_while_it_has_no_mocap() {
+    use uam_msgs::ServiceState;
+    let mut e = estimator();
+    let (state, detail) = e.health(1_000_000_000);
+    assert_eq!(state, ServiceState::Error);
+    assert_eq!(detail, "no mocap");
+    let s = run(&mut e, 0, 60, |_| [0.0, 0.0, 1.0], |_| [2.0, 0.0, 0.7]);
+    assert_eq!(s.valid, 1);
+    let t_last = 59 * DT_NS;
+    assert_eq!(e.health(t_last), (ServiceState::Ok, String::new()));
+    // Mocap silent past its timeout (100 ms): an error again.
+    assert_eq!(e.health(t_last + 90_000_000).0, ServiceState::Ok);
+    assert_eq!(e.health(t_last + 150_000_000).0, ServiceState::Error);
+    // Mocap that arrives but does not track the body: degraded, not an error.
+    let t = t_last + 150_000_000;
+    let mut m = pose(t, [0.0; 3], 0.0);
+    m.tracked = 0;
+    e.on_body(&m, t);
+    let (state, detail) = e.health(t);
+    assert_eq!(state, ServiceState::Degraded);
+    assert!(detail.contains("body_stale"), "{detail}");
+}
+
+#[test]
+fn after_the_grasp_the_target_follows_the_ee_and_its_staleness_is_not_fatal() {
+    let mut e = estimator();
+    let v = 0.1;
+    run(&mut e, 0, 60, |t| [v * t, 0.0, 1.0], |_| [0.6, 0.0, 0.7]);
+    // The gripper closes (the joint state reports it); the marker is hidden.
+    let mut s = UamState::default();
+    let t0 = 60 * DT_NS;
+    let mut offset = [0.0; 3];
+    for k in 0..60u64 {
+        let t = t0 + k * DT_NS;
+        let mut j = joints(t, [0.0, 0.2, 0.1, 0.0]);
+        j.gripper_closed = 1;
+        e.on_joints(&j, t);
+        e.on_autopilot(&autopilot(t, 0.0, 0.0), t);
+        if k < 2 {
+            e.on_target(&pose(t, [0.6, 0.0, 0.7], 0.0), t);
+        }
+        s = e.on_body(&pose(t, [v * t as f64 * 1e-9, 0.0, 1.0], 0.0), t);
+        if s.invalid_reasons & invalid::TARGET_STALE == 0 {
+            // The offset at the last state with a fresh target.
+            offset = [0, 1, 2].map(|i| s.target_position_w_m[i] - s.ee_position_w_m[i]);
+        }
+        assert_eq!(s.valid, 1, "k {k}: reasons {:#x}", s.invalid_reasons);
+    }
+    // 0.5 s without the marker: stale, flagged, not fatal; the target moved with the EE.
+    assert_ne!(s.invalid_reasons & invalid::TARGET_STALE, 0);
+    for (i, o) in offset.iter().enumerate() {
+        let follows = s.ee_position_w_m[i] + o;
+        assert!((s.target_position_w_m[i] - follows).abs() < 1e-9, "{s:?}");
+    }
+    assert!(s.target_position_w_m[0] > 0.6 + 0.03, "{s:?}");
+    assert_eq!(s.target_velocity_w_mps, s.body_velocity_w_mps);
+    assert_eq!(
+        e.health(t0 + 59 * DT_NS).0,
+        uam_msgs::ServiceState::Degraded
+    );
+    // The gripper opens: a lost target is fatal again.
+    let t = t0 + 60 * DT_NS;
+    e.on_joints(&joints(t, [0.0, 0.2, 0.1, 0.0]), t);
+    let s = e.on_body(&pose(t, [v * t as f64 * 1e-9, 0.0, 1.0], 0.0), t);
+    assert_eq!(s.valid, 0);
+    assert_ne!(s.invalid_reasons & invalid::TARGET_STALE, 0);
 }
