@@ -21,12 +21,28 @@ pub struct EstimatorParams {
     pub mocap_timeout_ns: u64,
     /// Joint-state staleness timeout, ns.
     pub joint_timeout_ns: u64,
+    /// How long a joint stays live after the last joint state in which its
+    /// servo answered (`servo_ok_mask`), ns: a few bus cycles.
+    pub servo_live_budget_ns: u64,
     /// Autopilot staleness timeout, ns.
     pub autopilot_timeout_ns: u64,
 }
 
 fn ms_to_ns(ms: f64) -> u64 {
     (ms.max(0.0) * 1e6) as u64
+}
+
+/// Bus cycles a joint may miss before the state is invalid.
+pub const SERVO_MISSED_CYCLES: f64 = 3.5;
+
+/// [`SERVO_MISSED_CYCLES`] of an arm bus at `rate_hz`, ns (35 ms at 100 Hz).
+fn servo_live_budget_ns(rate_hz: f64) -> u64 {
+    let hz = if rate_hz.is_finite() && rate_hz > 0.0 {
+        rate_hz
+    } else {
+        100.0
+    };
+    (SERVO_MISSED_CYCLES / hz * 1e9) as u64
 }
 
 impl EstimatorParams {
@@ -52,6 +68,7 @@ impl EstimatorParams {
             },
             mocap_timeout_ns: ms_to_ns(a.timeouts.mocap_ms),
             joint_timeout_ns: ms_to_ns(a.timeouts.joint_state_ms),
+            servo_live_budget_ns: servo_live_budget_ns(a.arm.bus.rate_hz),
             autopilot_timeout_ns: ms_to_ns(a.timeouts.autopilot_ms),
         }
     }
@@ -125,6 +142,8 @@ pub struct Estimator {
     target_from_ee: Option<[f64; 3]>,
     last_reasons: Option<u64>,
     joints: Latest<JointState>,
+    /// Per joint: the stamp of the last joint state in which its servo answered.
+    joint_live_ns: [Option<u64>; MAX_JOINTS],
     autopilot: Latest<AutopilotState>,
     /// Counters so far.
     pub counters: Counters,
@@ -153,6 +172,7 @@ impl Estimator {
             target_from_ee: None,
             last_reasons: None,
             joints: Latest::default(),
+            joint_live_ns: [None; MAX_JOINTS],
             autopilot: Latest::default(),
             counters: Counters::default(),
         }
@@ -255,6 +275,11 @@ impl Estimator {
         {
             self.counters.out_of_order += 1;
             return;
+        }
+        for (i, live) in self.joint_live_ns.iter_mut().enumerate().take(n) {
+            if j.servo_ok_mask & (1 << i) != 0 {
+                *live = Some(j.header.stamp_ns);
+            }
         }
         self.joints = Latest {
             msg: Some(*j),
@@ -406,6 +431,18 @@ impl Estimator {
                 }
             }
             _ => reasons |= invalid::JOINTS_STALE,
+        }
+        // A joint whose servo has not answered in the driver's last few
+        // cycles is not measured, however fresh the joint state's stamp
+        // (the driver's own silence is the timeout above).
+        if let Some(j) = &self.joints.msg {
+            let latest = j.header.stamp_ns;
+            if self.joint_live_ns[..n]
+                .iter()
+                .any(|t| t.is_none_or(|t| latest.saturating_sub(t) > p.servo_live_budget_ns))
+            {
+                reasons |= invalid::JOINTS_STALE;
+            }
         }
         if let Some(j) = &self.joints.msg {
             let m = (j.count as usize).min(n);

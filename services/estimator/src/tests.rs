@@ -40,6 +40,7 @@ fn pose(t_ns: u64, p: [f64; 3], yaw: f64) -> MocapPose {
 fn joints(t_ns: u64, q: [f64; 4]) -> JointState {
     let mut j = JointState {
         count: 4,
+        servo_ok_mask: 0b1111,
         ..Default::default()
     };
     j.q_rad[..4].copy_from_slice(&q);
@@ -497,4 +498,65 @@ fn after_the_grasp_the_target_follows_the_ee_and_its_staleness_is_not_fatal() {
     let s = e.on_body(&pose(t, [v * t as f64 * 1e-9, 0.0, 1.0], 0.0), t);
     assert_eq!(s.valid, 0);
     assert_ne!(s.invalid_reasons & invalid::TARGET_STALE, 0);
+}
+
+#[test]
+fn a_joint_whose_servo_stops_answering_makes_the_state_invalid_after_a_few_cycles() {
+    let mut e = estimator();
+    let t0 = 1_000_000_000;
+    let s = run(&mut e, t0, 60, |_| [0.0, 0.0, 1.0], |_| [1.0, 0.0, 0.5]);
+    assert_eq!(s.valid, 1, "{:#b}", s.invalid_reasons);
+    let t = t0 + 60 * DT_NS;
+    let budget = e_budget();
+    // Servo 3 stops answering: the driver keeps publishing, freshly
+    // stamped, with its bit clear and its last position.
+    let mut k = 0;
+    let mut first_invalid = None;
+    while k < 20 {
+        let tk = t + k * 10_000_000;
+        let mut j = joints(tk, [0.0, 0.1, 0.2, 0.3]);
+        j.servo_ok_mask = 0b1011;
+        e.on_joints(&j, tk);
+        e.on_target(&pose(tk, [1.0, 0.0, 0.5], 0.0), tk);
+        e.on_autopilot(&autopilot(tk, 0.0, 0.0), tk);
+        let s = e.on_body(&pose(tk, [0.0, 0.0, 1.0], 0.0), tk);
+        if s.valid == 0 && first_invalid.is_none() {
+            assert!(s.invalid_reasons & invalid::JOINTS_STALE != 0);
+            first_invalid = Some(tk - t);
+        }
+        k += 1;
+    }
+    // One or two missed cycles are tolerated, a few are not.
+    let after = first_invalid.expect("state went invalid");
+    assert!(
+        after > 10_000_000 && after <= budget + 10_000_000,
+        "{after}"
+    );
+    // It answers again: valid at once.
+    let tk = t + 20 * 10_000_000;
+    e.on_joints(&joints(tk, [0.0, 0.1, 0.2, 0.3]), tk);
+    e.on_target(&pose(tk, [1.0, 0.0, 0.5], 0.0), tk);
+    e.on_autopilot(&autopilot(tk, 0.0, 0.0), tk);
+    assert_eq!(e.on_body(&pose(tk, [0.0, 0.0, 1.0], 0.0), tk).valid, 1);
+}
+
+#[test]
+fn a_joint_whose_servo_never_answered_is_never_taken_as_measured() {
+    let mut e = estimator();
+    let t0 = 1_000_000_000;
+    for k in 0..60 {
+        let t = t0 + k * DT_NS;
+        let mut j = joints(t, [0.0; 4]);
+        j.servo_ok_mask = 0b0111;
+        e.on_joints(&j, t);
+        e.on_target(&pose(t, [1.0, 0.0, 0.5], 0.0), t);
+        e.on_autopilot(&autopilot(t, 0.0, 0.0), t);
+        let s = e.on_body(&pose(t, [0.0, 0.0, 1.0], 0.0), t);
+        assert_eq!(s.valid, 0);
+        assert!(s.invalid_reasons & invalid::JOINTS_STALE != 0);
+    }
+}
+
+fn e_budget() -> u64 {
+    EstimatorParams::from_airframe(&Airframe::paper()).servo_live_budget_ns
 }
