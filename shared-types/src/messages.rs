@@ -314,6 +314,9 @@ pub mod skip {
     pub const BAD_SOLUTION: u64 = 4;
     /// No state arrived for longer than the staleness timeout.
     pub const NO_STATE: u64 = 5;
+    /// The state was stamped more than [`crate::stamp::FUTURE_MARGIN_NS`]
+    /// ahead of the planner's clock.
+    pub const STATE_FUTURE: u64 = 6;
 }
 
 /// Planner status: phase, per-level residuals, active bounds, solve time.

@@ -37,8 +37,8 @@ pub mod tasks;
 pub use mission::{GRIP_REPORT_TIMEOUT_S, GRIP_SETTLE_S, Goal, Mission};
 pub use params::{PhaseParams, PlannerParams};
 pub use planner::{
-    FLAG_AUTOPILOT_HOLD, FLAG_BOX_VIOLATED, FLAG_EE_NEAR_SINGULAR, FLAG_INACCURATE, Output,
-    Planner, autopilot_engaged, backend_kind, backend_number,
+    FLAG_AUTOPILOT_HOLD, FLAG_AUTOPILOT_STALE, FLAG_BOX_VIOLATED, FLAG_EE_NEAR_SINGULAR,
+    FLAG_INACCURATE, Output, Planner, autopilot_engaged, backend_kind, backend_number,
 };
 
 /// Errors of the planner core.

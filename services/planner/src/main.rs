@@ -9,7 +9,7 @@ use uam_config::Scenario;
 use uam_msgs::{NodeId, Phase, ServiceState, skip, topics};
 use uam_runtime::{CommonArgs, Event, Flow, Runtime, Timer, mono_ns, trace};
 
-use uam_planner::Planner;
+use uam_planner::{FLAG_AUTOPILOT_STALE, Planner};
 
 #[derive(Parser, Debug)]
 #[command(version, about = "HQP planner of the UAM flight stack")]
@@ -35,6 +35,7 @@ fn skip_name(r: u64) -> &'static str {
         skip::SOLVER_FAILED => "solver failed",
         skip::BAD_SOLUTION => "bad solution",
         skip::NO_STATE => "no state",
+        skip::STATE_FUTURE => "state stamped in the future",
         _ => "",
     }
 }
@@ -67,7 +68,8 @@ fn main() -> anyhow::Result<()> {
     let mut gripper_pub = rt.ipc().publisher(&topics::PLAN_GRIPPER)?;
     let mut status_pub = rt.ipc().publisher(&topics::PLAN_STATUS)?;
     let mut timers = [Timer::hz(10.0)];
-    // Counters: 0 published, 1 invalid, 2 stale, 3 solver failures, 4 bad solutions, 5 no-state reports.
+    // Counters: 0 published, 1 invalid, 2 stale, 3 solver failures, 4 bad
+    // solutions, 5 no-state reports, 6 future-stamped inputs dropped.
     let mut counters = [0u64; 8];
 
     rt.run(&[&states, &autopilot], &mut timers, |ctx, ev| {
@@ -75,8 +77,10 @@ fn main() -> anyhow::Result<()> {
             Event::Input(1) => {
                 while let Some(a) = autopilot.receive() {
                     ctx.health.messages_in += 1;
+                    let Some(now) = ctx.now_ns() else { continue };
                     let was = planner.holding();
-                    planner.on_autopilot(&a.msg);
+                    planner.on_autopilot(&a.msg, now);
+                    counters[6] = planner.future_stamps();
                     if was != planner.holding() {
                         tracing::info!(
                             "autopilot {}",
@@ -115,18 +119,26 @@ fn main() -> anyhow::Result<()> {
                     sent += u64::from(status_pub.publish(st).is_ok());
                     ctx.health.messages_out += sent;
                     let slot = match st.skip_reason {
-                        skip::NONE => 0,
-                        skip::STATE_INVALID => 1,
-                        skip::STATE_STALE => 2,
-                        skip::SOLVER_FAILED => 3,
-                        _ => 4,
+                        skip::NONE => Some(0),
+                        skip::STATE_INVALID => Some(1),
+                        skip::STATE_STALE => Some(2),
+                        skip::SOLVER_FAILED => Some(3),
+                        skip::STATE_FUTURE => None,
+                        _ => Some(4),
                     };
-                    counters[slot] += 1;
+                    if let Some(slot) = slot {
+                        counters[slot] += 1;
+                    }
+                    counters[6] = planner.future_stamps();
                     ctx.health.counters = counters;
                     ctx.health.flags = st.flags;
                     if st.skip_reason == skip::NONE {
                         ctx.health.state = Some(ServiceState::Ok);
-                        ctx.health.detail = if planner.holding() {
+                        ctx.health.detail = if st.flags & FLAG_AUTOPILOT_STALE != 0 {
+                            // An input is missing: degraded, holding.
+                            ctx.health.state = Some(ServiceState::Degraded);
+                            "holding: autopilot state stale".to_string()
+                        } else if planner.holding() {
                             "holding: autopilot not in offboard".to_string()
                         } else {
                             Phase::from_u64(st.phase).name().to_string()

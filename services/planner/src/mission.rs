@@ -1,6 +1,6 @@
 //! The mission phase machine: steady → approach → grasp → disengage → hold.
 
-use uam_msgs::{Phase, UamState};
+use uam_msgs::{Phase, UamState, invalid};
 
 use crate::params::PhaseParams;
 
@@ -34,6 +34,8 @@ pub struct Mission {
     within_since: Option<u64>,
     closed_since: Option<u64>,
     rise_from: [f64; 3],
+    /// The grasp pose at the last state with a tracked target.
+    grasp_at: Option<[f64; 3]>,
 }
 
 /// Time the gripper is given beyond its closing time once the arm driver
@@ -68,6 +70,7 @@ impl Mission {
             within_since: None,
             closed_since: None,
             rise_from: [0.0; 3],
+            grasp_at: None,
         }
     }
 
@@ -98,6 +101,22 @@ impl Mission {
         [t[0] + o[0], t[1] + o[1], t[2] + o[2]]
     }
 
+    /// True when the state's target is tracked by mocap. A valid state with
+    /// a stale target only comes after the grasp (the object is in the
+    /// gripper and its pose follows the EE): it must not be chased.
+    fn target_tracked(s: &UamState) -> bool {
+        s.invalid_reasons & invalid::TARGET_STALE == 0
+    }
+
+    /// The grasp goal: the target's grasp pose and velocity while it is
+    /// tracked, else the last tracked grasp pose, held still.
+    fn grasp_goal(&self, s: &UamState) -> ([f64; 3], [f64; 3]) {
+        match self.grasp_at {
+            Some(g) if !Self::target_tracked(s) => (g, [0.0; 3]),
+            _ => (self.grasp_pose(s), s.target_velocity_w_mps),
+        }
+    }
+
     /// Advances the phases with a valid state and returns the goal.
     pub fn update(&mut self, s: &UamState) -> Goal {
         let t = s.header.stamp_ns;
@@ -124,8 +143,11 @@ impl Mission {
                 self.enter(Phase::Approach, t);
             }
         }
+        if matches!(self.phase, Phase::Approach | Phase::Grasp) && Self::target_tracked(s) {
+            self.grasp_at = Some(self.grasp_pose(s));
+        }
         if matches!(self.phase, Phase::Approach) {
-            let g = self.grasp_pose(s);
+            let g = self.grasp_goal(s).0;
             let err = norm([g[0] - ee[0], g[1] - ee[1], g[2] - ee[2]]);
             self.within_since = if err < self.p.grasp_tolerance_m {
                 self.within_since.or(Some(t))
@@ -166,12 +188,10 @@ impl Mission {
         let p = &self.p;
         let (pos, vel, pitch, rows) = match self.phase {
             Phase::Init | Phase::Steady => (self.setpoint, [0.0; 3], 0.0, p.steady_rows),
-            Phase::Approach | Phase::Grasp => (
-                self.grasp_pose(s),
-                s.target_velocity_w_mps,
-                p.grasp_pitch_rad,
-                p.approach_rows,
-            ),
+            Phase::Approach | Phase::Grasp => {
+                let (pos, vel) = self.grasp_goal(s);
+                (pos, vel, p.grasp_pitch_rad, p.approach_rows)
+            }
             Phase::Disengage | Phase::Hold => {
                 let rising = self.phase == Phase::Disengage && p.disengage_s > 0.0;
                 let frac = if rising {

@@ -102,6 +102,9 @@ pub struct PlannerParams {
     pub period_s: f64,
     /// A state older than this is stale, ns.
     pub state_timeout_ns: u64,
+    /// An autopilot state older than this is stale, ns: the gate then
+    /// holds as if the autopilot were not engaged.
+    pub autopilot_timeout_ns: u64,
     /// Gripper command repetition period, ns.
     pub gripper_period_ns: u64,
     /// Mission phases.
@@ -149,6 +152,7 @@ impl PlannerParams {
             hard_limit_gain: p.hard_limit_gain,
             period_s: p.period_s,
             state_timeout_ns: (a.timeouts.state_ms.max(0.0) * 1e6) as u64,
+            autopilot_timeout_ns: (a.timeouts.autopilot_ms.max(0.0) * 1e6) as u64,
             gripper_period_ns: (1e9 / a.rates.gripper_hz.max(1e-3)) as u64,
             phases: PhaseParams::from_scenario(&s.phases),
         })

@@ -2,6 +2,7 @@
 
 use hqp::{BackendKind, Options, Regularization, Solver, Status, WeightedOptions};
 use uam_config::{Airframe, PlannerMode, Scenario, SolverBackend};
+use uam_msgs::stamp::{self, Stamp};
 use uam_msgs::{
     AutopilotState, BodyVelocityRef, FlightMode, GripperCmd, JointVelocityRef, MAX_LEVELS, Phase,
     PlannerStatus, UamState, skip,
@@ -21,6 +22,10 @@ pub const FLAG_INACCURATE: u64 = 1 << 2;
 /// `PlannerStatus::flags`: holding (zero references, mission not started or
 /// paused) because the autopilot is not armed in offboard mode.
 pub const FLAG_AUTOPILOT_HOLD: u64 = 1 << 3;
+/// `PlannerStatus::flags`, with [`FLAG_AUTOPILOT_HOLD`]: the hold is because
+/// no autopilot state arrived within `timeouts.autopilot_ms` (none yet, the
+/// bridge or the autopilot lost, or only future-stamped ones).
+pub const FLAG_AUTOPILOT_STALE: u64 = 1 << 4;
 
 /// A strict-priority answer outside the box by more than this is rejected.
 const BOX_TOLERANCE: f64 = 1e-6;
@@ -71,6 +76,9 @@ pub struct Planner {
     last_input_ns: Option<u64>,
     gripper: Option<(bool, u64)>,
     engaged: Option<bool>,
+    /// Stamp of the last autopilot state taken.
+    autopilot_ns: Option<u64>,
+    future_stamps: u64,
 }
 
 /// True when the autopilot follows offboard setpoints: heartbeat fresh,
@@ -102,23 +110,50 @@ impl Planner {
             last_input_ns: None,
             gripper: None,
             engaged: None,
+            autopilot_ns: None,
+            future_stamps: 0,
         }
     }
 
     /// Plans only while the autopilot follows the body references: until
     /// [`Planner::on_autopilot`] reports it armed in offboard mode (and
     /// whenever it leaves that mode) the planner holds: zero body and joint
-    /// rates, the mission not started or paused. Without this gate (the
-    /// default of [`Planner::new`]) it plans on every valid state.
+    /// rates, the mission not started or paused. It also holds while the
+    /// last autopilot state is older than `timeouts.autopilot_ms`
+    /// ([`FLAG_AUTOPILOT_STALE`]): a lost bridge or autopilot is not engaged.
+    /// Without this gate (the default of [`Planner::new`]) it plans on
+    /// every valid state.
     pub fn gate_on_autopilot(&mut self) {
         self.engaged.get_or_insert(false);
     }
 
-    /// Takes the autopilot's state (used when gated).
-    pub fn on_autopilot(&mut self, a: &AutopilotState) {
+    /// Takes the autopilot's state (used when gated), received at `now_ns`
+    /// in the service clock. One stamped beyond the future margin is
+    /// dropped and counted ([`Planner::future_stamps`]).
+    pub fn on_autopilot(&mut self, a: &AutopilotState, now_ns: u64) {
+        if stamp::check(a.header.stamp_ns, now_ns, u64::MAX).is_future() {
+            self.future_stamps += 1;
+            return;
+        }
+        self.autopilot_ns = Some(a.header.stamp_ns);
         if let Some(e) = self.engaged.as_mut() {
             *e = autopilot_engaged(a);
         }
+    }
+
+    /// True while gated and no autopilot state is fresher than
+    /// `timeouts.autopilot_ms` at `now_ns`: the planner holds.
+    pub fn autopilot_stale(&self, now_ns: u64) -> bool {
+        self.engaged.is_some()
+            && !self
+                .autopilot_ns
+                .is_some_and(|t| stamp::check(t, now_ns, self.p.autopilot_timeout_ns).is_fresh())
+    }
+
+    /// Inputs (states, autopilot states) dropped so far because they were
+    /// stamped beyond the future margin.
+    pub fn future_stamps(&self) -> u64 {
+        self.future_stamps
     }
 
     /// True while gated and the autopilot is not engaged.
@@ -217,8 +252,18 @@ impl Planner {
         if s.valid == 0 {
             return self.skipped(status, skip::STATE_INVALID);
         }
-        if now_ns.saturating_sub(stamp) > self.p.state_timeout_ns {
-            return self.skipped(status, skip::STATE_STALE);
+        match stamp::check(stamp, now_ns, self.p.state_timeout_ns) {
+            Stamp::Fresh { .. } => {}
+            Stamp::Stale { .. } => return self.skipped(status, skip::STATE_STALE),
+            Stamp::Future { .. } => {
+                self.future_stamps += 1;
+                return self.skipped(status, skip::STATE_FUTURE);
+            }
+        }
+        if self.autopilot_stale(now_ns) {
+            let mut status = status;
+            status.flags |= FLAG_AUTOPILOT_STALE;
+            return self.hold(status, stamp);
         }
         if self.holding() {
             return self.hold(status, stamp);

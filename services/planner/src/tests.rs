@@ -454,7 +454,7 @@ fn gated_planner_holds_until_the_autopilot_is_armed_in_offboard() {
     let mut t = 0;
     for a in [None, Some(autopilot(true, FlightMode::Position))] {
         if let Some(a) = a {
-            p.on_autopilot(&a);
+            p.on_autopilot(&a, t);
         }
         let out = p.step(&state(t, body, q, target, [0.0; 3]), t);
         assert!(zero(&out), "holds");
@@ -464,25 +464,146 @@ fn gated_planner_holds_until_the_autopilot_is_armed_in_offboard() {
         t += DT_NS;
     }
     // Armed in offboard: the mission starts and the arm moves.
-    p.on_autopilot(&autopilot(true, FlightMode::Offboard));
+    p.on_autopilot(&autopilot(true, FlightMode::Offboard), t);
     let out = p.step(&state(t, body, q, target, [0.0; 3]), t);
     assert_eq!(out.status.flags & FLAG_AUTOPILOT_HOLD, 0);
     assert!(!zero(&out));
     assert_eq!(p.phase(), Phase::Steady);
     t += DT_NS;
     // The pilot takes over (position mode): hold again, the phase kept.
-    p.on_autopilot(&autopilot(true, FlightMode::Position));
+    p.on_autopilot(&autopilot(true, FlightMode::Position), t);
     let out = p.step(&state(t, body, q, target, [0.0; 3]), t);
     assert!(zero(&out));
     assert_eq!(p.phase(), Phase::Steady);
     // A lost heartbeat counts as not engaged.
     let mut a = autopilot(true, FlightMode::Offboard);
     a.heartbeat_ok = 0;
-    p.on_autopilot(&a);
+    p.on_autopilot(&a, t);
     assert!(p.holding());
     // Ungated (the default), autopilot states are ignored.
     let mut u = planner(PlannerMode::Paper);
-    u.on_autopilot(&autopilot(false, FlightMode::Manual));
+    u.on_autopilot(&autopilot(false, FlightMode::Manual), 0);
     assert!(!u.holding());
     assert!(!zero(&u.step(&state(0, body, q, target, [0.0; 3]), 0)));
+}
+
+#[test]
+fn a_stale_autopilot_state_holds_the_gated_planner_with_zero_references() {
+    use crate::{FLAG_AUTOPILOT_HOLD, FLAG_AUTOPILOT_STALE};
+    use uam_msgs::{AutopilotState, FlightMode};
+    let engaged = |t_ns: u64| {
+        let mut a = AutopilotState {
+            armed: 1,
+            mode: FlightMode::Offboard as u64,
+            heartbeat_ok: 1,
+            ..Default::default()
+        };
+        a.header.stamp_ns = t_ns;
+        a
+    };
+    let (body, target, q) = ([0.0, 0.0, 1.0], [2.6, 0.0, 0.75], [0.0, 0.02, 0.0, 0.0]);
+    let mut p = planner(PlannerMode::Paper);
+    p.gate_on_autopilot();
+    let timeout = p.params().autopilot_timeout_ns;
+    assert_eq!(timeout, 200_000_000);
+    let moving = |out: &crate::Output| out.joints.is_some_and(|j| j.qdot_radps != [0.0; 8]);
+    let t0 = 1_000_000_000;
+    p.on_autopilot(&engaged(t0), t0);
+    // Within the timeout of the last autopilot state: planning.
+    let t = t0 + timeout;
+    let out = p.step(&state(t, body, q, target, [0.0; 3]), t);
+    assert!(moving(&out));
+    assert_eq!(out.status.flags & FLAG_AUTOPILOT_HOLD, 0);
+    // The bridge or the autopilot is lost: past the timeout, hold with zero references.
+    let t = t0 + timeout + DT_NS;
+    let out = p.step(&state(t, body, q, target, [0.0; 3]), t);
+    assert!(!moving(&out));
+    let b = out.body.expect("zero body reference streams");
+    assert_eq!(b.velocity_w_mps, [0.0; 3]);
+    assert_ne!(out.status.flags & FLAG_AUTOPILOT_HOLD, 0);
+    assert_ne!(out.status.flags & FLAG_AUTOPILOT_STALE, 0);
+    assert!(p.autopilot_stale(t));
+    // A fresh autopilot state again: planning resumes.
+    p.on_autopilot(&engaged(t), t);
+    let t = t + DT_NS;
+    let out = p.step(&state(t, body, q, target, [0.0; 3]), t);
+    assert!(moving(&out));
+    assert_eq!(out.status.flags & FLAG_AUTOPILOT_STALE, 0);
+    // Ungated, the autopilot's silence does not matter.
+    let mut u = planner(PlannerMode::Paper);
+    assert!(!u.autopilot_stale(t));
+    assert!(moving(&u.step(&state(t, body, q, target, [0.0; 3]), t)));
+}
+
+#[test]
+fn future_stamped_states_and_autopilot_states_are_dropped_and_counted() {
+    use crate::FLAG_AUTOPILOT_STALE;
+    use uam_msgs::{AutopilotState, FlightMode};
+    let (body, target, q) = ([0.0, 0.0, 1.0], [2.6, 0.0, 0.75], [0.0, 0.02, 0.0, 0.0]);
+    let now = 1_000_000_000;
+    let ahead = now + 10_000_000_000;
+    let mut p = planner(PlannerMode::Paper);
+    let out = p.step(&state(ahead, body, q, target, [0.0; 3]), now);
+    assert_eq!(out.status.skip_reason, skip::STATE_FUTURE);
+    assert!(out.body.is_none() && out.joints.is_none() && out.gripper.is_none());
+    assert_eq!(p.future_stamps(), 1);
+    assert_eq!(p.phase(), Phase::Init);
+    // Within the margin: now.
+    let soon = now + uam_msgs::stamp::FUTURE_MARGIN_NS;
+    let out = p.step(&state(soon, body, q, target, [0.0; 3]), now);
+    assert_eq!(out.status.skip_reason, skip::NONE);
+    // A future-stamped autopilot state does not engage the gate, and a
+    // correct one afterwards is taken.
+    let mut g = planner(PlannerMode::Paper);
+    g.gate_on_autopilot();
+    let mut a = AutopilotState {
+        armed: 1,
+        mode: FlightMode::Offboard as u64,
+        heartbeat_ok: 1,
+        ..Default::default()
+    };
+    a.header.stamp_ns = ahead;
+    g.on_autopilot(&a, now);
+    assert_eq!(g.future_stamps(), 1);
+    let out = g.step(&state(now, body, q, target, [0.0; 3]), now);
+    assert_ne!(out.status.flags & FLAG_AUTOPILOT_STALE, 0);
+    a.header.stamp_ns = now;
+    g.on_autopilot(&a, now);
+    let out = g.step(&state(now + DT_NS, body, q, target, [0.0; 3]), now + DT_NS);
+    assert_eq!(out.status.flags & FLAG_AUTOPILOT_STALE, 0);
+    assert!(out.joints.is_some_and(|j| j.qdot_radps != [0.0; 8]));
+}
+
+#[test]
+fn after_the_grasp_a_target_that_follows_the_ee_is_not_chased() {
+    let mut p = phases();
+    p.approach_at_s = 0.01;
+    p.grasp_dwell_s = 0.0;
+    let mut m = Mission::new(p.clone());
+    let q = [0.0, 0.3, 0.2, 0.0];
+    let body = [0.0, 0.0, 1.0];
+    let ee = state(0, body, q, [0.0; 3], [0.0; 3]).ee_position_w_m;
+    let o = p.grasp_offset_m;
+    let target = [ee[0] - o[0], ee[1] - o[1], ee[2] - o[2]];
+    let tv = [0.1, 0.0, 0.0];
+    m.update(&state(0, body, q, target, tv));
+    let g = m.update(&state(20_000_000, body, q, target, tv));
+    assert_eq!(g.phase, Phase::Grasp);
+    assert_eq!(g.xdot_t[0], 0.1);
+    let grasp = [g.x_t[0], g.x_t[1], g.x_t[2]];
+    // The marker is lost after the grasp: the estimator's target follows
+    // the EE (stale, not fatal). The goal stays at the last tracked grasp pose, still.
+    let mut s = state(
+        30_000_000,
+        body,
+        q,
+        [target[0] + 0.05, target[1], target[2]],
+        [0.3; 3],
+    );
+    s.invalid_reasons = uam_msgs::invalid::TARGET_STALE;
+    s.gripper_closed = 1;
+    let g = m.update(&s);
+    assert_eq!(g.phase, Phase::Grasp);
+    assert_eq!([g.x_t[0], g.x_t[1], g.x_t[2]], grasp);
+    assert_eq!(g.xdot_t, [0.0; 6]);
 }
