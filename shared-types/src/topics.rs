@@ -12,6 +12,7 @@ use std::marker::PhantomData;
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Topic<T: Message> {
     name: Cow<'static, str>,
+    single_publisher: bool,
     _msg: PhantomData<fn() -> T>,
 }
 
@@ -20,6 +21,18 @@ impl<T: Message> Topic<T> {
     pub const fn new(name: &'static str) -> Self {
         Topic {
             name: Cow::Borrowed(name),
+            single_publisher: false,
+            _msg: PhantomData,
+        }
+    }
+
+    /// An actuator topic: it admits a single publisher, so that no second
+    /// planner or foreign client can command the vehicle next to the one
+    /// that runs. Every side of the topic must open it with this limit.
+    pub const fn actuator(name: &'static str) -> Self {
+        Topic {
+            name: Cow::Borrowed(name),
+            single_publisher: true,
             _msg: PhantomData,
         }
     }
@@ -28,8 +41,14 @@ impl<T: Message> Topic<T> {
     pub fn owned(name: String) -> Self {
         Topic {
             name: Cow::Owned(name),
+            single_publisher: false,
             _msg: PhantomData,
         }
+    }
+
+    /// True for an actuator topic ([`Topic::actuator`]): one publisher at most.
+    pub fn single_publisher(&self) -> bool {
+        self.single_publisher
     }
 
     /// The topic name, without the stack's prefix (`mocap/body`).
@@ -53,12 +72,12 @@ pub const ARM_JOINT_STATE: Topic<JointState> = Topic::new("arm/joint_state");
 pub const AUTOPILOT_STATE: Topic<AutopilotState> = Topic::new("autopilot/state");
 /// Fused UAM state, per body mocap sample.
 pub const STATE: Topic<UamState> = Topic::new("state");
-/// Body-velocity reference, per state.
-pub const PLAN_BODY_VELOCITY: Topic<BodyVelocityRef> = Topic::new("plan/body_velocity");
-/// Joint-rate reference, per state.
-pub const PLAN_JOINT_VELOCITY: Topic<JointVelocityRef> = Topic::new("plan/joint_velocity");
-/// Gripper command, on change and at 2 Hz.
-pub const PLAN_GRIPPER: Topic<GripperCmd> = Topic::new("plan/gripper");
+/// Body-velocity reference, per state; a single publisher.
+pub const PLAN_BODY_VELOCITY: Topic<BodyVelocityRef> = Topic::actuator("plan/body_velocity");
+/// Joint-rate reference, per state; a single publisher.
+pub const PLAN_JOINT_VELOCITY: Topic<JointVelocityRef> = Topic::actuator("plan/joint_velocity");
+/// Gripper command, on change and at 2 Hz; a single publisher.
+pub const PLAN_GRIPPER: Topic<GripperCmd> = Topic::actuator("plan/gripper");
 /// Planner status, per state.
 pub const PLAN_STATUS: Topic<PlannerStatus> = Topic::new("plan/status");
 /// Final traces of the sinks, per sink write.

@@ -17,6 +17,20 @@ pub enum RuntimeError {
     /// A name is not a valid iceoryx2 service or node name.
     #[error("invalid name `{0}`")]
     Name(String),
+    /// The same service of the same stack runs already: one stack per
+    /// vehicle (or per IPC prefix).
+    #[error(
+        "uam-{service} is already running on IPC prefix `{prefix}` (pid {pid}): one stack per \
+         vehicle; stop it first (systemctl stop uam.target) or give this one another --ipc-prefix"
+    )]
+    AlreadyRunning {
+        /// The service (`planner`, ...).
+        service: String,
+        /// The IPC prefix (empty: the default stack).
+        prefix: String,
+        /// The process id of the running one.
+        pid: i64,
+    },
 }
 
 impl RuntimeError {

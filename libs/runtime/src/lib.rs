@@ -45,7 +45,7 @@ pub use clock::{Clock, ClockMode, mono_ns};
 pub use error::RuntimeError;
 pub use ports::{
     BUFFER, Ipc, MAX_NODES, MAX_PUBLISHERS, MAX_SUBSCRIBERS, Publisher, Received, Subscriber,
-    service_name,
+    max_publishers, node_name, service_name,
 };
 pub use run::{Ctx, Event, Flow, HealthReport, Input, Runtime, Timer};
 

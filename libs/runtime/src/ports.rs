@@ -3,6 +3,7 @@
 
 use crate::RuntimeError;
 use crate::clock::mono_ns;
+use iceoryx2::node::NodeView;
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher as IoxPublisher;
@@ -19,6 +20,18 @@ pub const MAX_PUBLISHERS: usize = 4;
 pub const BUFFER: usize = 16;
 /// Nodes a service admits.
 pub const MAX_NODES: usize = 32;
+
+/// Publishers (and notifiers) `topic` admits: 1 on an actuator topic
+/// ([`Topic::single_publisher`]), else [`MAX_PUBLISHERS`]. iceoryx2 fixes
+/// the limit when the first port creates the service and refuses an open
+/// that asks for more, so every process opens a topic with this value.
+pub fn max_publishers<T: Message>(topic: &Topic<T>) -> usize {
+    if topic.single_publisher() {
+        1
+    } else {
+        MAX_PUBLISHERS
+    }
+}
 
 /// One stack instance's view of iceoryx2: a node and the IPC prefix that
 /// keeps parallel stacks apart.
@@ -43,6 +56,36 @@ impl Ipc {
             node,
             prefix: prefix.to_string(),
         })
+    }
+
+    /// Fails with [`RuntimeError::AlreadyRunning`] when another live node
+    /// has this node's name: the same service of the same stack runs
+    /// already. Nodes of processes that died (SIGKILL, a crash) do not
+    /// count; iceoryx2 removes them when a node is created.
+    pub fn ensure_sole(&self, service: &str) -> Result<(), RuntimeError> {
+        let own = *self.node.id();
+        let name = self.node.name().as_str().to_string();
+        let mut other: Option<i64> = None;
+        Node::<ipc::Service>::list(self.node.config(), |state| {
+            if let NodeState::Alive(view) = state
+                && *view.id() != own
+                && let Some(d) = view.details()
+                && d.name().as_str() == name
+            {
+                other = Some(i64::from(d.process_id().value()));
+                return CallbackProgression::Stop;
+            }
+            CallbackProgression::Continue
+        })
+        .map_err(|e| RuntimeError::ipc("list nodes", e))?;
+        match other {
+            Some(pid) => Err(RuntimeError::AlreadyRunning {
+                service: service.to_string(),
+                prefix: self.prefix.clone(),
+                pid,
+            }),
+            None => Ok(()),
+        }
     }
 
     /// The IPC prefix.
@@ -73,6 +116,7 @@ impl Ipc {
         &self,
         name: &ServiceName,
         s: &str,
+        max_publishers: usize,
     ) -> Result<iceoryx2::service::port_factory::event::PortFactory<ipc::Service>, RuntimeError>
     {
         self.node
@@ -80,7 +124,7 @@ impl Ipc {
             .event()
             .max_nodes(MAX_NODES)
             .max_listeners(MAX_SUBSCRIBERS)
-            .max_notifiers(MAX_PUBLISHERS)
+            .max_notifiers(max_publishers)
             .open_or_create()
             .map_err(|e| RuntimeError::ipc(format!("open event service {s}"), e))
     }
@@ -89,6 +133,7 @@ impl Ipc {
         &self,
         name: &ServiceName,
         s: &str,
+        max_publishers: usize,
     ) -> Result<
         iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, T, ()>,
         RuntimeError,
@@ -97,7 +142,7 @@ impl Ipc {
             .service_builder(name)
             .publish_subscribe::<T>()
             .max_nodes(MAX_NODES)
-            .max_publishers(MAX_PUBLISHERS)
+            .max_publishers(max_publishers)
             .max_subscribers(MAX_SUBSCRIBERS)
             .subscriber_max_buffer_size(BUFFER)
             .history_size(0)
@@ -109,13 +154,23 @@ impl Ipc {
     /// A publisher on `topic`.
     pub fn publisher<T: Message>(&self, topic: &Topic<T>) -> Result<Publisher<T>, RuntimeError> {
         let (name, s) = self.names(topic.name())?;
+        let max = max_publishers(topic);
         let publisher = self
-            .pubsub::<T>(&name, &s)?
+            .pubsub::<T>(&name, &s, max)?
             .publisher_builder()
             .create()
-            .map_err(|e| RuntimeError::ipc(format!("create publisher on {s}"), e))?;
+            .map_err(|e| {
+                if max == 1 {
+                    RuntimeError::ipc(
+                        format!("create publisher on {s} (an actuator topic: one publisher, and one is running)"),
+                        e,
+                    )
+                } else {
+                    RuntimeError::ipc(format!("create publisher on {s}"), e)
+                }
+            })?;
         let notifier = self
-            .event(&name, &s)?
+            .event(&name, &s, max)?
             .notifier_builder()
             .create()
             .map_err(|e| RuntimeError::ipc(format!("create notifier on {s}"), e))?;
@@ -130,14 +185,15 @@ impl Ipc {
     /// A subscriber on `topic`.
     pub fn subscriber<T: Message>(&self, topic: &Topic<T>) -> Result<Subscriber<T>, RuntimeError> {
         let (name, s) = self.names(topic.name())?;
+        let max = max_publishers(topic);
         let subscriber = self
-            .pubsub::<T>(&name, &s)?
+            .pubsub::<T>(&name, &s, max)?
             .subscriber_builder()
             .buffer_size(BUFFER)
             .create()
             .map_err(|e| RuntimeError::ipc(format!("create subscriber on {s}"), e))?;
         let listener = self
-            .event(&name, &s)?
+            .event(&name, &s, max)?
             .listener_builder()
             .create()
             .map_err(|e| RuntimeError::ipc(format!("create listener on {s}"), e))?;
@@ -147,6 +203,17 @@ impl Ipc {
             topic: topic.name().to_string(),
             errors: std::cell::Cell::new(0),
         })
+    }
+}
+
+/// The iceoryx2 node name of service `service` (`planner`, ...) in the
+/// stack with IPC prefix `prefix`: `uam-<service>`, or
+/// `<prefix>/uam-<service>`. One live node of this name per stack.
+pub fn node_name(prefix: &str, service: &str) -> String {
+    if prefix.is_empty() {
+        format!("uam-{service}")
+    } else {
+        format!("{prefix}/uam-{service}")
     }
 }
 

@@ -148,14 +148,20 @@ pub struct Runtime {
 
 impl Runtime {
     /// Sets up a service named `service` (`estimator`, ...): its node, its
-    /// clock and its health topic.
+    /// clock and its health topic. Fails with
+    /// [`RuntimeError::AlreadyRunning`] when the same service of the same
+    /// stack (IPC prefix) is alive already.
     pub fn new(
         service: &str,
         node_id: NodeId,
         args: &CommonArgs,
         airframe: &Airframe,
     ) -> Result<Self, RuntimeError> {
-        let ipc = Ipc::new(&format!("uam-{service}"), &args.ipc_prefix)?;
+        let ipc = Ipc::new(
+            &crate::ports::node_name(&args.ipc_prefix, service),
+            &args.ipc_prefix,
+        )?;
+        ipc.ensure_sole(service)?;
         let clock = match args.clock {
             ClockMode::Monotonic => Clock::monotonic(),
             ClockMode::Sim => {

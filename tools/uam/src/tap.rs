@@ -15,7 +15,7 @@ use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFac
 use std::any::Any;
 use std::hash::{DefaultHasher, Hash, Hasher};
 use uam_msgs::{Message, Topic, topics};
-use uam_runtime::{BUFFER, MAX_NODES, MAX_PUBLISHERS, MAX_SUBSCRIBERS, mono_ns, service_name};
+use uam_runtime::{BUFFER, MAX_NODES, MAX_SUBSCRIBERS, max_publishers, mono_ns, service_name};
 
 /// A received message, type-erased: it can print itself and be downcast.
 pub trait Erased: Any {
@@ -116,7 +116,7 @@ fn typed<T: Message + serde::Serialize>(
         .service_builder(&name)
         .publish_subscribe::<T>()
         .max_nodes(MAX_NODES)
-        .max_publishers(MAX_PUBLISHERS)
+        .max_publishers(max_publishers(topic))
         .max_subscribers(MAX_SUBSCRIBERS)
         .subscriber_max_buffer_size(BUFFER)
         .history_size(0)
@@ -133,7 +133,7 @@ fn typed<T: Message + serde::Serialize>(
         .event()
         .max_nodes(MAX_NODES)
         .max_listeners(MAX_SUBSCRIBERS)
-        .max_notifiers(MAX_PUBLISHERS)
+        .max_notifiers(max_publishers(topic))
         .open_or_create()
         .map_err(|e| anyhow::anyhow!("open event service {full}: {e:?}"))?
         .listener_builder()

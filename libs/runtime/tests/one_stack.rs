@@ -1,0 +1,117 @@
+//! One stack per vehicle, with real processes: a service refuses to start
+//! while the same service of the same stack is alive, but not after it was
+//! killed; an actuator topic takes a single publisher, and a publisher that
+//! restarts after SIGKILL takes the dead one's place.
+
+mod common;
+
+use common::*;
+use std::time::Duration;
+use uam_msgs::*;
+use uam_runtime::{CommonArgs, Flow, Ipc, Runtime, RuntimeError};
+
+fn args(prefix: &str) -> CommonArgs {
+    CommonArgs {
+        ipc_prefix: prefix.to_string(),
+        ..Default::default()
+    }
+}
+
+/// Child mode `service`: the service `solo` of the stack, running until killed.
+fn service_main() {
+    let prefix = std::env::var("UAM_IPC_PREFIX").unwrap();
+    let airframe = uam_config::Airframe::paper();
+    let mut rt = Runtime::new("solo", NodeId::Planner, &args(&prefix), &airframe).unwrap();
+    rt.run(&[], &mut [], |_, _| Flow::Continue).unwrap();
+}
+
+/// Child mode `actuator`: publishes `plan/joint_velocity` with q̇₀ = generation.
+fn actuator_main() {
+    let prefix = std::env::var("UAM_IPC_PREFIX").unwrap();
+    let generation: f64 = std::env::var("UAM_TEST_GEN").unwrap().parse().unwrap();
+    let ipc = Ipc::new("test-actuator", &prefix).unwrap();
+    let mut p = ipc.publisher(&topics::PLAN_JOINT_VELOCITY).unwrap();
+    loop {
+        let mut m = JointVelocityRef {
+            count: 1,
+            ..Default::default()
+        };
+        m.qdot_radps[0] = generation;
+        p.publish(m).unwrap();
+        std::thread::sleep(Duration::from_millis(5));
+    }
+}
+
+#[test]
+fn child_entry() {
+    match std::env::var("UAM_TEST_CHILD").as_deref() {
+        Ok("service") => service_main(),
+        Ok("actuator") => actuator_main(),
+        _ => {}
+    }
+}
+
+#[test]
+fn a_second_stack_on_the_same_prefix_refuses_to_start_but_a_killed_one_does_not_block() {
+    let prefix = prefix("solo");
+    let ipc = Ipc::new("test-parent", &prefix).unwrap();
+    let health = ipc.subscriber(&topics::health("solo")).unwrap();
+    let mut first = spawn_child("child_entry", "service", &prefix, &[]);
+    assert!(
+        wait_for(Duration::from_secs(10), || health.latest()).is_some(),
+        "the first service never ran"
+    );
+    // While the first runs, the same service on the same prefix is refused, with the reason.
+    let airframe = uam_config::Airframe::paper();
+    let err = Runtime::new("solo", NodeId::Planner, &args(&prefix), &airframe)
+        .err()
+        .expect("a second uam-solo started on the same prefix");
+    assert!(matches!(err, RuntimeError::AlreadyRunning { .. }), "{err}");
+    let text = err.to_string();
+    assert!(text.contains("already running"), "{text}");
+    assert!(text.contains(&prefix), "{text}");
+    assert!(text.contains(&first.0.id().to_string()), "{text}");
+    // Another stack (another prefix) starts next to it.
+    let other = prefix.clone() + "-other";
+    Runtime::new("solo", NodeId::Planner, &args(&other), &airframe).expect("other prefix");
+    // SIGKILL leaves a dead node behind: it does not block a restart.
+    first.0.kill().unwrap();
+    first.0.wait().unwrap();
+    let rt = Runtime::new("solo", NodeId::Planner, &args(&prefix), &airframe);
+    assert!(rt.is_ok(), "{:?}", rt.err().map(|e| e.to_string()));
+}
+
+#[test]
+fn an_actuator_topic_takes_one_publisher_and_a_restart_after_sigkill_takes_its_place() {
+    let prefix = prefix("actuator");
+    let ipc = Ipc::new("test-parent", &prefix).unwrap();
+    let sub = ipc.subscriber(&topics::PLAN_JOINT_VELOCITY).unwrap();
+    let generation = |g: f64| {
+        wait_for(Duration::from_secs(10), || {
+            sub.latest().filter(|r| r.msg.qdot_radps[0] == g)
+        })
+    };
+    let mut first = spawn_child("child_entry", "actuator", &prefix, &[("UAM_TEST_GEN", "1")]);
+    assert!(
+        generation(1.0).is_some(),
+        "no message of the first publisher"
+    );
+    // A second publisher (a second planner, a foreign client) is refused.
+    let second = ipc.publisher(&topics::PLAN_JOINT_VELOCITY);
+    let err = second.err().expect("a second publisher was admitted");
+    assert!(err.to_string().contains("one publisher"), "{err}");
+    // Other topics keep several publishers.
+    let _a = ipc.publisher(&topics::PLAN_STATUS).unwrap();
+    let _b = Ipc::new("test-other", &prefix)
+        .unwrap()
+        .publisher(&topics::PLAN_STATUS)
+        .unwrap();
+    // The publisher dies without cleaning up; its restart opens the topic again.
+    first.0.kill().unwrap();
+    first.0.wait().unwrap();
+    let _second = spawn_child("child_entry", "actuator", &prefix, &[("UAM_TEST_GEN", "2")]);
+    assert!(
+        generation(2.0).is_some(),
+        "the restarted publisher never got the topic"
+    );
+}
