@@ -186,12 +186,15 @@ install_stack() {
         put "$SRC_DIR/$s.service" "$UNIT_DIR/$s.service" 0644 rewrite
     done
     put "$SRC_DIR/uam.target" "$UNIT_DIR/uam.target" 0644
+    put "$SRC_DIR/uam-failure@.service" "$UNIT_DIR/uam-failure@.service" 0644
 
     put_config "$SRC_DIR/uam.env" "$UAM_ETC/uam.env" 0644 rewrite
     for a in "$REPO_DIR"/hardware-config/airframes/*.toml; do
         put_config "$a" "$UAM_ETC/airframes/$(basename "$a")" 0644
     done
     put_config "$SRC_DIR/uam-rt.conf" "$UAM_ETC/uam-rt.conf" 0644 rewrite
+    put_config "$SRC_DIR/uam-arm-driver-device.conf" "$UAM_ETC/uam-arm-driver-device.conf" 0644
+    link "$UNIT_DIR/uam-arm-driver.service.d/device.conf" "$UAM_ETC/uam-arm-driver-device.conf"
     put_config "$SRC_DIR/iceoryx2.toml" "$IOX_ETC/iceoryx2.toml" 0644
     put "$SRC_DIR/99-uam-serial.rules" "$UDEV_DIR/99-uam-serial.rules" 0644
     put "$SRC_DIR/uam-tmpfiles.conf" "$TMPFILES_DIR/uam.conf" 0644
@@ -225,11 +228,14 @@ uninstall_stack() {
         remove "$UNIT_DIR/$s.service.d/uam-rt.conf"
     done
     remove "$UNIT_DIR/uam.target"
+    remove "$UNIT_DIR/uam-failure@.service"
+    remove "$UNIT_DIR/uam-arm-driver.service.d/device.conf"
     remove "$UDEV_DIR/99-uam-serial.rules"
     remove "$TMPFILES_DIR/uam.conf"
     if [ $PURGE -eq 1 ]; then
         remove "$UAM_ETC/uam.env"
         remove "$UAM_ETC/uam-rt.conf"
+        remove "$UAM_ETC/uam-arm-driver-device.conf"
         for a in "$REPO_DIR"/hardware-config/airframes/*.toml; do
             remove "$UAM_ETC/airframes/$(basename "$a")"
         done
@@ -245,7 +251,7 @@ uninstall_stack() {
         fi
     else
         local c
-        for c in "$UAM_ETC/uam.env" "$UAM_ETC/uam-rt.conf" "$IOX_ETC/iceoryx2.toml"; do
+        for c in "$UAM_ETC/uam.env" "$UAM_ETC/uam-rt.conf" "$UAM_ETC/uam-arm-driver-device.conf" "$IOX_ETC/iceoryx2.toml"; do
             if [ -e "$c" ]; then echo "keep $c"; fi
         done
     fi

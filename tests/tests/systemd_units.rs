@@ -12,12 +12,14 @@ use std::process::{Command, Output};
 use uam_system_tests::procs::{BINARIES, SERVICES, repo_root};
 
 const TARGET: &str = "uam.target";
+/// The template unit that reports a unit systemd gave up on.
+const FAILURE: &str = "uam-failure@.service";
 
 fn units() -> Vec<String> {
     SERVICES
         .iter()
         .map(|s| format!("{s}.service"))
-        .chain([TARGET.to_string()])
+        .chain([TARGET.to_string(), FAILURE.to_string()])
         .collect()
 }
 
@@ -464,4 +466,45 @@ fn units_follow_the_deployment_rules() {
         assert_eq!(values(&rt, k).len(), 1, "uam-rt.conf: {k}");
     }
     assert_eq!(values(&rt, "CPUSchedulingPolicy"), ["fifo"]);
+}
+
+#[test]
+fn units_wait_for_their_devices_and_report_a_final_failure() {
+    let dir = repo_root().join("systemd");
+    for s in SERVICES {
+        let e = entries(&fs::read_to_string(dir.join(format!("{s}.service"))).unwrap());
+        assert_eq!(values(&e, "OnFailure"), ["uam-failure@%n.service"], "{s}");
+    }
+    let f = entries(&fs::read_to_string(dir.join(FAILURE)).unwrap());
+    assert_eq!(values(&f, "Type"), ["oneshot"]);
+    let exec = values(&f, "ExecStart").join(" ");
+    assert!(exec.contains("%i") && exec.contains("err"), "{exec}");
+    // The arm driver waits for the servo bus of the shipped airframe: the
+    // device unit of its path, required and ordered before it.
+    let airframe =
+        fs::read_to_string(repo_root().join("hardware-config/airframes/paper-uam.toml")).unwrap();
+    let device = airframe
+        .lines()
+        .find_map(|l| l.trim().strip_prefix("device = \""))
+        .and_then(|l| l.split('"').next())
+        .expect("the airframe names its servo device");
+    let unit = format!(
+        "{}.device",
+        device.trim_start_matches('/').replace('/', "-")
+    );
+    let d = entries(&fs::read_to_string(dir.join("uam-arm-driver-device.conf")).unwrap());
+    assert_eq!(values(&d, "Requires"), [unit.as_str()]);
+    assert_eq!(values(&d, "After"), [unit.as_str()]);
+    // The install links it as a drop-in, and removes the link again.
+    let tmp = tempfile::tempdir().unwrap();
+    let prefix = prefix_install(tmp.path());
+    let link = prefix.join("etc/systemd/system/uam-arm-driver.service.d/device.conf");
+    assert_eq!(
+        fs::read_link(&link).unwrap(),
+        prefix.join("etc/uam/uam-arm-driver-device.conf")
+    );
+    assert!(prefix.join("etc/systemd/system").join(FAILURE).is_file());
+    run_install(&["--uninstall", "--prefix", prefix.to_str().unwrap()]);
+    assert!(fs::symlink_metadata(&link).is_err());
+    assert!(!prefix.join("etc/systemd/system").join(FAILURE).exists());
 }
