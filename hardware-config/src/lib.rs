@@ -21,6 +21,7 @@
 pub mod airframe;
 mod error;
 mod load;
+pub mod override_latch;
 pub mod scenario;
 mod validate;
 
