@@ -75,7 +75,7 @@ fn real_binary(n: usize) {
     let (mut proc_ns, mut ipc_ns, mut e2e_ns) = (Vec::new(), Vec::new(), Vec::new());
     let mut sent = 0u64;
     let deadline = Instant::now() + Duration::from_secs(30) + period * n as u32;
-    // Warm-up: the engagement (prestream, OFFBOARD, arm) before measuring.
+    // Warm-up: the pilot's engagement (arm, OFFBOARD) before measuring.
     let mut engaged_at = None;
     while proc_ns.len() < n && Instant::now() < deadline {
         std::thread::sleep(next.saturating_duration_since(Instant::now()));
@@ -93,6 +93,10 @@ fn real_binary(n: usize) {
         let c = vehicle.handle.command();
         if engaged_at.is_none() && c.armed && c.mode == uam_mavlink_link::Px4Mode::Offboard {
             engaged_at = Some(sent);
+        }
+        if engaged_at.is_none() && sent % 20 == 0 {
+            // The pilot arms and selects OFFBOARD.
+            vehicle.pilot_engage();
         }
         while let Some(r) = hops.receive() {
             let Some(first) = engaged_at else { continue };

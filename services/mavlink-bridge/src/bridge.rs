@@ -1,14 +1,15 @@
 //! The bridge core: references and autopilot messages in, actions out.
 
-use uam_mavlink_link::mavlink::dialects::common::{MavCmd, MavMessage, MavResult};
+use uam_mavlink_link::mavlink::dialects::common::{MavCmd, MavMessage, MavResult, MavState};
 use uam_mavlink_link::messages::{
-    interval_us_of_rate, onboard_heartbeat, set_message_interval, velocity_setpoint,
+    interval_us_of_rate, onboard_heartbeat_with, set_message_interval, velocity_setpoint,
 };
 use uam_mavlink_link::px4::Px4Mode;
 use uam_mavlink_link::telemetry::{
     Attitude, CommandAck, Heartbeat, LocalPosition, Odometry, Telemetry, parse_telemetry,
 };
 use uam_mavlink_link::{MavHeader, VelocitySetpoint};
+use uam_msgs::stamp::{self, Stamp};
 
 use crate::BridgeError;
 use crate::config::BridgeConfig;
@@ -73,6 +74,10 @@ pub struct BridgeStats {
     pub clamped: u64,
     /// References rejected (non-finite).
     pub rejected: u64,
+    /// References stamped in the future beyond the margin, dropped.
+    pub future: u64,
+    /// COMMAND_ACKs not addressed to this stack, ignored.
+    pub foreign_acks: u64,
     /// Setpoints forwarding a fresh reference.
     pub forwarded: u64,
     /// Zero-velocity (hover) setpoints.
@@ -102,6 +107,8 @@ pub struct BridgeStatus {
     pub stats: BridgeStats,
     /// Engagement counters.
     pub engagement: EngagementStats,
+    /// Bench only: an override is latched (no mode or arm command goes out).
+    pub override_latched: bool,
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -127,6 +134,7 @@ pub struct Bridge {
     engagement: Engagement,
     autopilot: AutopilotView,
     streams: Option<StreamRequests>,
+    system_status: MavState,
     stats: BridgeStats,
 }
 
@@ -136,7 +144,8 @@ impl Bridge {
         config.validate()?;
         let engagement = Engagement::new(EngagementConfig {
             target: config.target,
-            arm: config.arm,
+            request_offboard: config.request_offboard,
+            request_arm: config.request_arm,
             prestream_ns: config.prestream_ns,
             command_timeout_ns: config.command_timeout_ns,
             retry_interval_ns: config.retry_interval_ns,
@@ -156,6 +165,7 @@ impl Bridge {
                 ..AutopilotView::default()
             },
             streams: None,
+            system_status: MavState::MAV_STATE_ACTIVE,
             stats: BridgeStats::default(),
         })
     }
@@ -184,17 +194,55 @@ impl Bridge {
             reference_age_ns: self.last_ref.map(|r| now_ns.saturating_sub(r.stamp_ns)),
             stats: self.stats,
             engagement: self.engagement.stats(),
+            override_latched: self.engagement.override_reason().is_some(),
         }
+    }
+
+    /// The `system_status` of the bridge's own HEARTBEAT from now on
+    /// (`MAV_STATE_CRITICAL` while part of the stack is down, see
+    /// [`crate::stack_health`]).
+    pub fn set_system_status(&mut self, status: MavState) {
+        self.system_status = status;
+    }
+
+    /// The latched override's reason (bench only), if one is latched.
+    pub fn override_reason(&self) -> Option<&str> {
+        self.engagement.override_reason()
+    }
+
+    /// An override latched in an earlier run (from its file); ignored
+    /// unless `request_offboard` is on.
+    pub fn restore_override(&mut self, reason: String) {
+        self.engagement.restore_override(reason);
+    }
+
+    /// The reason of an override latched since the last call: persist it.
+    pub fn take_new_override(&mut self) -> Option<String> {
+        self.engagement.take_new_override()
+    }
+
+    /// An operator cleared the override.
+    pub fn clear_override(&mut self, now_ns: u64) {
+        self.engagement.clear_override(now_ns);
     }
 
     fn start(&mut self, now_ns: u64) -> u64 {
         *self.start_ns.get_or_insert(now_ns)
     }
 
-    /// A planner reference. Non-finite ones are dropped, the rest clamped to
-    /// the bounds; returns what was done. A fresh one is forwarded at the next poll.
+    /// A planner reference. One stamped in the future (beyond
+    /// [`uam_msgs::stamp::FUTURE_MARGIN_NS`]) and non-finite ones are dropped
+    /// and counted, the rest clamped to the bounds; returns what was done. A
+    /// fresh one is forwarded at the next poll. A dropped reference never
+    /// becomes the last reference, so it cannot hold back later ones.
     pub fn on_reference(&mut self, now_ns: u64, reference: Reference) -> Checked {
         self.start(now_ns);
+        if let Stamp::Future { ahead_ns } =
+            stamp::check(reference.stamp_ns, now_ns, self.config.stale_after_ns)
+        {
+            self.stats.future += 1;
+            return Checked::Future { ahead_ns };
+        }
         let checked = check_reference(reference, &self.config.limits);
         match checked {
             Checked::Accepted(r) | Checked::Clamped(r) => {
@@ -210,6 +258,7 @@ impl Bridge {
                 }
             }
             Checked::Rejected => self.stats.rejected += 1,
+            Checked::Future { .. } => {}
         }
         checked
     }
@@ -251,7 +300,14 @@ impl Bridge {
         }
     }
 
+    /// A COMMAND_ACK counts only when addressed to this stack
+    /// (`target_system`/`target_component` = our ids, as PX4 fills them from
+    /// the command's sender) and when it answers a request in flight.
     fn on_ack(&mut self, now_ns: u64, ack: &CommandAck) {
+        if !ack.is_for(self.config.own.system, self.config.own.component) {
+            self.stats.foreign_acks += 1;
+            return;
+        }
         if ack.command == MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL {
             if let Some(s) = &mut self.streams
                 && s.attempts > 0
@@ -264,7 +320,11 @@ impl Bridge {
             return;
         }
         let asked = self.engagement.state();
+        let unexpected = self.engagement.stats().unexpected_acks;
         self.engagement.on_ack(now_ns, ack);
+        if self.engagement.stats().unexpected_acks != unexpected {
+            return;
+        }
         // The acceptance of the bridge's own mode switch or arming request is
         // as good as a heartbeat saying so: report it now rather than at the
         // next (1 Hz) heartbeat.
@@ -313,7 +373,7 @@ impl Bridge {
         let start = self.start(now_ns);
         let mut out = Vec::new();
         if now_ns >= self.next_heartbeat_ns {
-            out.push(Action::Send(onboard_heartbeat()));
+            out.push(Action::Send(onboard_heartbeat_with(self.system_status)));
             self.stats.heartbeats += 1;
             let p = self.config.heartbeat_period_ns;
             let next = self.next_heartbeat_ns.saturating_add(p);

@@ -34,8 +34,13 @@ impl Default for VelocityLimits {
 pub struct BridgeConfig {
     /// The autopilot (system 1, component 1 by default).
     pub target: Target,
-    /// Arm the vehicle once OFFBOARD is engaged.
-    pub arm: bool,
+    /// This stack's own ids (system 1, component 191 by default): a
+    /// COMMAND_ACK counts only when addressed to them.
+    pub own: Target,
+    /// Bench only: ask for OFFBOARD (off by default: the pilot selects it).
+    pub request_offboard: bool,
+    /// Bench only: arm once OFFBOARD is engaged (off by default: the pilot arms).
+    pub request_arm: bool,
     /// Ask for OFFBOARD while only zero setpoints stream (before the planner
     /// has sent a fresh reference). Off by default: the vehicle is not taken
     /// over for a planner that is not there.
@@ -68,7 +73,12 @@ impl Default for BridgeConfig {
     fn default() -> Self {
         Self {
             target: Target::default(),
-            arm: true,
+            own: Target {
+                system: 1,
+                component: uam_mavlink_link::messages::COMPONENT_ONBOARD_COMPUTER,
+            },
+            request_offboard: false,
+            request_arm: false,
             engage_without_reference: false,
             setpoint_period_ns: 20 * MS,
             stale_after_ns: 100 * MS,
@@ -103,6 +113,9 @@ impl BridgeConfig {
         if self.stale_after_ns == 0 || self.stop_streaming_after_ns < self.stale_after_ns {
             return bad("stop-streaming time must be at least the staleness time (> 0)");
         }
+        if self.request_arm && !self.request_offboard {
+            return bad("request_arm needs request_offboard");
+        }
         if self.command_timeout_ns == 0
             || self.heartbeat_period_ns == 0
             || self.autopilot_timeout_ns == 0
@@ -128,7 +141,8 @@ impl BridgeConfig {
 }
 
 impl BridgeConfig {
-    /// The settings of an airframe: `mavlink.*` (target ids, `arm`,
+    /// The settings of an airframe: `mavlink.*` (target and own ids,
+    /// `request_offboard`, `request_arm`,
     /// `setpoint_rate_hz`, `telemetry_rate_hz` for LOCAL_POSITION_NED and
     /// ATTITUDE), `timeouts.reference_ms` (stale: hover),
     /// `timeouts.no_reference_ms` (stop streaming), `timeouts.heartbeat_ms`
@@ -150,7 +164,12 @@ impl BridgeConfig {
                 system: m.target_system,
                 component: m.target_component,
             },
-            arm: m.request_arm,
+            own: Target {
+                system: m.system_id,
+                component: m.component_id,
+            },
+            request_offboard: m.request_offboard,
+            request_arm: m.request_arm,
             setpoint_period_ns: period_ns,
             stale_after_ns: ns_of_ms(t.reference_ms).unwrap_or(0),
             stop_streaming_after_ns: ns_of_ms(t.no_reference_ms).unwrap_or(0),

@@ -19,7 +19,8 @@
 //! Health: state `Ok` when engaged with a live autopilot, `Degraded`
 //! otherwise; detail [`stack::health_detail`] (engagement state, `port=` of
 //! the local UDP socket); flags [`stack::health_flags`] (bits 0–7 the
-//! [`EngagementState::code`], bit 8 autopilot lost, bit 9 streaming);
+//! [`EngagementState::code`], bit 8 autopilot lost, bit 9 streaming, bit 10
+//! future-stamped references seen, bit 11 override latched);
 //! counters ([`stack::health_counters`]):
 //!
 //! | index | counter |
@@ -28,7 +29,7 @@
 //! | 1 | frames dropped: bad signature or undecodable payload |
 //! | 2 | setpoints forwarding a fresh reference |
 //! | 3 | hover (zero) setpoints |
-//! | 4 | references rejected (non-finite) |
+//! | 4 | references rejected (non-finite, or stamped in the future) |
 //! | 5 | references clamped to the bounds |
 //! | 6 | COMMAND_ACKs received from the autopilot |
 //! | 7 | link send errors, and received messages dropped on a full queue |
@@ -37,22 +38,36 @@
 //! `messages_out` MAVLink messages sent.
 //!
 //! Safety behaviour:
+//! - Authority stays with the pilot: by default the bridge sends no mode or
+//!   arm command. It streams whenever the planner publishes (zero velocity
+//!   while the planner holds) so that PX4 accepts the pilot's switch to
+//!   OFFBOARD. Bench keys `mavlink.request_offboard`/`request_arm` let it
+//!   ask; then any change it did not ask for latches an override, persisted
+//!   in [`uam_config::override_latch`] and cleared only by an operator
+//!   (`uam override clear`).
+//! - A COMMAND_ACK counts only when addressed to this stack and answering a
+//!   request in flight.
 //! - A reference younger than 100 ms (by its sample time) is forwarded; an
 //!   older one gives zero velocity (hover); none for longer than the
 //!   configured time (1 s) stops the stream so that the autopilot's own
-//!   offboard-loss failsafe takes over.
+//!   offboard-loss failsafe takes over. A reference stamped more than
+//!   [`uam_msgs::stamp::FUTURE_MARGIN_NS`] in the future is invalid: dropped,
+//!   counted (counter 4, flag bit 10, `future-refs=` in the detail), and never
+//!   the "last reference".
 //! - Every reference is checked again: non-finite ones are dropped, the rest
 //!   clamped to the configured bounds.
-//! - Setpoints stream (zero velocity until the planner speaks) before
-//!   OFFBOARD is requested; OFFBOARD and arming are retried on timeout and
-//!   refusal ([`engagement`]); HEARTBEAT at 1 Hz from the same loop; a lost
-//!   autopilot heartbeat is flagged.
+//! - Bench only: setpoints stream before OFFBOARD is requested; OFFBOARD
+//!   and arming are retried on timeout and refusal ([`engagement`]).
+//!   HEARTBEAT at 1 Hz from the same loop; a lost autopilot heartbeat is
+//!   flagged.
 
 pub mod bridge;
 pub mod config;
 pub mod engagement;
+pub mod link_watch;
 pub mod setpoint;
 pub mod stack;
+pub mod stack_health;
 
 pub use bridge::{Action, AutopilotView, Bridge, BridgeStats, BridgeStatus, Stamped};
 pub use config::{BridgeConfig, VelocityLimits, link_config, ns_of_ms};

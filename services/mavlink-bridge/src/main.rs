@@ -10,16 +10,21 @@
 //! `--clock sim`); nothing happens before that clock runs.
 
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
-use std::sync::{Arc, mpsc};
+use std::sync::{Arc, Mutex, mpsc};
 use std::thread::JoinHandle;
 use std::time::Duration;
 
 use anyhow::Context;
 use clap::Parser;
+use uam_config::override_latch::OverrideLatch;
+use uam_mavlink_bridge::link_watch::{LinkWatch, LinkWatchConfig};
 use uam_mavlink_bridge::stack::{self, HopTracer, StateChange};
+use uam_mavlink_bridge::stack_health::StackHealth;
 use uam_mavlink_bridge::{Action, Bridge, BridgeConfig, EngagementState, link_config, ns_of_ms};
-use uam_mavlink_link::{MavHeader, MavLink, MavMessage};
-use uam_msgs::{HopTrace, NodeId, topics};
+use uam_mavlink_link::mavlink::dialects::common::MavSeverity;
+use uam_mavlink_link::messages::statustext;
+use uam_mavlink_link::{LinkConfig, MavHeader, MavLink, MavMessage};
+use uam_msgs::{HopTrace, NodeId, ServiceState, topics};
 use uam_runtime::{CommonArgs, Event, Flow, Publisher, Runtime, Timer, mono_ns};
 
 #[derive(Parser, Debug)]
@@ -39,9 +44,35 @@ const RX_TIMEOUT: Duration = Duration::from_millis(50);
 
 type Rx = mpsc::Receiver<(MavHeader, MavMessage)>;
 
+/// The link, replaced when it is reopened; `None` while the device is gone.
+type Slot = Arc<Mutex<Option<Arc<MavLink>>>>;
+
+fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
+    m.lock().unwrap_or_else(|p| p.into_inner())
+}
+
+/// The current link, if it is up.
+fn current(slot: &Slot) -> Option<Arc<MavLink>> {
+    lock(slot).clone()
+}
+
+/// How often the receive thread looks for a serial link's device node, ns.
+const DEVICE_CHECK_NS: u64 = 100_000_000;
+
+/// The device node of a `serial:<path>:<baud>` URL.
+fn serial_device(url: &str) -> Option<std::path::PathBuf> {
+    let rest = url.strip_prefix("serial:")?;
+    let (path, _baud) = rest.rsplit_once(':')?;
+    Some(std::path::PathBuf::from(path))
+}
+
 /// Reads the link until `stop`; counts messages that found the queue full.
+/// Consecutive receive errors take the link down ([`LinkWatch`]); it is then
+/// reopened with backoff from this thread.
 fn spawn_receiver(
-    link: Arc<MavLink>,
+    slot: Slot,
+    watch: Arc<Mutex<LinkWatch>>,
+    link_cfg: LinkConfig,
     stop: Arc<AtomicBool>,
     overflow: Arc<AtomicU64>,
 ) -> anyhow::Result<(Rx, JoinHandle<()>)> {
@@ -50,20 +81,63 @@ fn spawn_receiver(
         .name("mavlink-rx".into())
         .spawn(move || {
             let mut errors = 0u64;
+            let device = serial_device(&link_cfg.url);
+            let mut next_device_check = 0u64;
             while !stop.load(Ordering::Relaxed) {
-                match link.recv_timeout(RX_TIMEOUT) {
-                    Ok(Some(m)) => match tx.try_send(m) {
-                        Ok(()) => {}
-                        Err(mpsc::TrySendError::Full(_)) => {
-                            overflow.fetch_add(1, Ordering::Relaxed);
+                if let Some(dev) = &device
+                    && mono_ns() >= next_device_check
+                {
+                    next_device_check = mono_ns() + DEVICE_CHECK_NS;
+                    if current(&slot).is_some()
+                        && !dev.exists()
+                        && lock(&watch)
+                            .on_device_missing(mono_ns(), format!("{} is gone", dev.display()))
+                    {
+                        tracing::error!(
+                            "MAVLink device {} is gone: reopening with backoff",
+                            dev.display()
+                        );
+                        *lock(&slot) = None;
+                    }
+                }
+                let Some(link) = current(&slot) else {
+                    let now = mono_ns();
+                    if lock(&watch).should_try(now) {
+                        match MavLink::open(&link_cfg) {
+                            Ok(l) => {
+                                tracing::warn!("MAVLink link {} reopened", link_cfg.url);
+                                lock(&watch).on_opened();
+                                *lock(&slot) = Some(Arc::new(l));
+                            }
+                            Err(e) => lock(&watch).on_open_failed(now, e.to_string()),
                         }
-                        Err(mpsc::TrySendError::Disconnected(_)) => break,
-                    },
-                    Ok(None) => {}
+                    }
+                    std::thread::sleep(Duration::from_millis(10));
+                    continue;
+                };
+                match link.recv_timeout(RX_TIMEOUT) {
+                    Ok(m) => {
+                        lock(&watch).on_ok();
+                        let Some(m) = m else { continue };
+                        match tx.try_send(m) {
+                            Ok(()) => {}
+                            Err(mpsc::TrySendError::Full(_)) => {
+                                overflow.fetch_add(1, Ordering::Relaxed);
+                            }
+                            Err(mpsc::TrySendError::Disconnected(_)) => break,
+                        }
+                    }
                     Err(e) => {
                         errors += 1;
                         if errors.is_power_of_two() {
                             tracing::warn!("MAVLink receive ({errors} errors so far): {e}");
+                        }
+                        if lock(&watch).on_error(mono_ns(), e.to_string()) {
+                            tracing::error!(
+                                "MAVLink link {} lost ({e}): reopening with backoff",
+                                link_cfg.url
+                            );
+                            *lock(&slot) = None;
                         }
                         std::thread::sleep(Duration::from_millis(10));
                     }
@@ -76,7 +150,10 @@ fn spawn_receiver(
 
 /// The link side of the loop: sends actions and publishes their hop traces.
 struct Sender {
-    link: Arc<MavLink>,
+    slot: Slot,
+    watch: Arc<Mutex<LinkWatch>>,
+    /// Sends that failed in a row.
+    failed_in_a_row: u32,
     tracer: HopTracer,
     hops: Publisher<HopTrace>,
     send_errors: u64,
@@ -84,11 +161,25 @@ struct Sender {
 
 impl Sender {
     fn send(&mut self, actions: Vec<Action>) {
+        // The device is gone: nothing goes out until it is back.
+        let Some(link) = current(&self.slot) else {
+            return;
+        };
         for a in actions {
-            match self.link.send(a.message()) {
+            match link.send(a.message()) {
                 Ok(0) => continue, // no peer yet (udpin): nothing left
-                Ok(_) => {}
+                Ok(_) => self.failed_in_a_row = 0,
                 Err(e) => {
+                    // Writes that keep failing mean the device is gone too.
+                    self.failed_in_a_row += 1;
+                    if self.failed_in_a_row >= 3
+                        && lock(&self.watch).on_device_missing(mono_ns(), e.to_string())
+                    {
+                        self.failed_in_a_row = 0;
+                        tracing::error!("MAVLink link lost ({e}): reopening with backoff");
+                        *lock(&self.slot) = None;
+                        return;
+                    }
                     self.send_errors += 1;
                     if self.send_errors.is_power_of_two() {
                         tracing::warn!("MAVLink send ({} errors so far): {e}", self.send_errors);
@@ -107,25 +198,120 @@ impl Sender {
     }
 }
 
+/// Poll turns between two looks at the latch file (200 Hz: every 100 ms).
+const LATCH_CHECK_EVERY: u32 = 20;
+
+/// The core's override latch kept in step with its file.
+struct LatchSync {
+    latch: OverrideLatch,
+    /// The file holds the core's latch (so its absence means "cleared").
+    persisted: bool,
+    turn: u32,
+}
+
+impl LatchSync {
+    /// Persists a new override (retrying a failed write); lifts the core's
+    /// latch once an operator removed the file.
+    fn sync(&mut self, bridge: &mut Bridge, now: u64) {
+        let fresh = bridge.take_new_override();
+        if let Some(reason) = &fresh {
+            tracing::warn!("override latched: {reason}");
+            self.persisted = false;
+        }
+        self.turn += 1;
+        if fresh.is_none() && self.turn < LATCH_CHECK_EVERY {
+            return;
+        }
+        self.turn = 0;
+        let Some(reason) = bridge.override_reason() else {
+            return;
+        };
+        if !self.persisted {
+            match self.latch.set(reason) {
+                Ok(()) => self.persisted = true,
+                Err(e) => tracing::error!(
+                    "override latch {}: {e} (held in memory until this process ends)",
+                    self.latch.path().display()
+                ),
+            }
+        } else if self.latch.read().is_none() {
+            tracing::warn!(
+                "override cleared by an operator: the companion may ask for OFFBOARD again"
+            );
+            bridge.clear_override(now);
+        }
+    }
+}
+
 fn main() -> anyhow::Result<()> {
     let cli = Cli::parse();
     uam_runtime::init_logging();
     let airframe = cli.common.load_airframe().context("airframe")?;
     let mut bridge = Bridge::new(BridgeConfig::from_airframe(&airframe))?;
+    // Bench keys on: the override latch must have a home, or nothing would
+    // keep the companion from taking control again after a restart.
+    let mut latch = if bridge.config().request_offboard {
+        let file = OverrideLatch::locate(airframe.mavlink.override_dir.as_deref()).context(
+            "mavlink.request_offboard is on but there is no directory for the override latch \
+             ($RUNTIME_DIRECTORY, /run/uam or mavlink.override_dir)",
+        )?;
+        let persisted = file.read().is_some_and(|reason| {
+            tracing::warn!(
+                "override latched ({}): {reason}; the companion sends no mode or arm command \
+                 until `uam override clear`",
+                file.path().display()
+            );
+            bridge.restore_override(reason);
+            true
+        });
+        tracing::warn!(
+            "bench mode: the companion may ask for OFFBOARD{}",
+            if bridge.config().request_arm {
+                " and arm"
+            } else {
+                ""
+            }
+        );
+        Some(LatchSync {
+            latch: file,
+            persisted,
+            turn: 0,
+        })
+    } else {
+        None
+    };
     let link_cfg = link_config(&airframe)?;
-    let link =
-        Arc::new(MavLink::open(&link_cfg).with_context(|| format!("opening {}", link_cfg.url))?);
-    let local_port = link.local_addr().map(|a| a.port());
-    tracing::info!(
-        "MAVLink link {} (local {:?}), signing {}",
-        link_cfg.url,
-        link.local_addr(),
-        if link_cfg.signing.is_some() {
-            "on"
-        } else {
-            "off"
+    let watch_cfg = LinkWatchConfig {
+        give_up_after_ns: ns_of_ms(airframe.mavlink.link_timeout_ms).unwrap_or(0),
+        ..LinkWatchConfig::default()
+    };
+    // A device that is not there yet (boot order, an adapter plugged late)
+    // is waited for like one that went away.
+    let first = match MavLink::open(&link_cfg) {
+        Ok(l) => {
+            tracing::info!(
+                "MAVLink link {} (local {:?}), signing {}",
+                link_cfg.url,
+                l.local_addr(),
+                if link_cfg.signing.is_some() {
+                    "on"
+                } else {
+                    "off"
+                }
+            );
+            Some(Arc::new(l))
         }
-    );
+        Err(e) => {
+            tracing::error!("opening the MAVLink link {}: {e}; retrying", link_cfg.url);
+            None
+        }
+    };
+    let watch = Arc::new(Mutex::new(LinkWatch::new(
+        watch_cfg,
+        first.is_some(),
+        mono_ns(),
+    )));
+    let slot: Slot = Arc::new(Mutex::new(first));
     let fresh_ns = ns_of_ms(airframe.timeouts.autopilot_ms).unwrap_or(0);
 
     let mut rt = Runtime::new(
@@ -137,14 +323,34 @@ fn main() -> anyhow::Result<()> {
     let refs = rt.ipc().subscriber(&topics::PLAN_BODY_VELOCITY)?;
     let mut state_pub = rt.ipc().publisher(&topics::AUTOPILOT_STATE)?;
     let mut out = Sender {
-        link: link.clone(),
+        slot: slot.clone(),
+        watch: watch.clone(),
+        failed_in_a_row: 0,
         tracer: HopTracer::default(),
         hops: rt.ipc().publisher(&topics::TRACE_HOPS)?,
         send_errors: 0,
     };
     let stop = Arc::new(AtomicBool::new(false));
     let overflow = Arc::new(AtomicU64::new(0));
-    let (rx, rx_thread) = spawn_receiver(link.clone(), stop.clone(), overflow.clone())?;
+    let (rx, rx_thread) = spawn_receiver(
+        slot.clone(),
+        watch.clone(),
+        link_cfg.clone(),
+        stop.clone(),
+        overflow.clone(),
+    )?;
+    let health_subs = airframe
+        .mavlink
+        .stack_services
+        .iter()
+        .map(|s| rt.ipc().subscriber(&topics::health(s)))
+        .collect::<Result<Vec<_>, _>>()?;
+    let mut stack = StackHealth::new(
+        &airframe.mavlink.stack_services,
+        ns_of_ms(airframe.timeouts.service_health_ms).unwrap_or(0),
+        mono_ns(),
+    );
+    let mut fatal: Option<String> = None;
 
     let mut timers = [Timer::hz(POLL_HZ), Timer::hz(airframe.rates.autopilot_hz)];
     let mut change = StateChange::default();
@@ -168,6 +374,21 @@ fn main() -> anyhow::Result<()> {
                 out.send(bridge.poll(now));
             }
             Event::Timer(0) => {
+                let mono = mono_ns();
+                for (i, sub) in health_subs.iter().enumerate() {
+                    while let Some(h) = sub.receive() {
+                        stack.on_health(i, mono, ServiceState::from_u64(h.msg.state));
+                    }
+                }
+                bridge.set_system_status(stack.system_status(mono));
+                if let Some((severity, text)) = stack.change(mono) {
+                    if severity == MavSeverity::MAV_SEVERITY_INFO {
+                        tracing::info!("stack health: {text}");
+                    } else {
+                        tracing::warn!("stack health: {text}");
+                    }
+                    out.send(vec![Action::Send(statustext(severity, &text))]);
+                }
                 for (h, m) in rx.try_iter() {
                     ctx.health.messages_in += 1;
                     if matches!(m, MavMessage::COMMAND_ACK(_)) {
@@ -176,6 +397,9 @@ fn main() -> anyhow::Result<()> {
                     bridge.on_message(now, &h, &m);
                 }
                 out.send(bridge.poll(now));
+                if let Some(l) = &mut latch {
+                    l.sync(&mut bridge, now);
+                }
                 let status = bridge.status(now);
                 if status.state != last_state {
                     tracing::info!(
@@ -193,9 +417,25 @@ fn main() -> anyhow::Result<()> {
                     }
                     last_lost = status.autopilot_lost;
                 }
-                let link_stats = link.stats();
+                let link = current(&slot);
+                let link_stats = link.as_ref().map(|l| l.stats()).unwrap_or_default();
+                let local_port = link.as_ref().and_then(|l| l.local_addr()).map(|a| a.port());
+                let w = lock(&watch).clone();
+                if w.expired(mono) {
+                    fatal = Some(format!(
+                        "no MAVLink link {} for {} ms (mavlink.link_timeout_ms): {}",
+                        link_cfg.url,
+                        w.down_for_ns(mono).unwrap_or(0) / 1_000_000,
+                        w.last_error.as_deref().unwrap_or("unknown error")
+                    ));
+                    return Flow::Stop;
+                }
                 let h = &mut ctx.health;
-                h.state = Some(stack::health_state(&status));
+                h.state = Some(if w.is_up() {
+                    stack::health_state(&status)
+                } else {
+                    ServiceState::Error
+                });
                 h.flags = stack::health_flags(&status);
                 h.counters = stack::health_counters(
                     &status,
@@ -205,6 +445,17 @@ fn main() -> anyhow::Result<()> {
                 );
                 h.messages_out = link_stats.tx_messages;
                 h.detail = stack::health_detail(&status, local_port);
+                if let Some(d) = w.down_for_ns(mono) {
+                    h.detail = format!(
+                        "link-down {} ms ({}) {}",
+                        d / 1_000_000,
+                        w.last_error.as_deref().unwrap_or("?"),
+                        h.detail
+                    );
+                }
+                if w.reopens > 0 {
+                    h.detail = format!("{} reopens={}", h.detail, w.reopens);
+                }
             }
             Event::Timer(_) => {
                 let view = bridge.autopilot();
@@ -222,5 +473,10 @@ fn main() -> anyhow::Result<()> {
     drop(rx);
     let _ = rx_thread.join();
     result?;
+    if let Some(why) = fatal {
+        // A non-zero exit: systemd restarts the unit, the journal says why.
+        tracing::error!("{why}");
+        anyhow::bail!(why);
+    }
     Ok(())
 }

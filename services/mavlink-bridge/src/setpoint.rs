@@ -4,6 +4,8 @@
 
 use uam_mavlink_link::VelocitySetpoint;
 
+use uam_msgs::stamp;
+
 use crate::config::{BridgeConfig, VelocityLimits};
 
 /// A body-velocity reference from the planner (world ENU).
@@ -24,6 +26,13 @@ pub enum Checked {
     Clamped(Reference),
     /// A non-finite value: dropped.
     Rejected,
+    /// Stamped more than [`uam_msgs::stamp::FUTURE_MARGIN_NS`] ahead of the
+    /// bridge's clock: invalid, dropped, counted (given by
+    /// [`crate::Bridge::on_reference`]; [`check_reference`] does not look at time).
+    Future {
+        /// How far ahead, ns.
+        ahead_ns: u64,
+    },
 }
 
 fn clamp(x: f64, b: [f64; 2]) -> f64 {
@@ -81,7 +90,9 @@ pub enum Decision {
 /// - otherwise, no fresh reference for `> stop_streaming_after_ns` → stop;
 /// - otherwise → hover (zero velocity).
 ///
-/// A reference stamped in the future by more than the staleness time is not trusted (hover).
+/// A reference stamped in the future (beyond [`uam_msgs::stamp`]'s margin)
+/// counts as no reference at all: it never becomes the last reference in
+/// the bridge, and here it is taken as absent, so the stream still stops.
 pub fn decide(
     now_ns: u64,
     last: Option<&Reference>,
@@ -89,6 +100,7 @@ pub fn decide(
     cfg: &BridgeConfig,
 ) -> Decision {
     let hover = Decision::Stream(VelocitySetpoint::ZERO, SetpointSource::Hover);
+    let last = last.filter(|r| !stamp::check(r.stamp_ns, now_ns, cfg.stale_after_ns).is_future());
     let Some(r) = last else {
         return if now_ns.saturating_sub(start_ns) > cfg.stop_streaming_after_ns {
             Decision::Stop
@@ -96,9 +108,6 @@ pub fn decide(
             hover
         };
     };
-    if r.stamp_ns > now_ns.saturating_add(cfg.stale_after_ns) {
-        return hover;
-    }
     let age = now_ns.saturating_sub(r.stamp_ns);
     if age < cfg.stale_after_ns {
         Decision::Stream(
@@ -149,10 +158,13 @@ mod tests {
         // Before any reference: hover for the stop time after start, then stop.
         assert_eq!(decide(500 * MS, None, 0, &cfg), hover);
         assert_eq!(decide(1_001 * MS, None, 0, &cfg), Decision::Stop);
-        // A reference from the far future is not trusted.
+        // A reference from the far future counts as none: hover, then stop.
         assert_eq!(decide(0, Some(&r), 0, &cfg), hover);
-        // Slightly ahead (clock granularity) is fine.
-        assert_eq!(decide(950 * MS, Some(&r), 0, &cfg), fwd);
+        let far = reference(60_000, [0.3, 0.0, 0.0], 0.0);
+        assert_eq!(decide(1_001 * MS, Some(&far), 0, &cfg), Decision::Stop);
+        // Ahead within the stamp margin (clock granularity) is fine.
+        assert_eq!(decide(985 * MS, Some(&r), 0, &cfg), fwd);
+        assert_eq!(decide(979 * MS, Some(&r), 0, &cfg), hover);
     }
 
     #[test]

@@ -142,8 +142,11 @@ impl HopTracer {
     /// A reference handed to the core, with what the core made of it and
     /// its monotonic receive time. Follows the core's rule: a valid reference
     /// not older (by sample time) than the last one replaces it.
+    ///
+    /// A reference the core dropped (non-finite, or stamped in the future)
+    /// is ignored, so a future stamp never holds back the later, correct ones.
     pub fn on_reference(&mut self, msg: &BodyVelocityRef, recv_ns: u64, checked: &Checked) {
-        if matches!(checked, Checked::Rejected) {
+        if matches!(checked, Checked::Rejected | Checked::Future { .. }) {
             return;
         }
         let stamp_ns = msg.header.stamp_ns;
@@ -193,9 +196,14 @@ impl HopTracer {
 pub const FLAG_AUTOPILOT_LOST: u64 = 1 << 8;
 /// Bit of [`health_flags`]: setpoints are being streamed.
 pub const FLAG_STREAMING: u64 = 1 << 9;
+/// Bit of [`health_flags`]: references stamped in the future were dropped.
+pub const FLAG_FUTURE_REFERENCES: u64 = 1 << 10;
+/// Bit of [`health_flags`]: an override is latched (bench keys on).
+pub const FLAG_OVERRIDE_LATCHED: u64 = 1 << 11;
 
 /// Health flags: bits 0–7 the engagement code ([`EngagementState::code`]),
-/// then [`FLAG_AUTOPILOT_LOST`] and [`FLAG_STREAMING`].
+/// then [`FLAG_AUTOPILOT_LOST`], [`FLAG_STREAMING`],
+/// [`FLAG_FUTURE_REFERENCES`] and [`FLAG_OVERRIDE_LATCHED`].
 pub fn health_flags(status: &BridgeStatus) -> u64 {
     let mut f = u64::from(status.state.code());
     if status.autopilot_lost {
@@ -203,6 +211,12 @@ pub fn health_flags(status: &BridgeStatus) -> u64 {
     }
     if status.streaming {
         f |= FLAG_STREAMING;
+    }
+    if status.stats.future > 0 {
+        f |= FLAG_FUTURE_REFERENCES;
+    }
+    if status.override_latched {
+        f |= FLAG_OVERRIDE_LATCHED;
     }
     f
 }
@@ -219,7 +233,8 @@ pub fn health_state(status: &BridgeStatus) -> ServiceState {
 /// Health counters, by index:
 /// 0 garbage datagrams, 1 frames dropped (bad signature or undecodable),
 /// 2 setpoints forwarding a reference, 3 hover setpoints, 4 references
-/// rejected (non-finite), 5 references clamped, 6 COMMAND_ACKs received,
+/// rejected (non-finite or stamped in the future), 5 references clamped,
+/// 6 COMMAND_ACKs received,
 /// 7 link send errors plus received messages dropped on a full queue
 /// (`queue_overflows`).
 pub fn health_counters(
@@ -233,7 +248,7 @@ pub fn health_counters(
         link.rx_bad_signature + link.rx_parse_errors,
         status.stats.forwarded,
         status.stats.hover,
-        status.stats.rejected,
+        status.stats.rejected + status.stats.future,
         status.stats.clamped,
         acks,
         link.tx_errors + queue_overflows,
@@ -247,6 +262,12 @@ pub fn health_detail(status: &BridgeStatus, local_port: Option<u16>) -> String {
     let mut d = status.state.name().to_owned();
     if status.autopilot_lost {
         d.push_str(" autopilot-lost");
+    }
+    if status.override_latched {
+        d.push_str(" override-latched");
+    }
+    if status.stats.future > 0 {
+        d.push_str(&format!(" future-refs={}", status.stats.future));
     }
     if let Some(p) = local_port {
         d.push_str(&format!(" port={p}"));

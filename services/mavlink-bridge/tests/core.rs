@@ -4,7 +4,7 @@
 use uam_mavlink_bridge::{
     Action, Bridge, BridgeConfig, Checked, EngagementState, Reference, SetpointSource,
 };
-use uam_mavlink_link::mavlink::dialects::common::{MavCmd, MavMessage, MavType};
+use uam_mavlink_link::mavlink::dialects::common::{MavCmd, MavMessage, MavResult, MavType};
 use uam_mavlink_link::messages::{message_id, parse_velocity_setpoint, px4_heartbeat};
 use uam_mavlink_link::{
     EmulatorConfig, MavHeader, PlantState, Px4Emulator, Px4Mode, VelocitySetpoint,
@@ -98,6 +98,15 @@ impl Rig {
     }
 }
 
+/// Bench settings: the bridge asks for OFFBOARD and arms.
+fn bench() -> BridgeConfig {
+    BridgeConfig {
+        request_offboard: true,
+        request_arm: true,
+        ..BridgeConfig::default()
+    }
+}
+
 fn v(x: f64, y: f64, z: f64, r: f64) -> VelocitySetpoint {
     VelocitySetpoint {
         velocity_enu_mps: [x, y, z],
@@ -126,7 +135,7 @@ fn heartbeat_at_one_hertz_and_setpoints_at_the_configured_rate() {
 
 #[test]
 fn engages_offboard_and_arms_then_forwards_references() {
-    let mut rig = Rig::new(BridgeConfig::default());
+    let mut rig = Rig::new(bench());
     rig.run(0, 1_500, |t| {
         Some(v(0.5, -0.25, 0.2, 0.1)).filter(|_| t % 20 == 0)
     });
@@ -154,7 +163,7 @@ fn refused_offboard_is_retried_until_accepted() {
     // so the first request goes out before the autopilot has seen 2 Hz.
     let config = BridgeConfig {
         prestream_ns: 0,
-        ..BridgeConfig::default()
+        ..bench()
     };
     let mut rig = Rig::new(config);
     rig.run(0, 3_000, |t| {
@@ -168,7 +177,7 @@ fn refused_offboard_is_retried_until_accepted() {
 
 #[test]
 fn stale_references_hover_then_absent_references_stop_the_stream_and_the_autopilot_holds() {
-    let mut rig = Rig::new(BridgeConfig::default());
+    let mut rig = Rig::new(bench());
     rig.run(0, 2_000, |t| {
         Some(v(0.5, 0.0, 0.0, 0.0)).filter(|_| t % 10 == 0)
     });
@@ -223,24 +232,208 @@ fn stale_references_hover_then_absent_references_stop_the_stream_and_the_autopil
 }
 
 #[test]
-fn a_new_reference_after_a_stop_starts_a_new_engagement() {
-    let mut rig = Rig::new(BridgeConfig::default());
+fn a_new_reference_after_a_stop_does_not_take_control_again() {
+    let mut rig = Rig::new(bench());
     rig.run(0, 2_000, |t| {
         Some(v(0.5, 0.0, 0.0, 0.0)).filter(|_| t % 10 == 0)
     });
+    assert_eq!(rig.bridge.state(), EngagementState::Engaged);
     rig.run(2_000, 4_500, |_| None);
+    // PX4's offboard-loss failsafe: a mode change the bridge did not ask for.
     assert_eq!(rig.ap.mode(), Px4Mode::AutoLoiter);
-    rig.run(4_500, 7_000, |t| {
+    let reason = rig.bridge.take_new_override().expect("override latched");
+    assert!(reason.contains("AUTO.LOITER"), "{reason}");
+    rig.run(4_500, 9_000, |t| {
         Some(v(-0.3, 0.0, 0.0, 0.0)).filter(|_| t % 10 == 0)
     });
+    // The references stream (zero-velocity hold is PX4's: not OFFBOARD), but
+    // the bridge neither switches mode nor arms again.
+    assert!(!rig.setpoints_in(4_500, 9_000).is_empty());
+    assert_eq!(rig.commands(MavCmd::MAV_CMD_DO_SET_MODE), 1);
+    assert_eq!(rig.commands(MavCmd::MAV_CMD_COMPONENT_ARM_DISARM), 1);
+    assert_eq!(rig.bridge.state(), EngagementState::Overridden);
+    assert_eq!(rig.ap.mode(), Px4Mode::AutoLoiter);
+    assert_eq!(rig.ap.command().setpoint, VelocitySetpoint::ZERO);
+    // A restarted bridge with the persisted latch does not either.
+    let mut restarted = Rig::new(bench());
+    restarted.ap = rig.ap.clone();
+    restarted.bridge.restore_override(reason);
+    restarted.run(9_000, 14_000, |t| {
+        Some(v(-0.3, 0.0, 0.0, 0.0)).filter(|_| t % 10 == 0)
+    });
+    assert_eq!(restarted.commands(MavCmd::MAV_CMD_DO_SET_MODE), 0);
+    assert_eq!(restarted.bridge.state(), EngagementState::Overridden);
+    // Only the operator's clear starts a new engagement.
+    restarted.bridge.clear_override(14_000 * MS);
+    restarted.run(14_000, 17_000, |t| {
+        Some(v(-0.3, 0.0, 0.0, 0.0)).filter(|_| t % 10 == 0)
+    });
+    assert_eq!(restarted.bridge.state(), EngagementState::Engaged);
+    assert_eq!(restarted.ap.mode(), Px4Mode::Offboard);
+    assert!((restarted.ap.command().setpoint.velocity_enu_mps[0] + 0.3).abs() < 1e-6);
+}
+
+#[test]
+fn by_default_the_bridge_never_commands_and_the_pilot_engages() {
+    use uam_mavlink_link::emulator::PilotAction;
+    let mut rig = Rig::new(BridgeConfig::default());
+    let fly = |t: u64| Some(v(0.2, 0.0, 0.0, 0.0)).filter(|_| t % 10 == 0);
+    rig.run(0, 500, fly);
+    assert_eq!(
+        rig.ap.pilot(500 * MS, PilotAction::Arm),
+        MavResult::MAV_RESULT_ACCEPTED
+    );
+    rig.run(500, 1_000, fly);
+    // The stream from the planner's references lets PX4 accept the switch.
+    assert_eq!(
+        rig.ap
+            .pilot(1_000 * MS, PilotAction::SetMode(Px4Mode::Offboard)),
+        MavResult::MAV_RESULT_ACCEPTED
+    );
+    rig.run(1_000, 3_000, fly);
     assert_eq!(rig.bridge.state(), EngagementState::Engaged);
-    assert_eq!(rig.ap.mode(), Px4Mode::Offboard);
-    assert!((rig.ap.command().setpoint.velocity_enu_mps[0] + 0.3).abs() < 1e-6);
+    assert!((rig.ap.command().setpoint.velocity_enu_mps[0] - 0.2).abs() < 1e-6);
+    // The pilot takes over: back to waiting, and still no command.
+    rig.ap
+        .pilot(3_000 * MS, PilotAction::SetMode(Px4Mode::Position));
+    rig.run(3_000, 8_000, fly);
+    assert!(matches!(
+        rig.bridge.state(),
+        EngagementState::Streaming { .. }
+    ));
+    assert_eq!(rig.ap.mode(), Px4Mode::Position);
+    assert_eq!(rig.commands(MavCmd::MAV_CMD_DO_SET_MODE), 0);
+    assert_eq!(rig.commands(MavCmd::MAV_CMD_COMPONENT_ARM_DISARM), 0);
+    assert_eq!(rig.bridge.take_new_override(), None);
+    // Never armed by anyone: no command either, however long it streams.
+    let mut rig = Rig::new(BridgeConfig::default());
+    rig.run(0, 10_000, fly);
+    assert!(!rig.ap.armed());
+    assert_eq!(
+        rig.ap.stats().commands,
+        2,
+        "only the two SET_MESSAGE_INTERVAL requests"
+    );
+}
+
+#[test]
+fn a_reference_stamped_ten_seconds_ahead_neither_latches_nor_keeps_the_stream() {
+    let mut rig = Rig::new(bench());
+    rig.run(0, 2_000, |t| {
+        Some(v(0.5, 0.0, 0.0, 0.0)).filter(|_| t % 10 == 0)
+    });
+    assert_eq!(rig.bridge.state(), EngagementState::Engaged);
+    // An independent client publishes one reference stamped 10 s ahead.
+    let c = rig.bridge.on_reference(
+        2_000 * MS,
+        Reference {
+            stamp_ns: 12_000 * MS,
+            setpoint: v(0.0, 0.0, 0.0, 0.0),
+        },
+    );
+    assert_eq!(
+        c,
+        Checked::Future {
+            ahead_ns: 10_000 * MS
+        }
+    );
+    // The planner's later, correct references are still forwarded.
+    rig.run(2_000, 3_000, |t| {
+        Some(v(-0.4, 0.0, 0.0, 0.0)).filter(|_| t % 10 == 0)
+    });
+    let late = rig.setpoints_in(2_500, 3_000);
+    assert!(late.len() > 40);
+    assert!(
+        late.iter()
+            .all(|(_, sp, src)| sp.velocity_enu_mps[0] == -0.4
+                && matches!(src, SetpointSource::Reference { .. }))
+    );
+    assert!((rig.ap.command().setpoint.velocity_enu_mps[0] + 0.4).abs() < 1e-6);
+    let st = rig.bridge.status(3_000 * MS);
+    assert_eq!(st.stats.future, 1);
+    assert!(st.reference_age_ns.unwrap() < 20 * MS);
+    // Only future-stamped references from then on: the stream stops after
+    // no_reference (1 s) so that PX4's offboard-loss failsafe takes over.
+    let mut b = Bridge::new(bench()).unwrap();
+    for t in (0..3_000u64).step_by(10) {
+        b.on_reference(
+            t * MS,
+            Reference {
+                stamp_ns: (t + 10_000) * MS,
+                setpoint: v(0.3, 0.0, 0.0, 0.0),
+            },
+        );
+        b.poll(t * MS);
+    }
+    assert!(!b.status(3_000 * MS).streaming);
+    assert_eq!(b.status(3_000 * MS).stats.future, 300);
+    assert_eq!(b.status(3_000 * MS).stats.forwarded, 0);
+}
+
+#[test]
+fn an_ack_not_addressed_to_us_or_to_no_request_is_ignored() {
+    use uam_mavlink_link::Target;
+    use uam_mavlink_link::messages::command_ack;
+    let mut b = Bridge::new(BridgeConfig {
+        prestream_ns: 0,
+        ..bench()
+    })
+    .unwrap();
+    b.on_message(0, &FROM_AP, &px4_heartbeat(Px4Mode::AutoLoiter, false));
+    b.on_reference(
+        0,
+        Reference {
+            stamp_ns: 0,
+            setpoint: v(0.0, 0.0, 0.0, 0.0),
+        },
+    );
+    b.poll(0);
+    assert!(matches!(
+        b.state(),
+        EngagementState::RequestingOffboard { .. }
+    ));
+    // PX4 answering a ground station's DO_SET_MODE.
+    let to_gcs = Target {
+        system: 255,
+        component: 190,
+    };
+    let gcs_ack = command_ack(
+        MavCmd::MAV_CMD_DO_SET_MODE,
+        MavResult::MAV_RESULT_ACCEPTED,
+        to_gcs,
+    );
+    b.on_message(10 * MS, &FROM_AP, &gcs_ack);
+    assert!(matches!(
+        b.state(),
+        EngagementState::RequestingOffboard { .. }
+    ));
+    assert_eq!(b.status(10 * MS).stats.foreign_acks, 1);
+    // Addressed to us and answering our request: counts.
+    let ours = Target {
+        system: 1,
+        component: 191,
+    };
+    let ack = command_ack(
+        MavCmd::MAV_CMD_DO_SET_MODE,
+        MavResult::MAV_RESULT_ACCEPTED,
+        ours,
+    );
+    b.on_message(20 * MS, &FROM_AP, &ack);
+    assert!(matches!(b.state(), EngagementState::RequestingArm { .. }));
+    // An ARM ack before the arm request went out answers nothing.
+    let arm = command_ack(
+        MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+        MavResult::MAV_RESULT_ACCEPTED,
+        ours,
+    );
+    b.on_message(20 * MS, &FROM_AP, &arm);
+    assert!(matches!(b.state(), EngagementState::RequestingArm { .. }));
+    assert_eq!(b.status(20 * MS).engagement.unexpected_acks, 1);
 }
 
 #[test]
 fn zeros_stream_without_a_planner_but_offboard_is_not_requested() {
-    let mut rig = Rig::new(BridgeConfig::default());
+    let mut rig = Rig::new(bench());
     rig.run(0, 2_500, |_| None);
     assert_eq!(rig.commands(MavCmd::MAV_CMD_DO_SET_MODE), 0);
     assert_eq!(rig.ap.mode(), Px4Mode::AutoLoiter);
@@ -257,7 +450,7 @@ fn zeros_stream_without_a_planner_but_offboard_is_not_requested() {
     let mut rig = Rig::new(BridgeConfig {
         engage_without_reference: true,
         stop_streaming_after_ns: 5_000 * MS,
-        ..BridgeConfig::default()
+        ..bench()
     });
     rig.run(0, 2_000, |_| None);
     assert_eq!(rig.bridge.state(), EngagementState::Engaged);
@@ -414,7 +607,7 @@ fn invalid_configurations_are_refused() {
 fn accepted_mode_switch_and_arming_are_reported_before_the_next_heartbeat() {
     // The autopilot's heartbeat comes at 1 Hz; `autopilot/state` must not
     // say "not in offboard" for up to a second after the autopilot accepted.
-    let mut rig = Rig::new(BridgeConfig::default());
+    let mut rig = Rig::new(bench());
     let mut engaged_at = None;
     for t in 0..3_000 {
         rig.run(t, t + 1, |t| {

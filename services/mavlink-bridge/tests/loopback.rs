@@ -135,7 +135,13 @@ fn engages_moves_the_vehicle_survives_garbage_and_falls_back_to_hold() {
         plant_ns: clock.now_ns(),
         clock,
         link,
-        bridge: Bridge::new(BridgeConfig::default()).unwrap(),
+        // Bench keys: the bridge engages the vehicle itself.
+        bridge: Bridge::new(BridgeConfig {
+            request_offboard: true,
+            request_arm: true,
+            ..BridgeConfig::default()
+        })
+        .unwrap(),
         ap: autopilot.handle(),
         plant: PlantState {
             position_enu_m: [0.0, 0.0, 2.0],

@@ -152,10 +152,18 @@ impl Rig {
             .unwrap_or_else(|| panic!("no port in health detail {d:?}"))
     }
 
-    /// Starts the generator and waits until the vehicle is OFFBOARD and armed.
+    /// Starts the generator and, as the pilot, arms and switches to
+    /// OFFBOARD (every 200 ms until PX4 takes it); waits until engaged.
     fn engage(&mut self) {
         self.start_refgen();
-        let ok = self.until(LONG, |r| r.engaged());
+        let mut n = 0u32;
+        let ok = self.until(LONG, |r| {
+            n += 1;
+            if n % 100 == 0 {
+                r.vehicle.pilot_engage();
+            }
+            r.engaged()
+        });
         assert!(ok, "not engaged: {:?}", self.vehicle.handle.status());
         let ok = self.until(Duration::from_secs(2), |r| {
             r.health
@@ -397,6 +405,7 @@ fn bridge_on_the_sim_clock_waits_for_it_then_engages() {
     let port = ap.local_addr().unwrap().port();
     let handle = ap.handle();
     let mut bridge = spawn_bridge(BRIDGE, &prefix, port, &["--clock", "sim"]);
+    let mut pilot_turn = 0u32;
 
     // No sim clock yet: the bridge decides nothing and sends nothing.
     std::thread::sleep(Duration::from_millis(1_500));
@@ -441,6 +450,17 @@ fn bridge_on_the_sim_clock_waits_for_it_then_engages() {
             next_ref = t + 10_000_000;
         }
         let c = handle.command();
+        // The pilot arms and switches to OFFBOARD (again every 200 ms until taken).
+        pilot_turn += 1;
+        if refs_on && pilot_turn % 200 == 0 {
+            use uam_mavlink_link::emulator::PilotAction;
+            if !c.armed {
+                handle.pilot(PilotAction::Arm);
+            }
+            if c.mode != Px4Mode::Offboard {
+                handle.pilot(PilotAction::SetMode(Px4Mode::Offboard));
+            }
+        }
         if refs_on && c.mode == Px4Mode::Offboard && c.armed && close_sp(&c.setpoint, &v, 1e-6) {
             // Engaged and following: now the references stop.
             refs_on = false;
@@ -466,4 +486,97 @@ fn bridge_on_the_sim_clock_waits_for_it_then_engages() {
         .terminate(Duration::from_secs(5))
         .expect("bridge exit");
     assert!(status.success(), "{status:?}");
+}
+
+/// Health flags and detail of the bridge, once it has published.
+fn latest_health(r: &Rig) -> (u64, String) {
+    let h = r.health.as_ref().expect("health");
+    (h.flags, h.detail.as_str().to_string())
+}
+
+#[test]
+fn a_reference_stamped_ten_seconds_ahead_by_another_client_is_dropped_and_reported() {
+    let mut rig = Rig::new("future", initial_plant());
+    rig.set([0.2, 0.0, 0.0], 0.0);
+    rig.engage();
+    rig.wait_followed();
+    // An independent iceoryx2 client publishes one reference 10 s ahead.
+    let ipc = Ipc::new("intruder", &rig.prefix).unwrap();
+    let mut intruder = ipc.publisher(&topics::PLAN_BODY_VELOCITY).unwrap();
+    let mut m = BodyVelocityRef {
+        velocity_w_mps: [0.9, 0.9, 0.0],
+        ..Default::default()
+    };
+    m.header.stamp_ns = mono_ns() + 10_000_000_000;
+    intruder.publish(m).unwrap();
+    // Later, correct references still fly the vehicle.
+    rig.set([-0.3, 0.1, 0.0], 0.0);
+    rig.wait_followed();
+    let ok = rig.until(Duration::from_secs(2), |r| {
+        r.health
+            .as_ref()
+            .is_some_and(|h| h.flags & uam_mavlink_bridge::stack::FLAG_FUTURE_REFERENCES != 0)
+    });
+    let (flags, detail) = latest_health(&rig);
+    assert!(
+        ok && detail.contains("future-refs=1"),
+        "{flags:#x} {detail}"
+    );
+    assert!(rig.engaged());
+}
+
+#[test]
+fn a_bench_override_survives_a_restart_and_only_the_operator_clears_it() {
+    use uam_config::override_latch::OverrideLatch;
+    use uam_mavlink_link::emulator::PilotAction;
+    let dir = tempfile::tempdir().unwrap();
+    let run_dir = dir.path().to_str().unwrap().to_string();
+    let bench = [
+        "--set",
+        "mavlink.request_offboard=true",
+        "--set",
+        "mavlink.request_arm=true",
+    ];
+    let env = [("RUNTIME_DIRECTORY", run_dir.as_str())];
+    let mut rig = Rig::new("override", initial_plant());
+    rig.bridge = spawn_bridge_env(BRIDGE, &rig.prefix, rig.vehicle.port(), &bench, &env);
+    rig.start_refgen();
+    // Bench keys: the bridge takes OFFBOARD and arms by itself.
+    assert!(
+        rig.until(LONG, |r| r.engaged()),
+        "{:?}",
+        rig.vehicle.handle.status()
+    );
+    // The pilot takes over.
+    rig.vehicle
+        .handle
+        .pilot(PilotAction::SetMode(Px4Mode::Position));
+    let latch = OverrideLatch::in_dir(dir.path());
+    assert!(
+        rig.until(Duration::from_secs(3), |_| latch.read().is_some()),
+        "no latch file"
+    );
+    let reason = latch.read().unwrap();
+    assert!(reason.contains("POSCTL"), "{reason}");
+    // References keep coming; the bridge restarts; nothing takes control back.
+    let status = rig.bridge.terminate(Duration::from_secs(5)).expect("exit");
+    assert!(status.success(), "{status:?}");
+    rig.bridge = spawn_bridge_env(BRIDGE, &rig.prefix, rig.vehicle.port(), &bench, &env);
+    let taken = rig.until(Duration::from_secs(4), |r| {
+        r.vehicle.handle.command().mode == Px4Mode::Offboard
+    });
+    assert!(!taken, "the bridge took OFFBOARD back after a restart");
+    assert!(
+        rig.health.is_some_and(|h| h.flags & 0xff == 5),
+        "{:?}",
+        rig.health
+    );
+    assert!(rig.bridge.alive());
+    // The operator clears the override (what `uam override clear` does).
+    assert!(latch.clear().unwrap());
+    assert!(
+        rig.until(LONG, |r| r.engaged()),
+        "{:?}",
+        rig.vehicle.handle.status()
+    );
 }

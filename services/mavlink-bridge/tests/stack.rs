@@ -27,7 +27,9 @@ fn bridge_config_of_the_paper_airframe() {
             component: 1
         }
     );
-    assert!(c.arm);
+    // The shipped airframe: the pilot arms and selects OFFBOARD.
+    assert!(!c.request_offboard && !c.request_arm);
+    assert_eq!((c.own.system, c.own.component), (1, 191));
     assert_eq!(c.setpoint_period_ns, 20 * MS);
     assert_eq!(c.stale_after_ns, 100 * MS);
     assert_eq!(c.stop_streaming_after_ns, 1_000 * MS);
@@ -49,7 +51,8 @@ fn bridge_config_follows_overrides() {
     let set = [
         "mavlink.target_system=7",
         "mavlink.target_component=3",
-        "mavlink.arm=false",
+        "mavlink.request_offboard=true",
+        "mavlink.request_arm=true",
         "mavlink.setpoint_rate_hz=100.0",
         "mavlink.telemetry_rate_hz=20.0",
         "timeouts.reference_ms=50.0",
@@ -69,7 +72,7 @@ fn bridge_config_follows_overrides() {
             component: 3
         }
     );
-    assert!(!c.arm);
+    assert!(c.request_offboard && c.request_arm);
     assert_eq!(c.setpoint_period_ns, 10 * MS);
     assert_eq!(c.stale_after_ns, 50 * MS);
     assert_eq!(c.stop_streaming_after_ns, 400 * MS);
@@ -276,6 +279,39 @@ fn body_ref(seq: u64, stamp_ms: u64, v: [f64; 3], yaw_rate: f64) -> BodyVelocity
         send_ns: 40,
     });
     m
+}
+
+#[test]
+fn a_future_stamp_does_not_latch_the_hop_tracer() {
+    let mut bridge = Bridge::new(BridgeConfig::default()).unwrap();
+    let mut t = HopTracer::default();
+    // An independent client's reference stamped 10 s ahead (e.g. wall clock).
+    let future = body_ref(1, 10_005, [0.0; 3], 0.0);
+    let c = bridge.on_reference(5 * MS, stack::reference_of(&future));
+    assert!(matches!(c, Checked::Future { .. }));
+    t.on_reference(&future, 1_000, &c);
+    // The planner's correct reference right after is traced at its first send.
+    let ok = body_ref(2, 6, [0.1, 0.0, 0.0], 0.0);
+    let c = bridge.on_reference(6 * MS, stack::reference_of(&ok));
+    t.on_reference(&ok, 2_000, &c);
+    let source = bridge
+        .poll(6 * MS)
+        .into_iter()
+        .find_map(|a| match a {
+            Action::SendSetpoint { source, .. } => Some(source),
+            _ => None,
+        })
+        .unwrap();
+    assert_eq!(source, SetpointSource::Reference { stamp_ns: 6 * MS });
+    let h = t.on_sent(source, 2_500).expect("traced");
+    assert_eq!(h.ref_seq, 2);
+    // Health: counted with the rejected references, flagged, in the detail.
+    let st = bridge.status(6 * MS);
+    assert_eq!(st.stats.future, 1);
+    let link = uam_mavlink_link::LinkStats::default();
+    assert_eq!(stack::health_counters(&st, &link, 0, 0)[4], 1);
+    assert_ne!(stack::health_flags(&st) & stack::FLAG_FUTURE_REFERENCES, 0);
+    assert!(stack::health_detail(&st, None).contains("future-refs=1"));
 }
 
 #[test]

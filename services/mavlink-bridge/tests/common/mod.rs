@@ -60,7 +60,22 @@ impl Drop for ChildGuard {
 /// Starts the bridge binary on `prefix`, sending to the autopilot at
 /// `ap_port`, with `extra` command-line arguments.
 pub fn spawn_bridge(exe: &str, prefix: &str, ap_port: u16, extra: &[&str]) -> ChildGuard {
+    spawn_bridge_env(exe, prefix, ap_port, extra, &[])
+}
+
+/// [`spawn_bridge`] with environment variables (e.g. `RUNTIME_DIRECTORY`).
+pub fn spawn_bridge_env(
+    exe: &str,
+    prefix: &str,
+    ap_port: u16,
+    extra: &[&str],
+    env: &[(&str, &str)],
+) -> ChildGuard {
     let mut cmd = Command::new(exe);
+    cmd.env_remove("RUNTIME_DIRECTORY");
+    for (k, v) in env {
+        cmd.env(k, v);
+    }
     cmd.args(["--ipc-prefix", prefix, "--set"])
         .arg(format!("mavlink.url=udpout:127.0.0.1:{ap_port}"))
         .env("RUST_LOG", "warn")
@@ -204,6 +219,20 @@ impl Vehicle {
             .and_then(|a| a.local_addr())
             .expect("autopilot address")
             .port()
+    }
+
+    /// Plays the pilot: arm switch on, mode switch to OFFBOARD (PX4 refuses
+    /// it until the companion streams); call repeatedly until engaged.
+    pub fn pilot_engage(&self) {
+        use uam_mavlink_link::Px4Mode;
+        use uam_mavlink_link::emulator::PilotAction;
+        let c = self.handle.command();
+        if !c.armed {
+            self.handle.pilot(PilotAction::Arm);
+        }
+        if c.mode != Px4Mode::Offboard {
+            self.handle.pilot(PilotAction::SetMode(Px4Mode::Offboard));
+        }
     }
 
     /// The plant state now.
