@@ -17,7 +17,12 @@
 //! | `arm/joint_state` | in | `JointState` | the gripper command as the arm driver applied it |
 //! | `health/simulator` | out | `Health` | 10 Hz |
 //!
+//! The scenario's `[pilot]` plays the RC switches on the emulated autopilot
+//! ([`pilot::PilotScript`]): arm, OFFBOARD, an optional takeover to POSCTL.
+//!
 //! Everything here is a plain struct stepped by the binary's loop: no IPC.
+
+pub mod pilot;
 
 use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};

@@ -13,6 +13,7 @@ use uam_servo_bus::emu::{
     AkEmuConfig, Clock as EmuClock, DynamixelEmuConfig, EmulatedAkMotors, EmulatedDynamixelBus,
 };
 use uam_servo_bus::{JointMapping, config as buscfg};
+use uam_simulator::pilot::PilotScript;
 use uam_simulator::{Mocap, MocapSample, Plant, VelocityCommand};
 
 #[derive(Parser, Debug)]
@@ -177,6 +178,7 @@ fn main() -> Result<()> {
     let mut close = false;
     let mut frame: u64 = 0;
     let mut grasp_logged = false;
+    let mut pilot = PilotScript::new(&scenario.pilot);
 
     let publish_clock = |p: &mut uam_runtime::Publisher<SimClock>, t: u64, running: bool| {
         let mono = mono_ns();
@@ -219,6 +221,11 @@ fn main() -> Result<()> {
             }
             return Flow::Continue;
         };
+        let cmd = ap.command();
+        for action in pilot.due(t_ns, cmd.armed, cmd.mode) {
+            tracing::info!("pilot at {:.2} s: {action:?}", t_ns as f64 * 1e-9);
+            ap.pilot(action);
+        }
         let target = sim0 + ((mono - mono0) as f64 * cli.speed) as u64;
         // Catch up in fixed steps, at most 100 ms of sim time per wake-up.
         let target = target.min(t_ns + 100_000_000);

@@ -119,3 +119,72 @@ fn publishes_mocap_clock_and_truth_serves_autopilot_and_ends_cleanly() {
     assert!(c.sim_ns >= 2_900_000_000 && c.speed == 3.0, "{c:?}");
     let _ = std::fs::remove_file(scenario);
 }
+
+#[test]
+fn the_scenario_pilot_arms_switches_to_offboard_once_setpoints_stream_and_takes_over() {
+    use uam_mavlink_link::messages::{onboard_heartbeat, velocity_setpoint};
+    use uam_mavlink_link::telemetry::{Telemetry, parse_telemetry};
+    use uam_mavlink_link::{Px4Mode, Target, VelocitySetpoint};
+    let prefix = format!("simpilot-{}", std::process::id());
+    let text = uam_config::PAPER_SCENARIO_TOML
+        .replace("duration_s = 32.0", "duration_s = 7.0")
+        .replace("retry_s = 0.5", "retry_s = 0.5\ntakeover_at_s = 5.0");
+    let path = std::env::temp_dir().join(format!("uam-sim-pilot-{}.toml", std::process::id()));
+    std::fs::write(&path, text).unwrap();
+    let mut child = Kill(
+        Command::new(env!("CARGO_BIN_EXE_uam-simulator"))
+            .args(["--ipc-prefix", &prefix, "--speed", "2", "--scenario"])
+            .arg(&path)
+            .stdout(Stdio::piped())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap(),
+    );
+    let mut line = String::new();
+    BufReader::new(child.0.stdout.take().unwrap())
+        .read_line(&mut line)
+        .unwrap();
+    let url = line
+        .split_whitespace()
+        .find_map(|w| w.strip_prefix("mavlink-url="))
+        .expect(&line)
+        .to_string();
+    let link = MavLink::open(&LinkConfig::new(&url, 1, 191)).unwrap();
+    // The companion's part: a heartbeat and, from 1 s of wall time (2 s of sim time) on, a
+    // zero setpoint stream at 50 Hz (PX4 refuses OFFBOARD without one).
+    let start = Instant::now();
+    let mut seen: Vec<(Px4Mode, bool)> = Vec::new();
+    let mut next_sp = Instant::now();
+    while start.elapsed() < Duration::from_secs(10) {
+        if child.0.try_wait().unwrap().is_some() {
+            break;
+        }
+        if Instant::now() >= next_sp {
+            link.send(&onboard_heartbeat()).unwrap();
+            if start.elapsed() > Duration::from_millis(1_000) {
+                let sp = velocity_setpoint(0, Target::default(), &VelocitySetpoint::ZERO);
+                link.send(&sp).unwrap();
+            }
+            next_sp += Duration::from_millis(20);
+        }
+        if let Ok(Some((_, m))) = link.recv_timeout(Duration::from_millis(5))
+            && let Some(Telemetry::Heartbeat(h)) = parse_telemetry(&m)
+            && seen.last() != Some(&(h.mode, h.armed))
+        {
+            seen.push((h.mode, h.armed));
+        }
+    }
+    let _ = std::fs::remove_file(&path);
+    // Disarmed in hold, armed at 0.5 s, OFFBOARD only once the stream runs
+    // (the first switch at 1.0 s sim is refused), POSCTL at the takeover.
+    let want = [
+        (Px4Mode::AutoLoiter, false),
+        (Px4Mode::AutoLoiter, true),
+        (Px4Mode::Offboard, true),
+        (Px4Mode::Position, true),
+    ];
+    let mut it = seen.iter();
+    for w in want {
+        assert!(it.any(|s| *s == w), "{w:?} missing in order from {seen:?}");
+    }
+}

@@ -1,0 +1,147 @@
+//! The scenario's pilot: when the RC arm and mode switches move.
+//!
+//! The companion never arms or takes OFFBOARD on its own; in SITL the
+//! scenario's `[pilot]` does, through the emulated autopilot, as an RC switch
+//! would (PX4 applies its usual checks, so OFFBOARD is refused until the
+//! companion streams setpoints). Each switch moves once: a refused switch is
+//! tried again every `retry_s` until PX4 takes it, and never again after that
+//! (a PX4 failsafe that leaves OFFBOARD later is not undone by the pilot).
+
+use uam_config::scenario::Pilot;
+use uam_mavlink_link::Px4Mode;
+use uam_mavlink_link::emulator::PilotAction;
+
+/// One switch of the script.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Switch {
+    at_ns: u64,
+    action: PilotAction,
+    /// When it was last tried, ns.
+    tried_ns: Option<u64>,
+    done: bool,
+}
+
+/// The pilot's script, stepped with the sim time and the autopilot's state.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PilotScript {
+    switches: Vec<Switch>,
+    retry_ns: u64,
+}
+
+fn ns(s: f64) -> u64 {
+    (s.max(0.0) * 1e9).round() as u64
+}
+
+impl PilotScript {
+    /// The script of a scenario's `[pilot]`: arm, OFFBOARD, then the
+    /// optional takeover (POSCTL).
+    pub fn new(p: &Pilot) -> Self {
+        let sw = |at_s: f64, action| Switch {
+            at_ns: ns(at_s),
+            action,
+            tried_ns: None,
+            done: false,
+        };
+        let mut switches = vec![
+            sw(p.arm_at_s, PilotAction::Arm),
+            sw(p.offboard_at_s, PilotAction::SetMode(Px4Mode::Offboard)),
+        ];
+        if let Some(t) = p.takeover_at_s {
+            switches.push(sw(t, PilotAction::SetMode(Px4Mode::Position)));
+        }
+        Self {
+            switches,
+            retry_ns: ns(p.retry_s).max(1),
+        }
+    }
+
+    /// The switches to move at sim time `now_ns`, given what the autopilot
+    /// reports (`armed`, `mode`). A switch whose effect is seen is done; the
+    /// OFFBOARD switch is given up once the takeover time has come.
+    pub fn due(&mut self, now_ns: u64, armed: bool, mode: Px4Mode) -> Vec<PilotAction> {
+        let takeover_ns = self
+            .switches
+            .iter()
+            .find(|s| s.action == PilotAction::SetMode(Px4Mode::Position))
+            .map(|s| s.at_ns);
+        let mut out = Vec::new();
+        for s in &mut self.switches {
+            if s.done || now_ns < s.at_ns {
+                continue;
+            }
+            let seen = match s.action {
+                PilotAction::Arm => armed,
+                PilotAction::Disarm => !armed,
+                PilotAction::SetMode(m) => mode == m,
+            };
+            if s.tried_ns.is_some() && seen {
+                s.done = true;
+                continue;
+            }
+            if s.action == PilotAction::SetMode(Px4Mode::Offboard)
+                && takeover_ns.is_some_and(|t| now_ns >= t)
+            {
+                s.done = true;
+                continue;
+            }
+            if s.tried_ns
+                .is_none_or(|t| now_ns >= t.saturating_add(self.retry_ns))
+            {
+                s.tried_ns = Some(now_ns);
+                out.push(s.action);
+            }
+        }
+        out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const MS: u64 = 1_000_000;
+
+    #[test]
+    fn arms_then_switches_retrying_a_refused_switch_then_takes_over() {
+        let mut p = PilotScript::new(&Pilot {
+            takeover_at_s: Some(5.0),
+            ..Pilot::default()
+        });
+        let hold = Px4Mode::AutoLoiter;
+        assert!(p.due(0, false, hold).is_empty());
+        assert_eq!(p.due(500 * MS, false, hold), [PilotAction::Arm]);
+        // Not seen yet: not repeated before the retry time.
+        assert!(p.due(600 * MS, false, hold).is_empty());
+        assert!(p.due(900 * MS, true, hold).is_empty());
+        let off = PilotAction::SetMode(Px4Mode::Offboard);
+        assert_eq!(p.due(1_000 * MS, true, hold), [off]);
+        // Refused (no setpoint stream yet): tried again after retry_s.
+        assert!(p.due(1_400 * MS, true, hold).is_empty());
+        assert_eq!(p.due(1_500 * MS, true, hold), [off]);
+        assert!(p.due(1_600 * MS, true, Px4Mode::Offboard).is_empty());
+        // Taken: a later failsafe to hold is not undone by the pilot.
+        assert!(p.due(3_000 * MS, true, hold).is_empty());
+        assert_eq!(
+            p.due(5_000 * MS, true, hold),
+            [PilotAction::SetMode(Px4Mode::Position)]
+        );
+        assert!(p.due(5_100 * MS, true, Px4Mode::Position).is_empty());
+        assert!(p.due(60_000 * MS, true, hold).is_empty());
+    }
+
+    #[test]
+    fn a_refused_offboard_switch_is_given_up_at_the_takeover() {
+        let mut p = PilotScript::new(&Pilot {
+            takeover_at_s: Some(2.0),
+            ..Pilot::default()
+        });
+        let hold = Px4Mode::AutoLoiter;
+        p.due(500 * MS, false, hold);
+        p.due(1_000 * MS, true, hold);
+        assert_eq!(
+            p.due(2_000 * MS, true, hold),
+            [PilotAction::SetMode(Px4Mode::Position)]
+        );
+        assert!(p.due(3_000 * MS, true, Px4Mode::Position).is_empty());
+    }
+}
