@@ -20,6 +20,7 @@ pub mod config_cmd;
 pub mod echo;
 pub mod hqp_cmd;
 pub mod model;
+pub mod override_cmd;
 pub mod procinfo;
 pub mod report_cmd;
 pub mod sitl;
@@ -72,6 +73,9 @@ to uam)."
     /// Latency and scaling benchmarks (tables and CSV).
     #[command(subcommand)]
     Bench(bench::BenchCommand),
+    /// The MAVLink bridge's override latch (bench keys only): status, clear.
+    #[command(subcommand)]
+    Override(override_cmd::OverrideCommand),
 }
 
 /// The exit statuses of `uam`.
@@ -101,6 +105,7 @@ pub fn run(cli: Cli) -> anyhow::Result<u8> {
         Command::Top(a) => ok(top::run(a)),
         Command::Trace(c) => ok(trace_cmd::run(c)),
         Command::Bench(c) => ok(bench::run(c)),
+        Command::Override(c) => ok(override_cmd::run(c)),
         Command::Sitl(a) => Ok(match sitl::launcher::sitl(a)? {
             sitl::launcher::Verdict::Met => exit::OK,
             sitl::launcher::Verdict::NotMet(_) => exit::NOT_MET,
