@@ -42,6 +42,10 @@ pub enum Error {
     /// The SLCAN adapter replied with an error (BEL).
     #[error("SLCAN adapter rejected a command")]
     AdapterRejected,
+    /// The device is held open exclusively by another process (a second
+    /// driver on the same port).
+    #[error("{0} is in use by another process (opened exclusively)")]
+    Busy(String),
     /// Opening or configuring a serial port failed (the cause is in the
     /// message, not repeated as the error's source).
     #[error("serial port: {0}")]
@@ -67,6 +71,15 @@ impl From<std::io::Error> for Error {
 impl From<nix::Error> for Error {
     fn from(e: nix::Error) -> Self {
         Error::Io(std::io::Error::from(e))
+    }
+}
+
+impl Error {
+    /// True for failures of the device itself (I/O, the serial port): the
+    /// device may have gone away, and reopening it is the remedy. Protocol
+    /// errors (CRC, timeouts, bad frames) are not.
+    pub fn is_device_error(&self) -> bool {
+        matches!(self, Error::Io(_) | Error::Serial(_))
     }
 }
 

@@ -39,7 +39,7 @@ pub mod transport;
 
 pub use bus::{
     AkBus, AkBusConfig, BusSpec, BusStats, DynamixelBus, DynamixelBusConfig, JointMapping,
-    JointReading, RetryPolicy, ServoBus, ServoStats, open_bus,
+    JointReading, RetryPolicy, ServoBus, ServoCheck, ServoStats, open_bus,
 };
 pub use can::CanFrame;
 pub use error::{Error, Result};

@@ -171,7 +171,8 @@ fn bad_goals_never_reach_the_servos() {
     ));
     bus.read_states().unwrap();
     assert_eq!(emu.goals(), vec![0.0; 4]);
-    assert_eq!(emu.counters().requests, 4 * 2 + 1);
+    // Start: read position, write goal, torque on per servo; then one read.
+    assert_eq!(emu.counters().requests, 4 * 3 + 1);
 }
 
 #[test]
@@ -252,4 +253,83 @@ fn external_clock_moves_only_when_stepped() {
         r.iter()
             .all(|x| x.ok && (x.position_rad - 0.5).abs() < 2.0 * TICK)
     );
+}
+
+#[test]
+fn start_sets_each_goal_to_the_present_position_before_torque_on() {
+    let (emu, mut bus) = setup(uam_servo_bus::bus::default_joints(4));
+    // A previous run left goals elsewhere in the servos' tables, with
+    // torque off: enabling torque before writing the goal would make them
+    // jump there.
+    bus.start().unwrap();
+    bus.stop().unwrap();
+    bus.write_goals(&[0.4, -0.3, 0.2, 0.1]).unwrap();
+    assert_eq!(emu.torque_enabled(), vec![false; 4]);
+    assert!((emu.goals()[0] - 0.4).abs() <= TICK);
+    drop(bus);
+    let before = emu.positions();
+    let cfg = DynamixelBusConfig {
+        policy: policy(),
+        ..DynamixelBusConfig::default()
+    };
+    let mut bus = DynamixelBus::open(&SerialConfig::new(emu.device_path()), cfg).unwrap();
+    bus.start().unwrap();
+    assert_eq!(emu.torque_enabled(), vec![true; 4]);
+    std::thread::sleep(Duration::from_millis(100));
+    for (a, b) in before.iter().zip(emu.positions()) {
+        assert!((a - b).abs() <= TICK, "{a} -> {b}");
+    }
+    for (g, p) in emu.goals().iter().zip(&before) {
+        assert!((g - p).abs() <= TICK);
+    }
+}
+
+#[test]
+fn torque_and_hardware_error_are_read_back() {
+    let (emu, mut bus) = setup(uam_servo_bus::bus::default_joints(4));
+    bus.start().unwrap();
+    let c = bus.check_servo(1).unwrap();
+    assert!(c.answered && c.powered && c.hardware_error == 0);
+    // Reboot: torque off, no error; power_up brings it back in place.
+    emu.reboot(2);
+    emu.set_position(2, 0.3);
+    let c = bus.check_servo(1).unwrap();
+    assert!(c.answered && !c.powered && c.hardware_error == 0, "{c:?}");
+    let q = bus.power_up(1).unwrap().unwrap();
+    assert!((q - 0.3).abs() <= TICK);
+    assert!(emu.torque_enabled()[1]);
+    assert!((emu.goals()[1] - 0.3).abs() <= TICK);
+    // A hardware error: shutdown, the alert bit in every status packet,
+    // and torque stays off whatever is written.
+    emu.set_hardware_error(3, 0x20);
+    let c = bus.check_servo(2).unwrap();
+    assert!(
+        c.answered && !c.powered && c.hardware_error == 0x20,
+        "{c:?}"
+    );
+    assert!(bus.stats().servos[2].hardware_alert);
+    assert_eq!(bus.stats().servos[2].hardware_error, 0x20);
+    bus.power_up(2).unwrap();
+    assert!(!emu.torque_enabled()[2]);
+    // A silent servo answers no check.
+    emu.set_fault(4, Faults::silent());
+    assert!(!bus.check_servo(3).unwrap().answered);
+}
+
+#[test]
+fn a_port_opened_exclusively_refuses_a_second_opener() {
+    let (emu, _bus) = setup(uam_servo_bus::bus::default_joints(1));
+    match DynamixelBus::open(
+        &SerialConfig::new(emu.device_path()),
+        DynamixelBusConfig::default(),
+    ) {
+        Err(Error::Busy(p)) => assert_eq!(p, emu.device_path()),
+        other => panic!("{other:?}"),
+    }
+    let shared = SerialConfig {
+        exclusive: false,
+        ..SerialConfig::new(emu.device_path())
+    };
+    // Shared openers still collide with the exclusive holder's flock.
+    assert!(DynamixelBus::open(&shared, DynamixelBusConfig::default()).is_err());
 }

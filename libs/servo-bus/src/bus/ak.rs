@@ -7,12 +7,20 @@
 //! last [`ServoBus::write_goals`]; called twice without a write in between it
 //! sends the last goals again (or, before any goal, a zero-gain command,
 //! which moves nothing).
+//!
+//! MIT mode has no read-back of the mode. A motor that goes silent may have
+//! reset (a reset motor is out of MIT mode), so once it is flagged silent it
+//! is probed with the enter-MIT-mode frame, which it answers in any mode
+//! and which does not move it (no gains until the next command). A motor
+//! that answers such a probe gets no goal until [`ServoBus::power_up`] has
+//! taken its present position: [`ServoBus::check_servo`] reports it as not
+//! powered until then.
 
 use std::time::Instant;
 
 use super::{
-    BusStats, JointMapping, JointReading, RetryPolicy, ServoBus, account_cycle, check_goals,
-    default_joints, due_joints, validate_joints,
+    BusStats, JointMapping, JointReading, RetryPolicy, ServoBus, ServoCheck, account_cycle,
+    check_goals, default_joints, due_joints, validate_joints,
 };
 use crate::ak::{DEFAULT_MASTER_ID, MitCommand, MitRanges, MitReplyRaw, MitSpecial};
 use crate::can::CanFrame;
@@ -58,6 +66,10 @@ pub struct AkBus<T: CanTransport> {
     last: Vec<JointReading>,
     fresh: Option<Vec<bool>>,
     last_goals: Option<Vec<f64>>,
+    /// Per motor: in MIT mode with a goal taken from its position.
+    entered: Vec<bool>,
+    /// Per motor: answered the last exchange it was asked in.
+    answered_last: Vec<bool>,
 }
 
 impl<T: CanTransport> AkBus<T> {
@@ -78,6 +90,7 @@ impl<T: CanTransport> AkBus<T> {
         {
             return Err(Error::Config("a motor id equals the master id".into()));
         }
+        let n = cfg.joints.len();
         Ok(Self {
             transport,
             stats: BusStats::for_joints(&cfg.joints),
@@ -85,6 +98,8 @@ impl<T: CanTransport> AkBus<T> {
             cfg,
             fresh: None,
             last_goals: None,
+            entered: vec![false; n],
+            answered_last: vec![false; n],
         })
     }
 
@@ -105,7 +120,18 @@ impl<T: CanTransport> AkBus<T> {
         check_goals(goals_rad, n)?;
         check_goals(rates_radps, n)?;
         let mut frames = Vec::with_capacity(n);
-        for ((j, &q), &qd) in self.cfg.joints.iter().zip(goals_rad).zip(rates_radps) {
+        for (i, ((j, &q), &qd)) in self
+            .cfg
+            .joints
+            .iter()
+            .zip(goals_rad)
+            .zip(rates_radps)
+            .enumerate()
+        {
+            if !self.entered[i] {
+                frames.push(self.hold_frame(i)?);
+                continue;
+            }
             let cmd = MitCommand {
                 p_rad: j.joint_to_servo(q),
                 v_radps: j.joint_to_servo_rate(qd),
@@ -130,8 +156,35 @@ impl<T: CanTransport> AkBus<T> {
         let asked = due_joints(&self.stats, &policy, self.stats.cycles);
         let answered = self.exchange(frames, &asked)?;
         account_cycle(&mut self.stats, &policy, &asked, &answered);
+        for (i, s) in self.stats.servos.iter().enumerate() {
+            if s.silent {
+                // It may have reset: out of MIT mode, position unknown.
+                self.entered[i] = false;
+            }
+            if asked[i] {
+                self.answered_last[i] = answered[i];
+            }
+        }
         self.fresh = Some(answered);
         Ok(())
+    }
+
+    /// The frame for a motor that must not get a goal: enter MIT mode
+    /// (answered in any mode, moves nothing) once it is flagged silent,
+    /// else a zero-gain command.
+    fn hold_frame(&self, i: usize) -> Result<CanFrame> {
+        let id = u16::from(self.cfg.joints[i].servo_id);
+        if self.stats.servos[i].silent {
+            return CanFrame::standard(id, &MitSpecial::Enter.encode());
+        }
+        let c = MitCommand {
+            p_rad: 0.0,
+            v_radps: 0.0,
+            kp: 0.0,
+            kd: 0.0,
+            t_nm: 0.0,
+        };
+        CanFrame::standard(id, &c.encode(&self.cfg.ranges)?)
     }
 
     fn exchange(&mut self, frames: &[CanFrame], asked: &[bool]) -> Result<Vec<bool>> {
@@ -228,6 +281,8 @@ impl<T: CanTransport> ServoBus for AkBus<T> {
             s.consecutive_misses = if ok { 0 } else { self.cfg.policy.silent_after };
         }
         self.fresh = Some(answered.clone());
+        self.entered.clone_from(&answered);
+        self.answered_last.clone_from(&answered);
         if answered.iter().any(|&a| a) {
             Ok(())
         } else {
@@ -285,6 +340,31 @@ impl<T: CanTransport> ServoBus for AkBus<T> {
             self.transport.send(&f)?;
         }
         Ok(())
+    }
+
+    fn check_servo(&mut self, joint: usize) -> Result<ServoCheck> {
+        let answered = self.answered_last.get(joint).copied().unwrap_or(false);
+        Ok(ServoCheck {
+            answered,
+            powered: answered && self.entered.get(joint).copied().unwrap_or(false),
+            hardware_error: 0,
+        })
+    }
+
+    fn power_up(&mut self, joint: usize) -> Result<Option<f64>> {
+        if joint >= self.cfg.joints.len() {
+            return Err(Error::Count {
+                expected: self.cfg.joints.len(),
+                got: joint + 1,
+            });
+        }
+        let frames = self.special_frames(MitSpecial::Enter)?;
+        let mut only = vec![false; frames.len()];
+        only[joint] = true;
+        let answered = self.exchange(&frames, &only)?;
+        self.answered_last[joint] = answered[joint];
+        self.entered[joint] = answered[joint];
+        Ok(answered[joint].then(|| self.last[joint].position_rad))
     }
 
     fn stats(&self) -> BusStats {

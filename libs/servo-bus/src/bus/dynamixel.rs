@@ -5,13 +5,23 @@
 //! an instruction error are counted, and the servos concerned are asked
 //! again within the same cycle (`retries`). A servo that keeps missing is
 //! flagged silent and then only probed now and then, so that the others
-//! keep their cycle time.
+//! keep their cycle time. Goals go only to the servos that answered the
+//! last read (or the start).
+//!
+//! Bringing a servo up ([`ServoBus::start`], [`ServoBus::power_up`]) reads
+//! its Present Position (132), writes it as its Goal Position (116) and only
+//! then sets Torque Enable (64), so that it never moves on power-up.
+//! [`ServoBus::check_servo`] reads Torque Enable (64) and Hardware Error
+//! Status (70) back: an X-series servo that rebooted (brown-out) comes back
+//! with torque off and no hardware error; one that shut down on a hardware
+//! error has torque off, a non-zero status at 70, and the alert bit (0x80)
+//! in the error byte of every status packet; only a reboot clears it.
 
 use std::time::Instant;
 
 use super::{
-    BusStats, JointMapping, JointReading, RetryPolicy, ServoBus, account_cycle, check_goals,
-    default_joints, due_joints, validate_joints,
+    BusStats, JointMapping, JointReading, RetryPolicy, ServoBus, ServoCheck, account_cycle,
+    check_goals, default_joints, due_joints, validate_joints,
 };
 use crate::dynamixel::packet::status_error;
 use crate::dynamixel::table::{self, TickScale};
@@ -48,6 +58,7 @@ pub struct DynamixelBus {
     decoder: Decoder,
     stats: BusStats,
     last: Vec<JointReading>,
+    live: Vec<bool>,
     tx: Vec<u8>,
 }
 
@@ -68,6 +79,7 @@ impl DynamixelBus {
             link,
             stats: BusStats::for_joints(&cfg.joints),
             last: vec![JointReading::default(); cfg.joints.len()],
+            live: vec![false; cfg.joints.len()],
             cfg,
             decoder: Decoder::new(),
             tx: Vec::with_capacity(64),
@@ -101,6 +113,10 @@ impl DynamixelBus {
                     Ok(Packet::Status(st)) => match waiting.iter().position(|&id| id == st.id) {
                         Some(pos) => {
                             waiting.swap_remove(pos);
+                            if let Some(i) = self.index_of(st.id) {
+                                self.stats.servos[i].hardware_alert =
+                                    st.error & status_error::ALERT != 0;
+                            }
                             if st.has_instruction_error() {
                                 self.stats.status_errors += 1;
                             } else {
@@ -146,6 +162,21 @@ impl DynamixelBus {
         Ok(None)
     }
 
+    /// Reads `length` bytes at `address` of one servo (with retries).
+    fn read(&mut self, id: u8, address: u16, length: u16) -> Result<Option<Vec<u8>>> {
+        let st = self.ask(id, Instruction::Read { address, length })?;
+        Ok(st
+            .map(|s| s.params)
+            .filter(|p| p.len() == usize::from(length)))
+    }
+
+    /// Writes `data` at `address` of one servo; true when acknowledged.
+    fn write(&mut self, id: u8, address: u16, data: Vec<u8>) -> Result<bool> {
+        Ok(self
+            .ask(id, Instruction::Write { address, data })?
+            .is_some())
+    }
+
     fn index_of(&self, id: u8) -> Option<usize> {
         self.cfg.joints.iter().position(|j| j.servo_id == id)
     }
@@ -183,15 +214,7 @@ impl ServoBus for DynamixelBus {
     fn start(&mut self) -> Result<()> {
         let mut any = false;
         for i in 0..self.cfg.joints.len() {
-            let id = self.cfg.joints[i].servo_id;
-            let mut up = self.ask(id, Instruction::Ping)?.is_some();
-            if up {
-                let torque_on = Instruction::Write {
-                    address: table::TORQUE_ENABLE,
-                    data: vec![1],
-                };
-                up = self.ask(id, torque_on)?.is_some();
-            }
+            let up = self.power_up(i)?.is_some();
             let s = &mut self.stats.servos[i];
             if up {
                 any = true;
@@ -215,14 +238,63 @@ impl ServoBus for DynamixelBus {
         }
     }
 
+    fn power_up(&mut self, joint: usize) -> Result<Option<f64>> {
+        let Some(j) = self.cfg.joints.get(joint).copied() else {
+            return Err(Error::Count {
+                expected: self.cfg.joints.len(),
+                got: joint + 1,
+            });
+        };
+        let id = j.servo_id;
+        let Some(p) = self.read(id, table::PRESENT_POSITION, 4)? else {
+            return Ok(None);
+        };
+        // The present position as it is, so the goal is exactly where it stands.
+        let ticks = i32::from_le_bytes([p[0], p[1], p[2], p[3]]);
+        if !self.write(id, table::GOAL_POSITION, ticks.to_le_bytes().to_vec())? {
+            return Ok(None);
+        }
+        if !self.write(id, table::TORQUE_ENABLE, vec![1])? {
+            return Ok(None);
+        }
+        let q = j.servo_to_joint(self.cfg.ticks.ticks_to_rad(ticks));
+        self.last[joint] = JointReading {
+            position_rad: q,
+            velocity_radps: 0.0,
+            ok: true,
+        };
+        self.live[joint] = true;
+        Ok(Some(q))
+    }
+
+    fn check_servo(&mut self, joint: usize) -> Result<ServoCheck> {
+        let Some(id) = self.cfg.joints.get(joint).map(|j| j.servo_id) else {
+            return Ok(ServoCheck::default());
+        };
+        let Some(torque) = self.read(id, table::TORQUE_ENABLE, 1)? else {
+            return Ok(ServoCheck::default());
+        };
+        let Some(hw) = self.read(id, table::HARDWARE_ERROR_STATUS, 1)? else {
+            return Ok(ServoCheck::default());
+        };
+        self.stats.servos[joint].hardware_error = hw[0];
+        Ok(ServoCheck {
+            answered: true,
+            powered: torque[0] != 0,
+            hardware_error: hw[0],
+        })
+    }
+
     fn write_goals(&mut self, goals_rad: &[f64]) -> Result<()> {
         check_goals(goals_rad, self.cfg.joints.len())?;
-        let entries = self
+        let entries: Vec<SyncWriteEntry> = self
             .cfg
             .joints
             .iter()
             .zip(goals_rad)
-            .map(|(j, &q)| SyncWriteEntry {
+            .zip(&self.live)
+            .filter(|(_, live)| **live)
+            .map(|((j, &q), _)| SyncWriteEntry {
                 id: j.servo_id,
                 data: self
                     .cfg
@@ -232,6 +304,9 @@ impl ServoBus for DynamixelBus {
                     .to_vec(),
             })
             .collect();
+        if entries.is_empty() {
+            return Ok(());
+        }
         self.sync_write(table::GOAL_POSITION, entries, 4)
     }
 
@@ -283,6 +358,7 @@ impl ServoBus for DynamixelBus {
             pending.retain(|&i| !answered[i] && !self.stats.servos[i].silent);
         }
         account_cycle(&mut self.stats, &policy, &asked, &answered);
+        self.live.clone_from(&answered);
         Ok(self
             .last
             .iter()

@@ -123,6 +123,22 @@ pub struct ServoStats {
     pub consecutive_misses: u32,
     /// The servo reports a hardware alert (Dynamixel error bit 7).
     pub hardware_alert: bool,
+    /// The last Hardware Error Status read (Dynamixel address 70; 0 when
+    /// none, or not read yet).
+    pub hardware_error: u8,
+}
+
+/// What a low-rate check of one servo found ([`ServoBus::check_servo`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct ServoCheck {
+    /// The servo answered the check.
+    pub answered: bool,
+    /// Its output is on (Dynamixel Torque Enable = 1; AK in MIT mode as far
+    /// as the bus knows). False when it did not answer.
+    pub powered: bool,
+    /// Hardware Error Status (Dynamixel address 70); non-zero means the
+    /// servo shut its output down and only a reboot clears it. 0 for AK.
+    pub hardware_error: u8,
 }
 
 /// Bus-wide counters.
@@ -226,6 +242,13 @@ pub trait ServoBus: Send {
     fn read_states(&mut self) -> Result<Vec<JointReading>>;
     /// Releases the servos (torque off / exit MIT mode).
     fn stop(&mut self) -> Result<()>;
+    /// Reads back one joint's servo state (Dynamixel: Torque Enable and
+    /// Hardware Error Status). Meant for a low rate, one joint at a time.
+    fn check_servo(&mut self, joint: usize) -> Result<ServoCheck>;
+    /// Brings one joint's servo (back) up without moving it: its goal is
+    /// set to its present position, then its output is switched on.
+    /// Returns that position (joint rad), or `None` when it did not answer.
+    fn power_up(&mut self, joint: usize) -> Result<Option<f64>>;
     /// Counters and per-servo health.
     fn stats(&self) -> BusStats;
     /// Step of the goal positions this bus can send for `joint`, in joint

@@ -402,6 +402,18 @@ impl EmulatedAkMotors {
         }
     }
 
+    /// Resets motor `id` (a power cycle): it leaves MIT mode and goes limp
+    /// where it is, and ignores commands until it is told to enter MIT
+    /// mode again.
+    pub fn reset(&self, id: u8) {
+        if let Some(m) = self.runner.state().motor(id) {
+            m.motor_mode = false;
+            m.model.enabled = false;
+            m.model.goal_rad = m.model.position_rad;
+            m.torque_nm = 0.0;
+        }
+    }
+
     /// Sets the faults of motor `id` (replacing earlier ones).
     pub fn set_fault(&self, id: u8, faults: Faults) {
         if let Some(m) = self.runner.state().motor(id) {

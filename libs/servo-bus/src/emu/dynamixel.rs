@@ -5,6 +5,15 @@
 //! the [`ServoModel`]; Present Velocity (128) and Position (132) are
 //! refreshed from it before every read. Servo angles follow the bus
 //! convention: tick `zero_tick` (2048) is 0 rad.
+//!
+//! Two events of a real X-series servo can be injected, as the ROBOTIS
+//! e-Manual describes them: a reboot ([`EmulatedDynamixelBus::reboot`]: the
+//! RAM area back to its initial values, so Torque Enable (64) is 0 and the
+//! servo goes limp where it is), and a hardware error
+//! ([`EmulatedDynamixelBus::set_hardware_error`]: the bits land in Hardware
+//! Error Status (70), Torque Enable is cleared to 0, every status packet
+//! carries the alert bit 0x80, and Torque Enable cannot be set again until
+//! a reboot).
 
 use std::time::Duration;
 
@@ -147,7 +156,15 @@ fn write_table(s: &mut EmuServo, t: &TickScale, address: u16, data: &[u8]) -> bo
     let Some(end) = a.checked_add(data.len()).filter(|&e| e <= TABLE_SIZE) else {
         return false;
     };
+    let hw = s.table[usize::from(table::HARDWARE_ERROR_STATUS)];
+    let shutdown = hw != 0;
     s.table[a..end].copy_from_slice(data);
+    // Read-only.
+    s.table[usize::from(table::HARDWARE_ERROR_STATUS)] = hw;
+    if shutdown {
+        // Only a reboot sets Torque Enable again after a shutdown.
+        s.table[usize::from(table::TORQUE_ENABLE)] = 0;
+    }
     let covers = |x: u16, len: usize| a < usize::from(x) + len && usize::from(x) < end;
     if covers(table::TORQUE_ENABLE, 1) {
         s.model.enabled = s.table[usize::from(table::TORQUE_ENABLE)] != 0;
@@ -175,6 +192,12 @@ fn answer(st: &mut DxlState, id: u8, error: u8, params: &[u8], out: &mut Vec<u8>
     };
     s.answers += 1;
     let (n, f) = (s.answers, s.faults);
+    let alert = if s.table[usize::from(table::HARDWARE_ERROR_STATUS)] != 0 {
+        crate::dynamixel::packet::status_error::ALERT
+    } else {
+        0
+    };
+    let error = error | alert;
     if Faults::hits(f.garbage_every, n) {
         for _ in 0..f.garbage_len {
             out.push(st.noise.next_byte());
@@ -405,6 +428,36 @@ impl EmulatedDynamixelBus {
             s.model.position_rad = rad;
             s.model.goal_rad = rad;
             s.model.velocity_radps = 0.0;
+        }
+    }
+
+    /// Reboots servo `id` (a brown-out): the RAM area takes its initial
+    /// values, so torque is off, Hardware Error Status is 0 and Goal
+    /// Position is where the shaft is; the shaft stays where it was.
+    pub fn reboot(&self, id: u8) {
+        let mut st = self.runner.state();
+        let t = st.ticks;
+        if let Some(s) = st.servo(id) {
+            s.model.enabled = false;
+            s.model.goal_rad = s.model.position_rad;
+            s.table[usize::from(table::TORQUE_ENABLE)] = 0;
+            s.table[usize::from(table::HARDWARE_ERROR_STATUS)] = 0;
+            let goal = t.rad_to_ticks(s.model.position_rad).to_le_bytes();
+            let g = usize::from(table::GOAL_POSITION);
+            s.table[g..g + 4].copy_from_slice(&goal);
+        }
+    }
+
+    /// Raises hardware error `bits` (Hardware Error Status, e.g. 0x20
+    /// overload) on servo `id`: it shuts down (torque off, alert bit in
+    /// every status packet) until [`EmulatedDynamixelBus::reboot`].
+    pub fn set_hardware_error(&self, id: u8, bits: u8) {
+        if let Some(s) = self.runner.state().servo(id) {
+            s.table[usize::from(table::HARDWARE_ERROR_STATUS)] = bits;
+            if bits != 0 {
+                s.model.enabled = false;
+                s.table[usize::from(table::TORQUE_ENABLE)] = 0;
+            }
         }
     }
 

@@ -7,7 +7,7 @@ use std::sync::{Arc, Mutex, MutexGuard};
 use std::thread::JoinHandle;
 use std::time::Instant;
 
-use nix::fcntl::{FcntlArg, OFlag, fcntl};
+use nix::fcntl::{FcntlArg, FdFlag, OFlag, fcntl};
 use nix::poll::{PollFd, PollFlags, PollTimeout, poll};
 use nix::sys::termios::{SetArg, cfmakeraw, tcgetattr, tcsetattr};
 
@@ -28,6 +28,12 @@ impl Pty {
     /// in non-blocking mode.
     pub fn open() -> Result<Self> {
         let pair = nix::pty::openpty(None, None)?;
+        // Not inherited by child processes (a driver under test): a child
+        // holding the master would keep the "device" alive after the
+        // emulator is gone.
+        for fd in [&pair.master, &pair.slave] {
+            fcntl(fd.as_fd(), FcntlArg::F_SETFD(FdFlag::FD_CLOEXEC))?;
+        }
         let mut t = tcgetattr(pair.slave.as_fd())?;
         cfmakeraw(&mut t);
         tcsetattr(pair.slave.as_fd(), SetArg::TCSANOW, &t)?;

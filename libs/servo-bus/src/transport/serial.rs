@@ -6,7 +6,7 @@ use std::time::{Duration, Instant};
 
 use serialport::{ClearBuffer, SerialPort};
 
-use crate::error::Result;
+use crate::error::{Error, Result};
 
 /// How to open a serial port.
 #[derive(Debug, Clone, PartialEq)]
@@ -18,10 +18,12 @@ pub struct SerialConfig {
     /// Longest single blocking read or write (default 2 ms); reads are
     /// further bounded by each transaction's deadline.
     pub io_timeout: Duration,
-    /// Open with exclusive access (TIOCEXCL + flock; default true). A
-    /// process killed without closing leaves TIOCEXCL set on a pty whose
-    /// other side stays open, so a restarted non-root driver cannot reopen
-    /// it: use `false` on emulated (SITL) ports.
+    /// Open with exclusive access (TIOCEXCL + an exclusive flock; default
+    /// true): a second opener gets [`Error::Busy`](crate::Error::Busy). The
+    /// flock is released by the kernel when the holder dies, so it also
+    /// refuses a second opener running as root (TIOCEXCL does not). A
+    /// non-root process killed without closing a pty whose other side
+    /// stays open leaves TIOCEXCL set on it; a clean exit clears it.
     pub exclusive: bool,
 }
 
@@ -34,6 +36,20 @@ impl SerialConfig {
             io_timeout: Duration::from_millis(2),
             exclusive: true,
         }
+    }
+}
+
+/// The serialport crate reports both a TIOCEXCL refusal (EBUSY) and a
+/// held flock as `NoDevice`; on an existing path that means another
+/// process holds the port.
+fn busy_or(e: serialport::Error, cfg: &SerialConfig) -> Error {
+    if cfg.exclusive
+        && e.kind() == serialport::ErrorKind::NoDevice
+        && std::path::Path::new(&cfg.path).exists()
+    {
+        Error::Busy(cfg.path.clone())
+    } else {
+        Error::Serial(e)
     }
 }
 
@@ -57,7 +73,8 @@ impl SerialLink {
         let port = serialport::new(cfg.path.as_str(), cfg.baud)
             .timeout(cfg.io_timeout)
             .exclusive(cfg.exclusive)
-            .open()?;
+            .open()
+            .map_err(|e| busy_or(e, cfg))?;
         Ok(Self::from_port(port, cfg.io_timeout))
     }
 
