@@ -344,8 +344,9 @@ impl Estimator {
 
     /// The service's health at `now_ns`: `Error` while no body mocap
     /// message arrived within the mocap timeout (none at all, or the source
-    /// went silent), `Degraded` while the last state was invalid or carried
-    /// a degrading reason, `Ok` otherwise; with a short detail.
+    /// went silent), `Degraded` while the last state was invalid or
+    /// followed a dropped future-stamped input, `Ok` otherwise (naming any
+    /// non-fatal reason in the detail).
     pub fn health(&self, now_ns: u64) -> (ServiceState, String) {
         if !Self::fresh(self.body_rx_ns, now_ns, self.params.mocap_timeout_ns) {
             return (ServiceState::Error, "no mocap".to_string());
@@ -356,10 +357,14 @@ impl Estimator {
                 ServiceState::Degraded,
                 format!("invalid: {}", reasons_text(r)),
             ),
-            Some(r) => (
+            // A dropped future stamp is a faulty input; other non-fatal
+            // reasons (mocap attitude, a rejected outlier, a held target)
+            // keep the service Ok and are named in the detail.
+            Some(r) if r & invalid::FUTURE_STAMP != 0 => (
                 ServiceState::Degraded,
                 format!("degraded: {}", reasons_text(r)),
             ),
+            Some(r) => (ServiceState::Ok, format!("degraded: {}", reasons_text(r))),
         }
     }
 

@@ -32,7 +32,8 @@
 //!   follows the EE at the last seen offset, and `TARGET_STALE` is not fatal.
 //!
 //! Health: `Error` while no body mocap arrived within the mocap timeout,
-//! `Degraded` while the state is invalid or degraded, `Ok` otherwise
+//! `Degraded` while the state is invalid or an input was future-stamped, `Ok`
+//! otherwise
 //! ([`Estimator::health`]). Counters: 0 outliers, 1 non-finite drops,
 //! 2 future-stamped drops, 3 invalid states, 4 out-of-order drops,
 //! 5 untracked frames, 6 track restarts, 7 body samples before the clock.

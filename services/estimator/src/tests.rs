@@ -488,10 +488,9 @@ fn after_the_grasp_the_target_follows_the_ee_and_its_staleness_is_not_fatal() {
     }
     assert!(s.target_position_w_m[0] > 0.6 + 0.03, "{s:?}");
     assert_eq!(s.target_velocity_w_mps, s.body_velocity_w_mps);
-    assert_eq!(
-        e.health(t0 + 59 * DT_NS).0,
-        uam_msgs::ServiceState::Degraded
-    );
+    let (state, detail) = e.health(t0 + 59 * DT_NS);
+    assert_eq!(state, uam_msgs::ServiceState::Ok);
+    assert!(detail.contains("target_stale"), "{detail}");
     // The gripper opens: a lost target is fatal again.
     let t = t0 + 60 * DT_NS;
     e.on_joints(&joints(t, [0.0, 0.2, 0.1, 0.0]), t);
