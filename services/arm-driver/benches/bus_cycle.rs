@@ -124,7 +124,7 @@ fn in_process(bus: &str, kind: &str, emu: &dyn Emu, secs: f64) {
         next += period;
         std::thread::sleep(next.saturating_duration_since(Instant::now()));
     }
-    let _ = d.stop();
+    let _ = d.release();
     row(bus, "in-process: cycle (write + read)", cycle);
 }
 

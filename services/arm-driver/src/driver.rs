@@ -6,7 +6,7 @@ use uam_msgs::{
     GripperCmd, HopTrace, JointState, JointVelocityRef, MAX_JOINTS, NodeId, ServiceState, Trace,
 };
 use uam_runtime::{mono_ns, trace};
-use uam_servo_bus::{BusStats, JointReading, ServoBus};
+use uam_servo_bus::{BusStats, JointReading, ServoBus, ServoCheck};
 
 use crate::{ArmDriverCore, CoreConfig, CoreError, RefStatus};
 
@@ -14,7 +14,8 @@ use crate::{ArmDriverCore, CoreConfig, CoreError, RefStatus};
 pub mod counter {
     /// Bus cycles run by the driver.
     pub const BUS_CYCLES: usize = 0;
-    /// Answers dropped for a bad CRC, plus malformed packets or frames.
+    /// Answers dropped for a bad CRC, malformed packets or frames, and
+    /// status packets reporting an instruction error.
     pub const CRC_ERRORS: usize = 1;
     /// Servo answers that did not arrive in time.
     pub const TIMEOUTS: usize = 2;
@@ -40,7 +41,20 @@ pub mod flag {
     pub const SERVO_MISSING: u64 = 1 << 2;
     /// The last bus call failed.
     pub const BUS_ERROR: u64 = 1 << 3;
+    /// A servo reports a hardware alert (Dynamixel status error bit 0x80).
+    pub const HARDWARE_ALERT: u64 = 1 << 4;
+    /// A servo was found with its output off (a reboot) and was brought
+    /// back up in place, at least once since start.
+    pub const REPOWERED: u64 = 1 << 5;
+    /// The bus device is gone; the driver is reopening it.
+    pub const DEVICE_LOST: u64 = 1 << 6;
+    /// A servo shut its output down on a hardware error (only a reboot
+    /// clears it); its joint is not live.
+    pub const SHUTDOWN: u64 = 1 << 7;
 }
+
+/// Cycles between two low-rate servo checks (one joint per check).
+pub const CHECK_EVERY_CYCLES: u64 = 10;
 
 /// The reference received last, kept for its trace until a cycle uses it.
 #[derive(Debug, Clone, Copy)]
@@ -112,6 +126,17 @@ pub struct ArmDriver {
     cycles: u64,
     trace_ids: u64,
     last_readings: Vec<JointReading>,
+    /// Per joint: check its servo at the next answer (it missed a cycle,
+    /// or has not been checked yet).
+    needs_check: Vec<bool>,
+    /// Per joint: its servo answered and its output is on.
+    powered: Vec<bool>,
+    ever_up: Vec<bool>,
+    next_check: usize,
+    repowered_mask: u64,
+    repowers: u64,
+    shutdown_errors: Vec<u8>,
+    device_lost_since_ns: Option<u64>,
 }
 
 impl std::fmt::Debug for ArmDriver {
@@ -124,10 +149,11 @@ impl std::fmt::Debug for ArmDriver {
 }
 
 impl ArmDriver {
-    /// Brings the bus up (torque on / MIT mode) and seeds the goals with
-    /// the measured positions. Servos that do not answer are reported in
-    /// the health, not fatal; their goals are seeded from their first
-    /// answer. Only an I/O failure of the bus is an error here.
+    /// Brings the bus up (each servo's goal set to its present position,
+    /// then torque on / MIT mode) and seeds the goals with the measured
+    /// positions. Servos that do not answer are reported in the health and
+    /// brought up in place at their first answer; none answering is
+    /// [`uam_servo_bus::Error::NoServo`], as is any I/O failure of the bus.
     pub fn start(
         mut bus: Box<dyn ServoBus>,
         cfg: CoreConfig,
@@ -145,14 +171,7 @@ impl ArmDriver {
                 "bus rate must be positive, got {rate_hz}"
             ))));
         }
-        let mut last_error = None;
-        match bus.start() {
-            Ok(()) => {}
-            Err(uam_servo_bus::Error::NoServo(ids)) => {
-                last_error = Some(format!("no servo answered at start (ids {ids:?})"));
-            }
-            Err(e) => return Err(DriverError::Bus(e)),
-        }
+        bus.start().map_err(DriverError::Bus)?;
         let cfg = inside_resolution(cfg, bus.as_ref());
         let core = ArmDriverCore::new(cfg, &vec![0.0; n])?;
         let mut d = Self {
@@ -166,15 +185,135 @@ impl ArmDriver {
             status: RefStatus::NeverReceived,
             ok_mask: 0,
             bus_errors: 0,
-            last_error,
+            last_error: None,
             cycles: 0,
             trace_ids: 0,
             last_readings: vec![JointReading::default(); n],
+            needs_check: vec![true; n],
+            powered: vec![false; n],
+            ever_up: vec![false; n],
+            next_check: 0,
+            repowered_mask: 0,
+            repowers: 0,
+            shutdown_errors: vec![0; n],
+            device_lost_since_ns: None,
         };
         let readings = d.bus.read_states().map_err(DriverError::Bus)?;
+        // Started servos are up with their goal at their position.
+        for (p, r) in d.powered.iter_mut().zip(&readings) {
+            *p = r.ok;
+        }
+        d.ever_up.clone_from(&d.powered);
+        d.needs_check.fill(false);
+        for (c, r) in d.needs_check.iter_mut().zip(&readings) {
+            *c = !r.ok;
+        }
         d.seed(&readings);
         d.last_readings = readings;
         Ok(d)
+    }
+
+    /// Replaces a lost bus with a freshly opened one and brings it up as at
+    /// start (goals re-seeded to the present positions, torque on). On
+    /// failure the device stays lost.
+    pub fn reattach(&mut self, mut bus: Box<dyn ServoBus>) -> Result<(), DriverError> {
+        if bus.joint_count() != self.core.config().joints() {
+            return Err(DriverError::Core(CoreError::WrongCount {
+                expected: self.core.config().joints(),
+                got: bus.joint_count(),
+            }));
+        }
+        bus.start().map_err(DriverError::Bus)?;
+        let readings = bus.read_states().map_err(DriverError::Bus)?;
+        self.bus = bus;
+        let mut goals = self.core.goals().to_vec();
+        for (i, r) in readings.iter().enumerate() {
+            self.powered[i] = r.ok;
+            self.ever_up[i] |= r.ok;
+            self.needs_check[i] = !r.ok;
+            if r.ok && r.position_rad.is_finite() {
+                goals[i] = r.position_rad;
+                self.seeded[i] = true;
+            }
+        }
+        // Finite, right length: reseed cannot fail.
+        let _ = self.core.reseed(&goals);
+        self.ok_mask = self.live_mask(&readings);
+        self.last_readings = readings;
+        self.device_lost_since_ns = None;
+        self.last_error = None;
+        Ok(())
+    }
+
+    /// Since when (service clock) the bus device has been gone, if it is.
+    pub fn device_lost_since(&self) -> Option<u64> {
+        self.device_lost_since_ns
+    }
+
+    /// Checks one joint's servo and brings it back up in place when its
+    /// output was found off without a hardware error (a reboot).
+    fn supervise(&mut self, i: usize, now_ns: u64) {
+        let c = match self.bus.check_servo(i) {
+            Ok(c) => c,
+            Err(e) => {
+                self.bus_failed(format!("check: {e}"), &e, now_ns);
+                return;
+            }
+        };
+        self.needs_check[i] = !c.answered;
+        let ServoCheck {
+            answered,
+            powered,
+            hardware_error,
+        } = c;
+        if !answered {
+            return;
+        }
+        self.shutdown_errors[i] = if powered { 0 } else { hardware_error };
+        if powered {
+            self.powered[i] = true;
+            return;
+        }
+        self.powered[i] = false;
+        if hardware_error != 0 {
+            // Shut down: only a reboot clears it; reported, never forced.
+            return;
+        }
+        match self.bus.power_up(i) {
+            Ok(Some(q)) if q.is_finite() => {
+                // Finite, in range: cannot fail.
+                let _ = self.core.reseed_joint(i, q);
+                self.seeded[i] = true;
+                self.powered[i] = true;
+                if self.ever_up[i] {
+                    self.repowered_mask |= 1 << i;
+                    self.repowers += 1;
+                    tracing::warn!(
+                        "servo {} found with its output off (rebooted?): goal re-seeded to {q:.4} rad, output on again",
+                        self.servo_id(i)
+                    );
+                } else {
+                    tracing::info!("servo {} up at {q:.4} rad", self.servo_id(i));
+                }
+                self.ever_up[i] = true;
+            }
+            Ok(_) => self.needs_check[i] = true,
+            Err(e) => self.bus_failed(format!("power up: {e}"), &e, now_ns),
+        }
+    }
+
+    fn servo_id(&self, i: usize) -> u8 {
+        self.bus.stats().servos.get(i).map_or(0, |s| s.servo_id)
+    }
+
+    /// Joints whose servo answered and is known to be up.
+    fn live_mask(&self, readings: &[JointReading]) -> u64 {
+        readings
+            .iter()
+            .enumerate()
+            .take(64)
+            .filter(|(i, r)| r.ok && self.powered[*i] && self.shutdown_errors[*i] == 0)
+            .fold(0, |m, (i, _)| m | (1 << i))
     }
 
     /// Seeds the goal of every joint that answered for the first time.
@@ -192,7 +331,7 @@ impl ArmDriver {
             // Finite, right length: reseed cannot fail.
             let _ = self.core.reseed(&goals);
         }
-        self.ok_mask = mask(readings);
+        self.ok_mask = self.live_mask(readings);
     }
 
     /// Takes a joint-rate reference received at monotonic `recv_ns`.
@@ -233,6 +372,9 @@ impl ArmDriver {
         };
         let mut hop = None;
         let mut state_trace = None;
+        if self.device_lost_since_ns.is_some() {
+            return self.lost_output(now_ns);
+        }
         match self.bus.write_goals(self.core.goals()) {
             Ok(()) => {
                 let wire = mono_ns();
@@ -251,12 +393,12 @@ impl ArmDriver {
                 }
                 self.last_error = None;
             }
-            Err(e) => self.bus_failed(format!("write: {e}")),
+            Err(e) => self.bus_failed(format!("write: {e}"), &e, now_ns),
         }
         let readings = match self.bus.read_states() {
             Ok(r) => r,
             Err(e) => {
-                self.bus_failed(format!("read: {e}"));
+                self.bus_failed(format!("read: {e}"), &e, now_ns);
                 // The last measurement, marked as not answered.
                 self.last_readings
                     .iter()
@@ -264,8 +406,54 @@ impl ArmDriver {
                     .collect()
             }
         };
+        if self.device_lost_since_ns.is_none() {
+            self.check_servos(&readings, now_ns);
+        }
         self.seed(&readings);
         self.last_readings.clone_from(&readings);
+        self.joint_state(&readings, now_ns, state_trace, hop)
+    }
+
+    /// The checks of this cycle: every joint that answered again after a
+    /// miss (or has never been checked), and one joint in turn every
+    /// [`CHECK_EVERY_CYCLES`] cycles.
+    fn check_servos(&mut self, readings: &[JointReading], now_ns: u64) {
+        let n = readings.len();
+        for (i, r) in readings.iter().enumerate() {
+            if !r.ok {
+                self.needs_check[i] = true;
+            } else if self.needs_check[i] {
+                self.supervise(i, now_ns);
+            }
+        }
+        if n > 0 && self.cycles.is_multiple_of(CHECK_EVERY_CYCLES) {
+            let i = self.next_check % n;
+            self.next_check = (i + 1) % n;
+            if readings[i].ok {
+                self.supervise(i, now_ns);
+            }
+        }
+    }
+
+    /// The output of a cycle without a device: every joint not answered.
+    fn lost_output(&mut self, now_ns: u64) -> CycleOutput {
+        let readings: Vec<JointReading> = self
+            .last_readings
+            .iter()
+            .map(|r| JointReading { ok: false, ..*r })
+            .collect();
+        self.ok_mask = 0;
+        self.needs_check.fill(true);
+        self.joint_state(&readings, now_ns, None, None)
+    }
+
+    fn joint_state(
+        &mut self,
+        readings: &[JointReading],
+        now_ns: u64,
+        state_trace: Option<PendingRef>,
+        hop: Option<HopTrace>,
+    ) -> CycleOutput {
         let mut s = JointState {
             count: self.core.config().joints() as u64,
             servo_ok_mask: self.ok_mask,
@@ -295,9 +483,13 @@ impl ArmDriver {
         }
     }
 
-    fn bus_failed(&mut self, what: String) {
+    fn bus_failed(&mut self, what: String, e: &uam_servo_bus::Error, now_ns: u64) {
         self.bus_errors += 1;
         tracing::debug!("bus {what}");
+        if e.is_device_error() && self.device_lost_since_ns.is_none() {
+            tracing::warn!("arm bus device lost ({what}): reopening");
+            self.device_lost_since_ns = Some(now_ns);
+        }
         self.last_error = Some(what);
     }
 
@@ -309,7 +501,7 @@ impl ArmDriver {
         let all = if n >= 64 { u64::MAX } else { (1u64 << n) - 1 };
         let mut c = [0u64; 8];
         c[counter::BUS_CYCLES] = self.cycles;
-        c[counter::CRC_ERRORS] = bus.crc_errors + bus.malformed;
+        c[counter::CRC_ERRORS] = bus.crc_errors + bus.malformed + bus.status_errors;
         c[counter::TIMEOUTS] = bus.timeouts;
         c[counter::RETRIES] = bus.retries;
         c[counter::SILENT_MASK] = silent_mask(&bus);
@@ -337,11 +529,69 @@ impl ArmDriver {
                 .collect();
             parts.push(format!("no answer: ids {ids:?}"));
         }
+        let ids_of = |m: u64| -> Vec<u8> {
+            bus.servos
+                .iter()
+                .enumerate()
+                .filter(|(i, _)| m & (1 << i) != 0)
+                .map(|(_, s)| s.servo_id)
+                .collect()
+        };
+        if self.device_lost_since_ns.is_some() {
+            flags |= flag::DEVICE_LOST;
+            parts.insert(0, "device lost: reopening".into());
+        }
+        let shut = self
+            .shutdown_errors
+            .iter()
+            .enumerate()
+            .filter(|(_, e)| **e != 0)
+            .fold(0u64, |m, (i, _)| m | (1 << i));
+        if shut != 0 {
+            flags |= flag::SHUTDOWN;
+            let errs: Vec<String> = self
+                .shutdown_errors
+                .iter()
+                .filter(|e| **e != 0)
+                .map(|e| format!("{e:#04x}"))
+                .collect();
+            parts.insert(
+                0,
+                format!("hw error: ids {:?} {}", ids_of(shut), errs.join(",")),
+            );
+        }
+        let alert = bus
+            .servos
+            .iter()
+            .enumerate()
+            .filter(|(_, s)| s.hardware_alert)
+            .fold(0u64, |m, (i, _)| m | (1 << i));
+        if alert != 0 {
+            flags |= flag::HARDWARE_ALERT;
+            if shut == 0 {
+                parts.push(format!("hw alert: ids {:?}", ids_of(alert)));
+            }
+        }
+        if self.repowered_mask != 0 {
+            flags |= flag::REPOWERED;
+            parts.push(format!(
+                "re-enabled: ids {:?} x{}",
+                ids_of(self.repowered_mask),
+                self.repowers
+            ));
+        }
         if let Some(e) = &self.last_error {
             flags |= flag::BUS_ERROR;
             parts.push(e.clone());
         }
-        let degraded = flags & (flag::STALE | flag::SERVO_MISSING | flag::BUS_ERROR) != 0;
+        let degraded = flags
+            & (flag::STALE
+                | flag::SERVO_MISSING
+                | flag::BUS_ERROR
+                | flag::HARDWARE_ALERT
+                | flag::DEVICE_LOST
+                | flag::SHUTDOWN)
+            != 0;
         if parts.is_empty() && flags & flag::NO_REFERENCE != 0 {
             parts.push("waiting for references".into());
         }
@@ -372,19 +622,11 @@ impl ArmDriver {
         &self.core
     }
 
-    /// Releases the servos (torque off / exit MIT mode).
-    pub fn stop(&mut self) -> Result<(), DriverError> {
+    /// Releases the servos (torque off / exit MIT mode). Only for a stop
+    /// that [`crate::stop::on_stop`] allows to release.
+    pub fn release(&mut self) -> Result<(), DriverError> {
         self.bus.stop().map_err(DriverError::Bus)
     }
-}
-
-fn mask(readings: &[JointReading]) -> u64 {
-    readings
-        .iter()
-        .enumerate()
-        .take(64)
-        .filter(|(_, r)| r.ok)
-        .fold(0, |m, (i, _)| m | (1 << i))
 }
 
 fn silent_mask(s: &BusStats) -> u64 {

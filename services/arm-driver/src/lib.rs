@@ -38,16 +38,36 @@
 //! | 6 | cycles that held the goals on a stale reference |
 //! | 7 | bus calls that failed (I/O, adapter rejections) |
 //!
+//! Counter 1 also counts status packets that report an instruction error.
+//!
 //! Health flags: bit 0 stale reference (holding), bit 1 no reference yet,
 //! bit 2 a servo did not answer in the last cycle, bit 3 the last bus call
-//! failed. Degraded when any of bits 0, 2, 3 is set; the detail names it
-//! ("stale refs: holding; no answer: ids [3]", at most 48 bytes).
+//! failed, bit 4 a servo reports a hardware alert, bit 5 a servo was found
+//! with its output off and brought back up in place (since start), bit 6
+//! the bus device is gone (reopening), bit 7 a servo shut down on a
+//! hardware error. Degraded when any of bits 0, 2, 3, 4, 6, 7 is set; the
+//! detail names it ("hw error: ids [2] 0x20; no answer: ids [3]", at most
+//! 48 bytes).
+//!
+//! `arm/joint_state`'s `servo_ok_mask` has bit i set only when joint i's
+//! servo answered in this cycle and is known to be up (torque on / MIT
+//! mode, no hardware shutdown); the positions of the others are their last
+//! good values and must not be taken as measured.
+//!
+//! Stops: [`stop::on_stop`] decides whether a stopping driver releases the
+//! servos; by default it holds them where they are (torque on).
 
 pub mod driver;
+pub mod reopen;
 pub mod spec;
+pub mod stop;
+
+use uam_msgs::stamp;
 
 pub use driver::{ArmDriver, CycleOutput, DriverError, DriverHealth};
+pub use reopen::Backoff;
 pub use spec::{bus_spec, core_config};
+pub use stop::{Release, on_stop};
 
 /// Default staleness timeout of the joint-rate reference: 100 ms.
 pub const DEFAULT_STALE_TIMEOUT_NS: u64 = 100_000_000;
@@ -215,6 +235,23 @@ impl ArmDriverCore {
         Ok(core)
     }
 
+    /// Sets joint `i`'s goal to `q_rad` (clamped into its limits), e.g. when
+    /// its servo is brought back up where it stands.
+    pub fn reseed_joint(&mut self, i: usize, q_rad: f64) -> Result<(), CoreError> {
+        let n = self.goal.len();
+        if i >= n {
+            return Err(CoreError::WrongCount {
+                expected: n,
+                got: i + 1,
+            });
+        }
+        if !q_rad.is_finite() {
+            return Err(CoreError::NonFinite("joint position"));
+        }
+        self.goal[i] = q_rad.clamp(self.cfg.q_min_rad[i], self.cfg.q_max_rad[i]);
+        Ok(())
+    }
+
     /// Sets the goals to `q_rad` (clamped into the limits), e.g. after a bus restart.
     pub fn reseed(&mut self, q_rad: &[f64]) -> Result<(), CoreError> {
         self.check(q_rad)?;
@@ -267,11 +304,16 @@ impl ArmDriverCore {
         Ok(())
     }
 
-    /// Freshness of the reference at time `now_ns` (same clock as the stamps).
+    /// Freshness of the reference at time `now_ns` (same clock as the
+    /// stamps), by the stack's one stamp rule ([`uam_msgs::stamp::check`]):
+    /// older than the timeout, or stamped more than
+    /// [`uam_msgs::stamp::FUTURE_MARGIN_NS`] ahead, is stale.
     pub fn status(&self, now_ns: u64) -> RefStatus {
         match self.ref_stamp_ns {
             None => RefStatus::NeverReceived,
-            Some(t) if now_ns.abs_diff(t) <= self.cfg.stale_timeout_ns => RefStatus::Fresh,
+            Some(t) if stamp::check(t, now_ns, self.cfg.stale_timeout_ns).is_fresh() => {
+                RefStatus::Fresh
+            }
             Some(_) => RefStatus::Stale,
         }
     }

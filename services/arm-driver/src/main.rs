@@ -1,27 +1,45 @@
 //! `uam-arm-driver`: drives the arm's servo bus from the planner's
 //! joint-rate references and publishes the measured joints.
+//!
+//! A stop holds the servos powered where they are, unless the autopilot
+//! reported disarmed within the last second or `--release-on-stop` is
+//! given. A lost bus device is reopened with backoff; after
+//! `--device-timeout-s` without it the driver exits non-zero.
 
-use anyhow::Context;
+use anyhow::{Context, bail};
 use clap::Parser;
-use uam_msgs::{NodeId, ServiceState, topics};
+use uam_msgs::{AutopilotState, NodeId, ServiceState, topics};
 use uam_runtime::{CommonArgs, Event, Flow, Runtime, Timer};
 
-use uam_arm_driver::{ArmDriver, bus_spec, core_config};
+use uam_arm_driver::reopen::Step;
+use uam_arm_driver::{ArmDriver, Backoff, bus_spec, core_config, on_stop};
 
 #[derive(Parser, Debug)]
 #[command(version, about = "Arm servo driver of the UAM flight stack")]
 struct Cli {
     #[command(flatten)]
     common: CommonArgs,
+    /// Release the servos (torque off / exit MIT mode) on any stop, armed
+    /// or not. For the bench only: in the air this drops the arm.
+    #[arg(long)]
+    release_on_stop: bool,
+    /// Seconds without the bus device (unplugged adapter) before the
+    /// driver gives up and exits non-zero, so that systemd restarts it.
+    #[arg(long, default_value_t = 5.0)]
+    device_timeout_s: f64,
 }
 
 fn main() -> anyhow::Result<()> {
     let cli = Cli::parse();
     uam_runtime::init_logging();
+    if !(cli.device_timeout_s.is_finite() && cli.device_timeout_s > 0.0) {
+        bail!("--device-timeout-s must be positive");
+    }
+    let give_up_ns = (cli.device_timeout_s * 1e9) as u64;
     let airframe = cli.common.load_airframe().context("airframe")?;
     let spec = bus_spec(&airframe).context("arm.bus")?;
     let cfg = core_config(&airframe).context("arm joints")?;
-    let device = &airframe.arm.bus.device;
+    let device = airframe.arm.bus.device.clone();
     let bus = uam_servo_bus::open_bus(&spec)
         .with_context(|| format!("cannot open arm bus device {device}"))?;
     let rate_hz = airframe.arm.bus.rate_hz;
@@ -31,53 +49,108 @@ fn main() -> anyhow::Result<()> {
     let mut rt = Runtime::new("arm-driver", NodeId::ArmDriver, &cli.common, &airframe)?;
     let refs = rt.ipc().subscriber(&topics::PLAN_JOINT_VELOCITY)?;
     let gripper = rt.ipc().subscriber(&topics::PLAN_GRIPPER)?;
+    let autopilot_sub = rt.ipc().subscriber(&topics::AUTOPILOT_STATE)?;
     let mut joints_out = rt.ipc().publisher(&topics::ARM_JOINT_STATE)?;
     let mut hops_out = rt.ipc().publisher(&topics::TRACE_HOPS)?;
     set_health(rt.ctx(), &driver);
     tracing::info!("arm bus on {device} at {rate_hz} Hz");
 
+    let mut autopilot: Option<AutopilotState> = None;
+    let mut backoff: Option<Backoff> = None;
+    let mut gave_up: Option<String> = None;
     let mut timers = [Timer::hz(rate_hz)];
-    let result = rt.run(&[&refs, &gripper], &mut timers, |ctx, ev| {
-        match ev {
-            Event::Input(0) => {
-                while let Some(r) = refs.receive() {
-                    ctx.health.messages_in += 1;
-                    if let Err(e) = driver.on_reference(&r.msg, r.recv_ns) {
-                        tracing::debug!("reference rejected: {e}");
+    let result = rt.run(
+        &[&refs, &gripper, &autopilot_sub],
+        &mut timers,
+        |ctx, ev| {
+            match ev {
+                Event::Input(0) => {
+                    while let Some(r) = refs.receive() {
+                        ctx.health.messages_in += 1;
+                        if let Err(e) = driver.on_reference(&r.msg, r.recv_ns) {
+                            tracing::debug!("reference rejected: {e}");
+                        }
                     }
                 }
-            }
-            Event::Input(_) => {
-                while let Some(r) = gripper.receive() {
-                    ctx.health.messages_in += 1;
-                    driver.on_gripper(&r.msg);
+                Event::Input(1) => {
+                    while let Some(r) = gripper.receive() {
+                        ctx.health.messages_in += 1;
+                        driver.on_gripper(&r.msg);
+                    }
                 }
-            }
-            Event::Timer(_) => {
-                let Some(now) = ctx.now_ns() else {
-                    return Flow::Continue;
-                };
-                let out = driver.cycle(now);
-                if let Some(h) = out.hop {
-                    match hops_out.publish(h) {
+                Event::Input(_) => {
+                    while let Some(r) = autopilot_sub.receive() {
+                        ctx.health.messages_in += 1;
+                        autopilot = Some(r.msg);
+                    }
+                }
+                Event::Timer(_) => {
+                    let Some(now) = ctx.now_ns() else {
+                        return Flow::Continue;
+                    };
+                    if let Some(lost) = driver.device_lost_since() {
+                        let b = backoff.get_or_insert_with(|| Backoff::new(lost, give_up_ns));
+                        match b.step(now) {
+                            Step::Wait => {}
+                            Step::Attempt => match uam_servo_bus::open_bus(&spec)
+                                .map_err(uam_arm_driver::DriverError::Bus)
+                                .and_then(|bus| driver.reattach(bus))
+                            {
+                                Ok(()) => {
+                                    tracing::warn!(
+                                        "arm bus device {device} back after {:.1} s ({} attempts)",
+                                        b.gone_ns(now) as f64 * 1e-9,
+                                        b.attempts()
+                                    );
+                                    backoff = None;
+                                }
+                                Err(e) => tracing::debug!("reopening {device}: {e}"),
+                            },
+                            Step::GiveUp => {
+                                gave_up = Some(format!(
+                                    "arm bus device {device} gone for {:.1} s ({} reopen attempts)",
+                                    b.gone_ns(now) as f64 * 1e-9,
+                                    b.attempts()
+                                ));
+                                return Flow::Stop;
+                            }
+                        }
+                    }
+                    let out = driver.cycle(now);
+                    if let Some(h) = out.hop {
+                        match hops_out.publish(h) {
+                            Ok(_) => ctx.health.messages_out += 1,
+                            Err(e) => tracing::warn!("trace/hops: {e}"),
+                        }
+                    }
+                    match joints_out.publish(out.state) {
                         Ok(_) => ctx.health.messages_out += 1,
-                        Err(e) => tracing::warn!("trace/hops: {e}"),
+                        Err(e) => tracing::warn!("arm/joint_state: {e}"),
                     }
+                    set_health(ctx, &driver);
                 }
-                match joints_out.publish(out.state) {
-                    Ok(_) => ctx.health.messages_out += 1,
-                    Err(e) => tracing::warn!("arm/joint_state: {e}"),
-                }
-                set_health(ctx, &driver);
             }
+            Flow::Continue
+        },
+    );
+    // Whatever ended the loop, hold unless disarmed or asked to release.
+    while let Some(r) = autopilot_sub.receive() {
+        autopilot = Some(r.msg);
+    }
+    let now = rt.ctx().now_ns().unwrap_or_else(uam_runtime::mono_ns);
+    let decision = on_stop(cli.release_on_stop, autopilot.as_ref(), now);
+    if decision.releases() && driver.device_lost_since().is_none() {
+        match driver.release() {
+            Ok(()) => tracing::info!("stop: {}", decision.reason()),
+            Err(e) => tracing::warn!("stop: releasing the servos: {e}"),
         }
-        Flow::Continue
-    });
-    // Release the servos whatever ended the loop.
-    if let Err(e) = driver.stop() {
-        tracing::warn!("stopping the bus: {e}");
+    } else {
+        tracing::warn!("stop: {}", decision.reason());
     }
     result?;
+    if let Some(why) = gave_up {
+        bail!("{why}; exiting so that the unit is restarted");
+    }
     Ok(())
 }
 

@@ -12,10 +12,10 @@ use crate::{CoreConfig, CoreError};
 
 /// The bus to open, from `arm.bus` and the joints' servo mappings.
 ///
-/// Serial ports are opened non-exclusively so that a driver restarted
-/// after a crash can reopen an emulated port; the reply timeout and the
-/// retries come from `timeout_ms` and `retries`; SLCAN needs one of the
-/// standard CAN bitrates.
+/// Serial ports are opened exclusively (TIOCEXCL and an exclusive flock),
+/// so that a second driver on the same port fails to start; the reply
+/// timeout and the retries come from `timeout_ms` and `retries`; SLCAN
+/// needs one of the standard CAN bitrates.
 pub fn bus_spec(a: &Airframe) -> Result<BusSpec, CoreError> {
     let bus = &a.arm.bus;
     if bus.device.trim().is_empty() {
@@ -38,7 +38,7 @@ pub fn bus_spec(a: &Airframe) -> Result<BusSpec, CoreError> {
     };
     let serial = SerialConfig {
         baud: bus.baud,
-        exclusive: false,
+        exclusive: true,
         ..SerialConfig::new(bus.device.clone())
     };
     let ak = AkBusConfig {
@@ -111,7 +111,7 @@ mod tests {
         };
         assert_eq!(serial.path, "/dev/ttyUSB0");
         assert_eq!(serial.baud, 1_000_000);
-        assert!(!serial.exclusive);
+        assert!(serial.exclusive);
         let ids: Vec<u8> = config.joints.iter().map(|j| j.servo_id).collect();
         assert_eq!(ids, [1, 2, 3, 4]);
         assert_eq!(config.ticks.ticks_per_rev, 4096);

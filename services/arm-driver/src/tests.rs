@@ -126,8 +126,11 @@ fn stale_reference_holds_the_last_goal() {
 fn reference_stamped_far_ahead_is_stale() {
     let mut c = core();
     c.on_reference(1000 * MS, &[0.0, 0.5, 0.0, 0.0]).unwrap();
-    assert_eq!(c.status(950 * MS), RefStatus::Fresh);
+    // The stack's stamp rule: up to 20 ms ahead is now, more is invalid.
+    assert_eq!(c.status(985 * MS), RefStatus::Fresh);
+    assert_eq!(c.status(950 * MS), RefStatus::Stale);
     assert_eq!(c.status(850 * MS), RefStatus::Stale);
+    assert_eq!(c.step(950 * MS, 0.01), RefStatus::Stale);
     assert_eq!(c.reference_age_ns(950 * MS), Some(0));
     assert_eq!(c.reference_age_ns(1030 * MS), Some(30 * MS));
 }

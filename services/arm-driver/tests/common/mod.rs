@@ -9,7 +9,8 @@ use std::sync::atomic::{AtomicU32, Ordering};
 use std::time::{Duration, Instant};
 
 use uam_msgs::{
-    GripperCmd, Health, HopTrace, JointState, JointVelocityRef, NodeId, ServiceState, topics,
+    AutopilotState, GripperCmd, Health, HopTrace, JointState, JointVelocityRef, NodeId,
+    ServiceState, topics,
 };
 use uam_runtime::{Ipc, Publisher, Subscriber, mono_ns, trace};
 use uam_servo_bus::emu::{EmulatedAkMotors, EmulatedDynamixelBus, Faults};
@@ -56,6 +57,43 @@ impl DriverProcess {
             cmd.args(["--set", s]);
         }
         DriverProcess(cmd.spawn().expect("spawn uam-arm-driver"))
+    }
+
+    /// Starts the driver with extra command-line arguments; its stderr is
+    /// piped (read it with [`DriverProcess::wait_output`]).
+    pub fn spawn_with(prefix: &str, sets: &[String], args: &[&str]) -> Self {
+        let mut cmd = Command::new(env!("CARGO_BIN_EXE_uam-arm-driver"));
+        cmd.args(["--ipc-prefix", prefix])
+            .args(args)
+            .env_remove("NOTIFY_SOCKET")
+            .env_remove("WATCHDOG_USEC")
+            .env_remove("UAM_AIRFRAME")
+            .env_remove("UAM_CLOCK")
+            .env("RUST_LOG", "warn")
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped());
+        for s in sets {
+            cmd.args(["--set", s]);
+        }
+        DriverProcess(cmd.spawn().expect("spawn uam-arm-driver"))
+    }
+
+    /// Waits up to `timeout` for the process to exit by itself; its status
+    /// and (when piped) its stderr.
+    pub fn wait_output(&mut self, timeout: Duration) -> Option<(std::process::ExitStatus, String)> {
+        let start = Instant::now();
+        while start.elapsed() < timeout {
+            if let Ok(Some(s)) = self.0.try_wait() {
+                let mut err = String::new();
+                if let Some(mut e) = self.0.stderr.take() {
+                    use std::io::Read;
+                    let _ = e.read_to_string(&mut err);
+                }
+                return Some((s, err));
+            }
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        None
     }
 
     /// Sends SIGTERM and waits up to `timeout` for the exit status.
@@ -128,6 +166,8 @@ pub struct Stack {
     pub hops: Subscriber<HopTrace>,
     /// health/arm-driver.
     pub health: Subscriber<Health>,
+    /// autopilot/state (the test plays the MAVLink bridge).
+    pub autopilot: Publisher<AutopilotState>,
     /// Everything received so far.
     pub states: Vec<JointState>,
     /// Hop traces received so far.
@@ -148,6 +188,7 @@ impl Stack {
             joints: ipc.subscriber(&topics::ARM_JOINT_STATE).unwrap(),
             hops: ipc.subscriber(&topics::TRACE_HOPS).unwrap(),
             health: ipc.subscriber(&topics::health("arm-driver")).unwrap(),
+            autopilot: ipc.publisher(&topics::AUTOPILOT_STATE).unwrap(),
             _ipc: ipc,
             states: Vec::new(),
             traces: Vec::new(),
@@ -225,6 +266,19 @@ impl Stack {
         self.drain();
     }
 
+    /// Publishes an autopilot state stamped now, armed or not, with a live
+    /// heartbeat.
+    pub fn send_autopilot(&mut self, armed: bool) {
+        let mut a = AutopilotState {
+            armed: u64::from(armed),
+            heartbeat_ok: 1,
+            attitude_valid: 1,
+            ..Default::default()
+        };
+        a.header.stamp_ns = mono_ns();
+        self.autopilot.publish(a).unwrap();
+    }
+
     /// The newest health.
     pub fn last_health(&self) -> Health {
         *self.healths.last().expect("health received")
@@ -261,7 +315,7 @@ pub fn check_rate_and_limits(states: &[JointState]) {
 
 /// The full scenario: follow the integrated references (clamped to rate
 /// bounds and limits), hold on stale references, hop traces after the
-/// writes, torque off on SIGTERM.
+/// writes; SIGTERM while armed holds every servo powered where it is.
 pub fn follow_hold_trace(emu: &dyn Emu, kind: &str, prefix: &str, pos_tol: f64) {
     let mut stack = Stack::new(prefix);
     let mut driver = DriverProcess::spawn(prefix, &sets(kind, &emu.device()));
@@ -364,12 +418,43 @@ pub fn follow_hold_trace(emu: &dyn Emu, kind: &str, prefix: &str, pos_tol: f64) 
         hs.len() == 2 && hs[0].node_id == NodeId::Planner as u64
     }));
 
-    // SIGTERM: exit 0 and the servos released.
+    // SIGTERM while armed: exit 0, every servo still powered, holding.
+    stack.send_autopilot(true);
+    std::thread::sleep(Duration::from_millis(50));
     assert!(emu.powered().iter().all(|&p| p));
     let status = driver.terminate(Duration::from_secs(10)).expect("exited");
     assert!(status.success(), "{status:?}");
+    let before = emu.positions();
+    std::thread::sleep(Duration::from_millis(300));
+    assert!(emu.powered().iter().all(|&p| p), "{:?}", emu.powered());
+    for (a, b) in before.iter().zip(emu.positions()) {
+        assert!((a - b).abs() < pos_tol, "moved after the stop: {a} -> {b}");
+    }
+}
+
+/// A stop releases the servos only when the autopilot reported disarmed
+/// within the last second. With `disarmed == false` nothing is published
+/// (no autopilot): the stop must hold.
+pub fn stop_releases_only_when_disarmed(emu: &dyn Emu, kind: &str, prefix: &str, disarmed: bool) {
+    let mut stack = Stack::new(prefix);
+    let mut driver = DriverProcess::spawn(prefix, &sets(kind, &emu.device()));
+    stack.wait_first_state(Duration::from_secs(30));
+    stack.idle(0.2);
+    assert!(emu.powered().iter().all(|&p| p));
+    if disarmed {
+        for _ in 0..10 {
+            stack.send_autopilot(false);
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+    let status = driver.terminate(Duration::from_secs(10)).expect("exited");
+    assert!(status.success(), "{status:?}");
     std::thread::sleep(Duration::from_millis(100));
-    assert!(emu.powered().iter().all(|&p| !p), "{:?}", emu.powered());
+    if disarmed {
+        assert!(emu.powered().iter().all(|&p| !p), "{:?}", emu.powered());
+    } else {
+        assert!(emu.powered().iter().all(|&p| p), "{:?}", emu.powered());
+    }
 }
 
 /// A silent servo and corrupted answers: reported, the others keep going.
