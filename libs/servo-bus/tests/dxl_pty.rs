@@ -264,6 +264,8 @@ fn start_sets_each_goal_to_the_present_position_before_torque_on() {
     bus.start().unwrap();
     bus.stop().unwrap();
     bus.write_goals(&[0.4, -0.3, 0.2, 0.1]).unwrap();
+    // Sync Writes have no answer: give the emulator time to take them.
+    std::thread::sleep(Duration::from_millis(50));
     assert_eq!(emu.torque_enabled(), vec![false; 4]);
     assert!((emu.goals()[0] - 0.4).abs() <= TICK);
     drop(bus);
