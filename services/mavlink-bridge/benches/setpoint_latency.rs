@@ -94,7 +94,7 @@ fn real_binary(n: usize) {
         if engaged_at.is_none() && c.armed && c.mode == uam_mavlink_link::Px4Mode::Offboard {
             engaged_at = Some(sent);
         }
-        if engaged_at.is_none() && sent % 20 == 0 {
+        if engaged_at.is_none() && sent.is_multiple_of(20) {
             // The pilot arms and selects OFFBOARD.
             vehicle.pilot_engage();
         }

@@ -118,7 +118,7 @@ fn v(x: f64, y: f64, z: f64, r: f64) -> VelocitySetpoint {
 fn heartbeat_at_one_hertz_and_setpoints_at_the_configured_rate() {
     let mut rig = Rig::new(BridgeConfig::default());
     rig.run(0, 3_000, |t| {
-        Some(v(0.1, 0.0, 0.0, 0.0)).filter(|_| t % 10 == 0)
+        Some(v(0.1, 0.0, 0.0, 0.0)).filter(|_| t.is_multiple_of(10))
     });
     let beats: Vec<u64> = rig
         .sent
@@ -179,7 +179,7 @@ fn refused_offboard_is_retried_until_accepted() {
 fn stale_references_hover_then_absent_references_stop_the_stream_and_the_autopilot_holds() {
     let mut rig = Rig::new(bench());
     rig.run(0, 2_000, |t| {
-        Some(v(0.5, 0.0, 0.0, 0.0)).filter(|_| t % 10 == 0)
+        Some(v(0.5, 0.0, 0.0, 0.0)).filter(|_| t.is_multiple_of(10))
     });
     assert_eq!(rig.bridge.state(), EngagementState::Engaged);
     // The planner stops at 2000 ms (its last reference was at 1990 ms).
@@ -235,7 +235,7 @@ fn stale_references_hover_then_absent_references_stop_the_stream_and_the_autopil
 fn a_new_reference_after_a_stop_does_not_take_control_again() {
     let mut rig = Rig::new(bench());
     rig.run(0, 2_000, |t| {
-        Some(v(0.5, 0.0, 0.0, 0.0)).filter(|_| t % 10 == 0)
+        Some(v(0.5, 0.0, 0.0, 0.0)).filter(|_| t.is_multiple_of(10))
     });
     assert_eq!(rig.bridge.state(), EngagementState::Engaged);
     rig.run(2_000, 4_500, |_| None);
@@ -244,7 +244,7 @@ fn a_new_reference_after_a_stop_does_not_take_control_again() {
     let reason = rig.bridge.take_new_override().expect("override latched");
     assert!(reason.contains("AUTO.LOITER"), "{reason}");
     rig.run(4_500, 9_000, |t| {
-        Some(v(-0.3, 0.0, 0.0, 0.0)).filter(|_| t % 10 == 0)
+        Some(v(-0.3, 0.0, 0.0, 0.0)).filter(|_| t.is_multiple_of(10))
     });
     // The references stream (zero-velocity hold is PX4's: not OFFBOARD), but
     // the bridge neither switches mode nor arms again.
@@ -259,14 +259,14 @@ fn a_new_reference_after_a_stop_does_not_take_control_again() {
     restarted.ap = rig.ap.clone();
     restarted.bridge.restore_override(reason);
     restarted.run(9_000, 14_000, |t| {
-        Some(v(-0.3, 0.0, 0.0, 0.0)).filter(|_| t % 10 == 0)
+        Some(v(-0.3, 0.0, 0.0, 0.0)).filter(|_| t.is_multiple_of(10))
     });
     assert_eq!(restarted.commands(MavCmd::MAV_CMD_DO_SET_MODE), 0);
     assert_eq!(restarted.bridge.state(), EngagementState::Overridden);
     // Only the operator's clear starts a new engagement.
     restarted.bridge.clear_override(14_000 * MS);
     restarted.run(14_000, 17_000, |t| {
-        Some(v(-0.3, 0.0, 0.0, 0.0)).filter(|_| t % 10 == 0)
+        Some(v(-0.3, 0.0, 0.0, 0.0)).filter(|_| t.is_multiple_of(10))
     });
     assert_eq!(restarted.bridge.state(), EngagementState::Engaged);
     assert_eq!(restarted.ap.mode(), Px4Mode::Offboard);
@@ -277,7 +277,7 @@ fn a_new_reference_after_a_stop_does_not_take_control_again() {
 fn by_default_the_bridge_never_commands_and_the_pilot_engages() {
     use uam_mavlink_link::emulator::PilotAction;
     let mut rig = Rig::new(BridgeConfig::default());
-    let fly = |t: u64| Some(v(0.2, 0.0, 0.0, 0.0)).filter(|_| t % 10 == 0);
+    let fly = |t: u64| Some(v(0.2, 0.0, 0.0, 0.0)).filter(|_| t.is_multiple_of(10));
     rig.run(0, 500, fly);
     assert_eq!(
         rig.ap.pilot(500 * MS, PilotAction::Arm),
@@ -320,7 +320,7 @@ fn by_default_the_bridge_never_commands_and_the_pilot_engages() {
 fn a_reference_stamped_ten_seconds_ahead_neither_latches_nor_keeps_the_stream() {
     let mut rig = Rig::new(bench());
     rig.run(0, 2_000, |t| {
-        Some(v(0.5, 0.0, 0.0, 0.0)).filter(|_| t % 10 == 0)
+        Some(v(0.5, 0.0, 0.0, 0.0)).filter(|_| t.is_multiple_of(10))
     });
     assert_eq!(rig.bridge.state(), EngagementState::Engaged);
     // An independent client publishes one reference stamped 10 s ahead.
@@ -339,7 +339,7 @@ fn a_reference_stamped_ten_seconds_ahead_neither_latches_nor_keeps_the_stream() 
     );
     // The planner's later, correct references are still forwarded.
     rig.run(2_000, 3_000, |t| {
-        Some(v(-0.4, 0.0, 0.0, 0.0)).filter(|_| t % 10 == 0)
+        Some(v(-0.4, 0.0, 0.0, 0.0)).filter(|_| t.is_multiple_of(10))
     });
     let late = rig.setpoints_in(2_500, 3_000);
     assert!(late.len() > 40);
@@ -611,7 +611,7 @@ fn accepted_mode_switch_and_arming_are_reported_before_the_next_heartbeat() {
     let mut engaged_at = None;
     for t in 0..3_000 {
         rig.run(t, t + 1, |t| {
-            Some(v(0.0, 0.0, 0.0, 0.0)).filter(|_| t % 10 == 0)
+            Some(v(0.0, 0.0, 0.0, 0.0)).filter(|_| t.is_multiple_of(10))
         });
         if rig.bridge.state() == EngagementState::Engaged {
             engaged_at = Some(t);
@@ -629,7 +629,7 @@ fn accepted_mode_switch_and_arming_are_reported_before_the_next_heartbeat() {
     // The next real heartbeat agrees.
     let next = (t / 1_000 + 1) * 1_000;
     rig.run(t + 1, next + 100, |t| {
-        Some(v(0.0, 0.0, 0.0, 0.0)).filter(|_| t % 10 == 0)
+        Some(v(0.0, 0.0, 0.0, 0.0)).filter(|_| t.is_multiple_of(10))
     });
     let hb = rig.bridge.autopilot().heartbeat.unwrap();
     assert!(hb.rx_ns >= next * MS && hb.value.armed && hb.value.mode == Px4Mode::Offboard);

@@ -159,7 +159,7 @@ impl Rig {
         let mut n = 0u32;
         let ok = self.until(LONG, |r| {
             n += 1;
-            if n % 100 == 0 {
+            if n.is_multiple_of(100) {
                 r.vehicle.pilot_engage();
             }
             r.engaged()
@@ -452,7 +452,7 @@ fn bridge_on_the_sim_clock_waits_for_it_then_engages() {
         let c = handle.command();
         // The pilot arms and switches to OFFBOARD (again every 200 ms until taken).
         pilot_turn += 1;
-        if refs_on && pilot_turn % 200 == 0 {
+        if refs_on && pilot_turn.is_multiple_of(200) {
             use uam_mavlink_link::emulator::PilotAction;
             if !c.armed {
                 handle.pilot(PilotAction::Arm);
