@@ -208,8 +208,15 @@ fn main() -> Result<()> {
         let mono = mono_ns();
         let Some((mono0, sim0)) = started else {
             for (i, s) in health_subs.iter().enumerate() {
+                // A service is up once its loop reports anything but
+                // Starting or Stopping: before the first mocap frame the
+                // estimator rightly says Error (no mocap) and the planner
+                // may say why it holds.
                 while let Some(h) = s.receive() {
-                    healthy[i] |= h.msg.state == ServiceState::Ok as u64;
+                    healthy[i] |= matches!(
+                        ServiceState::from_u64(h.msg.state),
+                        ServiceState::Ok | ServiceState::Degraded | ServiceState::Error
+                    );
                 }
             }
             publish_clock(&mut pub_clock, 0, true);
