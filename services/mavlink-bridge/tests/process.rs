@@ -500,15 +500,17 @@ fn a_reference_stamped_ten_seconds_ahead_by_another_client_is_dropped_and_report
     rig.set([0.2, 0.0, 0.0], 0.0);
     rig.engage();
     rig.wait_followed();
-    // An independent iceoryx2 client publishes one reference 10 s ahead.
+    // An independent iceoryx2 client cannot publish next to the planner:
+    // the actuator topic takes one publisher.
     let ipc = Ipc::new("intruder", &rig.prefix).unwrap();
-    let mut intruder = ipc.publisher(&topics::PLAN_BODY_VELOCITY).unwrap();
+    assert!(ipc.publisher(&topics::PLAN_BODY_VELOCITY).is_err());
+    // The one publisher sends one reference stamped 10 s ahead (a wrong clock).
     let mut m = BodyVelocityRef {
         velocity_w_mps: [0.9, 0.9, 0.0],
         ..Default::default()
     };
-    m.header.stamp_ns = mono_ns() + 10_000_000_000;
-    intruder.publish(m).unwrap();
+    m.header.stamp_ns = 10_000_000_000;
+    rig.cmd.publish(m).unwrap();
     // Later, correct references still fly the vehicle.
     rig.set([-0.3, 0.1, 0.0], 0.0);
     rig.wait_followed();

@@ -141,8 +141,19 @@ pub fn refgen_main() {
     rt.run(&[&cmd], &mut [Timer::hz(hz)], |ctx, ev| {
         match ev {
             Event::Input(_) => {
-                if let Some(r) = cmd.latest() {
-                    latest = r.msg;
+                // A command with a stamp asks for one reference stamped that
+                // far ahead of now (a publisher on a wrong clock); the others
+                // set what the generator streams.
+                while let Some(r) = cmd.receive() {
+                    if r.msg.header.stamp_ns > 0 {
+                        let mut m = r.msg;
+                        m.header.stamp_ns += ctx.now_ns().unwrap_or(0);
+                        m.header.trace = trace::start(seq, NodeId::Planner, mono_ns(), mono_ns());
+                        seq += 1;
+                        out.publish(m).unwrap();
+                    } else {
+                        latest = r.msg;
+                    }
                 }
             }
             Event::Timer(_) => {
