@@ -215,6 +215,16 @@ pub struct MitCommand {
 }
 
 impl MitCommand {
+    /// Zero gains and zero torque: a frame that moves nothing and still asks
+    /// the motor for its state.
+    pub const IDLE: MitCommand = MitCommand {
+        p_rad: 0.0,
+        v_radps: 0.0,
+        kp: 0.0,
+        kd: 0.0,
+        t_nm: 0.0,
+    };
+
     /// Integer codes, each value clamped to its range. Non-finite values are
     /// rejected. The one code word that would read as a special frame
     /// (all fields at their maximum, torque code 0xFFC..=0xFFE) gets kd one

@@ -177,14 +177,7 @@ impl<T: CanTransport> AkBus<T> {
         if self.stats.servos[i].silent {
             return CanFrame::standard(id, &MitSpecial::Enter.encode());
         }
-        let c = MitCommand {
-            p_rad: 0.0,
-            v_radps: 0.0,
-            kp: 0.0,
-            kd: 0.0,
-            t_nm: 0.0,
-        };
-        CanFrame::standard(id, &c.encode(&self.cfg.ranges)?)
+        CanFrame::standard(id, &MitCommand::IDLE.encode(&self.cfg.ranges)?)
     }
 
     fn exchange(&mut self, frames: &[CanFrame], asked: &[bool]) -> Result<Vec<bool>> {
@@ -309,14 +302,7 @@ impl<T: CanTransport> ServoBus for AkBus<T> {
                     // Zero gains and zero torque: a measurement that moves nothing.
                     let mut frames = Vec::with_capacity(self.cfg.joints.len());
                     for j in &self.cfg.joints {
-                        let c = MitCommand {
-                            p_rad: 0.0,
-                            v_radps: 0.0,
-                            kp: 0.0,
-                            kd: 0.0,
-                            t_nm: 0.0,
-                        };
-                        let data = c.encode(&self.cfg.ranges)?;
+                        let data = MitCommand::IDLE.encode(&self.cfg.ranges)?;
                         frames.push(CanFrame::standard(u16::from(j.servo_id), &data)?);
                     }
                     self.cycle(&frames)?;

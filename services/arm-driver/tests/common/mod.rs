@@ -44,24 +44,17 @@ impl Drop for DriverProcess {
 impl DriverProcess {
     /// Starts the driver binary in stack `prefix` with `--set` overrides.
     pub fn spawn(prefix: &str, sets: &[String]) -> Self {
-        let mut cmd = Command::new(env!("CARGO_BIN_EXE_uam-arm-driver"));
-        cmd.args(["--ipc-prefix", prefix])
-            .env_remove("NOTIFY_SOCKET")
-            .env_remove("WATCHDOG_USEC")
-            .env_remove("UAM_AIRFRAME")
-            .env_remove("UAM_CLOCK")
-            .env("RUST_LOG", "warn")
-            .stdout(Stdio::null())
-            .stderr(Stdio::inherit());
-        for s in sets {
-            cmd.args(["--set", s]);
-        }
-        DriverProcess(cmd.spawn().expect("spawn uam-arm-driver"))
+        Self::start(prefix, sets, &[], Stdio::inherit())
     }
 
     /// Starts the driver with extra command-line arguments; its stderr is
     /// piped (read it with [`DriverProcess::wait_output`]).
     pub fn spawn_with(prefix: &str, sets: &[String], args: &[&str]) -> Self {
+        Self::start(prefix, sets, args, Stdio::piped())
+    }
+
+    /// The driver binary outside systemd and the launcher, its stderr to `stderr`.
+    fn start(prefix: &str, sets: &[String], args: &[&str], stderr: Stdio) -> Self {
         let mut cmd = Command::new(env!("CARGO_BIN_EXE_uam-arm-driver"));
         cmd.args(["--ipc-prefix", prefix])
             .args(args)
@@ -71,7 +64,7 @@ impl DriverProcess {
             .env_remove("UAM_CLOCK")
             .env("RUST_LOG", "warn")
             .stdout(Stdio::null())
-            .stderr(Stdio::piped());
+            .stderr(stderr);
         for s in sets {
             cmd.args(["--set", s]);
         }
