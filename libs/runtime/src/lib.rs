@@ -38,6 +38,7 @@ mod clock;
 mod error;
 mod ports;
 mod run;
+mod shm;
 pub mod trace;
 
 pub use args::{CommonArgs, ServiceCli};
@@ -48,6 +49,7 @@ pub use ports::{
     max_publishers, node_name, service_name,
 };
 pub use run::{Ctx, Event, Flow, HealthReport, Input, Runtime, Timer};
+pub use shm::{TORN_AGE, sweep_torn_shm};
 
 /// Silences iceoryx2's log below errors (it warns on every start when no
 /// config file is installed). `IOX2_LOG_LEVEL` still raises it.

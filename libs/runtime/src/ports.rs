@@ -45,6 +45,7 @@ impl Ipc {
     /// (empty: the default stack).
     pub fn new(name: &str, prefix: &str) -> Result<Self, RuntimeError> {
         crate::quiet_iceoryx2();
+        crate::sweep_torn_shm();
         let node_name: NodeName = name
             .try_into()
             .map_err(|_| RuntimeError::Name(name.into()))?;

@@ -8,6 +8,7 @@
 //! sample, so that sequence gaps can be counted per publisher.
 
 use anyhow::{Context, Result, bail};
+use iceoryx2::node::NodeView;
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::subscriber::Subscriber as IoxSubscriber;
 use iceoryx2::prelude::*;
@@ -177,10 +178,12 @@ pub fn open(node: &Node<ipc::Service>, prefix: &str, name: &str) -> Result<Box<d
     }
 }
 
-/// A node for a tool, named `uam-<what>-<pid>`.
+/// A node for a tool, named `tool:uam-<what>-<pid>`: never the node name
+/// of a service of any stack (see [`uam_runtime::node_name`]).
 pub fn tool_node(what: &str) -> Result<Node<ipc::Service>> {
     uam_runtime::quiet_iceoryx2();
-    let n = format!("uam-{what}-{}", std::process::id());
+    uam_runtime::sweep_torn_shm();
+    let n = format!("tool:uam-{what}-{}", std::process::id());
     let name: NodeName = n
         .as_str()
         .try_into()
@@ -192,16 +195,18 @@ pub fn tool_node(what: &str) -> Result<Node<ipc::Service>> {
         .context("is /dev/shm writable?")
 }
 
-/// Names of the services that have a `health/<service>` topic in the stack
-/// with IPC prefix `prefix`, found among the live iceoryx2 services.
+/// Names of the services of the stack with IPC prefix `prefix` that run
+/// now, from the live iceoryx2 nodes (`<prefix>/uam-<service>`).
+///
+/// Reads the node list only. Listing the services instead would open each
+/// one's shared memory, and one torn by a killed process of any stack on
+/// the machine would block the listing.
 pub fn discover_health(node: &Node<ipc::Service>, prefix: &str) -> Vec<String> {
-    let head = service_name(prefix, "health/");
     let mut out = Vec::new();
-    let _ = ipc::Service::list(node.config(), |s| {
-        let name = s.static_details.name().as_str();
-        if let Some(svc) = name.strip_prefix(&head)
-            && !svc.is_empty()
-            && !svc.contains('/')
+    let _ = Node::<ipc::Service>::list(node.config(), |state| {
+        if let NodeState::Alive(view) = state
+            && let Some(d) = view.details()
+            && let Some(svc) = service_of_node(d.name().as_str(), prefix)
             && !out.iter().any(|o| o == svc)
         {
             out.push(svc.to_string());
@@ -210,6 +215,14 @@ pub fn discover_health(node: &Node<ipc::Service>, prefix: &str) -> Vec<String> {
     });
     out.sort();
     out
+}
+
+/// The service a node named `node` runs in the stack with IPC prefix
+/// `prefix`, if it is one of that stack's service nodes.
+fn service_of_node<'a>(node: &'a str, prefix: &str) -> Option<&'a str> {
+    let head = uam_runtime::node_name(prefix, "");
+    let svc = node.strip_prefix(head.as_str())?;
+    (!svc.is_empty() && svc.bytes().all(|b| b.is_ascii_alphanumeric() || b == b'-')).then_some(svc)
 }
 
 #[cfg(test)]
@@ -229,5 +242,33 @@ mod tests {
         assert!(open(&node, &prefix, "health/planner").is_ok());
         assert!(open(&node, &prefix, "health/").is_err());
         assert!(open(&node, &prefix, "bogus").is_err());
+    }
+
+    #[test]
+    fn only_service_nodes_of_the_prefix_are_services() {
+        assert_eq!(service_of_node("uam-planner", ""), Some("planner"));
+        assert_eq!(
+            service_of_node("p1/uam-arm-driver", "p1"),
+            Some("arm-driver")
+        );
+        assert_eq!(service_of_node("p1/uam-planner", ""), None);
+        assert_eq!(service_of_node("p2/uam-planner", "p1"), None);
+        assert_eq!(service_of_node("tool:uam-top-42", ""), None);
+        assert_eq!(service_of_node("p1/uam-", "p1"), None);
+        assert_eq!(service_of_node("p1/uam-x/y", "p1"), None);
+    }
+
+    #[test]
+    fn a_live_service_node_is_discovered() {
+        let prefix = format!("tapdisc{}", std::process::id());
+        let svc =
+            uam_runtime::Ipc::new(&uam_runtime::node_name(&prefix, "estimator"), &prefix).unwrap();
+        let tool = tool_node("taptest-disc").unwrap();
+        assert_eq!(
+            discover_health(&tool, &prefix),
+            vec!["estimator".to_string()]
+        );
+        drop(svc);
+        assert!(discover_health(&tool, &prefix).is_empty());
     }
 }

@@ -66,6 +66,7 @@ fn service(name: &str) -> Result<ServiceName> {
 
 fn iox_node(what: &str) -> Result<Node<ipc::Service>> {
     uam_runtime::quiet_iceoryx2();
+    uam_runtime::sweep_torn_shm();
     let n = format!("bench-{what}-{}", std::process::id());
     let name: NodeName = n.as_str().try_into().map_err(|e| anyhow!("{e:?}"))?;
     NodeBuilder::new()
