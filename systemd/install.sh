@@ -166,7 +166,7 @@ run() {
 install_stack() {
     local b s a
     for b in "${BINARIES[@]}"; do
-        [ -x "$BIN_SRC/$b" ] || die "no executable $BIN_SRC/$b: build it first (cargo build --release --workspace) or pass --bin-dir"
+        [ -x "$BIN_SRC/$b" ] || die "no executable $BIN_SRC/$b: build it first (see docs/deployment.md, "Build and install") or pass --bin-dir"
     done
     [ $DRY -eq 1 ] && echo "# dry run: nothing is written"
 

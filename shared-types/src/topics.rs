@@ -1,10 +1,7 @@
 //! Topic names bound to their message types: the one place that says
 //! "topic X carries type T" (DESIGN.md §2).
 
-use crate::{
-    AutopilotState, BodyVelocityRef, GripperCmd, Health, HopTrace, JointState, JointVelocityRef,
-    Message, MocapPose, PlannerStatus, SimClock, SimTruth, UamState,
-};
+use crate::{Health, Message};
 use std::borrow::Cow;
 use std::marker::PhantomData;
 
@@ -62,31 +59,82 @@ impl<T: Message> Topic<T> {
     }
 }
 
-/// Body pose from motion capture, 120 Hz.
-pub const MOCAP_BODY: Topic<MocapPose> = Topic::new("mocap/body");
-/// Target pose from motion capture, 120 Hz.
-pub const MOCAP_TARGET: Topic<MocapPose> = Topic::new("mocap/target");
-/// Measured joint state, each bus cycle (100 Hz).
-pub const ARM_JOINT_STATE: Topic<JointState> = Topic::new("arm/joint_state");
-/// Autopilot telemetry in ENU/FLU, 50 Hz.
-pub const AUTOPILOT_STATE: Topic<AutopilotState> = Topic::new("autopilot/state");
-/// Fused UAM state, per body mocap sample.
-pub const STATE: Topic<UamState> = Topic::new("state");
-/// Body-velocity reference, per state; a single publisher.
-pub const PLAN_BODY_VELOCITY: Topic<BodyVelocityRef> = Topic::actuator("plan/body_velocity");
-/// Joint-rate reference, per state; a single publisher.
-pub const PLAN_JOINT_VELOCITY: Topic<JointVelocityRef> = Topic::actuator("plan/joint_velocity");
-/// Gripper command, on change and at 2 Hz; a single publisher.
-pub const PLAN_GRIPPER: Topic<GripperCmd> = Topic::actuator("plan/gripper");
-/// Planner status, per state.
-pub const PLAN_STATUS: Topic<PlannerStatus> = Topic::new("plan/status");
-/// Final traces of the sinks, per sink write.
-pub const TRACE_HOPS: Topic<HopTrace> = Topic::new("trace/hops");
-/// The simulator's clock, 1 kHz of sim time.
-pub const SIM_CLOCK: Topic<SimClock> = Topic::new("sim/clock");
+/// Calls the macro `$callback` with the table of the stack's fixed topics:
+/// the one place that lists them. Each entry reads
+///
+/// ```text
+/// #[doc = "..."] field, CONST, Type, "name", kind;
+/// ```
+///
+/// - `field`: the topic's short name in per-topic tables (a recording's
+///   field, a loss map's key in code);
+/// - `CONST`: the [`Topic`] constant in [`topics`](crate::topics);
+/// - `Type`: the message type, as a path that works anywhere;
+/// - `"name"`: the topic name under the stack's prefix;
+/// - `kind`: `new` (any number of publishers) or `actuator` (one publisher:
+///   [`Topic::actuator`]).
+///
+/// Adding a topic is one line here; every table of the tools follows.
+/// `health/<service>` is not in the table: its name is made at run time
+/// ([`health`]).
+///
+/// ```
+/// macro_rules! names {
+///     ($($(#[$doc:meta])* $field:ident, $c:ident, $t:ty, $name:literal, $kind:ident;)*) => {
+///         [$($name),*]
+///     };
+/// }
+/// let names = uam_msgs::for_each_topic!(names);
+/// assert_eq!(names.len(), uam_msgs::topics::ALL.len());
+/// assert_eq!(names[0], "mocap/body");
+/// ```
+#[macro_export]
+macro_rules! for_each_topic {
+    ($callback:ident) => {
+        $callback! {
+            /// Body pose from motion capture, 120 Hz.
+            mocap_body, MOCAP_BODY, $crate::MocapPose, "mocap/body", new;
+            /// Target pose from motion capture, 120 Hz.
+            mocap_target, MOCAP_TARGET, $crate::MocapPose, "mocap/target", new;
+            /// Measured joint state, each bus cycle (100 Hz).
+            joint_state, ARM_JOINT_STATE, $crate::JointState, "arm/joint_state", new;
+            /// Autopilot telemetry in ENU/FLU, 50 Hz.
+            autopilot, AUTOPILOT_STATE, $crate::AutopilotState, "autopilot/state", new;
+            /// Fused UAM state, per body mocap sample.
+            state, STATE, $crate::UamState, "state", new;
+            /// Body-velocity reference, per state; a single publisher.
+            body_ref, PLAN_BODY_VELOCITY, $crate::BodyVelocityRef, "plan/body_velocity", actuator;
+            /// Joint-rate reference, per state; a single publisher.
+            joint_ref, PLAN_JOINT_VELOCITY, $crate::JointVelocityRef, "plan/joint_velocity", actuator;
+            /// Gripper command, on change and at 2 Hz; a single publisher.
+            gripper, PLAN_GRIPPER, $crate::GripperCmd, "plan/gripper", actuator;
+            /// Planner status, per state.
+            status, PLAN_STATUS, $crate::PlannerStatus, "plan/status", new;
+            /// Final traces of the sinks, per sink write.
+            hops, TRACE_HOPS, $crate::HopTrace, "trace/hops", new;
+            /// The simulator's clock, 1 kHz of sim time (published without a
+            /// wake-up: readers poll it).
+            clock, SIM_CLOCK, $crate::SimClock, "sim/clock", new;
+            /// The simulator's ground truth (SITL only), with each mocap frame.
+            truth, SIM_TRUTH, $crate::SimTruth, "sim/truth", new;
+        }
+    };
+}
 
-/// The simulator's ground truth (SITL only), with each mocap frame.
-pub const SIM_TRUTH: Topic<SimTruth> = Topic::new("sim/truth");
+macro_rules! topic_consts {
+    ($($(#[$doc:meta])* $field:ident, $c:ident, $t:ty, $name:literal, $kind:ident;)*) => {
+        $(
+            $(#[$doc])*
+            pub const $c: Topic<$t> = Topic::$kind($name);
+        )*
+
+        /// The names and type names of every fixed topic, for tools that list
+        /// or record them.
+        pub const ALL: [(&str, &str); [$($name),*].len()] = [$(($name, <$t as Message>::TYPE_NAME)),*];
+    };
+}
+
+for_each_topic!(topic_consts);
 
 /// The health topic of a service (`health/estimator`, ...), 10 Hz.
 pub fn health(service: &str) -> Topic<Health> {
@@ -100,21 +148,4 @@ pub const SERVICES: [&str; 5] = [
     "arm-driver",
     "mavlink-bridge",
     "simulator",
-];
-
-/// The names and type names of every fixed topic, for tools that list or
-/// record them.
-pub const ALL: [(&str, &str); 12] = [
-    ("mocap/body", MocapPose::TYPE_NAME),
-    ("mocap/target", MocapPose::TYPE_NAME),
-    ("arm/joint_state", JointState::TYPE_NAME),
-    ("autopilot/state", AutopilotState::TYPE_NAME),
-    ("state", UamState::TYPE_NAME),
-    ("plan/body_velocity", BodyVelocityRef::TYPE_NAME),
-    ("plan/joint_velocity", JointVelocityRef::TYPE_NAME),
-    ("plan/gripper", GripperCmd::TYPE_NAME),
-    ("plan/status", PlannerStatus::TYPE_NAME),
-    ("trace/hops", HopTrace::TYPE_NAME),
-    ("sim/clock", SimClock::TYPE_NAME),
-    ("sim/truth", SimTruth::TYPE_NAME),
 ];

@@ -12,22 +12,19 @@
 //! | `uam model` | the UAM model at a configuration |
 //! | `uam config check` | validate airframe and scenario files |
 //! | `uam bench latency` / `scaling` | one-hop latency and HQP scaling benchmarks (tables, CSV) |
+//!
+//! Each command is a module of [`command`]; the work is done by the crates
+//! `uam-sitl`, `uam-report`, `uam-record` and `uam-bench`. The features
+//! `sitl` (`sitl`, `launch`, `report`) and `bench` are on by default; the
+//! vehicle's install builds without them (`--no-default-features`), so it
+//! carries no simulation, plotting or benchmark code.
 
 use clap::{Parser, Subcommand};
 
-pub mod bench;
-pub mod config_cmd;
-pub mod echo;
-pub mod hqp_cmd;
-pub mod model;
-pub mod override_cmd;
-pub mod procinfo;
-pub mod report_cmd;
-pub mod sitl;
-pub mod stats;
-pub mod tap;
-pub mod top;
-pub mod trace_cmd;
+pub mod command;
+pub mod live;
+
+use command::{config, echo, hqp, model, override_latch, top, trace};
 
 /// The command line.
 #[derive(Parser, Debug)]
@@ -43,11 +40,13 @@ pub struct Cli {
 pub enum Command {
     /// Hierarchical QP tools.
     #[command(subcommand)]
-    Hqp(hqp_cmd::HqpCommand),
+    Hqp(hqp::HqpCommand),
     /// Print the UAM model (EE pose, Jacobians, task values) at a configuration.
     Model(model::ModelArgs),
+    #[cfg(feature = "sitl")]
     /// Regenerate the report, plots and trace events of a run folder from its recording.
-    Report(report_cmd::ReportArgs),
+    Report(command::report::ReportArgs),
+    #[cfg(feature = "sitl")]
     /// The paper's grasp experiment in SITL: simulator and services as processes, report, recording, plots.
     #[command(
         after_help = "Exit status: 0 the run completed and met --expect; 3 it completed \
@@ -57,25 +56,27 @@ Run from a source tree with `cargo run --bin uam -- sitl`, it first builds the s
 services with the same cargo and profile (UAM_NO_BUILD=1 skips that and uses the binaries next \
 to uam)."
     )]
-    Sitl(sitl::launcher::SitlArgs),
+    Sitl(uam_sitl::launcher::SitlArgs),
+    #[cfg(feature = "sitl")]
     /// The four onboard services alone, without the simulator, for bench use.
-    Launch(sitl::launcher::LaunchArgs),
+    Launch(uam_sitl::launcher::LaunchArgs),
     /// Configuration tools.
     #[command(subcommand)]
-    Config(config_cmd::ConfigCommand),
+    Config(config::ConfigCommand),
     /// Decode and print messages of a topic as they arrive.
     Echo(echo::EchoArgs),
     /// Live rates, hop latencies and service health.
     Top(top::TopArgs),
     /// Chrome trace events (Perfetto) of the hops.
     #[command(subcommand)]
-    Trace(trace_cmd::TraceCommand),
+    Trace(trace::TraceCommand),
+    #[cfg(feature = "bench")]
     /// Latency and scaling benchmarks (tables and CSV).
     #[command(subcommand)]
-    Bench(bench::BenchCommand),
+    Bench(uam_bench::BenchCommand),
     /// The MAVLink bridge's override latch (bench keys only): status, clear.
     #[command(subcommand)]
-    Override(override_cmd::OverrideCommand),
+    Override(override_latch::OverrideCommand),
 }
 
 /// The exit statuses of `uam`.
@@ -97,19 +98,20 @@ pub mod exit {
 pub fn run(cli: Cli) -> anyhow::Result<u8> {
     let ok = |r: anyhow::Result<()>| r.map(|()| exit::OK);
     match cli.command {
-        Command::Hqp(c) => ok(hqp_cmd::run(c)),
+        Command::Hqp(c) => ok(hqp::run(c)),
         Command::Model(a) => ok(model::run(a)),
-        Command::Report(a) => ok(report_cmd::run(a)),
-        Command::Config(c) => ok(config_cmd::run(c)),
+        Command::Config(c) => ok(config::run(c)),
         Command::Echo(a) => ok(echo::run(a)),
         Command::Top(a) => ok(top::run(a)),
-        Command::Trace(c) => ok(trace_cmd::run(c)),
-        Command::Bench(c) => ok(bench::run(c)),
-        Command::Override(c) => ok(override_cmd::run(c)),
-        Command::Sitl(a) => Ok(match sitl::launcher::sitl(a)? {
-            sitl::launcher::Verdict::Met => exit::OK,
-            sitl::launcher::Verdict::NotMet(_) => exit::NOT_MET,
-        }),
-        Command::Launch(a) => ok(sitl::launcher::launch(a)),
+        Command::Trace(c) => ok(trace::run(c)),
+        Command::Override(c) => ok(override_latch::run(c)),
+        #[cfg(feature = "sitl")]
+        Command::Report(a) => ok(command::report::run(a)),
+        #[cfg(feature = "sitl")]
+        Command::Sitl(a) => command::sitl::run(a),
+        #[cfg(feature = "sitl")]
+        Command::Launch(a) => ok(command::launch::run(a)),
+        #[cfg(feature = "bench")]
+        Command::Bench(c) => ok(command::bench::run(c)),
     }
 }

@@ -1,0 +1,605 @@
+//! `uam sitl` and `uam launch`: start the stack as separate processes, wait
+//! for every READY, run, record, stop cleanly.
+
+use crate::binaries;
+use crate::children::{Children, Death};
+use anyhow::{Context, Result, bail};
+use std::cell::RefCell;
+use std::io::{IsTerminal, Write};
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+use uam_config::{Airframe, Scenario};
+use uam_msgs::*;
+use uam_record::recording::{Rec, Recording};
+use uam_record::{RunInfo, files};
+use uam_runtime::{CommonArgs, Event, Flow, Input, Ipc, Runtime, Subscriber, Timer};
+
+/// The four onboard services, in start order.
+pub const SERVICES: [&str; 4] = [
+    "uam-estimator",
+    "uam-planner",
+    "uam-arm-driver",
+    "uam-mavlink-bridge",
+];
+
+/// Arguments of `uam sitl`.
+#[derive(clap::Args, Debug, Clone)]
+pub struct SitlArgs {
+    /// Airframe file (default: the shipped paper airframe).
+    #[arg(long, value_name = "FILE")]
+    pub airframe: Option<PathBuf>,
+    /// Scenario file (default: the shipped grasp-moving-target scenario).
+    #[arg(long, value_name = "FILE")]
+    pub scenario: Option<PathBuf>,
+    /// Sim seconds per wall second.
+    #[arg(long, env = "UAM_SITL_SPEED", default_value_t = 1.0)]
+    pub speed: f64,
+    /// What the run must show to exit 0: `grasp` (grasped, no velocity
+    /// bound or joint limit broken), `none` (did not grasp: the weighted and
+    /// NSB baselines), or `any` (it completed).
+    #[arg(long, value_enum, default_value_t = Expect::Grasp)]
+    pub expect: Expect,
+    /// Run folder (default: a fresh folder under runs/).
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// Planner mode (default: the airframe's).
+    #[arg(long, value_parser = ["paper", "hard-limits", "weighted", "nsb"])]
+    pub mode: Option<String>,
+    /// Override an airframe key (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+    /// Print no progress.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+/// The outcome a run is expected to show (`uam sitl --expect`).
+#[derive(clap::ValueEnum, Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Expect {
+    /// Grasped, with no velocity-bound violation and no joint past a limit.
+    Grasp,
+    /// No grasp.
+    None,
+    /// Any outcome, as long as the run completed.
+    Any,
+}
+
+/// How a run that completed measured up to [`Expect`].
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Verdict {
+    /// The run met the expectation.
+    Met,
+    /// The run completed without meeting it; the reasons.
+    NotMet(Vec<String>),
+}
+
+impl Expect {
+    /// Judges a completed run's report.
+    pub fn judge(self, r: &uam_report::report::Report) -> Verdict {
+        let mut why = Vec::new();
+        match self {
+            Expect::Grasp => {
+                if !r.grasped {
+                    why.push("the gripper never closed on the target".to_string());
+                }
+                if r.velocity_bound_violations > 0 {
+                    why.push(format!(
+                        "{} reference components outside their velocity bounds",
+                        r.velocity_bound_violations
+                    ));
+                }
+                if r.joint_limit_max_excess_rad > uam_report::report::BOUND_TOL {
+                    why.push(format!(
+                        "a joint {:.4} rad past its limit",
+                        r.joint_limit_max_excess_rad
+                    ));
+                }
+            }
+            Expect::None => {
+                if r.grasped {
+                    why.push("the run grasped the target".to_string());
+                }
+            }
+            Expect::Any => {}
+        }
+        if why.is_empty() {
+            Verdict::Met
+        } else {
+            Verdict::NotMet(why)
+        }
+    }
+}
+
+/// Arguments of `uam launch`.
+#[derive(clap::Args, Debug, Clone)]
+pub struct LaunchArgs {
+    /// Airframe file (default: the shipped paper airframe).
+    #[arg(long, value_name = "FILE")]
+    pub airframe: Option<PathBuf>,
+    /// IPC prefix of the stack.
+    #[arg(long, env = "UAM_IPC_PREFIX", default_value = "")]
+    pub ipc_prefix: String,
+    /// Override an airframe key (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+    /// Folder for the services' logs.
+    #[arg(long, value_name = "DIR", default_value = "runs/launch-logs")]
+    pub logs: PathBuf,
+}
+
+fn unique_prefix() -> String {
+    let nanos = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.subsec_nanos());
+    format!("sitl-{}-{:x}", std::process::id(), nanos)
+}
+
+fn now_unix() -> f64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0.0, |d| d.as_secs_f64())
+}
+
+fn load_airframe(path: &Option<PathBuf>, set: &[String]) -> Result<Airframe> {
+    Ok(match path {
+        Some(p) => Airframe::load(p, set)?,
+        None => Airframe::paper_with(set)?,
+    })
+}
+
+/// A subscriber feeding one field of the [`Recording`].
+trait Tap {
+    fn input(&self) -> &dyn Input;
+    fn drain(&self, rec: &mut Recording);
+}
+
+struct TapOf<T: Message> {
+    sub: Subscriber<T>,
+    push: fn(&mut Recording, Rec<T>),
+}
+
+impl<T: Message> Tap for TapOf<T> {
+    fn input(&self) -> &dyn Input {
+        &self.sub
+    }
+    fn drain(&self, rec: &mut Recording) {
+        while let Some(r) = self.sub.receive() {
+            (self.push)(
+                rec,
+                Rec {
+                    log_ns: r.recv_ns,
+                    msg: r.msg,
+                },
+            );
+        }
+    }
+}
+
+fn tap<T: Message>(
+    ipc: &Ipc,
+    t: &Topic<T>,
+    push: fn(&mut Recording, Rec<T>),
+) -> Result<Box<dyn Tap>> {
+    Ok(Box::new(TapOf {
+        sub: ipc.subscriber(t)?,
+        push,
+    }))
+}
+
+/// A tap per topic of the stack. `sim/clock` is left out: it is published
+/// without a wake-up, so the run loop samples it.
+fn taps(ipc: &Ipc) -> Result<Vec<Box<dyn Tap>>> {
+    macro_rules! fixed_taps {
+        ($($(#[$doc:meta])* $field:ident, $c:ident, $t:ty, $name:literal, $kind:ident;)*) => {{
+            let mut v: Vec<Box<dyn Tap>> = Vec::new();
+            $(
+                if $name != topics::SIM_CLOCK.name() {
+                    v.push(tap(ipc, &topics::$c, |r, m| r.$field.push(m))?);
+                }
+            )*
+            v
+        }};
+    }
+    let mut v = uam_msgs::for_each_topic!(fixed_taps);
+    for s in topics::SERVICES {
+        v.push(tap(ipc, &topics::health(s), |r, m| {
+            let name = NodeId::from_u64(m.msg.node_id).map_or("unknown", |n| n.name());
+            r.health.entry(name.to_string()).or_default().push(m)
+        })?);
+    }
+    Ok(v)
+}
+
+/// Progress on the terminal: phase, sim time, EE error.
+struct Progress {
+    tty: bool,
+    last: Instant,
+    quiet: bool,
+}
+
+impl Progress {
+    fn show(&mut self, rec: &Recording, duration_s: f64) {
+        if self.quiet
+            || self.last.elapsed() < Duration::from_millis(if self.tty { 200 } else { 2000 })
+        {
+            return;
+        }
+        self.last = Instant::now();
+        let t = rec
+            .truth
+            .last()
+            .map_or(0.0, |r| r.msg.header.stamp_ns as f64 * 1e-9);
+        let st = rec.status.iter().rev().find(|s| s.msg.published != 0);
+        let phase = st.map_or("init", |s| Phase::from_u64(s.msg.phase).name());
+        let err = st.map_or(f64::NAN, |s| s.msg.ee_error_m);
+        let cog = rec.truth.last().map_or(f64::NAN, |r| r.msg.cog_shift_m);
+        let line = format!(
+            "t {t:5.1}/{duration_s:.0} s  phase {phase:<9}  EE error {:6.1} mm  CoG shift {:5.1} mm  refs {}",
+            err * 1e3,
+            cog * 1e3,
+            rec.body_ref.len()
+        );
+        if self.tty {
+            print!("\r{line}   ");
+            let _ = std::io::stdout().flush();
+        } else {
+            println!("{line}");
+        }
+    }
+
+    fn done(&self) {
+        if self.tty && !self.quiet {
+            println!();
+        }
+    }
+}
+
+/// The outcome of [`run_stack`].
+pub struct RunOutcome {
+    /// Everything recorded.
+    pub recording: Recording,
+    /// How it ended.
+    pub ended: String,
+    /// A child's death, if that ended it.
+    pub death: Option<Death>,
+}
+
+/// Runs `uam sitl`: `Ok` when the run completed, with its [`Verdict`];
+/// `Err` when it could not run or did not complete.
+pub fn sitl(a: SitlArgs) -> Result<Verdict> {
+    if !(a.speed.is_finite() && a.speed > 0.0 && a.speed <= 100.0) {
+        bail!("--speed {}: must be in (0, 100]", a.speed);
+    }
+    let mut set = a.set.clone();
+    if let Some(m) = &a.mode {
+        set.push(format!("planner.mode={m}"));
+    }
+    let airframe = load_airframe(&a.airframe, &set)?;
+    let scenario = match &a.scenario {
+        Some(p) => Scenario::load(p, &[], Some(&airframe))?,
+        None => Scenario::paper(Some(&airframe))?,
+    };
+    let names: Vec<&str> = std::iter::once("uam-simulator").chain(SERVICES).collect();
+    let exes = binaries::resolve(&binaries::source()?, &names, a.quiet)?;
+    let mode = airframe.planner.mode;
+    let out = match &a.out {
+        Some(d) => d.clone(),
+        None => {
+            let stamp = chrono_like_stamp();
+            PathBuf::from("runs").join(format!("{stamp}-{}", mode.name()))
+        }
+    };
+    std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
+    let af_path = out.join(files::AIRFRAME);
+    let sc_path = out.join(files::SCENARIO);
+    std::fs::write(&af_path, toml::to_string(&airframe)?)
+        .with_context(|| format!("writing {}", af_path.display()))?;
+    std::fs::write(&sc_path, toml::to_string(&scenario)?)
+        .with_context(|| format!("writing {}", sc_path.display()))?;
+    let prefix = unique_prefix();
+    if !a.quiet {
+        println!(
+            "uam sitl: scenario `{}` ({:.0} s sim) on airframe `{}`, mode {}, speed {}x, IPC prefix {prefix}",
+            scenario.name,
+            scenario.duration_s,
+            airframe.name,
+            mode.name(),
+            a.speed
+        );
+    }
+    let started = now_unix();
+    let outcome = run_stack(
+        &exes, &prefix, &af_path, &sc_path, &out, &scenario, a.speed, a.quiet,
+    )?;
+    let sim_time_s = outcome
+        .recording
+        .truth
+        .last()
+        .map_or(0.0, |r| r.msg.header.stamp_ns as f64 * 1e-9);
+    let info = RunInfo {
+        mode: mode.name().to_string(),
+        speed: a.speed,
+        ipc_prefix: prefix,
+        started_unix_s: started,
+        sim_time_s,
+        ended: outcome.ended.clone(),
+    };
+    std::fs::write(out.join(files::RUN), serde_json::to_string_pretty(&info)?)?;
+    let report = write_outputs(
+        &out,
+        &outcome.recording,
+        &airframe,
+        &scenario,
+        &info,
+        !a.quiet,
+    )?;
+    if let Some(d) = outcome.death {
+        bail!("{d}");
+    }
+    if outcome.ended == "interrupted" {
+        bail!("interrupted: partial results in {}", out.display());
+    }
+    let verdict = a.expect.judge(&report);
+    if !a.quiet {
+        match &verdict {
+            Verdict::Met => println!("uam sitl: expected {:?}: met", a.expect),
+            Verdict::NotMet(why) => println!(
+                "uam sitl: expected {:?}: not met: {}",
+                a.expect,
+                why.join("; ")
+            ),
+        }
+    }
+    Ok(verdict)
+}
+
+/// A sortable local-time-free stamp for run folder names.
+fn chrono_like_stamp() -> String {
+    let s = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_secs());
+    let (days, rem) = (s / 86_400, s % 86_400);
+    // Civil date from days since 1970-01-01 (Howard Hinnant's algorithm).
+    let z = days as i64 + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = doy - (153 * mp + 2) / 5 + 1;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 };
+    let y = yoe + era * 400 + if m <= 2 { 1 } else { 0 };
+    format!(
+        "{y:04}{m:02}{d:02}-{:02}{:02}{:02}",
+        rem / 3600,
+        rem % 3600 / 60,
+        rem % 60
+    )
+}
+
+#[allow(clippy::too_many_arguments)]
+fn run_stack(
+    exes: &[PathBuf],
+    prefix: &str,
+    airframe: &Path,
+    scenario_path: &Path,
+    out: &Path,
+    scenario: &Scenario,
+    speed: f64,
+    quiet: bool,
+) -> Result<RunOutcome> {
+    let common = CommonArgs {
+        ipc_prefix: prefix.to_string(),
+        ..Default::default()
+    };
+    let af = Airframe::load(airframe, &[])?;
+    let mut rt = Runtime::new("sitl", NodeId::Tool, &common, &af)?;
+    let taps = taps(rt.ipc())?;
+    let clock_sub = rt.ipc().subscriber(&topics::SIM_CLOCK)?;
+    let sock_dir = std::env::temp_dir().join(format!("uam-{prefix}"));
+    let mut kids = Children::new(&sock_dir, &out.join("logs"), Duration::from_secs(3))?;
+    let af_arg = airframe.display().to_string();
+    let base = |clock: &str| -> Vec<String> {
+        vec![
+            "--ipc-prefix".into(),
+            prefix.into(),
+            "--airframe".into(),
+            af_arg.clone(),
+            "--clock".into(),
+            clock.into(),
+        ]
+    };
+    let mut sim_args = base("monotonic");
+    sim_args.extend([
+        "--scenario".into(),
+        scenario_path.display().to_string(),
+        "--speed".into(),
+        speed.to_string(),
+        "--wait-for".into(),
+        "estimator,planner,arm-driver,mavlink-bridge".into(),
+    ]);
+    kids.spawn("uam-simulator", &exes[0], &sim_args)?;
+    kids.wait_ready(&["uam-simulator"], true, Duration::from_secs(15))?;
+    let status = kids
+        .get("uam-simulator")
+        .and_then(|c| c.status.clone())
+        .unwrap_or_default();
+    let field = |k: &str| {
+        status
+            .split_whitespace()
+            .find_map(|w| w.strip_prefix(k))
+            .map(str::to_string)
+    };
+    let device = field("servo-device=").context("the simulator did not report its servo device")?;
+    let url = field("mavlink-url=").context("the simulator did not report its MAVLink URL")?;
+    for (i, name) in SERVICES.iter().enumerate() {
+        let mut args = base("sim");
+        match *name {
+            "uam-planner" => {
+                args.extend(["--scenario".into(), scenario_path.display().to_string()])
+            }
+            "uam-arm-driver" => args.extend(["--set".into(), format!("arm.bus.device={device}")]),
+            "uam-mavlink-bridge" => args.extend(["--set".into(), format!("mavlink.url={url}")]),
+            _ => {}
+        }
+        kids.spawn(name, &exes[i + 1], &args)?;
+    }
+    kids.wait_ready(&SERVICES, false, Duration::from_secs(15))?;
+    if !quiet {
+        println!(
+            "uam sitl: all five processes ready; logs in {}",
+            out.join("logs").display()
+        );
+    }
+    let rec = RefCell::new(Recording::default());
+    let mut progress = Progress {
+        tty: std::io::stdout().is_terminal(),
+        last: Instant::now(),
+        quiet,
+    };
+    let mut ended = String::from("interrupted");
+    let mut death = None;
+    let inputs: Vec<&dyn Input> = taps.iter().map(|t| t.input()).collect();
+    let mut timers = [Timer::hz(50.0)];
+    rt.run(&inputs, &mut timers, |_, ev| {
+        match ev {
+            Event::Input(i) => taps[i].drain(&mut rec.borrow_mut()),
+            Event::Timer(_) => {
+                if let Some(c) = clock_sub.latest() {
+                    rec.borrow_mut().clock.push(Rec {
+                        log_ns: c.recv_ns,
+                        msg: c.msg,
+                    });
+                }
+                kids.poll();
+                progress.show(&rec.borrow(), scenario.duration_s);
+                if let Some(st) = kids.exited("uam-simulator")
+                    && st.success()
+                {
+                    ended = "completed".into();
+                    return Flow::Stop;
+                }
+                if let Some(d) = kids.check() {
+                    ended = format!("{} {}", d.name, d.what);
+                    death = Some(d);
+                    return Flow::Stop;
+                }
+            }
+        }
+        Flow::Continue
+    })?;
+    // Take what is still in flight.
+    let mut rec = rec.into_inner();
+    for t in &taps {
+        t.drain(&mut rec);
+    }
+    progress.done();
+    let bad = kids.stop_all(Duration::from_secs(5));
+    if death.is_none() && !bad.is_empty() && ended == "completed" {
+        ended = format!("completed; on stop: {}", bad.join(", "));
+    }
+    Ok(RunOutcome {
+        recording: rec,
+        ended,
+        death,
+    })
+}
+
+/// Runs `uam launch`: the four services alone, until Ctrl-C or a death.
+pub fn launch(a: LaunchArgs) -> Result<()> {
+    let airframe = load_airframe(&a.airframe, &a.set)?;
+    let exes = binaries::resolve(&binaries::source()?, &SERVICES, false)?;
+    std::fs::create_dir_all(&a.logs)?;
+    let af_path = a.logs.join("airframe.toml");
+    std::fs::write(&af_path, toml::to_string(&airframe)?)?;
+    let common = CommonArgs {
+        ipc_prefix: a.ipc_prefix.clone(),
+        ..Default::default()
+    };
+    let mut rt = Runtime::new("launch", NodeId::Tool, &common, &airframe)?;
+    let sock_dir = std::env::temp_dir().join(format!("uam-launch-{}", std::process::id()));
+    let mut kids = Children::new(&sock_dir, &a.logs, Duration::from_secs(3))?;
+    for (name, exe) in SERVICES.iter().zip(&exes) {
+        let args = vec![
+            "--ipc-prefix".into(),
+            a.ipc_prefix.clone(),
+            "--airframe".into(),
+            af_path.display().to_string(),
+        ];
+        kids.spawn(name, exe, &args)?;
+    }
+    kids.wait_ready(&SERVICES, false, Duration::from_secs(15))?;
+    println!(
+        "uam launch: {} ready (IPC prefix `{}`); Ctrl-C stops them; logs in {}",
+        SERVICES.join(", "),
+        a.ipc_prefix,
+        a.logs.display()
+    );
+    let mut death = None;
+    let mut timers = [Timer::hz(10.0)];
+    rt.run(&[], &mut timers, |_, _| {
+        kids.poll();
+        match kids.check() {
+            Some(d) => {
+                death = Some(d);
+                Flow::Stop
+            }
+            None => Flow::Continue,
+        }
+    })?;
+    let bad = kids.stop_all(Duration::from_secs(5));
+    if let Some(d) = death {
+        bail!("{d}");
+    }
+    if !bad.is_empty() {
+        bail!("on stop: {}", bad.join(", "));
+    }
+    Ok(())
+}
+
+/// Writes the run's outputs into its folder and prints a summary.
+fn write_outputs(
+    out: &Path,
+    rec: &Recording,
+    airframe: &Airframe,
+    scenario: &Scenario,
+    info: &RunInfo,
+    print: bool,
+) -> Result<uam_report::report::Report> {
+    let r = uam_report::outputs::write_outputs(out, rec, airframe, scenario, info)?;
+    if print {
+        let opt_mm = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{:.1} mm", v * 1e3));
+        println!(
+            "uam sitl: {} after {:.1} s sim, {} messages recorded",
+            info.ended,
+            info.sim_time_s,
+            rec.len()
+        );
+        println!(
+            "  grasped {}  at {}  EE error at grasp {}",
+            r.grasped,
+            r.grasp_time_s
+                .map_or("-".to_string(), |t| format!("{t:.2} s")),
+            opt_mm(r.ee_error_at_grasp_m)
+        );
+        println!(
+            "  CoG shift at motion start {}, while moving p50 {:.1} mm max {:.1} mm  velocity-bound violations {}  chatter flips {}  joint-limit excess {:.4} rad",
+            opt_mm(r.cog_shift_at_motion_start_m),
+            r.cog_shift_while_moving_m.p50 * 1e3,
+            r.cog_shift_while_moving_m.max * 1e3,
+            r.velocity_bound_violations,
+            r.chatter_flips,
+            r.joint_limit_max_excess_rad
+        );
+        println!(
+            "  HQP solve p50 {:.1} µs p99 {:.1} µs  end to end p50 {:.0} µs p99 {:.0} µs  messages lost {}",
+            r.hqp_solve_us.p50,
+            r.hqp_solve_us.p99,
+            r.end_to_end_us.p50,
+            r.end_to_end_us.p99,
+            r.messages_lost
+        );
+        println!("  run folder {}", out.display());
+    }
+    Ok(r)
+}

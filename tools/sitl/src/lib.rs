@@ -1,0 +1,13 @@
+//! `uam sitl` and `uam launch`: the stack as separate processes, supervised
+//! the way systemd supervises its units.
+//!
+//! - [`launcher`]: start the simulator and the services, wait for every
+//!   READY, run, record, stop cleanly, judge the run.
+//! - [`children`]: the child processes with their own `NOTIFY_SOCKET` and
+//!   watchdog.
+//! - [`binaries`]: where the executables come from (built by the same cargo
+//!   under `cargo run`, else next to `uam`).
+
+pub mod binaries;
+pub mod children;
+pub mod launcher;

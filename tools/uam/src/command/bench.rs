@@ -1,0 +1,8 @@
+//! `uam bench`: the latency, scaling and chain benchmarks ([`uam_bench`]).
+
+use uam_bench::BenchCommand;
+
+/// Runs a benchmark command.
+pub fn run(c: BenchCommand) -> anyhow::Result<()> {
+    uam_bench::run(c)
+}

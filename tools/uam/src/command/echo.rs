@@ -1,0 +1,139 @@
+//! `uam echo TOPIC [--json] [--ipc-prefix P] [--count N]`: decode and print
+//! messages as they arrive.
+//!
+//! TOPIC is any topic of the stack (`mocap/body`, `state`, `plan/status`,
+//! `trace/hops`, ...) or `health/<service>`. The command sleeps on an
+//! iceoryx2 WaitSet until the topic's wake-up event fires (no busy polling;
+//! a 50 ms interval also collects topics published without a wake-up, such
+//! as `sim/clock`, whose buffer then holds the newest samples only).
+//!
+//! Output: with `--json` one JSON object per message and line (the
+//! message's serde form: `{"header": {"seq", "stamp_ns", "trace": {...}},
+//! ...fields}`); without it, a `--- TOPIC seq N stamp_ns T` line followed
+//! by the message as indented JSON. Ends after `--count N` messages, on
+//! Ctrl-C or SIGTERM, or when stdout is closed.
+//!
+//! `--from RUN_DIR/recording.mcap` prints the topic's messages from a SITL
+//! recording instead (in reception order, same formats), so that a run can
+//! be inspected with the same command and piped into any JSON tool.
+
+use anyhow::{Result, anyhow};
+use iceoryx2::prelude::*;
+use iceoryx2::waitset::WaitSetRunResult;
+use std::io::Write;
+use std::time::Duration;
+
+use crate::live::tap;
+
+/// Arguments of `uam echo`.
+#[derive(clap::Args, Debug)]
+pub struct EchoArgs {
+    /// Topic name, e.g. `state` or `health/planner`.
+    pub topic: String,
+    /// One JSON object per line.
+    #[arg(long)]
+    pub json: bool,
+    /// IPC prefix of the stack.
+    #[arg(long, value_name = "P", env = "UAM_IPC_PREFIX", default_value = "")]
+    pub ipc_prefix: String,
+    /// Stop after this many messages.
+    #[arg(long, value_name = "N")]
+    pub count: Option<u64>,
+    /// Read the topic from a recording (`recording.mcap` of a run folder, or
+    /// the run folder itself) instead of the live stack.
+    #[arg(long, value_name = "FILE")]
+    pub from: Option<std::path::PathBuf>,
+}
+
+/// Prints the topic's messages from a recording.
+fn run_from(a: &EchoArgs, path: &std::path::Path) -> Result<()> {
+    let file = if path.is_dir() {
+        path.join("recording.mcap")
+    } else {
+        path.to_path_buf()
+    };
+    let limit = a.count.unwrap_or(u64::MAX);
+    let mut printed = 0u64;
+    let mut out = std::io::stdout().lock();
+    let found = uam_record::mcap::for_each_json(&file, &a.topic, |m| {
+        if printed >= limit {
+            return false;
+        }
+        let line = if a.json {
+            m.value.to_string()
+        } else {
+            format!(
+                "--- {} seq {} stamp_ns {}\n{}",
+                m.topic,
+                m.sequence,
+                m.publish_time,
+                serde_json::to_string_pretty(&m.value).unwrap_or_default()
+            )
+        };
+        printed += 1;
+        writeln!(out, "{line}").is_ok()
+    })?;
+    if !found {
+        return Err(anyhow!(
+            "{}: no topic `{}` recorded",
+            file.display(),
+            a.topic
+        ));
+    }
+    Ok(())
+}
+
+/// Formats one message for `uam echo`.
+pub fn format_message(topic: &str, msg: &dyn tap::Erased, meta: &tap::Meta, json: bool) -> String {
+    let v = msg.to_json();
+    if json {
+        v.to_string()
+    } else {
+        format!(
+            "--- {topic} seq {} stamp_ns {}\n{}",
+            meta.seq,
+            meta.stamp_ns,
+            serde_json::to_string_pretty(&v).unwrap_or_default()
+        )
+    }
+}
+
+/// Runs `uam echo`.
+pub fn run(a: EchoArgs) -> Result<()> {
+    if let Some(path) = &a.from {
+        return run_from(&a, path);
+    }
+    let node = tap::tool_node("echo")?;
+    let t = tap::open(&node, &a.ipc_prefix, &a.topic)?;
+    let ws = WaitSetBuilder::new()
+        .create::<ipc::Service>()
+        .map_err(|e| anyhow!("create waitset: {e:?}"))?;
+    let _wake = ws
+        .attach_notification(t.listener())
+        .map_err(|e| anyhow!("attach listener: {e:?}"))?;
+    let _poll = ws
+        .attach_interval(Duration::from_millis(50))
+        .map_err(|e| anyhow!("attach interval: {e:?}"))?;
+    let limit = a.count.unwrap_or(u64::MAX);
+    let mut printed = 0u64;
+    let mut out = std::io::stdout().lock();
+    let mut closed = false;
+    while printed < limit && !closed {
+        match ws.wait_and_process_once(|_| CallbackProgression::Continue) {
+            Ok(WaitSetRunResult::TerminationRequest) => break,
+            Ok(_) => {}
+            Err(e) => return Err(anyhow!("wait: {e:?}")),
+        }
+        t.drain(&mut |m, meta| {
+            if printed >= limit || closed {
+                return;
+            }
+            let line = format_message(t.topic(), m, &meta, a.json);
+            if writeln!(out, "{line}").and_then(|_| out.flush()).is_err() {
+                closed = true;
+            }
+            printed += 1;
+        });
+    }
+    Ok(())
+}

@@ -1,0 +1,18 @@
+//! One module per subcommand of `uam`; each parses its arguments and calls
+//! the crate that does the work.
+
+#[cfg(feature = "bench")]
+pub mod bench;
+pub mod config;
+pub mod echo;
+pub mod hqp;
+#[cfg(feature = "sitl")]
+pub mod launch;
+pub mod model;
+pub mod override_latch;
+#[cfg(feature = "sitl")]
+pub mod report;
+#[cfg(feature = "sitl")]
+pub mod sitl;
+pub mod top;
+pub mod trace;
