@@ -9,6 +9,8 @@ use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher as IoxPublisher;
 use iceoryx2::port::subscriber::Subscriber as IoxSubscriber;
 use iceoryx2::prelude::*;
+use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFactory;
+use std::hash::{DefaultHasher, Hash, Hasher};
 use uam_msgs::{Message, Topic};
 
 /// Subscribers a topic admits (recorder, `uam top`, `uam echo` and the services).
@@ -187,8 +189,8 @@ impl Ipc {
     pub fn subscriber<T: Message>(&self, topic: &Topic<T>) -> Result<Subscriber<T>, RuntimeError> {
         let (name, s) = self.names(topic.name())?;
         let max = max_publishers(topic);
-        let subscriber = self
-            .pubsub::<T>(&name, &s, max)?
+        let service = self.pubsub::<T>(&name, &s, max)?;
+        let subscriber = service
             .subscriber_builder()
             .buffer_size(BUFFER)
             .create()
@@ -199,6 +201,7 @@ impl Ipc {
             .create()
             .map_err(|e| RuntimeError::ipc(format!("create listener on {s}"), e))?;
         Ok(Subscriber {
+            service,
             subscriber,
             listener,
             topic: topic.name().to_string(),
@@ -286,10 +289,14 @@ pub struct Received<T> {
     pub msg: T,
     /// `CLOCK_MONOTONIC` at reception, ns.
     pub recv_ns: u64,
+    /// A hash of the iceoryx2 id of the publisher that sent it (sequence
+    /// numbers count per publisher).
+    pub publisher: u64,
 }
 
 /// A typed subscriber with the listener that wakes its wait loop.
 pub struct Subscriber<T: Message> {
+    service: PubSubFactory<ipc::Service, T, ()>,
     subscriber: IoxSubscriber<ipc::Service, T, ()>,
     listener: Listener<ipc::Service>,
     topic: String,
@@ -301,10 +308,15 @@ impl<T: Message> Subscriber<T> {
     /// died mid-connection) is counted and reads as "nothing".
     pub fn receive(&self) -> Option<Received<T>> {
         match self.subscriber.receive() {
-            Ok(Some(sample)) => Some(Received {
-                msg: *sample.payload(),
-                recv_ns: mono_ns(),
-            }),
+            Ok(Some(sample)) => {
+                let mut h = DefaultHasher::new();
+                sample.header().publisher_id().hash(&mut h);
+                Some(Received {
+                    msg: *sample.payload(),
+                    recv_ns: mono_ns(),
+                    publisher: h.finish(),
+                })
+            }
             Ok(None) => None,
             Err(_) => {
                 self.errors.set(self.errors.get() + 1);
@@ -330,6 +342,16 @@ impl<T: Message> Subscriber<T> {
     /// The listener, for attaching to a WaitSet.
     pub fn listener(&self) -> &Listener<ipc::Service> {
         &self.listener
+    }
+
+    /// Publishers connected to the topic now.
+    pub fn publishers(&self) -> usize {
+        self.service.dynamic_config().number_of_publishers()
+    }
+
+    /// Subscribers connected to the topic now, this one included.
+    pub fn subscribers(&self) -> usize {
+        self.service.dynamic_config().number_of_subscribers()
     }
 
     /// The topic name.

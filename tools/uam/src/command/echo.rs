@@ -103,8 +103,8 @@ pub fn run(a: EchoArgs) -> Result<()> {
     if let Some(path) = &a.from {
         return run_from(&a, path);
     }
-    let node = tap::tool_node("echo")?;
-    let t = tap::open(&node, &a.ipc_prefix, &a.topic)?;
+    let ipc = tap::tool_node("echo", &a.ipc_prefix)?;
+    let t = tap::open(&ipc, &a.topic)?;
     let ws = WaitSetBuilder::new()
         .create::<ipc::Service>()
         .map_err(|e| anyhow!("create waitset: {e:?}"))?;

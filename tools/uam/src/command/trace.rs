@@ -54,8 +54,8 @@ fn write_and_say(path: &Path, hops: &[HopTrace]) -> Result<()> {
 
 /// Collects `trace/hops` of the stack with prefix `prefix` for `seconds`.
 pub fn record_live(prefix: &str, seconds: f64) -> Result<Vec<HopTrace>> {
-    let node = tap::tool_node("trace")?;
-    let t = tap::open(&node, prefix, "trace/hops")?;
+    let ipc = tap::tool_node("trace", prefix)?;
+    let t = tap::open(&ipc, "trace/hops")?;
     let ws = WaitSetBuilder::new()
         .create::<ipc::Service>()
         .map_err(|e| anyhow!("create waitset: {e:?}"))?;

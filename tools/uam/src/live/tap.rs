@@ -10,13 +10,10 @@
 use anyhow::{Context, Result, bail};
 use iceoryx2::node::NodeView;
 use iceoryx2::port::listener::Listener;
-use iceoryx2::port::subscriber::Subscriber as IoxSubscriber;
 use iceoryx2::prelude::*;
-use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFactory;
 use std::any::Any;
-use std::hash::{DefaultHasher, Hash, Hasher};
 use uam_msgs::{Message, Topic, topics};
-use uam_runtime::{BUFFER, MAX_NODES, MAX_SUBSCRIBERS, max_publishers, mono_ns, service_name};
+use uam_runtime::{Ipc, Subscriber};
 
 /// A received message, type-erased: it can print itself and be downcast.
 pub trait Erased: Any {
@@ -63,89 +60,43 @@ pub trait Tap {
 }
 
 struct TypedTap<T: Message> {
-    topic: String,
-    factory: PubSubFactory<ipc::Service, T, ()>,
-    sub: IoxSubscriber<ipc::Service, T, ()>,
-    listener: Listener<ipc::Service>,
+    sub: Subscriber<T>,
 }
 
 impl<T: Message + serde::Serialize> Tap for TypedTap<T> {
     fn topic(&self) -> &str {
-        &self.topic
+        self.sub.topic()
     }
     fn listener(&self) -> &Listener<ipc::Service> {
-        &self.listener
+        self.sub.listener()
     }
     fn drain(&self, f: &mut dyn FnMut(&dyn Erased, Meta)) {
-        let _ = self.listener.try_wait(|_| {});
-        while let Ok(Some(sample)) = self.sub.receive() {
-            let mut h = DefaultHasher::new();
-            sample.header().publisher_id().hash(&mut h);
-            let msg = *sample.payload();
-            drop(sample);
+        self.sub.clear_wakeups();
+        while let Some(r) = self.sub.receive() {
             let meta = Meta {
-                recv_ns: mono_ns(),
-                seq: msg.header().seq,
-                stamp_ns: msg.header().stamp_ns,
-                publisher: h.finish(),
+                recv_ns: r.recv_ns,
+                seq: r.msg.header().seq,
+                stamp_ns: r.msg.header().stamp_ns,
+                publisher: r.publisher,
             };
-            f(&msg, meta);
+            f(&r.msg, meta);
         }
     }
     fn publishers(&self) -> usize {
-        self.factory.dynamic_config().number_of_publishers()
+        self.sub.publishers()
     }
     fn subscribers(&self) -> usize {
-        self.factory
-            .dynamic_config()
-            .number_of_subscribers()
-            .saturating_sub(1)
+        self.sub.subscribers().saturating_sub(1)
     }
 }
 
-fn typed<T: Message + serde::Serialize>(
-    node: &Node<ipc::Service>,
-    prefix: &str,
-    topic: &Topic<T>,
-) -> Result<Box<dyn Tap>> {
-    let full = service_name(prefix, topic.name());
-    let name: ServiceName = full
-        .as_str()
-        .try_into()
-        .map_err(|e| anyhow::anyhow!("bad service name {full}: {e:?}"))?;
-    let factory = node
-        .service_builder(&name)
-        .publish_subscribe::<T>()
-        .max_nodes(MAX_NODES)
-        .max_publishers(max_publishers(topic))
-        .max_subscribers(MAX_SUBSCRIBERS)
-        .subscriber_max_buffer_size(BUFFER)
-        .history_size(0)
-        .enable_safe_overflow(true)
-        .open_or_create()
-        .map_err(|e| anyhow::anyhow!("open {full} ({}): {e:?}", T::TYPE_NAME))?;
-    let sub = factory
-        .subscriber_builder()
-        .buffer_size(BUFFER)
-        .create()
-        .map_err(|e| anyhow::anyhow!("subscribe to {full}: {e:?}"))?;
-    let listener = node
-        .service_builder(&name)
-        .event()
-        .max_nodes(MAX_NODES)
-        .max_listeners(MAX_SUBSCRIBERS)
-        .max_notifiers(max_publishers(topic))
-        .open_or_create()
-        .map_err(|e| anyhow::anyhow!("open event service {full}: {e:?}"))?
-        .listener_builder()
-        .create()
-        .map_err(|e| anyhow::anyhow!("listen on {full}: {e:?}"))?;
-    Ok(Box::new(TypedTap {
-        topic: topic.name().to_string(),
-        factory,
-        sub,
-        listener,
-    }))
+/// A tap on `topic`, opened with the runtime's own QoS, so that a tap
+/// always joins the stack's services.
+fn typed<T: Message + serde::Serialize>(ipc: &Ipc, topic: &Topic<T>) -> Result<Box<dyn Tap>> {
+    let sub = ipc
+        .subscriber(topic)
+        .with_context(|| format!("tap {}", topic.name()))?;
+    Ok(Box::new(TypedTap { sub }))
 }
 
 /// Every fixed topic name of the stack (`topics::ALL`).
@@ -154,13 +105,13 @@ pub fn fixed_topics() -> Vec<&'static str> {
 }
 
 /// A tap on the topic called `name`: any fixed topic or `health/<service>`.
-pub fn open(node: &Node<ipc::Service>, prefix: &str, name: &str) -> Result<Box<dyn Tap>> {
+pub fn open(ipc: &Ipc, name: &str) -> Result<Box<dyn Tap>> {
     macro_rules! lookup {
         ($($(#[$doc:meta])* $field:ident, $c:ident, $t:ty, $name:literal, $kind:ident;)*) => {
             match name {
-                $( $name => typed(node, prefix, &topics::$c), )*
+                $( $name => typed(ipc, &topics::$c), )*
         n if n.starts_with("health/") && n.len() > "health/".len() => {
-            typed(node, prefix, &topics::health(&n["health/".len()..]))
+            typed(ipc, &topics::health(&n["health/".len()..]))
         }
         _ => bail!(
             "unknown topic `{name}`; known: {}, health/<service>",
@@ -172,21 +123,12 @@ pub fn open(node: &Node<ipc::Service>, prefix: &str, name: &str) -> Result<Box<d
     uam_msgs::for_each_topic!(lookup)
 }
 
-/// A node for a tool, named `tool:uam-<what>-<pid>`: never the node name
-/// of a service of any stack (see [`uam_runtime::node_name`]).
-pub fn tool_node(what: &str) -> Result<Node<ipc::Service>> {
-    uam_runtime::quiet_iceoryx2();
-    uam_runtime::sweep_torn_shm();
-    let n = format!("tool:uam-{what}-{}", std::process::id());
-    let name: NodeName = n
-        .as_str()
-        .try_into()
-        .map_err(|e| anyhow::anyhow!("bad node name {n}: {e:?}"))?;
-    NodeBuilder::new()
-        .name(&name)
-        .create::<ipc::Service>()
-        .map_err(|e| anyhow::anyhow!("create iceoryx2 node: {e:?}"))
-        .context("is /dev/shm writable?")
+/// The iceoryx2 view of a tool on the stack with IPC prefix `prefix`: its
+/// node is named `tool:uam-<what>-<pid>`, never the node name of a service
+/// of any stack (see [`uam_runtime::node_name`]).
+pub fn tool_node(what: &str, prefix: &str) -> Result<Ipc> {
+    let name = format!("tool:uam-{what}-{}", std::process::id());
+    Ipc::new(&name, prefix).context("is /dev/shm writable?")
 }
 
 /// Names of the services of the stack with IPC prefix `prefix` that run
@@ -195,9 +137,10 @@ pub fn tool_node(what: &str) -> Result<Node<ipc::Service>> {
 /// Reads the node list only. Listing the services instead would open each
 /// one's shared memory, and one torn by a killed process of any stack on
 /// the machine would block the listing.
-pub fn discover_health(node: &Node<ipc::Service>, prefix: &str) -> Vec<String> {
+pub fn discover_health(ipc: &Ipc) -> Vec<String> {
+    let prefix = ipc.prefix();
     let mut out = Vec::new();
-    let _ = Node::<ipc::Service>::list(node.config(), |state| {
+    let _ = Node::<ipc::Service>::list(ipc.node().config(), |state| {
         if let NodeState::Alive(view) = state
             && let Some(d) = view.details()
             && let Some(svc) = service_of_node(d.name().as_str(), prefix)
@@ -225,17 +168,17 @@ mod tests {
 
     #[test]
     fn every_topic_of_the_table_opens() {
-        let node = tool_node("taptest").unwrap();
         let prefix = format!("taptest{}", std::process::id());
+        let ipc = tool_node("taptest", &prefix).unwrap();
         for name in fixed_topics() {
-            let t = open(&node, &prefix, name).unwrap();
+            let t = open(&ipc, name).unwrap();
             assert_eq!(t.topic(), name);
             assert_eq!(t.publishers(), 0);
             assert_eq!(t.subscribers(), 0);
         }
-        assert!(open(&node, &prefix, "health/planner").is_ok());
-        assert!(open(&node, &prefix, "health/").is_err());
-        assert!(open(&node, &prefix, "bogus").is_err());
+        assert!(open(&ipc, "health/planner").is_ok());
+        assert!(open(&ipc, "health/").is_err());
+        assert!(open(&ipc, "bogus").is_err());
     }
 
     #[test]
@@ -257,12 +200,9 @@ mod tests {
         let prefix = format!("tapdisc{}", std::process::id());
         let svc =
             uam_runtime::Ipc::new(&uam_runtime::node_name(&prefix, "estimator"), &prefix).unwrap();
-        let tool = tool_node("taptest-disc").unwrap();
-        assert_eq!(
-            discover_health(&tool, &prefix),
-            vec!["estimator".to_string()]
-        );
+        let tool = tool_node("taptest-disc", &prefix).unwrap();
+        assert_eq!(discover_health(&tool), vec!["estimator".to_string()]);
         drop(svc);
-        assert!(discover_health(&tool, &prefix).is_empty());
+        assert!(discover_health(&tool).is_empty());
     }
 }

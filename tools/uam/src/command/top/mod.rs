@@ -31,7 +31,7 @@ use serde_json::{Value, json};
 use std::collections::{BTreeMap, HashMap};
 use std::time::Duration;
 use uam_msgs::{Health, HopTrace, ServiceState, topics};
-use uam_runtime::mono_ns;
+use uam_runtime::{Ipc, mono_ns};
 
 use crate::live::procinfo;
 use crate::live::tap::{self, Tap};
@@ -69,7 +69,7 @@ struct ServiceStat {
 pub struct Monitor {
     prefix: String,
     window_ns: u64,
-    node: Node<ipc::Service>,
+    ipc: Ipc,
     taps: Vec<Box<dyn Tap>>,
     topics: BTreeMap<String, TopicStat>,
     hops: HopStats,
@@ -81,11 +81,11 @@ pub struct Monitor {
 impl Monitor {
     /// Opens taps on every topic of the stack with IPC prefix `prefix`.
     pub fn new(prefix: &str, window_s: f64) -> Result<Self> {
-        let node = tap::tool_node("top")?;
+        let ipc = tap::tool_node("top", prefix)?;
         let mut m = Monitor {
             prefix: prefix.to_string(),
             window_ns: (window_s.max(0.1) * 1e9) as u64,
-            node,
+            ipc,
             taps: Vec::new(),
             topics: BTreeMap::new(),
             hops: HopStats::default(),
@@ -118,7 +118,7 @@ impl Monitor {
         if self.topics.contains_key(name) {
             return Ok(());
         }
-        self.taps.push(tap::open(&self.node, &self.prefix, name)?);
+        self.taps.push(tap::open(&self.ipc, name)?);
         self.topics.insert(name.to_string(), TopicStat::default());
         Ok(())
     }
@@ -126,7 +126,7 @@ impl Monitor {
     /// Adds taps for services that appeared since the last look.
     pub fn discover(&mut self) -> Result<()> {
         let mut names: Vec<String> = topics::SERVICES.iter().map(|s| s.to_string()).collect();
-        names.extend(tap::discover_health(&self.node, &self.prefix));
+        names.extend(tap::discover_health(&self.ipc));
         for s in names {
             self.add_tap(&format!("health/{s}"))?;
             self.services.entry(s).or_default();
