@@ -18,6 +18,14 @@ pub fn quantile(sorted: &[f64], q: f64) -> f64 {
     sorted[rank.clamp(1, sorted.len()) - 1]
 }
 
+/// The `q`-quantile (0..=1) of `values` in any order, nearest rank, over
+/// the finite values only (0 when none is finite).
+pub fn quantile_of(mut values: Vec<f64>, q: f64) -> f64 {
+    values.retain(|x| x.is_finite());
+    values.sort_by(f64::total_cmp);
+    quantile(&values, q)
+}
+
 /// p50, p99 and maximum of a set of values, with their count.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Summary {
@@ -90,6 +98,14 @@ impl Window {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn quantile_of_skips_non_finite_values() {
+        let v = vec![3.0, f64::NAN, 1.0, f64::INFINITY, 2.0];
+        assert_eq!(quantile_of(v.clone(), 0.5), 2.0);
+        assert_eq!(quantile_of(v, 1.0), 3.0);
+        assert_eq!(quantile_of(vec![f64::NAN], 0.5), 0.0);
+    }
 
     #[test]
     fn nearest_rank_quantiles() {

@@ -161,7 +161,7 @@ pub fn compute(
         phase_times_s: phase_times(rec),
         bound_violation_max: violation_max,
         non_finite_references: non_finite,
-        level1_residual_p99: quantile_of(
+        level1_residual_p99: uam_stats::quantile_of(
             rec.status
                 .iter()
                 .filter(|s| s.msg.published != 0 && s.msg.level_count > 0)
@@ -387,24 +387,14 @@ fn messages_by_topic(rec: &Recording) -> BTreeMap<String, u64> {
     c.0
 }
 
-/// Nearest-rank quantile of unsorted values (0 when empty).
-fn quantile_of(mut v: Vec<f64>, q: f64) -> f64 {
-    v.retain(|x| x.is_finite());
-    if v.is_empty() {
-        return 0.0;
-    }
-    v.sort_by(f64::total_cmp);
-    let rank = (q * v.len() as f64).ceil() as usize;
-    v[rank.clamp(1, v.len()) - 1]
-}
-
 fn quantiles(v: Vec<f64>) -> Quantiles {
-    let finite: Vec<f64> = v.into_iter().filter(|x| x.is_finite()).collect();
+    let mut finite: Vec<f64> = v.into_iter().filter(|x| x.is_finite()).collect();
+    let s = uam_stats::Summary::of(&mut finite);
     Quantiles {
-        p50: quantile_of(finite.clone(), 0.5),
-        p99: quantile_of(finite.clone(), 0.99),
-        max: finite.iter().copied().fold(0.0, f64::max),
-        count: finite.len() as u64,
+        p50: s.p50,
+        p99: s.p99,
+        max: s.max.max(0.0),
+        count: s.count as u64,
     }
 }
 
