@@ -12,14 +12,25 @@ use std::process::{Command, Output};
 fn installed_uam(dir: &Path, args: &[&str]) -> Output {
     let exe = dir.join("uam");
     std::fs::copy(env!("CARGO_BIN_EXE_uam"), &exe).expect("copy uam");
-    Command::new(&exe)
-        .args(args)
-        .current_dir(dir)
-        .env_remove("CARGO")
-        .env_remove("CARGO_MANIFEST_DIR")
-        .env_remove("CARGO_PKG_NAME")
-        .output()
-        .expect("run uam")
+    // A child forked by a parallel test may hold the copy's write handle for
+    // a moment (ETXTBSY): try again until it has exec'd or exited.
+    let mut tries = 0;
+    loop {
+        let out = Command::new(&exe)
+            .args(args)
+            .current_dir(dir)
+            .env_remove("CARGO")
+            .env_remove("CARGO_MANIFEST_DIR")
+            .env_remove("CARGO_PKG_NAME")
+            .output();
+        match out {
+            Err(e) if e.kind() == std::io::ErrorKind::ExecutableFileBusy && tries < 100 => {
+                tries += 1;
+                std::thread::sleep(std::time::Duration::from_millis(20));
+            }
+            r => return r.expect("run uam"),
+        }
+    }
 }
 
 #[test]
