@@ -84,7 +84,7 @@ pub fn run_in(dir: &Path, quick: bool) -> Result<(Report, RunInfo)> {
     };
     let report: Report = serde_json::from_str(&read(files::REPORT)?)?;
     let info: RunInfo = serde_json::from_str(&read(files::RUN)?)?;
-    if info.ended != "completed" {
+    if !info.ended.completed() {
         bail!("the SITL run ended early: {}", info.ended);
     }
     Ok((report, info))

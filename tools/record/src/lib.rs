@@ -34,8 +34,109 @@ pub struct RunInfo {
     pub started_unix_s: f64,
     /// Sim time reached, s.
     pub sim_time_s: f64,
-    /// How the run ended: `completed`, `interrupted`, or the child that died.
-    pub ended: String,
+    /// How the run ended (in `run.json` as text: `completed`,
+    /// `interrupted`, or the process that died and how).
+    pub ended: Ended,
+}
+
+/// How a run ended.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(into = "String", from = "String")]
+pub enum Ended {
+    /// The simulator played the scenario to its end. `on_stop` names the
+    /// processes that did not stop cleanly afterwards (empty when all did).
+    Completed {
+        /// Processes that failed to stop cleanly, with what happened.
+        on_stop: Vec<String>,
+    },
+    /// Stopped by SIGINT or SIGTERM before the end.
+    Interrupted,
+    /// A process of the stack died (or stopped pinging its watchdog).
+    ChildDied {
+        /// The process.
+        name: String,
+        /// What happened ("exited with status 1", ...).
+        what: String,
+    },
+}
+
+impl Ended {
+    /// A completed run whose processes all stopped cleanly.
+    pub const COMPLETED: Ended = Ended::Completed {
+        on_stop: Vec::new(),
+    };
+
+    /// True when the scenario was played to its end.
+    pub fn completed(&self) -> bool {
+        matches!(self, Ended::Completed { .. })
+    }
+}
+
+const ON_STOP: &str = "completed; on stop: ";
+
+impl std::fmt::Display for Ended {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Ended::Completed { on_stop } if on_stop.is_empty() => f.write_str("completed"),
+            Ended::Completed { on_stop } => write!(f, "{ON_STOP}{}", on_stop.join(", ")),
+            Ended::Interrupted => f.write_str("interrupted"),
+            Ended::ChildDied { name, what } => write!(f, "{name} {what}"),
+        }
+    }
+}
+
+impl From<Ended> for String {
+    fn from(e: Ended) -> String {
+        e.to_string()
+    }
+}
+
+impl From<String> for Ended {
+    /// Reads the text of `run.json` back ([`Ended`]'s `Display`).
+    fn from(s: String) -> Ended {
+        if s == "completed" {
+            Ended::COMPLETED
+        } else if let Some(rest) = s.strip_prefix(ON_STOP) {
+            Ended::Completed {
+                on_stop: rest.split(", ").map(str::to_string).collect(),
+            }
+        } else if s == "interrupted" {
+            Ended::Interrupted
+        } else {
+            let (name, what) = s.split_once(' ').unwrap_or((s.as_str(), ""));
+            Ended::ChildDied {
+                name: name.to_string(),
+                what: what.to_string(),
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_ending_reads_back_from_its_text() {
+        let all = [
+            Ended::COMPLETED,
+            Ended::Completed {
+                on_stop: vec!["uam-planner killed".into(), "uam-estimator exited 1".into()],
+            },
+            Ended::Interrupted,
+            Ended::ChildDied {
+                name: "uam-planner".into(),
+                what: "exited with status 1".into(),
+            },
+        ];
+        for e in all {
+            let json = serde_json::to_string(&e).unwrap();
+            assert!(json.starts_with('"'), "{json}");
+            assert_eq!(serde_json::from_str::<Ended>(&json).unwrap(), e);
+        }
+        assert_eq!(Ended::COMPLETED.to_string(), "completed");
+        assert!(!Ended::Interrupted.completed());
+    }
 }
 
 /// File names inside a run folder.

@@ -117,7 +117,7 @@ mod tests {
             ipc_prefix: "t".into(),
             started_unix_s: 0.0,
             sim_time_s: 20.0,
-            ended: "completed".into(),
+            ended: uam_record::Ended::COMPLETED,
         };
         let report = write_outputs(dir.path(), &rec, &a, &s, &info).unwrap();
         let read: Report =

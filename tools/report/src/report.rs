@@ -156,7 +156,7 @@ pub fn compute(
         chatter_flips: chatter_flips(rec, airframe),
         speed: info.speed,
         mode: info.mode.clone(),
-        ended: info.ended.clone(),
+        ended: info.ended.to_string(),
         sim_time_s: info.sim_time_s,
         phase_times_s: phase_times(rec),
         bound_violation_max: violation_max,

@@ -65,7 +65,7 @@ mod tests {
             ipc_prefix: "x".into(),
             started_unix_s: 1.0,
             sim_time_s: 20.0,
-            ended: "completed".into(),
+            ended: uam_record::Ended::COMPLETED,
         };
         std::fs::write(d.join(files::RUN), serde_json::to_string(&info).unwrap()).unwrap();
         std::fs::write(d.join(files::AIRFRAME), uam_config::PAPER_AIRFRAME_TOML).unwrap();

@@ -11,7 +11,7 @@ use std::time::{Duration, Instant};
 use uam_config::{Airframe, Scenario};
 use uam_msgs::*;
 use uam_record::recording::{Rec, Recording};
-use uam_record::{RunInfo, files};
+use uam_record::{Ended, RunInfo, files};
 use uam_runtime::{CommonArgs, Event, Flow, Input, Ipc, Runtime, Subscriber, Timer};
 
 /// The four onboard services, in start order.
@@ -259,7 +259,7 @@ pub struct RunOutcome {
     /// Everything recorded.
     pub recording: Recording,
     /// How it ended.
-    pub ended: String,
+    pub ended: Ended,
     /// A child's death, if that ended it.
     pub death: Option<Death>,
 }
@@ -336,7 +336,7 @@ pub fn sitl(a: SitlArgs) -> Result<Verdict> {
     if let Some(d) = outcome.death {
         bail!("{d}");
     }
-    if outcome.ended == "interrupted" {
+    if outcome.ended == Ended::Interrupted {
         bail!("interrupted: partial results in {}", out.display());
     }
     let verdict = a.expect.judge(&report);
@@ -457,7 +457,7 @@ fn run_stack(
         last: Instant::now(),
         quiet,
     };
-    let mut ended = String::from("interrupted");
+    let mut ended = Ended::Interrupted;
     let mut death = None;
     let inputs: Vec<&dyn Input> = taps.iter().map(|t| t.input()).collect();
     let mut timers = [Timer::hz(50.0)];
@@ -476,11 +476,14 @@ fn run_stack(
                 if let Some(st) = kids.exited("uam-simulator")
                     && st.success()
                 {
-                    ended = "completed".into();
+                    ended = Ended::COMPLETED;
                     return Flow::Stop;
                 }
                 if let Some(d) = kids.check() {
-                    ended = format!("{} {}", d.name, d.what);
+                    ended = Ended::ChildDied {
+                        name: d.name.clone(),
+                        what: d.what.clone(),
+                    };
                     death = Some(d);
                     return Flow::Stop;
                 }
@@ -495,8 +498,8 @@ fn run_stack(
     }
     progress.done();
     let bad = kids.stop_all(Duration::from_secs(5));
-    if death.is_none() && !bad.is_empty() && ended == "completed" {
-        ended = format!("completed; on stop: {}", bad.join(", "));
+    if death.is_none() && !bad.is_empty() && ended.completed() {
+        ended = Ended::Completed { on_stop: bad };
     }
     Ok(RunOutcome {
         recording: rec,

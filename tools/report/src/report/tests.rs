@@ -8,7 +8,7 @@ fn info() -> RunInfo {
         ipc_prefix: "t".into(),
         started_unix_s: 0.0,
         sim_time_s: 20.0,
-        ended: "completed".into(),
+        ended: uam_record::Ended::COMPLETED,
     }
 }
 
