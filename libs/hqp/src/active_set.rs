@@ -4,7 +4,7 @@
 //! Every iteration solves the equality-constrained least squares on the
 //! working set through the null space of the working rows (Householder QR
 //! of the normalised working rows with column pivoting, rank cut
-//! [`QpWork::rank_tol`]), takes a step to the face minimiser (pivoted QR
+//! [`crate::Tolerances::rank`]), takes a step to the face minimiser (pivoted QR
 //! least squares, basic solution), and either stops at a blocking row (added) or
 //! checks the multipliers (the most negative one is dropped). The working
 //! rows stay linearly independent: a blocking row always has a component
@@ -18,70 +18,116 @@
 // Dense kernels index several buffers with one loop variable.
 #![allow(clippy::needless_range_loop)]
 
+use crate::Tolerances;
 use crate::qr::{apply_q, apply_qt, qr_pivot, solve_upper, solve_upper_t};
 
 /// Iterations after which ties are broken by the smallest index.
 pub(crate) const BLAND_AFTER: u32 = 24;
 
 /// Problem data, state and scratch of the level solver (column-major).
+///
+/// The QP is `min ½‖F y − f‖²` subject to `G y ≤ h` over `n_vars`
+/// unknowns `y`. The first block of fields is the problem and the answer,
+/// filled and read by the hierarchy; the rest is the solver's own state
+/// and scratch, sized by [`Self::reserve`].
 #[derive(Debug, Default, Clone)]
 pub(crate) struct QpWork {
-    /// Number of unknowns.
-    pub ny: usize,
-    /// Objective rows.
-    pub mf: usize,
-    /// Inequality rows.
-    pub mi: usize,
-    /// `F` (mf × ny, leading dimension mf).
-    pub fm: Vec<f64>,
-    /// `f` (mf).
-    pub f: Vec<f64>,
-    /// `G` (mi × ny, row-major: row `i` is `g[i·ny..(i+1)·ny]`).
-    pub g: Vec<f64>,
-    /// `h` (mi).
-    pub h: Vec<f64>,
-    /// Current iterate; holds the feasible start on entry.
+    /// Number of unknowns `ny` (columns of `F` and `G`).
+    pub n_vars: usize,
+    /// Number of objective rows `mf` (rows of `F`).
+    pub n_obj_rows: usize,
+    /// Number of inequality rows `mi` (rows of `G`).
+    pub n_ineq_rows: usize,
+    /// `F` (mf × ny, column-major, leading dimension mf).
+    pub obj_matrix: Vec<f64>,
+    /// `f` (mf), the objective's target.
+    pub obj_target: Vec<f64>,
+    /// `G` (mi × ny, row-major: row `i` is `ineq_matrix[i·ny..(i+1)·ny]`).
+    pub ineq_matrix: Vec<f64>,
+    /// `h` (mi), the right-hand side of `G y ≤ h`.
+    pub ineq_bound: Vec<f64>,
+    /// Current iterate `y` (ny); holds the feasible start on entry.
     pub y: Vec<f64>,
-    /// Working set (row indices of `G`).
-    pub work: Vec<usize>,
-    /// Multiplier of each working row, valid after a successful solve.
-    pub mu: Vec<f64>,
-    /// Relative rank cut.
-    pub rank_tol: f64,
-    in_work: Vec<bool>,
-    row_norm: Vec<f64>,
+    /// Working set: row indices of `G` held with equality, linearly
+    /// independent, in the order they entered.
+    pub working_set: Vec<usize>,
+    /// Multiplier `μ` of each working row (same order as `working_set`),
+    /// valid after a successful solve.
+    pub multipliers: Vec<f64>,
+    /// Tolerances (rank cut and the active-set thresholds).
+    pub tol: Tolerances,
+    /// `in_working_set[i]`: row `i` of `G` is in the working set (mi).
+    in_working_set: Vec<bool>,
+    /// `‖G_i‖` of every inequality row (mi).
+    ineq_row_norms: Vec<f64>,
+    /// `max(0, h_i − G_i y)` of every inequality row (mi).
     slack: Vec<f64>,
-    gp: Vec<f64>,
-    mscale: f64,
-    fnorm: f64,
-    /// Z is a selection of coordinates (`zsel`): every working row has one
-    /// non-zero, in `wcol` (the identity when there are no working rows).
-    z_sel: bool,
-    zsel: Vec<usize>,
-    wcol: Vec<usize>,
-    col_used: Vec<bool>,
-    gw: Vec<f64>,
-    fz: Vec<f64>,
-    r: Vec<f64>,
-    p: Vec<f64>,
-    t: Vec<f64>,
-    s: Vec<f64>,
-    tau: Vec<f64>,
-    tau2: Vec<f64>,
-    perm: Vec<usize>,
-    perm2: Vec<usize>,
-    norms: Vec<f64>,
-    nz: usize,
-    rank: usize,
+    /// `G_i p` of every inequality row for the current step `p` (mi).
+    step_along_rows: Vec<f64>,
+    /// `1 + max_j |F_jᵀ f| + ‖F‖²_F`, the scale of multipliers.
+    gradient_scale: f64,
+    /// `‖F‖_F`, the scale of the face least squares' rank cut.
+    obj_matrix_norm: f64,
+    /// True when the null space `Z` of the working rows is a selection of
+    /// coordinates (`z_columns`): every working row has one non-zero, in
+    /// `working_columns` (also the identity when there are no working rows).
+    z_is_selection: bool,
+    /// With `z_is_selection`, the coordinates that span `Z` (first
+    /// `null_dim` entries, ny).
+    z_columns: Vec<usize>,
+    /// With `z_is_selection`, the column of the one non-zero of each
+    /// working row (same order as `working_set`, ny).
+    working_columns: Vec<usize>,
+    /// With `z_is_selection`, columns taken by a working row (ny).
+    column_in_working_set: Vec<bool>,
+    /// The normalised working rows as columns (`G̃_Wᵀ`, ny × w), replaced
+    /// in place by their pivoted QR factors (R above, reflectors below).
+    working_qr: Vec<f64>,
+    /// `F Z` (mf × null_dim), replaced in place by its pivoted QR factors.
+    face_qr: Vec<f64>,
+    /// `f − F y` (mf), the objective residual at `y`.
+    obj_residual: Vec<f64>,
+    /// The step `p = Z s` to the face minimiser (ny).
+    step: Vec<f64>,
+    /// Right-hand side and solution of the triangular solves (face least
+    /// squares, multipliers, warm-start projection; max(mi, ny, mf)).
+    solve_rhs: Vec<f64>,
+    /// A row of `F` rotated by `Qᵀ` of the working rows (ny).
+    rotated_obj_row: Vec<f64>,
+    /// Scaled distances of the guessed working rows to their bounds (ny).
+    warm_targets: Vec<f64>,
+    /// Householder scalars of `working_qr` (ny).
+    working_tau: Vec<f64>,
+    /// Householder scalars of `face_qr` (ny).
+    face_tau: Vec<f64>,
+    /// Column order of `working_qr` (ny).
+    working_perm: Vec<usize>,
+    /// Column order of `face_qr` (ny).
+    face_perm: Vec<usize>,
+    /// Column norms, scratch of both pivoted QRs (ny).
+    qr_col_norms: Vec<f64>,
+    /// Dimension of the null space `Z` of the working rows.
+    null_dim: usize,
+    /// Numerical rank of the working rows.
+    working_rank: usize,
 }
 
-/// Result of a level solve.
+/// How a level solve ended.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub(crate) enum QpOutcome {
     /// KKT conditions hold.
     Optimal,
     /// Iteration cap reached.
     Capped,
+}
+
+/// Result of [`QpWork::solve`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) struct QpResult {
+    /// How the solve ended.
+    pub outcome: QpOutcome,
+    /// Active-set iterations spent.
+    pub iterations: u32,
 }
 
 fn grow(v: &mut Vec<f64>, n: usize) {
@@ -93,43 +139,44 @@ fn grow(v: &mut Vec<f64>, n: usize) {
 impl QpWork {
     /// Makes every buffer large enough for problems up to these sizes.
     pub fn reserve(&mut self, ny: usize, mf: usize, mi: usize) {
-        grow(&mut self.fm, mf * ny);
-        grow(&mut self.f, mf);
-        grow(&mut self.g, mi * ny);
-        grow(&mut self.h, mi);
+        grow(&mut self.obj_matrix, mf * ny);
+        grow(&mut self.obj_target, mf);
+        grow(&mut self.ineq_matrix, mi * ny);
+        grow(&mut self.ineq_bound, mi);
         grow(&mut self.y, ny);
-        grow(&mut self.mu, ny.max(1));
-        grow(&mut self.row_norm, mi);
+        grow(&mut self.multipliers, ny.max(1));
+        grow(&mut self.ineq_row_norms, mi);
         grow(&mut self.slack, mi);
-        grow(&mut self.gp, mi);
-        grow(&mut self.gw, ny * ny);
-        grow(&mut self.fz, mf * ny);
-        grow(&mut self.r, mf.max(ny));
-        grow(&mut self.p, ny);
-        grow(&mut self.t, mi.max(ny).max(mf));
-        grow(&mut self.s, ny);
-        grow(&mut self.tau, ny);
-        grow(&mut self.tau2, ny);
-        grow(&mut self.norms, ny.max(1));
-        grow(&mut self.r, mf.max(ny));
-        if self.perm.len() < ny {
-            self.perm.resize(ny, 0);
-            self.perm2.resize(ny, 0);
+        grow(&mut self.step_along_rows, mi);
+        grow(&mut self.working_qr, ny * ny);
+        grow(&mut self.face_qr, mf * ny);
+        grow(&mut self.obj_residual, mf.max(ny));
+        grow(&mut self.step, ny);
+        grow(&mut self.solve_rhs, mi.max(ny).max(mf));
+        grow(&mut self.rotated_obj_row, ny);
+        grow(&mut self.warm_targets, ny);
+        grow(&mut self.working_tau, ny);
+        grow(&mut self.face_tau, ny);
+        grow(&mut self.qr_col_norms, ny.max(1));
+        grow(&mut self.obj_residual, mf.max(ny));
+        if self.working_perm.len() < ny {
+            self.working_perm.resize(ny, 0);
+            self.face_perm.resize(ny, 0);
         }
-        for v in [&mut self.zsel, &mut self.wcol] {
+        for v in [&mut self.z_columns, &mut self.working_columns] {
             if v.len() < ny {
                 v.resize(ny, 0);
             }
         }
-        if self.col_used.len() < ny {
-            self.col_used.resize(ny, false);
+        if self.column_in_working_set.len() < ny {
+            self.column_in_working_set.resize(ny, false);
         }
-        if self.in_work.len() < mi {
-            self.in_work.resize(mi, false);
+        if self.in_working_set.len() < mi {
+            self.in_working_set.resize(mi, false);
         }
-        self.work.clear();
-        if self.work.capacity() < ny {
-            self.work.reserve(ny);
+        self.working_set.clear();
+        if self.working_set.capacity() < ny {
+            self.working_set.reserve(ny);
         }
     }
 
@@ -137,40 +184,42 @@ impl QpWork {
     /// exceeds what [`Self::reserve`] prepared).
     pub fn reset(&mut self, ny: usize, mf: usize, mi: usize) {
         self.reserve(ny, mf, mi);
-        self.ny = ny;
-        self.mf = mf;
-        self.mi = mi;
-        self.fm[..mf * ny].fill(0.0);
-        self.g[..mi * ny].fill(0.0);
+        self.n_vars = ny;
+        self.n_obj_rows = mf;
+        self.n_ineq_rows = mi;
+        self.obj_matrix[..mf * ny].fill(0.0);
+        self.ineq_matrix[..mi * ny].fill(0.0);
         self.y[..ny].fill(0.0);
     }
 
     /// `F[i, j]`.
     pub fn set_f(&mut self, i: usize, j: usize, v: f64) {
-        self.fm[j * self.mf + i] = v;
+        self.obj_matrix[j * self.n_obj_rows + i] = v;
     }
 
     /// `G[i, j]`.
     pub fn set_g(&mut self, i: usize, j: usize, v: f64) {
-        self.g[i * self.ny + j] = v;
+        self.ineq_matrix[i * self.n_vars + j] = v;
     }
 
     /// Row `i` of `G`.
     fn g_row(&self, i: usize) -> &[f64] {
-        &self.g[i * self.ny..(i + 1) * self.ny]
+        &self.ineq_matrix[i * self.n_vars..(i + 1) * self.n_vars]
     }
 
     fn g_row_dot(&self, i: usize, x: &[f64]) -> f64 {
-        dot(self.g_row(i), &x[..self.ny])
+        dot(self.g_row(i), &x[..self.n_vars])
     }
 
     /// `½‖F y − f‖²` at the current iterate.
     pub fn objective(&self) -> f64 {
-        let (ny, mf) = (self.ny, self.mf);
+        let (ny, mf) = (self.n_vars, self.n_obj_rows);
         let mut s = 0.0;
         for i in 0..mf {
-            let fy: f64 = (0..ny).map(|j| self.fm[j * mf + i] * self.y[j]).sum();
-            s += (fy - self.f[i]).powi(2);
+            let fy: f64 = (0..ny)
+                .map(|j| self.obj_matrix[j * mf + i] * self.y[j])
+                .sum();
+            s += (fy - self.obj_target[i]).powi(2);
         }
         0.5 * s
     }
@@ -178,29 +227,30 @@ impl QpWork {
     /// Scale of the gradient, for relative multiplier tolerances (computed
     /// by [`Self::solve`]; `F` and `f` do not change during a solve).
     pub fn grad_scale(&self) -> f64 {
-        self.mscale
+        self.gradient_scale
     }
 
     /// The gradient scale, and `‖F‖_F` into `fnorm`.
     fn compute_grad_scale(&mut self) -> f64 {
-        let (ny, mf) = (self.ny, self.mf);
+        let (ny, mf) = (self.n_vars, self.n_obj_rows);
         let mut fnorm2 = 0.0;
         let mut ftf = 0.0_f64;
         if mf > 0 {
-            let f = &self.f[..mf];
-            for col in self.fm[..mf * ny].chunks_exact(mf) {
+            let f = &self.obj_target[..mf];
+            for col in self.obj_matrix[..mf * ny].chunks_exact(mf) {
                 fnorm2 += dot(col, col);
                 ftf = ftf.max(dot(col, f).abs());
             }
         }
-        self.fnorm = fnorm2.sqrt();
+        self.obj_matrix_norm = fnorm2.sqrt();
         1.0 + ftf + fnorm2
     }
 
     /// `slack_i = max(0, h_i − G_i y)` for every row.
     fn refresh_slack(&mut self) {
-        for i in 0..self.mi {
-            self.slack[i] = (self.h[i] - self.g_row_dot(i, &self.y[..self.ny])).max(0.0);
+        for i in 0..self.n_ineq_rows {
+            self.slack[i] =
+                (self.ineq_bound[i] - self.g_row_dot(i, &self.y[..self.n_vars])).max(0.0);
         }
     }
 
@@ -209,15 +259,15 @@ impl QpWork {
     /// reflectors and never formed; the same factors give the multipliers.
     /// Returns false when the working rows are dependent.
     fn factor_work(&mut self) -> bool {
-        let (ny, w) = (self.ny, self.work.len());
+        let (ny, w) = (self.n_vars, self.working_set.len());
         if self.factor_unit_rows() {
             return true;
         }
-        for (k, &i) in self.work.iter().enumerate() {
-            let nr = 1.0 / self.row_norm[i].max(f64::MIN_POSITIVE);
+        for (k, &i) in self.working_set.iter().enumerate() {
+            let nr = 1.0 / self.ineq_row_norms[i].max(f64::MIN_POSITIVE);
             let (src, dst) = (
-                &self.g[i * ny..(i + 1) * ny],
-                &mut self.gw[k * ny..(k + 1) * ny],
+                &self.ineq_matrix[i * ny..(i + 1) * ny],
+                &mut self.working_qr[k * ny..(k + 1) * ny],
             );
             for (d, s) in dst.iter_mut().zip(src) {
                 *d = s * nr;
@@ -225,34 +275,34 @@ impl QpWork {
         }
         let r = if w > 0 {
             qr_pivot(
-                &mut self.gw[..ny * w],
+                &mut self.working_qr[..ny * w],
                 ny,
                 w,
-                &mut self.tau,
-                &mut self.perm,
-                &mut self.norms,
-                self.rank_tol,
+                &mut self.working_tau,
+                &mut self.working_perm,
+                &mut self.qr_col_norms,
+                self.tol.rank,
                 1.0,
             )
         } else {
             0
         };
-        self.rank = r;
-        self.nz = ny - r;
-        self.z_sel = false;
+        self.working_rank = r;
+        self.null_dim = ny - r;
+        self.z_is_selection = false;
         r == w
     }
 
     /// When every working row has a single non-zero, in distinct columns,
     /// Z is the selection of the other coordinates: no factorisation.
     fn factor_unit_rows(&mut self) -> bool {
-        let (ny, w) = (self.ny, self.work.len());
+        let (ny, w) = (self.n_vars, self.working_set.len());
         if w > ny {
             return false;
         }
-        self.col_used[..ny].fill(false);
+        self.column_in_working_set[..ny].fill(false);
         for k in 0..w {
-            let row = &self.g[self.work[k] * ny..(self.work[k] + 1) * ny];
+            let row = &self.ineq_matrix[self.working_set[k] * ny..(self.working_set[k] + 1) * ny];
             let mut col = None;
             for (j, &v) in row.iter().enumerate() {
                 if v != 0.0 {
@@ -263,97 +313,114 @@ impl QpWork {
                 }
             }
             match col {
-                Some(j) if !self.col_used[j] => {
-                    self.col_used[j] = true;
-                    self.wcol[k] = j;
+                Some(j) if !self.column_in_working_set[j] => {
+                    self.column_in_working_set[j] = true;
+                    self.working_columns[k] = j;
                 }
                 _ => return false,
             }
         }
         let mut c = 0;
         for j in 0..ny {
-            if !self.col_used[j] {
-                self.zsel[c] = j;
+            if !self.column_in_working_set[j] {
+                self.z_columns[c] = j;
                 c += 1;
             }
         }
-        self.rank = w;
-        self.nz = c;
-        self.z_sel = true;
+        self.working_rank = w;
+        self.null_dim = c;
+        self.z_is_selection = true;
         true
     }
 
     /// Step `p = Z s` to a minimiser of the face (basic least-squares
     /// solution of `F Z s ≈ f − F y` by pivoted QR).
     fn face_step(&mut self) {
-        let (ny, mf, nz) = (self.ny, self.mf, self.nz);
-        self.residual();
-        self.p[..ny].fill(0.0);
+        let (ny, mf, nz) = (self.n_vars, self.n_obj_rows, self.null_dim);
+        self.update_residual();
+        self.step[..ny].fill(0.0);
         if nz == 0 || mf == 0 {
             return;
         }
-        if self.z_sel {
+        if self.z_is_selection {
             for c in 0..nz {
-                let j = self.zsel[c];
-                self.fz[c * mf..(c + 1) * mf].copy_from_slice(&self.fm[j * mf..(j + 1) * mf]);
+                let j = self.z_columns[c];
+                self.face_qr[c * mf..(c + 1) * mf]
+                    .copy_from_slice(&self.obj_matrix[j * mf..(j + 1) * mf]);
             }
         } else {
             // Row i of F Z is (Qᵀ f_i)[rank..].
-            let (r, w) = (self.rank, self.work.len().max(1));
-            let u = &mut self.s[..ny];
+            let (r, w) = (self.working_rank, self.working_set.len().max(1));
+            let u = &mut self.rotated_obj_row[..ny];
             for i in 0..mf {
                 for (j, v) in u.iter_mut().enumerate() {
-                    *v = self.fm[j * mf + i];
+                    *v = self.obj_matrix[j * mf + i];
                 }
-                apply_qt(&self.gw[..ny * w], ny, r, &self.tau, u);
+                apply_qt(&self.working_qr[..ny * w], ny, r, &self.working_tau, u);
                 for c in 0..nz {
-                    self.fz[c * mf + i] = u[r + c];
+                    self.face_qr[c * mf + i] = u[r + c];
                 }
             }
         }
         let r2 = qr_pivot(
-            &mut self.fz[..mf * nz],
+            &mut self.face_qr[..mf * nz],
             mf,
             nz,
-            &mut self.tau2,
-            &mut self.perm2,
-            &mut self.norms,
-            self.rank_tol,
+            &mut self.face_tau,
+            &mut self.face_perm,
+            &mut self.qr_col_norms,
+            self.tol.rank,
             0.0,
         );
         // Pivots are cut relative to the largest column of F Z; where the
         // face leaves nothing but round-off of F, that would take the
         // round-off for directions: then there is no step.
-        let r2 = if r2 > 0 && self.fz[0].abs() <= self.rank_tol * self.fnorm {
+        let r2 = if r2 > 0 && self.face_qr[0].abs() <= self.tol.rank * self.obj_matrix_norm {
             0
         } else {
             r2
         };
-        self.t[..mf].copy_from_slice(&self.r[..mf]);
-        apply_qt(&self.fz[..mf * nz], mf, r2, &self.tau2, &mut self.t[..mf]);
-        solve_upper(&self.fz[..mf * nz], mf, r2, &mut self.t[..mf]);
-        if self.z_sel {
+        self.solve_rhs[..mf].copy_from_slice(&self.obj_residual[..mf]);
+        apply_qt(
+            &self.face_qr[..mf * nz],
+            mf,
+            r2,
+            &self.face_tau,
+            &mut self.solve_rhs[..mf],
+        );
+        solve_upper(&self.face_qr[..mf * nz], mf, r2, &mut self.solve_rhs[..mf]);
+        if self.z_is_selection {
             for k in 0..r2 {
-                self.p[self.zsel[self.perm2[k]]] += self.t[k];
+                self.step[self.z_columns[self.face_perm[k]]] += self.solve_rhs[k];
             }
         } else {
             // p = Z s = Q [0; s].
-            let (r, w) = (self.rank, self.work.len().max(1));
+            let (r, w) = (self.working_rank, self.working_set.len().max(1));
             for k in 0..r2 {
-                self.p[r + self.perm2[k]] = self.t[k];
+                self.step[r + self.face_perm[k]] = self.solve_rhs[k];
             }
-            apply_q(&self.gw[..ny * w], ny, r, &self.tau, &mut self.p[..ny]);
+            apply_q(
+                &self.working_qr[..ny * w],
+                ny,
+                r,
+                &self.working_tau,
+                &mut self.step[..ny],
+            );
         }
     }
 
     /// `r = f − F y`.
-    fn residual(&mut self) {
-        let (ny, mf) = (self.ny, self.mf);
-        self.r[..mf].copy_from_slice(&self.f[..mf]);
+    fn update_residual(&mut self) {
+        let (ny, mf) = (self.n_vars, self.n_obj_rows);
+        self.obj_residual[..mf].copy_from_slice(&self.obj_target[..mf]);
         for j in 0..ny {
             let yj = self.y[j];
             if yj != 0.0 {
-                axpy(-yj, &self.fm[j * mf..(j + 1) * mf], &mut self.r[..mf]);
+                axpy(
+                    -yj,
+                    &self.obj_matrix[j * mf..(j + 1) * mf],
+                    &mut self.obj_residual[..mf],
+                );
             }
         }
     }
@@ -361,84 +428,103 @@ impl QpWork {
     /// Multipliers of the working rows at the current iterate
     /// (`G_Wᵀ μ = Fᵀ(f − F y)`), from the factors of [`Self::factor_work`].
     fn multipliers(&mut self) {
-        let (ny, mf, w) = (self.ny, self.mf, self.work.len());
+        let (ny, mf, w) = (self.n_vars, self.n_obj_rows, self.working_set.len());
         for j in 0..ny {
-            self.t[j] = dot(&self.fm[j * mf..(j + 1) * mf], &self.r[..mf]);
+            self.solve_rhs[j] = dot(
+                &self.obj_matrix[j * mf..(j + 1) * mf],
+                &self.obj_residual[..mf],
+            );
         }
-        if self.z_sel {
+        if self.z_is_selection {
             for k in 0..w {
-                let (i, j) = (self.work[k], self.wcol[k]);
-                self.mu[k] = self.t[j] / self.g[i * ny + j];
+                let (i, j) = (self.working_set[k], self.working_columns[k]);
+                self.multipliers[k] = self.solve_rhs[j] / self.ineq_matrix[i * ny + j];
             }
             return;
         }
-        let r = self.rank;
+        let r = self.working_rank;
         apply_qt(
-            &self.gw[..ny * w.max(1)],
+            &self.working_qr[..ny * w.max(1)],
             ny,
             r,
-            &self.tau,
-            &mut self.t[..ny],
+            &self.working_tau,
+            &mut self.solve_rhs[..ny],
         );
-        solve_upper(&self.gw[..ny * w.max(1)], ny, r, &mut self.t[..ny]);
-        self.mu[..w].fill(0.0);
+        solve_upper(
+            &self.working_qr[..ny * w.max(1)],
+            ny,
+            r,
+            &mut self.solve_rhs[..ny],
+        );
+        self.multipliers[..w].fill(0.0);
         for k in 0..r {
-            self.mu[self.perm[k]] = self.t[k];
+            self.multipliers[self.working_perm[k]] = self.solve_rhs[k];
         }
-        for (k, &i) in self.work.iter().enumerate() {
-            self.mu[k] /= self.row_norm[i].max(f64::MIN_POSITIVE);
+        for (k, &i) in self.working_set.iter().enumerate() {
+            self.multipliers[k] /= self.ineq_row_norms[i].max(f64::MIN_POSITIVE);
         }
     }
 
     /// Tries to start on the face of the guessed working set (already in
-    /// `self.work`): moves `y` onto the face and to its minimiser; keeps it
+    /// `self.working_set`): moves `y` onto the face and to its minimiser; keeps it
     /// when feasible, else restores the cold start.
     fn try_warm(&mut self, y0: &mut [f64]) -> bool {
-        let ny = self.ny;
+        let ny = self.n_vars;
         y0[..ny].copy_from_slice(&self.y[..ny]);
-        if self.work.is_empty() || self.work.len() > ny || !self.factor_work() {
+        if self.working_set.is_empty() || self.working_set.len() > ny || !self.factor_work() {
             return false;
         }
-        let w = self.work.len();
-        if self.z_sel {
+        let w = self.working_set.len();
+        if self.z_is_selection {
             // Unit rows: move each working coordinate onto its bound.
             for k in 0..w {
-                let (i, j) = (self.work[k], self.wcol[k]);
-                self.y[j] = self.h[i] / self.g[i * ny + j];
+                let (i, j) = (self.working_set[k], self.working_columns[k]);
+                self.y[j] = self.ineq_bound[i] / self.ineq_matrix[i * ny + j];
             }
             return self.finish_warm(y0);
         }
         // Minimum-norm δ with G̃_W (y + δ) = t̃: G̃_W = P R₁ᵀ Q₁ᵀ.
         for k in 0..w {
-            let i = self.work[self.perm[k]];
-            self.s[k] = (self.h[i] - self.g_row_dot(i, &y0[..ny]))
-                / self.row_norm[i].max(f64::MIN_POSITIVE);
+            let i = self.working_set[self.working_perm[k]];
+            self.warm_targets[k] = (self.ineq_bound[i] - self.g_row_dot(i, &y0[..ny]))
+                / self.ineq_row_norms[i].max(f64::MIN_POSITIVE);
         }
-        solve_upper_t(&self.gw[..ny * w], ny, w, &mut self.s[..w]);
-        self.t[..ny].fill(0.0);
-        self.t[..w].copy_from_slice(&self.s[..w]);
-        apply_q(&self.gw[..ny * w], ny, w, &self.tau, &mut self.t[..ny]);
+        solve_upper_t(
+            &self.working_qr[..ny * w],
+            ny,
+            w,
+            &mut self.warm_targets[..w],
+        );
+        self.solve_rhs[..ny].fill(0.0);
+        self.solve_rhs[..w].copy_from_slice(&self.warm_targets[..w]);
+        apply_q(
+            &self.working_qr[..ny * w],
+            ny,
+            w,
+            &self.working_tau,
+            &mut self.solve_rhs[..ny],
+        );
         for j in 0..ny {
-            self.y[j] += self.t[j];
+            self.y[j] += self.solve_rhs[j];
         }
         self.finish_warm(y0)
     }
 
     /// Steps to the face minimiser; keeps it when feasible.
     fn finish_warm(&mut self, y0: &[f64]) -> bool {
-        let ny = self.ny;
+        let ny = self.n_vars;
         self.face_step();
         for j in 0..ny {
-            self.y[j] += self.p[j];
+            self.y[j] += self.step[j];
         }
         // Slacks at the new point; feasible when no row is violated.
         let mut worst = 0.0_f64;
-        for i in 0..self.mi {
-            let d = self.h[i] - self.g_row_dot(i, &self.y[..ny]);
-            worst = worst.max(-d / (1.0 + self.row_norm[i]));
+        for i in 0..self.n_ineq_rows {
+            let d = self.ineq_bound[i] - self.g_row_dot(i, &self.y[..ny]);
+            worst = worst.max(-d / (1.0 + self.ineq_row_norms[i]));
             self.slack[i] = d.max(0.0);
         }
-        if worst <= 1e-12 {
+        if worst <= self.tol.warm_feasibility {
             true
         } else {
             self.y[..ny].copy_from_slice(&y0[..ny]);
@@ -447,28 +533,27 @@ impl QpWork {
     }
 
     /// Solves from the feasible start in `y`, first trying the working-set
-    /// guess in `work`. `y0` is scratch of length ≥ ny. Returns the outcome
-    /// and the iteration count.
-    pub fn solve(&mut self, max_iter: u32, y0: &mut [f64]) -> (QpOutcome, u32) {
-        let (ny, mi) = (self.ny, self.mi);
+    /// guess in `working_set`. `y0` is scratch of length ≥ ny.
+    pub fn solve(&mut self, max_iter: u32, y0: &mut [f64]) -> QpResult {
+        let (ny, mi) = (self.n_vars, self.n_ineq_rows);
         for i in 0..mi {
             let g = self.g_row(i);
-            self.row_norm[i] = dot(g, g).sqrt();
+            self.ineq_row_norms[i] = dot(g, g).sqrt();
         }
-        self.mscale = self.compute_grad_scale();
-        self.z_sel = false;
+        self.gradient_scale = self.compute_grad_scale();
+        self.z_is_selection = false;
         let warm = self.try_warm(y0);
         if !warm {
-            self.work.clear();
+            self.working_set.clear();
         }
-        self.in_work[..mi].fill(false);
-        for &i in &self.work {
-            self.in_work[i] = true;
+        self.in_working_set[..mi].fill(false);
+        for &i in &self.working_set {
+            self.in_working_set[i] = true;
         }
         if !warm {
             self.refresh_slack();
         }
-        let mscale = self.mscale;
+        let mscale = self.gradient_scale;
         let mut iter = 0;
         // `fresh`: the factorisation matches the working set; `at_min`: y
         // minimises the objective on the working face (after a full step).
@@ -477,7 +562,10 @@ impl QpWork {
         loop {
             iter += 1;
             if iter > max_iter {
-                return (QpOutcome::Capped, iter - 1);
+                return QpResult {
+                    outcome: QpOutcome::Capped,
+                    iterations: iter - 1,
+                };
             }
             let bland = iter > BLAND_AFTER;
             if !fresh {
@@ -486,16 +574,18 @@ impl QpWork {
             }
             if !at_min {
                 self.face_step();
-                let pmax = self.p[..ny].iter().fold(0.0_f64, |a, &b| a.max(b.abs()));
+                let pmax = self.step[..ny].iter().fold(0.0_f64, |a, &b| a.max(b.abs()));
                 let ymax = self.y[..ny].iter().fold(0.0_f64, |a, &b| a.max(b.abs()));
-                if pmax > 1e-14 * (1.0 + ymax) {
+                if pmax > self.tol.zero_step * (1.0 + ymax) {
                     // Ratio test.
                     let mut alpha = 1.0_f64;
                     let mut block: Option<usize> = None;
                     for i in 0..mi {
-                        let gp = dot(self.g_row(i), &self.p[..ny]);
-                        self.gp[i] = gp;
-                        if self.in_work[i] || gp <= 1e-14 * self.row_norm[i] * pmax {
+                        let gp = dot(self.g_row(i), &self.step[..ny]);
+                        self.step_along_rows[i] = gp;
+                        if self.in_working_set[i]
+                            || gp <= self.tol.blocking * self.ineq_row_norms[i] * pmax
+                        {
                             continue;
                         }
                         let a = self.slack[i] / gp;
@@ -505,16 +595,16 @@ impl QpWork {
                         }
                     }
                     for j in 0..ny {
-                        self.y[j] += alpha * self.p[j];
+                        self.y[j] += alpha * self.step[j];
                     }
                     for i in 0..mi {
-                        self.slack[i] = (self.slack[i] - alpha * self.gp[i]).max(0.0);
+                        self.slack[i] = (self.slack[i] - alpha * self.step_along_rows[i]).max(0.0);
                     }
                     match block {
                         Some(i) => {
                             self.slack[i] = 0.0;
-                            self.work.push(i);
-                            self.in_work[i] = true;
+                            self.working_set.push(i);
+                            self.in_working_set[i] = true;
                             fresh = false;
                         }
                         None => at_min = true,
@@ -523,31 +613,39 @@ impl QpWork {
                 }
             }
             // At the face minimiser: check the multipliers.
-            let w = self.work.len();
+            let w = self.working_set.len();
             if w == 0 {
-                return (QpOutcome::Optimal, iter);
+                return QpResult {
+                    outcome: QpOutcome::Optimal,
+                    iterations: iter,
+                };
             }
-            self.residual();
+            self.update_residual();
             self.multipliers();
             let mut drop: Option<usize> = None;
-            let mut most = -1e-10 * mscale;
+            let mut most = -self.tol.drop_multiplier * mscale;
             for k in 0..w {
-                if self.mu[k] < most {
+                if self.multipliers[k] < most {
                     if bland {
-                        if drop.is_none_or(|d| self.work[k] < self.work[d]) {
+                        if drop.is_none_or(|d| self.working_set[k] < self.working_set[d]) {
                             drop = Some(k);
                         }
                     } else {
-                        most = self.mu[k];
+                        most = self.multipliers[k];
                         drop = Some(k);
                     }
                 }
             }
             match drop {
-                None => return (QpOutcome::Optimal, iter),
+                None => {
+                    return QpResult {
+                        outcome: QpOutcome::Optimal,
+                        iterations: iter,
+                    };
+                }
                 Some(k) => {
-                    let i = self.work.remove(k);
-                    self.in_work[i] = false;
+                    let i = self.working_set.remove(k);
+                    self.in_working_set[i] = false;
                     fresh = false;
                     at_min = false;
                 }

@@ -14,8 +14,9 @@ use std::time::Instant;
 
 use nalgebra::{DMatrix, DVector};
 
-use crate::active_set::{QpOutcome, QpWork};
+use crate::active_set::{QpOutcome, QpResult, QpWork};
 use crate::hierarchy::{Guess, push_active, residual};
+use crate::linalg::{ThinSvd, svd};
 use crate::lsqp::IpmGuess;
 use crate::{BackendKind, Error, LevelReport, LevelStatus, Problem, Solution, Status, Tolerances};
 
@@ -75,7 +76,15 @@ impl std::fmt::Debug for WeightedQp {
     }
 }
 
-fn free_vars(p: &Problem) -> (Vec<usize>, DVector<f64>) {
+/// The variables a baseline solves for, and its starting point.
+struct FreeVars {
+    /// Indices of the variables with `lower != upper`.
+    free: Vec<usize>,
+    /// Fixed variables at their value, the free ones at 0.
+    x0: DVector<f64>,
+}
+
+fn free_vars(p: &Problem) -> FreeVars {
     let free: Vec<usize> = (0..p.n).filter(|&i| p.lower[i] != p.upper[i]).collect();
     let x0 = DVector::from_fn(p.n, |i, _| {
         if p.lower[i] == p.upper[i] {
@@ -84,7 +93,7 @@ fn free_vars(p: &Problem) -> (Vec<usize>, DVector<f64>) {
             0.0
         }
     });
-    (free, x0)
+    FreeVars { free, x0 }
 }
 
 impl WeightedQp {
@@ -97,7 +106,7 @@ impl WeightedQp {
     pub fn solve(&mut self, p: &Problem, opts: &WeightedOptions) -> Result<Solution, Error> {
         p.validate()?;
         let start = Instant::now();
-        let (free, x0) = free_vars(p);
+        let FreeVars { free, x0 } = free_vars(p);
         let nf = free.len();
         let nv = p.total_ineq_rows();
         let ny = nf + nv;
@@ -114,7 +123,7 @@ impl WeightedQp {
         }
         let qp = &mut self.qp;
         qp.reset(ny, mf, mi);
-        qp.rank_tol = opts.tol.rank;
+        qp.tol = opts.tol;
         let mut x = x0.clone();
         for &i in &free {
             x[i] = 0.0_f64.clamp(p.lower[i], p.upper[i]);
@@ -127,7 +136,7 @@ impl WeightedQp {
                 for (j, &i) in free.iter().enumerate() {
                     qp.set_f(o, j, sw * l.a[(r, i)]);
                 }
-                qp.f[o] = sw * (l.b[r] - ax0[r]);
+                qp.obj_target[o] = sw * (l.b[r] - ax0[r]);
                 o += 1;
             }
             if let Some(iq) = &l.ineq {
@@ -146,7 +155,7 @@ impl WeightedQp {
                             qp.set_g(gi, j, sg * iq.c[(r, i)]);
                         }
                         qp.set_g(gi, nf + v, -sg);
-                        qp.h[gi] = sg * (bound - cx0[r]);
+                        qp.ineq_bound[gi] = sg * (bound - cx0[r]);
                         gi += 1;
                     }
                     v += 1;
@@ -168,15 +177,18 @@ impl WeightedQp {
                 }
                 let sg = if upper { 1.0 } else { -1.0 };
                 qp.set_g(gi, j, sg);
-                qp.h[gi] = sg * bound;
+                qp.ineq_bound[gi] = sg * bound;
                 gi += 1;
             }
         }
         let info = self.ipm.guess(0, qp, &[]);
-        let (outcome, iters) = qp.solve(200, &mut vec![0.0; ny]);
+        let QpResult {
+            outcome,
+            iterations: iters,
+        } = qp.solve(200, &mut vec![0.0; ny]);
         let mut exact = outcome == QpOutcome::Optimal;
         if let Some(r) = info.reference_objective
-            && qp.objective() > r + 1e-7 * (1.0 + r.abs())
+            && qp.objective() > r + opts.tol.reference_objective * (1.0 + r.abs())
         {
             exact = false;
         }
@@ -263,19 +275,31 @@ impl Default for NsbOptions {
     }
 }
 
+/// The damped pseudo-inverse of a projected task matrix and the exact,
+/// rank-cut projector onto its row space.
+struct DampedPinv {
+    /// `Jᵀ(JJᵀ + λ²I)⁻¹` over the kept singular values (n × m): the step.
+    step: DMatrix<f64>,
+    /// `J⁺J` over the kept singular values (n × n), undamped.
+    projector: DMatrix<f64>,
+}
+
 /// Damped pseudo-inverse (step) and the exact, rank-cut projector part
 /// `J⁺J` of `j`.
-fn damped_pinv(j: &DMatrix<f64>, damping: f64, rank_tol: f64) -> (DMatrix<f64>, DMatrix<f64>) {
+fn damped_pinv(j: &DMatrix<f64>, damping: f64, tol: &Tolerances) -> DampedPinv {
     let (m, n) = j.shape();
     if m == 0 {
-        return (DMatrix::zeros(n, 0), DMatrix::zeros(n, n));
+        return DampedPinv {
+            step: DMatrix::zeros(n, 0),
+            projector: DMatrix::zeros(n, n),
+        };
     }
-    let (w, sv, v) = crate::linalg::svd(j);
-    let smax = sv.iter().fold(0.0_f64, |a, &b| a.max(b));
+    let ThinSvd { w, sigma, v } = svd(j, tol.jacobi_rotation);
+    let smax = sigma.iter().fold(0.0_f64, |a, &b| a.max(b));
     let mut pinv = DMatrix::zeros(n, m);
     let mut proj = DMatrix::zeros(n, n);
-    for (i, &s) in sv.iter().enumerate() {
-        if s <= rank_tol * smax.max(1.0) {
+    for (i, &s) in sigma.iter().enumerate() {
+        if s <= tol.rank * smax.max(1.0) {
             continue;
         }
         let vi = v.column(i);
@@ -283,7 +307,10 @@ fn damped_pinv(j: &DMatrix<f64>, damping: f64, rank_tol: f64) -> (DMatrix<f64>, 
         pinv += (s / (s * s + damping * damping)) * vi * ui.transpose();
         proj += vi * vi.transpose();
     }
-    (pinv, proj)
+    DampedPinv {
+        step: pinv,
+        projector: proj,
+    }
 }
 
 /// Classic null-space-based task priority: `x_k = x_{k−1} + (A_k N)⁺ (b_k − A_k x_{k−1})`,
@@ -292,7 +319,7 @@ pub fn solve_nsb(p: &Problem, opts: &NsbOptions) -> Result<Solution, Error> {
     p.validate()?;
     let start = Instant::now();
     let n = p.n;
-    let (free, mut x) = free_vars(p);
+    let FreeVars { free, x0: mut x } = free_vars(p);
     let mut nproj = DMatrix::zeros(n, n);
     for &i in &free {
         nproj[(i, i)] = 1.0;
@@ -300,9 +327,9 @@ pub fn solve_nsb(p: &Problem, opts: &NsbOptions) -> Result<Solution, Error> {
     let mut levels = Vec::with_capacity(p.levels.len());
     for l in &p.levels {
         let jn = &l.a * &nproj;
-        let (pinv, proj) = damped_pinv(&jn, opts.damping, opts.tol.rank);
-        x += &nproj * (&pinv * (&l.b - &l.a * &x));
-        nproj = &nproj - &nproj * proj;
+        let DampedPinv { step, projector } = damped_pinv(&jn, opts.damping, &opts.tol);
+        x += &nproj * (&step * (&l.b - &l.a * &x));
+        nproj = &nproj - &nproj * projector;
         levels.push(LevelReport {
             active_bounds: Vec::new(),
             status: LevelStatus::Solved,

@@ -36,7 +36,7 @@
 
 use std::time::Instant;
 
-use crate::active_set::{QpOutcome, QpWork, axpy, dot};
+use crate::active_set::{QpOutcome, QpResult, QpWork, axpy, dot};
 use crate::qr::{apply_q, qr_pivot, solve_upper_t};
 use crate::{
     Inequality, Level, LevelReport, LevelStatus, Options, Problem, Regularization, Solution, Status,
@@ -70,8 +70,8 @@ pub(crate) struct GuessInfo {
 
 /// Supplies working-set guesses to the level solver.
 pub(crate) trait Guess {
-    /// Called with the level QP filled and `qp.work` empty; may push row
-    /// indices of a guessed working set into `qp.work`.
+    /// Called with the level QP filled and `qp.working_set` empty; may push row
+    /// indices of a guessed working set into `qp.working_set`.
     fn guess(&mut self, level: usize, qp: &mut QpWork, tags: &[Tag]) -> GuessInfo;
     /// Called after a successful level solve with its final working set.
     fn remember(&mut self, level: usize, qp: &QpWork, tags: &[Tag]);
@@ -637,10 +637,13 @@ impl Hierarchy {
         }
         let mut qp = self.qp.take().unwrap_or_default();
         qp.reset(ny, mf, mi);
-        qp.rank_tol = tol.rank;
+        qp.tol = tol;
         self.fill_level_qp(&mut qp, prob, lv);
         let info = guess.guess(k, &mut qp, &self.tags);
-        let (outcome, iters) = qp.solve(opts.max_iter, &mut self.y0);
+        let QpResult {
+            outcome,
+            iterations: iters,
+        } = qp.solve(opts.max_iter, &mut self.y0);
         let mut status = match outcome {
             QpOutcome::Optimal => LevelStatus::Solved,
             QpOutcome::Capped => LevelStatus::Failed,
@@ -651,7 +654,7 @@ impl Hierarchy {
             // The active-set answer must be at least as good as the
             // interior-point one (up to its tolerance).
             let obj = qp.objective();
-            if obj > reference + 1e-7 * (1.0 + reference.abs()) {
+            if obj > reference + tol.reference_objective * (1.0 + reference.abs()) {
                 status = LevelStatus::Inaccurate;
             }
         }
@@ -670,8 +673,8 @@ impl Hierarchy {
         self.units.clear();
         self.pinned.clear();
         let mthr = tol.multiplier * qp.grad_scale();
-        for (w, &gi) in qp.work.iter().enumerate() {
-            if qp.mu[w] <= mthr {
+        for (w, &gi) in qp.working_set.iter().enumerate() {
+            if qp.multipliers[w] <= mthr {
                 continue;
             }
             match self.tags[gi] {
@@ -700,7 +703,7 @@ impl Hierarchy {
         let ny = pd + nv;
         let nobj = self.obj.len();
         let mf = nobj + nv;
-        let mi = qp.mi;
+        let mi = qp.n_ineq_rows;
         let mut tmp = std::mem::take(&mut self.rn);
         let mut rowbuf = std::mem::take(&mut self.row);
         // Objective.
@@ -717,7 +720,7 @@ impl Hierarchy {
             }
         }
         {
-            let fm = &mut qp.fm[..mf * ny];
+            let fm = &mut qp.obj_matrix[..mf * ny];
             for (fcol, acol) in fm
                 .chunks_exact_mut(mf)
                 .zip(self.an.chunks_exact(rows.max(1)))
@@ -727,7 +730,7 @@ impl Hierarchy {
                     *fo = acol[r as usize];
                 }
             }
-            for (fo, &r) in qp.f[..nobj].iter_mut().zip(&self.obj) {
+            for (fo, &r) in qp.obj_target[..nobj].iter_mut().zip(&self.obj) {
                 let r = r as usize;
                 *fo = match lv {
                     Lv::User(l) => l.b[r] - self.ax[r],
@@ -737,7 +740,7 @@ impl Hierarchy {
         }
         for jv in 0..nv {
             qp.set_f(nobj + jv, pd + jv, 1.0);
-            qp.f[nobj + jv] = 0.0;
+            qp.obj_target[nobj + jv] = 0.0;
         }
         // Inequality rows, feasible start y = (0, violation).
         self.tags.clear();
@@ -760,7 +763,7 @@ impl Hierarchy {
                         qp.set_g(gi, c, sg * tmp[c]);
                     }
                     qp.set_g(gi, pd + jv, -sg);
-                    qp.h[gi] = sg * (bound - cx);
+                    qp.ineq_bound[gi] = sg * (bound - cx);
                     self.tags.push(if upper {
                         Tag::OwnUpper(r as u32)
                     } else {
@@ -772,7 +775,7 @@ impl Hierarchy {
         }
         {
             // Box rows: ±row i of N.
-            let (g, h) = (&mut qp.g[..mi * ny], &mut qp.h[..mi]);
+            let (g, h) = (&mut qp.ineq_matrix[..mi * ny], &mut qp.ineq_bound[..mi]);
             let nb = &self.nb[..n * pd];
             for i in 0..n {
                 if self.fixed[i] {
@@ -828,7 +831,7 @@ impl Hierarchy {
                 for c in 0..pd {
                     qp.set_g(gi, c, sg * tmp[c]);
                 }
-                qp.h[gi] = sg * (bound - cx);
+                qp.ineq_bound[gi] = sg * (bound - cx);
                 self.tags.push(if upper {
                     Tag::CarriedUpper(kk, r)
                 } else {

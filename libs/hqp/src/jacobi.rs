@@ -12,8 +12,17 @@
 /// Orthogonalises the columns of `w` (m × n, column-major) by plane
 /// rotations, accumulating them in `v` (n × n, column-major, set to the
 /// identity here). Afterwards `w = A V` has orthogonal columns whose norms
-/// are the singular values of the input. Returns the number of sweeps.
-pub(crate) fn jacobi_svd(w: &mut [f64], v: &mut [f64], m: usize, n: usize) -> u32 {
+/// are the singular values of the input. A column pair is rotated only
+/// when its inner product exceeds `rotation_tol` times the product of the
+/// two norms ([`crate::Tolerances::jacobi_rotation`]). Returns the number
+/// of sweeps.
+pub(crate) fn jacobi_svd(
+    w: &mut [f64],
+    v: &mut [f64],
+    m: usize,
+    n: usize,
+    rotation_tol: f64,
+) -> u32 {
     v[..n * n].fill(0.0);
     for i in 0..n {
         v[i * n + i] = 1.0;
@@ -31,7 +40,7 @@ pub(crate) fn jacobi_svd(w: &mut [f64], v: &mut [f64], m: usize, n: usize) -> u3
                     beta += b * b;
                     gamma += a * b;
                 }
-                if gamma == 0.0 || gamma.abs() <= 1e-15 * (alpha * beta).sqrt() {
+                if gamma == 0.0 || gamma.abs() <= rotation_tol * (alpha * beta).sqrt() {
                     continue;
                 }
                 rotated = true;

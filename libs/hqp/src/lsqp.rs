@@ -79,13 +79,13 @@ pub(crate) struct IpmResult {
 
 /// Solves the QP in `qp` with clarabel, reusing `cache` when the shape matches.
 pub(crate) fn run_ipm(cache: &mut Option<CachedQp>, qp: &QpWork) -> Option<IpmResult> {
-    let (ny, mf, mi) = (qp.ny, qp.mf, qp.mi);
-    let fm = DMatrix::from_column_slice(mf, ny, &qp.fm[..mf * ny]);
-    let f = nalgebra::DVector::from_column_slice(&qp.f[..mf]);
-    let g = DMatrix::from_row_slice(mi, ny, &qp.g[..mi * ny]);
+    let (ny, mf, mi) = (qp.n_vars, qp.n_obj_rows, qp.n_ineq_rows);
+    let fm = DMatrix::from_column_slice(mf, ny, &qp.obj_matrix[..mf * ny]);
+    let f = nalgebra::DVector::from_column_slice(&qp.obj_target[..mf]);
+    let g = DMatrix::from_row_slice(mi, ny, &qp.ineq_matrix[..mi * ny]);
     let p = fm.transpose() * &fm;
     let q: Vec<f64> = (-(fm.transpose() * f)).iter().copied().collect();
-    let h: Vec<f64> = qp.h[..mi].to_vec();
+    let h: Vec<f64> = qp.ineq_bound[..mi].to_vec();
     let pc = csc_upper(&p);
     let ac = csc_full(&g);
     let mut updated = false;
@@ -129,7 +129,7 @@ pub(crate) struct IpmGuess {
 
 impl Guess for IpmGuess {
     fn guess(&mut self, level: usize, qp: &mut QpWork, _tags: &[Tag]) -> GuessInfo {
-        if qp.mi == 0 {
+        if qp.n_ineq_rows == 0 {
             return GuessInfo::default();
         }
         while self.cache.len() <= level {
@@ -149,16 +149,16 @@ impl Guess for IpmGuess {
                 reference_objective: None,
             };
         }
-        for i in 0..qp.mi {
-            if res.z[i] > res.s[i] && qp.work.len() < qp.ny {
-                qp.work.push(i);
+        for i in 0..qp.n_ineq_rows {
+            if res.z[i] > res.s[i] && qp.working_set.len() < qp.n_vars {
+                qp.working_set.push(i);
             }
         }
-        let (ny, mf) = (qp.ny, qp.mf);
+        let (ny, mf) = (qp.n_vars, qp.n_obj_rows);
         let mut obj = 0.0;
         for i in 0..mf {
-            let fy: f64 = (0..ny).map(|j| qp.fm[j * mf + i] * res.y[j]).sum();
-            obj += (fy - qp.f[i]).powi(2);
+            let fy: f64 = (0..ny).map(|j| qp.obj_matrix[j * mf + i] * res.y[j]).sum();
+            obj += (fy - qp.obj_target[i]).powi(2);
         }
         GuessInfo {
             iterations: res.iterations,

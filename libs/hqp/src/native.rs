@@ -18,11 +18,11 @@ impl Guess for WarmStart {
     fn guess(&mut self, level: usize, qp: &mut QpWork, tags: &[Tag]) -> GuessInfo {
         if let Some(set) = self.sets.get(level) {
             for t in set {
-                if qp.work.len() >= qp.ny {
+                if qp.working_set.len() >= qp.n_vars {
                     break;
                 }
                 if let Some(i) = tags.iter().position(|x| x == t) {
-                    qp.work.push(i);
+                    qp.working_set.push(i);
                 }
             }
         }
@@ -46,7 +46,7 @@ impl Guess for WarmStart {
         if s.capacity() < self.cap {
             s.reserve(self.cap);
         }
-        s.extend(qp.work.iter().map(|&i| tags[i]));
+        s.extend(qp.working_set.iter().map(|&i| tags[i]));
     }
 }
 

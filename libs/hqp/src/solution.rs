@@ -138,6 +138,24 @@ pub enum Regularization {
 }
 
 /// Numerical tolerances shared by the backends.
+///
+/// Every threshold the solvers compare against lives here, with the value
+/// it has always had as the default, so that a solve with
+/// `Tolerances::default()` is the reference behaviour. Relative
+/// tolerances say what they are scaled by.
+///
+/// | field | default | decides |
+/// |---|---|---|
+/// | [`rank`](Self::rank) | `1e-9` | rank of carried, working and face rows |
+/// | [`active`](Self::active) | `1e-9` | active bounds, violated and equality rows |
+/// | [`multiplier`](Self::multiplier) | `1e-9` | strongly active rows carried down |
+/// | [`clip`](Self::clip) | `1e-6` | silent clipping of the final `x` |
+/// | [`warm_feasibility`](Self::warm_feasibility) | `1e-12` | acceptance of a warm start |
+/// | [`zero_step`](Self::zero_step) | `1e-14` | a face step too small to take |
+/// | [`blocking`](Self::blocking) | `1e-14` | rows that can block a step |
+/// | [`drop_multiplier`](Self::drop_multiplier) | `1e-10` | working rows dropped for a negative multiplier |
+/// | [`reference_objective`](Self::reference_objective) | `1e-7` | agreement with the interior-point objective |
+/// | [`jacobi_rotation`](Self::jacobi_rotation) | `1e-15` | column pairs the Jacobi SVD rotates |
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Tolerances {
     /// Rank decision: after normalising each carried row to unit length, a
@@ -155,6 +173,24 @@ pub struct Tolerances {
     /// Largest box violation of the final `x` that is clipped silently
     /// (solver round-off); a larger one marks the solve inaccurate.
     pub clip: f64,
+    /// A warm-started point is feasible when no inequality row is violated
+    /// by more than this, relative to `1 + ‖G_i‖`.
+    pub warm_feasibility: f64,
+    /// An active-set step with `‖p‖∞ ≤ zero_step · (1 + ‖y‖∞)` is no step:
+    /// the iterate is at the minimiser of its face.
+    pub zero_step: f64,
+    /// A row can block an active-set step only when `G_i p` exceeds this
+    /// times `‖G_i‖ ‖p‖∞` (smaller is moving along the row).
+    pub blocking: f64,
+    /// A working row is dropped when its multiplier is below minus this
+    /// times the level's gradient scale.
+    pub drop_multiplier: f64,
+    /// The active-set objective may exceed the interior-point one by this,
+    /// relative to `1 + |reference|`, before the level counts as inaccurate.
+    pub reference_objective: f64,
+    /// The Jacobi SVD rotates a column pair only when their inner product
+    /// exceeds this times the product of their norms.
+    pub jacobi_rotation: f64,
 }
 
 impl Default for Tolerances {
@@ -164,6 +200,12 @@ impl Default for Tolerances {
             active: 1e-9,
             multiplier: 1e-9,
             clip: 1e-6,
+            warm_feasibility: 1e-12,
+            zero_step: 1e-14,
+            blocking: 1e-14,
+            drop_multiplier: 1e-10,
+            reference_objective: 1e-7,
+            jacobi_rotation: 1e-15,
         }
     }
 }
