@@ -1,6 +1,8 @@
 //! Dense primal active-set solver for one level:
 //! `min ½‖F y − f‖²` subject to `G y ≤ h`, from a feasible start.
 //!
+//! # Method
+//!
 //! Every iteration solves the equality-constrained least squares on the
 //! working set through the null space of the working rows (Householder QR
 //! of the normalised working rows with column pivoting, rank cut
@@ -11,6 +13,20 @@
 //! in the current null space. After [`BLAND_AFTER`] iterations the choices
 //! switch to the smallest index (Bland's rule) so degenerate vertices
 //! cannot cycle; a hard cap ends the solve as failed.
+//!
+//! A guessed working set is tried first: `y` moves onto its face and to
+//! the face minimiser, and the point is kept when no row is violated by
+//! more than [`crate::Tolerances::warm_feasibility`]; else the solve starts
+//! cold from the given feasible point.
+//!
+//! # Tolerances
+//!
+//! From [`QpWork::tol`]: `rank` cuts the working rows and the face least
+//! squares, `zero_step` decides that a step is no step, `blocking` which
+//! rows a step can run into, `drop_multiplier` which negative multiplier
+//! is negative enough to drop its row.
+//!
+//! # Workspace
 //!
 //! All buffers live in [`QpWork`] and only grow; a solve of a size seen
 //! before does not allocate.
