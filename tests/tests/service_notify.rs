@@ -15,7 +15,7 @@ use std::os::unix::net::UnixDatagram;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
-use uam_servo_bus::emu::{DynamixelEmuConfig, EmulatedDynamixelBus};
+use uam_servo_emu::{DynamixelEmuConfig, EmulatedDynamixelBus};
 use uam_system_tests::procs::{ChildGuard, find_bin, repo_root, unique_prefix, wait_for};
 
 /// WATCHDOG_USEC the test sets: pings every 150 ms.

@@ -8,7 +8,7 @@ use std::time::Duration;
 
 use common::{mem_can_pair, policy, run};
 use uam_servo_bus::bus::{AkBus, AkBusConfig, JointMapping, ServoBus, default_joints};
-use uam_servo_bus::emu::{AkEmuConfig, EmulatedAkMotors, Faults};
+use uam_servo_emu::{AkEmuConfig, EmulatedAkMotors, Faults};
 use uam_servo_bus::slcan::Bitrate;
 use uam_servo_bus::transport::{SerialConfig, SlcanTransport};
 

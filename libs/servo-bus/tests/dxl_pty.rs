@@ -9,7 +9,7 @@ use common::{policy, run};
 
 use uam_servo_bus::Error;
 use uam_servo_bus::bus::{DynamixelBus, DynamixelBusConfig, JointMapping, ServoBus};
-use uam_servo_bus::emu::{DynamixelEmuConfig, EmulatedDynamixelBus, Faults};
+use uam_servo_emu::{DynamixelEmuConfig, EmulatedDynamixelBus, Faults};
 use uam_servo_bus::transport::SerialConfig;
 
 const TICK: f64 = std::f64::consts::TAU / 4096.0;
@@ -232,7 +232,7 @@ fn open_bus_gives_a_working_trait_object() {
 #[test]
 fn external_clock_moves_only_when_stepped() {
     let emu = EmulatedDynamixelBus::spawn(DynamixelEmuConfig {
-        clock: uam_servo_bus::emu::Clock::External,
+        clock: uam_servo_emu::Clock::External,
         ..DynamixelEmuConfig::default()
     })
     .unwrap();

@@ -6,7 +6,7 @@ mod common;
 
 use common::{policy, run};
 use uam_servo_bus::bus::{AkBus, AkBusConfig, ServoBus};
-use uam_servo_bus::emu::{AkEmuConfig, EmulatedAkMotors, Faults};
+use uam_servo_emu::{AkEmuConfig, EmulatedAkMotors, Faults};
 use uam_servo_bus::transport::SocketCanTransport;
 
 #[test]

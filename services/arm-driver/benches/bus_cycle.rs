@@ -30,7 +30,7 @@ use uam_arm_driver::{ArmDriver, bus_spec, core_config};
 use uam_config::Airframe;
 use uam_msgs::NodeId;
 use uam_runtime::mono_ns;
-use uam_servo_bus::emu::{AkEmuConfig, DynamixelEmuConfig, EmulatedAkMotors, EmulatedDynamixelBus};
+use uam_servo_emu::{AkEmuConfig, DynamixelEmuConfig, EmulatedAkMotors, EmulatedDynamixelBus};
 
 fn stats(mut v: Vec<f64>) -> String {
     if v.is_empty() {

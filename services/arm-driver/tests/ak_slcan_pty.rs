@@ -9,7 +9,7 @@ use common::{
     DriverProcess, Stack, faults_reported, follow_hold_trace, prefix, sets,
     stop_releases_only_when_disarmed,
 };
-use uam_servo_bus::emu::{AkEmuConfig, EmulatedAkMotors, Faults};
+use uam_servo_emu::{AkEmuConfig, EmulatedAkMotors, Faults};
 
 /// The 16-bit position field over ±12.5 rad, plus the lag at rest.
 const POS_TOL: f64 = 0.004;

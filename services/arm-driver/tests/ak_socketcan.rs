@@ -5,7 +5,7 @@
 mod common;
 
 use common::{faults_reported, follow_hold_trace, prefix};
-use uam_servo_bus::emu::{AkEmuConfig, EmulatedAkMotors};
+use uam_servo_emu::{AkEmuConfig, EmulatedAkMotors};
 use uam_servo_bus::transport::SocketCanTransport;
 
 fn emu() -> Option<EmulatedAkMotors> {

@@ -9,7 +9,7 @@ use common::{
     DriverProcess, Stack, faults_reported, follow_hold_trace, prefix, sets,
     stop_releases_only_when_disarmed,
 };
-use uam_servo_bus::emu::{DynamixelEmuConfig, EmulatedDynamixelBus, Faults};
+use uam_servo_emu::{DynamixelEmuConfig, EmulatedDynamixelBus, Faults};
 
 /// Two ticks of a 4096-tick servo, plus the first-order lag at rest.
 const POS_TOL: f64 = 0.004;

@@ -9,15 +9,20 @@
 //! Commands with kp > 0 move the [`ServoModel`] towards p; kp = 0 leaves
 //! the motor limp (no motion).
 
-use super::model::{EmuCounters, Faults, Noise, ServoModel};
 use std::time::Duration;
 
-use super::pty::{Clock, Device, Runner, Ticker, lock};
-use crate::ak::{DEFAULT_MASTER_ID, MitRanges, MitReply, MitRequest, MitSpecial, decode_request};
-use crate::can::CanFrame;
+use uam_servo_bus::ak::{
+    DEFAULT_MASTER_ID, MitRanges, MitReply, MitRequest, MitSpecial, decode_request,
+};
+use uam_servo_bus::can::CanFrame;
+use uam_servo_bus::slcan::{Bitrate, Decoder, Message};
+use uam_servo_bus::transport::CanTransport;
+
+use crate::emulator::{EmuState, Protocol, ServoEmulator, ServoSet};
 use crate::error::{Error, Result};
-use crate::slcan::{Bitrate, Decoder, Message};
-use crate::transport::CanTransport;
+use crate::model::{Faults, ServoModel};
+use crate::emulator::initial_state;
+use crate::pty::{Clock, Runner, Ticker, lock};
 
 /// Configuration of the emulated motors.
 #[derive(Debug, Clone, PartialEq)]
@@ -58,65 +63,103 @@ impl Default for AkEmuConfig {
     }
 }
 
-#[derive(Debug)]
-struct EmuMotor {
-    id: u8,
-    model: ServoModel,
-    motor_mode: bool,
-    torque_nm: f64,
-    faults: Faults,
-    answers: u64,
+/// What an AK motor holds beside its servo model.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct MotorState {
+    /// In MIT motor mode (commands are executed).
+    pub motor_mode: bool,
+    /// Torque of the last command, N·m.
+    pub torque_nm: f64,
 }
 
-/// Shared state of the emulated adapter and motors.
-#[derive(Debug)]
-pub(crate) struct AkState {
-    motors: Vec<EmuMotor>,
+/// The emulated SLCAN adapter and the motors' shared settings.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SlcanAdapter {
     ranges: MitRanges,
     master_id: u16,
     open: bool,
     bitrate: Option<Bitrate>,
-    counters: EmuCounters,
-    noise: Noise,
 }
 
-impl AkState {
-    fn motor(&mut self, id: u8) -> Option<&mut EmuMotor> {
-        self.motors.iter_mut().find(|m| m.id == id)
-    }
-}
-
-struct AkDevice {
+/// The AK MIT-over-SLCAN part of an emulated bus: a Lawicel line decoder,
+/// and the wire time of the frames on a CAN bus of `can_bitrate`.
+#[derive(Debug)]
+pub struct AkSlcan {
     decoder: Decoder,
     can_bitrate: Option<u32>,
     wire_bits: f64,
 }
+
+/// Emulated AK motors behind an SLCAN adapter on a pty (or on a CAN transport).
+pub type EmulatedAkMotors = ServoEmulator<AkSlcan>;
+
+type AkState = EmuState<AkSlcan>;
 
 /// Bits of a standard CAN data frame on the wire, with 20 % bit stuffing.
 fn can_frame_bits(len: usize) -> f64 {
     (47.0 + 8.0 * len as f64) * 1.2
 }
 
-impl Device for AkDevice {
-    type State = AkState;
+impl Protocol for AkSlcan {
+    type Config = AkEmuConfig;
+    type Servo = MotorState;
+    type Bus = SlcanAdapter;
+    const NOISE_SEED: u64 = 0xD1B5_4A32_D192_ED03;
+
+    fn servo_set(cfg: &AkEmuConfig) -> ServoSet<'_> {
+        ServoSet {
+            ids: &cfg.ids,
+            initial_positions_rad: &cfg.initial_positions_rad,
+            tau_s: cfg.tau_s,
+            max_velocity_radps: cfg.max_velocity_radps,
+            clock: cfg.clock,
+        }
+    }
+
+    fn open(cfg: &AkEmuConfig) -> Result<(Self, SlcanAdapter)> {
+        cfg.ranges
+            .validate()
+            .map_err(|e| Error::Config(e.to_string()))?;
+        if cfg.ids.is_empty() || cfg.ids.iter().any(|&i| u16::from(i) == cfg.master_id) {
+            return Err(Error::Config(
+                "motor ids must be non-empty and differ from the master id".into(),
+            ));
+        }
+        let proto = Self {
+            decoder: Decoder::new(),
+            can_bitrate: cfg.can_bitrate,
+            wire_bits: 0.0,
+        };
+        let adapter = SlcanAdapter {
+            ranges: cfg.ranges,
+            master_id: cfg.master_id,
+            open: false,
+            bitrate: None,
+        };
+        Ok((proto, adapter))
+    }
+
+    fn servo(_: &AkEmuConfig, _: &SlcanAdapter, _: u8, _: &ServoModel) -> MotorState {
+        MotorState::default()
+    }
 
     fn on_input(&mut self, bytes: &[u8], st: &mut AkState, out: &mut Vec<u8>) {
         self.decoder.push(bytes);
         while let Some(m) = self.decoder.next_message() {
             let reply = match m {
-                Ok(Message::Open) if !st.open => {
-                    st.open = true;
+                Ok(Message::Open) if !st.bus.open => {
+                    st.bus.open = true;
                     Message::Ack
                 }
-                Ok(Message::Close) if st.open => {
-                    st.open = false;
+                Ok(Message::Close) if st.bus.open => {
+                    st.bus.open = false;
                     Message::Ack
                 }
-                Ok(Message::Bitrate(b)) if !st.open => {
-                    st.bitrate = Some(b);
+                Ok(Message::Bitrate(b)) if !st.bus.open => {
+                    st.bus.bitrate = Some(b);
                     Message::Ack
                 }
-                Ok(Message::Frame(f)) if st.open => {
+                Ok(Message::Frame(f)) if st.bus.open => {
                     st.counters.requests += 1;
                     Message::TxAck {
                         extended: f.is_extended(),
@@ -137,12 +180,6 @@ impl Device for AkDevice {
                 }
             };
             reply.encode_into(out);
-        }
-    }
-
-    fn advance(st: &mut AkState, dt: f64) {
-        for m in &mut st.motors {
-            m.model.step(dt);
         }
     }
 
@@ -172,25 +209,25 @@ fn execute(st: &mut AkState, f: &CanFrame) -> Option<u8> {
         return None;
     }
     let id = u8::try_from(f.id()).ok()?;
-    let ranges = st.ranges;
+    let ranges = st.bus.ranges;
     let req = decode_request(f.data()).ok()?;
-    let m = st.motor(id)?;
+    let m = st.servo(id)?;
     if m.faults.silent {
         return None;
     }
     match req {
-        MitRequest::Special(MitSpecial::Enter) => m.motor_mode = true,
+        MitRequest::Special(MitSpecial::Enter) => m.proto.motor_mode = true,
         MitRequest::Special(MitSpecial::Exit) => {
-            m.motor_mode = false;
+            m.proto.motor_mode = false;
             m.model.enabled = false;
-            m.torque_nm = 0.0;
+            m.proto.torque_nm = 0.0;
         }
         MitRequest::Special(MitSpecial::Zero) => {
             m.model.goal_rad -= m.model.position_rad;
             m.model.position_rad = 0.0;
         }
         MitRequest::Command(raw) => {
-            if !m.motor_mode {
+            if !m.proto.motor_mode {
                 return None;
             }
             let c = raw.to_command(&ranges);
@@ -199,7 +236,7 @@ fn execute(st: &mut AkState, f: &CanFrame) -> Option<u8> {
             let t = c.kp * (c.p_rad - m.model.position_rad)
                 + c.kd * (c.v_radps - m.model.velocity_radps)
                 + c.t_nm;
-            m.torque_nm = t.clamp(ranges.t.min, ranges.t.max);
+            m.proto.torque_nm = t.clamp(ranges.t.min, ranges.t.max);
         }
     }
     Some(id)
@@ -207,19 +244,19 @@ fn execute(st: &mut AkState, f: &CanFrame) -> Option<u8> {
 
 /// The reply frame of motor `id`, with its fault schedule position.
 fn reply_frame(st: &mut AkState, id: u8) -> Option<(CanFrame, Faults, u64)> {
-    let (ranges, master) = (st.ranges, st.master_id);
-    let m = st.motors.iter_mut().find(|m| m.id == id)?;
-    m.answers += 1;
+    let (ranges, master) = (st.bus.ranges, st.bus.master_id);
+    let m = st.servo(id)?;
+    let (n, faults) = m.next_answer();
     let reply = MitReply {
         motor_id: id,
         position_rad: m.model.position_rad,
         velocity_radps: m.model.velocity_radps,
-        current: m.torque_nm,
+        current: m.proto.torque_nm,
     }
     .to_raw(&ranges);
     let frame = CanFrame::standard(master, &reply.pack()).ok()?;
     st.counters.replies += 1;
-    Some((frame, m.faults, m.answers))
+    Some((frame, faults, n))
 }
 
 fn answer(st: &mut AkState, id: u8, out: &mut Vec<u8>) {
@@ -245,63 +282,8 @@ fn answer(st: &mut AkState, id: u8, out: &mut Vec<u8>) {
     }
 }
 
-fn initial_state(cfg: &AkEmuConfig) -> Result<AkState> {
-    cfg.ranges.validate()?;
-    if cfg.ids.is_empty() || cfg.ids.iter().any(|&i| u16::from(i) == cfg.master_id) {
-        return Err(Error::Config(
-            "motor ids must be non-empty and differ from the master id".into(),
-        ));
-    }
-    let motors = cfg
-        .ids
-        .iter()
-        .enumerate()
-        .map(|(k, &id)| EmuMotor {
-            id,
-            model: ServoModel::new(
-                cfg.initial_positions_rad.get(k).copied().unwrap_or(0.0),
-                cfg.tau_s,
-                cfg.max_velocity_radps,
-            ),
-            motor_mode: false,
-            torque_nm: 0.0,
-            faults: Faults::none(),
-            answers: 0,
-        })
-        .collect();
-    Ok(AkState {
-        motors,
-        ranges: cfg.ranges,
-        master_id: cfg.master_id,
-        open: false,
-        bitrate: None,
-        counters: EmuCounters::default(),
-        noise: Noise::new(0xD1B5_4A32_D192_ED03),
-    })
-}
-
-/// Running emulated AK motors behind an SLCAN adapter. Dropping it stops the thread.
-#[derive(Debug)]
-pub struct EmulatedAkMotors {
-    runner: Runner<AkState>,
-    ids: Vec<u8>,
-}
-
-impl EmulatedAkMotors {
-    /// Opens a pty and starts serving it (as an SLCAN adapter) on a background thread.
-    pub fn spawn(cfg: AkEmuConfig) -> Result<Self> {
-        let state = initial_state(&cfg)?;
-        let device = AkDevice {
-            decoder: Decoder::new(),
-            can_bitrate: cfg.can_bitrate,
-            wire_bits: 0.0,
-        };
-        Ok(Self {
-            runner: Runner::spawn(device, state, cfg.clock)?,
-            ids: cfg.ids,
-        })
-    }
-
+/// What only AK motors and their adapter have.
+impl ServoEmulator<AkSlcan> {
     /// Serves the motors directly on a CAN transport (e.g. a SocketCAN
     /// socket on `vcan0`) instead of a pty; `name` is what
     /// [`EmulatedAkMotors::device_path`] returns. Only the silent fault
@@ -311,15 +293,17 @@ impl EmulatedAkMotors {
         name: &str,
         cfg: AkEmuConfig,
     ) -> Result<Self> {
-        let mut state = initial_state(&cfg)?;
-        state.open = true;
+        let (_, mut state) = initial_state::<AkSlcan>(&cfg)?;
+        state.bus.open = true;
         let mut ticker = Ticker::new(cfg.clock);
         let runner = Runner::spawn_loop(name.to_owned(), state, move |shared| {
             let Ok(rx) = transport.recv(Duration::from_millis(1)) else {
                 return false;
             };
             let mut st = lock(shared);
-            ticker.advance::<AkDevice>(&mut st);
+            if let Some(dt) = ticker.elapsed_s() {
+                st.advance(dt);
+            }
             let Some(f) = rx else {
                 return true;
             };
@@ -331,128 +315,48 @@ impl EmulatedAkMotors {
                 None => true,
             }
         })?;
-        Ok(Self {
-            runner,
-            ids: cfg.ids,
-        })
-    }
-
-    /// The pty slave path to open as the SLCAN adapter's serial device.
-    pub fn device_path(&self) -> &str {
-        &self.runner.path
-    }
-
-    /// Motor ids in configuration order.
-    pub fn ids(&self) -> &[u8] {
-        &self.ids
-    }
-
-    /// True motor angles, rad, in id order.
-    pub fn positions(&self) -> Vec<f64> {
-        self.runner
-            .state()
-            .motors
-            .iter()
-            .map(|m| m.model.position_rad)
-            .collect()
-    }
-
-    /// Motor rates, rad/s, in id order.
-    pub fn velocities(&self) -> Vec<f64> {
-        self.runner
-            .state()
-            .motors
-            .iter()
-            .map(|m| m.model.velocity_radps)
-            .collect()
-    }
-
-    /// Current goals, rad, in id order.
-    pub fn goals(&self) -> Vec<f64> {
-        self.runner
-            .state()
-            .motors
-            .iter()
-            .map(|m| m.model.goal_rad)
-            .collect()
+        Ok(Self::from_runner(runner, &cfg))
     }
 
     /// Whether each motor is in MIT motor mode, in id order.
     pub fn motor_mode(&self) -> Vec<bool> {
-        self.runner
-            .state()
-            .motors
+        self.state()
+            .servos
             .iter()
-            .map(|m| m.motor_mode)
+            .map(|m| m.proto.motor_mode)
             .collect()
     }
 
     /// The adapter's state: channel open, bitrate set.
     pub fn adapter(&self) -> (bool, Option<Bitrate>) {
-        let s = self.runner.state();
-        (s.open, s.bitrate)
-    }
-
-    /// Moves motor `id` to `rad` (goal too).
-    pub fn set_position(&self, id: u8, rad: f64) {
-        if let Some(m) = self.runner.state().motor(id) {
-            m.model.position_rad = rad;
-            m.model.goal_rad = rad;
-            m.model.velocity_radps = 0.0;
-        }
+        let s = self.state();
+        (s.bus.open, s.bus.bitrate)
     }
 
     /// Resets motor `id` (a power cycle): it leaves MIT mode and goes limp
     /// where it is, and ignores commands until it is told to enter MIT
     /// mode again.
     pub fn reset(&self, id: u8) {
-        if let Some(m) = self.runner.state().motor(id) {
-            m.motor_mode = false;
+        if let Some(m) = self.state().servo(id) {
+            m.proto.motor_mode = false;
             m.model.enabled = false;
             m.model.goal_rad = m.model.position_rad;
-            m.torque_nm = 0.0;
+            m.proto.torque_nm = 0.0;
         }
-    }
-
-    /// Sets the faults of motor `id` (replacing earlier ones).
-    pub fn set_fault(&self, id: u8, faults: Faults) {
-        if let Some(m) = self.runner.state().motor(id) {
-            m.faults = faults;
-        }
-    }
-
-    /// Advances every motor by `dt_s` simulated seconds (for [`Clock::External`]).
-    pub fn step(&self, dt_s: f64) {
-        AkDevice::advance(&mut self.runner.state(), dt_s);
-    }
-
-    /// What the emulator has done so far.
-    pub fn counters(&self) -> EmuCounters {
-        self.runner.state().counters
-    }
-
-    /// Stops the thread (also done on drop).
-    pub fn stop(mut self) {
-        self.runner.stop();
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::ak::MitCommand;
+    use uam_servo_bus::ak::MitCommand;
     use proptest::prelude::*;
 
-    fn device() -> (AkDevice, AkState) {
-        let d = AkDevice {
-            decoder: Decoder::new(),
-            can_bitrate: None,
-            wire_bits: 0.0,
-        };
-        (d, initial_state(&AkEmuConfig::default()).unwrap())
+    fn device() -> (AkSlcan, AkState) {
+        initial_state(&AkEmuConfig::default()).unwrap()
     }
 
-    fn feed(dev: &mut AkDevice, st: &mut AkState, bytes: &[u8]) -> Vec<u8> {
+    fn feed(dev: &mut AkSlcan, st: &mut AkState, bytes: &[u8]) -> Vec<u8> {
         let mut out = Vec::new();
         dev.on_input(bytes, st, &mut out);
         out
@@ -487,8 +391,8 @@ mod tests {
             "{:?}",
             String::from_utf8_lossy(&out)
         );
-        assert_eq!(st.bitrate, Some(Bitrate::K500));
-        assert!(st.motors[0].motor_mode);
+        assert_eq!(st.bus.bitrate, Some(Bitrate::K500));
+        assert!(st.servos[0].proto.motor_mode);
     }
 
     #[test]
@@ -502,11 +406,11 @@ mod tests {
             kd: 1.0,
             t_nm: 0.0,
         }
-        .encode(&st.ranges)
+        .encode(&st.bus.ranges)
         .unwrap();
         let f = Message::Frame(CanFrame::standard(2, &cmd).unwrap()).encode();
         assert_eq!(feed(&mut dev, &mut st, &f), b"z\r");
-        assert_eq!(st.motors[1].model.goal_rad, 0.0);
+        assert_eq!(st.servos[1].model.goal_rad, 0.0);
     }
 
     proptest! {
@@ -520,8 +424,8 @@ mod tests {
             }
             let f = Message::Frame(CanFrame::standard(id, &data).unwrap()).encode();
             feed(&mut dev, &mut st, &f);
-            AkDevice::advance(&mut st, 0.01);
-            prop_assert!(st.motors.iter().all(|m| m.model.position_rad.is_finite()));
+            st.advance(0.01);
+            prop_assert!(st.servos.iter().all(|m| m.model.position_rad.is_finite()));
         }
     }
 }

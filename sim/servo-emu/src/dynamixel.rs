@@ -17,12 +17,14 @@
 
 use std::time::Duration;
 
-use super::model::{EmuCounters, Faults, Noise, ServoModel};
-use super::pty::{Clock, Device, Runner};
-use crate::dynamixel::packet::{code, encode_raw};
-use crate::dynamixel::table::{self, TickScale};
-use crate::dynamixel::{BROADCAST_ID, Decoder, Instruction, Packet};
+use uam_servo_bus::dynamixel::packet::{code, encode_raw, status_error};
+use uam_servo_bus::dynamixel::table::{self, TickScale};
+use uam_servo_bus::dynamixel::{BROADCAST_ID, Decoder, Instruction, Packet};
+
+use crate::emulator::{EmuServo, EmuState, Protocol, ServoEmulator, ServoSet};
 use crate::error::{Error, Result};
+use crate::model::{Faults, ServoModel};
+use crate::pty::Clock;
 
 /// Size of each emulated control table.
 const TABLE_SIZE: usize = 256;
@@ -69,62 +71,68 @@ impl Default for DynamixelEmuConfig {
     }
 }
 
+/// Control table of one emulated servo.
+pub type ControlTable = [u8; TABLE_SIZE];
+
+/// The Dynamixel Protocol 2.0 part of an emulated bus: a packet stream
+/// decoder on a serial pty, and the wire time of the bytes at `wire_baud`.
 #[derive(Debug)]
-struct EmuServo {
-    id: u8,
-    table: [u8; TABLE_SIZE],
-    model: ServoModel,
-    faults: Faults,
-    answers: u64,
-}
-
-/// Shared state of the emulated bus.
-#[derive(Debug)]
-pub(crate) struct DxlState {
-    servos: Vec<EmuServo>,
-    ticks: TickScale,
-    counters: EmuCounters,
-    noise: Noise,
-}
-
-impl DxlState {
-    fn servo(&mut self, id: u8) -> Option<&mut EmuServo> {
-        self.servos.iter_mut().find(|s| s.id == id)
-    }
-}
-
-struct DxlDevice {
+pub struct Dynamixel {
     decoder: Decoder,
     wire_baud: Option<u32>,
     wire_bytes: usize,
 }
 
-impl Device for DxlDevice {
-    type State = DxlState;
+/// An emulated bus of Dynamixel X-series servos on a pty.
+pub type EmulatedDynamixelBus = ServoEmulator<Dynamixel>;
+
+type DxlServo = EmuServo<ControlTable>;
+type DxlState = EmuState<Dynamixel>;
+
+impl Protocol for Dynamixel {
+    type Config = DynamixelEmuConfig;
+    type Servo = ControlTable;
+    type Bus = TickScale;
+    const NOISE_SEED: u64 = 0x9E37_79B9_7F4A_7C15;
+
+    fn servo_set(cfg: &DynamixelEmuConfig) -> ServoSet<'_> {
+        ServoSet {
+            ids: &cfg.ids,
+            initial_positions_rad: &cfg.initial_positions_rad,
+            tau_s: cfg.tau_s,
+            max_velocity_radps: cfg.max_velocity_radps,
+            clock: cfg.clock,
+        }
+    }
+
+    fn open(cfg: &DynamixelEmuConfig) -> Result<(Self, TickScale)> {
+        if cfg.ids.is_empty() || cfg.ids.contains(&BROADCAST_ID) {
+            return Err(Error::Config(
+                "emulated ids must be non-empty and not 0xFE".into(),
+            ));
+        }
+        let proto = Self {
+            decoder: Decoder::new(),
+            wire_baud: cfg.wire_baud,
+            wire_bytes: 0,
+        };
+        Ok((proto, cfg.ticks))
+    }
+
+    fn servo(cfg: &DynamixelEmuConfig, ticks: &TickScale, id: u8, m: &ServoModel) -> ControlTable {
+        let mut t = [0u8; TABLE_SIZE];
+        t[..2].copy_from_slice(&cfg.model_number.to_le_bytes());
+        t[usize::from(table::FIRMWARE_VERSION)] = 46;
+        t[usize::from(table::ID)] = id;
+        t[usize::from(table::OPERATING_MODE)] = 3;
+        let g = usize::from(table::GOAL_POSITION);
+        t[g..g + 4].copy_from_slice(&ticks.rad_to_ticks(m.position_rad).to_le_bytes());
+        refresh(&mut t, m, ticks);
+        t
+    }
 
     fn on_input(&mut self, bytes: &[u8], st: &mut DxlState, out: &mut Vec<u8>) {
         let before = out.len();
-        self.on_bytes(bytes, st, out);
-        self.wire_bytes += bytes.len() + out.len() - before;
-    }
-
-    fn advance(st: &mut DxlState, dt: f64) {
-        for s in &mut st.servos {
-            s.model.step(dt);
-        }
-    }
-
-    fn take_wire_time(&mut self) -> Duration {
-        let bytes = std::mem::take(&mut self.wire_bytes);
-        match self.wire_baud {
-            Some(b) if b > 0 => Duration::from_secs_f64(bytes as f64 * 10.0 / f64::from(b)),
-            _ => Duration::ZERO,
-        }
-    }
-}
-
-impl DxlDevice {
-    fn on_bytes(&mut self, bytes: &[u8], st: &mut DxlState, out: &mut Vec<u8>) {
         self.decoder.push(bytes);
         while let Some(r) = self.decoder.next_packet() {
             match r {
@@ -137,63 +145,72 @@ impl DxlDevice {
                 Err(_) => st.counters.bad_input += 1,
             }
         }
+        self.wire_bytes += bytes.len() + out.len() - before;
+    }
+
+    fn take_wire_time(&mut self) -> Duration {
+        let bytes = std::mem::take(&mut self.wire_bytes);
+        match self.wire_baud {
+            Some(b) if b > 0 => Duration::from_secs_f64(bytes as f64 * 10.0 / f64::from(b)),
+            _ => Duration::ZERO,
+        }
     }
 }
 
-fn refresh(s: &mut EmuServo, t: &TickScale) {
-    let pos = f64::from(t.zero_tick) + s.model.position_rad / t.rad_per_tick();
+/// Present Position, Velocity and Torque Enable from the model.
+fn refresh(table: &mut ControlTable, m: &ServoModel, t: &TickScale) {
+    let pos = f64::from(t.zero_tick) + m.position_rad / t.rad_per_tick();
     let pos = pos.round().clamp(f64::from(i32::MIN), f64::from(i32::MAX)) as i32;
-    let vel = t.radps_to_raw(s.model.velocity_radps);
+    let vel = t.radps_to_raw(m.velocity_radps);
     let p = usize::from(table::PRESENT_POSITION);
     let v = usize::from(table::PRESENT_VELOCITY);
-    s.table[p..p + 4].copy_from_slice(&pos.to_le_bytes());
-    s.table[v..v + 4].copy_from_slice(&vel.to_le_bytes());
-    s.table[usize::from(table::TORQUE_ENABLE)] = u8::from(s.model.enabled);
+    table[p..p + 4].copy_from_slice(&pos.to_le_bytes());
+    table[v..v + 4].copy_from_slice(&vel.to_le_bytes());
+    table[usize::from(table::TORQUE_ENABLE)] = u8::from(m.enabled);
 }
 
-fn write_table(s: &mut EmuServo, t: &TickScale, address: u16, data: &[u8]) -> bool {
+fn write_table(s: &mut DxlServo, t: &TickScale, address: u16, data: &[u8]) -> bool {
     let a = usize::from(address);
     let Some(end) = a.checked_add(data.len()).filter(|&e| e <= TABLE_SIZE) else {
         return false;
     };
-    let hw = s.table[usize::from(table::HARDWARE_ERROR_STATUS)];
+    let tbl = &mut s.proto;
+    let hw = tbl[usize::from(table::HARDWARE_ERROR_STATUS)];
     let shutdown = hw != 0;
-    s.table[a..end].copy_from_slice(data);
+    tbl[a..end].copy_from_slice(data);
     // Read-only.
-    s.table[usize::from(table::HARDWARE_ERROR_STATUS)] = hw;
+    tbl[usize::from(table::HARDWARE_ERROR_STATUS)] = hw;
     if shutdown {
         // Only a reboot sets Torque Enable again after a shutdown.
-        s.table[usize::from(table::TORQUE_ENABLE)] = 0;
+        tbl[usize::from(table::TORQUE_ENABLE)] = 0;
     }
     let covers = |x: u16, len: usize| a < usize::from(x) + len && usize::from(x) < end;
     if covers(table::TORQUE_ENABLE, 1) {
-        s.model.enabled = s.table[usize::from(table::TORQUE_ENABLE)] != 0;
+        s.model.enabled = tbl[usize::from(table::TORQUE_ENABLE)] != 0;
     }
     if covers(table::GOAL_POSITION, 4) {
         let g = usize::from(table::GOAL_POSITION);
-        let ticks =
-            i32::from_le_bytes([s.table[g], s.table[g + 1], s.table[g + 2], s.table[g + 3]]);
+        let ticks = i32::from_le_bytes([tbl[g], tbl[g + 1], tbl[g + 2], tbl[g + 3]]);
         s.model.goal_rad = t.ticks_to_rad(ticks);
     }
     true
 }
 
-fn read_table(s: &mut EmuServo, t: &TickScale, address: u16, length: u16) -> Option<Vec<u8>> {
-    refresh(s, t);
+fn read_table(s: &mut DxlServo, t: &TickScale, address: u16, length: u16) -> Option<Vec<u8>> {
+    refresh(&mut s.proto, &s.model, t);
     let a = usize::from(address);
     let end = a + usize::from(length);
-    (end <= TABLE_SIZE).then(|| s.table[a..end].to_vec())
+    (end <= TABLE_SIZE).then(|| s.proto[a..end].to_vec())
 }
 
 /// Appends servo `id`'s answer, applying its faults.
 fn answer(st: &mut DxlState, id: u8, error: u8, params: &[u8], out: &mut Vec<u8>) {
-    let Some(s) = st.servos.iter_mut().find(|s| s.id == id) else {
+    let Some(s) = st.servo(id) else {
         return;
     };
-    s.answers += 1;
-    let (n, f) = (s.answers, s.faults);
-    let alert = if s.table[usize::from(table::HARDWARE_ERROR_STATUS)] != 0 {
-        crate::dynamixel::packet::status_error::ALERT
+    let (n, f) = s.next_answer();
+    let alert = if s.proto[usize::from(table::HARDWARE_ERROR_STATUS)] != 0 {
+        status_error::ALERT
     } else {
         0
     };
@@ -220,24 +237,28 @@ fn answer(st: &mut DxlState, id: u8, error: u8, params: &[u8], out: &mut Vec<u8>
     st.counters.replies += 1;
 }
 
+/// Ids a request to `id` addresses: every servo for a broadcast.
+fn targets(st: &DxlState, id: u8) -> Vec<u8> {
+    if id == BROADCAST_ID {
+        st.servos.iter().map(|s| s.id).collect()
+    } else {
+        vec![id]
+    }
+}
+
 fn serve(st: &mut DxlState, id: u8, inst: &Instruction, out: &mut Vec<u8>) {
-    let t = st.ticks;
+    let t = st.bus;
     let live = |st: &mut DxlState, id: u8| st.servo(id).is_some_and(|s| !s.faults.silent);
     match inst {
         Instruction::Ping => {
-            let ids: Vec<u8> = if id == BROADCAST_ID {
-                st.servos.iter().map(|s| s.id).collect()
-            } else {
-                vec![id]
-            };
-            for i in ids {
+            for i in targets(st, id) {
                 if live(st, i)
                     && let Some(s) = st.servo(i)
                 {
                     let info = [
-                        s.table[0],
-                        s.table[1],
-                        s.table[usize::from(table::FIRMWARE_VERSION)],
+                        s.proto[0],
+                        s.proto[1],
+                        s.proto[usize::from(table::FIRMWARE_VERSION)],
                     ];
                     answer(st, i, 0, &info, out);
                 }
@@ -256,12 +277,7 @@ fn serve(st: &mut DxlState, id: u8, inst: &Instruction, out: &mut Vec<u8>) {
             }
         }
         Instruction::Write { address, data } => {
-            let targets: Vec<u8> = if id == BROADCAST_ID {
-                st.servos.iter().map(|s| s.id).collect()
-            } else {
-                vec![id]
-            };
-            for i in targets {
+            for i in targets(st, id) {
                 if !live(st, i) {
                     continue;
                 }
@@ -310,141 +326,22 @@ fn serve(st: &mut DxlState, id: u8, inst: &Instruction, out: &mut Vec<u8>) {
     }
 }
 
-fn initial_state(cfg: &DynamixelEmuConfig) -> Result<DxlState> {
-    if cfg.ids.is_empty() || cfg.ids.contains(&BROADCAST_ID) {
-        return Err(Error::Config(
-            "emulated ids must be non-empty and not 0xFE".into(),
-        ));
-    }
-    let servos = cfg
-        .ids
-        .iter()
-        .enumerate()
-        .map(|(k, &id)| {
-            let q0 = cfg.initial_positions_rad.get(k).copied().unwrap_or(0.0);
-            let mut table = [0u8; TABLE_SIZE];
-            table[..2].copy_from_slice(&cfg.model_number.to_le_bytes());
-            table[usize::from(table::FIRMWARE_VERSION)] = 46;
-            table[usize::from(table::ID)] = id;
-            table[usize::from(table::OPERATING_MODE)] = 3;
-            let mut s = EmuServo {
-                id,
-                table,
-                model: ServoModel::new(q0, cfg.tau_s, cfg.max_velocity_radps),
-                faults: Faults::none(),
-                answers: 0,
-            };
-            let goal = cfg.ticks.rad_to_ticks(q0).to_le_bytes();
-            let g = usize::from(table::GOAL_POSITION);
-            s.table[g..g + 4].copy_from_slice(&goal);
-            refresh(&mut s, &cfg.ticks);
-            s
-        })
-        .collect();
-    let state = DxlState {
-        servos,
-        ticks: cfg.ticks,
-        counters: EmuCounters::default(),
-        noise: Noise::new(0x9E37_79B9_7F4A_7C15),
-    };
-    Ok(state)
-}
-
-/// A running emulated Dynamixel bus. Dropping it stops the thread.
-#[derive(Debug)]
-pub struct EmulatedDynamixelBus {
-    runner: Runner<DxlState>,
-    ids: Vec<u8>,
-}
-
-impl EmulatedDynamixelBus {
-    /// Opens a pty and starts serving it on a background thread.
-    pub fn spawn(cfg: DynamixelEmuConfig) -> Result<Self> {
-        let state = initial_state(&cfg)?;
-        let device = DxlDevice {
-            decoder: Decoder::new(),
-            wire_baud: cfg.wire_baud,
-            wire_bytes: 0,
-        };
-        Ok(Self {
-            runner: Runner::spawn(device, state, cfg.clock)?,
-            ids: cfg.ids,
-        })
-    }
-
-    /// The pty slave path to open as the serial device.
-    pub fn device_path(&self) -> &str {
-        &self.runner.path
-    }
-
-    /// Servo ids in configuration order.
-    pub fn ids(&self) -> &[u8] {
-        &self.ids
-    }
-
-    /// True servo angles, rad, in id order.
-    pub fn positions(&self) -> Vec<f64> {
-        self.runner
-            .state()
-            .servos
-            .iter()
-            .map(|s| s.model.position_rad)
-            .collect()
-    }
-
-    /// Servo rates, rad/s, in id order.
-    pub fn velocities(&self) -> Vec<f64> {
-        self.runner
-            .state()
-            .servos
-            .iter()
-            .map(|s| s.model.velocity_radps)
-            .collect()
-    }
-
-    /// Current goals, rad, in id order.
-    pub fn goals(&self) -> Vec<f64> {
-        self.runner
-            .state()
-            .servos
-            .iter()
-            .map(|s| s.model.goal_rad)
-            .collect()
-    }
-
-    /// Torque-enable state, in id order.
-    pub fn torque_enabled(&self) -> Vec<bool> {
-        self.runner
-            .state()
-            .servos
-            .iter()
-            .map(|s| s.model.enabled)
-            .collect()
-    }
-
-    /// Moves servo `id` to `rad` (goal too), e.g. to set an initial pose.
-    pub fn set_position(&self, id: u8, rad: f64) {
-        if let Some(s) = self.runner.state().servo(id) {
-            s.model.position_rad = rad;
-            s.model.goal_rad = rad;
-            s.model.velocity_radps = 0.0;
-        }
-    }
-
+/// The Dynamixel-only events of an X-series servo.
+impl ServoEmulator<Dynamixel> {
     /// Reboots servo `id` (a brown-out): the RAM area takes its initial
     /// values, so torque is off, Hardware Error Status is 0 and Goal
     /// Position is where the shaft is; the shaft stays where it was.
     pub fn reboot(&self, id: u8) {
-        let mut st = self.runner.state();
-        let t = st.ticks;
+        let mut st = self.state();
+        let t = st.bus;
         if let Some(s) = st.servo(id) {
             s.model.enabled = false;
             s.model.goal_rad = s.model.position_rad;
-            s.table[usize::from(table::TORQUE_ENABLE)] = 0;
-            s.table[usize::from(table::HARDWARE_ERROR_STATUS)] = 0;
+            s.proto[usize::from(table::TORQUE_ENABLE)] = 0;
+            s.proto[usize::from(table::HARDWARE_ERROR_STATUS)] = 0;
             let goal = t.rad_to_ticks(s.model.position_rad).to_le_bytes();
             let g = usize::from(table::GOAL_POSITION);
-            s.table[g..g + 4].copy_from_slice(&goal);
+            s.proto[g..g + 4].copy_from_slice(&goal);
         }
     }
 
@@ -452,51 +349,24 @@ impl EmulatedDynamixelBus {
     /// overload) on servo `id`: it shuts down (torque off, alert bit in
     /// every status packet) until [`EmulatedDynamixelBus::reboot`].
     pub fn set_hardware_error(&self, id: u8, bits: u8) {
-        if let Some(s) = self.runner.state().servo(id) {
-            s.table[usize::from(table::HARDWARE_ERROR_STATUS)] = bits;
+        if let Some(s) = self.state().servo(id) {
+            s.proto[usize::from(table::HARDWARE_ERROR_STATUS)] = bits;
             if bits != 0 {
                 s.model.enabled = false;
-                s.table[usize::from(table::TORQUE_ENABLE)] = 0;
+                s.proto[usize::from(table::TORQUE_ENABLE)] = 0;
             }
         }
-    }
-
-    /// Sets the faults of servo `id` (replacing earlier ones).
-    pub fn set_fault(&self, id: u8, faults: Faults) {
-        if let Some(s) = self.runner.state().servo(id) {
-            s.faults = faults;
-        }
-    }
-
-    /// Advances every servo by `dt_s` simulated seconds (for [`Clock::External`];
-    /// with a wall clock it adds to the automatic advance).
-    pub fn step(&self, dt_s: f64) {
-        DxlDevice::advance(&mut self.runner.state(), dt_s);
-    }
-
-    /// What the emulator has done so far.
-    pub fn counters(&self) -> EmuCounters {
-        self.runner.state().counters
-    }
-
-    /// Stops the thread (also done on drop).
-    pub fn stop(mut self) {
-        self.runner.stop();
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::emulator::initial_state;
     use proptest::prelude::*;
 
-    fn device() -> (DxlDevice, DxlState) {
-        let d = DxlDevice {
-            decoder: Decoder::new(),
-            wire_baud: None,
-            wire_bytes: 0,
-        };
-        (d, initial_state(&DynamixelEmuConfig::default()).unwrap())
+    fn device() -> (Dynamixel, DxlState) {
+        initial_state(&DynamixelEmuConfig::default()).unwrap()
     }
 
     fn answers(out: &[u8]) -> Vec<Packet> {
@@ -562,7 +432,7 @@ mod tests {
                 let p = Packet::Instruction { id, instruction: inst };
                 dev.on_input(&p.encode().unwrap(), &mut st, &mut out);
             }
-            DxlDevice::advance(&mut st, 0.01);
+            st.advance(0.01);
             prop_assert!(st.servos.iter().all(|s| s.model.position_rad.is_finite()));
         }
     }

@@ -1,5 +1,5 @@
-//! A pseudo-terminal pair in raw mode, and the background thread that
-//! serves an emulated device on its master side.
+//! A pseudo-terminal pair in raw mode, the clock of the servo models, and
+//! the background thread an emulator runs on.
 
 use std::os::fd::{AsFd, OwnedFd};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -106,27 +106,12 @@ impl Default for Clock {
     }
 }
 
-/// The protocol side of an emulated device.
-pub(crate) trait Device: Send + 'static {
-    /// Shared state (servo models, faults, counters).
-    type State: Send + 'static;
-    /// Handles received bytes; appends the bytes to send back to `out`.
-    fn on_input(&mut self, bytes: &[u8], state: &mut Self::State, out: &mut Vec<u8>);
-    /// Advances the servo models by `dt` seconds.
-    fn advance(state: &mut Self::State, dt: f64);
-    /// Time the bytes handled since the last call would have spent on the
-    /// emulated wire; the runner waits that long before answering.
-    fn take_wire_time(&mut self) -> std::time::Duration {
-        std::time::Duration::ZERO
-    }
-}
-
 /// Locks a mutex, recovering the data if a holder panicked.
 pub(crate) fn lock<S>(m: &Mutex<S>) -> MutexGuard<'_, S> {
     m.lock().unwrap_or_else(|e| e.into_inner())
 }
 
-/// Advances a device's models by wall time (or not, for an external clock).
+/// Measures the simulated time to advance under a wall clock.
 pub(crate) struct Ticker {
     clock: Clock,
     last: Instant,
@@ -140,12 +125,16 @@ impl Ticker {
         }
     }
 
-    pub(crate) fn advance<D: Device>(&mut self, state: &mut D::State) {
-        if let Clock::Wall { speed } = self.clock {
-            let now = Instant::now();
-            D::advance(state, (now - self.last).as_secs_f64() * speed);
-            self.last = now;
-        }
+    /// Simulated seconds since the last call (wall time × speed), or
+    /// `None` for an external clock (the owner steps the models).
+    pub(crate) fn elapsed_s(&mut self) -> Option<f64> {
+        let Clock::Wall { speed } = self.clock else {
+            return None;
+        };
+        let now = Instant::now();
+        let dt = (now - self.last).as_secs_f64() * speed;
+        self.last = now;
+        Some(dt)
     }
 }
 
@@ -159,37 +148,6 @@ pub(crate) struct Runner<S> {
 }
 
 impl<S: Send + 'static> Runner<S> {
-    /// Serves `device` on a fresh pty.
-    pub(crate) fn spawn<D: Device<State = S>>(
-        mut device: D,
-        state: S,
-        clock: Clock,
-    ) -> Result<Self> {
-        let pty = Pty::open()?;
-        let path = pty.path().to_owned();
-        let mut buf = [0u8; 1024];
-        let mut out = Vec::with_capacity(256);
-        let mut ticker = Ticker::new(clock);
-        Self::spawn_loop(path, state, move |shared| {
-            let Ok(n) = pty.read(&mut buf, 1) else {
-                return false;
-            };
-            let mut state = lock(shared);
-            ticker.advance::<D>(&mut state);
-            if n > 0 {
-                out.clear();
-                device.on_input(&buf[..n], &mut state, &mut out);
-                drop(state);
-                let wire = device.take_wire_time();
-                if !wire.is_zero() {
-                    std::thread::sleep(wire);
-                }
-                return pty.write(&out).is_ok();
-            }
-            true
-        })
-    }
-
     /// Runs `body` on a thread until it returns false or stop is requested;
     /// `body` should block for at most a few milliseconds per call.
     pub(crate) fn spawn_loop<F>(path: String, state: S, mut body: F) -> Result<Self>

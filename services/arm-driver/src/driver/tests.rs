@@ -1,6 +1,6 @@
 use super::*;
 use uam_config::Airframe;
-use uam_servo_bus::emu::{Clock, DynamixelEmuConfig, EmulatedDynamixelBus, Faults};
+use uam_servo_emu::{Clock, DynamixelEmuConfig, EmulatedDynamixelBus, Faults};
 use uam_servo_bus::{BusSpec, open_bus};
 
 const MS: u64 = 1_000_000;

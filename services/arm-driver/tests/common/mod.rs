@@ -13,7 +13,7 @@ use uam_msgs::{
     ServiceState, topics,
 };
 use uam_runtime::{Ipc, Publisher, Subscriber, mono_ns, trace};
-use uam_servo_bus::emu::{EmulatedAkMotors, EmulatedDynamixelBus, Faults};
+use uam_servo_emu::{EmulatedAkMotors, EmulatedDynamixelBus, Faults};
 
 /// Rate bounds of the paper airframe.
 pub const RATE_MAX: [f64; 4] = [0.0, 0.45, 0.3, 0.15];
