@@ -1,4 +1,4 @@
-//! MAVLink pieces shared by the bridge and the simulator: PX4 modes, setpoints, an emulated PX4-like autopilot.
+//! MAVLink pieces shared by the bridge and the simulator: PX4 modes, setpoints, the link.
 //!
 //! - [`px4`]: PX4's `custom_mode` encoding ([`Px4Mode`]).
 //! - [`messages`]: builders of SET_POSITION_TARGET_LOCAL_NED (velocity + yaw
@@ -8,16 +8,13 @@
 //!   ATTITUDE_QUATERNION, ODOMETRY and COMMAND_ACK into plain ENU/FLU structs.
 //! - [`link`]: a MAVLink 2 link from a URL (`udpin:`, `udpout:`, `serial:`),
 //!   optional signing, timeout receive, counted drops of garbage.
-//! - [`clock`]: the time source of the emulated autopilot (wall or sim clock).
-//! - [`emulator`]: a PX4-like autopilot as a pure state machine, and
-//!   [`autopilot`]: the same served on a UDP port from a thread.
+//!
+//! The emulated PX4-like autopilot that SITL and the tests fly against is
+//! the simulation crate `uam-px4-emu` (`sim/px4-emu`), built on these codecs.
 //!
 //! Frames: the stack is ENU (world) / FLU (body); MAVLink is NED / FRD. Every
 //! conversion goes through [`uam_kinematics::frames`].
 
-pub mod autopilot;
-pub mod clock;
-pub mod emulator;
 pub mod link;
 pub mod messages;
 pub mod px4;
@@ -27,11 +24,6 @@ pub use mavlink;
 pub use mavlink::MavHeader;
 pub use mavlink::dialects::common::MavMessage;
 
-pub use autopilot::AutopilotStatus;
-pub use autopilot::{AutopilotHandle, EmulatedAutopilot};
-pub use clock::ManualClock;
-pub use clock::{Clock, WallClock};
-pub use emulator::{AutopilotCommand, EmulatorConfig, EmulatorStats, PlantState, Px4Emulator};
 pub use link::{Endpoint, LinkConfig, LinkStats, MavLink, SigningSettings, load_signing_key};
 pub use messages::{Target, VelocitySetpoint};
 pub use px4::Px4Mode;
@@ -62,7 +54,4 @@ pub enum LinkError {
     /// A message could not be encoded.
     #[error("encoding a MAVLink message: {0}")]
     Encode(String),
-    /// A thread of the emulated autopilot could not be started.
-    #[error("starting the emulated autopilot: {0}")]
-    Spawn(String),
 }

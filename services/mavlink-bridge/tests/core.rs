@@ -6,9 +6,8 @@ use uam_mavlink_bridge::{
 };
 use uam_mavlink_link::mavlink::dialects::common::{MavCmd, MavMessage, MavResult, MavType};
 use uam_mavlink_link::messages::{message_id, parse_velocity_setpoint, px4_heartbeat};
-use uam_mavlink_link::{
-    EmulatorConfig, MavHeader, PlantState, Px4Emulator, Px4Mode, VelocitySetpoint,
-};
+use uam_mavlink_link::{MavHeader, Px4Mode, VelocitySetpoint};
+use uam_px4_emu::{EmulatorConfig, PlantState, Px4Emulator};
 
 const MS: u64 = 1_000_000;
 const FROM_AP: MavHeader = MavHeader {
@@ -275,7 +274,7 @@ fn a_new_reference_after_a_stop_does_not_take_control_again() {
 
 #[test]
 fn by_default_the_bridge_never_commands_and_the_pilot_engages() {
-    use uam_mavlink_link::emulator::PilotAction;
+    use uam_px4_emu::PilotAction;
     let mut rig = Rig::new(BridgeConfig::default());
     let fly = |t: u64| Some(v(0.2, 0.0, 0.0, 0.0)).filter(|_| t.is_multiple_of(10));
     rig.run(0, 500, fly);

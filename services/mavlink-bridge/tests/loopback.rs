@@ -10,9 +10,9 @@ use uam_mavlink_bridge::{
     Action, Bridge, BridgeConfig, EngagementState, Reference, SetpointSource,
 };
 use uam_mavlink_link::messages::COMPONENT_ONBOARD_COMPUTER;
-use uam_mavlink_link::{
-    AutopilotHandle, Clock, EmulatedAutopilot, EmulatorConfig, LinkConfig, MavLink, PlantState,
-    Px4Mode, VelocitySetpoint, WallClock,
+use uam_mavlink_link::{LinkConfig, MavLink, Px4Mode, VelocitySetpoint};
+use uam_px4_emu::{
+    AutopilotHandle, Clock, EmulatedAutopilot, EmulatorConfig, PlantState, WallClock,
 };
 
 const MS: u64 = 1_000_000;

@@ -14,9 +14,8 @@ use std::time::{Duration, Instant};
 
 use common::*;
 use rand::{Rng, SeedableRng};
-use uam_mavlink_link::{
-    EmulatedAutopilot, EmulatorConfig, LinkConfig, PlantState, Px4Mode, VelocitySetpoint,
-};
+use uam_mavlink_link::{LinkConfig, Px4Mode, VelocitySetpoint};
+use uam_px4_emu::{EmulatedAutopilot, EmulatorConfig, PlantState};
 use uam_msgs::{
     AutopilotState, BodyVelocityRef, FlightMode, Header, Health, HopTrace, NodeId, ServiceState,
     SimClock, topics,
@@ -453,7 +452,7 @@ fn bridge_on_the_sim_clock_waits_for_it_then_engages() {
         // The pilot arms and switches to OFFBOARD (again every 200 ms until taken).
         pilot_turn += 1;
         if refs_on && pilot_turn.is_multiple_of(200) {
-            use uam_mavlink_link::emulator::PilotAction;
+            use uam_px4_emu::PilotAction;
             if !c.armed {
                 handle.pilot(PilotAction::Arm);
             }
@@ -530,7 +529,7 @@ fn a_reference_stamped_ten_seconds_ahead_by_another_client_is_dropped_and_report
 #[test]
 fn a_bench_override_survives_a_restart_and_only_the_operator_clears_it() {
     use uam_config::override_latch::OverrideLatch;
-    use uam_mavlink_link::emulator::PilotAction;
+    use uam_px4_emu::PilotAction;
     let dir = tempfile::tempdir().unwrap();
     let run_dir = dir.path().to_str().unwrap().to_string();
     let bench = [

@@ -6,7 +6,8 @@
 //!
 //! ```no_run
 //! use std::sync::Arc;
-//! use uam_mavlink_link::{EmulatedAutopilot, EmulatorConfig, LinkConfig, PlantState, WallClock};
+//! use uam_mavlink_link::LinkConfig;
+//! use uam_px4_emu::{EmulatedAutopilot, EmulatorConfig, PlantState, WallClock};
 //! // PX4 SITL style: push to the companion's port 14540.
 //! let ap = EmulatedAutopilot::spawn(
 //!     &LinkConfig::new("udpout:127.0.0.1:14540", 1, 1),
@@ -16,7 +17,7 @@
 //! let handle = ap.handle();
 //! handle.set_plant(PlantState::default());
 //! let cmd = handle.command(); // velocity to follow, ENU
-//! # Ok::<(), uam_mavlink_link::LinkError>(())
+//! # Ok::<(), uam_px4_emu::Error>(())
 //! ```
 
 use std::net::SocketAddr;
@@ -25,14 +26,15 @@ use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::Duration;
 
-use mavlink::dialects::common::{MavMessage, MavResult};
+use uam_mavlink_link::mavlink::dialects::common::{MavMessage, MavResult};
 
-use crate::LinkError;
+use uam_mavlink_link::{LinkConfig, LinkStats, MavLink};
+
 use crate::clock::Clock;
 use crate::emulator::{
     AutopilotCommand, EmulatorConfig, EmulatorStats, PilotAction, PlantState, Px4Emulator,
 };
-use crate::link::{LinkConfig, LinkStats, MavLink};
+use crate::error::{Error, Result};
 
 /// How long the server thread waits for a datagram before it ticks anyway (wall time).
 const POLL: Duration = Duration::from_millis(1);
@@ -107,7 +109,7 @@ impl EmulatedAutopilot {
         link: &LinkConfig,
         config: EmulatorConfig,
         clock: Arc<dyn Clock>,
-    ) -> Result<Self, LinkError> {
+    ) -> Result<Self> {
         let link = MavLink::open(link)?;
         let local_addr = link.local_addr();
         let emulator = Px4Emulator::new(config);
@@ -129,7 +131,7 @@ impl EmulatedAutopilot {
             std::thread::Builder::new()
                 .name("emulated-px4".into())
                 .spawn(move || serve(link, emulator, clock, handle, stop))
-                .map_err(|e| LinkError::Spawn(e.to_string()))?
+                .map_err(Error::Spawn)?
         };
         Ok(Self {
             handle,

@@ -23,21 +23,20 @@
 
 use std::collections::VecDeque;
 
-use mavlink::MavHeader;
-use mavlink::dialects::common::{
-    ATTITUDE_DATA, ATTITUDE_QUATERNION_DATA, COMMAND_LONG_DATA, LOCAL_POSITION_NED_DATA, MavCmd,
-    MavFrame, MavMessage, MavResult, ODOMETRY_DATA,
-};
 use nalgebra::Vector3;
 use uam_kinematics::frames::{
     enu_to_ned, flu_to_frd, quat_enu_flu_to_ned_frd, rpy_enu_flu_to_ned_frd, rpy_to_quat,
 };
-
-use crate::messages::{
+use uam_mavlink_link::Px4Mode;
+use uam_mavlink_link::mavlink::MavHeader;
+use uam_mavlink_link::mavlink::dialects::common::{
+    ATTITUDE_DATA, ATTITUDE_QUATERNION_DATA, COMMAND_LONG_DATA, LOCAL_POSITION_NED_DATA, MavCmd,
+    MavFrame, MavMessage, MavResult, ODOMETRY_DATA,
+};
+use uam_mavlink_link::messages::{
     COMPONENT_AUTOPILOT, Target, VelocitySetpoint, command_ack, message_id,
     parse_velocity_setpoint, px4_heartbeat,
 };
-use crate::px4::Px4Mode;
 
 const NS_PER_S: f64 = 1e9;
 

@@ -6,10 +6,8 @@ use std::time::{Duration, Instant};
 use uam_mavlink_link::mavlink::dialects::common::MavResult;
 use uam_mavlink_link::messages::{arm_disarm, set_mode, velocity_setpoint};
 use uam_mavlink_link::telemetry::{Telemetry, parse_telemetry};
-use uam_mavlink_link::{
-    Clock, EmulatedAutopilot, EmulatorConfig, LinkConfig, ManualClock, MavLink, PlantState,
-    Px4Mode, Target, VelocitySetpoint,
-};
+use uam_mavlink_link::{LinkConfig, MavLink, Px4Mode, Target, VelocitySetpoint};
+use uam_px4_emu::{Clock, EmulatedAutopilot, EmulatorConfig, ManualClock, PlantState};
 
 const MS: u64 = 1_000_000;
 

@@ -5,10 +5,8 @@ use uam_mavlink_link::messages::{
     arm_disarm, message_id, set_message_interval, set_mode, velocity_setpoint,
 };
 use uam_mavlink_link::telemetry::{Telemetry, parse_telemetry};
-use uam_mavlink_link::{
-    EmulatorConfig, MavHeader, MavMessage, PlantState, Px4Emulator, Px4Mode, Target,
-    VelocitySetpoint,
-};
+use uam_mavlink_link::{MavHeader, MavMessage, Px4Mode, Target, VelocitySetpoint};
+use uam_px4_emu::{EmulatorConfig, PlantState, Px4Emulator};
 
 const MS: u64 = 1_000_000;
 const GCS: MavHeader = MavHeader {
@@ -249,7 +247,7 @@ fn acks_are_addressed_to_the_sender_of_the_command() {
 
 #[test]
 fn the_pilot_arms_and_switches_modes_with_px4s_checks() {
-    use uam_mavlink_link::emulator::PilotAction;
+    use uam_px4_emu::PilotAction;
     let mut ap = Px4Emulator::new(EmulatorConfig::default());
     // Arming in hold is the pilot's call.
     assert_eq!(

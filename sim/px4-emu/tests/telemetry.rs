@@ -3,9 +3,9 @@
 use std::f64::consts::FRAC_PI_2;
 
 use uam_mavlink_link::MavMessage;
-use uam_mavlink_link::emulator::{attitude, attitude_quaternion, local_position_ned, odometry};
 use uam_mavlink_link::telemetry::{Telemetry, parse_telemetry};
-use uam_mavlink_link::{PlantState, Px4Mode};
+use uam_px4_emu::PlantState;
+use uam_px4_emu::emulator::{attitude, attitude_quaternion, local_position_ned, odometry};
 
 fn close(a: &[f64], b: &[f64], tol: f64) -> bool {
     a.len() == b.len() && a.iter().zip(b).all(|(x, y)| (x - y).abs() <= tol)
@@ -125,20 +125,4 @@ fn non_finite_or_degenerate_telemetry_is_dropped() {
     };
     a.yaw = f32::NAN;
     assert_eq!(parse_telemetry(&MavMessage::ATTITUDE(a)), None);
-}
-
-#[test]
-fn heartbeat_decodes_mode_and_armed() {
-    let msg = uam_mavlink_link::messages::px4_heartbeat(Px4Mode::Offboard, true);
-    let Some(Telemetry::Heartbeat(h)) = parse_telemetry(&msg) else {
-        panic!()
-    };
-    assert!(h.armed && h.custom_mode_enabled && h.is_autopilot());
-    assert_eq!(h.mode, Px4Mode::Offboard);
-    let Some(Telemetry::Heartbeat(h)) =
-        parse_telemetry(&uam_mavlink_link::messages::onboard_heartbeat())
-    else {
-        panic!()
-    };
-    assert!(!h.is_autopilot());
 }

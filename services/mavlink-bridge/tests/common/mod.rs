@@ -10,10 +10,9 @@ use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
-use uam_mavlink_link::{
-    AutopilotHandle, EmulatedAutopilot, EmulatorConfig, LinkConfig, PlantState, WallClock,
-};
+use uam_mavlink_link::LinkConfig;
 use uam_msgs::{BodyVelocityRef, NodeId, Topic, topics};
+use uam_px4_emu::{AutopilotHandle, EmulatedAutopilot, EmulatorConfig, PlantState, WallClock};
 use uam_runtime::{CommonArgs, Event, Flow, Runtime, Timer, mono_ns, trace};
 
 /// The topic on which a test tells the reference generator what to send.
@@ -236,7 +235,7 @@ impl Vehicle {
     /// it until the companion streams); call repeatedly until engaged.
     pub fn pilot_engage(&self) {
         use uam_mavlink_link::Px4Mode;
-        use uam_mavlink_link::emulator::PilotAction;
+        use uam_px4_emu::PilotAction;
         let c = self.handle.command();
         if !c.armed {
             self.handle.pilot(PilotAction::Arm);
