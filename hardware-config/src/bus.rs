@@ -1,10 +1,12 @@
-//! The bus settings of an airframe file, in this crate's types: one place
-//! shared by the arm driver and the simulator's emulated servos.
+//! The bus settings of an airframe file in `uam-servo-bus`'s types: one
+//! place shared by the arm driver and the simulator's emulated servos, so
+//! that both see the same ids, offsets, ticks and MIT ranges.
 
-use crate::JointMapping;
-use crate::ak::{MitRanges, Range};
-use crate::dynamixel::table::TickScale;
-use uam_config::{Airframe, AkParams, Bus};
+use uam_servo_bus::JointMapping;
+use uam_servo_bus::ak::{MitRanges, Range};
+use uam_servo_bus::dynamixel::table::TickScale;
+
+use crate::{Airframe, AkParams, Bus};
 
 /// The joint-to-servo mapping of every joint (ids, offsets, directions, scales).
 pub fn joint_mappings(a: &Airframe) -> Vec<JointMapping> {

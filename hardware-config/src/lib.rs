@@ -9,6 +9,11 @@
 //! numbers are rejected, and every error names the file, the key and the
 //! broken rule:
 //!
+//! The airframe's settings in the types of the libraries that use them
+//! (the codec and math crates know nothing of this schema): [`model`] for
+//! `uam-kinematics` ([`FromAirframe`] for its `UamModel`), [`bus`] for
+//! `uam-servo-bus`.
+//!
 //! ```
 //! let err = uam_config::Airframe::paper_with(&["arm.joints[2].limit_rad=[1.0, 0.5]".into()])
 //!     .unwrap_err();
@@ -19,8 +24,10 @@
 //! ```
 
 pub mod airframe;
+pub mod bus;
 mod error;
 mod load;
+pub mod model;
 pub mod override_latch;
 pub mod scenario;
 mod validate;
@@ -30,6 +37,7 @@ pub use airframe::{
     Rates, SolverBackend, Timeouts,
 };
 pub use error::ConfigError;
+pub use model::FromAirframe;
 pub use scenario::Scenario;
 
 use std::path::Path;

@@ -1,16 +1,24 @@
-//! The model of an airframe file: DH rows, mount, tool, masses and CoGs.
+//! The model of an airframe file in `uam-kinematics`' types: DH rows,
+//! mount, tool, masses and CoGs. The estimator, the planner, the simulator
+//! and the tools build their model here, so that all of them use one.
 
-use uam_config::Airframe;
+use uam_kinematics::{DhLink, LinkCog, UamModel};
 
-use crate::model::{DhLink, LinkCog, UamModel};
+use crate::Airframe;
 
-impl UamModel {
+/// A value built from an airframe file.
+pub trait FromAirframe {
+    /// The value the settings of `a` describe.
+    fn from_airframe(a: &Airframe) -> Self;
+}
+
+impl FromAirframe for UamModel {
     /// The kinematic and mass model of `a`: one DH row and mass per joint,
     /// the arm mount and tool offset. When every joint gives an explicit
     /// `cog_m`, the CoGs are [`LinkCog::InLinkFrame`]; when none does, they
     /// are [`LinkCog::Midpoint`]. A mix resolves the missing ones to their
     /// link's midpoint, so that a partly filled table still means what it says.
-    pub fn from_airframe(a: &Airframe) -> Self {
+    fn from_airframe(a: &Airframe) -> Self {
         let links: Vec<DhLink> = a
             .arm
             .joints
@@ -79,8 +87,8 @@ mod tests {
         }
         // The explicit CoG moves the arm's centre of gravity.
         let q = [0.0, 0.3, 0.2, 0.1];
-        let c0 = crate::cog_body_m(&UamModel::paper(), &q).unwrap();
-        let c1 = crate::cog_body_m(&m, &q).unwrap();
+        let c0 = uam_kinematics::cog_body_m(&UamModel::paper(), &q).unwrap();
+        let c1 = uam_kinematics::cog_body_m(&m, &q).unwrap();
         assert!((c0[0] - c1[0]).abs() > 1e-3);
     }
 }

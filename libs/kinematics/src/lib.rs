@@ -11,9 +11,10 @@
 //! - Hard joint limits as velocity bounds; [`limits`].
 //! - All of it at one configuration; [`snapshot::evaluate`].
 //! - Frame conversions to the autopilot's NED/FRD; [`frames`].
-//! - The model of an airframe file: [`UamModel::from_airframe`].
+//!
+//! The crate knows no configuration file: `uam-config` maps an airframe to
+//! a [`UamModel`].
 
-mod config;
 pub mod fk;
 pub mod frames;
 pub mod jacobian;

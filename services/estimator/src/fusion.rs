@@ -1,7 +1,7 @@
 //! The estimator's core: mocap tracks, latest joint and autopilot states,
 //! validity, and the fused [`UamState`].
 
-use uam_config::Airframe;
+use uam_config::{Airframe, FromAirframe};
 use uam_kinematics::{BodyPose, UamModel, ee_pose_world};
 use uam_msgs::stamp;
 use uam_msgs::{

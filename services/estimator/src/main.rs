@@ -3,6 +3,7 @@
 
 use anyhow::Context;
 use clap::Parser;
+use uam_config::FromAirframe;
 use uam_msgs::{NodeId, ServiceState, topics};
 use uam_runtime::{CommonArgs, Ctx, Event, Flow, Runtime, Timer, mono_ns, trace};
 

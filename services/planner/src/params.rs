@@ -1,6 +1,6 @@
 //! The planner's settings, from an airframe and a scenario.
 
-use uam_config::{Airframe, PlannerMode, Scenario, SolverBackend, scenario::Phases};
+use uam_config::{Airframe, FromAirframe, PlannerMode, Scenario, SolverBackend, scenario::Phases};
 use uam_kinematics::UamModel;
 
 use crate::PlannerError;

@@ -1,7 +1,7 @@
 //! `uam model` run as a process, compared with the kinematics library.
 
 use std::process::Command;
-use uam_config::Airframe;
+use uam_config::{Airframe, FromAirframe};
 use uam_kinematics::{BodyPose, EulerInverseSettings, UamModel, evaluate};
 
 fn uam(args: &[&str]) -> std::process::Output {

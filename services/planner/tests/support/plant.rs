@@ -4,7 +4,7 @@
 
 #![allow(dead_code)]
 
-use uam_config::{Airframe, Scenario};
+use uam_config::{Airframe, FromAirframe, Scenario};
 use uam_kinematics::{BodyPose, UamModel, ee_pose_world};
 use uam_msgs::UamState;
 

@@ -20,7 +20,7 @@
 use anyhow::{Context, Result, bail};
 use serde_json::json;
 use std::path::PathBuf;
-use uam_config::Airframe;
+use uam_config::{Airframe, FromAirframe};
 use uam_kinematics::{BodyPose, EulerInverseSettings, UamModel, evaluate};
 
 /// Arguments of `uam model`.
