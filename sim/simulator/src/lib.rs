@@ -27,7 +27,7 @@ pub mod pilot;
 use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
 use std::collections::VecDeque;
-use uam_config::{Airframe, Scenario};
+use uam_config::{Airframe, FromAirframe, Scenario};
 use uam_kinematics::{BodyPose, UamModel, cog_task, ee_pose_world};
 
 /// Standard gravity, m/s².

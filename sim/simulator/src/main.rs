@@ -5,14 +5,16 @@ use clap::Parser;
 use std::path::PathBuf;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
+use uam_config::bus as buscfg;
 use uam_config::{BusKind, Scenario};
-use uam_mavlink_link::{EmulatedAutopilot, EmulatorConfig, LinkConfig, PlantState, Px4Mode};
+use uam_mavlink_link::{LinkConfig, Px4Mode};
 use uam_msgs::{FlightMode, MocapPose, NodeId, ServiceState, SimClock, SimTruth, topics};
+use uam_px4_emu::{EmulatedAutopilot, EmulatorConfig, PlantState};
 use uam_runtime::{CommonArgs, Event, Flow, Runtime, Timer, mono_ns, trace};
-use uam_servo_bus::emu::{
+use uam_servo_bus::JointMapping;
+use uam_servo_emu::{
     AkEmuConfig, Clock as EmuClock, DynamixelEmuConfig, EmulatedAkMotors, EmulatedDynamixelBus,
 };
-use uam_servo_bus::{JointMapping, config as buscfg};
 use uam_simulator::pilot::PilotScript;
 use uam_simulator::{Mocap, MocapSample, Plant, VelocityCommand};
 

@@ -9,7 +9,7 @@
 
 use uam_config::scenario::Pilot;
 use uam_mavlink_link::Px4Mode;
-use uam_mavlink_link::emulator::PilotAction;
+use uam_px4_emu::PilotAction;
 
 /// One switch of the script.
 #[derive(Debug, Clone, Copy, PartialEq)]
