@@ -13,9 +13,7 @@ fn heartbeat_decodes_mode_and_armed() {
     };
     assert!(h.armed && h.custom_mode_enabled && h.is_autopilot());
     assert_eq!(h.mode, Px4Mode::Offboard);
-    let Some(Telemetry::Heartbeat(h)) =
-        parse_telemetry(&onboard_heartbeat())
-    else {
+    let Some(Telemetry::Heartbeat(h)) = parse_telemetry(&onboard_heartbeat()) else {
         panic!()
     };
     assert!(!h.is_autopilot());

@@ -9,9 +9,9 @@
 use std::time::{Duration, Instant};
 
 use uam_servo_bus::bus::{AkBus, AkBusConfig, DynamixelBus, DynamixelBusConfig, ServoBus};
-use uam_servo_emu::{AkEmuConfig, DynamixelEmuConfig, EmulatedAkMotors, EmulatedDynamixelBus};
 use uam_servo_bus::slcan::Bitrate;
 use uam_servo_bus::transport::{SerialConfig, SlcanTransport};
+use uam_servo_emu::{AkEmuConfig, DynamixelEmuConfig, EmulatedAkMotors, EmulatedDynamixelBus};
 
 struct Samples {
     write_us: Vec<f64>,

@@ -12,8 +12,10 @@
 //! Decoders never panic on any input; bad frames are counted in
 //! [`BusStats`] and retried within the cycle.
 //!
-//! The emulated servos that SITL and the tests drive these buses against
-//! live in the simulation crate `uam-servo-emu` (`sim/servo-emu`).
+//! The crate knows no configuration file: `uam-config` maps an airframe's
+//! bus settings to these types. The emulated servos that SITL and the tests
+//! drive these buses against live in the simulation crate `uam-servo-emu`
+//! (`sim/servo-emu`).
 //!
 //! ```
 //! use uam_servo_bus::transport::SerialConfig;

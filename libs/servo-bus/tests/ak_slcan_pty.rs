@@ -8,9 +8,9 @@ use std::time::Duration;
 
 use common::{mem_can_pair, policy, run};
 use uam_servo_bus::bus::{AkBus, AkBusConfig, JointMapping, ServoBus, default_joints};
-use uam_servo_emu::{AkEmuConfig, EmulatedAkMotors, Faults};
 use uam_servo_bus::slcan::Bitrate;
 use uam_servo_bus::transport::{SerialConfig, SlcanTransport};
+use uam_servo_emu::{AkEmuConfig, EmulatedAkMotors, Faults};
 
 /// Position code step of the AK80-9 (25 rad over 16 bits) plus the model's settling.
 const TOL: f64 = 2e-3;

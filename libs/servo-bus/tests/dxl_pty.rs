@@ -9,8 +9,8 @@ use common::{policy, run};
 
 use uam_servo_bus::Error;
 use uam_servo_bus::bus::{DynamixelBus, DynamixelBusConfig, JointMapping, ServoBus};
-use uam_servo_emu::{DynamixelEmuConfig, EmulatedDynamixelBus, Faults};
 use uam_servo_bus::transport::SerialConfig;
+use uam_servo_emu::{DynamixelEmuConfig, EmulatedDynamixelBus, Faults};
 
 const TICK: f64 = std::f64::consts::TAU / 4096.0;
 

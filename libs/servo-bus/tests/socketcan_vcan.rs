@@ -6,8 +6,8 @@ mod common;
 
 use common::{policy, run};
 use uam_servo_bus::bus::{AkBus, AkBusConfig, ServoBus};
-use uam_servo_emu::{AkEmuConfig, EmulatedAkMotors, Faults};
 use uam_servo_bus::transport::SocketCanTransport;
+use uam_servo_emu::{AkEmuConfig, EmulatedAkMotors, Faults};
 
 #[test]
 fn ak_bus_over_vcan0() {

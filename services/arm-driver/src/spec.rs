@@ -2,8 +2,8 @@
 
 use std::time::Duration;
 
-use uam_config::{Airframe, BusKind};
 use uam_config::bus::{joint_mappings, mit_ranges, tick_scale};
+use uam_config::{Airframe, BusKind};
 use uam_servo_bus::slcan::Bitrate;
 use uam_servo_bus::transport::SerialConfig;
 use uam_servo_bus::{AkBusConfig, BusSpec, DynamixelBusConfig, RetryPolicy};

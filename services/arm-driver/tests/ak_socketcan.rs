@@ -5,8 +5,8 @@
 mod common;
 
 use common::{faults_reported, follow_hold_trace, prefix};
-use uam_servo_emu::{AkEmuConfig, EmulatedAkMotors};
 use uam_servo_bus::transport::SocketCanTransport;
+use uam_servo_emu::{AkEmuConfig, EmulatedAkMotors};
 
 fn emu() -> Option<EmulatedAkMotors> {
     let t = SocketCanTransport::open("vcan0").ok()?;

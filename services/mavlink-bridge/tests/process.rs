@@ -15,11 +15,11 @@ use std::time::{Duration, Instant};
 use common::*;
 use rand::{Rng, SeedableRng};
 use uam_mavlink_link::{LinkConfig, Px4Mode, VelocitySetpoint};
-use uam_px4_emu::{EmulatedAutopilot, EmulatorConfig, PlantState};
 use uam_msgs::{
     AutopilotState, BodyVelocityRef, FlightMode, Header, Health, HopTrace, NodeId, ServiceState,
     SimClock, topics,
 };
+use uam_px4_emu::{EmulatedAutopilot, EmulatorConfig, PlantState};
 use uam_runtime::{Ipc, Publisher, Subscriber, mono_ns, trace};
 
 const BRIDGE: &str = env!("CARGO_BIN_EXE_uam-mavlink-bridge");

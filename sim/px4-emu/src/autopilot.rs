@@ -105,11 +105,7 @@ pub struct EmulatedAutopilot {
 impl EmulatedAutopilot {
     /// Opens `link` (e.g. `udpin:127.0.0.1:0` to serve an ephemeral port, or
     /// `udpout:127.0.0.1:14540` to push to a companion) and starts serving.
-    pub fn spawn(
-        link: &LinkConfig,
-        config: EmulatorConfig,
-        clock: Arc<dyn Clock>,
-    ) -> Result<Self> {
+    pub fn spawn(link: &LinkConfig, config: EmulatorConfig, clock: Arc<dyn Clock>) -> Result<Self> {
         let link = MavLink::open(link)?;
         let local_addr = link.local_addr();
         let emulator = Px4Emulator::new(config);

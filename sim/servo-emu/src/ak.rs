@@ -18,10 +18,10 @@ use uam_servo_bus::can::CanFrame;
 use uam_servo_bus::slcan::{Bitrate, Decoder, Message};
 use uam_servo_bus::transport::CanTransport;
 
+use crate::emulator::initial_state;
 use crate::emulator::{EmuState, Protocol, ServoEmulator, ServoSet};
 use crate::error::{Error, Result};
 use crate::model::{Faults, ServoModel};
-use crate::emulator::initial_state;
 use crate::pty::{Clock, Runner, Ticker, lock};
 
 /// Configuration of the emulated motors.
@@ -349,8 +349,8 @@ impl ServoEmulator<AkSlcan> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use uam_servo_bus::ak::MitCommand;
     use proptest::prelude::*;
+    use uam_servo_bus::ak::MitCommand;
 
     fn device() -> (AkSlcan, AkState) {
         initial_state(&AkEmuConfig::default()).unwrap()

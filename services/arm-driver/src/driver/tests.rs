@@ -1,7 +1,7 @@
 use super::*;
 use uam_config::Airframe;
-use uam_servo_emu::{Clock, DynamixelEmuConfig, EmulatedDynamixelBus, Faults};
 use uam_servo_bus::{BusSpec, open_bus};
+use uam_servo_emu::{Clock, DynamixelEmuConfig, EmulatedDynamixelBus, Faults};
 
 const MS: u64 = 1_000_000;
 
