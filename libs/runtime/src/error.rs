@@ -1,15 +1,28 @@
 //! The runtime's error.
 
+use iceoryx2::node::{NodeCreationFailure, NodeListFailure};
+use iceoryx2::port::listener::ListenerCreateError;
+use iceoryx2::port::notifier::{NotifierCreateError, NotifierNotifyError};
+use iceoryx2::port::publisher::PublisherCreateError;
+use iceoryx2::port::subscriber::SubscriberCreateError;
+use iceoryx2::port::{LoanError, SendError};
+use iceoryx2::service::builder::event::EventOpenOrCreateError;
+use iceoryx2::service::builder::publish_subscribe::PublishSubscribeOpenOrCreateError;
+use iceoryx2::waitset::{WaitSetAttachmentError, WaitSetCreateError, WaitSetRunError};
+
 /// An error of the runtime: creating ports, sending, waiting.
 #[derive(Debug, thiserror::Error)]
 pub enum RuntimeError {
-    /// An iceoryx2 operation failed; `what` says which, on which service.
-    #[error("{what}: {detail}")]
+    /// An iceoryx2 operation failed: `what` says which, on which service,
+    /// and `source` is iceoryx2's own error (its [`Display`](std::fmt::Display)
+    /// names the failure, e.g. `PublisherCreateError::ExceedsMaxSupportedPublishers`).
+    #[error("{what}")]
     Ipc {
         /// The operation and the service name.
         what: String,
         /// iceoryx2's error.
-        detail: String,
+        #[source]
+        source: IpcError,
     },
     /// The configuration could not be loaded.
     #[error(transparent)]
@@ -33,11 +46,107 @@ pub enum RuntimeError {
     },
 }
 
+/// iceoryx2's error of a failed operation, one variant per kind of
+/// operation the runtime does; each shows iceoryx2's text.
+#[derive(Debug, thiserror::Error)]
+pub enum IpcError {
+    /// Creating the node.
+    #[error(transparent)]
+    NodeCreation(#[from] NodeCreationFailure),
+    /// Listing the nodes.
+    #[error(transparent)]
+    NodeList(#[from] NodeListFailure),
+    /// Opening or creating an event service.
+    #[error(transparent)]
+    EventService(#[from] EventOpenOrCreateError),
+    /// Opening or creating a publish-subscribe service.
+    #[error(transparent)]
+    PubSubService(#[from] PublishSubscribeOpenOrCreateError),
+    /// Creating a publisher.
+    #[error(transparent)]
+    PublisherCreate(#[from] PublisherCreateError),
+    /// Creating a subscriber.
+    #[error(transparent)]
+    SubscriberCreate(#[from] SubscriberCreateError),
+    /// Creating a notifier.
+    #[error(transparent)]
+    NotifierCreate(#[from] NotifierCreateError),
+    /// Creating a listener.
+    #[error(transparent)]
+    ListenerCreate(#[from] ListenerCreateError),
+    /// Waking the listeners.
+    #[error(transparent)]
+    Notify(#[from] NotifierNotifyError),
+    /// Loaning a sample.
+    #[error(transparent)]
+    Loan(#[from] LoanError),
+    /// Sending a sample.
+    #[error(transparent)]
+    Send(#[from] SendError),
+    /// Creating a WaitSet.
+    #[error(transparent)]
+    WaitSetCreate(#[from] WaitSetCreateError),
+    /// Attaching to a WaitSet.
+    #[error(transparent)]
+    WaitSetAttach(#[from] WaitSetAttachmentError),
+    /// Waiting on a WaitSet.
+    #[error(transparent)]
+    WaitSetRun(#[from] WaitSetRunError),
+}
+
 impl RuntimeError {
-    pub(crate) fn ipc(what: impl Into<String>, e: impl core::fmt::Debug) -> Self {
+    pub(crate) fn ipc(what: impl Into<String>, source: impl Into<IpcError>) -> Self {
         RuntimeError::Ipc {
             what: what.into(),
-            detail: format!("{e:?}"),
+            source: source.into(),
         }
+    }
+
+    /// The message with its causes, `what: cause: ...`: for a log line,
+    /// where only one line is printed. (`{}` of the error itself is its
+    /// own message; the cause is its [`source`](std::error::Error::source).)
+    pub fn report(&self) -> impl std::fmt::Display + '_ {
+        Report(self)
+    }
+}
+
+struct Report<'e>(&'e RuntimeError);
+
+impl std::fmt::Display for Report<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}", self.0)?;
+        let mut cause = std::error::Error::source(self.0);
+        while let Some(c) = cause {
+            write!(f, ": {c}")?;
+            cause = c.source();
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn an_ipc_error_keeps_iceoryx2s_error_as_its_source_and_the_report_shows_both() {
+        let e = RuntimeError::ipc(
+            "send on state",
+            SendError::ConnectionBrokenSinceSenderNoLongerExists,
+        );
+        assert_eq!(e.to_string(), "send on state");
+        let source = std::error::Error::source(&e).expect("a source");
+        assert!(
+            matches!(
+                source.downcast_ref::<IpcError>(),
+                Some(IpcError::Send(
+                    SendError::ConnectionBrokenSinceSenderNoLongerExists
+                ))
+            ),
+            "{source:?}"
+        );
+        let report = e.report().to_string();
+        assert!(report.starts_with("send on state: "), "{report}");
+        assert!(report.contains("ConnectionBroken"), "{report}");
     }
 }

@@ -3,8 +3,11 @@
 //! - [`Ipc`]: typed [`Publisher`]/[`Subscriber`] ports over iceoryx2
 //!   publish-subscribe, each with an event service for wake-ups, under an
 //!   IPC prefix that keeps parallel stacks apart.
-//! - [`Runtime::run`]: a wait loop that sleeps on an iceoryx2 WaitSet until
-//!   an input arrives or a timer is due (no busy polling), publishes the
+//! - [`Runtime::spin`]: a wait loop that sleeps on an iceoryx2 WaitSet until
+//!   an input arrives or a timer is due (no busy polling), and calls back
+//!   with an [`Event`] to compare with the handle [`Runtime::attach`] or
+//!   [`Runtime::timer`] returned (as iceoryx2's `WaitSetAttachmentId` is
+//!   compared with its guard); it publishes the
 //!   service's [`Health`](uam_msgs::Health) at the configured rate, speaks
 //!   sd_notify (`READY=1`, `WATCHDOG=1` at half of `WATCHDOG_USEC`,
 //!   `STOPPING=1`) when `NOTIFY_SOCKET` is set, and returns on SIGTERM or
@@ -16,17 +19,21 @@
 //!
 //! ```no_run
 //! use uam_msgs::{topics, NodeId};
-//! use uam_runtime::{CommonArgs, Event, Flow, Runtime};
+//! use uam_runtime::{CommonArgs, Flow, Runtime, Timer};
 //! # fn main() -> Result<(), Box<dyn std::error::Error>> {
 //! let args = CommonArgs::default();
 //! let airframe = args.load_airframe()?;
 //! let mut rt = Runtime::new("echo", NodeId::Tool, &args, &airframe)?;
 //! let sub = rt.ipc().subscriber(&topics::STATE)?;
-//! rt.run(&[&sub], &mut [], |_ctx, ev| {
-//!     if let Event::Input(0) = ev {
+//! let state_in = rt.attach(&sub);
+//! let tick = rt.timer(Timer::hz(1.0));
+//! rt.spin(|_ctx, ev| {
+//!     if ev.is(state_in) {
 //!         while let Some(s) = sub.receive() {
 //!             println!("{:?}", s.msg.body_position_w_m);
 //!         }
+//!     } else if ev.is(tick) {
+//!         println!("{} receive errors so far", sub.errors());
 //!     }
 //!     Flow::Continue
 //! })?;
@@ -43,12 +50,12 @@ pub mod trace;
 
 pub use args::{CommonArgs, ServiceCli};
 pub use clock::{Clock, ClockMode, mono_ns};
-pub use error::RuntimeError;
+pub use error::{IpcError, RuntimeError};
 pub use ports::{
     BUFFER, Ipc, MAX_NODES, MAX_PUBLISHERS, MAX_SUBSCRIBERS, Publisher, Received, Subscriber,
     max_publishers, node_name, service_name,
 };
-pub use run::{Ctx, Event, Flow, HealthReport, Input, Runtime, Timer};
+pub use run::{Ctx, Event, Flow, HealthReport, Input, InputId, Runtime, Timer, TimerId};
 pub use shm::{TORN_AGE, sweep_torn_shm};
 
 /// Silences iceoryx2's log below errors (it warns on every start when no

@@ -28,14 +28,58 @@ impl<T: Message> Input for Subscriber<T> {
     }
 }
 
-/// Why the callback is called.
+/// Why the callback is called. Compare it with the handle that
+/// [`Runtime::attach`] or [`Runtime::timer`] returned: `ev.is(state_in)`,
+/// `ev == tick`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Event {
-    /// The input with this index (in the slice given to [`Runtime::run`])
-    /// has new messages: receive them all.
+    /// The input at this position (attachment order for [`Runtime::spin`],
+    /// the slice's order for [`Runtime::run`]) has new messages: receive
+    /// them all.
     Input(usize),
-    /// The timer with this index is due.
+    /// The timer at this position is due.
     Timer(usize),
+}
+
+impl Event {
+    /// True when this event comes from `handle` (an [`InputId`] or a [`TimerId`]).
+    pub fn is(self, handle: impl Into<Event>) -> bool {
+        self == handle.into()
+    }
+}
+
+/// The handle of an input attached with [`Runtime::attach`]: compare events
+/// with it to learn which input has messages.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub struct InputId(usize);
+
+/// The handle of a timer added with [`Runtime::timer`]: compare events with
+/// it to learn which timer is due.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub struct TimerId(usize);
+
+impl From<InputId> for Event {
+    fn from(id: InputId) -> Event {
+        Event::Input(id.0)
+    }
+}
+
+impl From<TimerId> for Event {
+    fn from(id: TimerId) -> Event {
+        Event::Timer(id.0)
+    }
+}
+
+impl PartialEq<InputId> for Event {
+    fn eq(&self, id: &InputId) -> bool {
+        self.is(*id)
+    }
+}
+
+impl PartialEq<TimerId> for Event {
+    fn eq(&self, id: &TimerId) -> bool {
+        self.is(*id)
+    }
 }
 
 /// What the loop does after a callback.
@@ -136,9 +180,13 @@ impl Ctx {
     }
 }
 
-/// A running service: its IPC node, clock, health publisher and sd_notify state.
-pub struct Runtime {
+/// A running service: its IPC node, clock, health publisher, sd_notify
+/// state, and the inputs and timers its loop waits on. `'a` is the borrow of
+/// the attached inputs: they outlive the loop.
+pub struct Runtime<'a> {
     ipc: Ipc,
+    inputs: Vec<&'a dyn Input>,
+    timers: Vec<Timer>,
     ctx: Ctx,
     service: String,
     health_pub: Publisher<Health>,
@@ -146,7 +194,7 @@ pub struct Runtime {
     watchdog_period: Option<Duration>,
 }
 
-impl Runtime {
+impl<'a> Runtime<'a> {
     /// Sets up a service named `service` (`estimator`, ...): its node, its
     /// clock and its health topic. Fails with
     /// [`RuntimeError::AlreadyRunning`] when the same service of the same
@@ -173,6 +221,8 @@ impl Runtime {
         let watchdog_period = sd_notify::watchdog_enabled().map(|d| d / 2);
         Ok(Runtime {
             ipc,
+            inputs: Vec::new(),
+            timers: Vec::new(),
             ctx: Ctx {
                 clock,
                 health: HealthReport::default(),
@@ -183,6 +233,20 @@ impl Runtime {
             health_period: Duration::from_secs_f64(1.0 / airframe.rates.health_hz),
             watchdog_period,
         })
+    }
+
+    /// Adds `input` to what [`spin`](Self::spin) waits on. The callback gets
+    /// an [`Event`] equal to the returned handle when it has messages.
+    pub fn attach(&mut self, input: &'a dyn Input) -> InputId {
+        self.inputs.push(input);
+        InputId(self.inputs.len() - 1)
+    }
+
+    /// Adds `timer` to [`spin`](Self::spin)'s timers. The callback gets an
+    /// [`Event`] equal to the returned handle when it is due.
+    pub fn timer(&mut self, timer: Timer) -> TimerId {
+        self.timers.push(timer);
+        TimerId(self.timers.len() - 1)
     }
 
     /// The IPC node, for creating ports.
@@ -216,13 +280,33 @@ impl Runtime {
         m.header.stamp_ns = self.ctx.clock.now_ns().unwrap_or(0);
         m.header.trace = crate::trace::start(0, self.ctx.node_id, mono, mono);
         if let Err(e) = self.health_pub.publish(m) {
-            tracing::warn!("health: {e}");
+            tracing::warn!("health: {}", e.report());
         }
     }
 
-    /// Runs the loop until SIGTERM/SIGINT or a callback returns [`Flow::Stop`].
-    /// Sends `READY=1` first, `WATCHDOG=1` at half of `WATCHDOG_USEC`, and
-    /// `STOPPING=1` last.
+    /// Runs the loop over the inputs and timers registered with
+    /// [`attach`](Self::attach) and [`timer`](Self::timer), until
+    /// SIGTERM/SIGINT or a callback returns [`Flow::Stop`]. Sends `READY=1`
+    /// first, `WATCHDOG=1` at half of `WATCHDOG_USEC`, and `STOPPING=1` last.
+    /// Inputs with messages are called back in attachment order, then due
+    /// timers in the order they were added.
+    pub fn spin<F>(&mut self, f: F) -> Result<(), RuntimeError>
+    where
+        F: FnMut(&mut Ctx, Event) -> Flow,
+    {
+        let inputs = std::mem::take(&mut self.inputs);
+        let mut timers = std::mem::take(&mut self.timers);
+        let result = self.run(&inputs, &mut timers, f);
+        self.inputs = inputs;
+        self.timers = timers;
+        result
+    }
+
+    /// The same loop as [`spin`](Self::spin) over a list built at run time
+    /// (a fan-in over a dynamic set of topics): [`Event::Input`] and
+    /// [`Event::Timer`] carry positions in `inputs` and `timers`. Inputs and
+    /// timers registered with [`attach`](Self::attach) and
+    /// [`timer`](Self::timer) are not waited on here.
     pub fn run<F>(
         &mut self,
         inputs: &[&dyn Input],
@@ -328,5 +412,21 @@ impl Runtime {
         self.ctx.health.state = Some(ServiceState::Stopping);
         self.publish_health(ServiceState::Stopping);
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn an_event_is_its_own_handle_and_no_other() {
+        let (a, b, t) = (InputId(0), InputId(1), TimerId(0));
+        let ev = Event::from(b);
+        assert!(ev.is(b) && ev == b);
+        assert!(!ev.is(a));
+        // An input and a timer at the same position are different sources.
+        assert!(!Event::from(a).is(t));
+        assert!(Event::Timer(0).is(t));
     }
 }

@@ -9,7 +9,7 @@ use std::cell::RefCell;
 use std::time::Duration;
 use uam_msgs::*;
 use uam_runtime::{
-    CommonArgs, Event, Flow, Input, Ipc, Publisher, Runtime, Subscriber, mono_ns, trace,
+    CommonArgs, Flow, Input, InputId, Ipc, Publisher, Runtime, Subscriber, mono_ns, trace,
 };
 
 fn echo<T: Message>(t: &Topic<T>) -> Topic<T> {
@@ -70,10 +70,12 @@ fn relay_main() {
         pair(ipc, topics::SIM_CLOCK),
         pair(ipc, topics::health("other")),
     ];
-    let inputs: Vec<&dyn Input> = relays.iter().map(|r| r.input()).collect();
-    rt.run(&inputs, &mut [], |_, ev| {
-        if let Event::Input(i) = ev {
-            relays[i].pump();
+    let ids: Vec<InputId> = relays.iter().map(|r| rt.attach(r.input())).collect();
+    rt.spin(|_, ev| {
+        for (id, relay) in ids.iter().zip(&relays) {
+            if ev.is(*id) {
+                relay.pump();
+            }
         }
         Flow::Continue
     })

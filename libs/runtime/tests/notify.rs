@@ -18,7 +18,7 @@ fn service_main() {
     };
     let airframe = uam_config::Airframe::paper();
     let mut rt = Runtime::new("notify-test", NodeId::Tool, &args, &airframe).unwrap();
-    rt.run(&[], &mut [], |_, _| Flow::Continue).unwrap();
+    rt.spin(|_, _| Flow::Continue).unwrap();
 }
 
 #[test]

@@ -22,7 +22,7 @@ fn service_main() {
     let prefix = std::env::var("UAM_IPC_PREFIX").unwrap();
     let airframe = uam_config::Airframe::paper();
     let mut rt = Runtime::new("solo", NodeId::Planner, &args(&prefix), &airframe).unwrap();
-    rt.run(&[], &mut [], |_, _| Flow::Continue).unwrap();
+    rt.spin(|_, _| Flow::Continue).unwrap();
 }
 
 /// Child mode `actuator`: publishes `plan/joint_velocity` with q̇₀ = generation.
