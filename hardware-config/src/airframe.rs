@@ -245,24 +245,19 @@ pub enum PlannerMode {
 }
 
 impl PlannerMode {
-    /// The mode as the number carried in `PlannerStatus::mode`.
-    pub fn as_u64(self) -> u64 {
+    /// The mode as `PlannerStatus::mode` carries it.
+    pub fn wire(self) -> uam_msgs::PlanMode {
         match self {
-            PlannerMode::Paper => 0,
-            PlannerMode::HardLimits => 1,
-            PlannerMode::Weighted => 2,
-            PlannerMode::Nsb => 3,
+            PlannerMode::Paper => uam_msgs::PlanMode::Paper,
+            PlannerMode::HardLimits => uam_msgs::PlanMode::HardLimits,
+            PlannerMode::Weighted => uam_msgs::PlanMode::Weighted,
+            PlannerMode::Nsb => uam_msgs::PlanMode::Nsb,
         }
     }
 
-    /// The mode's name as written in configuration.
+    /// The mode's name as written in configuration (and in the status).
     pub fn name(self) -> &'static str {
-        match self {
-            PlannerMode::Paper => "paper",
-            PlannerMode::HardLimits => "hard-limits",
-            PlannerMode::Weighted => "weighted",
-            PlannerMode::Nsb => "nsb",
-        }
+        self.wire().name()
     }
 }
 

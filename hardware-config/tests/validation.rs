@@ -284,3 +284,13 @@ fn pilot_section_defaults_and_rules() {
         assert_eq!(e.key(), Some(key), "{set}: {e}");
     }
 }
+
+#[test]
+fn every_planner_mode_reads_by_the_name_its_status_carries() {
+    for wire in uam_msgs::PlanMode::ALL {
+        let a = Airframe::paper_with(&[format!("planner.mode={}", wire.name())])
+            .unwrap_or_else(|e| panic!("{wire}: {e}"));
+        assert_eq!(a.planner.mode.wire(), wire);
+        assert_eq!(a.planner.mode.name(), wire.name());
+    }
+}

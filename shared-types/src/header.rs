@@ -5,58 +5,32 @@ use iceoryx2::prelude::ZeroCopySend;
 /// Largest number of hops a [`Trace`] records.
 pub const MAX_HOPS: usize = 8;
 
-/// Who handled a message: the `node_id` of a [`Hop`] and of a [`crate::Health`].
-#[repr(u64)]
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub enum NodeId {
-    /// Nobody (an empty hop).
-    None = 0,
-    /// A motion-capture bridge (the origin of a sample on the vehicle).
-    Mocap = 1,
-    /// The loopback simulator (the origin of a sample in SITL).
-    Simulator = 2,
-    /// `uam-estimator`.
-    Estimator = 3,
-    /// `uam-planner`.
-    Planner = 4,
-    /// `uam-arm-driver`.
-    ArmDriver = 5,
-    /// `uam-mavlink-bridge`.
-    MavlinkBridge = 6,
-    /// The `uam` command line (launcher, recorder, harnesses).
-    Tool = 7,
+crate::wire_enum! {
+    /// Who handled a message: the `node_id` of a [`Hop`] and of a [`crate::Health`].
+    pub enum NodeId {
+        /// Nobody (an empty hop).
+        None = 0 => "none",
+        /// A motion-capture bridge (the origin of a sample on the vehicle).
+        Mocap = 1 => "mocap",
+        /// The loopback simulator (the origin of a sample in SITL).
+        Simulator = 2 => "simulator",
+        /// `uam-estimator`.
+        Estimator = 3 => "estimator",
+        /// `uam-planner`.
+        Planner = 4 => "planner",
+        /// `uam-arm-driver`.
+        ArmDriver = 5 => "arm-driver",
+        /// `uam-mavlink-bridge`.
+        MavlinkBridge = 6 => "mavlink-bridge",
+        /// The `uam` command line (launcher, recorder, harnesses).
+        Tool = 7 => "tool",
+    }
 }
 
 impl NodeId {
-    /// Every node id, in numeric order.
-    pub const ALL: [NodeId; 8] = [
-        NodeId::None,
-        NodeId::Mocap,
-        NodeId::Simulator,
-        NodeId::Estimator,
-        NodeId::Planner,
-        NodeId::ArmDriver,
-        NodeId::MavlinkBridge,
-        NodeId::Tool,
-    ];
-
     /// The node id of a raw value, if it names one.
     pub fn from_u64(v: u64) -> Option<NodeId> {
-        Self::ALL.iter().copied().find(|n| *n as u64 == v)
-    }
-
-    /// The short name of the node (`estimator`, `planner`, ...).
-    pub fn name(self) -> &'static str {
-        match self {
-            NodeId::None => "none",
-            NodeId::Mocap => "mocap",
-            NodeId::Simulator => "simulator",
-            NodeId::Estimator => "estimator",
-            NodeId::Planner => "planner",
-            NodeId::ArmDriver => "arm-driver",
-            NodeId::MavlinkBridge => "mavlink-bridge",
-            NodeId::Tool => "tool",
-        }
+        NodeId::try_from(v).ok()
     }
 }
 

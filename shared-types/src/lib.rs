@@ -17,19 +17,30 @@
 //! assert_eq!(t.name(), "mocap/body");
 //! ```
 //!
+//! Enums carried as a number in a message ([`Phase`], [`FlightMode`],
+//! [`ServiceState`], [`SkipReason`], [`PlanMode`], [`Backend`], [`NodeId`])
+//! are declared with [`wire_enum!`]: `TryFrom<u64>`, `name()`, `ALL` and
+//! `Display` from one table. The reason bits of a [`UamState`] are
+//! [`InvalidReasons`] (bitflags).
+//!
+//! [`counters`] names the slots of each service's [`Health::counters`].
+//!
 //! With the `serde` feature every message is `Serialize`/`Deserialize`.
 
+pub mod counters;
 mod header;
 mod messages;
 pub mod stamp;
 mod text;
 pub mod topics;
+mod wire;
 
 pub use header::{Header, Hop, MAX_HOPS, NodeId, Trace};
 pub use iceoryx2::prelude::ZeroCopySend;
 pub use messages::*;
 pub use text::Text;
 pub use topics::Topic;
+pub use wire::UnknownValue;
 
 /// Largest number of arm joints a message can carry. The airframe's joint
 /// count is a field of the messages, so a longer arm is a configuration

@@ -58,36 +58,30 @@ pub struct JointState {
 }
 message!(JointState, "uam::JointState", 448);
 
-/// Flight mode of the autopilot, as the bridge decodes it.
-#[repr(u64)]
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub enum FlightMode {
-    /// Not known (no heartbeat yet, or a mode this stack does not name).
-    #[default]
-    Unknown = 0,
-    /// Manual or stabilised flight.
-    Manual = 1,
-    /// Position control by the pilot.
-    Position = 2,
-    /// Hold (PX4 AUTO.LOITER): the autopilot's own failsafe hover.
-    Hold = 3,
-    /// Offboard: the autopilot follows this stack's setpoints.
-    Offboard = 4,
-    /// Landing.
-    Land = 5,
+crate::wire_enum! {
+    /// Flight mode of the autopilot, as the bridge decodes it.
+    #[derive(Default)]
+    pub enum FlightMode {
+        /// Not known (no heartbeat yet, or a mode this stack does not name).
+        #[default]
+        Unknown = 0 => "unknown",
+        /// Manual or stabilised flight.
+        Manual = 1 => "manual",
+        /// Position control by the pilot.
+        Position = 2 => "position",
+        /// Hold (PX4 AUTO.LOITER): the autopilot's own failsafe hover.
+        Hold = 3 => "hold",
+        /// Offboard: the autopilot follows this stack's setpoints.
+        Offboard = 4 => "offboard",
+        /// Landing.
+        Land = 5 => "land",
+    }
 }
 
 impl FlightMode {
     /// The mode of a raw value; unknown values read as `Unknown`.
     pub fn from_u64(v: u64) -> FlightMode {
-        match v {
-            1 => FlightMode::Manual,
-            2 => FlightMode::Position,
-            3 => FlightMode::Hold,
-            4 => FlightMode::Offboard,
-            5 => FlightMode::Land,
-            _ => FlightMode::Unknown,
-        }
+        FlightMode::try_from(v).unwrap_or(FlightMode::Unknown)
     }
 }
 
@@ -122,49 +116,65 @@ pub struct AutopilotState {
 }
 message!(AutopilotState, "uam::AutopilotState", 376);
 
-/// Reason bits of an invalid [`UamState`] (`invalid_reasons`).
-pub mod invalid {
-    /// No body mocap yet, or older than its timeout.
-    pub const BODY_STALE: u64 = 1 << 0;
-    /// No target mocap yet, or older than its timeout. Not fatal while the
-    /// joint state reports the gripper closed: the object is in the gripper,
-    /// its marker is often hidden, and the target pose follows the EE.
-    pub const TARGET_STALE: u64 = 1 << 1;
-    /// No joint state yet, or older than its timeout.
-    pub const JOINTS_STALE: u64 = 1 << 2;
-    /// No autopilot state, or older than its timeout (attitude from mocap).
-    pub const AUTOPILOT_STALE: u64 = 1 << 3;
-    /// An input held a non-finite number.
-    pub const NON_FINITE: u64 = 1 << 4;
-    /// The last body sample jumped beyond the gate and was rejected.
-    pub const BODY_OUTLIER: u64 = 1 << 5;
-    /// The last target sample jumped beyond the gate and was rejected.
-    pub const TARGET_OUTLIER: u64 = 1 << 6;
-    /// The joint state reports fewer joints than the airframe has.
-    pub const JOINT_COUNT: u64 = 1 << 7;
-    /// The last sample of an input was stamped more than
-    /// [`crate::stamp::FUTURE_MARGIN_NS`] ahead of the estimator's clock and
-    /// was dropped (not fatal by itself: the input goes stale if it goes on).
-    pub const FUTURE_STAMP: u64 = 1 << 8;
+bitflags::bitflags! {
+    /// Reasons a [`UamState`] is invalid or degraded, the bits of
+    /// [`UamState::invalid_reasons`] ([`UamState::reasons`]).
+    #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+    pub struct InvalidReasons: u64 {
+        /// No body mocap yet, or older than its timeout.
+        const BODY_STALE = 1 << 0;
+        /// No target mocap yet, or older than its timeout. Not fatal while the
+        /// joint state reports the gripper closed: the object is in the gripper,
+        /// its marker is often hidden, and the target pose follows the EE.
+        const TARGET_STALE = 1 << 1;
+        /// No joint state yet, or older than its timeout.
+        const JOINTS_STALE = 1 << 2;
+        /// No autopilot state, or older than its timeout (attitude from mocap).
+        const AUTOPILOT_STALE = 1 << 3;
+        /// An input held a non-finite number.
+        const NON_FINITE = 1 << 4;
+        /// The last body sample jumped beyond the gate and was rejected.
+        const BODY_OUTLIER = 1 << 5;
+        /// The last target sample jumped beyond the gate and was rejected.
+        const TARGET_OUTLIER = 1 << 6;
+        /// The joint state reports fewer joints than the airframe has.
+        const JOINT_COUNT = 1 << 7;
+        /// The last sample of an input was stamped more than
+        /// [`crate::stamp::FUTURE_MARGIN_NS`] ahead of the estimator's clock and
+        /// was dropped (not fatal by itself: the input goes stale if it goes on).
+        const FUTURE_STAMP = 1 << 8;
+    }
+}
 
-    /// Bits that make a state unusable for planning. Autopilot staleness,
+impl InvalidReasons {
+    /// Reasons that make a state unusable for planning. Autopilot staleness,
     /// a rejected outlier and a dropped future-stamped sample only degrade
     /// it (mocap attitude and filter prediction stand in); target staleness
     /// does not count while the gripper holds the target.
-    pub const FATAL: u64 = BODY_STALE | TARGET_STALE | JOINTS_STALE | NON_FINITE | JOINT_COUNT;
+    pub const FATAL: InvalidReasons = InvalidReasons::BODY_STALE
+        .union(InvalidReasons::TARGET_STALE)
+        .union(InvalidReasons::JOINTS_STALE)
+        .union(InvalidReasons::NON_FINITE)
+        .union(InvalidReasons::JOINT_COUNT);
 
-    /// Names of the bits, lowest first.
-    pub const NAMES: [&str; 9] = [
-        "body_stale",
-        "target_stale",
-        "joints_stale",
-        "autopilot_stale",
-        "non_finite",
-        "body_outlier",
-        "target_outlier",
-        "joint_count",
-        "future_stamp",
-    ];
+    /// The lower-case names of the reasons set (`body_stale`, ...), lowest
+    /// bit first; bits that name no reason are left out.
+    pub fn names(self) -> impl Iterator<Item = String> {
+        self.iter_names().map(|(n, _)| n.to_ascii_lowercase())
+    }
+}
+
+/// Writes the names of the reasons set, comma-separated (`body_stale,joints_stale`).
+impl core::fmt::Display for InvalidReasons {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        for (i, n) in self.names().enumerate() {
+            if i > 0 {
+                f.write_str(",")?;
+            }
+            f.write_str(&n)?;
+        }
+        Ok(())
+    }
 }
 
 /// The fused state of the UAM, published on each body mocap sample.
@@ -175,9 +185,9 @@ pub mod invalid {
 pub struct UamState {
     /// Header; `stamp_ns` is the body mocap sample time.
     pub header: Header,
-    /// 1 when the state can be planned on (no bit of [`invalid::FATAL`]).
+    /// 1 when the state can be planned on (no reason of [`InvalidReasons::FATAL`]).
     pub valid: u64,
-    /// Bits of [`invalid`].
+    /// Bits of [`InvalidReasons`].
     pub invalid_reasons: u64,
     /// Body position (ENU), m.
     pub body_position_w_m: [f64; 3],
@@ -211,6 +221,14 @@ pub struct UamState {
     pub gripper_closed: u64,
 }
 message!(UamState, "uam::UamState", 608);
+
+impl UamState {
+    /// [`UamState::invalid_reasons`] as [`InvalidReasons`] (bits that name
+    /// no reason are kept).
+    pub fn reasons(&self) -> InvalidReasons {
+        InvalidReasons::from_bits_retain(self.invalid_reasons)
+    }
+}
 
 /// Body-velocity reference of the planner, in the world frame.
 #[repr(C)]
@@ -255,68 +273,83 @@ pub struct GripperCmd {
 }
 message!(GripperCmd, "uam::GripperCmd", 240);
 
-/// Mission phase of the planner.
-#[repr(u64)]
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub enum Phase {
-    /// Waiting for the first valid state.
-    #[default]
-    Init = 0,
-    /// Hold the EE setpoint while minimising the CoG shift.
-    Steady = 1,
-    /// Track the moving target.
-    Approach = 2,
-    /// Close the gripper once the EE stayed within tolerance.
-    Grasp = 3,
-    /// Rise by the configured height.
-    Disengage = 4,
-    /// Hold the final pose.
-    Hold = 5,
+crate::wire_enum! {
+    /// Mission phase of the planner.
+    #[derive(Default)]
+    pub enum Phase {
+        /// Waiting for the first valid state.
+        #[default]
+        Init = 0 => "init",
+        /// Hold the EE setpoint while minimising the CoG shift.
+        Steady = 1 => "steady",
+        /// Track the moving target.
+        Approach = 2 => "approach",
+        /// Close the gripper once the EE stayed within tolerance.
+        Grasp = 3 => "grasp",
+        /// Rise by the configured height.
+        Disengage = 4 => "disengage",
+        /// Hold the final pose.
+        Hold = 5 => "hold",
+    }
 }
 
 impl Phase {
     /// The phase of a raw value; unknown values read as `Init`.
     pub fn from_u64(v: u64) -> Phase {
-        match v {
-            1 => Phase::Steady,
-            2 => Phase::Approach,
-            3 => Phase::Grasp,
-            4 => Phase::Disengage,
-            5 => Phase::Hold,
-            _ => Phase::Init,
-        }
-    }
-
-    /// Lower-case name of the phase.
-    pub fn name(self) -> &'static str {
-        match self {
-            Phase::Init => "init",
-            Phase::Steady => "steady",
-            Phase::Approach => "approach",
-            Phase::Grasp => "grasp",
-            Phase::Disengage => "disengage",
-            Phase::Hold => "hold",
-        }
+        Phase::try_from(v).unwrap_or(Phase::Init)
     }
 }
 
-/// Why the planner did not publish references (`PlannerStatus::skip_reason`).
-pub mod skip {
-    /// References were published.
-    pub const NONE: u64 = 0;
-    /// The state was flagged invalid by the estimator.
-    pub const STATE_INVALID: u64 = 1;
-    /// The state was older than the staleness timeout.
-    pub const STATE_STALE: u64 = 2;
-    /// The solver failed.
-    pub const SOLVER_FAILED: u64 = 3;
-    /// The solution was not finite or broke a bound beyond tolerance.
-    pub const BAD_SOLUTION: u64 = 4;
-    /// No state arrived for longer than the staleness timeout.
-    pub const NO_STATE: u64 = 5;
-    /// The state was stamped more than [`crate::stamp::FUTURE_MARGIN_NS`]
-    /// ahead of the planner's clock.
-    pub const STATE_FUTURE: u64 = 6;
+crate::wire_enum! {
+    /// Why the planner did not publish references (`PlannerStatus::skip_reason`).
+    #[derive(Default)]
+    pub enum SkipReason {
+        /// References were published.
+        #[default]
+        None = 0 => "none",
+        /// The state was flagged invalid by the estimator.
+        StateInvalid = 1 => "state invalid",
+        /// The state was older than the staleness timeout.
+        StateStale = 2 => "state stale",
+        /// The solver failed.
+        SolverFailed = 3 => "solver failed",
+        /// The solution was not finite or broke a bound beyond tolerance.
+        BadSolution = 4 => "bad solution",
+        /// No state arrived for longer than the staleness timeout.
+        NoState = 5 => "no state",
+        /// The state was stamped more than [`crate::stamp::FUTURE_MARGIN_NS`]
+        /// ahead of the planner's clock.
+        StateFuture = 6 => "state stamped in the future",
+    }
+}
+
+crate::wire_enum! {
+    /// Planner mode of a [`PlannerStatus`] (`mode`); the names are the
+    /// configuration's `planner.mode` values.
+    pub enum PlanMode {
+        /// The paper's HQP with the soft joint-limit task.
+        Paper = 0 => "paper",
+        /// HQP with joint limits also turned into velocity bounds.
+        HardLimits = 1 => "hard-limits",
+        /// Baseline: one weighted QP over all tasks.
+        Weighted = 2 => "weighted",
+        /// Baseline: null-space projection, no bounds.
+        Nsb = 3 => "nsb",
+    }
+}
+
+crate::wire_enum! {
+    /// Solver backend that produced a [`PlannerStatus`]'s answer (`backend`).
+    pub enum Backend {
+        /// Clarabel, level by level.
+        Clarabel = 0 => "clarabel",
+        /// The native hierarchical active-set solver.
+        Native = 1 => "native",
+        /// One weighted QP.
+        Weighted = 2 => "weighted",
+        /// Null-space projection.
+        Nsb = 3 => "nsb",
+    }
 }
 
 /// Planner status: phase, per-level residuals, active bounds, solve time.
@@ -331,11 +364,11 @@ pub struct PlannerStatus {
     pub phase: u64,
     /// 1 when references were published for this state.
     pub published: u64,
-    /// A value of [`skip`] when nothing was published.
+    /// [`SkipReason`] as a number ([`SkipReason::None`] when published).
     pub skip_reason: u64,
-    /// Planner mode: 0 paper, 1 hard joint limits, 2 weighted QP, 3 NSB.
+    /// [`PlanMode`] as a number.
     pub mode: u64,
-    /// Solver backend that produced the answer: 0 clarabel, 1 native, 2 weighted, 3 NSB.
+    /// [`Backend`] that produced the answer, as a number.
     pub backend: u64,
     /// Cycles on which the native backend fell back to clarabel, so far.
     pub fallbacks: u64,
@@ -362,6 +395,13 @@ pub struct PlannerStatus {
 }
 message!(PlannerStatus, "uam::PlannerStatus", 400);
 
+impl PlannerStatus {
+    /// [`PlannerStatus::skip_reason`] as a [`SkipReason`].
+    pub fn skip(&self) -> Result<SkipReason, crate::UnknownValue> {
+        SkipReason::try_from(self.skip_reason)
+    }
+}
+
 /// Published by a sink (arm driver after the bus write, MAVLink bridge after
 /// the UDP send): the final trace and the on-the-wire time.
 #[repr(C)]
@@ -380,44 +420,28 @@ pub struct HopTrace {
 }
 message!(HopTrace, "uam::HopTrace", 256);
 
-/// Life-cycle state of a service ([`Health::state`]).
-#[repr(u64)]
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub enum ServiceState {
-    /// Starting up.
-    #[default]
-    Starting = 0,
-    /// Running normally.
-    Ok = 1,
-    /// Running, but an input or a device is missing or faulty.
-    Degraded = 2,
-    /// Not able to do its job.
-    Error = 3,
-    /// Shutting down.
-    Stopping = 4,
+crate::wire_enum! {
+    /// Life-cycle state of a service ([`Health::state`]).
+    #[derive(Default)]
+    pub enum ServiceState {
+        /// Starting up.
+        #[default]
+        Starting = 0 => "starting",
+        /// Running normally.
+        Ok = 1 => "ok",
+        /// Running, but an input or a device is missing or faulty.
+        Degraded = 2 => "degraded",
+        /// Not able to do its job.
+        Error = 3 => "error",
+        /// Shutting down.
+        Stopping = 4 => "stopping",
+    }
 }
 
 impl ServiceState {
     /// The state of a raw value; unknown values read as `Error`.
     pub fn from_u64(v: u64) -> ServiceState {
-        match v {
-            0 => ServiceState::Starting,
-            1 => ServiceState::Ok,
-            2 => ServiceState::Degraded,
-            4 => ServiceState::Stopping,
-            _ => ServiceState::Error,
-        }
-    }
-
-    /// Lower-case name of the state.
-    pub fn name(self) -> &'static str {
-        match self {
-            ServiceState::Starting => "starting",
-            ServiceState::Ok => "ok",
-            ServiceState::Degraded => "degraded",
-            ServiceState::Error => "error",
-            ServiceState::Stopping => "stopping",
-        }
+        ServiceState::try_from(v).unwrap_or(ServiceState::Error)
     }
 }
 
@@ -435,8 +459,9 @@ pub struct Health {
     pub state: u64,
     /// Service-specific flags (documented by each service).
     pub flags: u64,
-    /// Service-specific counters (documented by each service).
-    pub counters: [u64; 8],
+    /// Service-specific counters: the struct of [`crate::counters`] named
+    /// after the service, by slot ([`crate::counters::names`]).
+    pub counters: [u64; crate::counters::SLOTS],
     /// Inputs handled so far.
     pub messages_in: u64,
     /// Outputs sent so far.

@@ -87,14 +87,14 @@ fn binary(bus: &str, kind: &str, emu: &dyn Emu, secs: f64) {
     row(bus, "binary: ref receive -> written", drv);
     row(bus, "binary: written -> joint state out", read);
     row(bus, "binary: joint state period", period);
-    let h = stack.last_health();
+    let h = uam_msgs::counters::ArmDriver::from_slots(stack.last_health().counters);
     println!(
         "{bus:<10} binary: {} refs, {} hop traces, crc {} timeouts {} retries {}",
         stack.sent.len(),
         stack.traces.len(),
-        h.counters[1],
-        h.counters[2],
-        h.counters[3]
+        h.crc_errors,
+        h.timeouts,
+        h.retries
     );
 }
 

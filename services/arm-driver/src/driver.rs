@@ -4,32 +4,12 @@
 
 use uam_msgs::{
     GripperCmd, HopTrace, JointState, JointVelocityRef, MAX_JOINTS, NodeId, ServiceState, Trace,
+    counters,
 };
 use uam_runtime::{mono_ns, trace};
 use uam_servo_bus::{BusStats, JointReading, ServoBus, ServoCheck};
 
 use crate::{ArmDriverCore, CoreConfig, CoreError, RefStatus};
-
-/// Health counter slots (`Health::counters`).
-pub mod counter {
-    /// Bus cycles run by the driver.
-    pub const BUS_CYCLES: usize = 0;
-    /// Answers dropped for a bad CRC, malformed packets or frames, and
-    /// status packets reporting an instruction error.
-    pub const CRC_ERRORS: usize = 1;
-    /// Servo answers that did not arrive in time.
-    pub const TIMEOUTS: usize = 2;
-    /// Requests repeated within a cycle.
-    pub const RETRIES: usize = 3;
-    /// Bit i set while joint i's servo is flagged silent.
-    pub const SILENT_MASK: usize = 4;
-    /// References rejected (non-finite rate or wrong joint count).
-    pub const REJECTED_REFS: usize = 5;
-    /// Cycles that held the goals because the reference was stale.
-    pub const STALE_STEPS: usize = 6;
-    /// Bus calls that failed outright (I/O errors, adapter rejections).
-    pub const BUS_ERRORS: usize = 7;
-}
 
 /// Health flag bits (`Health::flags`).
 pub mod flag {
@@ -82,8 +62,9 @@ pub struct DriverHealth {
     pub state: ServiceState,
     /// Short text, most important first ("stale refs: holding; no answer: ids [3]").
     pub detail: String,
-    /// See [`counter`].
-    pub counters: [u64; 8],
+    /// The counters, by name; [`counters::ArmDriver::to_slots`] gives
+    /// `Health::counters`.
+    pub counters: counters::ArmDriver,
     /// See [`flag`].
     pub flags: u64,
 }
@@ -499,15 +480,16 @@ impl ArmDriver {
         let core = self.core.counters();
         let n = self.core.config().joints();
         let all = if n >= 64 { u64::MAX } else { (1u64 << n) - 1 };
-        let mut c = [0u64; 8];
-        c[counter::BUS_CYCLES] = self.cycles;
-        c[counter::CRC_ERRORS] = bus.crc_errors + bus.malformed + bus.status_errors;
-        c[counter::TIMEOUTS] = bus.timeouts;
-        c[counter::RETRIES] = bus.retries;
-        c[counter::SILENT_MASK] = silent_mask(&bus);
-        c[counter::REJECTED_REFS] = core.rejected_non_finite + core.rejected_count;
-        c[counter::STALE_STEPS] = core.stale_steps;
-        c[counter::BUS_ERRORS] = self.bus_errors + bus.adapter_errors;
+        let c = counters::ArmDriver {
+            bus_cycles: self.cycles,
+            crc_errors: bus.crc_errors + bus.malformed + bus.status_errors,
+            timeouts: bus.timeouts,
+            retries: bus.retries,
+            silent_mask: silent_mask(&bus),
+            rejected_refs: core.rejected_non_finite + core.rejected_count,
+            stale_steps: core.stale_steps,
+            bus_errors: self.bus_errors + bus.adapter_errors,
+        };
         let mut flags = 0;
         let mut parts: Vec<String> = Vec::new();
         match self.status {

@@ -25,20 +25,14 @@
 //! otherwise the joint state starts a trace of its own.
 //! [`spec::bus_spec`] and [`spec::core_config`] read the airframe.
 //!
-//! Health counters (`Health::counters[i]`, since start):
-//!
-//! | i | counter |
-//! |---|---|
-//! | 0 | bus cycles |
-//! | 1 | answers dropped for a bad CRC, plus malformed packets/frames |
-//! | 2 | servo answers that timed out (per servo, per cycle) |
-//! | 3 | requests retried within a cycle |
-//! | 4 | bit mask of the joints whose servo is flagged silent (current) |
-//! | 5 | references rejected (non-finite or wrong joint count) |
-//! | 6 | cycles that held the goals on a stale reference |
-//! | 7 | bus calls that failed (I/O, adapter rejections) |
-//!
-//! Counter 1 also counts status packets that report an instruction error.
+//! Health counters (since start): [`uam_msgs::counters::ArmDriver`], in
+//! slot order bus cycles, answers dropped for a bad CRC or malformed
+//! packets/frames (and status packets reporting an instruction error),
+//! servo answers that timed out (per servo, per cycle), requests retried
+//! within a cycle, the bit mask of the joints whose servo is flagged silent
+//! (current), references rejected (non-finite or wrong joint count), cycles
+//! that held the goals on a stale reference, bus calls that failed (I/O,
+//! adapter rejections).
 //!
 //! Health flags: bit 0 stale reference (holding), bit 1 no reference yet,
 //! bit 2 a servo did not answer in the last cycle, bit 3 the last bus call

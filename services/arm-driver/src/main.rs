@@ -9,7 +9,7 @@
 use anyhow::{Context, bail};
 use clap::Parser;
 use uam_msgs::{AutopilotState, NodeId, ServiceState, topics};
-use uam_runtime::{CommonArgs, Event, Flow, Runtime, Timer};
+use uam_runtime::{CommonArgs, Flow, Runtime, Timer};
 
 use uam_arm_driver::reopen::Step;
 use uam_arm_driver::{ArmDriver, Backoff, bus_spec, core_config, on_stop};
@@ -58,81 +58,75 @@ fn main() -> anyhow::Result<()> {
     let mut autopilot: Option<AutopilotState> = None;
     let mut backoff: Option<Backoff> = None;
     let mut gave_up: Option<String> = None;
-    let mut timers = [Timer::hz(rate_hz)];
-    let result = rt.run(
-        &[&refs, &gripper, &autopilot_sub],
-        &mut timers,
-        |ctx, ev| {
-            match ev {
-                Event::Input(0) => {
-                    while let Some(r) = refs.receive() {
-                        ctx.health.messages_in += 1;
-                        if let Err(e) = driver.on_reference(&r.msg, r.recv_ns) {
-                            tracing::debug!("reference rejected: {e}");
-                        }
-                    }
-                }
-                Event::Input(1) => {
-                    while let Some(r) = gripper.receive() {
-                        ctx.health.messages_in += 1;
-                        driver.on_gripper(&r.msg);
-                    }
-                }
-                Event::Input(_) => {
-                    while let Some(r) = autopilot_sub.receive() {
-                        ctx.health.messages_in += 1;
-                        autopilot = Some(r.msg);
-                    }
-                }
-                Event::Timer(_) => {
-                    let Some(now) = ctx.now_ns() else {
-                        return Flow::Continue;
-                    };
-                    if let Some(lost) = driver.device_lost_since() {
-                        let b = backoff.get_or_insert_with(|| Backoff::new(lost, give_up_ns));
-                        match b.step(now) {
-                            Step::Wait => {}
-                            Step::Attempt => match uam_servo_bus::open_bus(&spec)
-                                .map_err(uam_arm_driver::DriverError::Bus)
-                                .and_then(|bus| driver.reattach(bus))
-                            {
-                                Ok(()) => {
-                                    tracing::warn!(
-                                        "arm bus device {device} back after {:.1} s ({} attempts)",
-                                        b.gone_ns(now) as f64 * 1e-9,
-                                        b.attempts()
-                                    );
-                                    backoff = None;
-                                }
-                                Err(e) => tracing::debug!("reopening {device}: {e}"),
-                            },
-                            Step::GiveUp => {
-                                gave_up = Some(format!(
-                                    "arm bus device {device} gone for {:.1} s ({} reopen attempts)",
-                                    b.gone_ns(now) as f64 * 1e-9,
-                                    b.attempts()
-                                ));
-                                return Flow::Stop;
-                            }
-                        }
-                    }
-                    let out = driver.cycle(now);
-                    if let Some(h) = out.hop {
-                        match hops_out.publish(h) {
-                            Ok(_) => ctx.health.messages_out += 1,
-                            Err(e) => tracing::warn!("trace/hops: {e}"),
-                        }
-                    }
-                    match joints_out.publish(out.state) {
-                        Ok(_) => ctx.health.messages_out += 1,
-                        Err(e) => tracing::warn!("arm/joint_state: {e}"),
-                    }
-                    set_health(ctx, &driver);
+    let refs_in = rt.attach(&refs);
+    let gripper_in = rt.attach(&gripper);
+    let autopilot_in = rt.attach(&autopilot_sub);
+    let bus_cycle = rt.timer(Timer::hz(rate_hz));
+    let result = rt.spin(|ctx, ev| {
+        if ev.is(refs_in) {
+            while let Some(r) = refs.receive() {
+                ctx.health.messages_in += 1;
+                if let Err(e) = driver.on_reference(&r.msg, r.recv_ns) {
+                    tracing::debug!("reference rejected: {e}");
                 }
             }
-            Flow::Continue
-        },
-    );
+        } else if ev.is(gripper_in) {
+            while let Some(r) = gripper.receive() {
+                ctx.health.messages_in += 1;
+                driver.on_gripper(&r.msg);
+            }
+        } else if ev.is(autopilot_in) {
+            while let Some(r) = autopilot_sub.receive() {
+                ctx.health.messages_in += 1;
+                autopilot = Some(r.msg);
+            }
+        } else if ev.is(bus_cycle) {
+            let Some(now) = ctx.now_ns() else {
+                return Flow::Continue;
+            };
+            if let Some(lost) = driver.device_lost_since() {
+                let b = backoff.get_or_insert_with(|| Backoff::new(lost, give_up_ns));
+                match b.step(now) {
+                    Step::Wait => {}
+                    Step::Attempt => match uam_servo_bus::open_bus(&spec)
+                        .map_err(uam_arm_driver::DriverError::Bus)
+                        .and_then(|bus| driver.reattach(bus))
+                    {
+                        Ok(()) => {
+                            tracing::warn!(
+                                "arm bus device {device} back after {:.1} s ({} attempts)",
+                                b.gone_ns(now) as f64 * 1e-9,
+                                b.attempts()
+                            );
+                            backoff = None;
+                        }
+                        Err(e) => tracing::debug!("reopening {device}: {e}"),
+                    },
+                    Step::GiveUp => {
+                        gave_up = Some(format!(
+                            "arm bus device {device} gone for {:.1} s ({} reopen attempts)",
+                            b.gone_ns(now) as f64 * 1e-9,
+                            b.attempts()
+                        ));
+                        return Flow::Stop;
+                    }
+                }
+            }
+            let out = driver.cycle(now);
+            if let Some(h) = out.hop {
+                match hops_out.publish(h) {
+                    Ok(_) => ctx.health.messages_out += 1,
+                    Err(e) => tracing::warn!("trace/hops: {}", e.report()),
+                }
+            }
+            match joints_out.publish(out.state) {
+                Ok(_) => ctx.health.messages_out += 1,
+                Err(e) => tracing::warn!("arm/joint_state: {}", e.report()),
+            }
+            set_health(ctx, &driver);
+        }
+        Flow::Continue
+    });
     // Whatever ended the loop, hold unless disarmed or asked to release.
     while let Some(r) = autopilot_sub.receive() {
         autopilot = Some(r.msg);
@@ -158,7 +152,7 @@ fn set_health(ctx: &mut uam_runtime::Ctx, driver: &ArmDriver) {
     let h = driver.health();
     ctx.health.state = Some(h.state);
     ctx.health.detail = h.detail;
-    ctx.health.counters = h.counters;
+    ctx.health.counters = h.counters.to_slots();
     ctx.health.flags = h.flags;
     if h.state == ServiceState::Degraded {
         tracing::trace!("degraded: {}", ctx.health.detail);

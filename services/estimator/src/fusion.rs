@@ -5,7 +5,7 @@ use uam_config::{Airframe, FromAirframe};
 use uam_kinematics::{BodyPose, UamModel, ee_pose_world};
 use uam_msgs::stamp;
 use uam_msgs::{
-    AutopilotState, JointState, MAX_JOINTS, MocapPose, ServiceState, UamState, invalid,
+    AutopilotState, InvalidReasons, JointState, MAX_JOINTS, MocapPose, ServiceState, UamState,
 };
 
 use crate::filter::{Track, TrackParams, Update};
@@ -96,6 +96,24 @@ pub struct Counters {
     pub future: u64,
 }
 
+impl Counters {
+    /// The health counters (`health/estimator`): these counters but
+    /// `states`, and `no_clock`, the body samples the binary dropped before
+    /// the service clock ran.
+    pub fn health(&self, no_clock: u64) -> uam_msgs::counters::Estimator {
+        uam_msgs::counters::Estimator {
+            outliers: self.outliers,
+            non_finite: self.non_finite,
+            future: self.future,
+            invalid_states: self.invalid_states,
+            out_of_order: self.out_of_order,
+            untracked: self.untracked,
+            resets: self.resets,
+            no_clock,
+        }
+    }
+}
+
 fn finite(v: &[f64]) -> bool {
     v.iter().all(|x| x.is_finite())
 }
@@ -140,7 +158,7 @@ pub struct Estimator {
     body_rx_ns: Option<u64>,
     /// Target minus EE position at the last state with a fresh target.
     target_from_ee: Option<[f64; 3]>,
-    last_reasons: Option<u64>,
+    last_reasons: Option<InvalidReasons>,
     joints: Latest<JointState>,
     /// Per joint: the stamp of the last joint state in which its servo answered.
     joint_live_ns: [Option<u64>; MAX_JOINTS],
@@ -317,7 +335,7 @@ impl Estimator {
     /// A body mocap sample: fuses it and returns the state at its stamp.
     /// `now_ns` is the service clock at reception, for staleness. A sample
     /// stamped in the future is dropped; the state is then the prediction
-    /// at the last good body stamp, flagged [`invalid::FUTURE_STAMP`].
+    /// at the last good body stamp, flagged [`InvalidReasons::FUTURE_STAMP`].
     pub fn on_body(&mut self, m: &MocapPose, now_ns: u64) -> UamState {
         self.body_rx_ns = Some(now_ns);
         (self.body_bad, self.body_outlier, self.body_future) = Self::mocap(
@@ -352,56 +370,55 @@ impl Estimator {
             return (ServiceState::Error, "no mocap".to_string());
         }
         match self.last_reasons {
-            None | Some(0) => (ServiceState::Ok, String::new()),
-            Some(r) if r & self.fatal() != 0 => (
-                ServiceState::Degraded,
-                format!("invalid: {}", reasons_text(r)),
-            ),
+            None => (ServiceState::Ok, String::new()),
+            Some(r) if r.is_empty() => (ServiceState::Ok, String::new()),
+            Some(r) if r.intersects(self.fatal()) => {
+                (ServiceState::Degraded, format!("invalid: {}", r))
+            }
             // A dropped future stamp is a faulty input; other non-fatal
             // reasons (mocap attitude, a rejected outlier, a held target)
             // keep the service Ok and are named in the detail.
-            Some(r) if r & invalid::FUTURE_STAMP != 0 => (
-                ServiceState::Degraded,
-                format!("degraded: {}", reasons_text(r)),
-            ),
-            Some(r) => (ServiceState::Ok, format!("degraded: {}", reasons_text(r))),
+            Some(r) if r.contains(InvalidReasons::FUTURE_STAMP) => {
+                (ServiceState::Degraded, format!("degraded: {}", r))
+            }
+            Some(r) => (ServiceState::Ok, format!("degraded: {}", r)),
         }
     }
 
-    /// The reason bits that make a state invalid now: all of
-    /// [`invalid::FATAL`], except target staleness while the target is held.
-    fn fatal(&self) -> u64 {
+    /// The reasons that make a state invalid now: all of
+    /// [`InvalidReasons::FATAL`], except target staleness while the target is held.
+    fn fatal(&self) -> InvalidReasons {
         if self.holding_target() {
-            invalid::FATAL & !invalid::TARGET_STALE
+            InvalidReasons::FATAL - InvalidReasons::TARGET_STALE
         } else {
-            invalid::FATAL
+            InvalidReasons::FATAL
         }
     }
 
     /// The fused state at sample time `t_ns`, judged for staleness at `now_ns`.
     pub fn state_at(&mut self, t_ns: u64, now_ns: u64) -> UamState {
         let p = &self.params;
-        let mut reasons = 0u64;
+        let mut reasons = InvalidReasons::empty();
         let mut s = UamState::default();
         s.header.stamp_ns = t_ns;
 
         if !Self::fresh(self.body.last_accepted_ns(), now_ns, p.mocap_timeout_ns) {
-            reasons |= invalid::BODY_STALE;
+            reasons |= InvalidReasons::BODY_STALE;
         }
         if !Self::fresh(self.target.last_accepted_ns(), now_ns, p.mocap_timeout_ns) {
-            reasons |= invalid::TARGET_STALE;
+            reasons |= InvalidReasons::TARGET_STALE;
         }
         if self.body_bad || self.target_bad || self.joints.non_finite {
-            reasons |= invalid::NON_FINITE;
+            reasons |= InvalidReasons::NON_FINITE;
         }
         if self.body_outlier {
-            reasons |= invalid::BODY_OUTLIER;
+            reasons |= InvalidReasons::BODY_OUTLIER;
         }
         if self.target_outlier {
-            reasons |= invalid::TARGET_OUTLIER;
+            reasons |= InvalidReasons::TARGET_OUTLIER;
         }
         if self.body_future || self.target_future || self.joints.future || self.autopilot.future {
-            reasons |= invalid::FUTURE_STAMP;
+            reasons |= InvalidReasons::FUTURE_STAMP;
         }
 
         // Attitude: roll and pitch from the autopilot while fresh, else mocap.
@@ -410,7 +427,7 @@ impl Estimator {
                 && Self::fresh(Some(a.header.stamp_ns), now_ns, p.autopilot_timeout_ns)
         });
         if ap.is_none() {
-            reasons |= invalid::AUTOPILOT_STALE;
+            reasons |= InvalidReasons::AUTOPILOT_STALE;
         }
         let rp = ap.map_or(self.body_rp, |a| [a.rpy_rad[0], a.rpy_rad[1]]);
 
@@ -432,10 +449,10 @@ impl Estimator {
         match &self.joints.msg {
             Some(j) if Self::fresh(Some(j.header.stamp_ns), now_ns, p.joint_timeout_ns) => {
                 if (j.count as usize) < n {
-                    reasons |= invalid::JOINT_COUNT;
+                    reasons |= InvalidReasons::JOINT_COUNT;
                 }
             }
-            _ => reasons |= invalid::JOINTS_STALE,
+            _ => reasons |= InvalidReasons::JOINTS_STALE,
         }
         // A joint whose servo has not answered in the driver's last few
         // cycles is not measured, however fresh the joint state's stamp
@@ -446,7 +463,7 @@ impl Estimator {
                 .iter()
                 .any(|t| t.is_none_or(|t| latest.saturating_sub(t) > p.servo_live_budget_ns))
             {
-                reasons |= invalid::JOINTS_STALE;
+                reasons |= InvalidReasons::JOINTS_STALE;
             }
         }
         if let Some(j) = &self.joints.msg {
@@ -467,14 +484,14 @@ impl Estimator {
                     s.ee_position_w_m = [x[0], x[1], x[2]];
                     s.ee_rpy_rad = [x[3], x[4], x[5]];
                 }
-                Err(_) => reasons |= invalid::NON_FINITE,
+                Err(_) => reasons |= InvalidReasons::NON_FINITE,
             }
         }
 
         // From the grasp on, a lost target marker is expected: the object is
         // in the gripper and follows the EE at its last offset, moving with
         // the body (the arm's own motion is not added).
-        if reasons & invalid::TARGET_STALE == 0 {
+        if !reasons.contains(InvalidReasons::TARGET_STALE) {
             self.target_from_ee = ee_known
                 .then(|| [0, 1, 2].map(|i| s.target_position_w_m[i] - s.ee_position_w_m[i]));
         } else if self.holding_target() && ee_known {
@@ -485,8 +502,8 @@ impl Estimator {
         }
 
         s.outliers_rejected = self.counters.outliers;
-        s.invalid_reasons = reasons;
-        s.valid = u64::from(reasons & self.fatal() == 0);
+        s.invalid_reasons = reasons.bits();
+        s.valid = u64::from(!reasons.intersects(self.fatal()));
         self.last_reasons = Some(reasons);
         self.counters.states += 1;
         if s.valid == 0 {
@@ -498,11 +515,5 @@ impl Estimator {
 
 /// The names of the reason bits set in `bits`, comma-separated.
 pub fn reasons_text(bits: u64) -> String {
-    let names: Vec<&str> = invalid::NAMES
-        .iter()
-        .enumerate()
-        .filter(|(i, _)| bits & (1 << i) != 0)
-        .map(|(_, n)| *n)
-        .collect();
-    names.join(",")
+    InvalidReasons::from_bits_retain(bits).to_string()
 }

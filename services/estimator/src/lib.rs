@@ -20,12 +20,12 @@
 //!   consecutive outliers the track restarts on the measurement.
 //! - Untracked mocap frames and dropouts shorter than the mocap timeout are
 //!   bridged by prediction; longer ones make the state invalid
-//!   (`invalid::BODY_STALE`/`TARGET_STALE`).
+//!   (`InvalidReasons::BODY_STALE`/`TARGET_STALE`).
 //! - Roll and pitch come from the autopilot while its state is fresh, from
-//!   mocap otherwise (`invalid::AUTOPILOT_STALE`, not fatal).
+//!   mocap otherwise (`InvalidReasons::AUTOPILOT_STALE`, not fatal).
 //! - Every input's stamp goes through [`uam_msgs::stamp::check`] against the
 //!   service clock at reception: one more than the future margin ahead is
-//!   dropped, counted and flagged (`invalid::FUTURE_STAMP`, not fatal by
+//!   dropped, counted and flagged (`InvalidReasons::FUTURE_STAMP`, not fatal by
 //!   itself), and never becomes the stamp later samples are ordered against.
 //! - From the grasp on (the joint state reports the gripper closed) the
 //!   target is in the gripper: while its marker is lost the target pose
@@ -34,9 +34,10 @@
 //! Health: `Error` while no body mocap arrived within the mocap timeout,
 //! `Degraded` while the state is invalid or an input was future-stamped, `Ok`
 //! otherwise
-//! ([`Estimator::health`]). Counters: 0 outliers, 1 non-finite drops,
-//! 2 future-stamped drops, 3 invalid states, 4 out-of-order drops,
-//! 5 untracked frames, 6 track restarts, 7 body samples before the clock.
+//! ([`Estimator::health`]). Counters: [`uam_msgs::counters::Estimator`]
+//! (from [`Counters::health`]), by slot: outliers, non-finite drops,
+//! future-stamped drops, invalid states, out-of-order drops, untracked
+//! frames, track restarts, body samples before the clock.
 
 pub mod filter;
 mod fusion;

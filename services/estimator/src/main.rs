@@ -5,7 +5,7 @@ use anyhow::Context;
 use clap::Parser;
 use uam_config::FromAirframe;
 use uam_msgs::{NodeId, ServiceState, topics};
-use uam_runtime::{CommonArgs, Ctx, Event, Flow, Runtime, Timer, mono_ns, trace};
+use uam_runtime::{CommonArgs, Ctx, Flow, Runtime, Timer, mono_ns, trace};
 
 use uam_estimator::{Estimator, EstimatorParams};
 
@@ -18,17 +18,7 @@ struct Cli {
 
 /// Copies the estimator's health and counters into the report.
 fn report(ctx: &mut Ctx, est: &Estimator, now: u64, no_clock: u64) {
-    let c = &est.counters;
-    ctx.health.counters = [
-        c.outliers,
-        c.non_finite,
-        c.future,
-        c.invalid_states,
-        c.out_of_order,
-        c.untracked,
-        c.resets,
-        no_clock,
-    ];
+    ctx.health.counters = est.counters.health(no_clock).to_slots();
     let (state, detail) = est.health(now);
     ctx.health.state = Some(state);
     ctx.health.detail = detail;
@@ -51,57 +41,58 @@ fn main() -> anyhow::Result<()> {
     // No mocap yet: an error until the first body sample.
     rt.ctx().health.state = Some(ServiceState::Error);
     rt.ctx().health.detail = "no mocap".to_string();
-    let mut timers = [Timer::hz(airframe.rates.health_hz)];
+    // Every input wakes the same handler, which reads all of them.
+    rt.attach(&body);
+    rt.attach(&target);
+    rt.attach(&joints);
+    rt.attach(&autopilot);
+    let report_tick = rt.timer(Timer::hz(airframe.rates.health_hz));
 
-    rt.run(
-        &[&body, &target, &joints, &autopilot],
-        &mut timers,
-        |ctx, ev| {
-            // `None` in sim-clock mode before the first tick: nothing can be judged.
-            let clock = ctx.now_ns();
-            if let Event::Timer(_) = ev {
-                if let Some(now) = clock {
-                    report(ctx, &est, now, no_clock);
-                }
-                return Flow::Continue;
-            }
-            // Auxiliary inputs first, so that a body sample sees the newest of them.
-            while let Some(r) = target.receive() {
-                ctx.health.messages_in += 1;
-                if let Some(now) = clock {
-                    est.on_target(&r.msg, now);
-                }
-            }
-            while let Some(r) = joints.receive() {
-                ctx.health.messages_in += 1;
-                if let Some(now) = clock {
-                    est.on_joints(&r.msg, now);
-                }
-            }
-            while let Some(r) = autopilot.receive() {
-                ctx.health.messages_in += 1;
-                if let Some(now) = clock {
-                    est.on_autopilot(&r.msg, now);
-                }
-            }
-            while let Some(r) = body.receive() {
-                ctx.health.messages_in += 1;
-                let Some(now) = ctx.now_ns() else {
-                    no_clock += 1;
-                    continue;
-                };
-                let mut s = est.on_body(&r.msg, now);
-                s.header.trace =
-                    trace::forward(&r.msg.header.trace, NodeId::Estimator, r.recv_ns, mono_ns());
-                match out.publish(s) {
-                    Ok(_) => ctx.health.messages_out += 1,
-                    Err(e) => tracing::warn!("state: {e}"),
-                }
+    rt.spin(|ctx, ev| {
+        // `None` in sim-clock mode before the first tick: nothing can be judged.
+        let clock = ctx.now_ns();
+        if ev.is(report_tick) {
+            if let Some(now) = clock {
                 report(ctx, &est, now, no_clock);
-                ctx.health.flags = s.invalid_reasons;
             }
-            Flow::Continue
-        },
-    )?;
+            return Flow::Continue;
+        }
+        // Auxiliary inputs first, so that a body sample sees the newest of them.
+        while let Some(r) = target.receive() {
+            ctx.health.messages_in += 1;
+            if let Some(now) = clock {
+                est.on_target(&r.msg, now);
+            }
+        }
+        while let Some(r) = joints.receive() {
+            ctx.health.messages_in += 1;
+            if let Some(now) = clock {
+                est.on_joints(&r.msg, now);
+            }
+        }
+        while let Some(r) = autopilot.receive() {
+            ctx.health.messages_in += 1;
+            if let Some(now) = clock {
+                est.on_autopilot(&r.msg, now);
+            }
+        }
+        while let Some(r) = body.receive() {
+            ctx.health.messages_in += 1;
+            let Some(now) = ctx.now_ns() else {
+                no_clock += 1;
+                continue;
+            };
+            let mut s = est.on_body(&r.msg, now);
+            s.header.trace =
+                trace::forward(&r.msg.header.trace, NodeId::Estimator, r.recv_ns, mono_ns());
+            match out.publish(s) {
+                Ok(_) => ctx.health.messages_out += 1,
+                Err(e) => tracing::warn!("state: {}", e.report()),
+            }
+            report(ctx, &est, now, no_clock);
+            ctx.health.flags = s.invalid_reasons;
+        }
+        Flow::Continue
+    })?;
     Ok(())
 }

@@ -4,7 +4,7 @@ use std::f64::consts::PI;
 
 use uam_config::Airframe;
 use uam_kinematics::{BodyPose, UamModel, ee_pose_world, frames::wrap_angle};
-use uam_msgs::{AutopilotState, JointState, MocapPose, UamState, invalid};
+use uam_msgs::{AutopilotState, InvalidReasons, JointState, MocapPose, UamState};
 
 use crate::{Estimator, EstimatorParams};
 
@@ -153,10 +153,7 @@ fn outlier_is_rejected_then_track_restarts() {
     e.on_joints(&joints(t, [0.0; 4]), t);
     e.on_target(&pose(t, [2.0, 0.0, 0.7], 0.0), t);
     let s = e.on_body(&pose(t, [0.5, 0.0, 1.0], 0.0), t);
-    assert_eq!(
-        s.invalid_reasons & invalid::BODY_OUTLIER,
-        invalid::BODY_OUTLIER
-    );
+    assert!(s.reasons().contains(InvalidReasons::BODY_OUTLIER));
     assert_eq!(s.valid, 1);
     assert!(s.body_position_w_m[0].abs() < 0.01);
     assert_eq!(s.outliers_rejected, 1);
@@ -165,7 +162,7 @@ fn outlier_is_rejected_then_track_restarts() {
     t += DT_NS;
     e.on_target(&pose(t, [2.0, 0.0, 0.7], 0.0), t);
     let s = e.on_body(&pose(t, [0.0, 0.0, 1.0], 0.0), t);
-    assert_eq!(s.invalid_reasons & invalid::BODY_OUTLIER, 0);
+    assert!(!s.reasons().contains(InvalidReasons::BODY_OUTLIER));
     // The body really moved: after three outliers in a row the track restarts there.
     let mut last = s;
     for _ in 0..3 {
@@ -175,7 +172,7 @@ fn outlier_is_rejected_then_track_restarts() {
         last = e.on_body(&pose(t, [0.5, 0.0, 1.0], 0.0), t);
     }
     assert!((last.body_position_w_m[0] - 0.5).abs() < 1e-9);
-    assert_eq!(last.invalid_reasons & invalid::BODY_OUTLIER, 0);
+    assert!(!last.reasons().contains(InvalidReasons::BODY_OUTLIER));
     assert_eq!(e.counters.outliers, 3);
     assert_eq!(e.counters.resets, 1);
 }
@@ -186,9 +183,9 @@ fn stale_inputs_make_the_state_invalid() {
     // Nothing but a body sample: target and joints absent.
     let s = e.on_body(&pose(0, [0.0, 0.0, 1.0], 0.0), 0);
     assert_eq!(s.valid, 0);
-    assert_ne!(s.invalid_reasons & invalid::TARGET_STALE, 0);
-    assert_ne!(s.invalid_reasons & invalid::JOINTS_STALE, 0);
-    assert_eq!(s.invalid_reasons & invalid::BODY_STALE, 0);
+    assert!(s.reasons().contains(InvalidReasons::TARGET_STALE));
+    assert!(s.reasons().contains(InvalidReasons::JOINTS_STALE));
+    assert!(!s.reasons().contains(InvalidReasons::BODY_STALE));
 
     let mut e = estimator();
     let s = run(&mut e, 0, 60, |_| [0.0, 0.0, 1.0], |_| [2.0, 0.0, 0.7]);
@@ -202,13 +199,13 @@ fn stale_inputs_make_the_state_invalid() {
     let t = t_last + 250_000_000;
     let s = e.on_body(&pose(t, [0.0, 0.0, 1.0], 0.0), t);
     assert_eq!(s.valid, 0);
-    assert_ne!(s.invalid_reasons & invalid::TARGET_STALE, 0);
-    assert_ne!(s.invalid_reasons & invalid::JOINTS_STALE, 0);
-    assert_ne!(s.invalid_reasons & invalid::AUTOPILOT_STALE, 0);
+    assert!(s.reasons().contains(InvalidReasons::TARGET_STALE));
+    assert!(s.reasons().contains(InvalidReasons::JOINTS_STALE));
+    assert!(s.reasons().contains(InvalidReasons::AUTOPILOT_STALE));
     // A body sample received long after it was taken is stale too.
     let late = t + DT_NS;
     let s = e.state_at(late, late + 200_000_000);
-    assert_ne!(s.invalid_reasons & invalid::BODY_STALE, 0);
+    assert!(s.reasons().contains(InvalidReasons::BODY_STALE));
 }
 
 #[test]
@@ -240,7 +237,7 @@ fn attitude_from_autopilot_when_fresh_else_mocap() {
     }
     assert_eq!(s.body_rpy_rad[0], 0.01);
     assert_eq!(s.body_rpy_rad[1], 0.02);
-    assert_ne!(s.invalid_reasons & invalid::AUTOPILOT_STALE, 0);
+    assert!(s.reasons().contains(InvalidReasons::AUTOPILOT_STALE));
     assert_eq!(s.valid, 1);
 }
 
@@ -264,7 +261,7 @@ fn yaw_is_tracked_across_plus_minus_pi() {
     }
     assert!(s.body_rpy_rad[2] < -2.0);
     assert!((s.target_yaw_rate_radps - rate).abs() < 0.05);
-    assert_eq!(s.invalid_reasons & invalid::BODY_OUTLIER, 0);
+    assert!(!s.reasons().contains(InvalidReasons::BODY_OUTLIER));
 }
 
 #[test]
@@ -297,7 +294,7 @@ fn dropouts_shorter_than_the_timeout_are_bridged() {
         t += DT_NS;
     }
     assert_eq!(s.valid, 0);
-    assert_ne!(s.invalid_reasons & invalid::BODY_STALE, 0);
+    assert!(s.reasons().contains(InvalidReasons::BODY_STALE));
 }
 
 #[test]
@@ -308,7 +305,7 @@ fn non_finite_inputs_are_dropped_and_flagged() {
     e.on_target(&pose(t, [2.0, 0.0, 0.7], 0.0), t);
     let s = e.on_body(&pose(t, [f64::NAN, 0.0, 1.0], 0.0), t);
     assert_eq!(s.valid, 0);
-    assert_ne!(s.invalid_reasons & invalid::NON_FINITE, 0);
+    assert!(s.reasons().contains(InvalidReasons::NON_FINITE));
     assert!(s.body_position_w_m.iter().all(|x| x.is_finite()));
     assert_eq!(e.counters.non_finite, 1);
     // A NaN joint reading.
@@ -318,7 +315,7 @@ fn non_finite_inputs_are_dropped_and_flagged() {
     let t = t + DT_NS;
     e.on_target(&pose(t, [2.0, 0.0, 0.7], 0.0), t);
     let s = e.on_body(&pose(t, [0.0, 0.0, 1.0], 0.0), t);
-    assert_ne!(s.invalid_reasons & invalid::NON_FINITE, 0);
+    assert!(s.reasons().contains(InvalidReasons::NON_FINITE));
     assert!(s.q_rad.iter().all(|x| x.is_finite()));
     // Good inputs again: valid.
     e.on_joints(&joints(t, [0.0; 4]), t);
@@ -342,7 +339,7 @@ fn out_of_order_and_short_joint_states() {
     e.on_joints(&j, t);
     e.on_target(&pose(t, [2.0, 0.0, 0.7], 0.0), t);
     let s = e.on_body(&pose(t, [0.0, 0.0, 1.0], 0.0), t);
-    assert_ne!(s.invalid_reasons & invalid::JOINT_COUNT, 0);
+    assert!(s.reasons().contains(InvalidReasons::JOINT_COUNT));
     assert_eq!(s.valid, 0);
     let _ = EstimatorParams::from_airframe(&Airframe::paper());
 }
@@ -373,7 +370,7 @@ fn a_future_stamped_body_sample_is_dropped_and_the_track_goes_on() {
     e.on_target(&pose(t, [2.0, 0.0, 0.7], 0.0), t);
     let s = e.on_body(&pose(t + AHEAD_NS, [9.0, 0.0, 1.0], 0.0), t);
     assert_eq!(e.counters.future, 1);
-    assert_ne!(s.invalid_reasons & invalid::FUTURE_STAMP, 0);
+    assert!(s.reasons().contains(InvalidReasons::FUTURE_STAMP));
     assert!(s.header.stamp_ns <= t, "the state took the future stamp");
     assert!(s.body_position_w_m[0] < 1.0, "the future sample was fused");
     let (state, detail) = e.health(t);
@@ -390,7 +387,7 @@ fn a_future_stamped_body_sample_is_dropped_and_the_track_goes_on() {
     let truth = v * (180 * DT_NS) as f64 * 1e-9;
     assert!((s.body_position_w_m[0] - truth).abs() < 0.01, "{s:?}");
     assert_eq!(s.valid, 1, "reasons {:#x}", s.invalid_reasons);
-    assert_eq!(s.invalid_reasons & invalid::FUTURE_STAMP, 0);
+    assert!(!s.reasons().contains(InvalidReasons::FUTURE_STAMP));
     assert_eq!(e.counters.out_of_order, 0);
     assert_eq!(e.health(180 * DT_NS).0, uam_msgs::ServiceState::Ok);
 }
@@ -405,7 +402,7 @@ fn future_stamped_target_joint_and_autopilot_samples_are_dropped_and_counted() {
     e.on_autopilot(&autopilot(t + AHEAD_NS, 0.3, 0.3), t);
     let s = e.on_body(&pose(t, [0.0, 0.0, 1.0], 0.0), t);
     assert_eq!(e.counters.future, 3);
-    assert_ne!(s.invalid_reasons & invalid::FUTURE_STAMP, 0);
+    assert!(s.reasons().contains(InvalidReasons::FUTURE_STAMP));
     assert!((s.target_position_w_m[0] - 2.0).abs() < 0.01);
     assert_eq!(s.q_rad[0], 0.0);
     assert_ne!(s.body_rpy_rad[0], 0.3);
@@ -417,7 +414,7 @@ fn future_stamped_target_joint_and_autopilot_samples_are_dropped_and_counted() {
     e.on_target(&pose(soon, [2.0, 0.0, 0.7], 0.0), t);
     let s = e.on_body(&pose(t, [0.0, 0.0, 1.0], 0.0), t);
     assert_eq!(e.counters.future, 3);
-    assert_eq!(s.invalid_reasons & invalid::FUTURE_STAMP, 0);
+    assert!(!s.reasons().contains(InvalidReasons::FUTURE_STAMP));
     // The next correct samples are taken, none as out of order.
     let s = run(
         &mut e,
@@ -474,14 +471,14 @@ fn after_the_grasp_the_target_follows_the_ee_and_its_staleness_is_not_fatal() {
             e.on_target(&pose(t, [0.6, 0.0, 0.7], 0.0), t);
         }
         s = e.on_body(&pose(t, [v * t as f64 * 1e-9, 0.0, 1.0], 0.0), t);
-        if s.invalid_reasons & invalid::TARGET_STALE == 0 {
+        if !s.reasons().contains(InvalidReasons::TARGET_STALE) {
             // The offset at the last state with a fresh target.
             offset = [0, 1, 2].map(|i| s.target_position_w_m[i] - s.ee_position_w_m[i]);
         }
         assert_eq!(s.valid, 1, "k {k}: reasons {:#x}", s.invalid_reasons);
     }
     // 0.5 s without the marker: stale, flagged, not fatal; the target moved with the EE.
-    assert_ne!(s.invalid_reasons & invalid::TARGET_STALE, 0);
+    assert!(s.reasons().contains(InvalidReasons::TARGET_STALE));
     for (i, o) in offset.iter().enumerate() {
         let follows = s.ee_position_w_m[i] + o;
         assert!((s.target_position_w_m[i] - follows).abs() < 1e-9, "{s:?}");
@@ -496,7 +493,7 @@ fn after_the_grasp_the_target_follows_the_ee_and_its_staleness_is_not_fatal() {
     e.on_joints(&joints(t, [0.0, 0.2, 0.1, 0.0]), t);
     let s = e.on_body(&pose(t, [v * t as f64 * 1e-9, 0.0, 1.0], 0.0), t);
     assert_eq!(s.valid, 0);
-    assert_ne!(s.invalid_reasons & invalid::TARGET_STALE, 0);
+    assert!(s.reasons().contains(InvalidReasons::TARGET_STALE));
 }
 
 #[test]
@@ -520,7 +517,7 @@ fn a_joint_whose_servo_stops_answering_makes_the_state_invalid_after_a_few_cycle
         e.on_autopilot(&autopilot(tk, 0.0, 0.0), tk);
         let s = e.on_body(&pose(tk, [0.0, 0.0, 1.0], 0.0), tk);
         if s.valid == 0 && first_invalid.is_none() {
-            assert!(s.invalid_reasons & invalid::JOINTS_STALE != 0);
+            assert!(s.reasons().contains(InvalidReasons::JOINTS_STALE));
             first_invalid = Some(tk - t);
         }
         k += 1;
@@ -552,7 +549,7 @@ fn a_joint_whose_servo_never_answered_is_never_taken_as_measured() {
         e.on_autopilot(&autopilot(t, 0.0, 0.0), t);
         let s = e.on_body(&pose(t, [0.0, 0.0, 1.0], 0.0), t);
         assert_eq!(s.valid, 0);
-        assert!(s.invalid_reasons & invalid::JOINTS_STALE != 0);
+        assert!(s.reasons().contains(InvalidReasons::JOINTS_STALE));
     }
 }
 

@@ -21,18 +21,13 @@
 //! the local UDP socket); flags [`stack::health_flags`] (bits 0–7 the
 //! [`EngagementState::code`], bit 8 autopilot lost, bit 9 streaming, bit 10
 //! future-stamped references seen, bit 11 override latched);
-//! counters ([`stack::health_counters`]):
-//!
-//! | index | counter |
-//! |---|---|
-//! | 0 | garbage datagrams (no valid MAVLink frame) |
-//! | 1 | frames dropped: bad signature or undecodable payload |
-//! | 2 | setpoints forwarding a fresh reference |
-//! | 3 | hover (zero) setpoints |
-//! | 4 | references rejected (non-finite, or stamped in the future) |
-//! | 5 | references clamped to the bounds |
-//! | 6 | COMMAND_ACKs received from the autopilot |
-//! | 7 | link send errors, and received messages dropped on a full queue |
+//! counters [`uam_msgs::counters::MavlinkBridge`] ([`stack::health_counters`]),
+//! in slot order: garbage datagrams (no valid MAVLink frame), frames
+//! dropped (bad signature or undecodable payload), setpoints forwarding a
+//! fresh reference, hover (zero) setpoints, references rejected
+//! (non-finite, or stamped in the future), references clamped to the
+//! bounds, COMMAND_ACKs received from the autopilot, link send errors and
+//! received messages dropped on a full queue.
 //!
 //! `messages_in` counts references and MAVLink messages received,
 //! `messages_out` MAVLink messages sent.

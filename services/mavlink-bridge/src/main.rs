@@ -25,7 +25,7 @@ use uam_mavlink_link::mavlink::dialects::common::MavSeverity;
 use uam_mavlink_link::messages::statustext;
 use uam_mavlink_link::{LinkConfig, MavHeader, MavLink, MavMessage};
 use uam_msgs::{HopTrace, NodeId, ServiceState, topics};
-use uam_runtime::{CommonArgs, Event, Flow, Publisher, Runtime, Timer, mono_ns};
+use uam_runtime::{CommonArgs, Flow, Publisher, Runtime, Timer, mono_ns};
 
 #[derive(Parser, Debug)]
 #[command(version, about = "MAVLink setpoint forwarder of the UAM flight stack")]
@@ -192,7 +192,7 @@ impl Sender {
                 && let Some(h) = self.tracer.on_sent(source, wire_ns)
                 && let Err(e) = self.hops.publish(h)
             {
-                tracing::warn!("trace/hops: {e}");
+                tracing::warn!("trace/hops: {}", e.report());
             }
         }
     }
@@ -352,119 +352,118 @@ fn main() -> anyhow::Result<()> {
     );
     let mut fatal: Option<String> = None;
 
-    let mut timers = [Timer::hz(POLL_HZ), Timer::hz(airframe.rates.autopilot_hz)];
+    let refs_in = rt.attach(&refs);
+    let poll = rt.timer(Timer::hz(POLL_HZ));
+    let autopilot_out = rt.timer(Timer::hz(airframe.rates.autopilot_hz));
     let mut change = StateChange::default();
     let mut acks = 0u64;
     let mut last_state = EngagementState::NotStreaming;
     let mut last_lost = true;
-    let result = rt.run(&[&refs], &mut timers, |ctx, ev| {
+    let result = rt.spin(|ctx, ev| {
         let Some(now) = ctx.now_ns() else {
             // Sim clock not running yet: nothing is decided, inputs are dropped.
             while refs.receive().is_some() {}
             while rx.try_recv().is_ok() {}
             return Flow::Continue;
         };
-        match ev {
-            Event::Input(_) => {
-                while let Some(r) = refs.receive() {
-                    ctx.health.messages_in += 1;
-                    let checked = bridge.on_reference(now, stack::reference_of(&r.msg));
-                    out.tracer.on_reference(&r.msg, r.recv_ns, &checked);
-                }
-                out.send(bridge.poll(now));
+        if ev.is(refs_in) {
+            while let Some(r) = refs.receive() {
+                ctx.health.messages_in += 1;
+                let checked = bridge.on_reference(now, stack::reference_of(&r.msg));
+                out.tracer.on_reference(&r.msg, r.recv_ns, &checked);
             }
-            Event::Timer(0) => {
-                let mono = mono_ns();
-                for (i, sub) in health_subs.iter().enumerate() {
-                    while let Some(h) = sub.receive() {
-                        stack.on_health(i, mono, ServiceState::from_u64(h.msg.state));
-                    }
+            out.send(bridge.poll(now));
+        } else if ev.is(poll) {
+            let mono = mono_ns();
+            for (i, sub) in health_subs.iter().enumerate() {
+                while let Some(h) = sub.receive() {
+                    stack.on_health(i, mono, ServiceState::from_u64(h.msg.state));
                 }
-                bridge.set_system_status(stack.system_status(mono));
-                if let Some((severity, text)) = stack.change(mono) {
-                    if severity == MavSeverity::MAV_SEVERITY_INFO {
-                        tracing::info!("stack health: {text}");
-                    } else {
-                        tracing::warn!("stack health: {text}");
-                    }
-                    out.send(vec![Action::Send(statustext(severity, &text))]);
-                }
-                for (h, m) in rx.try_iter() {
-                    ctx.health.messages_in += 1;
-                    if matches!(m, MavMessage::COMMAND_ACK(_)) {
-                        acks += 1;
-                    }
-                    bridge.on_message(now, &h, &m);
-                }
-                out.send(bridge.poll(now));
-                if let Some(l) = &mut latch {
-                    l.sync(&mut bridge, now);
-                }
-                let status = bridge.status(now);
-                if status.state != last_state {
-                    tracing::info!(
-                        "engagement: {} → {}",
-                        last_state.name(),
-                        status.state.name()
-                    );
-                    last_state = status.state;
-                }
-                if status.autopilot_lost != last_lost {
-                    if status.autopilot_lost {
-                        tracing::warn!("autopilot heartbeat lost");
-                    } else {
-                        tracing::info!("autopilot heartbeat received");
-                    }
-                    last_lost = status.autopilot_lost;
-                }
-                let link = current(&slot);
-                let link_stats = link.as_ref().map(|l| l.stats()).unwrap_or_default();
-                let local_port = link.as_ref().and_then(|l| l.local_addr()).map(|a| a.port());
-                let w = lock(&watch).clone();
-                if w.expired(mono) {
-                    fatal = Some(format!(
-                        "no MAVLink link {} for {} ms (mavlink.link_timeout_ms): {}",
-                        link_cfg.url,
-                        w.down_for_ns(mono).unwrap_or(0) / 1_000_000,
-                        w.last_error.as_deref().unwrap_or("unknown error")
-                    ));
-                    return Flow::Stop;
-                }
-                let h = &mut ctx.health;
-                h.state = Some(if w.is_up() {
-                    stack::health_state(&status)
+            }
+            bridge.set_system_status(stack.system_status(mono));
+            if let Some((severity, text)) = stack.change(mono) {
+                if severity == MavSeverity::MAV_SEVERITY_INFO {
+                    tracing::info!("stack health: {text}");
                 } else {
-                    ServiceState::Error
-                });
-                h.flags = stack::health_flags(&status);
-                h.counters = stack::health_counters(
-                    &status,
-                    &link_stats,
-                    acks,
-                    overflow.load(Ordering::Relaxed),
-                );
-                h.messages_out = link_stats.tx_messages;
-                h.detail = stack::health_detail(&status, local_port);
-                if let Some(d) = w.down_for_ns(mono) {
-                    h.detail = format!(
-                        "link-down {} ms ({}) {}",
-                        d / 1_000_000,
-                        w.last_error.as_deref().unwrap_or("?"),
-                        h.detail
-                    );
+                    tracing::warn!("stack health: {text}");
                 }
-                if w.reopens > 0 {
-                    h.detail = format!("{} reopens={}", h.detail, w.reopens);
-                }
+                out.send(vec![Action::Send(statustext(severity, &text))]);
             }
-            Event::Timer(_) => {
-                let view = bridge.autopilot();
-                if change.changed(view)
-                    && let Some(s) = stack::autopilot_state(view, now, fresh_ns)
-                    && let Err(e) = state_pub.publish(s)
-                {
-                    tracing::warn!("autopilot/state: {e}");
+            for (h, m) in rx.try_iter() {
+                ctx.health.messages_in += 1;
+                if matches!(m, MavMessage::COMMAND_ACK(_)) {
+                    acks += 1;
                 }
+                bridge.on_message(now, &h, &m);
+            }
+            out.send(bridge.poll(now));
+            if let Some(l) = &mut latch {
+                l.sync(&mut bridge, now);
+            }
+            let status = bridge.status(now);
+            if status.state != last_state {
+                tracing::info!(
+                    "engagement: {} → {}",
+                    last_state.name(),
+                    status.state.name()
+                );
+                last_state = status.state;
+            }
+            if status.autopilot_lost != last_lost {
+                if status.autopilot_lost {
+                    tracing::warn!("autopilot heartbeat lost");
+                } else {
+                    tracing::info!("autopilot heartbeat received");
+                }
+                last_lost = status.autopilot_lost;
+            }
+            let link = current(&slot);
+            let link_stats = link.as_ref().map(|l| l.stats()).unwrap_or_default();
+            let local_port = link.as_ref().and_then(|l| l.local_addr()).map(|a| a.port());
+            let w = lock(&watch).clone();
+            if w.expired(mono) {
+                fatal = Some(format!(
+                    "no MAVLink link {} for {} ms (mavlink.link_timeout_ms): {}",
+                    link_cfg.url,
+                    w.down_for_ns(mono).unwrap_or(0) / 1_000_000,
+                    w.last_error.as_deref().unwrap_or("unknown error")
+                ));
+                return Flow::Stop;
+            }
+            let h = &mut ctx.health;
+            h.state = Some(if w.is_up() {
+                stack::health_state(&status)
+            } else {
+                ServiceState::Error
+            });
+            h.flags = stack::health_flags(&status);
+            h.counters = stack::health_counters(
+                &status,
+                &link_stats,
+                acks,
+                overflow.load(Ordering::Relaxed),
+            )
+            .to_slots();
+            h.messages_out = link_stats.tx_messages;
+            h.detail = stack::health_detail(&status, local_port);
+            if let Some(d) = w.down_for_ns(mono) {
+                h.detail = format!(
+                    "link-down {} ms ({}) {}",
+                    d / 1_000_000,
+                    w.last_error.as_deref().unwrap_or("?"),
+                    h.detail
+                );
+            }
+            if w.reopens > 0 {
+                h.detail = format!("{} reopens={}", h.detail, w.reopens);
+            }
+        } else if ev.is(autopilot_out) {
+            let view = bridge.autopilot();
+            if change.changed(view)
+                && let Some(s) = stack::autopilot_state(view, now, fresh_ns)
+                && let Err(e) = state_pub.publish(s)
+            {
+                tracing::warn!("autopilot/state: {}", e.report());
             }
         }
         Flow::Continue

@@ -4,7 +4,7 @@
 use uam_kinematics::frames::quat_to_rpy;
 use uam_mavlink_link::{LinkStats, Px4Mode, VelocitySetpoint};
 use uam_msgs::{AutopilotState, BodyVelocityRef, FlightMode, Header, HopTrace, NodeId, Trace};
-use uam_msgs::{Hop, ServiceState};
+use uam_msgs::{Hop, ServiceState, counters};
 
 use crate::bridge::{AutopilotView, BridgeStatus};
 use crate::engagement::EngagementState;
@@ -230,29 +230,24 @@ pub fn health_state(status: &BridgeStatus) -> ServiceState {
     }
 }
 
-/// Health counters, by index:
-/// 0 garbage datagrams, 1 frames dropped (bad signature or undecodable),
-/// 2 setpoints forwarding a reference, 3 hover setpoints, 4 references
-/// rejected (non-finite or stamped in the future), 5 references clamped,
-/// 6 COMMAND_ACKs received,
-/// 7 link send errors plus received messages dropped on a full queue
-/// (`queue_overflows`).
+/// Health counters ([`counters::MavlinkBridge`]): `send_errors` also
+/// counts the received messages dropped on a full queue (`queue_overflows`).
 pub fn health_counters(
     status: &BridgeStatus,
     link: &LinkStats,
     acks: u64,
     queue_overflows: u64,
-) -> [u64; 8] {
-    [
-        link.rx_garbage_datagrams,
-        link.rx_bad_signature + link.rx_parse_errors,
-        status.stats.forwarded,
-        status.stats.hover,
-        status.stats.rejected + status.stats.future,
-        status.stats.clamped,
+) -> counters::MavlinkBridge {
+    counters::MavlinkBridge {
+        garbage_datagrams: link.rx_garbage_datagrams,
+        dropped_frames: link.rx_bad_signature + link.rx_parse_errors,
+        forwarded: status.stats.forwarded,
+        hover: status.stats.hover,
+        rejected: status.stats.rejected + status.stats.future,
+        clamped: status.stats.clamped,
         acks,
-        link.tx_errors + queue_overflows,
-    ]
+        send_errors: link.tx_errors + queue_overflows,
+    }
 }
 
 /// Health detail: the engagement state's name, `autopilot-lost` when so,

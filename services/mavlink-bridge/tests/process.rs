@@ -17,7 +17,7 @@ use rand::{Rng, SeedableRng};
 use uam_mavlink_link::{LinkConfig, Px4Mode, VelocitySetpoint};
 use uam_msgs::{
     AutopilotState, BodyVelocityRef, FlightMode, Header, Health, HopTrace, NodeId, ServiceState,
-    SimClock, topics,
+    SimClock, counters, topics,
 };
 use uam_px4_emu::{EmulatedAutopilot, EmulatorConfig, PlantState};
 use uam_runtime::{Ipc, Publisher, Subscriber, mono_ns, trace};
@@ -364,11 +364,14 @@ fn garbage_datagrams_do_not_stop_the_bridge() {
     }
     // Still alive, still engaged, still streaming, and it counted the garbage.
     let ok = rig.until(Duration::from_secs(3), |r| {
-        r.health.is_some_and(|h| h.counters[0] >= 9_500)
+        r.health.is_some_and(|h| {
+            counters::MavlinkBridge::from_slots(h.counters).garbage_datagrams >= 9_500
+        })
     });
     let h = rig.health.unwrap();
-    assert!(ok, "garbage counter {} (health {h:?})", h.counters[0]);
-    assert!(h.counters[0] <= 10_000, "{h:?}");
+    let garbage = counters::MavlinkBridge::from_slots(h.counters).garbage_datagrams;
+    assert!(ok, "garbage counter {garbage} (health {h:?})");
+    assert!(garbage <= 10_000, "{h:?}");
     assert!(rig.bridge.alive(), "the bridge died");
     assert!(rig.engaged(), "{:?}", rig.vehicle.handle.status());
     rig.set([0.0, 0.0, -0.1], -0.2);

@@ -309,7 +309,7 @@ fn a_future_stamp_does_not_latch_the_hop_tracer() {
     let st = bridge.status(6 * MS);
     assert_eq!(st.stats.future, 1);
     let link = uam_mavlink_link::LinkStats::default();
-    assert_eq!(stack::health_counters(&st, &link, 0, 0)[4], 1);
+    assert_eq!(stack::health_counters(&st, &link, 0, 0).rejected, 1);
     assert_ne!(stack::health_flags(&st) & stack::FLAG_FUTURE_REFERENCES, 0);
     assert!(stack::health_detail(&st, None).contains("future-refs=1"));
 }
@@ -394,7 +394,8 @@ fn health_numbers() {
         ..Default::default()
     };
     let c = stack::health_counters(&status, &link, 6, 1);
-    assert_eq!(c, [10, 5, 1, 1, 1, 1, 6, 5]);
+    assert_eq!(c.to_slots(), [10, 5, 1, 1, 1, 1, 6, 5]);
+    assert_eq!((c.dropped_frames, c.acks, c.send_errors), (5, 6, 5));
     let d = stack::health_detail(&status, Some(40112));
     assert_eq!(d, "streaming autopilot-lost port=40112");
     assert_eq!(

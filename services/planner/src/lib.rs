@@ -14,8 +14,8 @@
 //! | out | `plan/body_velocity` | `BodyVelocityRef` | per valid, fresh state |
 //! | out | `plan/joint_velocity` | `JointVelocityRef` | per valid, fresh state |
 //! | out | `plan/gripper` | `GripperCmd` | on change and at `rates.gripper_hz` |
-//! | out | `plan/status` | `PlannerStatus` | per state; `skip::NO_STATE` at 10 Hz when none arrives |
-//! | out | `health/planner` | `Health` | 10 Hz |
+//! | out | `plan/status` | `PlannerStatus` | per state; `SkipReason::NoState` at 10 Hz when none arrives |
+//! | out | `health/planner` | `Health` | 10 Hz; counters [`uam_msgs::counters::Planner`] ([`tally`]) |
 //!
 //! An invalid or stale state (older than `timeouts.state_ms`) produces no
 //! actuator message; the status carries the `skip` reason. Modes
@@ -38,7 +38,7 @@ pub use mission::{GRIP_REPORT_TIMEOUT_S, GRIP_SETTLE_S, Goal, Mission};
 pub use params::{PhaseParams, PlannerParams};
 pub use planner::{
     FLAG_AUTOPILOT_HOLD, FLAG_AUTOPILOT_STALE, FLAG_BOX_VIOLATED, FLAG_EE_NEAR_SINGULAR,
-    FLAG_INACCURATE, Output, Planner, autopilot_engaged, backend_kind, backend_number,
+    FLAG_INACCURATE, Output, Planner, autopilot_engaged, backend_kind, backend_number, tally,
 };
 
 /// Errors of the planner core.

@@ -1,6 +1,6 @@
 //! The mission phase machine: steady → approach → grasp → disengage → hold.
 
-use uam_msgs::{Phase, UamState, invalid};
+use uam_msgs::{InvalidReasons, Phase, UamState};
 
 use crate::params::PhaseParams;
 
@@ -105,7 +105,7 @@ impl Mission {
     /// a stale target only comes after the grasp (the object is in the
     /// gripper and its pose follows the EE): it must not be chased.
     fn target_tracked(s: &UamState) -> bool {
-        s.invalid_reasons & invalid::TARGET_STALE == 0
+        !s.reasons().contains(InvalidReasons::TARGET_STALE)
     }
 
     /// The grasp goal: the target's grasp pose and velocity while it is

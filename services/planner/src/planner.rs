@@ -4,8 +4,8 @@ use hqp::{BackendKind, Options, Regularization, Solver, Status, WeightedOptions}
 use uam_config::{Airframe, PlannerMode, Scenario, SolverBackend};
 use uam_msgs::stamp::{self, Stamp};
 use uam_msgs::{
-    AutopilotState, BodyVelocityRef, FlightMode, GripperCmd, JointVelocityRef, MAX_LEVELS, Phase,
-    PlannerStatus, UamState, skip,
+    AutopilotState, Backend, BodyVelocityRef, FlightMode, GripperCmd, JointVelocityRef, MAX_LEVELS,
+    Phase, PlannerStatus, SkipReason, UamState, counters,
 };
 
 use crate::PlannerError;
@@ -43,13 +43,28 @@ pub fn backend_kind(mode: PlannerMode, backend: SolverBackend) -> BackendKind {
     }
 }
 
-/// `PlannerStatus::backend` number of a backend.
-pub fn backend_number(b: BackendKind) -> u64 {
+/// `PlannerStatus::backend` of a backend.
+pub fn backend_number(b: BackendKind) -> Backend {
     match b {
-        BackendKind::Clarabel => 0,
-        BackendKind::Native => 1,
-        BackendKind::Weighted => 2,
-        BackendKind::Nsb => 3,
+        BackendKind::Clarabel => Backend::Clarabel,
+        BackendKind::Native => Backend::Native,
+        BackendKind::Weighted => Backend::Weighted,
+        BackendKind::Nsb => Backend::Nsb,
+    }
+}
+
+/// Counts one status into the health counters: a published cycle or its
+/// skip reason. A future-stamped state is counted by
+/// [`Planner::future_stamps`], not here.
+pub fn tally(c: &mut counters::Planner, st: &PlannerStatus) {
+    match st.skip() {
+        Ok(SkipReason::None) => c.published += 1,
+        Ok(SkipReason::StateInvalid) => c.state_invalid += 1,
+        Ok(SkipReason::StateStale) => c.state_stale += 1,
+        Ok(SkipReason::SolverFailed) => c.solver_failed += 1,
+        Ok(SkipReason::StateFuture) => {}
+        Ok(SkipReason::NoState) => c.no_state += 1,
+        Ok(SkipReason::BadSolution) | Err(_) => c.bad_solution += 1,
     }
 }
 
@@ -175,7 +190,7 @@ impl Planner {
         joints.header.stamp_ns = stamp;
         status.flags |= FLAG_AUTOPILOT_HOLD;
         status.published = 1;
-        status.skip_reason = skip::NONE;
+        status.skip_reason = SkipReason::None.into();
         status.phase = self.mission.phase() as u64;
         Output {
             body: Some(body),
@@ -208,8 +223,8 @@ impl Planner {
     fn base_status(&self, stamp_ns: u64) -> PlannerStatus {
         let mut st = PlannerStatus {
             phase: self.mission.phase() as u64,
-            mode: self.p.mode.as_u64(),
-            backend: backend_number(self.solver.backend),
+            mode: self.p.mode.wire().into(),
+            backend: backend_number(self.solver.backend).into(),
             fallbacks: self.solver.fallbacks(),
             ..Default::default()
         };
@@ -218,7 +233,7 @@ impl Planner {
     }
 
     /// The status to publish when no state arrived for the staleness timeout
-    /// (`skip::NO_STATE`); `None` while states arrive.
+    /// (`SkipReason::NoState`); `None` while states arrive.
     pub fn idle(&mut self, now_ns: u64) -> Option<PlannerStatus> {
         let quiet = self
             .last_input_ns
@@ -228,13 +243,13 @@ impl Planner {
         }
         self.mission.interrupt();
         let mut st = self.base_status(now_ns);
-        st.skip_reason = skip::NO_STATE;
+        st.skip_reason = SkipReason::NoState.into();
         Some(st)
     }
 
-    fn skipped(&mut self, mut status: PlannerStatus, reason: u64) -> Output {
+    fn skipped(&mut self, mut status: PlannerStatus, reason: SkipReason) -> Output {
         self.mission.interrupt();
-        status.skip_reason = reason;
+        status.skip_reason = reason.into();
         status.phase = self.mission.phase() as u64;
         Output {
             body: None,
@@ -250,14 +265,14 @@ impl Planner {
         let stamp = s.header.stamp_ns;
         let status = self.base_status(stamp);
         if s.valid == 0 {
-            return self.skipped(status, skip::STATE_INVALID);
+            return self.skipped(status, SkipReason::StateInvalid);
         }
         match stamp::check(stamp, now_ns, self.p.state_timeout_ns) {
             Stamp::Fresh { .. } => {}
-            Stamp::Stale { .. } => return self.skipped(status, skip::STATE_STALE),
+            Stamp::Stale { .. } => return self.skipped(status, SkipReason::StateStale),
             Stamp::Future { .. } => {
                 self.future_stamps += 1;
-                return self.skipped(status, skip::STATE_FUTURE);
+                return self.skipped(status, SkipReason::StateFuture);
             }
         }
         if self.autopilot_stale(now_ns) {
@@ -275,7 +290,7 @@ impl Planner {
             Ok(t) => t,
             Err(e) => {
                 tracing::debug!("tasks: {e}");
-                return self.skipped(status, skip::STATE_INVALID);
+                return self.skipped(status, SkipReason::StateInvalid);
             }
         };
         status.sigma_l = tasks.sigma_l;
@@ -286,9 +301,9 @@ impl Planner {
         }
         let sol = match self.solver.solve(&tasks.problem) {
             Ok(sol) if sol.status != Status::Failed => sol,
-            Ok(_) | Err(_) => return self.skipped(status, skip::SOLVER_FAILED),
+            Ok(_) | Err(_) => return self.skipped(status, SkipReason::SolverFailed),
         };
-        status.backend = backend_number(sol.backend);
+        status.backend = backend_number(sol.backend).into();
         status.fallbacks = sol.fallbacks;
         status.solve_time_us = sol.solve_time.as_secs_f64() * 1e6;
         status.level_count = sol.levels.len().min(MAX_LEVELS) as u64;
@@ -307,7 +322,7 @@ impl Planner {
         let pr = &tasks.problem;
         let mut x: Vec<f64> = sol.x.iter().copied().collect();
         if x.len() != pr.n || x.iter().any(|v| !v.is_finite()) {
-            return self.skipped(status, skip::BAD_SOLUTION);
+            return self.skipped(status, SkipReason::BadSolution);
         }
         let violation = (0..pr.n)
             .map(|i| (pr.lower[i] - x[i]).max(x[i] - pr.upper[i]).max(0.0))
@@ -319,7 +334,7 @@ impl Planner {
             }
         } else {
             if violation > BOX_TOLERANCE {
-                return self.skipped(status, skip::BAD_SOLUTION);
+                return self.skipped(status, SkipReason::BadSolution);
             }
             for (i, v) in x.iter_mut().enumerate() {
                 *v = v.clamp(pr.lower[i], pr.upper[i]);
@@ -354,7 +369,7 @@ impl Planner {
             g
         });
         status.published = 1;
-        status.skip_reason = skip::NONE;
+        status.skip_reason = SkipReason::None.into();
         Output {
             body: Some(body),
             joints: Some(joints),

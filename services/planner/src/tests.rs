@@ -5,7 +5,7 @@ use std::f64::consts::PI;
 use hqp::BackendKind;
 use uam_config::{Airframe, PlannerMode, Scenario, SolverBackend};
 use uam_kinematics::{BodyPose, UamModel, ee_pose_world};
-use uam_msgs::{Phase, UamState, skip};
+use uam_msgs::{Phase, SkipReason, UamState};
 
 use crate::tasks::{branch_near, limit_position_rate};
 use crate::{
@@ -186,7 +186,7 @@ fn planner(mode: PlannerMode) -> Planner {
 #[test]
 fn invalid_stale_and_absent_states_reach_no_actuator() {
     let mut p = planner(PlannerMode::Paper);
-    assert_eq!(p.idle(0).map(|s| s.skip_reason), Some(skip::NO_STATE));
+    assert_eq!(p.idle(0).map(|s| s.skip()), Some(Ok(SkipReason::NoState)));
     let mut s = state(
         0,
         [0.0, 0.0, 1.0],
@@ -197,21 +197,21 @@ fn invalid_stale_and_absent_states_reach_no_actuator() {
     s.valid = 0;
     let out = p.step(&s, 0);
     assert!(out.body.is_none() && out.joints.is_none() && out.gripper.is_none());
-    assert_eq!(out.status.skip_reason, skip::STATE_INVALID);
+    assert_eq!(out.status.skip(), Ok(SkipReason::StateInvalid));
     assert_eq!(out.status.published, 0);
     assert_eq!(p.phase(), Phase::Init, "an invalid state starts no mission");
     s.valid = 1;
     let out = p.step(&s, 150_000_000);
     assert!(out.body.is_none() && out.joints.is_none());
-    assert_eq!(out.status.skip_reason, skip::STATE_STALE);
+    assert_eq!(out.status.skip(), Ok(SkipReason::StateStale));
     let out = p.step(&s, 50_000_000);
-    assert_eq!(out.status.skip_reason, skip::NONE);
+    assert_eq!(out.status.skip(), Ok(SkipReason::None));
     assert!(out.body.is_some() && out.joints.is_some());
     assert_eq!(out.status.published, 1);
     assert_eq!(p.idle(100_000_000), None);
     assert_eq!(
-        p.idle(160_000_000).map(|s| s.skip_reason),
-        Some(skip::NO_STATE)
+        p.idle(160_000_000).map(|s| s.skip()),
+        Some(Ok(SkipReason::NoState))
     );
 }
 
@@ -272,7 +272,7 @@ fn references_stay_inside_the_box_except_nsb() {
             s.header.stamp_ns = 20_000_000_000 + k as u64 * DT_NS;
             s.target_velocity_w_mps = [0.1, 0.0, 0.0];
             let out = p.step(&s, s.header.stamp_ns);
-            assert_eq!(out.status.skip_reason, skip::NONE, "{mode:?} k {k}");
+            assert_eq!(out.status.skip(), Ok(SkipReason::None), "{mode:?} k {k}");
             let b = out.body.unwrap();
             let j = out.joints.unwrap();
             let mut xi = b.velocity_w_mps.to_vec();
@@ -544,14 +544,14 @@ fn future_stamped_states_and_autopilot_states_are_dropped_and_counted() {
     let ahead = now + 10_000_000_000;
     let mut p = planner(PlannerMode::Paper);
     let out = p.step(&state(ahead, body, q, target, [0.0; 3]), now);
-    assert_eq!(out.status.skip_reason, skip::STATE_FUTURE);
+    assert_eq!(out.status.skip(), Ok(SkipReason::StateFuture));
     assert!(out.body.is_none() && out.joints.is_none() && out.gripper.is_none());
     assert_eq!(p.future_stamps(), 1);
     assert_eq!(p.phase(), Phase::Init);
     // Within the margin: now.
     let soon = now + uam_msgs::stamp::FUTURE_MARGIN_NS;
     let out = p.step(&state(soon, body, q, target, [0.0; 3]), now);
-    assert_eq!(out.status.skip_reason, skip::NONE);
+    assert_eq!(out.status.skip(), Ok(SkipReason::None));
     // A future-stamped autopilot state does not engage the gate, and a
     // correct one afterwards is taken.
     let mut g = planner(PlannerMode::Paper);
@@ -600,10 +600,33 @@ fn after_the_grasp_a_target_that_follows_the_ee_is_not_chased() {
         [target[0] + 0.05, target[1], target[2]],
         [0.3; 3],
     );
-    s.invalid_reasons = uam_msgs::invalid::TARGET_STALE;
+    s.invalid_reasons = uam_msgs::InvalidReasons::TARGET_STALE.bits();
     s.gripper_closed = 1;
     let g = m.update(&s);
     assert_eq!(g.phase, Phase::Grasp);
     assert_eq!([g.x_t[0], g.x_t[1], g.x_t[2]], grasp);
     assert_eq!(g.xdot_t, [0.0; 6]);
+}
+
+#[test]
+fn each_status_is_counted_under_its_skip_reason_and_a_future_stamp_is_not() {
+    use uam_msgs::{PlannerStatus, counters};
+    let mut c = counters::Planner::default();
+    for (reason, times) in [
+        (SkipReason::None, 3),
+        (SkipReason::StateInvalid, 2),
+        (SkipReason::StateStale, 1),
+        (SkipReason::SolverFailed, 4),
+        (SkipReason::BadSolution, 5),
+        (SkipReason::StateFuture, 6),
+    ] {
+        for _ in 0..times {
+            let st = PlannerStatus {
+                skip_reason: reason.into(),
+                ..Default::default()
+            };
+            crate::tally(&mut c, &st);
+        }
+    }
+    assert_eq!(c.to_slots(), [3, 2, 1, 4, 5, 0, 0, 0]);
 }

@@ -9,7 +9,7 @@ use std::time::{Duration, Instant};
 
 use uam_config::Airframe;
 use uam_msgs::{
-    BodyVelocityRef, JointVelocityRef, NodeId, Phase, PlannerStatus, Trace, skip, topics,
+    BodyVelocityRef, JointVelocityRef, NodeId, Phase, PlannerStatus, SkipReason, Trace, topics,
 };
 use uam_runtime::{Ipc, mono_ns};
 
@@ -150,7 +150,7 @@ fn estimator_and_planner_processes_follow_the_target_and_stop_on_loss() {
     for (_, s) in &after {
         assert_eq!(s.published, 0);
         assert!(
-            s.skip_reason == skip::NO_STATE || s.skip_reason == skip::STATE_STALE,
+            matches!(s.skip(), Ok(SkipReason::NoState | SkipReason::StateStale)),
             "skip {}",
             s.skip_reason
         );

@@ -10,7 +10,7 @@ use uam_config::{BusKind, Scenario};
 use uam_mavlink_link::{LinkConfig, Px4Mode};
 use uam_msgs::{FlightMode, MocapPose, NodeId, ServiceState, SimClock, SimTruth, topics};
 use uam_px4_emu::{EmulatedAutopilot, EmulatorConfig, PlantState};
-use uam_runtime::{CommonArgs, Event, Flow, Runtime, Timer, mono_ns, trace};
+use uam_runtime::{CommonArgs, Flow, Runtime, Timer, mono_ns, trace};
 use uam_servo_bus::JointMapping;
 use uam_servo_emu::{
     AkEmuConfig, Clock as EmuClock, DynamixelEmuConfig, EmulatedAkMotors, EmulatedDynamixelBus,
@@ -197,11 +197,12 @@ fn main() -> Result<()> {
         let _ = p.publish_quiet(m);
     };
 
-    let mut timers = [Timer::hz(1000.0)];
+    let joints_in = rt.attach(&joints_sub);
+    rt.timer(Timer::hz(1000.0));
     rt.ctx().health.detail = "waiting for services".into();
     rt.ctx().health.state = Some(ServiceState::Starting);
-    rt.run(&[&joints_sub], &mut timers, |ctx, ev| {
-        if let Event::Input(0) = ev {
+    rt.spin(|ctx, ev| {
+        if ev.is(joints_in) {
             if let Some(j) = joints_sub.latest() {
                 close = j.msg.gripper_closed != 0;
             }
@@ -334,7 +335,10 @@ fn main() -> Result<()> {
             body_rates_flu_radps: [0.0, 0.0, body.yaw_rate_radps],
         });
         ctx.health.messages_out = frame;
-        ctx.health.counters[0] = t_ns / 1_000_000;
+        ctx.health.counters = uam_msgs::counters::Simulator {
+            sim_time_ms: t_ns / 1_000_000,
+        }
+        .to_slots();
         if t_ns >= end_ns {
             publish_clock(&mut pub_clock, t_ns, false);
             tracing::info!(

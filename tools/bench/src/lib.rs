@@ -5,7 +5,7 @@
 //! this process sends, `uam bench peer` children receive, blocked until
 //! woken; messages paced at a fixed interval, no back-to-back bursts):
 //! - `hop`: `uam-runtime` (`Publisher::publish` of a `UamState`, 608 B,
-//!   received in `Runtime::run`) next to raw iceoryx2 of the same type with
+//!   received in `Runtime::spin`) next to raw iceoryx2 of the same type with
 //!   the same event wake-up;
 //! - `payload`: raw iceoryx2 (`[u8]` slice + event), UDP loopback, Unix
 //!   datagram and Unix stream sockets at 64 B … 1 MiB;

@@ -20,7 +20,7 @@ use std::net::UdpSocket;
 use std::os::unix::net::{UnixDatagram, UnixListener, UnixStream};
 use std::time::Duration;
 use uam_msgs::{NodeId, UamState, topics};
-use uam_runtime::{CommonArgs, Event, Flow, Ipc, Runtime, mono_ns};
+use uam_runtime::{CommonArgs, Flow, Ipc, Runtime, mono_ns};
 
 /// Index of the message that tells a receiver to stop.
 pub const STOP: u64 = u64::MAX;
@@ -31,7 +31,7 @@ const HEADER: usize = 24;
 /// A transport under test.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum Kind {
-    /// `uam-runtime` `Publisher::publish` of a `UamState`, received in `Runtime::run`.
+    /// `uam-runtime` `Publisher::publish` of a `UamState`, received in `Runtime::spin`.
     Runtime,
     /// Raw iceoryx2 publish-subscribe of a `UamState` plus an event notify, WaitSet receiver.
     IoxMsg,
@@ -321,9 +321,10 @@ pub fn receive(
             let sub = rt.ipc().subscriber(&topics::STATE)?;
             ready(addr);
             let mut last = mono_ns();
-            let mut timers = [uam_runtime::Timer::every(idle)];
-            rt.run(&[&sub], &mut timers, |_, ev| match ev {
-                Event::Input(_) => {
+            let state_in = rt.attach(&sub);
+            let idle_check = rt.timer(uam_runtime::Timer::every(idle));
+            rt.spin(|_, ev| {
+                if ev.is(state_in) {
                     while let Some(r) = sub.receive() {
                         let t = &r.msg.header.trace;
                         if t.trace_id == STOP {
@@ -332,12 +333,12 @@ pub fn receive(
                         out.push((t.trace_id, r.recv_ns.saturating_sub(t.origin_ns)));
                         last = r.recv_ns;
                     }
-                    Flow::Continue
+                } else if ev.is(idle_check)
+                    && mono_ns().saturating_sub(last) > idle.as_nanos() as u64
+                {
+                    return Flow::Stop;
                 }
-                Event::Timer(_) if mono_ns().saturating_sub(last) > idle.as_nanos() as u64 => {
-                    Flow::Stop
-                }
-                _ => Flow::Continue,
+                Flow::Continue
             })?;
         }
         Kind::IoxMsg | Kind::IoxSlice => {

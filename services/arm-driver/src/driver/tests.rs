@@ -92,7 +92,7 @@ fn stale_references_hold_and_say_so() {
     let h = d.health();
     assert_eq!(h.state, ServiceState::Degraded);
     assert!(h.detail.contains("stale refs: holding"), "{}", h.detail);
-    assert_eq!(h.counters[counter::STALE_STEPS], 5);
+    assert_eq!(h.counters.stale_steps, 5);
     assert_ne!(h.flags & flag::STALE, 0);
 }
 
@@ -109,7 +109,7 @@ fn bad_references_are_rejected_and_counted() {
     r.count = 1 << 40;
     assert!(d.on_reference(&r, 1).is_err());
     d.cycle(0);
-    assert_eq!(d.health().counters[counter::REJECTED_REFS], 3);
+    assert_eq!(d.health().counters.rejected_refs, 3);
     assert_eq!(d.health().flags & flag::NO_REFERENCE, flag::NO_REFERENCE);
 }
 
@@ -133,8 +133,8 @@ fn a_silent_servo_is_reported_and_the_others_keep_going() {
     assert_eq!(s.gripper_closed, 1);
     let h = d.health();
     assert_eq!(h.state, ServiceState::Degraded);
-    assert_eq!(h.counters[counter::SILENT_MASK], 0b0100);
-    assert!(h.counters[counter::TIMEOUTS] >= 3);
+    assert_eq!(h.counters.silent_mask, 0b0100);
+    assert!(h.counters.timeouts >= 3);
     assert!(h.detail.contains("[3]"), "{}", h.detail);
     // The others followed their goals.
     assert!(emu.positions()[1] > 0.01 && emu.positions()[3] > 0.005);

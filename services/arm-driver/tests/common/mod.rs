@@ -10,7 +10,7 @@ use std::time::{Duration, Instant};
 
 use uam_msgs::{
     AutopilotState, GripperCmd, Health, HopTrace, JointState, JointVelocityRef, NodeId,
-    ServiceState, topics,
+    ServiceState, counters, topics,
 };
 use uam_runtime::{Ipc, Publisher, Subscriber, mono_ns, trace};
 use uam_servo_emu::{EmulatedAkMotors, EmulatedDynamixelBus, Faults};
@@ -376,8 +376,9 @@ pub fn follow_hold_trace(emu: &dyn Emu, kind: &str, prefix: &str, pos_tol: f64) 
         "{}",
         h.detail.as_str()
     );
-    assert!(h.counters[6] > 30, "stale steps {}", h.counters[6]);
-    assert!(h.counters[0] as usize >= states.len());
+    let c = counters::ArmDriver::from_slots(h.counters);
+    assert!(c.stale_steps > 30, "stale steps {}", c.stale_steps);
+    assert!(c.bus_cycles as usize >= states.len());
 
     // Hop traces: the reference's trace plus the driver's hop, after the write.
     let hops = stack.traces.clone();
@@ -489,11 +490,12 @@ pub fn faults_reported(emu: &dyn Emu, kind: &str, prefix: &str, crc_expected: bo
     stack.idle(0.2);
     let h = stack.last_health();
     assert_eq!(h.state, ServiceState::Degraded as u64);
-    assert_eq!(h.counters[4], 0b0100, "silent mask");
-    assert!(h.counters[2] >= 3, "timeouts {}", h.counters[2]);
-    assert!(h.counters[3] > 0, "retries {}", h.counters[3]);
+    let c = counters::ArmDriver::from_slots(h.counters);
+    assert_eq!(c.silent_mask, 0b0100, "silent mask");
+    assert!(c.timeouts >= 3, "timeouts {}", c.timeouts);
+    assert!(c.retries > 0, "retries {}", c.retries);
     if crc_expected {
-        assert!(h.counters[1] > 0, "crc/malformed {}", h.counters[1]);
+        assert!(c.crc_errors > 0, "crc/malformed {}", c.crc_errors);
     }
     assert!(
         h.detail.as_str().contains("no answer: ids [3]"),

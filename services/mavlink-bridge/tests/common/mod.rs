@@ -13,7 +13,7 @@ use std::time::{Duration, Instant};
 use uam_mavlink_link::LinkConfig;
 use uam_msgs::{BodyVelocityRef, NodeId, Topic, topics};
 use uam_px4_emu::{AutopilotHandle, EmulatedAutopilot, EmulatorConfig, PlantState, WallClock};
-use uam_runtime::{CommonArgs, Event, Flow, Runtime, Timer, mono_ns, trace};
+use uam_runtime::{CommonArgs, Flow, Runtime, Timer, mono_ns, trace};
 
 /// The topic on which a test tells the reference generator what to send.
 pub fn command_topic() -> Topic<BodyVelocityRef> {
@@ -137,32 +137,31 @@ pub fn refgen_main() {
     let mut out = rt.ipc().publisher(&topics::PLAN_BODY_VELOCITY).unwrap();
     let mut latest = BodyVelocityRef::default();
     let mut seq = 0u64;
-    rt.run(&[&cmd], &mut [Timer::hz(hz)], |ctx, ev| {
-        match ev {
-            Event::Input(_) => {
-                // A command with a stamp asks for one reference stamped that
-                // far ahead of now (a publisher on a wrong clock); the others
-                // set what the generator streams.
-                while let Some(r) = cmd.receive() {
-                    if r.msg.header.stamp_ns > 0 {
-                        let mut m = r.msg;
-                        m.header.stamp_ns += ctx.now_ns().unwrap_or(0);
-                        m.header.trace = trace::start(seq, NodeId::Planner, mono_ns(), mono_ns());
-                        seq += 1;
-                        out.publish(m).unwrap();
-                    } else {
-                        latest = r.msg;
-                    }
+    let cmd_in = rt.attach(&cmd);
+    let tick = rt.timer(Timer::hz(hz));
+    rt.spin(|ctx, ev| {
+        if ev.is(cmd_in) {
+            // A command with a stamp asks for one reference stamped that
+            // far ahead of now (a publisher on a wrong clock); the others
+            // set what the generator streams.
+            while let Some(r) = cmd.receive() {
+                if r.msg.header.stamp_ns > 0 {
+                    let mut m = r.msg;
+                    m.header.stamp_ns += ctx.now_ns().unwrap_or(0);
+                    m.header.trace = trace::start(seq, NodeId::Planner, mono_ns(), mono_ns());
+                    seq += 1;
+                    out.publish(m).unwrap();
+                } else {
+                    latest = r.msg;
                 }
             }
-            Event::Timer(_) => {
-                let mut m = latest;
-                m.header.stamp_ns = ctx.now_ns().unwrap_or(0);
-                let t = mono_ns();
-                m.header.trace = trace::start(seq, NodeId::Planner, t, mono_ns());
-                seq += 1;
-                out.publish(m).unwrap();
-            }
+        } else if ev.is(tick) {
+            let mut m = latest;
+            m.header.stamp_ns = ctx.now_ns().unwrap_or(0);
+            let t = mono_ns();
+            m.header.trace = trace::start(seq, NodeId::Planner, t, mono_ns());
+            seq += 1;
+            out.publish(m).unwrap();
         }
         Flow::Continue
     })
