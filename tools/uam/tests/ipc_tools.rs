@@ -82,6 +82,11 @@ fn publish(prefix: String, stop: Arc<AtomicBool>) -> JoinHandle<()> {
                         node_id: NodeId::Planner as u64,
                         state: ServiceState::Degraded as u64,
                         detail: Text::new("test detail"),
+                        counters: uam_msgs::counters::Planner {
+                            published: 3,
+                            ..Default::default()
+                        }
+                        .to_slots(),
                         ..Default::default()
                     })
                     .unwrap();
@@ -164,6 +169,8 @@ fn echo_prints_decoded_messages() {
     let text = String::from_utf8(out.stdout).unwrap();
     assert!(text.starts_with("--- health/planner seq "), "{text}");
     assert!(text.contains("\"detail\": \"test detail\""), "{text}");
+    assert!(text.contains("\"counters_named\""), "{text}");
+    assert!(text.contains("\"published\": 3"), "{text}");
 }
 
 #[test]

@@ -10,7 +10,9 @@
 //! Output: with `--json` one JSON object per message and line (the
 //! message's serde form: `{"header": {"seq", "stamp_ns", "trace": {...}},
 //! ...fields}`); without it, a `--- TOPIC seq N stamp_ns T` line followed
-//! by the message as indented JSON. Ends after `--count N` messages, on
+//! by the message as indented JSON. A `health/<service>` message also gets
+//! `counters_named`, its counters by the service's names
+//! ([`uam_msgs::counters::names`]). Ends after `--count N` messages, on
 //! Ctrl-C or SIGTERM, or when stdout is closed.
 //!
 //! `--from RUN_DIR/recording.mcap` prints the topic's messages from a SITL
@@ -59,6 +61,10 @@ fn run_from(a: &EchoArgs, path: &std::path::Path) -> Result<()> {
         if printed >= limit {
             return false;
         }
+        let mut m = m;
+        if m.topic.starts_with("health/") {
+            name_counters(&mut m.value);
+        }
         let line = if a.json {
             m.value.to_string()
         } else {
@@ -83,9 +89,34 @@ fn run_from(a: &EchoArgs, path: &std::path::Path) -> Result<()> {
     Ok(())
 }
 
+/// Adds `counters_named` (`{"outliers": 3, ...}`) to a `Health` message's
+/// JSON when its `node_id` names a service with named counters.
+fn name_counters(v: &mut serde_json::Value) {
+    let Some(names) = v["node_id"]
+        .as_u64()
+        .and_then(uam_msgs::NodeId::from_u64)
+        .and_then(uam_msgs::counters::names)
+    else {
+        return;
+    };
+    let Some(values) = v["counters"].as_array() else {
+        return;
+    };
+    let named: serde_json::Map<String, serde_json::Value> = names
+        .iter()
+        .zip(values)
+        .filter(|(n, _)| !n.is_empty())
+        .map(|(n, x)| (n.to_string(), x.clone()))
+        .collect();
+    v["counters_named"] = serde_json::Value::Object(named);
+}
+
 /// Formats one message for `uam echo`.
 pub fn format_message(topic: &str, msg: &dyn tap::Erased, meta: &tap::Meta, json: bool) -> String {
-    let v = msg.to_json();
+    let mut v = msg.to_json();
+    if topic.starts_with("health/") {
+        name_counters(&mut v);
+    }
     if json {
         v.to_string()
     } else {
@@ -136,4 +167,31 @@ pub fn run(a: EchoArgs) -> Result<()> {
         });
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_health_message_gets_its_counters_by_the_services_names() {
+        let mut v = serde_json::json!({
+            "node_id": uam_msgs::NodeId::Estimator as u64,
+            "counters": [3, 0, 0, 0, 0, 0, 1, 9],
+        });
+        name_counters(&mut v);
+        assert_eq!(v["counters_named"]["outliers"], 3);
+        assert_eq!(v["counters_named"]["resets"], 1);
+        assert_eq!(v["counters_named"]["no_clock"], 9);
+    }
+
+    #[test]
+    fn a_tools_health_is_left_as_it_is() {
+        let mut v = serde_json::json!({
+            "node_id": uam_msgs::NodeId::Tool as u64,
+            "counters": [1, 2, 3, 4, 5, 6, 7, 8],
+        });
+        name_counters(&mut v);
+        assert!(v.get("counters_named").is_none(), "{v}");
+    }
 }
