@@ -125,20 +125,19 @@ fn main() -> anyhow::Result<()> {
                     ctx.health.detail = skip.map_or_else(|e| e.to_string(), |r| r.to_string());
                 }
             }
-        } else if ev.is(idle_tick) {
-            if let Some(now) = ctx.now_ns()
-                && let Some(mut st) = planner.idle(now)
-            {
-                let mono = mono_ns();
-                st.header.trace = trace::start(0, NodeId::Planner, mono, mono);
-                if status_pub.publish(st).is_ok() {
-                    ctx.health.messages_out += 1;
-                }
-                counters.no_state += 1;
-                ctx.health.counters = counters.to_slots();
-                ctx.health.state = Some(ServiceState::Degraded);
-                ctx.health.detail = SkipReason::NoState.to_string();
+        } else if ev.is(idle_tick)
+            && let Some(now) = ctx.now_ns()
+            && let Some(mut st) = planner.idle(now)
+        {
+            let mono = mono_ns();
+            st.header.trace = trace::start(0, NodeId::Planner, mono, mono);
+            if status_pub.publish(st).is_ok() {
+                ctx.health.messages_out += 1;
             }
+            counters.no_state += 1;
+            ctx.health.counters = counters.to_slots();
+            ctx.health.state = Some(ServiceState::Degraded);
+            ctx.health.detail = SkipReason::NoState.to_string();
         }
         Flow::Continue
     })?;
