@@ -57,11 +57,10 @@ fn run_from(a: &EchoArgs, path: &std::path::Path) -> Result<()> {
     let limit = a.count.unwrap_or(u64::MAX);
     let mut printed = 0u64;
     let mut out = std::io::stdout().lock();
-    let found = uam_record::mcap::for_each_json(&file, &a.topic, |m| {
+    let found = uam_record::mcap::for_each_json(&file, &a.topic, |mut m| {
         if printed >= limit {
             return false;
         }
-        let mut m = m;
         if m.topic.starts_with("health/") {
             name_counters(&mut m.value);
         }
