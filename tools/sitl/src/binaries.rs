@@ -46,13 +46,22 @@ pub enum Source {
 /// `CARGO_MANIFEST_DIR` and `CARGO_PKG_NAME` for the program it runs) and
 /// `UAM_NO_BUILD` is unset; otherwise the folder of the running `uam`.
 pub fn source() -> Result<Source> {
+    source_with(|k| std::env::var_os(k))
+}
+
+/// The package of the `uam` binary: what `CARGO_PKG_NAME` says when cargo
+/// runs it (this library is built into it, under another package name).
+pub const UAM_PACKAGE: &str = "uam";
+
+/// [`source`], with the environment read through `env`.
+pub fn source_with(env: impl Fn(&str) -> Option<std::ffi::OsString>) -> Result<Source> {
     let exe = std::env::current_exe().context("locating the uam binary")?;
     let dir = exe
         .parent()
         .map(Path::to_path_buf)
         .context("the uam binary has no folder")?;
-    let var = |k: &str| std::env::var_os(k).filter(|v| !v.is_empty());
-    let run_by_cargo = var("CARGO_PKG_NAME").is_some_and(|n| n == env!("CARGO_PKG_NAME"));
+    let var = |k: &str| env(k).filter(|v| !v.is_empty());
+    let run_by_cargo = var("CARGO_PKG_NAME").is_some_and(|n| n == UAM_PACKAGE);
     match (var("CARGO"), var("CARGO_MANIFEST_DIR")) {
         (Some(cargo), Some(manifest)) if run_by_cargo && var("UAM_NO_BUILD").is_none() => {
             Ok(Source::Cargo {
@@ -171,6 +180,48 @@ pub fn executable(line: &str) -> Option<(String, PathBuf)> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn env_of(
+        pairs: &'static [(&'static str, &'static str)],
+    ) -> impl Fn(&str) -> Option<std::ffi::OsString> {
+        move |k| pairs.iter().find(|(n, _)| *n == k).map(|(_, v)| v.into())
+    }
+
+    #[test]
+    fn cargo_run_of_the_uam_binary_builds_and_anything_else_uses_the_folder() {
+        let cargo_run = &[
+            ("CARGO", "/usr/bin/cargo"),
+            ("CARGO_MANIFEST_DIR", "/src/tools/uam"),
+            ("CARGO_PKG_NAME", "uam"),
+        ];
+        assert!(matches!(
+            source_with(env_of(cargo_run)).unwrap(),
+            Source::Cargo { .. }
+        ));
+        let other_package = &[
+            ("CARGO", "/usr/bin/cargo"),
+            ("CARGO_MANIFEST_DIR", "/src/tools/sitl"),
+            ("CARGO_PKG_NAME", "uam-sitl"),
+        ];
+        assert!(matches!(
+            source_with(env_of(other_package)).unwrap(),
+            Source::Beside(_)
+        ));
+        let no_build = &[
+            ("CARGO", "/usr/bin/cargo"),
+            ("CARGO_MANIFEST_DIR", "/src/tools/uam"),
+            ("CARGO_PKG_NAME", "uam"),
+            ("UAM_NO_BUILD", "1"),
+        ];
+        assert!(matches!(
+            source_with(env_of(no_build)).unwrap(),
+            Source::Beside(_)
+        ));
+        assert!(matches!(
+            source_with(env_of(&[])).unwrap(),
+            Source::Beside(_)
+        ));
+    }
 
     #[test]
     fn the_profile_is_read_off_the_output_folder() {
