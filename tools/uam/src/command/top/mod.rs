@@ -94,7 +94,7 @@ impl Monitor {
             tck: procinfo::clock_ticks_per_s(),
         };
         for t in tap::fixed_topics() {
-            // A topic added to the table but not yet known to this build is skipped.
+            // A topic that cannot be opened (iceoryx2 refuses it) is skipped, not fatal.
             if let Err(e) = m.add_tap(t) {
                 eprintln!("uam: skipping {t}: {e:#}");
             }
