@@ -523,5 +523,24 @@ pub struct SimTruth {
     pub grasp_time_ns: u64,
     /// Autopilot mode as a [`FlightMode`] number.
     pub autopilot_mode: u64,
+    /// 1 while the autopilot is armed.
+    pub armed: u64,
+    /// 1 once the object has left the opened gripper away from its support
+    /// (it then falls to the platform or to the floor).
+    pub object_dropped: u64,
+    /// Velocity of the last setpoint the autopilot received on the wire,
+    /// converted to ENU, m/s (zero before any).
+    pub wire_velocity_w_mps: [f64; 3],
+    /// Yaw rate of that setpoint, rad/s (ENU, positive counter-clockwise).
+    pub wire_yaw_rate_radps: f64,
+    /// Sim time the autopilot received that setpoint, ns (0: none yet).
+    pub wire_setpoint_ns: u64,
+    /// Arm, disarm and mode commands the autopilot received from the
+    /// companion, counted since the start.
+    pub companion_commands: u64,
+    /// Goal position of each joint's servo, in joint space, rad.
+    pub servo_goal_rad: [f64; MAX_JOINTS],
+    /// Bit `i` set while joint `i`'s servo has torque on (AK: in MIT mode).
+    pub servo_torque_mask: u64,
 }
-message!(SimTruth, "uam::SimTruth", 472);
+message!(SimTruth, "uam::SimTruth", 608);

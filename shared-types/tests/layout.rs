@@ -38,7 +38,7 @@ fn sizes() {
         ("HopTrace", 256),
         ("Health", 384),
         ("SimClock", 256),
-        ("SimTruth", 472),
+        ("SimTruth", 608),
     ];
     assert_eq!(got, want);
 }

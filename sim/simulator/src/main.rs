@@ -322,6 +322,7 @@ fn main() -> Result<()> {
                     ee_error_at_grasp_m: err,
                     grasp_time_ns: t_grasp,
                     autopilot_mode: flight_mode(cmd.mode) as u64,
+                    ..Default::default()
                 };
                 let _ = pub_truth.publish(truth);
             }

@@ -37,6 +37,23 @@ pub struct RunInfo {
     /// How the run ended (in `run.json` as text: `completed`,
     /// `interrupted`, or the process that died and how).
     pub ended: Ended,
+    /// The faults injected (`uam sitl --fault`), in the order of their sim
+    /// times, each with the sim time it was applied.
+    #[serde(default)]
+    pub faults: Vec<Injection>,
+    /// How often the launcher restarted each service (`uam-planner`), as
+    /// its unit's `Restart=` policy says; services never restarted are left out.
+    #[serde(default)]
+    pub restarts: std::collections::BTreeMap<String, u32>,
+}
+
+/// A fault of the run and when it was applied.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Injection {
+    /// The fault as given (`kill:planner@14`).
+    pub spec: uam_faults::FaultSpec,
+    /// Sim time it was applied, s (`None`: the run ended before).
+    pub injected_at_s: Option<f64>,
 }
 
 /// How a run ended.

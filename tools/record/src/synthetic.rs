@@ -128,6 +128,7 @@ fn truth_at(k: u64) -> SimTruth {
         ee_error_at_grasp_m: if grasped { GRASP_ERROR_M } else { 0.0 },
         grasp_time_ns: if grasped { GRASP_NS } else { 0 },
         autopilot_mode: FlightMode::Offboard as u64,
+        ..Default::default()
     }
 }
 

@@ -118,6 +118,8 @@ mod tests {
             started_unix_s: 0.0,
             sim_time_s: 20.0,
             ended: uam_record::Ended::COMPLETED,
+            faults: Vec::new(),
+            restarts: Default::default(),
         };
         let report = write_outputs(dir.path(), &rec, &a, &s, &info).unwrap();
         let read: Report =

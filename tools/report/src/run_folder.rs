@@ -66,6 +66,8 @@ mod tests {
             started_unix_s: 1.0,
             sim_time_s: 20.0,
             ended: uam_record::Ended::COMPLETED,
+            faults: Vec::new(),
+            restarts: Default::default(),
         };
         std::fs::write(d.join(files::RUN), serde_json::to_string(&info).unwrap()).unwrap();
         std::fs::write(d.join(files::AIRFRAME), uam_config::PAPER_AIRFRAME_TOML).unwrap();

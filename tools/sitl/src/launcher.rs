@@ -323,6 +323,8 @@ pub fn sitl(a: SitlArgs) -> Result<Verdict> {
         started_unix_s: started,
         sim_time_s,
         ended: outcome.ended.clone(),
+        faults: Vec::new(),
+        restarts: Default::default(),
     };
     std::fs::write(out.join(files::RUN), serde_json::to_string_pretty(&info)?)?;
     let report = write_outputs(

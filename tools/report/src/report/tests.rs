@@ -9,6 +9,8 @@ fn info() -> RunInfo {
         started_unix_s: 0.0,
         sim_time_s: 20.0,
         ended: uam_record::Ended::COMPLETED,
+        faults: Vec::new(),
+        restarts: Default::default(),
     }
 }
 
