@@ -11,3 +11,4 @@
 pub mod binaries;
 pub mod children;
 pub mod launcher;
+pub mod policy;
