@@ -13,7 +13,7 @@
 //! | in | `state` | `UamState` | per body mocap sample |
 //! | out | `plan/body_velocity` | `BodyVelocityRef` | per valid, fresh state |
 //! | out | `plan/joint_velocity` | `JointVelocityRef` | per valid, fresh state |
-//! | out | `plan/gripper` | `GripperCmd` | on change and at `rates.gripper_hz` |
+//! | out | `plan/gripper` | `GripperCmd` | closed: from the grasp on, on change and at `rates.gripper_hz` (never an open by default) |
 //! | out | `plan/status` | `PlannerStatus` | per state; `SkipReason::NoState` at 10 Hz when none arrives |
 //! | out | `health/planner` | `Health` | 10 Hz; counters [`uam_msgs::counters::Planner`] ([`tally`]) |
 //!
@@ -32,9 +32,10 @@
 mod mission;
 pub mod params;
 mod planner;
+pub mod resume;
 pub mod tasks;
 
-pub use mission::{GRIP_REPORT_TIMEOUT_S, GRIP_SETTLE_S, Goal, Mission};
+pub use mission::{GRIP_REPORT_TIMEOUT_S, GRIP_SETTLE_S, Goal, Mission, MissionState};
 pub use params::{PhaseParams, PlannerParams};
 pub use planner::{
     FLAG_AUTOPILOT_HOLD, FLAG_AUTOPILOT_STALE, FLAG_BOX_VIOLATED, FLAG_EE_NEAR_SINGULAR,

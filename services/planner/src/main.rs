@@ -9,7 +9,7 @@ use uam_config::Scenario;
 use uam_msgs::{NodeId, Phase, ServiceState, SkipReason, counters, topics};
 use uam_runtime::{CommonArgs, Flow, Runtime, Timer, mono_ns, trace};
 
-use uam_planner::{FLAG_AUTOPILOT_STALE, Planner, tally};
+use uam_planner::{FLAG_AUTOPILOT_STALE, Planner, resume, tally};
 
 #[derive(Parser, Debug)]
 #[command(version, about = "HQP planner of the UAM flight stack")]
@@ -51,6 +51,23 @@ fn main() -> anyhow::Result<()> {
     if !cli.no_autopilot_gate {
         planner.gate_on_autopilot();
     }
+    // The mission outlives a restart in the runtime directory.
+    let snapshot_path = uam_config::override_latch::latch_dir(
+        std::env::var("RUNTIME_DIRECTORY").ok().as_deref(),
+        None,
+    )
+    .map(|d| resume::path_in(&d));
+    match &snapshot_path {
+        Some(p) => {
+            planner.resume_from(resume::load(p), &scenario.name);
+            tracing::info!("mission saved to {}", p.display());
+        }
+        None => tracing::warn!(
+            "no runtime directory ($RUNTIME_DIRECTORY or {}): the mission is not saved, a restart starts it again",
+            uam_config::override_latch::RUN_DIR
+        ),
+    }
+    let mut save_failed = false;
     let mut body_pub = rt.ipc().publisher(&topics::PLAN_BODY_VELOCITY)?;
     let mut joint_pub = rt.ipc().publisher(&topics::PLAN_JOINT_VELOCITY)?;
     let mut gripper_pub = rt.ipc().publisher(&topics::PLAN_GRIPPER)?;
@@ -84,6 +101,19 @@ fn main() -> anyhow::Result<()> {
                 ctx.health.messages_in += 1;
                 let Some(now) = ctx.now_ns() else { continue };
                 let out = planner.step(&r.msg, now);
+                if let Some(d) = planner.take_decision() {
+                    tracing::info!("{d}");
+                }
+                if let (Some(snap), Some(p)) = (planner.take_snapshot(), &snapshot_path) {
+                    match resume::save(p, &snap) {
+                        Ok(()) => save_failed = false,
+                        Err(e) if !save_failed => {
+                            save_failed = true;
+                            tracing::warn!("cannot save the mission to {}: {e}", p.display());
+                        }
+                        Err(_) => {}
+                    }
+                }
                 let mut sent = 0;
                 // One send time for the whole cycle's outputs.
                 let hop =

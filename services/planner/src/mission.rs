@@ -21,6 +21,30 @@ pub struct Goal {
     pub ee_error_m: f64,
 }
 
+/// The mission's memory as saved across planner restarts (see
+/// [`Mission::snapshot`]); times are state stamps, ns.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct MissionState {
+    /// Phase name (`approach`).
+    pub phase: String,
+    /// Stamp of the first valid state.
+    pub start_ns: u64,
+    /// Stamp the phase was entered at.
+    pub phase_ns: u64,
+    /// EE position setpoint of the steady phase, m.
+    pub setpoint: [f64; 3],
+    /// Yaw held, rad.
+    pub yaw: f64,
+    /// Since when the EE has been within the grasp tolerance (the dwell).
+    pub within_since: Option<u64>,
+    /// Since when the arm driver has reported the gripper closed.
+    pub closed_since: Option<u64>,
+    /// Where the rise of the disengage phase starts, m.
+    pub rise_from: [f64; 3],
+    /// The grasp pose at the last state with a tracked target, m.
+    pub grasp_at: Option<[f64; 3]>,
+}
+
 /// The phase machine. Times are state stamps (sample time), ns.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Mission {
@@ -72,6 +96,68 @@ impl Mission {
             rise_from: [0.0; 3],
             grasp_at: None,
         }
+    }
+
+    /// What the mission has to remember across a restart of the planner.
+    pub fn snapshot(&self) -> MissionState {
+        MissionState {
+            phase: self.phase.name().to_string(),
+            start_ns: self.start_ns,
+            phase_ns: self.phase_ns,
+            setpoint: self.setpoint,
+            yaw: self.yaw,
+            within_since: self.within_since,
+            closed_since: self.closed_since,
+            rise_from: self.rise_from,
+            grasp_at: self.grasp_at,
+        }
+    }
+
+    /// The mission where `m` left it; `None` when its phase is unknown.
+    pub fn restore(p: PhaseParams, m: &MissionState) -> Option<Self> {
+        let phase = Phase::ALL.into_iter().find(|ph| ph.name() == m.phase)?;
+        Some(Mission {
+            p,
+            phase,
+            start_ns: m.start_ns,
+            phase_ns: m.phase_ns,
+            setpoint: m.setpoint,
+            yaw: m.yaw,
+            moving_since: None,
+            within_since: m.within_since,
+            closed_since: m.closed_since,
+            rise_from: m.rise_from,
+            grasp_at: m.grasp_at,
+        })
+    }
+
+    /// A mission in the hold phase at the state's EE pose, gripper closed:
+    /// where a planner goes that finds the gripper closed but cannot trust
+    /// what it saved (nothing moves the object, nothing opens the gripper).
+    pub fn hold_here(p: PhaseParams, s: &UamState) -> Self {
+        let t = s.header.stamp_ns;
+        let ee = s.ee_position_w_m;
+        let h = p.disengage_height_m;
+        Mission {
+            phase: Phase::Hold,
+            start_ns: t,
+            phase_ns: t,
+            setpoint: ee,
+            yaw: s.ee_rpy_rad[2],
+            moving_since: None,
+            within_since: None,
+            closed_since: Some(t),
+            // The hold goal is the top of the rise: start the rise one
+            // disengage height below the EE so that the goal is the EE.
+            rise_from: [ee[0], ee[1], ee[2] - h],
+            grasp_at: None,
+            p,
+        }
+    }
+
+    /// True from the grasp on: the gripper is commanded closed.
+    pub fn gripper_latched(&self) -> bool {
+        matches!(self.phase, Phase::Grasp | Phase::Disengage | Phase::Hold)
     }
 
     /// The current phase.
@@ -219,7 +305,7 @@ impl Mission {
             x_t: [pos[0], pos[1], pos[2], 0.0, pitch, self.yaw],
             xdot_t: [vel[0], vel[1], vel[2], 0.0, 0.0, 0.0],
             rows,
-            gripper_close: matches!(self.phase, Phase::Grasp | Phase::Disengage | Phase::Hold),
+            gripper_close: self.gripper_latched(),
             ee_error_m: norm([pos[0] - ee[0], pos[1] - ee[1], pos[2] - ee[2]]),
         }
     }

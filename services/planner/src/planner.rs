@@ -11,6 +11,7 @@ use uam_msgs::{
 use crate::PlannerError;
 use crate::mission::Mission;
 use crate::params::PlannerParams;
+use crate::resume::{self, Decision, Snapshot};
 use crate::tasks::build;
 
 /// `PlannerStatus::flags`: the EE Euler map was near singular (damped inverse).
@@ -94,6 +95,14 @@ pub struct Planner {
     /// Stamp of the last autopilot state taken.
     autopilot_ns: Option<u64>,
     future_stamps: u64,
+    /// What a restarted planner read back, until its first valid state
+    /// decides what to make of it; the scenario's name.
+    pending_resume: Option<(Option<Result<Snapshot, String>>, String)>,
+    decision: Option<Decision>,
+    /// Phase and stamp of the last snapshot handed out.
+    last_saved: Option<(Phase, u64)>,
+    to_save: Option<Snapshot>,
+    scenario: String,
 }
 
 /// True when the autopilot follows offboard setpoints: heartbeat fresh,
@@ -127,7 +136,32 @@ impl Planner {
             engaged: None,
             autopilot_ns: None,
             future_stamps: 0,
+            pending_resume: None,
+            decision: None,
+            last_saved: None,
+            to_save: None,
+            scenario: String::new(),
         }
+    }
+
+    /// Starts from what a previous planner saved (`None`: nothing saved;
+    /// `Err`: unreadable): the first valid state decides whether to resume
+    /// ([`resume::decide`]). Snapshots to save are then handed out by
+    /// [`Planner::take_snapshot`], tagged with `scenario`.
+    pub fn resume_from(&mut self, saved: Option<Result<Snapshot, String>>, scenario: &str) {
+        self.scenario = scenario.to_string();
+        self.pending_resume = Some((saved, scenario.to_string()));
+    }
+
+    /// How the planner began, once its first valid state decided it.
+    pub fn take_decision(&mut self) -> Option<Decision> {
+        self.decision.take()
+    }
+
+    /// The mission to save, at each phase change and every
+    /// [`resume::SAVE_PERIOD_NS`] while it runs (after [`Planner::resume_from`]).
+    pub fn take_snapshot(&mut self) -> Option<Snapshot> {
+        self.to_save.take()
     }
 
     /// Plans only while the autopilot follows the body references: until
@@ -283,7 +317,29 @@ impl Planner {
         if self.holding() {
             return self.hold(status, stamp);
         }
+        if let Some((saved, scenario)) = self.pending_resume.take() {
+            let (m, d) = resume::decide(saved, s, &self.p.phases, &scenario);
+            self.mission = m;
+            self.decision = Some(d);
+        }
         let goal = self.mission.update(s);
+        if !self.scenario.is_empty() {
+            let phase = self.mission.phase();
+            let due = self.last_saved.is_none_or(|(p, t)| {
+                p != phase || stamp.saturating_sub(t) >= resume::SAVE_PERIOD_NS
+            });
+            if due {
+                self.last_saved = Some((phase, stamp));
+                self.to_save = Some(Snapshot {
+                    version: resume::VERSION,
+                    scenario: self.scenario.clone(),
+                    saved_at_ns: stamp,
+                    ee_position_w_m: s.ee_position_w_m,
+                    gripper_closed: self.mission.gripper_latched(),
+                    mission: self.mission.snapshot(),
+                });
+            }
+        }
         let mut status = self.base_status(stamp);
         status.ee_error_m = goal.ee_error_m;
         let tasks = match build(&self.p, s, &goal) {
@@ -354,11 +410,15 @@ impl Planner {
         };
         joints.qdot_radps[..n].copy_from_slice(&x[4..4 + n]);
         joints.header.stamp_ns = stamp;
+        // Only a close is ever commanded: opening would be an explicit
+        // mission transition (this mission has none), never a default, so
+        // a (re)started planner cannot drop what the gripper holds.
         let close = goal.gripper_close;
-        let due = match self.gripper {
-            None => true,
-            Some((c, t)) => c != close || now_ns.saturating_sub(t) >= self.p.gripper_period_ns,
-        };
+        let due = close
+            && match self.gripper {
+                None => true,
+                Some((c, t)) => c != close || now_ns.saturating_sub(t) >= self.p.gripper_period_ns,
+            };
         let gripper = due.then(|| {
             self.gripper = Some((close, now_ns));
             let mut g = GripperCmd {

@@ -10,6 +10,7 @@ use uam_msgs::{Phase, SkipReason, UamState};
 use crate::tasks::{branch_near, limit_position_rate};
 use crate::{
     FLAG_BOX_VIOLATED, GRIP_SETTLE_S, Mission, PhaseParams, Planner, PlannerParams, backend_kind,
+    resume,
 };
 
 const DT_NS: u64 = 1_000_000_000 / 120;
@@ -216,19 +217,162 @@ fn invalid_stale_and_absent_states_reach_no_actuator() {
 }
 
 #[test]
-fn gripper_on_change_and_at_its_rate() {
+fn the_planner_never_commands_the_gripper_open_and_repeats_a_close_at_its_rate() {
     let mut p = planner(PlannerMode::Paper);
     let q = [0.0, 0.3, 0.2, 0.0];
+    let st = |t| state(t, [0.0, 0.0, 1.0], q, [2.6, 0.0, 0.75], [0.0; 3]);
+    for k in 0..130u64 {
+        let t = k * DT_NS;
+        assert!(
+            p.step(&st(t), t).gripper.is_none(),
+            "cycle {k}: no open by default"
+        );
+    }
+    // A planner that comes back with the gripper closed: close at once,
+    // then again once 0.5 s (2 Hz) have passed: 61 cycles of 8.33 ms.
+    let mut p = planner(PlannerMode::Paper);
+    p.resume_from(None, "grasp-moving-target");
     let mut sent = Vec::new();
     for k in 0..130u64 {
         let t = k * DT_NS;
-        let out = p.step(&state(t, [0.0, 0.0, 1.0], q, [2.6, 0.0, 0.75], [0.0; 3]), t);
-        if let Some(g) = out.gripper {
+        let mut s = st(t);
+        s.gripper_closed = 1;
+        if let Some(g) = p.step(&s, t).gripper {
             sent.push((k, g.close));
         }
     }
-    // Open at the start, then again once 0.5 s (2 Hz) have passed: 61 cycles of 8.33 ms.
-    assert_eq!(sent, vec![(0, 0), (61, 0), (122, 0)]);
+    assert_eq!(sent, vec![(0, 1), (61, 1), (122, 1)]);
+    assert_eq!(p.phase(), Phase::Hold);
+}
+
+fn snapshot_after(steps: u64) -> (Planner, resume::Snapshot) {
+    let mut p = planner(PlannerMode::Paper);
+    p.resume_from(None, "grasp-moving-target");
+    let q = [0.0, 0.3, 0.2, 0.0];
+    let mut snap = None;
+    for k in 0..steps {
+        let t = k * DT_NS;
+        p.step(&state(t, [0.0, 0.0, 1.0], q, [2.6, 0.0, 0.75], [0.0; 3]), t);
+        if let Some(s) = p.take_snapshot() {
+            snap = Some(s);
+        }
+    }
+    (p, snap.expect("a running mission is saved"))
+}
+
+#[test]
+fn a_restarted_planner_resumes_the_saved_phase_and_setpoint() {
+    let (a, snap) = snapshot_after(30);
+    assert_eq!(snap.mission.phase, "steady");
+    assert!(!snap.gripper_closed);
+    // Saved at the first cycle and then every 100 ms (13 cycles).
+    assert_eq!(snap.saved_at_ns, 26 * DT_NS);
+    let mut b = planner(PlannerMode::Paper);
+    b.resume_from(Some(Ok(snap.clone())), "grasp-moving-target");
+    // The EE has drifted 5 cm while the planner was down.
+    let t = 40 * DT_NS;
+    let s = state(
+        t,
+        [0.05, 0.0, 1.0],
+        [0.0, 0.3, 0.2, 0.0],
+        [2.6, 0.0, 0.75],
+        [0.0; 3],
+    );
+    let out = b.step(&s, t);
+    assert_eq!(
+        b.take_decision(),
+        Some(resume::Decision::Resumed {
+            phase: Phase::Steady
+        })
+    );
+    assert_eq!(b.mission().setpoint(), a.mission().setpoint());
+    assert!(out.body.is_some() && out.gripper.is_none());
+    // The goal is the saved setpoint, 5 cm away (a new mission would take the EE: 0).
+    assert!(
+        (out.status.ee_error_m - 0.05).abs() < 1e-6,
+        "{}",
+        out.status.ee_error_m
+    );
+}
+
+#[test]
+fn a_snapshot_is_not_trusted_from_another_clock_when_old_moved_or_foreign() {
+    let (_, snap) = snapshot_after(30);
+    let q = [0.0, 0.3, 0.2, 0.0];
+    let at = |t: u64, body: [f64; 3]| state(t, body, q, [2.6, 0.0, 0.75], [0.0; 3]);
+    let near = [0.0, 0.0, 1.0];
+    for (s, saved, needle) in [
+        (at(DT_NS, near), Ok(snap.clone()), "the clock started again"),
+        (
+            at(snap.saved_at_ns + 31_000_000_000, near),
+            Ok(snap.clone()),
+            "saved 31.0 s ago",
+        ),
+        (
+            at(snap.saved_at_ns + DT_NS, [0.8, 0.0, 1.0]),
+            Ok(snap.clone()),
+            "0.80 m from where",
+        ),
+        (
+            at(snap.saved_at_ns + DT_NS, near),
+            Ok(resume::Snapshot {
+                scenario: "other".into(),
+                ..snap.clone()
+            }),
+            "saved by scenario `other`",
+        ),
+        (
+            at(snap.saved_at_ns + DT_NS, near),
+            Err("bad json".to_string()),
+            "bad json",
+        ),
+    ] {
+        let (m, d) = resume::decide(Some(saved), &s, &phases(), "grasp-moving-target");
+        match &d {
+            resume::Decision::Refused { why } => assert!(why.contains(needle), "{why}"),
+            other => panic!("{needle}: {other:?}"),
+        }
+        assert_eq!(m.phase(), Phase::Init, "{needle}: a new mission");
+    }
+}
+
+#[test]
+fn with_the_gripper_closed_an_untrusted_snapshot_holds_here_and_never_opens() {
+    let (_, mut snap) = snapshot_after(30);
+    snap.gripper_closed = true;
+    snap.mission.phase = "disengage".into();
+    let q = [0.0, 0.3, 0.2, 0.0];
+    // Saved 40 s ago: not trusted, but the object may be in the gripper.
+    let t = snap.saved_at_ns + 40_000_000_000;
+    let mut s = state(t, [0.0, 0.0, 1.0], q, [2.6, 0.0, 0.75], [0.0; 3]);
+    let mut p = planner(PlannerMode::Paper);
+    p.resume_from(Some(Ok(snap)), "grasp-moving-target");
+    let out = p.step(&s, t);
+    assert!(matches!(
+        p.take_decision(),
+        Some(resume::Decision::HoldClosed { why }) if why.contains("saved 40.0 s ago")
+    ));
+    assert_eq!(p.phase(), Phase::Hold);
+    assert_eq!(out.gripper.map(|g| g.close), Some(1));
+    assert!(out.status.ee_error_m < 1e-9, "held where the EE is");
+    // Nothing saved at all, but the arm driver reports the gripper closed.
+    s.gripper_closed = 1;
+    let (m, d) = resume::decide(None, &s, &phases(), "grasp-moving-target");
+    assert!(matches!(d, resume::Decision::HoldClosed { .. }));
+    assert!(m.gripper_latched());
+}
+
+#[test]
+fn a_snapshot_file_is_written_whole_and_read_back() {
+    let (_, snap) = snapshot_after(30);
+    let dir = tempfile::tempdir().unwrap();
+    let path = resume::path_in(dir.path());
+    assert!(resume::load(&path).is_none());
+    resume::save(&path, &snap).unwrap();
+    assert_eq!(resume::load(&path), Some(Ok(snap)));
+    assert!(!path.with_extension("mission.tmp").exists());
+    std::fs::write(&path, "{").unwrap();
+    assert!(matches!(resume::load(&path), Some(Err(e)) if e.contains("unreadable")));
 }
 
 /// Configurations along a sweep of the joints and the target.

@@ -344,11 +344,15 @@ impl FromStr for FaultSpec {
         let fault = match kind {
             "kill" => {
                 event()?;
-                Fault::Kill { service: service()? }
+                Fault::Kill {
+                    service: service()?,
+                }
             }
             "term" => {
                 event()?;
-                Fault::Term { service: service()? }
+                Fault::Term {
+                    service: service()?,
+                }
             }
             "stop" => Fault::Stop {
                 service: service()?,

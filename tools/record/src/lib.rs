@@ -45,6 +45,24 @@ pub struct RunInfo {
     /// its unit's `Restart=` policy says; services never restarted are left out.
     #[serde(default)]
     pub restarts: std::collections::BTreeMap<String, u32>,
+    /// Every restart, in order: why, and how long the service was down.
+    #[serde(default)]
+    pub restart_log: Vec<RestartRecord>,
+}
+
+/// One restart of a service by the launcher.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RestartRecord {
+    /// The service (`uam-planner`).
+    pub service: String,
+    /// How its previous process ended (`was killed by signal SIGKILL`).
+    pub why: String,
+    /// Sim time its end was seen, s.
+    pub ended_at_s: f64,
+    /// Sim time the new process reported READY=1, s (`None`: never).
+    pub ready_at_s: Option<f64>,
+    /// Wall time from the end seen to READY=1, s (`None`: never).
+    pub down_wall_s: Option<f64>,
 }
 
 /// A fault of the run and when it was applied.

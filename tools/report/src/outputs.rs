@@ -120,6 +120,7 @@ mod tests {
             ended: uam_record::Ended::COMPLETED,
             faults: Vec::new(),
             restarts: Default::default(),
+            restart_log: Vec::new(),
         };
         let report = write_outputs(dir.path(), &rec, &a, &s, &info).unwrap();
         let read: Report =

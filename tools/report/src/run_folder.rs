@@ -68,6 +68,7 @@ mod tests {
             ended: uam_record::Ended::COMPLETED,
             faults: Vec::new(),
             restarts: Default::default(),
+            restart_log: Vec::new(),
         };
         std::fs::write(d.join(files::RUN), serde_json::to_string(&info).unwrap()).unwrap();
         std::fs::write(d.join(files::AIRFRAME), uam_config::PAPER_AIRFRAME_TOML).unwrap();

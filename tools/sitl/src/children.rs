@@ -12,6 +12,8 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, ExitStatus, Stdio};
 use std::time::{Duration, Instant};
 
+use crate::policy::Ending;
+
 /// One managed child.
 pub struct Child {
     /// Its name (`uam-planner`).
@@ -28,6 +30,17 @@ pub struct Child {
     /// Its log file (stdout and stderr).
     pub log: PathBuf,
     exited: Option<ExitStatus>,
+    exe: PathBuf,
+    args: Vec<String>,
+    env: Vec<(String, String)>,
+    watchdog: Option<Duration>,
+    started: Instant,
+    /// When the supervisor's SIGABRT was sent, why, and the ending it makes.
+    aborting: Option<(Instant, String, Ending)>,
+    /// READY=1 must come within this, else the start failed (`None`: no limit).
+    start_timeout: Option<Duration>,
+    /// The grace after the watchdog's SIGABRT before SIGKILL.
+    abort_grace: Duration,
 }
 
 /// Why a child is no longer running.
@@ -39,6 +52,8 @@ pub struct Death {
     pub what: String,
     /// The child's log file.
     pub log: PathBuf,
+    /// How it ended, as a restart policy tells endings apart.
+    pub ending: Ending,
 }
 
 impl std::fmt::Display for Death {
@@ -107,38 +122,107 @@ impl Children {
         })
     }
 
-    /// Starts `exe` with `args` under the name `name`.
+    /// Starts `exe` with `args` under the name `name`, with the default
+    /// watchdog and no extra environment.
     pub fn spawn(&mut self, name: &str, exe: &Path, args: &[String]) -> Result<()> {
+        self.spawn_with(name, exe, args, &[], Some(self.watchdog))
+    }
+
+    /// Starts `exe` with `args` and the extra environment `env` under the
+    /// name `name`; `watchdog` is its `WATCHDOG_USEC` (`None`: none).
+    pub fn spawn_with(
+        &mut self,
+        name: &str,
+        exe: &Path,
+        args: &[String],
+        env: &[(String, String)],
+        watchdog: Option<Duration>,
+    ) -> Result<()> {
+        let child = self.start(name, exe, args, env, watchdog, false)?;
+        self.list.retain(|c| c.name != name);
+        self.list.push(child);
+        Ok(())
+    }
+
+    /// Starts `name` again, with the executable, arguments and environment
+    /// of its first start; its log is appended to. READY=1 must then come
+    /// within `start_timeout`.
+    pub fn restart(&mut self, name: &str, start_timeout: Duration) -> Result<()> {
+        let i = self
+            .list
+            .iter()
+            .position(|c| c.name == name)
+            .with_context(|| format!("no child called {name}"))?;
+        let old = &self.list[i];
+        if old.exited.is_none() {
+            bail!("{name} is still running");
+        }
+        let (exe, args, env, wd) = (
+            old.exe.clone(),
+            old.args.clone(),
+            old.env.clone(),
+            old.watchdog,
+        );
+        let mut child = self.start(name, &exe, &args, &env, wd, true)?;
+        child.start_timeout = Some(start_timeout);
+        self.list[i] = child;
+        Ok(())
+    }
+
+    fn start(
+        &self,
+        name: &str,
+        exe: &Path,
+        args: &[String],
+        env: &[(String, String)],
+        watchdog: Option<Duration>,
+        append: bool,
+    ) -> Result<Child> {
         let sock_path = self.sock_dir.join(format!("{name}.sock"));
         let _ = std::fs::remove_file(&sock_path);
         let sock = UnixDatagram::bind(&sock_path)
             .with_context(|| format!("binding {}", sock_path.display()))?;
         sock.set_nonblocking(true)?;
         let log = self.log_dir.join(format!("{name}.log"));
-        let out =
-            std::fs::File::create(&log).with_context(|| format!("creating {}", log.display()))?;
+        let out = std::fs::File::options()
+            .create(true)
+            .write(true)
+            .append(append)
+            .truncate(!append)
+            .open(&log)
+            .with_context(|| format!("creating {}", log.display()))?;
         let err = out.try_clone()?;
         let mut cmd = Command::new(exe);
         // A child outlives no launcher: should `uam sitl` itself be killed,
-        // the kernel sends its children SIGTERM (they stop cleanly).
-        // SAFETY: prctl is async-signal-safe; nothing else runs between fork and exec.
+        // the kernel sends its children SIGTERM (they stop cleanly). A child
+        // the watchdog aborts leaves no core file behind.
+        // SAFETY: prctl and setrlimit are async-signal-safe; nothing else
+        // runs between fork and exec.
         unsafe {
             cmd.pre_exec(|| {
                 nix::sys::prctl::set_pdeathsig(nix::sys::signal::Signal::SIGTERM)
+                    .map_err(std::io::Error::from)?;
+                nix::sys::resource::setrlimit(nix::sys::resource::Resource::RLIMIT_CORE, 0, 0)
                     .map_err(std::io::Error::from)
             });
         }
-        let proc = cmd
-            .args(args)
+        cmd.args(args)
             .env("NOTIFY_SOCKET", &sock_path)
-            .env("WATCHDOG_USEC", self.watchdog.as_micros().to_string())
             .env_remove("WATCHDOG_PID")
+            .env_remove("WATCHDOG_USEC")
             .stdin(Stdio::null())
             .stdout(out)
-            .stderr(err)
+            .stderr(err);
+        if let Some(wd) = watchdog {
+            cmd.env("WATCHDOG_USEC", wd.as_micros().to_string());
+        }
+        for (k, v) in env {
+            cmd.env(k, v);
+        }
+        let proc = cmd
             .spawn()
             .with_context(|| format!("starting {}", exe.display()))?;
-        self.list.push(Child {
+        Ok(Child {
             name: name.to_string(),
             proc,
             sock,
@@ -148,8 +232,33 @@ impl Children {
             last_ping: Instant::now(),
             log,
             exited: None,
-        });
-        Ok(())
+            exe: exe.to_path_buf(),
+            args: args.to_vec(),
+            env: env.to_vec(),
+            watchdog,
+            started: Instant::now(),
+            aborting: None,
+            start_timeout: None,
+            abort_grace: Duration::from_secs(1),
+        })
+    }
+
+    /// Sends `sig` to `name` if it is running; `false` when it is not.
+    pub fn signal(&mut self, name: &str, sig: Signal) -> bool {
+        let Some(c) = self.list.iter_mut().find(|c| c.name == name) else {
+            return false;
+        };
+        if c.exited.is_some() || c.proc.try_wait().ok().flatten().is_some() {
+            return false;
+        }
+        kill(Pid::from_raw(c.proc.id() as i32), sig).is_ok()
+    }
+
+    /// The process id of `name` while it runs.
+    pub fn pid(&self, name: &str) -> Option<u32> {
+        self.get(name)
+            .filter(|c| c.exited.is_none())
+            .map(|c| c.proc.id())
     }
 
     /// Reads every pending notification.
@@ -215,34 +324,60 @@ impl Children {
         }
     }
 
-    /// The first child that has exited or stopped pinging its watchdog (a
-    /// hung child is killed, as systemd does).
+    /// The first child that has ended since the last call: exited, killed
+    /// after its watchdog expired (SIGABRT, then SIGKILL after a grace, as
+    /// systemd's `WatchdogSignal=` does), or killed because READY=1 did not
+    /// come within its start timeout.
     pub fn check(&mut self) -> Option<Death> {
-        let wd = self.watchdog;
         for c in &mut self.list {
             if c.exited.is_some() {
                 continue;
             }
+            let pid = Pid::from_raw(c.proc.id() as i32);
             if let Ok(Some(st)) = c.proc.try_wait() {
                 c.exited = Some(st);
+                let (what, ending) = match c.aborting.take() {
+                    Some((_, why, ending)) => (
+                        format!(
+                            "{why} and was killed ({})",
+                            describe(st).trim_start_matches("was killed by signal ")
+                        ),
+                        ending,
+                    ),
+                    None => (describe(st), Ending::Exited(st)),
+                };
                 return Some(Death {
                     name: c.name.clone(),
-                    what: describe(st),
+                    what,
                     log: c.log.clone(),
+                    ending,
                 });
             }
-            if c.ready && c.last_ping.elapsed() > wd {
-                let _ = c.proc.kill();
-                let st = c.proc.wait().ok();
-                c.exited = st;
-                return Some(Death {
-                    name: c.name.clone(),
-                    what: format!(
-                        "stopped pinging its watchdog for {:.1} s and was killed",
-                        wd.as_secs_f64()
-                    ),
-                    log: c.log.clone(),
-                });
+            match &c.aborting {
+                Some((t, ..)) => {
+                    if t.elapsed() > c.abort_grace {
+                        let _ = kill(pid, Signal::SIGKILL);
+                    }
+                }
+                None => {
+                    let why = match (c.ready, c.watchdog, c.start_timeout) {
+                        (true, Some(wd), _) if c.last_ping.elapsed() > wd => Some((
+                            format!("stopped pinging its watchdog for {:.1} s", wd.as_secs_f64()),
+                            Ending::Watchdog,
+                        )),
+                        (false, _, Some(t)) if c.started.elapsed() > t => Some((
+                            format!("did not report READY=1 within {:.0} s", t.as_secs_f64()),
+                            Ending::Timeout,
+                        )),
+                        _ => None,
+                    };
+                    if let Some((why, ending)) = why {
+                        let _ = kill(pid, Signal::SIGABRT);
+                        // A stopped process only takes the signal once it runs.
+                        let _ = kill(pid, Signal::SIGCONT);
+                        c.aborting = Some((Instant::now(), why, ending));
+                    }
+                }
             }
         }
         None
@@ -262,7 +397,10 @@ impl Children {
     pub fn stop_all(&mut self, grace: Duration) -> Vec<String> {
         for c in &mut self.list {
             if c.exited.is_none() && c.proc.try_wait().ok().flatten().is_none() {
-                let _ = kill(Pid::from_raw(c.proc.id() as i32), Signal::SIGTERM);
+                let pid = Pid::from_raw(c.proc.id() as i32);
+                let _ = kill(pid, Signal::SIGTERM);
+                // As systemd does: a stopped process takes SIGTERM once continued.
+                let _ = kill(pid, Signal::SIGCONT);
             }
         }
         let start = Instant::now();

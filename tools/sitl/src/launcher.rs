@@ -3,12 +3,17 @@
 
 use crate::binaries;
 use crate::children::{Children, Death};
+use crate::faults::{Action, Schedule};
+use crate::policy::Policy;
+use crate::supervise::Supervisor;
 use anyhow::{Context, Result, bail};
+use nix::sys::signal::Signal;
 use std::cell::RefCell;
 use std::io::{IsTerminal, Write};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 use uam_config::{Airframe, Scenario};
+use uam_faults::FaultSpec;
 use uam_msgs::*;
 use uam_record::recording::{Rec, Recording};
 use uam_record::{Ended, RunInfo, files};
@@ -51,6 +56,13 @@ pub struct SitlArgs {
     /// Print no progress.
     #[arg(long)]
     pub quiet: bool,
+    /// Inject a fault (repeatable): `kill:SERVICE@T`, `term:SERVICE@T`,
+    /// `stop:SERVICE@T+D`, `mocap-dropout:body|target@T+D`,
+    /// `servo-silent:qJ@T+D`, `servo-reboot:qJ@T`, `mavlink-cut@T+D`,
+    /// `pilot-override@T`, `pilot-offboard@T`, `autopilot-failsafe@T`
+    /// (T and D in sim seconds).
+    #[arg(long = "fault", value_name = "SPEC")]
+    pub faults: Vec<FaultSpec>,
 }
 
 /// The outcome a run is expected to show (`uam sitl --expect`).
@@ -218,7 +230,23 @@ struct Progress {
 }
 
 impl Progress {
-    fn show(&mut self, rec: &Recording, duration_s: f64) {
+    /// A line about an event (a fault, a restart), between progress lines.
+    fn event(&mut self, line: &str) {
+        if self.quiet {
+            return;
+        }
+        if self.tty {
+            print!("\r\x1b[K");
+        }
+        println!("uam sitl: {line}");
+    }
+
+    fn show(
+        &mut self,
+        rec: &Recording,
+        duration_s: f64,
+        restarts: &std::collections::BTreeMap<String, u32>,
+    ) {
         if self.quiet
             || self.last.elapsed() < Duration::from_millis(if self.tty { 200 } else { 2000 })
         {
@@ -233,12 +261,19 @@ impl Progress {
         let phase = st.map_or("init", |s| Phase::from_u64(s.msg.phase).name());
         let err = st.map_or(f64::NAN, |s| s.msg.ee_error_m);
         let cog = rec.truth.last().map_or(f64::NAN, |r| r.msg.cog_shift_m);
-        let line = format!(
+        let mut line = format!(
             "t {t:5.1}/{duration_s:.0} s  phase {phase:<9}  EE error {:6.1} mm  CoG shift {:5.1} mm  refs {}",
             err * 1e3,
             cog * 1e3,
             rec.body_ref.len()
         );
+        if !restarts.is_empty() {
+            let r: Vec<String> = restarts
+                .iter()
+                .map(|(s, n)| format!("{} {n}", s.trim_start_matches("uam-")))
+                .collect();
+            line.push_str(&format!("  restarts {}", r.join(", ")));
+        }
         if self.tty {
             print!("\r{line}   ");
             let _ = std::io::stdout().flush();
@@ -262,6 +297,12 @@ pub struct RunOutcome {
     pub ended: Ended,
     /// A child's death, if that ended it.
     pub death: Option<Death>,
+    /// The faults and when they were applied.
+    pub injections: Vec<uam_record::Injection>,
+    /// Restarts per service.
+    pub restarts: std::collections::BTreeMap<String, u32>,
+    /// Every restart.
+    pub restart_log: Vec<uam_record::RestartRecord>,
 }
 
 /// Runs `uam sitl`: `Ok` when the run completed, with its [`Verdict`];
@@ -279,6 +320,16 @@ pub fn sitl(a: SitlArgs) -> Result<Verdict> {
         Some(p) => Scenario::load(p, &[], Some(&airframe))?,
         None => Scenario::paper(Some(&airframe))?,
     };
+    for f in &a.faults {
+        if f.end_s() > scenario.duration_s {
+            bail!(
+                "--fault {f}: ends at {:.1} s, after the scenario `{}` ends ({:.1} s)",
+                f.end_s(),
+                scenario.name,
+                scenario.duration_s
+            );
+        }
+    }
     let names: Vec<&str> = std::iter::once("uam-simulator").chain(SERVICES).collect();
     let exes = binaries::resolve(&binaries::source()?, &names, a.quiet)?;
     let mode = airframe.planner.mode;
@@ -309,7 +360,7 @@ pub fn sitl(a: SitlArgs) -> Result<Verdict> {
     }
     let started = now_unix();
     let outcome = run_stack(
-        &exes, &prefix, &af_path, &sc_path, &out, &scenario, a.speed, a.quiet,
+        &exes, &prefix, &af_path, &sc_path, &out, &scenario, a.speed, a.quiet, &a.faults,
     )?;
     let sim_time_s = outcome
         .recording
@@ -323,8 +374,9 @@ pub fn sitl(a: SitlArgs) -> Result<Verdict> {
         started_unix_s: started,
         sim_time_s,
         ended: outcome.ended.clone(),
-        faults: Vec::new(),
-        restarts: Default::default(),
+        faults: outcome.injections.clone(),
+        restarts: outcome.restarts.clone(),
+        restart_log: outcome.restart_log.clone(),
     };
     std::fs::write(out.join(files::RUN), serde_json::to_string_pretty(&info)?)?;
     let report = write_outputs(
@@ -389,6 +441,7 @@ fn run_stack(
     scenario: &Scenario,
     speed: f64,
     quiet: bool,
+    faults: &[FaultSpec],
 ) -> Result<RunOutcome> {
     let common = CommonArgs {
         ipc_prefix: prefix.to_string(),
@@ -400,6 +453,7 @@ fn run_stack(
     let clock_sub = rt.ipc().subscriber(&topics::SIM_CLOCK)?;
     let sock_dir = std::env::temp_dir().join(format!("uam-{prefix}"));
     let mut kids = Children::new(&sock_dir, &out.join("logs"), Duration::from_secs(3))?;
+    let mut schedule = Schedule::new(faults);
     let af_arg = airframe.display().to_string();
     let base = |clock: &str| -> Vec<String> {
         vec![
@@ -420,6 +474,9 @@ fn run_stack(
         "--wait-for".into(),
         "estimator,planner,arm-driver,mavlink-bridge".into(),
     ]);
+    for f in schedule.simulator_faults() {
+        sim_args.extend(["--fault".into(), f.to_string()]);
+    }
     kids.spawn("uam-simulator", &exes[0], &sim_args)?;
     kids.wait_ready(&["uam-simulator"], true, Duration::from_secs(15))?;
     let status = kids
@@ -434,6 +491,16 @@ fn run_stack(
     };
     let device = field("servo-device=").context("the simulator did not report its servo device")?;
     let url = field("mavlink-url=").context("the simulator did not report its MAVLink URL")?;
+    // The services' runtime directory, as systemd's `RuntimeDirectory=uam`
+    // gives them /run/uam: it outlives their restarts within the run.
+    let runtime_dir = out.join("runtime");
+    std::fs::create_dir_all(&runtime_dir)
+        .with_context(|| format!("creating {}", runtime_dir.display()))?;
+    let env = vec![(
+        "RUNTIME_DIRECTORY".to_string(),
+        std::path::absolute(&runtime_dir)?.display().to_string(),
+    )];
+    let mut sup = Supervisor::new(kids, speed);
     for (i, name) in SERVICES.iter().enumerate() {
         let mut args = base("sim");
         match *name {
@@ -444,9 +511,10 @@ fn run_stack(
             "uam-mavlink-bridge" => args.extend(["--set".into(), format!("mavlink.url={url}")]),
             _ => {}
         }
-        kids.spawn(name, &exes[i + 1], &args)?;
+        sup.spawn_service(name, &exes[i + 1], &args, &env, Policy::shipped(name)?)?;
     }
-    kids.wait_ready(&SERVICES, false, Duration::from_secs(15))?;
+    sup.children()
+        .wait_ready(&SERVICES, false, Duration::from_secs(15))?;
     if !quiet {
         println!(
             "uam sitl: all five processes ready; logs in {}",
@@ -462,26 +530,57 @@ fn run_stack(
     let mut ended = Ended::Interrupted;
     let mut death = None;
     let inputs: Vec<&dyn Input> = taps.iter().map(|t| t.input()).collect();
-    let mut timers = [Timer::hz(50.0)];
+    // Fast enough to apply a fault within a few sim milliseconds at 10x.
+    let mut timers = [Timer::hz(200.0)];
+    let mut sim_s = 0.0;
     rt.run(&inputs, &mut timers, |_, ev| {
         match ev {
             Event::Input(i) => taps[i].drain(&mut rec.borrow_mut()),
             Event::Timer(_) => {
                 if let Some(c) = clock_sub.latest() {
-                    rec.borrow_mut().clock.push(Rec {
-                        log_ns: c.recv_ns,
-                        msg: c.msg,
-                    });
+                    sim_s = c.msg.sim_ns as f64 * 1e-9;
+                    let mut r = rec.borrow_mut();
+                    if r.clock.last().is_none_or(|l| l.msg.sim_ns != c.msg.sim_ns) {
+                        r.clock.push(Rec {
+                            log_ns: c.recv_ns,
+                            msg: c.msg,
+                        });
+                    }
                 }
-                kids.poll();
-                progress.show(&rec.borrow(), scenario.duration_s);
-                if let Some(st) = kids.exited("uam-simulator")
+                for act in schedule.due(sim_s) {
+                    let (name, what) = match act {
+                        Action::Kill(s) => (s.process(), "SIGKILL"),
+                        Action::Restart(s) => (s.process(), "SIGTERM, to start it again"),
+                        Action::Stop(s) => (s.process(), "SIGSTOP"),
+                        Action::Continue(s) => (s.process(), "SIGCONT"),
+                    };
+                    let done = match act {
+                        Action::Kill(_) => sup.signal(name, Signal::SIGKILL),
+                        Action::Restart(_) => sup.request_restart(name),
+                        Action::Stop(_) => sup.signal(name, Signal::SIGSTOP),
+                        Action::Continue(_) => sup.signal(name, Signal::SIGCONT),
+                    };
+                    progress.event(&format!(
+                        "fault at {sim_s:.2} s: {what} to {name}{}",
+                        if done {
+                            ""
+                        } else {
+                            " (not running: nothing sent)"
+                        }
+                    ));
+                }
+                let tick = sup.tick(sim_s);
+                for e in sup.take_events() {
+                    progress.event(&e);
+                }
+                progress.show(&rec.borrow(), scenario.duration_s, &sup.restarts());
+                if let Some(st) = sup.children().exited("uam-simulator")
                     && st.success()
                 {
                     ended = Ended::COMPLETED;
                     return Flow::Stop;
                 }
-                if let Some(d) = kids.check() {
+                if let Err(d) = tick {
                     ended = Ended::ChildDied {
                         name: d.name.clone(),
                         what: d.what.clone(),
@@ -499,7 +598,7 @@ fn run_stack(
         t.drain(&mut rec);
     }
     progress.done();
-    let bad = kids.stop_all(Duration::from_secs(5));
+    let bad = sup.children().stop_all(Duration::from_secs(5));
     if death.is_none() && !bad.is_empty() && ended.completed() {
         ended = Ended::Completed { on_stop: bad };
     }
@@ -507,6 +606,9 @@ fn run_stack(
         recording: rec,
         ended,
         death,
+        injections: schedule.injections(),
+        restarts: sup.restarts(),
+        restart_log: sup.records().to_vec(),
     })
 }
 
@@ -523,7 +625,8 @@ pub fn launch(a: LaunchArgs) -> Result<()> {
     };
     let mut rt = Runtime::new("launch", NodeId::Tool, &common, &airframe)?;
     let sock_dir = std::env::temp_dir().join(format!("uam-launch-{}", std::process::id()));
-    let mut kids = Children::new(&sock_dir, &a.logs, Duration::from_secs(3))?;
+    let kids = Children::new(&sock_dir, &a.logs, Duration::from_secs(3))?;
+    let mut sup = Supervisor::new(kids, 1.0);
     for (name, exe) in SERVICES.iter().zip(&exes) {
         let args = vec![
             "--ipc-prefix".into(),
@@ -531,9 +634,10 @@ pub fn launch(a: LaunchArgs) -> Result<()> {
             "--airframe".into(),
             af_path.display().to_string(),
         ];
-        kids.spawn(name, exe, &args)?;
+        sup.spawn_service(name, exe, &args, &[], Policy::shipped(name)?)?;
     }
-    kids.wait_ready(&SERVICES, false, Duration::from_secs(15))?;
+    sup.children()
+        .wait_ready(&SERVICES, false, Duration::from_secs(15))?;
     println!(
         "uam launch: {} ready (IPC prefix `{}`); Ctrl-C stops them; logs in {}",
         SERVICES.join(", "),
@@ -543,16 +647,19 @@ pub fn launch(a: LaunchArgs) -> Result<()> {
     let mut death = None;
     let mut timers = [Timer::hz(10.0)];
     rt.run(&[], &mut timers, |_, _| {
-        kids.poll();
-        match kids.check() {
-            Some(d) => {
+        let tick = sup.tick(0.0);
+        for e in sup.take_events() {
+            println!("uam launch: {e}");
+        }
+        match tick {
+            Err(d) => {
                 death = Some(d);
                 Flow::Stop
             }
-            None => Flow::Continue,
+            Ok(()) => Flow::Continue,
         }
     })?;
-    let bad = kids.stop_all(Duration::from_secs(5));
+    let bad = sup.children().stop_all(Duration::from_secs(5));
     if let Some(d) = death {
         bail!("{d}");
     }

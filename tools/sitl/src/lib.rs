@@ -10,5 +10,7 @@
 
 pub mod binaries;
 pub mod children;
+pub mod faults;
 pub mod launcher;
 pub mod policy;
+pub mod supervise;

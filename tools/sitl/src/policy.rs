@@ -24,6 +24,8 @@ pub enum Ending {
     Exited(ExitStatus),
     /// Its watchdog expired and the supervisor killed it.
     Watchdog,
+    /// READY=1 did not come within `TimeoutStartSec=` and it was killed.
+    Timeout,
 }
 
 impl Ending {
@@ -32,7 +34,7 @@ impl Ending {
     pub fn clean(self) -> bool {
         use std::os::unix::process::ExitStatusExt;
         match self {
-            Ending::Watchdog => false,
+            Ending::Watchdog | Ending::Timeout => false,
             Ending::Exited(st) => match (st.code(), st.signal()) {
                 (Some(c), _) => c == 0,
                 (None, Some(s)) => [1, 2, 13, 15].contains(&s),

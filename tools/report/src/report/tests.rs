@@ -11,6 +11,7 @@ fn info() -> RunInfo {
         ended: uam_record::Ended::COMPLETED,
         faults: Vec::new(),
         restarts: Default::default(),
+        restart_log: Vec::new(),
     }
 }
 
