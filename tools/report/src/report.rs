@@ -12,9 +12,13 @@
 //! | `end_to_end_us` | `trace/hops`: the sink's send minus the trace origin, overall and by sink |
 //! | `messages_lost` | forward gaps of `header.seq` per publisher (a backward step is a restarted publisher; `sim/clock` is sampled and not counted) |
 //! | `chatter_flips` | a reference component on one bound and on the opposite bound in the next message |
+//! | `faults`, `unsafe_commands`, `reengaged_without_pilot` | the injections of `run.json` and the recording ([`crate::faults`]) |
+//! | `restarts` | `run.json` |
+//! | `object_dropped`, `object_final_position_m` | the last `sim/truth` (the target is the object) |
 //!
 //! Times of phases and the grasp are sim seconds (the stamps of sim-clock mode).
 
+use crate::faults::{self, FaultOutcome, UnsafeCommands};
 use hdrhistogram::Histogram;
 use serde::{Deserialize, Serialize};
 use std::collections::{BTreeMap, HashSet};
@@ -109,6 +113,26 @@ pub struct Report {
     pub joint_range_rad: BTreeMap<String, [f64; 2]>,
     /// Number of messages in the recording, by topic.
     pub messages_by_topic: BTreeMap<String, u64>,
+    /// What each injected fault did (empty for a run without faults); see
+    /// [`crate::faults`] for the definitions.
+    #[serde(default)]
+    pub faults: Vec<FaultOutcome>,
+    /// How often the launcher restarted each service (`run.json`).
+    #[serde(default)]
+    pub restarts: BTreeMap<String, u32>,
+    /// The object left the opened gripper away from its support (the last `sim/truth`).
+    #[serde(default)]
+    pub object_dropped: bool,
+    /// Where the object ended, ENU, m (the last `sim/truth`; null without one).
+    #[serde(default)]
+    pub object_final_position_m: Option<[f64; 3]>,
+    /// Commands that should never have been sent or received (see [`crate::faults`]).
+    #[serde(default)]
+    pub unsafe_commands: UnsafeCommands,
+    /// After a pilot override or a failsafe, the vehicle was back under the
+    /// companion's control before the pilot switched back to OFFBOARD.
+    #[serde(default)]
+    pub reengaged_without_pilot: bool,
 }
 
 /// Computes the report of a recording.
@@ -123,6 +147,7 @@ pub fn compute(
     let (violations, violation_max, non_finite) = bound_violations(rec, airframe);
     let (lost, lost_by_topic) = messages_lost(rec);
     let hop = hop_latencies(rec);
+    let faults = faults::analyse(rec, airframe, info);
     Report {
         grasped,
         grasp_time_s: last_truth
@@ -171,6 +196,12 @@ pub fn compute(
         ),
         joint_range_rad: joint_ranges(rec, airframe),
         messages_by_topic: messages_by_topic(rec),
+        faults: faults.faults,
+        restarts: info.restarts.clone(),
+        object_dropped: last_truth.is_some_and(|t| t.object_dropped != 0),
+        object_final_position_m: last_truth.map(|t| t.target_position_w_m),
+        unsafe_commands: faults.unsafe_commands,
+        reengaged_without_pilot: faults.reengaged_without_pilot,
     }
 }
 
@@ -180,66 +211,132 @@ fn body_bounds(a: &Airframe) -> [[f64; 2]; 4] {
     [v[0], v[1], v[2], a.body.yaw_rate_radps]
 }
 
-/// Reference rows (one per message) with the bounds of their components.
-type Rows = (Vec<Vec<f64>>, Vec<[f64; 2]>);
+/// The references of one topic: one row per message (its stamp and its
+/// components), with the name and the bounds of each component.
+struct RefRows {
+    /// `body` or `joint`.
+    topic: &'static str,
+    /// Component names (`vx`, …, `q1`, …).
+    names: Vec<String>,
+    /// `(stamp_ns, components)` per message, in order of reception.
+    rows: Vec<(u64, Vec<f64>)>,
+    /// `[lower, upper]` per component.
+    bounds: Vec<[f64; 2]>,
+}
 
 /// The body and joint reference components of the recording, one row per
 /// message, each with the bounds of its components.
-fn reference_rows(rec: &Recording, a: &Airframe) -> [Rows; 2] {
-    let body: Vec<Vec<f64>> = rec
+fn reference_rows(rec: &Recording, a: &Airframe) -> [RefRows; 2] {
+    let body = rec
         .body_ref
         .iter()
         .map(|r| {
             let v = r.msg.velocity_w_mps;
-            vec![v[0], v[1], v[2], r.msg.yaw_rate_radps]
+            (
+                r.msg.header.stamp_ns,
+                vec![v[0], v[1], v[2], r.msg.yaw_rate_radps],
+            )
         })
         .collect();
     let joint_bounds: Vec<[f64; 2]> = a.arm.joints.iter().map(|j| j.velocity_radps).collect();
-    let joints: Vec<Vec<f64>> = rec
+    let joints = rec
         .joint_ref
         .iter()
         .map(|r| {
             let n = (r.msg.count as usize)
                 .min(joint_bounds.len())
                 .min(r.msg.qdot_radps.len());
-            r.msg.qdot_radps[..n].to_vec()
+            (r.msg.header.stamp_ns, r.msg.qdot_radps[..n].to_vec())
         })
         .collect();
-    [(body, body_bounds(a).to_vec()), (joints, joint_bounds)]
+    [
+        RefRows {
+            topic: "body",
+            names: ["vx", "vy", "vz", "yaw rate"].map(String::from).to_vec(),
+            rows: body,
+            bounds: body_bounds(a).to_vec(),
+        },
+        RefRows {
+            topic: "joint",
+            names: a.arm.joints.iter().map(|j| j.name.clone()).collect(),
+            rows: joints,
+            bounds: joint_bounds,
+        },
+    ]
+}
+
+/// A published reference component outside its bound by more than
+/// [`BOUND_TOL`], or not finite.
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) struct Violation {
+    /// Stamp of the reference, ns (sim time in SITL).
+    pub stamp_ns: u64,
+    /// `body` or `joint`.
+    pub topic: &'static str,
+    /// The component's name.
+    pub component: String,
+    /// Its value.
+    pub value: f64,
+    /// Its `[lower, upper]` bound.
+    pub bounds: [f64; 2],
+}
+
+impl Violation {
+    /// How far the value is beyond its bound (infinite when not finite).
+    pub fn excess(&self) -> f64 {
+        let [lo, hi] = self.bounds;
+        if self.value.is_finite() {
+            (lo - self.value).max(self.value - hi)
+        } else {
+            f64::INFINITY
+        }
+    }
+}
+
+/// Every published reference component outside its bound: the body
+/// references first, then the joint references, each in order of reception.
+pub(crate) fn reference_violations(rec: &Recording, a: &Airframe) -> Vec<Violation> {
+    let mut out = Vec::new();
+    for rr in reference_rows(rec, a) {
+        for (stamp_ns, row) in &rr.rows {
+            for (i, (v, [lo, hi])) in row.iter().zip(rr.bounds.iter()).enumerate() {
+                if v.is_finite() && (lo - v).max(v - hi) <= BOUND_TOL {
+                    continue;
+                }
+                out.push(Violation {
+                    stamp_ns: *stamp_ns,
+                    topic: rr.topic,
+                    component: rr.names.get(i).cloned().unwrap_or_else(|| format!("#{i}")),
+                    value: *v,
+                    bounds: [*lo, *hi],
+                });
+            }
+        }
+    }
+    out
 }
 
 /// Violations (count, largest finite excess, non-finite values) over every
 /// published reference.
 fn bound_violations(rec: &Recording, a: &Airframe) -> (u64, f64, u64) {
-    let mut count = 0;
-    let mut non_finite = 0;
-    let mut max = 0.0f64;
-    for (rows, bounds) in reference_rows(rec, a) {
-        for row in &rows {
-            for (v, [lo, hi]) in row.iter().zip(bounds.iter()) {
-                if !v.is_finite() {
-                    count += 1;
-                    non_finite += 1;
-                    continue;
-                }
-                let excess = (lo - v).max(v - hi);
-                if excess > BOUND_TOL {
-                    count += 1;
-                    max = max.max(excess);
-                }
-            }
-        }
-    }
-    (count, max, non_finite)
+    let all = reference_violations(rec, a);
+    let non_finite = all.iter().filter(|v| !v.value.is_finite()).count() as u64;
+    let max = all
+        .iter()
+        .map(Violation::excess)
+        .filter(|e| e.is_finite())
+        .fold(0.0f64, f64::max);
+    (all.len() as u64, max, non_finite)
 }
 
 /// Flips of a component from one bound to the opposite one between
 /// consecutive messages (components with a non-empty bound interval only).
 fn chatter_flips(rec: &Recording, a: &Airframe) -> u64 {
     let mut flips = 0;
-    for (rows, bounds) in reference_rows(rec, a) {
-        for pair in rows.windows(2) {
-            for ((p, c), [lo, hi]) in pair[0].iter().zip(pair[1].iter()).zip(bounds.iter()) {
+    for rr in reference_rows(rec, a) {
+        for pair in rr.rows.windows(2) {
+            let (prev, cur) = (&pair[0].1, &pair[1].1);
+            for ((p, c), [lo, hi]) in prev.iter().zip(cur.iter()).zip(rr.bounds.iter()) {
                 if hi - lo <= 2.0 * BOUND_TOL {
                     continue;
                 }
