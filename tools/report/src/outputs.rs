@@ -69,7 +69,7 @@ pub fn summary(r: &Report) -> String {
         v.map_or_else(|| "-".to_string(), |x| format!("{:.3} {unit}", x * scale))
     };
     let e2e = &r.end_to_end_us;
-    format!(
+    let mut text = format!(
         "grasped: {}  at {}  EE error {}\n\
          bound violations: {}  chatter flips: {}  joint-limit excess: {:.4} rad\n\
          CoG shift at motion start: {}\n\
@@ -93,7 +93,17 @@ pub fn summary(r: &Report) -> String {
         r.messages_lost,
         r.mode,
         r.speed,
-    )
+    );
+    if !r.faults.is_empty() || r.unsafe_commands.count > 0 {
+        text.push_str(&format!(
+            "\nfaults: {}  unsafe commands: {}  re-engaged without the pilot: {}  object dropped: {}",
+            r.faults.len(),
+            r.unsafe_commands.count,
+            if r.reengaged_without_pilot { "yes" } else { "no" },
+            if r.object_dropped { "yes" } else { "no" },
+        ));
+    }
+    text
 }
 
 #[cfg(test)]
@@ -145,5 +155,20 @@ mod tests {
         let text = summary(&report);
         assert!(text.contains("grasped: yes"), "{text}");
         assert!(text.contains("1.100 cm"), "{text}");
+        assert!(
+            !text.contains("unsafe commands"),
+            "no fault line without faults: {text}"
+        );
+    }
+
+    #[test]
+    fn the_summary_names_the_unsafe_commands_of_a_run() {
+        let mut r = Report::default();
+        r.unsafe_commands.count = 2;
+        r.object_dropped = true;
+        let text = summary(&r);
+        let last = text.lines().last().unwrap_or_default();
+        assert!(last.contains("unsafe commands: 2"), "{text}");
+        assert!(last.contains("object dropped: yes"), "{text}");
     }
 }
