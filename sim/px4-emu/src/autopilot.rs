@@ -4,6 +4,12 @@
 //! through an [`AutopilotHandle`]; time comes from a [`Clock`], so the 1 s
 //! offboard loss, the 2 Hz check and the stream rates follow a sim clock.
 //!
+//! Two faults of the link and of PX4 itself can be injected through the
+//! handle: a cut link ([`AutopilotHandle::set_link_cut`]: no datagram is
+//! taken in or sent out, while the autopilot keeps running, so its
+//! offboard-loss failsafe triggers as PX4's would) and a failsafe
+//! ([`AutopilotHandle::failsafe`]: Hold on its own).
+//!
 //! ```no_run
 //! use std::sync::Arc;
 //! use uam_mavlink_link::LinkConfig;
@@ -28,6 +34,7 @@ use std::time::Duration;
 
 use uam_mavlink_link::mavlink::dialects::common::{MavMessage, MavResult};
 
+use uam_mavlink_link::messages::VelocitySetpoint;
 use uam_mavlink_link::{LinkConfig, LinkStats, MavLink};
 
 use crate::clock::Clock;
@@ -52,12 +59,21 @@ pub struct AutopilotStatus {
     pub now_ns: u64,
     /// The last pilot action applied and its result.
     pub last_pilot: Option<(PilotAction, MavResult)>,
+    /// The last velocity setpoint received on the link (ENU) and the clock
+    /// time it arrived, ns; whatever the mode.
+    pub wire_setpoint: Option<(u64, VelocitySetpoint)>,
+    /// True while the link is cut.
+    pub link_cut: bool,
+    /// Datagrams received and thrown away, and messages not sent, while the link was cut.
+    pub dropped_while_cut: u64,
 }
 
 struct Shared {
     plant: PlantState,
     status: AutopilotStatus,
     pilot: Vec<PilotAction>,
+    link_cut: bool,
+    failsafes: u32,
 }
 
 /// Shared access to a running emulated autopilot; cheap to clone.
@@ -91,6 +107,19 @@ impl AutopilotHandle {
     pub fn status(&self) -> AutopilotStatus {
         self.lock().status
     }
+
+    /// Cuts the link (`true`) or restores it: while cut, datagrams that
+    /// arrive are thrown away unread and nothing is sent (heartbeats,
+    /// telemetry, ACKs); the autopilot itself keeps running.
+    pub fn set_link_cut(&self, cut: bool) {
+        self.lock().link_cut = cut;
+    }
+
+    /// Triggers a failsafe: the autopilot leaves its mode for Hold at its
+    /// next turn (within a millisecond).
+    pub fn failsafe(&self) {
+        self.lock().failsafes += 1;
+    }
 }
 
 /// A [`Px4Emulator`] served on a MAVLink link by a background thread.
@@ -117,8 +146,13 @@ impl EmulatedAutopilot {
                 link: link.stats(),
                 now_ns: clock.now_ns(),
                 last_pilot: None,
+                wire_setpoint: None,
+                link_cut: false,
+                dropped_while_cut: 0,
             },
             pilot: Vec::new(),
+            link_cut: false,
+            failsafes: 0,
         }));
         let handle = AutopilotHandle { shared };
         let stop = Arc::new(AtomicBool::new(false));
@@ -181,25 +215,48 @@ fn serve(
     stop: Arc<AtomicBool>,
 ) {
     let mut last_pilot = None;
+    let mut dropped = 0u64;
     while !stop.load(Ordering::Relaxed) {
-        if let Ok(Some((header, msg))) = link.recv_timeout(POLL) {
-            let replies = emulator.handle(clock.now_ns(), &header, &msg);
-            send_all(&link, &replies);
+        let received = link.recv_timeout(POLL);
+        let cut = handle.lock().link_cut;
+        if let Ok(Some((header, msg))) = received {
+            if cut {
+                dropped += 1;
+            } else {
+                let replies = emulator.handle(clock.now_ns(), &header, &msg);
+                send_all(&link, &replies);
+            }
         }
         let now = clock.now_ns();
-        let actions = std::mem::take(&mut handle.lock().pilot);
+        let (actions, failsafes) = {
+            let mut sh = handle.lock();
+            (
+                std::mem::take(&mut sh.pilot),
+                std::mem::take(&mut sh.failsafes),
+            )
+        };
         for a in actions {
             last_pilot = Some((a, emulator.pilot(now, a)));
         }
+        for _ in 0..failsafes {
+            emulator.failsafe(now);
+        }
         let plant = handle.lock().plant;
         let out = emulator.tick(now, &plant);
-        send_all(&link, &out);
+        if cut {
+            dropped += out.len() as u64;
+        } else {
+            send_all(&link, &out);
+        }
         let status = AutopilotStatus {
             command: emulator.command(),
             stats: emulator.stats(),
             link: link.stats(),
             now_ns: now,
             last_pilot,
+            wire_setpoint: emulator.last_setpoint(),
+            link_cut: cut,
+            dropped_while_cut: dropped,
         };
         handle.lock().status = status;
     }

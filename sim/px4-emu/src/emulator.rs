@@ -7,6 +7,11 @@
 //! - `MAV_CMD_COMPONENT_ARM_DISARM` and `MAV_CMD_DO_SET_MODE` answered with
 //!   a COMMAND_ACK addressed to the command's sender (`target_system`,
 //!   `target_component`), as PX4's `MavlinkReceiver::acknowledge` does.
+//!   The SET_MODE message is taken as a `MAV_CMD_DO_SET_MODE` (PX4 turns it
+//!   into one), without an ACK. Every arm, disarm and mode request received
+//!   on the link is counted ([`EmulatorStats::mode_commands`]): the pilot's
+//!   switches do not come over MAVLink, so a non-zero count means someone on
+//!   the link (the companion) asked.
 //! - The pilot's RC switches ([`Px4Emulator::pilot`]): arm, disarm, a mode
 //!   switch, with the same checks. OFFBOARD is refused (`MAV_RESULT_TEMPORARILY_REJECTED`)
 //!   unless velocity setpoints arrived at more than 2 Hz over the last second.
@@ -14,7 +19,8 @@
 //!   are handed to the plant in ENU while in OFFBOARD and armed; every other
 //!   mode commands zero velocity (hold).
 //! - No setpoint for more than `COM_OF_LOSS_T` (1 s) in OFFBOARD: fall back
-//!   to AUTO.LOITER (hold, zero velocity).
+//!   to AUTO.LOITER (hold, zero velocity). A failsafe of another cause can
+//!   be injected ([`Px4Emulator::failsafe`]): the same fall back to Hold.
 //! - LOCAL_POSITION_NED and ATTITUDE streamed (50 Hz by default),
 //!   ATTITUDE_QUATERNION and ODOMETRY on request; rates set with
 //!   `MAV_CMD_SET_MESSAGE_INTERVAL`.
@@ -31,8 +37,12 @@ use uam_mavlink_link::Px4Mode;
 use uam_mavlink_link::mavlink::MavHeader;
 use uam_mavlink_link::mavlink::dialects::common::{
     ATTITUDE_DATA, ATTITUDE_QUATERNION_DATA, COMMAND_LONG_DATA, LOCAL_POSITION_NED_DATA, MavCmd,
-    MavFrame, MavMessage, MavResult, ODOMETRY_DATA,
+    MavFrame, MavMessage, MavModeFlag, MavResult, ODOMETRY_DATA,
 };
+// SET_MODE is deprecated in favour of MAV_CMD_DO_SET_MODE, but ground
+// stations still send it and PX4 still obeys it.
+#[allow(deprecated)]
+use uam_mavlink_link::mavlink::dialects::common::SET_MODE_DATA;
 use uam_mavlink_link::messages::{
     COMPONENT_AUTOPILOT, Target, VelocitySetpoint, command_ack, message_id,
     parse_velocity_setpoint, px4_heartbeat,
@@ -126,6 +136,12 @@ pub struct EmulatorStats {
     pub pilot_actions: u64,
     /// Pilot actions refused (e.g. OFFBOARD without a setpoint stream).
     pub pilot_refusals: u64,
+    /// Arm, disarm and mode requests received on the link and addressed to
+    /// us (COMMAND_LONG `MAV_CMD_COMPONENT_ARM_DISARM`, `MAV_CMD_DO_SET_MODE`,
+    /// SET_MODE), accepted or not.
+    pub mode_commands: u64,
+    /// Falls back to hold forced by [`Px4Emulator::failsafe`].
+    pub failsafes: u64,
 }
 
 /// What the pilot does with the RC switches (or a ground station's
@@ -217,6 +233,20 @@ impl Px4Emulator {
     /// Counters.
     pub fn stats(&self) -> EmulatorStats {
         self.stats
+    }
+
+    /// The last velocity setpoint received on the link (ENU, converted from
+    /// the wire's NED) and the time it arrived, ns; whatever the mode.
+    pub fn last_setpoint(&self) -> Option<(u64, VelocitySetpoint)> {
+        self.last_setpoint
+    }
+
+    /// A failsafe of PX4's own (geofence, battery, RC loss, …): it leaves
+    /// whatever mode it is in for Hold (AUTO.LOITER), on its own. Counted.
+    pub fn failsafe(&mut self, now_ns: u64) {
+        self.start(now_ns);
+        self.mode = Px4Mode::AutoLoiter;
+        self.stats.failsafes += 1;
     }
 
     /// Stream period of message `id` in ns, `None` when it is off or not a stream.
@@ -322,10 +352,22 @@ impl Px4Emulator {
                 }
                 Vec::new()
             }
+            #[allow(deprecated)]
+            MavMessage::SET_MODE(m) if self.addressed_to_us(m.target_system, 0) => {
+                self.stats.mode_commands += 1;
+                self.set_mode_message(now_ns, m);
+                Vec::new()
+            }
             MavMessage::COMMAND_LONG(c)
                 if self.addressed_to_us(c.target_system, c.target_component) =>
             {
                 self.stats.commands += 1;
+                if matches!(
+                    c.command,
+                    MavCmd::MAV_CMD_COMPONENT_ARM_DISARM | MavCmd::MAV_CMD_DO_SET_MODE
+                ) {
+                    self.stats.mode_commands += 1;
+                }
                 let result = self.command_long(now_ns, c);
                 // As PX4: the ACK is addressed to the command's sender.
                 let to = Target {
@@ -383,6 +425,19 @@ impl Px4Emulator {
             }
             _ => MavResult::MAV_RESULT_UNSUPPORTED,
         }
+    }
+
+    /// SET_MODE as PX4 takes it: a `MAV_CMD_DO_SET_MODE` with the base mode
+    /// and the main and sub mode of `custom_mode`.
+    #[allow(deprecated)]
+    fn set_mode_message(&mut self, now_ns: u64, m: &SET_MODE_DATA) -> MavResult {
+        if !m
+            .base_mode
+            .contains(MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED)
+        {
+            return MavResult::MAV_RESULT_UNSUPPORTED;
+        }
+        self.set_mode(now_ns, Px4Mode::from_custom_mode(m.custom_mode))
     }
 
     fn set_mode(&mut self, now_ns: u64, mode: Px4Mode) -> MavResult {

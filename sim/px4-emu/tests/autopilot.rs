@@ -93,3 +93,57 @@ fn serves_commands_setpoints_and_telemetry_on_the_owners_clock() {
     assert!(handle.status().link.rx_messages >= 12);
     ap.stop();
 }
+
+#[test]
+fn a_cut_link_neither_takes_in_nor_sends_while_the_autopilot_runs_on() {
+    let clock = Arc::new(ManualClock::new(0));
+    let ap = EmulatedAutopilot::spawn(
+        &LinkConfig::new("udpin:127.0.0.1:0", 1, 1),
+        EmulatorConfig::default(),
+        clock.clone(),
+    )
+    .unwrap();
+    let handle = ap.handle();
+    let port = ap.local_addr().unwrap().port();
+    let gcs = MavLink::open(&LinkConfig::new(format!("udpout:127.0.0.1:{port}"), 1, 191)).unwrap();
+    let sp = VelocitySetpoint::ZERO;
+    gcs.send(&velocity_setpoint(0, Target::default(), &sp))
+        .unwrap();
+    assert!(wait_for(|| handle.status().stats.setpoints == 1));
+    // The peer is known: telemetry flows.
+    let heard = |gcs: &MavLink| {
+        let deadline = Instant::now() + Duration::from_millis(300);
+        while Instant::now() < deadline {
+            clock.advance_ns(MS);
+            if let Ok(Some(_)) = gcs.recv_timeout(Duration::from_millis(5)) {
+                return true;
+            }
+        }
+        false
+    };
+    assert!(heard(&gcs));
+    handle.set_link_cut(true);
+    assert!(wait_for(|| handle.status().link_cut));
+    while gcs
+        .recv_timeout(Duration::from_millis(20))
+        .ok()
+        .flatten()
+        .is_some()
+    {}
+    gcs.send(&velocity_setpoint(0, Target::default(), &sp))
+        .unwrap();
+    assert!(!heard(&gcs), "nothing is sent while cut");
+    assert_eq!(handle.status().stats.setpoints, 1, "nothing is taken in");
+    assert!(handle.status().dropped_while_cut > 1);
+    // Restored: both ways again.
+    handle.set_link_cut(false);
+    assert!(wait_for(|| !handle.status().link_cut));
+    gcs.send(&velocity_setpoint(0, Target::default(), &sp))
+        .unwrap();
+    assert!(wait_for(|| handle.status().stats.setpoints == 2));
+    assert!(heard(&gcs));
+    handle.failsafe();
+    assert!(wait_for(|| handle.status().stats.failsafes == 1));
+    assert_eq!(handle.command().mode, Px4Mode::AutoLoiter);
+    ap.stop();
+}

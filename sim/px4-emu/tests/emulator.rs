@@ -286,3 +286,73 @@ fn the_pilot_arms_and_switches_modes_with_px4s_checks() {
     // No COMMAND_LONG was involved.
     assert_eq!(ap.stats().commands, 0);
 }
+
+#[test]
+#[allow(deprecated)] // SET_MODE: superseded, still sent by ground stations
+fn arm_and_mode_requests_on_the_link_are_counted_and_set_mode_is_taken_as_px4_does() {
+    use uam_mavlink_link::mavlink::dialects::common::{MavModeFlag, SET_MODE_DATA};
+    let mut ap = Px4Emulator::new(EmulatorConfig::default());
+    ap.handle(0, &GCS, &arm_disarm(Target::default(), true));
+    ap.handle(MS, &GCS, &set_mode(Target::default(), Px4Mode::Position));
+    assert_eq!(ap.mode(), Px4Mode::Position);
+    // SET_MODE with a custom mode: applied (PX4 makes a DO_SET_MODE of it), no ACK.
+    let msg = MavMessage::SET_MODE(SET_MODE_DATA {
+        custom_mode: Px4Mode::AutoLoiter.to_custom_mode(),
+        target_system: 1,
+        base_mode: MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
+    });
+    assert!(ap.handle(2 * MS, &GCS, &msg).is_empty());
+    assert_eq!(ap.mode(), Px4Mode::AutoLoiter);
+    // Addressed to another vehicle: neither applied nor counted.
+    let other = MavMessage::SET_MODE(SET_MODE_DATA {
+        custom_mode: Px4Mode::Position.to_custom_mode(),
+        target_system: 7,
+        base_mode: MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
+    });
+    ap.handle(3 * MS, &GCS, &other);
+    assert_eq!(ap.mode(), Px4Mode::AutoLoiter);
+    // A stream-rate request is a command but no arm or mode request; the
+    // pilot's switches do not come over the link.
+    ap.handle(
+        4 * MS,
+        &GCS,
+        &set_message_interval(Target::default(), message_id::ODOMETRY, 100_000),
+    );
+    ap.pilot(5 * MS, uam_px4_emu::PilotAction::SetMode(Px4Mode::Position));
+    assert_eq!(ap.stats().mode_commands, 3);
+    assert_eq!(ap.stats().commands, 3);
+}
+
+#[test]
+fn the_last_setpoint_on_the_wire_is_kept_in_enu_with_its_time_whatever_the_mode() {
+    let mut ap = Px4Emulator::new(EmulatorConfig::default());
+    assert_eq!(ap.last_setpoint(), None);
+    ap.handle(250 * MS, &GCS, &sp(0.75));
+    let (t, s) = ap.last_setpoint().expect("a setpoint");
+    assert_eq!(t, 250 * MS);
+    assert!((s.velocity_enu_mps[0] - 0.75).abs() < 1e-6, "{s:?}");
+    assert!((s.velocity_enu_mps[1] + 0.5).abs() < 1e-6, "{s:?}");
+    assert!((s.velocity_enu_mps[2] - 0.25).abs() < 1e-6, "{s:?}");
+    assert!((s.yaw_rate_radps - 0.1).abs() < 1e-6, "{s:?}");
+    // Not OFFBOARD: the plant gets zero, but the wire setpoint is what arrived.
+    assert_eq!(ap.command().setpoint, VelocitySetpoint::ZERO);
+}
+
+#[test]
+fn a_failsafe_leaves_offboard_for_hold_on_its_own() {
+    let mut ap = Px4Emulator::new(EmulatorConfig::default());
+    stream(&mut ap, 0, 1_000, 100);
+    ap.handle(
+        1_000 * MS,
+        &GCS,
+        &set_mode(Target::default(), Px4Mode::Offboard),
+    );
+    ap.handle(1_000 * MS, &GCS, &arm_disarm(Target::default(), true));
+    assert_eq!(ap.mode(), Px4Mode::Offboard);
+    ap.failsafe(1_050 * MS);
+    assert_eq!(ap.mode(), Px4Mode::AutoLoiter);
+    assert!(ap.armed(), "a hold keeps the motors running");
+    assert_eq!(ap.command().setpoint, VelocitySetpoint::ZERO);
+    assert_eq!(ap.stats().failsafes, 1);
+    assert_eq!(ap.stats().offboard_losses, 0);
+}
