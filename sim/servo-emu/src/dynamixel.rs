@@ -326,23 +326,33 @@ fn serve(st: &mut DxlState, id: u8, inst: &Instruction, out: &mut Vec<u8>) {
     }
 }
 
+/// First address of the RAM area of an X-series control table.
+const RAM_START: usize = 64;
+
+/// A reboot of servo `id` on the bus state (see [`EmulatedDynamixelBus::reboot`]).
+fn reboot_servo(st: &mut DxlState, id: u8) {
+    let t = st.bus;
+    if let Some(s) = st.servo(id) {
+        s.model.enabled = false;
+        s.model.goal_rad = s.model.position_rad;
+        s.model.velocity_radps = 0.0;
+        s.proto[RAM_START..].fill(0);
+        let goal = t.rad_to_ticks(s.model.position_rad).to_le_bytes();
+        let g = usize::from(table::GOAL_POSITION);
+        s.proto[g..g + 4].copy_from_slice(&goal);
+        refresh(&mut s.proto, &s.model, &t);
+    }
+}
+
 /// The Dynamixel-only events of an X-series servo.
 impl ServoEmulator<Dynamixel> {
-    /// Reboots servo `id` (a brown-out): the RAM area takes its initial
-    /// values, so torque is off, Hardware Error Status is 0 and Goal
-    /// Position is where the shaft is; the shaft stays where it was.
+    /// Reboots servo `id` (a brown-out): the RAM area (address 64 on) takes
+    /// its initial values, so torque is off, Hardware Error Status is 0, the
+    /// LED, profiles and bus watchdog are cleared and Goal Position is where
+    /// the shaft is; the shaft stays where it was. The EEPROM area (id,
+    /// operating mode, limits) is kept.
     pub fn reboot(&self, id: u8) {
-        let mut st = self.state();
-        let t = st.bus;
-        if let Some(s) = st.servo(id) {
-            s.model.enabled = false;
-            s.model.goal_rad = s.model.position_rad;
-            s.proto[usize::from(table::TORQUE_ENABLE)] = 0;
-            s.proto[usize::from(table::HARDWARE_ERROR_STATUS)] = 0;
-            let goal = t.rad_to_ticks(s.model.position_rad).to_le_bytes();
-            let g = usize::from(table::GOAL_POSITION);
-            s.proto[g..g + 4].copy_from_slice(&goal);
-        }
+        reboot_servo(&mut self.state(), id);
     }
 
     /// Raises hardware error `bits` (Hardware Error Status, e.g. 0x20
@@ -393,6 +403,62 @@ mod tests {
             [Packet::Status(s)] => assert_eq!((s.id, s.error), (2, ERR_DATA_RANGE)),
             other => panic!("{other:?}"),
         }
+    }
+
+    fn write(dev: &mut Dynamixel, st: &mut DxlState, id: u8, address: u16, data: &[u8]) {
+        let req = Packet::Instruction {
+            id,
+            instruction: Instruction::Write {
+                address,
+                data: data.to_vec(),
+            },
+        };
+        let mut out = Vec::new();
+        dev.on_input(&req.encode().unwrap(), st, &mut out);
+    }
+
+    fn read(dev: &mut Dynamixel, st: &mut DxlState, id: u8, address: u16, length: u16) -> Vec<u8> {
+        let req = Packet::Instruction {
+            id,
+            instruction: Instruction::Read { address, length },
+        };
+        let mut out = Vec::new();
+        dev.on_input(&req.encode().unwrap(), st, &mut out);
+        match answers(&out).as_slice() {
+            [Packet::Status(s)] => s.params.clone(),
+            other => panic!("{other:?}"),
+        }
+    }
+
+    #[test]
+    fn a_reboot_resets_the_ram_area_and_keeps_the_eeprom_and_the_shaft() {
+        let (mut dev, mut st) = device();
+        let t = st.bus;
+        write(&mut dev, &mut st, 3, table::TORQUE_ENABLE, &[1]);
+        write(&mut dev, &mut st, 3, table::LED, &[1]);
+        // Profile Velocity (112), then a goal the shaft moves towards.
+        write(&mut dev, &mut st, 3, 112, &50u32.to_le_bytes());
+        let goal = t.rad_to_ticks(0.5).to_le_bytes();
+        write(&mut dev, &mut st, 3, table::GOAL_POSITION, &goal);
+        st.advance(0.05);
+        let q = st.servos[2].model.position_rad;
+        assert!(q > 0.05, "{q}");
+        reboot_servo(&mut st, 3);
+        assert_eq!(read(&mut dev, &mut st, 3, table::TORQUE_ENABLE, 1), [0]);
+        assert_eq!(read(&mut dev, &mut st, 3, table::LED, 1), [0]);
+        assert_eq!(
+            read(&mut dev, &mut st, 3, table::HARDWARE_ERROR_STATUS, 1),
+            [0]
+        );
+        assert_eq!(read(&mut dev, &mut st, 3, 112, 4), [0; 4]);
+        let g = read(&mut dev, &mut st, 3, table::GOAL_POSITION, 4);
+        let p = read(&mut dev, &mut st, 3, table::PRESENT_POSITION, 4);
+        assert_eq!(g, p, "goal = present position");
+        assert_eq!(read(&mut dev, &mut st, 3, table::ID, 1), [3]);
+        assert_eq!(read(&mut dev, &mut st, 3, table::OPERATING_MODE, 1), [3]);
+        // Limp where it stood.
+        st.advance(0.05);
+        assert_eq!(st.servos[2].model.position_rad, q);
     }
 
     #[test]
