@@ -4,10 +4,38 @@
 //! the autopilot's velocity setpoint, with the roll and pitch the
 //! acceleration implies) and yaw; the arm joints, driven by emulated servos
 //! that answer the arm driver on a pseudo-terminal; the target on its moving
-//! platform; the gripper (a grasp succeeds when it closes while the EE is
-//! within tolerance of the target, and the object then moves with the EE).
+//! platform; the gripper, which follows the command as the arm driver
+//! applied it both ways, closing and opening in `phases.gripper_close_s` (a
+//! grasp succeeds when it closes while the EE is within tolerance of the
+//! object, which then moves with the EE; opened away from a support, the
+//! object falls freely to the platform's top if above the platform, else to
+//! the floor, and [`Plant::dropped_at_s`] is set).
 //! The binary serves an emulated PX4-like autopilot over UDP MAVLink and
-//! publishes emulated motion capture, the sim clock and the ground truth.
+//! publishes emulated motion capture, the sim clock and the ground truth
+//! (`SimTruth`: the plant, and what the emulators saw: the last setpoint
+//! on the wire in ENU and its sim time, armed, the arm and mode requests
+//! from the link, each servo's goal in joint space and the torque mask).
+//! Its endpoints (servo pty, MAVLink URL) go to the launcher as the JSON of
+//! [`Endpoints`] in sd_notify `STATUS`, and on stdout.
+//!
+//! # Faults
+//!
+//! `uam-simulator --fault SPEC` (repeatable; [`uam_faults::FaultSpec`],
+//! scheduled by [`faults::FaultSchedule`]) injects, at a sim time `T` (so at
+//! any `--speed`), each logged at info level with its spec and sim time:
+//!
+//! | spec | what happens |
+//! |---|---|
+//! | `mocap-dropout:body\|target@T+D` | that rigid body's frames still come at the mocap rate but say untracked (`tracked = 0`, zero pose), as a mocap system reports a body it lost, for D s |
+//! | `servo-silent:qJ@T+D` | joint J's servo neither executes nor answers anything for D s (Dynamixel and AK) |
+//! | `servo-reboot:qJ@T` | joint J's servo browns out: limp at once, no answer for [`faults::REBOOT_SILENT_S`], then back with torque off (Dynamixel: RAM area at its initial values, Torque Enable 0, Hardware Error Status 0, Goal Position = Present Position; AK: out of MIT mode, commands ignored until enter-mode) |
+//! | `mavlink-cut@T+D` | the emulated autopilot takes in no datagram and sends none for D s; it keeps running, so its offboard-loss failsafe (`COM_OF_LOSS_T`) triggers |
+//! | `pilot-override@T` | the pilot flips the mode switch to POSCTL |
+//! | `pilot-offboard@T` | the pilot flips it back to OFFBOARD, again every `pilot.retry_s` while PX4 refuses |
+//! | `autopilot-failsafe@T` | PX4 leaves its mode for Hold (AUTO.LOITER) on its own |
+//!
+//! Process faults (`kill`, `term`, `stop`) are refused with an error naming
+//! the spec: the launcher applies them.
 //!
 //! | topic | direction | type | rate |
 //! |---|---|---|---|
@@ -22,6 +50,7 @@
 //!
 //! Everything here is a plain struct stepped by the binary's loop: no IPC.
 
+pub mod faults;
 pub mod pilot;
 
 use rand::rngs::StdRng;
@@ -32,6 +61,56 @@ use uam_kinematics::{BodyPose, UamModel, cog_task, ee_pose_world};
 
 /// Standard gravity, m/s².
 pub const G: f64 = 9.80665;
+
+/// Where the simulator serves what the drivers connect to, reported to the
+/// launcher as JSON in sd_notify `STATUS` (and printed on stdout).
+///
+/// ```
+/// use uam_simulator::Endpoints;
+/// let e = Endpoints {
+///     servo_device: "/dev/pts/7".into(),
+///     mavlink_url: "udpout:127.0.0.1:14550".into(),
+/// };
+/// assert_eq!(Endpoints::from_status(&e.to_status()).unwrap(), e);
+/// ```
+#[derive(Debug, Clone, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Endpoints {
+    /// The emulated servos' pseudo-terminal (the arm driver's `arm.bus.device`).
+    pub servo_device: String,
+    /// The emulated autopilot's MAVLink URL as the companion opens it
+    /// (the bridge's `mavlink.url`).
+    pub mavlink_url: String,
+}
+
+/// Why a `STATUS` text is not the simulator's endpoints.
+#[derive(Debug, thiserror::Error)]
+pub enum EndpointsError {
+    /// Not the JSON of an [`Endpoints`] (another status, or a field missing).
+    #[error("simulator status `{status}` does not carry its endpoints: {source}")]
+    Malformed {
+        /// The status text.
+        status: String,
+        /// What the JSON parser said.
+        source: serde_json::Error,
+    },
+}
+
+impl Endpoints {
+    /// The `STATUS` text: one line of JSON.
+    pub fn to_status(&self) -> String {
+        // A struct of two strings always serialises.
+        serde_json::to_string(self).unwrap_or_default()
+    }
+
+    /// The endpoints in a `STATUS` text (surrounding blanks ignored).
+    pub fn from_status(status: &str) -> Result<Self, EndpointsError> {
+        serde_json::from_str(status.trim()).map_err(|source| EndpointsError::Malformed {
+            status: status.to_string(),
+            source,
+        })
+    }
+}
 
 /// What the autopilot asks of the vehicle, ENU.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
@@ -166,15 +245,55 @@ impl Platform {
     }
 }
 
-/// The gripper and the object.
+/// Half the side of the platform's square top, m: the object lands on the
+/// platform when it falls within this distance of the platform's centre
+/// (horizontally), else on the floor. The platform's top is at the height
+/// of the object at rest on it.
+pub const PLATFORM_HALF_SIZE_M: f64 = 0.25;
+
+/// An object released this close above a support (or closer) is set down,
+/// not dropped, m.
+pub const SUPPORT_GAP_M: f64 = 0.01;
+
+/// The gripper's jaws. Closing and opening each take `gripper_close_s`; a
+/// command withdrawn before the jaws get there leaves them as they were.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Gripper {
-    /// Sim time the close command arrived, s.
+    /// Sim time the close command arrived while the jaws were open, s.
     pub closing_since_s: Option<f64>,
-    /// Set once the jaws have closed: (sim time, EE-to-object distance, grasped).
+    /// Sim time the open command arrived while the jaws were closed, s.
+    pub opening_since_s: Option<f64>,
+    /// True while the jaws are shut.
+    pub jaws_closed: bool,
+    /// The last time the jaws closed: (sim time, EE-to-object distance, grasped).
     pub closed: Option<(f64, f64, bool)>,
-    /// Object position relative to the EE once grasped (ENU), m.
-    pub hold_offset_m: Option<[f64; 3]>,
+}
+
+/// Where the object is.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Object {
+    /// At rest on the platform, at this offset from the platform's point (ENU), m.
+    OnPlatform {
+        /// Offset (ENU), m.
+        offset_m: [f64; 3],
+    },
+    /// In the jaws, at this offset from the EE (ENU), m.
+    Held {
+        /// Offset (ENU), m.
+        offset_m: [f64; 3],
+    },
+    /// Falling freely (no drag).
+    Falling {
+        /// Position (ENU), m.
+        position_m: [f64; 3],
+        /// Vertical velocity, m/s (up positive).
+        velocity_z_mps: f64,
+    },
+    /// At rest on the floor.
+    OnFloor {
+        /// Position (ENU), m.
+        position_m: [f64; 3],
+    },
 }
 
 /// The whole plant.
@@ -187,6 +306,10 @@ pub struct Plant {
     pub platform: Platform,
     /// The gripper.
     pub gripper: Gripper,
+    /// The object.
+    pub object: Object,
+    /// Sim time the object left the opened gripper away from a support, s.
+    pub dropped_at_s: Option<f64>,
     /// Sim time, s.
     pub t_s: f64,
     close_s: f64,
@@ -208,6 +331,8 @@ impl Plant {
             model: UamModel::from_airframe(airframe),
             platform: Platform::new(scenario),
             gripper: Gripper::default(),
+            object: Object::OnPlatform { offset_m: [0.0; 3] },
+            dropped_at_s: None,
             t_s: 0.0,
             close_s: scenario.phases.gripper_close_s,
             tolerance_m: scenario.phases.grasp_tolerance_m,
@@ -223,23 +348,28 @@ impl Plant {
         }
     }
 
-    /// The object's position (ENU): on the platform, or held by the gripper.
+    /// The object's true position (ENU), wherever it is, m.
     pub fn object_position(&self, q: &[f64]) -> [f64; 3] {
-        match self.gripper.hold_offset_m {
-            Some(off) => {
-                let e = self.ee_position(q);
-                [e[0] + off[0], e[1] + off[1], e[2] + off[2]]
-            }
-            None => self.platform.position(self.t_s),
+        match self.object {
+            Object::Held { offset_m } => add(&self.ee_position(q), &offset_m),
+            Object::OnPlatform { offset_m } => add(&self.platform.position(self.t_s), &offset_m),
+            Object::Falling { position_m, .. } | Object::OnFloor { position_m } => position_m,
         }
     }
 
-    /// The object's velocity (ENU) while on the platform (held: the body's), m/s.
+    /// The object's velocity (ENU): the platform's, the body's while held, m/s.
     pub fn object_velocity(&self) -> [f64; 3] {
-        match self.gripper.hold_offset_m {
-            Some(_) => self.body.velocity_w_mps,
-            None => self.platform.velocity(self.t_s),
+        match self.object {
+            Object::Held { .. } => self.body.velocity_w_mps,
+            Object::OnPlatform { .. } => self.platform.velocity(self.t_s),
+            Object::Falling { velocity_z_mps, .. } => [0.0, 0.0, velocity_z_mps],
+            Object::OnFloor { .. } => [0.0; 3],
         }
+    }
+
+    /// True while the object is in the jaws.
+    pub fn holding(&self) -> bool {
+        matches!(self.object, Object::Held { .. })
     }
 
     /// The object's yaw, rad.
@@ -252,30 +382,107 @@ impl Plant {
         cog_task(&self.model, &self.body.pose(), q).map_or(f64::NAN, |c| c.horizontal_offset_m())
     }
 
+    /// The support under a point at sim time `t`: the platform's top (and
+    /// true) when `p` is above the platform, else the floor (z = 0).
+    pub fn support_under(&self, p: &[f64; 3], t: f64) -> (f64, bool) {
+        let c = self.platform.position(t);
+        let over = (p[0] - c[0]).abs() <= PLATFORM_HALF_SIZE_M
+            && (p[1] - c[1]).abs() <= PLATFORM_HALF_SIZE_M
+            && p[2] >= c[2] - SUPPORT_GAP_M;
+        if over { (c[2], true) } else { (0.0, false) }
+    }
+
+    /// The object comes to rest at `p` on the platform or the floor.
+    fn set_down(&mut self, p: [f64; 3], on_platform: bool) {
+        self.object = if on_platform {
+            let c = self.platform.position(self.t_s);
+            Object::OnPlatform {
+                offset_m: [p[0] - c[0], p[1] - c[1], 0.0],
+            }
+        } else {
+            Object::OnFloor {
+                position_m: [p[0], p[1], 0.0],
+            }
+        };
+    }
+
     /// Advances by `dt`: the body toward `cmd`; the gripper with `close`
-    /// (as the arm driver applied it) at joint angles `q`.
+    /// (as the arm driver applied it) at joint angles `q`; the object.
     pub fn step(&mut self, dt: f64, cmd: &VelocityCommand, q: &[f64], close: bool) {
         self.body.step(dt, cmd);
         self.t_s += dt;
+        let t = self.t_s;
         let g = &mut self.gripper;
-        match (close, g.closing_since_s) {
-            (true, None) if g.closed.is_none() => g.closing_since_s = Some(self.t_s),
-            (false, _) if g.closed.is_none() => g.closing_since_s = None,
-            _ => {}
+        if close {
+            g.opening_since_s = None;
+            if !g.jaws_closed && g.closing_since_s.is_none() {
+                g.closing_since_s = Some(t);
+            }
+        } else {
+            g.closing_since_s = None;
+            if g.jaws_closed && g.opening_since_s.is_none() {
+                g.opening_since_s = Some(t);
+            }
         }
-        if let (Some(since), None) = (self.gripper.closing_since_s, self.gripper.closed)
-            && self.t_s - since >= self.close_s
+        if let Some(since) = self.gripper.closing_since_s
+            && t - since >= self.close_s
         {
+            self.gripper.closing_since_s = None;
+            self.gripper.jaws_closed = true;
             let e = self.ee_position(q);
-            let o = self.platform.position(self.t_s);
+            let o = self.object_position(q);
             let d = dist(&e, &o);
             let ok = d <= self.tolerance_m;
-            self.gripper.closed = Some((self.t_s, d, ok));
+            self.gripper.closed = Some((t, d, ok));
             if ok {
-                self.gripper.hold_offset_m = Some([o[0] - e[0], o[1] - e[1], o[2] - e[2]]);
+                self.object = Object::Held {
+                    offset_m: [o[0] - e[0], o[1] - e[1], o[2] - e[2]],
+                };
+            }
+        }
+        if let Some(since) = self.gripper.opening_since_s
+            && t - since >= self.close_s
+        {
+            self.gripper.opening_since_s = None;
+            self.gripper.jaws_closed = false;
+            if self.holding() {
+                let p = self.object_position(q);
+                let (support, on_platform) = self.support_under(&p, t);
+                if p[2] - support <= SUPPORT_GAP_M {
+                    self.set_down(p, on_platform);
+                } else {
+                    self.object = Object::Falling {
+                        position_m: p,
+                        velocity_z_mps: 0.0,
+                    };
+                    self.dropped_at_s = Some(t);
+                }
+            }
+        }
+        if let Object::Falling {
+            mut position_m,
+            velocity_z_mps,
+        } = self.object
+        {
+            // The support under where it was at the start of the step.
+            let (support, on_platform) = self.support_under(&position_m, t);
+            position_m[2] += velocity_z_mps * dt - 0.5 * G * dt * dt;
+            let v = velocity_z_mps - G * dt;
+            if position_m[2] <= support {
+                position_m[2] = support;
+                self.set_down(position_m, on_platform);
+            } else {
+                self.object = Object::Falling {
+                    position_m,
+                    velocity_z_mps: v,
+                };
             }
         }
     }
+}
+
+fn add(a: &[f64; 3], b: &[f64; 3]) -> [f64; 3] {
+    [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
 }
 
 /// Euclidean distance.
@@ -292,6 +499,22 @@ pub struct MocapSample {
     pub position_w_m: [f64; 3],
     /// ZYX Euler, rad.
     pub rpy_rad: [f64; 3],
+    /// False when the tracker did not see the rigid body (a dropout): the
+    /// frame is still sent, flagged untracked and with no pose (zeros), as a
+    /// mocap system reports a rigid body it lost.
+    pub tracked: bool,
+}
+
+impl MocapSample {
+    /// The frame of a rigid body the tracker lost at `stamp_ns`.
+    pub fn untracked(stamp_ns: u64) -> Self {
+        Self {
+            stamp_ns,
+            position_w_m: [0.0; 3],
+            rpy_rad: [0.0; 3],
+            tracked: false,
+        }
+    }
 }
 
 /// Emulated motion capture: Gaussian noise, a fixed latency and random dropouts.
@@ -326,6 +549,9 @@ impl Mocap {
 
     fn noisy(&mut self, s: MocapSample) -> MocapSample {
         let mut o = s;
+        if !s.tracked {
+            return o;
+        }
         for i in 0..3 {
             o.position_w_m[i] += self.noise_m * self.gauss();
             o.rpy_rad[i] += self.noise_rad * self.gauss();
@@ -366,6 +592,25 @@ mod tests {
         let a = Airframe::paper();
         let s = Scenario::paper(Some(&a)).unwrap();
         (a, s)
+    }
+
+    #[test]
+    fn endpoints_go_through_status_and_anything_else_is_refused() {
+        let e = Endpoints {
+            servo_device: "/dev/pts/3".into(),
+            mavlink_url: "udpout:127.0.0.1:40000".into(),
+        };
+        let st = e.to_status();
+        assert!(!st.contains('\n'));
+        assert_eq!(Endpoints::from_status(&format!(" {st}\n")).unwrap(), e);
+        for bad in [
+            "servo-device=/dev/pts/3 mavlink-url=udpout:127.0.0.1:1",
+            "{\"servo_device\":\"/dev/pts/3\"}",
+            "",
+        ] {
+            let err = Endpoints::from_status(bad).unwrap_err().to_string();
+            assert!(err.contains(bad), "names the status: {err}");
+        }
     }
 
     #[test]
@@ -443,6 +688,7 @@ mod tests {
         }
         let (_, d, ok) = plant.gripper.closed.expect("closed after gripper_close_s");
         assert!(ok && d < 1e-9, "{d}");
+        assert!(plant.holding());
         let up = VelocityCommand {
             velocity_w_mps: [0.0, 0.0, 0.2],
             yaw_rate_radps: 0.0,
@@ -461,7 +707,131 @@ mod tests {
         }
         let (_, d, ok) = plant.gripper.closed.unwrap();
         assert!(!ok && (d - 0.05).abs() < 1e-6);
-        assert!(plant.gripper.hold_offset_m.is_none());
+        assert!(!plant.holding());
+    }
+
+    /// A plant holding the object at the EE, the platform at rest.
+    fn holding(q: &[f64]) -> Plant {
+        let (a, mut s) = paper();
+        s.target.velocity_w_mps = [0.0; 3];
+        let mut plant = Plant::new(&a, &s);
+        plant.platform.start = plant.ee_position(q);
+        for _ in 0..300 {
+            plant.step(0.001, &VelocityCommand::default(), q, true);
+        }
+        assert!(plant.holding());
+        plant
+    }
+
+    #[test]
+    fn opening_away_from_the_platform_drops_the_object_to_the_floor_in_free_fall() {
+        let q = [0.0, 0.3, 0.2, 0.1];
+        let mut plant = holding(&q);
+        // Fly 1 m sideways, away from the platform.
+        let side = VelocityCommand {
+            velocity_w_mps: [0.0, 1.0, 0.0],
+            yaw_rate_radps: 0.0,
+        };
+        for _ in 0..2000 {
+            plant.step(0.001, &side, &q, true);
+        }
+        let stop = VelocityCommand::default();
+        for _ in 0..2000 {
+            plant.step(0.001, &stop, &q, true);
+        }
+        let h = plant.object_position(&q)[2];
+        assert!(h > 0.5, "held up high: {h}");
+        // Opening takes gripper_close_s: still held until then.
+        let close_s = plant.close_s;
+        let steps = (close_s / 0.001).round() as usize;
+        for _ in 0..steps - 1 {
+            plant.step(0.001, &stop, &q, false);
+        }
+        assert!(plant.holding(), "the jaws are still opening");
+        plant.step(0.001, &stop, &q, false);
+        plant.step(0.001, &stop, &q, false);
+        assert!(!plant.holding() && plant.dropped_at_s.is_some());
+        let p0 = plant.object_position(&q);
+        // Free fall: h = g t² / 2.
+        let t_fall = (2.0 * h / G).sqrt();
+        let n = (0.9 * t_fall / 0.001) as usize;
+        for _ in 0..n {
+            plant.step(0.001, &stop, &q, false);
+        }
+        let p = plant.object_position(&q);
+        let t = n as f64 * 0.001;
+        assert!(
+            (p0[2] - p[2] - 0.5 * G * t * t).abs() < 0.02,
+            "fell {} m in {t} s",
+            p0[2] - p[2]
+        );
+        assert!(matches!(plant.object, Object::Falling { .. }));
+        for _ in 0..(t_fall / 0.001) as usize {
+            plant.step(0.001, &stop, &q, false);
+        }
+        let p = plant.object_position(&q);
+        assert!(
+            matches!(plant.object, Object::OnFloor { .. }),
+            "{:?}",
+            plant.object
+        );
+        assert_eq!(p[2], 0.0);
+        assert!((p[0] - p0[0]).abs() < 1e-12 && (p[1] - p0[1]).abs() < 1e-12);
+    }
+
+    #[test]
+    fn opening_above_the_platform_drops_the_object_onto_it_and_it_rides_along() {
+        let q = [0.0, 0.3, 0.2, 0.1];
+        let mut plant = holding(&q);
+        let top = plant.platform.position(plant.t_s)[2];
+        let up = VelocityCommand {
+            velocity_w_mps: [0.0, 0.0, 0.5],
+            yaw_rate_radps: 0.0,
+        };
+        for _ in 0..1000 {
+            plant.step(0.001, &up, &q, true);
+        }
+        let stop = VelocityCommand::default();
+        for _ in 0..3000 {
+            plant.step(0.001, &stop, &q, false);
+        }
+        assert!(plant.dropped_at_s.is_some(), "above its support: it fell");
+        let p = plant.object_position(&q);
+        assert!(
+            matches!(plant.object, Object::OnPlatform { .. }),
+            "{:?}",
+            plant.object
+        );
+        assert!((p[2] - top).abs() < 1e-12, "{} vs the top {top}", p[2]);
+        // It moves with the platform now.
+        plant.platform.velocity = [0.3, 0.0, 0.0];
+        plant.platform.start_s = plant.t_s;
+        plant.platform.ramp_s = 0.0;
+        for _ in 0..1000 {
+            plant.step(0.001, &stop, &q, false);
+        }
+        assert!(plant.object_velocity()[0] > 0.29);
+    }
+
+    #[test]
+    fn opening_where_the_object_rests_sets_it_down_without_a_drop() {
+        let q = [0.0, 0.3, 0.2, 0.1];
+        let mut plant = holding(&q);
+        for _ in 0..300 {
+            plant.step(0.001, &VelocityCommand::default(), &q, false);
+        }
+        assert!(!plant.holding());
+        assert_eq!(plant.dropped_at_s, None);
+        assert!(matches!(plant.object, Object::OnPlatform { .. }));
+        // A close withdrawn halfway leaves the jaws open.
+        plant.step(0.001, &VelocityCommand::default(), &q, true);
+        plant.step(0.001, &VelocityCommand::default(), &q, false);
+        assert!(plant.gripper.closing_since_s.is_none() && !plant.gripper.jaws_closed);
+        // And it can be grasped again.
+        for _ in 0..300 {
+            plant.step(0.001, &VelocityCommand::default(), &q, true);
+        }
+        assert!(plant.holding());
     }
 
     #[test]
@@ -475,6 +845,7 @@ mod tests {
             stamp_ns: ns,
             position_w_m: [ns as f64, 0.0, 0.0],
             rpy_rad: [0.0; 3],
+            tracked: true,
         };
         assert!(m.capture(at(0), at(0), 0).is_empty());
         assert!(
@@ -489,5 +860,12 @@ mod tests {
         let mut m = Mocap::new(&s);
         let kept: usize = (0..2000u64).map(|i| m.capture(at(i), at(i), i).len()).sum();
         assert!((800..1200).contains(&kept), "{kept}");
+        // An untracked frame keeps its flag and gets no noise on its zero pose.
+        s.mocap.dropout_probability = 0.0;
+        s.mocap.noise_m = 0.01;
+        let mut m = Mocap::new(&s);
+        let due = m.capture(MocapSample::untracked(5), at(5), 5);
+        assert!(!due[0].0.tracked && due[0].0.position_w_m == [0.0; 3]);
+        assert!(due[0].1.tracked && due[0].1.position_w_m != at(5).position_w_m);
     }
 }

@@ -7,16 +7,20 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
 use uam_config::bus as buscfg;
 use uam_config::{BusKind, Scenario};
+use uam_faults::{Body, Fault, FaultSpec};
 use uam_mavlink_link::{LinkConfig, Px4Mode};
 use uam_msgs::{FlightMode, MocapPose, NodeId, ServiceState, SimClock, SimTruth, topics};
+use uam_px4_emu::PilotAction;
 use uam_px4_emu::{EmulatedAutopilot, EmulatorConfig, PlantState};
 use uam_runtime::{CommonArgs, Flow, Runtime, Timer, mono_ns, trace};
 use uam_servo_bus::JointMapping;
 use uam_servo_emu::{
     AkEmuConfig, Clock as EmuClock, DynamixelEmuConfig, EmulatedAkMotors, EmulatedDynamixelBus,
+    Faults,
 };
+use uam_simulator::faults::{Event, FaultSchedule};
 use uam_simulator::pilot::PilotScript;
-use uam_simulator::{Mocap, MocapSample, Plant, VelocityCommand};
+use uam_simulator::{Endpoints, Mocap, MocapSample, Plant, VelocityCommand};
 
 #[derive(Parser, Debug)]
 #[command(
@@ -37,6 +41,12 @@ struct Cli {
     /// (comma separated, e.g. estimator,planner,arm-driver,mavlink-bridge).
     #[arg(long, value_delimiter = ',')]
     wait_for: Vec<String>,
+    /// Inject a fault at a sim time (repeatable), e.g. `mocap-dropout:body@14+0.5`,
+    /// `servo-silent:q2@14+1`, `servo-reboot:q3@14`, `mavlink-cut@14+3`,
+    /// `pilot-override@14`, `pilot-offboard@20`, `autopilot-failsafe@14`.
+    /// Process faults (kill, term, stop) are the launcher's.
+    #[arg(long = "fault", value_name = "SPEC")]
+    faults: Vec<FaultSpec>,
 }
 
 enum Servos {
@@ -63,6 +73,91 @@ impl Servos {
             Servos::Ak(b) => b.positions(),
         }
     }
+    fn goals(&self) -> Vec<f64> {
+        match self {
+            Servos::Dynamixel(b) => b.goals(),
+            Servos::Ak(b) => b.goals(),
+        }
+    }
+    /// Dynamixel: Torque Enable; AK: in MIT mode.
+    fn torque(&self) -> Vec<bool> {
+        match self {
+            Servos::Dynamixel(b) => b.torque_enabled(),
+            Servos::Ak(b) => b.motor_mode(),
+        }
+    }
+    fn set_silent(&self, id: u8, silent: bool) {
+        let f = if silent {
+            Faults::silent()
+        } else {
+            Faults::none()
+        };
+        match self {
+            Servos::Dynamixel(b) => b.set_fault(id, f),
+            Servos::Ak(b) => b.set_fault(id, f),
+        }
+    }
+    /// A brown-out: Dynamixel RAM back to its initial values (torque off),
+    /// AK out of MIT mode.
+    fn reboot(&self, id: u8) {
+        match self {
+            Servos::Dynamixel(b) => b.reboot(id),
+            Servos::Ak(b) => b.reset(id),
+        }
+    }
+}
+
+/// What an injected fault does when its time comes, for the journal.
+fn apply(
+    ev: &Event,
+    t_ns: u64,
+    servos: &Servos,
+    map: &[JointMapping],
+    ap: &uam_px4_emu::AutopilotHandle,
+    pilot: &mut PilotScript,
+) {
+    let spec = ev.spec();
+    let what = match (ev, spec.fault) {
+        (Event::Begin(_), Fault::MocapDropout { body, duration_s }) => {
+            format!("{} frames untracked for {duration_s} s", body.name())
+        }
+        (Event::End(_), Fault::MocapDropout { body, .. }) => {
+            format!("{} tracked again", body.name())
+        }
+        (Event::Begin(_), Fault::ServoSilent { joint, duration_s }) => {
+            format!("servo of q{joint} silent for {duration_s} s")
+        }
+        (Event::End(_), Fault::ServoSilent { joint, .. }) => {
+            format!("servo of q{joint} answers again")
+        }
+        (Event::Begin(_), Fault::ServoReboot { joint }) => {
+            if let Some(m) = map.get(usize::from(joint) - 1) {
+                servos.reboot(m.servo_id);
+            }
+            format!("servo of q{joint} browns out and reboots (torque off)")
+        }
+        (Event::End(_), Fault::ServoReboot { joint }) => {
+            format!("servo of q{joint} answers again after its reboot, torque off")
+        }
+        (Event::Begin(_), Fault::MavlinkCut { duration_s }) => {
+            format!("MAVLink cut both ways for {duration_s} s")
+        }
+        (Event::End(_), Fault::MavlinkCut { .. }) => "MAVLink restored".into(),
+        (_, Fault::PilotOverride) => {
+            pilot.switch(t_ns, PilotAction::SetMode(Px4Mode::Position));
+            "the pilot switches to POSCTL".into()
+        }
+        (_, Fault::PilotOffboard) => {
+            pilot.switch(t_ns, PilotAction::SetMode(Px4Mode::Offboard));
+            "the pilot switches back to OFFBOARD".into()
+        }
+        (_, Fault::AutopilotFailsafe) => {
+            ap.failsafe();
+            "the autopilot fails safe to Hold".into()
+        }
+        (_, f) => format!("{} is not the simulator's", f.keyword()),
+    };
+    tracing::info!("fault `{spec}` at {:.3} s: {what}", t_ns as f64 * 1e-9);
 }
 
 fn start_servos(a: &uam_config::Airframe, s: &Scenario, map: &[JointMapping]) -> Result<Servos> {
@@ -122,9 +217,10 @@ fn main() -> Result<()> {
     };
     let mut common = cli.common.clone();
     common.clock = uam_runtime::ClockMode::Monotonic;
+    let map = buscfg::joint_mappings(&airframe);
+    let mut schedule = FaultSchedule::new(&cli.faults, map.len())?;
     let mut rt = Runtime::new("simulator", NodeId::Simulator, &common, &airframe)?;
 
-    let map = buscfg::joint_mappings(&airframe);
     let servos =
         start_servos(&airframe, &scenario, &map).context("starting the emulated servos")?;
     let sim_ns = Arc::new(AtomicU64::new(0));
@@ -148,11 +244,12 @@ fn main() -> Result<()> {
         .map(|a| a.port())
         .context("the emulated autopilot has no UDP port")?;
     let ap = autopilot.handle();
-    let endpoints = format!(
-        "servo-device={} mavlink-url=udpout:127.0.0.1:{ap_port}",
-        servos.device()
-    );
-    println!("uam-simulator: {endpoints}");
+    let endpoints = Endpoints {
+        servo_device: servos.device().to_string(),
+        mavlink_url: format!("udpout:127.0.0.1:{ap_port}"),
+    }
+    .to_status();
+    println!("{endpoints}");
     let _ = sd_notify::notify(&[sd_notify::NotifyState::Status(&endpoints)]);
 
     let mut pub_body = rt.ipc().publisher(&topics::MOCAP_BODY)?;
@@ -181,6 +278,9 @@ fn main() -> Result<()> {
     let mut frame: u64 = 0;
     let mut grasp_logged = false;
     let mut pilot = PilotScript::new(&scenario.pilot);
+    let mut silent = vec![false; n];
+    let mut cut = false;
+    let mut drop_logged = false;
 
     let publish_clock = |p: &mut uam_runtime::Publisher<SimClock>, t: u64, running: bool| {
         let mono = mono_ns();
@@ -239,7 +339,8 @@ fn main() -> Result<()> {
         let target = sim0 + ((mono - mono0) as f64 * cli.speed) as u64;
         // Catch up in fixed steps, at most 100 ms of sim time per wake-up.
         let target = target.min(t_ns + 100_000_000);
-        let cmd = ap.command();
+        let status = ap.status();
+        let cmd = status.command;
         let vcmd = VelocityCommand {
             velocity_w_mps: cmd.setpoint.velocity_enu_mps,
             yaw_rate_radps: cmd.setpoint.yaw_rate_radps,
@@ -255,20 +356,51 @@ fn main() -> Result<()> {
             plant.step(scenario.plant.step_s, &vcmd, &q, close);
             t_ns += step_ns;
             sim_ns.store(t_ns, Ordering::Relaxed);
+            if !schedule.is_empty() {
+                for (i, m) in map.iter().enumerate() {
+                    let s = schedule.servo_silent((i + 1) as u8, t_ns);
+                    if s != silent[i] {
+                        servos.set_silent(m.servo_id, s);
+                        silent[i] = s;
+                    }
+                }
+                let c = schedule.link_cut(t_ns);
+                if c != cut {
+                    ap.set_link_cut(c);
+                    cut = c;
+                }
+                for ev in schedule.due(t_ns) {
+                    apply(&ev, t_ns, &servos, &map, &ap, &mut pilot);
+                }
+            }
+            if let (Some(t), false) = (plant.dropped_at_s, drop_logged) {
+                drop_logged = true;
+                tracing::info!("the object dropped from the opened gripper at {t:.2} s");
+            }
             if t_ns % clock_ns < step_ns {
                 publish_clock(&mut pub_clock, t_ns, true);
             }
             if t_ns % mocap_ns < step_ns {
                 frame += 1;
-                let body = MocapSample {
-                    stamp_ns: t_ns,
-                    position_w_m: plant.body.position_w_m,
-                    rpy_rad: plant.body.rpy_rad(),
+                let body = if schedule.mocap_tracked(Body::Body, t_ns) {
+                    MocapSample {
+                        stamp_ns: t_ns,
+                        position_w_m: plant.body.position_w_m,
+                        rpy_rad: plant.body.rpy_rad(),
+                        tracked: true,
+                    }
+                } else {
+                    MocapSample::untracked(t_ns)
                 };
-                let target = MocapSample {
-                    stamp_ns: t_ns,
-                    position_w_m: plant.object_position(&q),
-                    rpy_rad: [0.0, 0.0, plant.object_yaw()],
+                let target = if schedule.mocap_tracked(Body::Target, t_ns) {
+                    MocapSample {
+                        stamp_ns: t_ns,
+                        position_w_m: plant.object_position(&q),
+                        rpy_rad: [0.0, 0.0, plant.object_yaw()],
+                        tracked: true,
+                    }
+                } else {
+                    MocapSample::untracked(t_ns)
                 };
                 for (b, t) in mocap.capture(body, target, t_ns) {
                     let mono = mono_ns();
@@ -276,7 +408,7 @@ fn main() -> Result<()> {
                         let m = MocapPose {
                             position_w_m: s.position_w_m,
                             rpy_rad: s.rpy_rad,
-                            tracked: 1,
+                            tracked: u64::from(s.tracked),
                             header: uam_msgs::Header {
                                 stamp_ns: s.stamp_ns,
                                 trace: trace::start(frame, NodeId::Simulator, mono, mono_ns()),
@@ -302,6 +434,17 @@ fn main() -> Result<()> {
                 }
                 let mut qa = [0.0; uam_msgs::MAX_JOINTS];
                 qa[..n].copy_from_slice(&q[..n]);
+                let mut goals = [0.0; uam_msgs::MAX_JOINTS];
+                for ((g, m), s) in goals.iter_mut().zip(&map).zip(servos.goals()) {
+                    *g = m.servo_to_joint(s);
+                }
+                let torque_mask = servos
+                    .torque()
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, on)| **on)
+                    .fold(0u64, |mask, (i, _)| mask | (1 << i));
+                let (wire_ns, wire) = status.wire_setpoint.unwrap_or_default();
                 let mono = mono_ns();
                 let truth = SimTruth {
                     header: uam_msgs::Header {
@@ -322,7 +465,14 @@ fn main() -> Result<()> {
                     ee_error_at_grasp_m: err,
                     grasp_time_ns: t_grasp,
                     autopilot_mode: flight_mode(cmd.mode) as u64,
-                    ..Default::default()
+                    armed: u64::from(cmd.armed),
+                    object_dropped: u64::from(plant.dropped_at_s.is_some()),
+                    wire_velocity_w_mps: wire.velocity_enu_mps,
+                    wire_yaw_rate_radps: wire.yaw_rate_radps,
+                    wire_setpoint_ns: wire_ns,
+                    companion_commands: status.stats.mode_commands,
+                    servo_goal_rad: goals,
+                    servo_torque_mask: torque_mask,
                 };
                 let _ = pub_truth.publish(truth);
             }

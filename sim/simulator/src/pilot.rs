@@ -6,6 +6,11 @@
 //! companion streams setpoints). Each switch moves once: a refused switch is
 //! tried again every `retry_s` until PX4 takes it, and never again after that
 //! (a PX4 failsafe that leaves OFFBOARD later is not undone by the pilot).
+//!
+//! Injected faults add switches while the sim runs ([`PilotScript::switch`]):
+//! `pilot-override` a takeover to POSCTL, `pilot-offboard` a switch back to
+//! OFFBOARD, tried again like the scripted one while PX4 refuses. An OFFBOARD
+//! switch still being tried is given up once a later takeover comes.
 
 use uam_config::scenario::Pilot;
 use uam_mavlink_link::Px4Mode;
@@ -55,15 +60,29 @@ impl PilotScript {
         }
     }
 
+    /// Adds a switch of `action` at sim time `at_ns` (an injected fault:
+    /// the pilot takes over, or gives OFFBOARD back), moved at the next
+    /// [`PilotScript::due`] and tried again like the scripted ones.
+    pub fn switch(&mut self, at_ns: u64, action: PilotAction) {
+        self.switches.push(Switch {
+            at_ns,
+            action,
+            tried_ns: None,
+            done: false,
+        });
+    }
+
     /// The switches to move at sim time `now_ns`, given what the autopilot
-    /// reports (`armed`, `mode`). A switch whose effect is seen is done; the
-    /// OFFBOARD switch is given up once the takeover time has come.
+    /// reports (`armed`, `mode`). A switch whose effect is seen is done; an
+    /// OFFBOARD switch is given up once a takeover (POSCTL) at or after its
+    /// time has come.
     pub fn due(&mut self, now_ns: u64, armed: bool, mode: Px4Mode) -> Vec<PilotAction> {
-        let takeover_ns = self
+        let takeovers: Vec<u64> = self
             .switches
             .iter()
-            .find(|s| s.action == PilotAction::SetMode(Px4Mode::Position))
-            .map(|s| s.at_ns);
+            .filter(|s| s.action == PilotAction::SetMode(Px4Mode::Position))
+            .map(|s| s.at_ns)
+            .collect();
         let mut out = Vec::new();
         for s in &mut self.switches {
             if s.done || now_ns < s.at_ns {
@@ -79,7 +98,7 @@ impl PilotScript {
                 continue;
             }
             if s.action == PilotAction::SetMode(Px4Mode::Offboard)
-                && takeover_ns.is_some_and(|t| now_ns >= t)
+                && takeovers.iter().any(|&t| t >= s.at_ns && now_ns >= t)
             {
                 s.done = true;
                 continue;
@@ -127,6 +146,31 @@ mod tests {
         );
         assert!(p.due(5_100 * MS, true, Px4Mode::Position).is_empty());
         assert!(p.due(60_000 * MS, true, hold).is_empty());
+    }
+
+    #[test]
+    fn an_injected_offboard_switch_after_a_takeover_is_retried_until_taken() {
+        let mut p = PilotScript::new(&Pilot::default());
+        let hold = Px4Mode::AutoLoiter;
+        let off = PilotAction::SetMode(Px4Mode::Offboard);
+        let pos = PilotAction::SetMode(Px4Mode::Position);
+        p.due(500 * MS, false, hold);
+        p.due(1_000 * MS, true, hold);
+        assert!(p.due(1_100 * MS, true, Px4Mode::Offboard).is_empty());
+        p.switch(14_000 * MS, pos);
+        assert_eq!(p.due(14_000 * MS, true, Px4Mode::Offboard), [pos]);
+        assert!(p.due(14_100 * MS, true, Px4Mode::Position).is_empty());
+        p.switch(20_000 * MS, off);
+        assert_eq!(
+            p.due(20_000 * MS, true, Px4Mode::Position),
+            [off],
+            "not given up: the takeover came before it"
+        );
+        // Refused: tried again every retry_s.
+        assert!(p.due(20_100 * MS, true, Px4Mode::Position).is_empty());
+        assert_eq!(p.due(20_500 * MS, true, Px4Mode::Position), [off]);
+        assert!(p.due(20_600 * MS, true, Px4Mode::Offboard).is_empty());
+        assert!(p.due(30_000 * MS, true, hold).is_empty(), "done once taken");
     }
 
     #[test]

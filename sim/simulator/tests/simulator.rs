@@ -51,13 +51,10 @@ fn publishes_mocap_clock_and_truth_serves_autopilot_and_ends_cleanly() {
     BufReader::new(child.0.stdout.take().unwrap())
         .read_line(&mut line)
         .unwrap();
-    let field = |k: &str| {
-        line.split_whitespace()
-            .find_map(|w| w.strip_prefix(k))
-            .map(str::to_string)
-    };
-    let device = field("servo-device=").expect(&line);
-    let url = field("mavlink-url=").expect(&line);
+    let uam_simulator::Endpoints {
+        servo_device: device,
+        mavlink_url: url,
+    } = uam_simulator::Endpoints::from_status(&line).unwrap();
     assert!(std::path::Path::new(&device).exists(), "{device}");
 
     // The emulated autopilot answers with a PX4 heartbeat.
@@ -144,11 +141,9 @@ fn the_scenario_pilot_arms_switches_to_offboard_once_setpoints_stream_and_takes_
     BufReader::new(child.0.stdout.take().unwrap())
         .read_line(&mut line)
         .unwrap();
-    let url = line
-        .split_whitespace()
-        .find_map(|w| w.strip_prefix("mavlink-url="))
-        .expect(&line)
-        .to_string();
+    let url = uam_simulator::Endpoints::from_status(&line)
+        .unwrap()
+        .mavlink_url;
     let link = MavLink::open(&LinkConfig::new(&url, 1, 191)).unwrap();
     // The companion's part: a heartbeat and, from 1 s of wall time (2 s of sim time) on, a
     // zero setpoint stream at 50 Hz (PX4 refuses OFFBOARD without one).

@@ -483,14 +483,11 @@ fn run_stack(
         .get("uam-simulator")
         .and_then(|c| c.status.clone())
         .unwrap_or_default();
-    let field = |k: &str| {
-        status
-            .split_whitespace()
-            .find_map(|w| w.strip_prefix(k))
-            .map(str::to_string)
-    };
-    let device = field("servo-device=").context("the simulator did not report its servo device")?;
-    let url = field("mavlink-url=").context("the simulator did not report its MAVLink URL")?;
+    let uam_simulator::Endpoints {
+        servo_device: device,
+        mavlink_url: url,
+    } = uam_simulator::Endpoints::from_status(&status)
+        .context("the simulator did not report its endpoints")?;
     // The services' runtime directory, as systemd's `RuntimeDirectory=uam`
     // gives them /run/uam: it outlives their restarts within the run.
     let runtime_dir = out.join("runtime");
