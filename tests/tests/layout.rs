@@ -1,6 +1,7 @@
 //! The workspace's layout rules, read from the manifests: simulation code
-//! (`sim/`) never reaches a flight build, and the codec and math libraries
-//! know nothing of the configuration schema.
+//! (`sim/`) and the test helpers (`uam-test-support`) never reach a flight
+//! build, and the codec and math libraries know nothing of the configuration
+//! schema.
 
 use std::fs;
 
@@ -97,6 +98,51 @@ fn codec_and_math_libraries_do_not_depend_on_the_config_schema() {
         assert!(
             !deps.iter().any(|d| d == "uam-config"),
             "{folder} depends on uam-config: {deps:?}"
+        );
+    }
+}
+
+/// Every workspace member but the system tests (test-only themselves):
+/// (folder, manifest).
+fn members_but_system_tests() -> Vec<(String, toml::Table)> {
+    let root: toml::Table = fs::read_to_string(repo_root().join("Cargo.toml"))
+        .unwrap()
+        .parse()
+        .unwrap();
+    root["workspace"]["members"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|m| m.as_str().unwrap().to_owned())
+        .filter(|m| m != "tests")
+        .map(|m| {
+            let text = fs::read_to_string(repo_root().join(&m).join("Cargo.toml")).unwrap();
+            (m, text.parse().unwrap())
+        })
+        .collect()
+}
+
+#[test]
+fn the_test_support_crate_is_only_ever_a_dev_dependency() {
+    let members = members_but_system_tests();
+    assert!(
+        members.iter().any(|(_, m)| name(m) == "uam-test-support"),
+        "uam-test-support is not a workspace member"
+    );
+    let users: Vec<&str> = members
+        .iter()
+        .filter(|(_, m)| {
+            m.get("dev-dependencies")
+                .and_then(|d| d.as_table())
+                .is_some_and(|d| d.contains_key("uam-test-support"))
+        })
+        .map(|(f, _)| f.as_str())
+        .collect();
+    assert!(users.len() >= 5, "only {users:?} use the test helpers");
+    for (folder, m) in &members {
+        assert!(
+            !build_deps(m).iter().any(|d| d == "uam-test-support"),
+            "{folder} builds with uam-test-support (only [dev-dependencies] may name it)"
         );
     }
 }

@@ -2,7 +2,7 @@
 
 mod common;
 
-use common::{Rng, SMALL, Shape, close, random_level, random_problem};
+use common::{SMALL, Shape, TestRng, close, random_level, random_problem};
 use hqp::{BackendKind, LevelStatus, Problem, Solver, Status};
 use nalgebra::{DMatrix, DVector};
 use proptest::prelude::*;
@@ -20,7 +20,7 @@ proptest! {
         let p = random_problem(seed, SMALL);
         let s = solve(&p);
         prop_assert_eq!(s.status, Status::Solved);
-        let mut rng = Rng::new(seed ^ 0xABCD);
+        let mut rng = TestRng::new(seed ^ 0xABCD);
         let keep = rng.int(1, p.levels.len());
         let mut q = p.clone();
         q.levels.truncate(keep);
@@ -60,7 +60,7 @@ proptest! {
     /// Consistent problems without active bounds: all three methods agree.
     #[test]
     fn baselines_agree_when_exact(seed in any::<u64>()) {
-        let mut rng = Rng::new(seed);
+        let mut rng = TestRng::new(seed);
         let n = rng.int(2, 10);
         let lo = DVector::from_fn(n, |_, _| rng.uniform(-1.5, -1.0));
         let hi = DVector::from_fn(n, |_, _| rng.uniform(1.0, 1.5));
@@ -107,7 +107,7 @@ proptest! {
     /// Rank-deficient and fully conflicting levels solve with status solved.
     #[test]
     fn degenerate_levels_solve(seed in any::<u64>()) {
-        let mut rng = Rng::new(seed);
+        let mut rng = TestRng::new(seed);
         let n = rng.int(3, 10);
         let mut lo = DVector::from_element(n, -1.0);
         let mut hi = DVector::from_element(n, 1.0);

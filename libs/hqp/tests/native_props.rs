@@ -2,7 +2,7 @@
 
 mod common;
 
-use common::{Rng, Shape, random_problem};
+use common::{Shape, TestRng, random_problem};
 use hqp::{BackendKind, Level, Problem, Solver, Status};
 use nalgebra::{DMatrix, DVector};
 use proptest::prelude::*;
@@ -18,7 +18,7 @@ const WIDE: Shape = Shape {
 /// Targets scaled up so that many bounds become active.
 fn pushed(seed: u64) -> Problem {
     let mut p = random_problem(seed, WIDE);
-    let mut rng = Rng::new(seed ^ 0x5EED);
+    let mut rng = TestRng::new(seed ^ 0x5EED);
     let scale = if rng.chance(0.5) {
         rng.uniform(2.0, 6.0)
     } else {
@@ -79,7 +79,7 @@ proptest! {
     #[test]
     fn warm_started_sequence(seed in any::<u64>()) {
         let mut p = pushed(seed);
-        let mut rng = Rng::new(seed ^ 0xC1C1E);
+        let mut rng = TestRng::new(seed ^ 0xC1C1E);
         let mut native = Solver::new(BackendKind::Native);
         let mut clarabel = Solver::new(BackendKind::Clarabel);
         for _ in 0..6 {

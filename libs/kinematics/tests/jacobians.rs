@@ -6,7 +6,7 @@ mod common;
 
 use std::f64::consts::PI;
 
-use common::{Rng, central_diff, central_diff_wrapped};
+use common::{TestRng, central_diff, central_diff_wrapped};
 use nalgebra::{DMatrix, Matrix3};
 use uam_kinematics::jacobian::controlled_columns;
 use uam_kinematics::rotation::rpy_to_matrix;
@@ -24,7 +24,7 @@ fn q_max() -> Vec<f64> {
     vec![0.0, 1.25, 1.0, 0.5]
 }
 
-fn random_arm(rng: &mut Rng, n: usize) -> UamModel {
+fn random_arm(rng: &mut TestRng, n: usize) -> UamModel {
     let links = (0..n)
         .map(|_| DhLink {
             theta_offset_rad: rng.uniform(-PI, PI),
@@ -58,15 +58,15 @@ fn random_arm(rng: &mut Rng, n: usize) -> UamModel {
 }
 
 fn models() -> Vec<UamModel> {
-    let mut rng = Rng::new(42);
+    let mut rng = TestRng::new(42);
     vec![UamModel::paper(), random_arm(&mut rng, 6)]
 }
 
-fn random_q(rng: &mut Rng, n: usize) -> Vec<f64> {
+fn random_q(rng: &mut TestRng, n: usize) -> Vec<f64> {
     (0..n).map(|_| rng.uniform(-1.6, 1.6)).collect()
 }
 
-fn random_body(rng: &mut Rng) -> BodyPose {
+fn random_body(rng: &mut TestRng) -> BodyPose {
     BodyPose {
         position: [
             rng.uniform(-3.0, 3.0),
@@ -116,7 +116,7 @@ fn omega_fd<F: Fn(&[f64]) -> Matrix3<f64>>(f: &F, x: &[f64], i: usize) -> [f64; 
 
 #[test]
 fn arm_jacobian_matches_finite_differences() {
-    let mut rng = Rng::new(10);
+    let mut rng = TestRng::new(10);
     for model in models() {
         let n = model.n_joints();
         for _ in 0..CONFIGS {
@@ -144,7 +144,7 @@ fn arm_jacobian_matches_finite_differences() {
 
 #[test]
 fn ee_rate_jacobians_match_finite_differences() {
-    let mut rng = Rng::new(11);
+    let mut rng = TestRng::new(11);
     let settings = EulerInverseSettings::default();
     for model in models() {
         let n = model.n_joints();
@@ -193,7 +193,7 @@ fn ee_rate_jacobians_match_finite_differences() {
 #[test]
 fn twist_jacobians_match_finite_differences() {
     // [J_q T_b, J_a] maps [Ṗ_b, Θ̇_b, q̇] to the world twist of the EE (Eq. 2–4).
-    let mut rng = Rng::new(12);
+    let mut rng = TestRng::new(12);
     let settings = EulerInverseSettings::default();
     for model in models() {
         let n = model.n_joints();
@@ -260,7 +260,7 @@ fn near_singular_ee_pitch_is_flagged_and_finite() {
 
 #[test]
 fn j_l_matches_finite_differences() {
-    let mut rng = Rng::new(13);
+    let mut rng = TestRng::new(13);
     let (lo, hi) = (q_min(), q_max());
     let mut active = 0;
     for _ in 0..CONFIGS {
@@ -300,7 +300,7 @@ fn sigma_l_is_the_papers_piecewise_function() {
 
 #[test]
 fn cog_jacobian_matches_finite_differences() {
-    let mut rng = Rng::new(14);
+    let mut rng = TestRng::new(14);
     for model in models() {
         let n = model.n_joints();
         for _ in 0..CONFIGS {
@@ -316,7 +316,7 @@ fn cog_jacobian_matches_finite_differences() {
 
 #[test]
 fn j_g_matches_finite_differences() {
-    let mut rng = Rng::new(15);
+    let mut rng = TestRng::new(15);
     for model in models() {
         let n = model.n_joints();
         for _ in 0..CONFIGS {
@@ -356,7 +356,7 @@ fn ee_roll_row_vanishes_for_a_level_body() {
     // to the arm's plane: with φ_b = θ_b = 0 nothing in ξ_c rolls the gripper.
     let model = UamModel::paper();
     let settings = EulerInverseSettings::default();
-    let mut rng = Rng::new(16);
+    let mut rng = TestRng::new(16);
     for _ in 0..CONFIGS {
         let body = BodyPose::level([0.0, 1.0, 2.0], rng.uniform(-PI, PI));
         let q = [

@@ -4,7 +4,7 @@ mod common;
 
 use std::f64::consts::{FRAC_PI_2, PI};
 
-use common::Rng;
+use common::TestRng;
 use nalgebra::{Matrix3, Vector3};
 use uam_kinematics::frames::*;
 use uam_kinematics::rotation::*;
@@ -13,7 +13,7 @@ fn mat_close(a: &Matrix3<f64>, b: &Matrix3<f64>, tol: f64) -> bool {
     (a - b).abs().max() < tol
 }
 
-fn random_rpy(rng: &mut Rng) -> [f64; 3] {
+fn random_rpy(rng: &mut TestRng) -> [f64; 3] {
     [
         rng.uniform(-PI, PI),
         rng.uniform(-1.5, 1.5),
@@ -40,7 +40,7 @@ fn rpy_matrix_is_z_y_x_product() {
 
 #[test]
 fn rpy_round_trip_random() {
-    let mut rng = Rng::new(1);
+    let mut rng = TestRng::new(1);
     for _ in 0..500 {
         let rpy = random_rpy(&mut rng);
         let back = matrix_to_rpy(&rpy_to_matrix(rpy));
@@ -78,7 +78,7 @@ fn rpy_from_matrix_is_robust_near_and_at_gimbal_lock() {
 #[test]
 fn euler_rate_map_matches_derivative_of_rotation() {
     // S(ω) = Ṙ Rᵀ with ω in the outer frame.
-    let mut rng = Rng::new(2);
+    let mut rng = TestRng::new(2);
     let h = 1e-6;
     for _ in 0..200 {
         let rpy = random_rpy(&mut rng);
@@ -99,7 +99,7 @@ fn euler_rate_map_matches_derivative_of_rotation() {
 
 #[test]
 fn euler_rate_inverse_is_exact_away_from_singularity() {
-    let mut rng = Rng::new(3);
+    let mut rng = TestRng::new(3);
     let settings = EulerInverseSettings::default();
     for _ in 0..200 {
         let rpy = random_rpy(&mut rng);
@@ -154,7 +154,7 @@ fn wrap_angle_maps_into_half_open_interval() {
     assert!((wrap_angle(-PI) - PI).abs() < 1e-12);
     assert!((wrap_angle(2.0 * PI + 0.1) - 0.1).abs() < 1e-12);
     assert!((wrap_angle(-0.1) + 0.1).abs() < 1e-15);
-    let mut rng = Rng::new(4);
+    let mut rng = TestRng::new(4);
     for _ in 0..1000 {
         let a = rng.uniform(-50.0, 50.0);
         let w = wrap_angle(a);
@@ -187,7 +187,7 @@ fn yaw_conversion_known_headings() {
     assert!((yaw_enu_to_ned(-0.75 * PI) - (-0.75 * PI)).abs() < 1e-12);
     // Facing west: ENU π, NED −90°.
     assert!((yaw_enu_to_ned(PI) + FRAC_PI_2).abs() < 1e-12);
-    let mut rng = Rng::new(5);
+    let mut rng = TestRng::new(5);
     for _ in 0..200 {
         let y = rng.uniform(-PI, PI);
         assert!(wrap_angle(yaw_ned_to_enu(yaw_enu_to_ned(y)) - y).abs() < 1e-12);
@@ -197,7 +197,7 @@ fn yaw_conversion_known_headings() {
 #[test]
 fn attitude_conversion_agrees_with_vector_conversions() {
     // R_ned_frd · flu_to_frd(v_b) must equal enu_to_ned(R_enu_flu · v_b).
-    let mut rng = Rng::new(6);
+    let mut rng = TestRng::new(6);
     for _ in 0..200 {
         let rpy = random_rpy(&mut rng);
         let r_enu = rpy_to_matrix(rpy);
@@ -222,7 +222,7 @@ fn attitude_conversion_agrees_with_vector_conversions() {
 
 #[test]
 fn quaternion_conversions_round_trip_and_agree_with_rpy() {
-    let mut rng = Rng::new(7);
+    let mut rng = TestRng::new(7);
     for _ in 0..200 {
         let rpy = random_rpy(&mut rng);
         let q = rpy_to_quat(rpy);

@@ -4,7 +4,7 @@ mod common;
 
 use std::f64::consts::PI;
 
-use common::Rng;
+use common::TestRng;
 use nalgebra::DMatrix;
 use uam_kinematics::tasks::ee_task_rhs;
 use uam_kinematics::*;
@@ -104,7 +104,7 @@ fn outside_a_limit_only_the_way_back_is_allowed() {
 fn a_joint_never_crosses_its_limit_under_any_admissible_rate() {
     let (lo, hi, vlo, vhi) = paper_limits();
     let dt = 0.01;
-    let mut rng = Rng::new(21);
+    let mut rng = TestRng::new(21);
     for _ in 0..2000 {
         let q: Vec<f64> = (0..4)
             .map(|i| rng.uniform(lo[i] - 0.05, hi[i] + 0.05))

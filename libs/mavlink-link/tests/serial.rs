@@ -10,8 +10,8 @@ use uam_mavlink_link::{LinkConfig, MavHeader, MavLink, MavMessage, Px4Mode};
 
 #[test]
 fn frames_cross_a_pty_in_both_directions() {
-    let pty = nix::pty::openpty(None, None).unwrap();
-    let path = nix::unistd::ttyname(&pty.slave).unwrap();
+    let pty = uam_test_support::Pty::open().unwrap();
+    let path = pty.path.clone();
     let link = MavLink::open(&LinkConfig::new(
         format!("serial:{}:115200", path.display()),
         1,
@@ -19,7 +19,7 @@ fn frames_cross_a_pty_in_both_directions() {
     ))
     .unwrap();
     assert_eq!(link.local_addr(), None);
-    let mut master = std::fs::File::from(pty.master);
+    let mut master = pty.master;
 
     let mut bytes = b"\xFD\x09 line noise \xFE\x01".to_vec();
     let header = MavHeader {

@@ -2,15 +2,13 @@
 //! through a relay process, with the relay's hop appended; and a publisher
 //! killed with SIGKILL and restarted.
 
-mod common;
-
-use common::*;
 use std::cell::RefCell;
 use std::time::Duration;
 use uam_msgs::*;
 use uam_runtime::{
     CommonArgs, Flow, Input, InputId, Ipc, Publisher, Runtime, Subscriber, mono_ns, trace,
 };
+use uam_test_support::{spawn_test_child, unique_prefix, wait_for};
 
 fn echo<T: Message>(t: &Topic<T>) -> Topic<T> {
     Topic::owned(format!("echo/{}", t.name()))
@@ -138,10 +136,10 @@ fn round_trip<T: Message + PartialEq>(ipc: &Ipc, t: Topic<T>, mut msg: T) {
 
 #[test]
 fn every_message_type_crosses_processes_with_a_hop_appended() {
-    let prefix = prefix("relay");
+    let prefix = unique_prefix("relay");
     let ipc = Ipc::new("test-parent", &prefix).unwrap();
     let health = ipc.subscriber(&topics::health("relay")).unwrap();
-    let _child = spawn_child("child_entry", "relay", &prefix, &[]);
+    let _child = spawn_test_child("child_entry", "relay", &prefix, &[]).expect("spawn child");
     wait_for(Duration::from_secs(10), || health.receive()).expect("relay never became ready");
 
     let q = [0.1, 0.2, 0.3, 0.4, 0.0, 0.0, 0.0, 0.0];
@@ -273,36 +271,38 @@ fn every_message_type_crosses_processes_with_a_hop_appended() {
 
 #[test]
 fn subscriber_receives_again_after_the_publisher_is_killed_and_restarted() {
-    let prefix = prefix("kill");
+    let prefix = unique_prefix("kill");
     let ipc = Ipc::new("test-subscriber", &prefix).unwrap();
     let sub = ipc.subscriber(&topics::MOCAP_BODY).unwrap();
     let gen_of = |g: u64| {
         move |m: Option<uam_runtime::Received<MocapPose>>| m.filter(|m| m.msg.tracked == g)
     };
 
-    let mut first = spawn_child(
+    let mut first = spawn_test_child(
         "child_entry",
         "publisher",
         &prefix,
         &[("UAM_TEST_GEN", "1")],
-    );
+    )
+    .expect("spawn child");
     wait_for(Duration::from_secs(10), || gen_of(1)(sub.receive()))
         .expect("no message from the first publisher");
     nix::sys::signal::kill(
-        nix::unistd::Pid::from_raw(first.0.id() as i32),
+        nix::unistd::Pid::from_raw(first.id() as i32),
         nix::sys::signal::Signal::SIGKILL,
     )
     .unwrap();
-    let status = first.0.wait().unwrap();
+    let status = first.wait().unwrap();
     assert!(!status.success());
     while sub.receive().is_some() {}
 
-    let _second = spawn_child(
+    let _second = spawn_test_child(
         "child_entry",
         "publisher",
         &prefix,
         &[("UAM_TEST_GEN", "2")],
-    );
+    )
+    .expect("spawn child");
     wait_for(Duration::from_secs(10), || gen_of(2)(sub.receive()))
         .expect("no message after the restart");
 }

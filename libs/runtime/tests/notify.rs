@@ -1,15 +1,13 @@
 //! sd_notify as systemd speaks it: READY=1, WATCHDOG=1 at half of
 //! WATCHDOG_USEC, STOPPING=1 and exit status 0 on SIGTERM.
 
-mod common;
-
-use common::*;
 use nix::sys::signal::{Signal, kill};
 use nix::unistd::Pid;
 use std::os::unix::net::UnixDatagram;
 use std::time::{Duration, Instant};
 use uam_msgs::NodeId;
 use uam_runtime::{CommonArgs, Flow, Runtime};
+use uam_test_support::{spawn_test_child, unique_prefix, wait_for};
 
 fn service_main() {
     let args = CommonArgs {
@@ -38,22 +36,23 @@ fn recv(sock: &UnixDatagram) -> Option<String> {
 
 #[test]
 fn ready_watchdog_stopping_and_clean_exit_on_sigterm() {
-    let dir = std::env::temp_dir().join(format!("uam-notify-{}", prefix("n")));
+    let dir = std::env::temp_dir().join(format!("uam-notify-{}", unique_prefix("n")));
     std::fs::create_dir_all(&dir).unwrap();
     let path = dir.join("notify.sock");
     let sock = UnixDatagram::bind(&path).unwrap();
     sock.set_read_timeout(Some(Duration::from_millis(100)))
         .unwrap();
     let start = Instant::now();
-    let mut child = spawn_child(
+    let mut child = spawn_test_child(
         "child_entry",
         "service",
-        &prefix("notify"),
+        &unique_prefix("notify"),
         &[
             ("NOTIFY_SOCKET", path.to_str().unwrap()),
             ("WATCHDOG_USEC", "200000"),
         ],
-    );
+    )
+    .expect("spawn child");
     let mut ready_at = None;
     while start.elapsed() < Duration::from_secs(5) && ready_at.is_none() {
         if recv(&sock).is_some_and(|m| m.lines().any(|l| l == "READY=1")) {
@@ -79,14 +78,14 @@ fn ready_watchdog_stopping_and_clean_exit_on_sigterm() {
         "{pings} watchdog pings in 1 s, expected about 10"
     );
 
-    kill(Pid::from_raw(child.0.id() as i32), Signal::SIGTERM).unwrap();
+    kill(Pid::from_raw(child.id() as i32), Signal::SIGTERM).unwrap();
     let mut stopping = false;
     let t1 = Instant::now();
     while t1.elapsed() < Duration::from_secs(5) && !stopping {
         stopping = recv(&sock).is_some_and(|m| m.lines().any(|l| l == "STOPPING=1"));
     }
     assert!(stopping, "no STOPPING=1 after SIGTERM");
-    let status = child.0.wait().unwrap();
+    let status = child.wait().unwrap();
     assert_eq!(status.code(), Some(0), "{status:?}");
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -3,12 +3,10 @@
 //! killed; an actuator topic takes a single publisher, and a publisher that
 //! restarts after SIGKILL takes the dead one's place.
 
-mod common;
-
-use common::*;
 use std::time::Duration;
 use uam_msgs::*;
 use uam_runtime::{CommonArgs, Flow, Ipc, Runtime, RuntimeError};
+use uam_test_support::{spawn_test_child, unique_prefix, wait_for};
 
 fn args(prefix: &str) -> CommonArgs {
     CommonArgs {
@@ -53,10 +51,10 @@ fn child_entry() {
 
 #[test]
 fn a_second_stack_on_the_same_prefix_refuses_to_start_but_a_killed_one_does_not_block() {
-    let prefix = prefix("solo");
+    let prefix = unique_prefix("solo");
     let ipc = Ipc::new("test-parent", &prefix).unwrap();
     let health = ipc.subscriber(&topics::health("solo")).unwrap();
-    let mut first = spawn_child("child_entry", "service", &prefix, &[]);
+    let mut first = spawn_test_child("child_entry", "service", &prefix, &[]).expect("spawn child");
     assert!(
         wait_for(Duration::from_secs(10), || health.latest()).is_some(),
         "the first service never ran"
@@ -70,20 +68,19 @@ fn a_second_stack_on_the_same_prefix_refuses_to_start_but_a_killed_one_does_not_
     let text = err.to_string();
     assert!(text.contains("already running"), "{text}");
     assert!(text.contains(&prefix), "{text}");
-    assert!(text.contains(&first.0.id().to_string()), "{text}");
+    assert!(text.contains(&first.id().to_string()), "{text}");
     // Another stack (another prefix) starts next to it.
     let other = prefix.clone() + "-other";
     Runtime::new("solo", NodeId::Planner, &args(&other), &airframe).expect("other prefix");
     // SIGKILL leaves a dead node behind: it does not block a restart.
-    first.0.kill().unwrap();
-    first.0.wait().unwrap();
+    first.kill().unwrap();
     let rt = Runtime::new("solo", NodeId::Planner, &args(&prefix), &airframe);
     assert!(rt.is_ok(), "{:?}", rt.err().map(|e| e.to_string()));
 }
 
 #[test]
 fn an_actuator_topic_takes_one_publisher_and_a_restart_after_sigkill_takes_its_place() {
-    let prefix = prefix("actuator");
+    let prefix = unique_prefix("actuator");
     let ipc = Ipc::new("test-parent", &prefix).unwrap();
     let sub = ipc.subscriber(&topics::PLAN_JOINT_VELOCITY).unwrap();
     let generation = |g: f64| {
@@ -91,7 +88,8 @@ fn an_actuator_topic_takes_one_publisher_and_a_restart_after_sigkill_takes_its_p
             sub.latest().filter(|r| r.msg.qdot_radps[0] == g)
         })
     };
-    let mut first = spawn_child("child_entry", "actuator", &prefix, &[("UAM_TEST_GEN", "1")]);
+    let mut first = spawn_test_child("child_entry", "actuator", &prefix, &[("UAM_TEST_GEN", "1")])
+        .expect("spawn child");
     assert!(
         generation(1.0).is_some(),
         "no message of the first publisher"
@@ -107,9 +105,9 @@ fn an_actuator_topic_takes_one_publisher_and_a_restart_after_sigkill_takes_its_p
         .publisher(&topics::PLAN_STATUS)
         .unwrap();
     // The publisher dies without cleaning up; its restart opens the topic again.
-    first.0.kill().unwrap();
-    first.0.wait().unwrap();
-    let _second = spawn_child("child_entry", "actuator", &prefix, &[("UAM_TEST_GEN", "2")]);
+    first.kill().unwrap();
+    let _second = spawn_test_child("child_entry", "actuator", &prefix, &[("UAM_TEST_GEN", "2")])
+        .expect("spawn child");
     assert!(
         generation(2.0).is_some(),
         "the restarted publisher never got the topic"

@@ -2,7 +2,7 @@
 //! test panics.
 
 use std::io::{self, Read};
-use std::process::{Child, Command, ExitStatus, Output};
+use std::process::{Child, Command, ExitStatus, Output, Stdio};
 use std::time::Duration;
 
 use nix::sys::signal::{Signal, kill};
@@ -131,6 +131,31 @@ impl ChildGuard {
     }
 }
 
+/// Spawns this test executable again, running only the test `entry`
+/// (exactly, one thread, output not captured) in child mode: the
+/// environment holds `UAM_TEST_CHILD=mode`, `UAM_IPC_PREFIX=prefix` and
+/// `env`, and no systemd notify socket or watchdog. Its stdout goes nowhere,
+/// its stderr to the test's.
+pub fn spawn_test_child(
+    entry: &str,
+    mode: &str,
+    prefix: &str,
+    env: &[(&str, &str)],
+) -> io::Result<ChildGuard> {
+    let mut cmd = Command::new(std::env::current_exe()?);
+    cmd.args(["--exact", entry, "--nocapture", "--test-threads=1"])
+        .env("UAM_TEST_CHILD", mode)
+        .env("UAM_IPC_PREFIX", prefix)
+        .env_remove("NOTIFY_SOCKET")
+        .env_remove("WATCHDOG_USEC")
+        .stdout(Stdio::null())
+        .stderr(Stdio::inherit());
+    for (k, v) in env {
+        cmd.env(k, v);
+    }
+    ChildGuard::spawn(&mut cmd)
+}
+
 impl Drop for ChildGuard {
     fn drop(&mut self) {
         if self.status.is_none() {
@@ -143,7 +168,6 @@ impl Drop for ChildGuard {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use std::process::Stdio;
 
     fn sleeper() -> ChildGuard {
         ChildGuard::spawn(Command::new("sleep").arg("30")).unwrap()
@@ -179,7 +203,10 @@ mod tests {
                 .stderr(Stdio::piped()),
         )
         .unwrap();
-        let o = c.wait_output(Duration::from_secs(5)).unwrap().expect("exited");
+        let o = c
+            .wait_output(Duration::from_secs(5))
+            .unwrap()
+            .expect("exited");
         assert_eq!(o.status.code(), Some(3));
         assert_eq!(o.stdout, b"out\n");
         assert_eq!(o.stderr, b"err\n");

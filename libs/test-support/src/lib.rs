@@ -3,7 +3,8 @@
 //!
 //! - [`unique_prefix`]: an IPC prefix no other test uses, so that parallel
 //!   tests never share a stack;
-//! - [`ChildGuard`]: a child process that never outlives its test;
+//! - [`ChildGuard`]: a child process that never outlives its test, and
+//!   [`spawn_test_child`] to run the test executable itself as one;
 //! - [`wait_for`]: polling with a timeout;
 //! - [`TestRng`]: a seeded random generator with the few draws tests use;
 //! - [`Pty`]: a pseudo-terminal pair in raw mode, a serial device for tests.
@@ -15,7 +16,7 @@ mod child;
 mod pty;
 mod rng;
 
-pub use child::ChildGuard;
+pub use child::{ChildGuard, spawn_test_child};
 pub use pty::Pty;
 pub use rng::TestRng;
 

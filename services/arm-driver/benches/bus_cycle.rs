@@ -25,12 +25,13 @@ mod common;
 
 use std::time::{Duration, Instant};
 
-use common::{DriverProcess, Emu, Stack, prefix, sets};
+use common::{DriverProcess, Emu, Stack, sets};
 use uam_arm_driver::{ArmDriver, bus_spec, core_config};
 use uam_config::Airframe;
 use uam_msgs::NodeId;
 use uam_runtime::mono_ns;
 use uam_servo_emu::{AkEmuConfig, DynamixelEmuConfig, EmulatedAkMotors, EmulatedDynamixelBus};
+use uam_test_support::unique_prefix;
 
 fn stats(mut v: Vec<f64>) -> String {
     if v.is_empty() {
@@ -52,7 +53,7 @@ fn row(bus: &str, what: &str, v: Vec<f64>) {
 }
 
 fn binary(bus: &str, kind: &str, emu: &dyn Emu, secs: f64) {
-    let p = prefix(&format!("bench-{kind}"));
+    let p = unique_prefix(&format!("bench-{kind}"));
     let mut stack = Stack::new(&p);
     let _driver = DriverProcess::spawn(&p, &sets(kind, &emu.device()));
     stack.wait_first_state(Duration::from_secs(60));

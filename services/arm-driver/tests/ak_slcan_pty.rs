@@ -6,10 +6,11 @@ mod common;
 use std::time::Duration;
 
 use common::{
-    DriverProcess, Stack, faults_reported, follow_hold_trace, prefix, sets,
+    DriverProcess, Stack, faults_reported, follow_hold_trace, sets,
     stop_releases_only_when_disarmed,
 };
 use uam_servo_emu::{AkEmuConfig, EmulatedAkMotors, Faults};
+use uam_test_support::unique_prefix;
 
 /// The 16-bit position field over ±12.5 rad, plus the lag at rest.
 const POS_TOL: f64 = 0.004;
@@ -25,31 +26,31 @@ fn emu() -> EmulatedAkMotors {
 #[test]
 fn joints_follow_hold_when_stale_and_hop_traces_follow_writes() {
     let e = emu();
-    follow_hold_trace(&e, "ak-slcan", &prefix("ak-follow"), POS_TOL);
+    follow_hold_trace(&e, "ak-slcan", &unique_prefix("ak-follow"), POS_TOL);
 }
 
 #[test]
 fn silent_motor_and_corruption_are_reported_and_the_others_keep_going() {
     let e = emu();
-    faults_reported(&e, "ak-slcan", &prefix("ak-faults"), true);
+    faults_reported(&e, "ak-slcan", &unique_prefix("ak-faults"), true);
 }
 
 #[test]
 fn a_stop_without_a_disarmed_autopilot_stays_in_mit_mode() {
     let e = emu();
-    stop_releases_only_when_disarmed(&e, "ak-slcan", &prefix("ak-hold"), false);
+    stop_releases_only_when_disarmed(&e, "ak-slcan", &unique_prefix("ak-hold"), false);
 }
 
 #[test]
 fn a_stop_after_the_autopilot_reports_disarmed_exits_mit_mode() {
     let e = emu();
-    stop_releases_only_when_disarmed(&e, "ak-slcan", &prefix("ak-disarmed"), true);
+    stop_releases_only_when_disarmed(&e, "ak-slcan", &unique_prefix("ak-disarmed"), true);
 }
 
 #[test]
 fn a_reset_motor_is_brought_back_into_mit_mode_where_it_stands() {
     let e = emu();
-    let p = prefix("ak-reset");
+    let p = unique_prefix("ak-reset");
     let mut stack = Stack::new(&p);
     let _driver = DriverProcess::spawn(&p, &sets("ak-slcan", e.device_path()));
     stack.wait_first_state(Duration::from_secs(30));

@@ -4,9 +4,10 @@
 
 mod common;
 
-use common::{faults_reported, follow_hold_trace, prefix};
+use common::{faults_reported, follow_hold_trace};
 use uam_servo_bus::transport::SocketCanTransport;
 use uam_servo_emu::{AkEmuConfig, EmulatedAkMotors};
+use uam_test_support::unique_prefix;
 
 fn emu() -> Option<EmulatedAkMotors> {
     let t = SocketCanTransport::open("vcan0").ok()?;
@@ -23,12 +24,12 @@ fn driver_over_vcan0() {
         println!("skipped: no vcan0");
         return;
     };
-    follow_hold_trace(&e, "ak-socketcan", &prefix("vcan-follow"), 0.004);
+    follow_hold_trace(&e, "ak-socketcan", &unique_prefix("vcan-follow"), 0.004);
     drop(e);
     let Some(e) = emu() else {
         println!("skipped: no vcan0");
         return;
     };
     // CAN frames carry no byte stream to corrupt: only the silent motor applies.
-    faults_reported(&e, "ak-socketcan", &prefix("vcan-faults"), false);
+    faults_reported(&e, "ak-socketcan", &unique_prefix("vcan-faults"), false);
 }

@@ -6,10 +6,11 @@ mod common;
 use std::time::Duration;
 
 use common::{
-    DriverProcess, Stack, faults_reported, follow_hold_trace, prefix, sets,
+    DriverProcess, Stack, faults_reported, follow_hold_trace, sets,
     stop_releases_only_when_disarmed,
 };
 use uam_servo_emu::{DynamixelEmuConfig, EmulatedDynamixelBus, Faults};
+use uam_test_support::unique_prefix;
 
 /// Two ticks of a 4096-tick servo, plus the first-order lag at rest.
 const POS_TOL: f64 = 0.004;
@@ -25,20 +26,20 @@ fn emu() -> EmulatedDynamixelBus {
 #[test]
 fn joints_follow_hold_when_stale_and_hop_traces_follow_writes() {
     let e = emu();
-    follow_hold_trace(&e, "dynamixel", &prefix("dxl-follow"), POS_TOL);
+    follow_hold_trace(&e, "dynamixel", &unique_prefix("dxl-follow"), POS_TOL);
 }
 
 #[test]
 fn silent_servo_and_corruption_are_reported_and_the_others_keep_going() {
     let e = emu();
-    faults_reported(&e, "dynamixel", &prefix("dxl-faults"), true);
+    faults_reported(&e, "dynamixel", &unique_prefix("dxl-faults"), true);
 }
 
 #[test]
 fn a_servo_silent_at_start_is_degraded_not_fatal() {
     let e = emu();
     e.set_fault(4, Faults::silent());
-    let p = prefix("dxl-silent-start");
+    let p = unique_prefix("dxl-silent-start");
     let mut stack = Stack::new(&p);
     let mut driver = DriverProcess::spawn(&p, &sets("dynamixel", e.device_path()));
     stack.wait_first_state(Duration::from_secs(30));
@@ -52,13 +53,13 @@ fn a_servo_silent_at_start_is_degraded_not_fatal() {
     assert_eq!(h.state, uam_msgs::ServiceState::Degraded as u64);
     assert!(h.detail.as_str().contains("[4]"), "{}", h.detail.as_str());
     // Still running.
-    assert!(driver.0.try_wait().unwrap().is_none());
+    assert!(driver.0.alive());
 }
 
 #[test]
 fn a_device_that_cannot_be_opened_is_a_clear_error() {
     let out = std::process::Command::new(env!("CARGO_BIN_EXE_uam-arm-driver"))
-        .args(["--ipc-prefix", &prefix("dxl-nodev")])
+        .args(["--ipc-prefix", &unique_prefix("dxl-nodev")])
         .args(["--set", "arm.bus.device=/dev/no-such-arm-bus"])
         .env_remove("NOTIFY_SOCKET")
         .output()
@@ -71,19 +72,19 @@ fn a_device_that_cannot_be_opened_is_a_clear_error() {
 #[test]
 fn a_stop_without_a_disarmed_autopilot_holds_torque() {
     let e = emu();
-    stop_releases_only_when_disarmed(&e, "dynamixel", &prefix("dxl-hold"), false);
+    stop_releases_only_when_disarmed(&e, "dynamixel", &unique_prefix("dxl-hold"), false);
 }
 
 #[test]
 fn a_stop_after_the_autopilot_reports_disarmed_releases() {
     let e = emu();
-    stop_releases_only_when_disarmed(&e, "dynamixel", &prefix("dxl-disarmed"), true);
+    stop_releases_only_when_disarmed(&e, "dynamixel", &unique_prefix("dxl-disarmed"), true);
 }
 
 #[test]
 fn release_on_stop_releases_whatever_the_autopilot() {
     let e = emu();
-    let p = prefix("dxl-release-flag");
+    let p = unique_prefix("dxl-release-flag");
     let mut stack = Stack::new(&p);
     let mut driver = DriverProcess::spawn_with(
         &p,
@@ -103,7 +104,7 @@ fn release_on_stop_releases_whatever_the_autopilot() {
 #[test]
 fn a_restart_does_not_move_the_arm() {
     let e = emu();
-    let p = prefix("dxl-restart");
+    let p = unique_prefix("dxl-restart");
     let mut stack = Stack::new(&p);
     let mut driver = DriverProcess::spawn(&p, &sets("dynamixel", e.device_path()));
     stack.wait_first_state(Duration::from_secs(30));
@@ -140,7 +141,7 @@ fn no_servo_answering_at_start_is_a_start_failure() {
     for id in 1..=4 {
         e.set_fault(id, Faults::silent());
     }
-    let p = prefix("dxl-none");
+    let p = unique_prefix("dxl-none");
     let mut driver = DriverProcess::spawn_with(&p, &sets("dynamixel", e.device_path()), &[]);
     let (status, err) = driver.wait_output(Duration::from_secs(30)).expect("exits");
     assert!(!status.success());
@@ -151,7 +152,7 @@ fn no_servo_answering_at_start_is_a_start_failure() {
 #[test]
 fn a_rebooted_servo_is_powered_again_where_it_stands() {
     let e = emu();
-    let p = prefix("dxl-reboot");
+    let p = unique_prefix("dxl-reboot");
     let mut stack = Stack::new(&p);
     let _driver = DriverProcess::spawn(&p, &sets("dynamixel", e.device_path()));
     stack.wait_first_state(Duration::from_secs(30));
@@ -195,7 +196,7 @@ fn a_rebooted_servo_is_powered_again_where_it_stands() {
 #[test]
 fn a_hardware_error_is_reported_and_its_joint_is_not_live() {
     let e = emu();
-    let p = prefix("dxl-hwerr");
+    let p = unique_prefix("dxl-hwerr");
     let mut stack = Stack::new(&p);
     let _driver = DriverProcess::spawn(&p, &sets("dynamixel", e.device_path()));
     stack.wait_first_state(Duration::from_secs(30));
@@ -227,7 +228,7 @@ fn a_hardware_error_is_reported_and_its_joint_is_not_live() {
 #[test]
 fn goals_go_only_to_servos_that_answered() {
     let e = emu();
-    let p = prefix("dxl-goals-answered");
+    let p = unique_prefix("dxl-goals-answered");
     let mut stack = Stack::new(&p);
     let _driver = DriverProcess::spawn(&p, &sets("dynamixel", e.device_path()));
     stack.wait_first_state(Duration::from_secs(30));
@@ -251,12 +252,12 @@ fn goals_go_only_to_servos_that_answered() {
 #[test]
 fn a_second_driver_on_the_same_port_fails_with_a_clear_message() {
     let e = emu();
-    let p = prefix("dxl-second");
+    let p = unique_prefix("dxl-second");
     let mut stack = Stack::new(&p);
     let _first = DriverProcess::spawn(&p, &sets("dynamixel", e.device_path()));
     stack.wait_first_state(Duration::from_secs(30));
     let mut second = DriverProcess::spawn_with(
-        &prefix("dxl-second-b"),
+        &unique_prefix("dxl-second-b"),
         &sets("dynamixel", e.device_path()),
         &[],
     );
@@ -271,11 +272,11 @@ fn a_second_driver_on_the_same_port_fails_with_a_clear_message() {
 
 #[test]
 fn a_lost_device_is_reopened_and_one_gone_too_long_ends_the_driver() {
-    let link = std::env::temp_dir().join(format!("armd-link-{}", std::process::id()));
+    let link = std::env::temp_dir().join(unique_prefix("armd-link"));
     let _ = std::fs::remove_file(&link);
     let e1 = emu();
     std::os::unix::fs::symlink(e1.device_path(), &link).unwrap();
-    let p = prefix("dxl-lost");
+    let p = unique_prefix("dxl-lost");
     let mut stack = Stack::new(&p);
     let dev = link.to_string_lossy().to_string();
     let mut driver =

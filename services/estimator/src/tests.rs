@@ -6,23 +6,9 @@ use uam_config::Airframe;
 use uam_kinematics::{BodyPose, UamModel, ee_pose_world, frames::wrap_angle};
 use uam_msgs::{AutopilotState, InvalidReasons, JointState, MocapPose, UamState};
 
-use crate::{Estimator, EstimatorParams};
+use uam_test_support::TestRng;
 
-/// A small seeded Gaussian generator (xorshift64* and Box–Muller).
-struct Rng(u64);
-impl Rng {
-    fn uniform(&mut self) -> f64 {
-        self.0 ^= self.0 >> 12;
-        self.0 ^= self.0 << 25;
-        self.0 ^= self.0 >> 27;
-        let x = self.0.wrapping_mul(0x2545_F491_4F6C_DD1D);
-        ((x >> 11) as f64 + 0.5) / (1u64 << 53) as f64
-    }
-    fn gauss(&mut self, sigma: f64) -> f64 {
-        let (u1, u2) = (self.uniform(), self.uniform());
-        sigma * (-2.0 * u1.ln()).sqrt() * (2.0 * PI * u2).cos()
-    }
-}
+use crate::{Estimator, EstimatorParams};
 
 const DT_NS: u64 = 1_000_000_000 / 120;
 
@@ -91,7 +77,7 @@ fn converges_on_noisy_constant_velocity_data() {
     let mut a = Airframe::paper();
     a.estimator.accel_noise_mps2 = 0.3;
     let mut e = Estimator::from_airframe(&a);
-    let mut rng = Rng(0x1234_5678_9abc_def1);
+    let mut rng = TestRng::new(0x1234_5678_9abc_def1);
     let v = [0.3, -0.2, 0.1];
     let p0 = [1.0, 2.0, 1.5];
     let mut worst = 0.0_f64;

@@ -3,6 +3,8 @@
 
 use std::process::Command;
 
+use uam_test_support::{ChildGuard, unique_prefix};
+
 #[test]
 fn help_lists_the_common_options() {
     let out = Command::new(env!("CARGO_BIN_EXE_uam-estimator"))
@@ -19,7 +21,7 @@ fn help_lists_the_common_options() {
 #[test]
 fn an_invalid_override_is_refused_naming_the_key() {
     let out = Command::new(env!("CARGO_BIN_EXE_uam-estimator"))
-        .args(["--ipc-prefix", &format!("est-cli-{}", std::process::id())])
+        .args(["--ipc-prefix", &unique_prefix("est-cli")])
         .args(["--set", "estimator.gate_m=-1"])
         .output()
         .expect("run uam-estimator");
@@ -31,34 +33,23 @@ fn an_invalid_override_is_refused_naming_the_key() {
     );
 }
 
-/// A child process killed when dropped, also when the test fails.
-struct Guard(std::process::Child);
-
-impl Drop for Guard {
-    fn drop(&mut self) {
-        let _ = self.0.kill();
-        let _ = self.0.wait();
-    }
-}
-
-fn start(prefix: &str) -> Guard {
-    Guard(
+fn start(prefix: &str) -> ChildGuard {
+    ChildGuard::spawn(
         Command::new(env!("CARGO_BIN_EXE_uam-estimator"))
             .args(["--ipc-prefix", prefix])
             .env_remove("NOTIFY_SOCKET")
             .env_remove("WATCHDOG_USEC")
             .stdout(std::process::Stdio::null())
-            .stderr(std::process::Stdio::null())
-            .spawn()
-            .expect("run uam-estimator"),
+            .stderr(std::process::Stdio::null()),
     )
+    .expect("run uam-estimator")
 }
 
 #[test]
 fn without_mocap_the_estimator_says_error_and_a_second_one_on_its_prefix_refuses_to_start() {
     use std::time::{Duration, Instant};
     use uam_msgs::{ServiceState, topics};
-    let prefix = format!("est-solo-{}", std::process::id());
+    let prefix = unique_prefix("est-solo");
     let ipc = uam_runtime::Ipc::new("est-test", &prefix).unwrap();
     let health = ipc.subscriber(&topics::health("estimator")).unwrap();
     let mut first = start(&prefix);
@@ -89,12 +80,8 @@ fn without_mocap_the_estimator_says_error_and_a_second_one_on_its_prefix_refuses
         "unclear refusal: {err}"
     );
     // Killed with SIGKILL, the first does not block its restart.
-    first.0.kill().unwrap();
-    first.0.wait().unwrap();
+    first.kill().unwrap();
     let mut again = start(&prefix);
     std::thread::sleep(Duration::from_millis(1500));
-    assert!(
-        again.0.try_wait().unwrap().is_none(),
-        "the restart after SIGKILL did not stay up"
-    );
+    assert!(again.alive(), "the restart after SIGKILL did not stay up");
 }

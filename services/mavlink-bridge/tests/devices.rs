@@ -22,11 +22,9 @@ const BRIDGE: &str = env!("CARGO_BIN_EXE_uam-mavlink-bridge");
 
 /// A pty whose slave is reachable as `link`, like a udev-named adapter.
 fn plug(link: &Path) -> (File, std::os::fd::OwnedFd) {
-    let pty = nix::pty::openpty(None, None).unwrap();
-    let path = nix::unistd::ttyname(pty.slave.as_fd()).unwrap();
-    let _ = std::fs::remove_file(link);
-    std::os::unix::fs::symlink(&path, link).unwrap();
-    (File::from(pty.master), pty.slave)
+    let pty = uam_test_support::Pty::open().unwrap();
+    pty.link_as(link).unwrap();
+    (pty.master, pty.slave)
 }
 
 /// Reads what the bridge writes to the master for up to `d`; true once a
@@ -60,7 +58,7 @@ fn an_unplugged_serial_adapter_is_reopened_and_one_gone_for_good_ends_the_bridge
     let dir = tempfile::tempdir().unwrap();
     let dev = dir.path().join("telem2");
     let (mut master, slave) = plug(&dev);
-    let prefix = prefix("serial");
+    let prefix = unique_prefix("serial");
     let ipc = Ipc::new("test-serial", &prefix).unwrap();
     let health = ipc.subscriber(&topics::health("mavlink-bridge")).unwrap();
     let url = format!("mavlink.url=serial:{}:921600", dev.display());
@@ -113,7 +111,7 @@ fn an_unplugged_serial_adapter_is_reopened_and_one_gone_for_good_ends_the_bridge
     std::fs::remove_file(&dev).unwrap();
     let gone = Instant::now();
     let status = wait_for(Duration::from_secs(8), || {
-        bridge.0.try_wait().ok().flatten()
+        bridge.try_status().ok().flatten()
     })
     .expect("the bridge did not exit");
     let after = gone.elapsed();
@@ -136,7 +134,7 @@ fn publish_health(p: &mut uam_runtime::Publisher<Health>, state: ServiceState) {
 fn the_companion_heartbeat_turns_critical_and_a_statustext_tells_each_change() {
     let gcs = MavLink::open(&LinkConfig::new("udpin:127.0.0.1:0", 255, 190)).unwrap();
     let port = gcs.local_addr().unwrap().port();
-    let prefix = prefix("stackhealth");
+    let prefix = unique_prefix("stackhealth");
     let ipc = Ipc::new("test-stack", &prefix).unwrap();
     let mut pubs: Vec<_> = ["estimator", "planner", "arm-driver"]
         .iter()

@@ -53,7 +53,7 @@ struct Rig {
 
 impl Rig {
     fn new(name: &str, initial: PlantState) -> Self {
-        let prefix = prefix(name);
+        let prefix = unique_prefix(name);
         let ipc = Ipc::new("test-parent", &prefix).unwrap();
         let vehicle = Vehicle::start(initial);
         let bridge = spawn_bridge(BRIDGE, &prefix, vehicle.port(), &[]);
@@ -390,7 +390,7 @@ fn garbage_datagrams_do_not_stop_the_bridge() {
 
 #[test]
 fn bridge_on_the_sim_clock_waits_for_it_then_engages() {
-    let prefix = prefix("sim");
+    let prefix = unique_prefix("sim");
     let ipc = Ipc::new("test-sim", &prefix).unwrap();
     let mut clock = ipc.publisher(&topics::SIM_CLOCK).unwrap();
     let mut refs = ipc.publisher(&topics::PLAN_BODY_VELOCITY).unwrap();

@@ -13,7 +13,7 @@ use hdrhistogram::Histogram;
 use uam_msgs::{NodeId, topics};
 use uam_runtime::Ipc;
 
-use support::{Sources, binaries, cpu_seconds, prefix, spawn};
+use support::{Sources, binaries, cpu_seconds, spawn, unique_prefix};
 
 fn hist() -> Histogram<u64> {
     match Histogram::new_with_bounds(1, 10_000_000_000, 3) {
@@ -36,7 +36,7 @@ fn row(name: &str, h: &Histogram<u64>) {
 fn main() {
     // `cargo bench` passes `--bench`; nothing to configure.
     let (planner_bin, estimator_bin) = binaries(env!("CARGO_BIN_EXE_uam-planner"));
-    let p = prefix("bench");
+    let p = unique_prefix("bench");
     let ipc = Ipc::new("uam-bench-harness", &p).expect("ipc");
     let refs = ipc.subscriber(&topics::PLAN_JOINT_VELOCITY).expect("sub");
     let mut src = Sources::new(&ipc);
@@ -56,7 +56,7 @@ fn main() {
         next += period;
         std::thread::sleep(next.saturating_duration_since(Instant::now()));
     }
-    let cpu0 = (cpu_seconds(est.pid()), cpu_seconds(planner.pid()));
+    let cpu0 = (cpu_seconds(est.id()), cpu_seconds(planner.id()));
     let mut est_proc = hist();
     let mut plan_proc = hist();
     let mut to_est = hist();
@@ -90,7 +90,7 @@ fn main() {
         std::thread::sleep(next.saturating_duration_since(Instant::now()));
     }
     let wall = run.elapsed().as_secs_f64();
-    let cpu1 = (cpu_seconds(est.pid()), cpu_seconds(planner.pid()));
+    let cpu1 = (cpu_seconds(est.id()), cpu_seconds(planner.id()));
     println!(
         "120 Hz mocap for {wall:.1} s: {sent} body samples, {} references",
         plan_proc.len()

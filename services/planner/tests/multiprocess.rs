@@ -13,7 +13,7 @@ use uam_msgs::{
 };
 use uam_runtime::{Ipc, mono_ns};
 
-use support::{Sources, binaries, prefix, spawn};
+use support::{Sources, binaries, spawn, unique_prefix};
 
 const PERIOD: Duration = Duration::from_nanos(1_000_000_000 / 120);
 
@@ -35,7 +35,7 @@ fn hops_ok(t: &Trace) -> bool {
 #[test]
 fn estimator_and_planner_processes_follow_the_target_and_stop_on_loss() {
     let (planner_bin, estimator_bin) = binaries(env!("CARGO_BIN_EXE_uam-planner"));
-    let p = prefix("mp");
+    let p = unique_prefix("mp");
     let ipc = Ipc::new("uam-test-harness", &p).unwrap();
     let bodies = ipc.subscriber(&topics::PLAN_BODY_VELOCITY).unwrap();
     let joints = ipc.subscriber(&topics::PLAN_JOINT_VELOCITY).unwrap();
@@ -122,7 +122,7 @@ fn estimator_and_planner_processes_follow_the_target_and_stop_on_loss() {
     assert!(last.velocity_w_mps[1].abs() < 0.05);
 
     // Kill the estimator: no reference later than 100 ms after, the status says why.
-    estimator.kill();
+    estimator.kill().expect("kill the estimator");
     let killed = mono_ns();
     let until = Instant::now() + Duration::from_millis(800);
     while Instant::now() < until {

@@ -3,19 +3,12 @@
 //! and a clean exit at the end of the scenario.
 
 use std::io::{BufRead, BufReader};
-use std::process::{Child, Command, Stdio};
+use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 use uam_mavlink_link::{LinkConfig, MavLink, MavMessage};
 use uam_msgs::topics;
 use uam_runtime::Ipc;
-
-struct Kill(Child);
-impl Drop for Kill {
-    fn drop(&mut self) {
-        let _ = self.0.kill();
-        let _ = self.0.wait();
-    }
-}
+use uam_test_support::{ChildGuard, unique_prefix};
 
 fn scenario_file(duration_s: f64) -> std::path::PathBuf {
     let text = uam_config::PAPER_SCENARIO_TOML
@@ -25,30 +18,29 @@ fn scenario_file(duration_s: f64) -> std::path::PathBuf {
         uam_config::PAPER_SCENARIO_TOML,
         "the shipped scenario changed its duration line"
     );
-    let path = std::env::temp_dir().join(format!("uam-sim-test-{}.toml", std::process::id()));
+    let path = std::env::temp_dir().join(format!("{}.toml", unique_prefix("uam-sim-test")));
     std::fs::write(&path, text).unwrap();
     path
 }
 
 #[test]
 fn publishes_mocap_clock_and_truth_serves_autopilot_and_ends_cleanly() {
-    let prefix = format!("simtest-{}", std::process::id());
+    let prefix = unique_prefix("simtest");
     let ipc = Ipc::new("sim-test", &prefix).unwrap();
     let body = ipc.subscriber(&topics::MOCAP_BODY).unwrap();
     let truth = ipc.subscriber(&topics::SIM_TRUTH).unwrap();
     let clock = ipc.subscriber(&topics::SIM_CLOCK).unwrap();
     let scenario = scenario_file(3.0);
-    let mut child = Kill(
+    let mut child = ChildGuard::spawn(
         Command::new(env!("CARGO_BIN_EXE_uam-simulator"))
             .args(["--ipc-prefix", &prefix, "--speed", "3", "--scenario"])
             .arg(&scenario)
             .stdout(Stdio::piped())
-            .stderr(Stdio::null())
-            .spawn()
-            .unwrap(),
-    );
+            .stderr(Stdio::null()),
+    )
+    .unwrap();
     let mut line = String::new();
-    BufReader::new(child.0.stdout.take().unwrap())
+    BufReader::new(child.child_mut().stdout.take().unwrap())
         .read_line(&mut line)
         .unwrap();
     let uam_simulator::Endpoints {
@@ -90,7 +82,7 @@ fn publishes_mocap_clock_and_truth_serves_autopilot_and_ends_cleanly() {
         if let Some(c) = clock.latest() {
             last_clock = Some(c.msg);
         }
-        if let Some(st) = child.0.try_wait().unwrap() {
+        if let Some(st) = child.try_status().unwrap() {
             break st;
         }
         assert!(
@@ -122,23 +114,22 @@ fn the_scenario_pilot_arms_switches_to_offboard_once_setpoints_stream_and_takes_
     use uam_mavlink_link::messages::{onboard_heartbeat, velocity_setpoint};
     use uam_mavlink_link::telemetry::{Telemetry, parse_telemetry};
     use uam_mavlink_link::{Px4Mode, Target, VelocitySetpoint};
-    let prefix = format!("simpilot-{}", std::process::id());
+    let prefix = unique_prefix("simpilot");
     let text = uam_config::PAPER_SCENARIO_TOML
         .replace("duration_s = 32.0", "duration_s = 7.0")
         .replace("retry_s = 0.5", "retry_s = 0.5\ntakeover_at_s = 5.0");
-    let path = std::env::temp_dir().join(format!("uam-sim-pilot-{}.toml", std::process::id()));
+    let path = std::env::temp_dir().join(format!("{}.toml", unique_prefix("uam-sim-pilot")));
     std::fs::write(&path, text).unwrap();
-    let mut child = Kill(
+    let mut child = ChildGuard::spawn(
         Command::new(env!("CARGO_BIN_EXE_uam-simulator"))
             .args(["--ipc-prefix", &prefix, "--speed", "2", "--scenario"])
             .arg(&path)
             .stdout(Stdio::piped())
-            .stderr(Stdio::null())
-            .spawn()
-            .unwrap(),
-    );
+            .stderr(Stdio::null()),
+    )
+    .unwrap();
     let mut line = String::new();
-    BufReader::new(child.0.stdout.take().unwrap())
+    BufReader::new(child.child_mut().stdout.take().unwrap())
         .read_line(&mut line)
         .unwrap();
     let url = uam_simulator::Endpoints::from_status(&line)
@@ -151,7 +142,7 @@ fn the_scenario_pilot_arms_switches_to_offboard_once_setpoints_stream_and_takes_
     let mut seen: Vec<(Px4Mode, bool)> = Vec::new();
     let mut next_sp = Instant::now();
     while start.elapsed() < Duration::from_secs(10) {
-        if child.0.try_wait().unwrap().is_some() {
+        if child.try_status().unwrap().is_some() {
             break;
         }
         if Instant::now() >= next_sp {

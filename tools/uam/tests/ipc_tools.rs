@@ -1,38 +1,22 @@
 //! `uam echo`, `uam top` and `uam trace live` against publishers run by the test.
 
-use std::process::{Child, Command, Stdio};
+use std::process::{Command, Stdio};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 use uam_msgs::{Health, Hop, HopTrace, NodeId, ServiceState, Text, UamState, topics};
 use uam_runtime::{Ipc, mono_ns};
+use uam_test_support::{ChildGuard, unique_prefix};
 
-fn prefix(name: &str) -> String {
-    let n = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .unwrap()
-        .subsec_nanos();
-    format!("t{name}{}x{n}", std::process::id())
-}
-
-struct Kill(Child);
-impl Drop for Kill {
-    fn drop(&mut self) {
-        let _ = self.0.kill();
-        let _ = self.0.wait();
-    }
-}
-
-fn uam(args: &[&str]) -> Kill {
-    Kill(
+fn uam(args: &[&str]) -> ChildGuard {
+    ChildGuard::spawn(
         Command::new(env!("CARGO_BIN_EXE_uam"))
             .args(args)
             .stdout(Stdio::piped())
-            .stderr(Stdio::piped())
-            .spawn()
-            .unwrap(),
+            .stderr(Stdio::piped()),
     )
+    .unwrap()
 }
 
 fn hop_trace(id: u64, sink: NodeId) -> HopTrace {
@@ -119,19 +103,15 @@ impl Drop for Publishing {
     }
 }
 
-fn wait_output(mut k: Kill, limit: Duration) -> std::process::Output {
-    let t0 = Instant::now();
-    while k.0.try_wait().unwrap().is_none() {
-        assert!(t0.elapsed() < limit, "the command did not finish");
-        std::thread::sleep(Duration::from_millis(20));
-    }
-    let child = std::mem::replace(&mut k.0, Command::new("true").spawn().unwrap());
-    child.wait_with_output().unwrap()
+fn wait_output(mut k: ChildGuard, limit: Duration) -> std::process::Output {
+    k.wait_output(limit)
+        .unwrap()
+        .expect("the command did not finish")
 }
 
 #[test]
 fn echo_prints_decoded_messages() {
-    let p = prefix("echo");
+    let p = unique_prefix("echo");
     let child = uam(&[
         "echo",
         "state",
@@ -190,7 +170,7 @@ fn rate(v: &serde_json::Value, topic: &str) -> f64 {
 
 #[test]
 fn top_reports_rates_hops_and_health() {
-    let p = prefix("top");
+    let p = unique_prefix("top");
     let _pubs = Publishing::start(&p);
     std::thread::sleep(Duration::from_millis(300));
     let expected = [
@@ -267,7 +247,7 @@ fn top_reports_rates_hops_and_health() {
 
 #[test]
 fn trace_live_writes_flows() {
-    let p = prefix("trace");
+    let p = unique_prefix("trace");
     let dir = tempfile::tempdir().unwrap();
     let file = dir.path().join("t.json");
     let child = uam(&[

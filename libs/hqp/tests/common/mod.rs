@@ -3,37 +3,7 @@
 
 use hqp::{Level, Problem};
 use nalgebra::{DMatrix, DVector};
-
-/// A tiny deterministic generator (xorshift64*), seeded by proptest.
-pub struct Rng(u64);
-
-impl Rng {
-    /// A generator from a seed.
-    pub fn new(seed: u64) -> Self {
-        Self(seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1)
-    }
-    /// Next raw 64-bit value.
-    pub fn next_u64(&mut self) -> u64 {
-        let mut x = self.0;
-        x ^= x >> 12;
-        x ^= x << 25;
-        x ^= x >> 27;
-        self.0 = x;
-        x.wrapping_mul(0x2545_F491_4F6C_DD1D)
-    }
-    /// Uniform in [lo, hi).
-    pub fn uniform(&mut self, lo: f64, hi: f64) -> f64 {
-        lo + (hi - lo) * ((self.next_u64() >> 11) as f64 / (1u64 << 53) as f64)
-    }
-    /// Uniform integer in [lo, hi].
-    pub fn int(&mut self, lo: usize, hi: usize) -> usize {
-        lo + (self.next_u64() % (hi - lo + 1) as u64) as usize
-    }
-    /// True with probability `p`.
-    pub fn chance(&mut self, p: f64) -> bool {
-        self.uniform(0.0, 1.0) < p
-    }
-}
+pub use uam_test_support::TestRng;
 
 /// Shape knobs of a random problem.
 #[derive(Clone, Copy, Debug)]
@@ -61,7 +31,7 @@ pub const SMALL: Shape = Shape {
 
 /// A random level with optional duplicate / zero / conflicting rows.
 pub fn random_level(
-    rng: &mut Rng,
+    rng: &mut TestRng,
     n: usize,
     rows: usize,
     shape: Shape,
@@ -129,7 +99,7 @@ pub fn random_level(
 }
 
 /// A random box with some variables locked at 0.
-pub fn random_box(rng: &mut Rng, n: usize, degenerate: bool) -> (DVector<f64>, DVector<f64>) {
+pub fn random_box(rng: &mut TestRng, n: usize, degenerate: bool) -> (DVector<f64>, DVector<f64>) {
     let mut lo = DVector::from_fn(n, |_, _| rng.uniform(-1.5, -0.1));
     let mut hi = DVector::from_fn(n, |_, _| rng.uniform(0.1, 1.5));
     for i in 0..n {
@@ -146,7 +116,7 @@ pub fn random_box(rng: &mut Rng, n: usize, degenerate: bool) -> (DVector<f64>, D
 
 /// A random problem of the given shape.
 pub fn random_problem(seed: u64, shape: Shape) -> Problem {
-    let mut rng = Rng::new(seed);
+    let mut rng = TestRng::new(seed);
     let n = rng.int(shape.n.0, shape.n.1);
     let (lo, hi) = random_box(&mut rng, n, shape.degenerate);
     let nl = rng.int(shape.levels.0, shape.levels.1);

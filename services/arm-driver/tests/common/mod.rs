@@ -4,8 +4,7 @@
 
 #![allow(dead_code)]
 
-use std::process::{Child, Command, Stdio};
-use std::sync::atomic::{AtomicU32, Ordering};
+use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 use uam_msgs::{
@@ -14,32 +13,15 @@ use uam_msgs::{
 };
 use uam_runtime::{Ipc, Publisher, Subscriber, mono_ns, trace};
 use uam_servo_emu::{EmulatedAkMotors, EmulatedDynamixelBus, Faults};
+use uam_test_support::ChildGuard;
 
 /// Rate bounds of the paper airframe.
 pub const RATE_MAX: [f64; 4] = [0.0, 0.45, 0.3, 0.15];
 /// Joint limits of the paper airframe.
 pub const Q_MAX: [f64; 4] = [0.0, 1.25, 1.0, 0.5];
 
-/// A unique IPC prefix per test.
-pub fn prefix(name: &str) -> String {
-    static N: AtomicU32 = AtomicU32::new(0);
-    format!(
-        "armd{}-{}-{}",
-        std::process::id(),
-        name,
-        N.fetch_add(1, Ordering::Relaxed)
-    )
-}
-
 /// The driver process, killed when dropped (also when a test fails).
-pub struct DriverProcess(pub Child);
-
-impl Drop for DriverProcess {
-    fn drop(&mut self) {
-        let _ = self.0.kill();
-        let _ = self.0.wait();
-    }
-}
+pub struct DriverProcess(pub ChildGuard);
 
 impl DriverProcess {
     /// Starts the driver binary in stack `prefix` with `--set` overrides.
@@ -68,39 +50,22 @@ impl DriverProcess {
         for s in sets {
             cmd.args(["--set", s]);
         }
-        DriverProcess(cmd.spawn().expect("spawn uam-arm-driver"))
+        DriverProcess(ChildGuard::spawn(&mut cmd).expect("spawn uam-arm-driver"))
     }
 
     /// Waits up to `timeout` for the process to exit by itself; its status
     /// and (when piped) its stderr.
     pub fn wait_output(&mut self, timeout: Duration) -> Option<(std::process::ExitStatus, String)> {
-        let start = Instant::now();
-        while start.elapsed() < timeout {
-            if let Ok(Some(s)) = self.0.try_wait() {
-                let mut err = String::new();
-                if let Some(mut e) = self.0.stderr.take() {
-                    use std::io::Read;
-                    let _ = e.read_to_string(&mut err);
-                }
-                return Some((s, err));
-            }
-            std::thread::sleep(Duration::from_millis(10));
-        }
-        None
+        let out = self.0.wait_output(timeout).ok()??;
+        Some((
+            out.status,
+            String::from_utf8_lossy(&out.stderr).into_owned(),
+        ))
     }
 
     /// Sends SIGTERM and waits up to `timeout` for the exit status.
     pub fn terminate(&mut self, timeout: Duration) -> Option<std::process::ExitStatus> {
-        let pid = nix::unistd::Pid::from_raw(self.0.id() as i32);
-        nix::sys::signal::kill(pid, nix::sys::signal::Signal::SIGTERM).ok()?;
-        let start = Instant::now();
-        while start.elapsed() < timeout {
-            if let Ok(Some(s)) = self.0.try_wait() {
-                return Some(s);
-            }
-            std::thread::sleep(Duration::from_millis(5));
-        }
-        None
+        self.0.terminate(timeout)
     }
 }
 

@@ -4,8 +4,8 @@
 
 #![allow(dead_code)]
 
-use std::process::{Child, Command, ExitStatus, Stdio};
-use std::sync::atomic::{AtomicBool, AtomicU32, Ordering};
+use std::process::{Command, Stdio};
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
@@ -20,41 +20,7 @@ pub fn command_topic() -> Topic<BodyVelocityRef> {
     Topic::owned("test/velocity".into())
 }
 
-/// A unique IPC prefix per test.
-pub fn prefix(name: &str) -> String {
-    static N: AtomicU32 = AtomicU32::new(0);
-    format!(
-        "t{}-{}-{}",
-        std::process::id(),
-        name,
-        N.fetch_add(1, Ordering::Relaxed)
-    )
-}
-
-/// A child process killed when dropped, also when the test fails.
-pub struct ChildGuard(pub Child);
-
-impl ChildGuard {
-    /// Sends SIGTERM and waits up to `timeout` for the exit.
-    pub fn terminate(&mut self, timeout: Duration) -> Option<ExitStatus> {
-        use nix::sys::signal::{Signal, kill};
-        use nix::unistd::Pid;
-        kill(Pid::from_raw(self.0.id() as i32), Signal::SIGTERM).ok()?;
-        wait_for(timeout, || self.0.try_wait().ok().flatten())
-    }
-
-    /// Whether the process is still running.
-    pub fn alive(&mut self) -> bool {
-        matches!(self.0.try_wait(), Ok(None))
-    }
-}
-
-impl Drop for ChildGuard {
-    fn drop(&mut self) {
-        let _ = self.0.kill();
-        let _ = self.0.wait();
-    }
-}
+pub use uam_test_support::{ChildGuard, unique_prefix, wait_for};
 
 /// Starts the bridge binary on `prefix`, sending to the autopilot at
 /// `ap_port`, with `extra` command-line arguments.
@@ -85,38 +51,12 @@ pub fn spawn_bridge_env(
         .stdout(Stdio::null())
         .stderr(Stdio::inherit());
     cmd.args(extra);
-    ChildGuard(cmd.spawn().expect("spawn the bridge"))
+    ChildGuard::spawn(&mut cmd).expect("spawn the bridge")
 }
 
 /// Spawns this test binary running only the test `entry`, in child mode `mode`.
 pub fn spawn_child(entry: &str, mode: &str, prefix: &str, env: &[(&str, &str)]) -> ChildGuard {
-    let exe = std::env::current_exe().expect("current exe");
-    let mut cmd = Command::new(exe);
-    cmd.args(["--exact", entry, "--nocapture", "--test-threads=1"])
-        .env("UAM_TEST_CHILD", mode)
-        .env("UAM_IPC_PREFIX", prefix)
-        .env_remove("NOTIFY_SOCKET")
-        .env_remove("WATCHDOG_USEC")
-        .stdout(Stdio::null())
-        .stderr(Stdio::inherit());
-    for (k, v) in env {
-        cmd.env(k, v);
-    }
-    ChildGuard(cmd.spawn().expect("spawn child"))
-}
-
-/// Polls `f` every millisecond until it returns `Some` or `timeout` passes.
-pub fn wait_for<T>(timeout: Duration, mut f: impl FnMut() -> Option<T>) -> Option<T> {
-    let start = Instant::now();
-    loop {
-        if let Some(v) = f() {
-            return Some(v);
-        }
-        if start.elapsed() >= timeout {
-            return None;
-        }
-        std::thread::sleep(Duration::from_millis(1));
-    }
+    uam_test_support::spawn_test_child(entry, mode, prefix, env).expect("spawn child")
 }
 
 /// Child mode `refgen`: publishes `plan/body_velocity` at `UAM_REF_HZ`

@@ -4,46 +4,12 @@
 #![allow(dead_code)]
 
 use std::path::PathBuf;
-use std::process::{Child, Command, Stdio};
-use std::sync::atomic::{AtomicU32, Ordering};
+use std::process::{Command, Stdio};
 
 use uam_msgs::{AutopilotState, JointState, MocapPose, NodeId, topics};
 use uam_runtime::{Ipc, Publisher, mono_ns, trace};
 
-/// A unique IPC prefix per harness.
-pub fn prefix(name: &str) -> String {
-    static N: AtomicU32 = AtomicU32::new(0);
-    format!(
-        "t{}-{}-{}",
-        std::process::id(),
-        name,
-        N.fetch_add(1, Ordering::Relaxed)
-    )
-}
-
-/// A child process killed (SIGKILL) and reaped when dropped.
-pub struct ChildGuard(pub Option<Child>);
-
-impl ChildGuard {
-    /// The child's pid.
-    pub fn pid(&self) -> u32 {
-        self.0.as_ref().map_or(0, Child::id)
-    }
-
-    /// Kills the child now (SIGKILL) and reaps it.
-    pub fn kill(&mut self) {
-        if let Some(mut c) = self.0.take() {
-            let _ = c.kill();
-            let _ = c.wait();
-        }
-    }
-}
-
-impl Drop for ChildGuard {
-    fn drop(&mut self) {
-        self.kill();
-    }
-}
+pub use uam_test_support::{ChildGuard, unique_prefix};
 
 /// The planner binary (built by cargo for this crate) and the estimator
 /// binary, which must sit next to it in the same target directory.
@@ -74,7 +40,7 @@ pub fn spawn(bin: &PathBuf, prefix: &str, args: &[&str]) -> ChildGuard {
         .env("RUST_LOG", "warn")
         .stdout(Stdio::null())
         .stderr(Stdio::inherit());
-    ChildGuard(Some(cmd.spawn().expect("spawn service")))
+    ChildGuard::spawn(&mut cmd).expect("spawn service")
 }
 
 /// The scripted sources: body hovering at `body`, a target moving at

@@ -168,7 +168,7 @@ mod tests {
 
     #[test]
     fn every_topic_of_the_table_opens() {
-        let prefix = format!("taptest{}", std::process::id());
+        let prefix = uam_test_support::unique_prefix("taptest");
         let ipc = tool_node("taptest", &prefix).unwrap();
         for name in fixed_topics() {
             let t = open(&ipc, name).unwrap();
@@ -197,7 +197,7 @@ mod tests {
 
     #[test]
     fn a_live_service_node_is_discovered() {
-        let prefix = format!("tapdisc{}", std::process::id());
+        let prefix = uam_test_support::unique_prefix("tapdisc");
         let svc =
             uam_runtime::Ipc::new(&uam_runtime::node_name(&prefix, "estimator"), &prefix).unwrap();
         let tool = tool_node("taptest-disc", &prefix).unwrap();
