@@ -11,6 +11,7 @@ use std::time::Instant;
 use criterion::{Criterion, criterion_group};
 use hqp::{BackendKind, Level, Problem, Solution, Solver};
 use nalgebra::{DMatrix, DVector};
+use uam_stats::Summary;
 
 const CYCLES: usize = 1000;
 
@@ -47,11 +48,6 @@ fn sequence(n: usize, levels: usize) -> Vec<Problem> {
     (0..CYCLES).map(|k| problem(k, n, levels)).collect()
 }
 
-fn percentile(sorted: &[f64], q: f64) -> f64 {
-    let i = ((sorted.len() as f64 - 1.0) * q).round() as usize;
-    sorted[i]
-}
-
 /// Times one solve per cycle over the sequence, `reps` times.
 fn table_row(name: &str, backend: BackendKind, seq: &[Problem], reps: usize) {
     let mut solver = Solver::new(backend);
@@ -67,12 +63,12 @@ fn table_row(name: &str, backend: BackendKind, seq: &[Problem], reps: usize) {
             times.push(t0.elapsed().as_secs_f64() * 1e6);
         }
     }
-    times.sort_by(f64::total_cmp);
+    let s = Summary::of(&mut times);
     println!(
         "{name:<28} {:>9.2} {:>9.2} {:>9.2} {:>10}",
-        percentile(&times, 0.5),
-        percentile(&times, 0.99),
-        times[times.len() - 1],
+        s.p50,
+        s.p99,
+        s.max,
         solver.fallbacks()
     );
 }

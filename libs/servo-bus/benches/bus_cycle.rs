@@ -12,6 +12,7 @@ use uam_servo_bus::bus::{AkBus, AkBusConfig, DynamixelBus, DynamixelBusConfig, S
 use uam_servo_bus::slcan::Bitrate;
 use uam_servo_bus::transport::{SerialConfig, SlcanTransport};
 use uam_servo_emu::{AkEmuConfig, DynamixelEmuConfig, EmulatedAkMotors, EmulatedDynamixelBus};
+use uam_stats::Summary;
 
 struct Samples {
     write_us: Vec<f64>,
@@ -51,18 +52,11 @@ fn measure(bus: &mut dyn ServoBus, cycles: usize) -> Samples {
     s
 }
 
-fn pct(v: &mut [f64], p: f64) -> f64 {
-    v.sort_by(f64::total_cmp);
-    let i = ((v.len() as f64 - 1.0) * p).round() as usize;
-    v.get(i).copied().unwrap_or(f64::NAN)
-}
-
 fn row(name: &str, what: &str, v: &mut [f64]) {
+    let s = Summary::of(v);
     println!(
         "{name:<22} {what:<7} {:>9.0} {:>9.0} {:>9.0}",
-        pct(v, 0.5),
-        pct(v, 0.99),
-        pct(v, 1.0)
+        s.p50, s.p99, s.max
     );
 }
 

@@ -31,6 +31,7 @@ use uam_config::Airframe;
 use uam_msgs::NodeId;
 use uam_runtime::mono_ns;
 use uam_servo_emu::{AkEmuConfig, DynamixelEmuConfig, EmulatedAkMotors, EmulatedDynamixelBus};
+use uam_stats::quantile;
 use uam_test_support::unique_prefix;
 
 fn stats(mut v: Vec<f64>) -> String {
@@ -38,13 +39,13 @@ fn stats(mut v: Vec<f64>) -> String {
         return format!("{:>8} {:>8} {:>8} {:>8}", "-", "-", "-", "-");
     }
     v.sort_by(f64::total_cmp);
-    let q = |p: f64| v[((v.len() - 1) as f64 * p).round() as usize];
+    let q = |p: f64| quantile(&v, p);
     format!(
         "{:>8.3} {:>8.3} {:>8.3} {:>8.3}",
         q(0.5),
         q(0.9),
         q(0.99),
-        v[v.len() - 1]
+        q(1.0)
     )
 }
 

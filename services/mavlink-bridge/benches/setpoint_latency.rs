@@ -22,23 +22,15 @@ use std::time::{Duration, Instant};
 use uam_mavlink_bridge::{Action, Bridge, BridgeConfig, Reference};
 use uam_mavlink_link::messages::COMPONENT_ONBOARD_COMPUTER;
 use uam_mavlink_link::{LinkConfig, MavLink, MavMessage, VelocitySetpoint};
+use uam_stats::Summary;
 
-fn percentile(sorted: &[u64], p: f64) -> u64 {
-    if sorted.is_empty() {
-        return 0;
-    }
-    let i = ((sorted.len() - 1) as f64 * p).round() as usize;
-    sorted[i]
-}
-
-fn row(name: &str, mut v: Vec<u64>) {
-    v.sort_unstable();
+/// A table row of latencies given in ns, shown in µs.
+fn row(name: &str, v: Vec<u64>) {
+    let mut us: Vec<f64> = v.iter().map(|&ns| ns as f64 / 1e3).collect();
+    let s = Summary::of(&mut us);
     println!(
         "| {name:<28} | {:>5} | {:>8.1} | {:>8.1} | {:>8.1} |",
-        v.len(),
-        percentile(&v, 0.5) as f64 / 1e3,
-        percentile(&v, 0.99) as f64 / 1e3,
-        v.last().copied().unwrap_or(0) as f64 / 1e3
+        s.count, s.p50, s.p99, s.max
     );
 }
 

@@ -21,6 +21,7 @@ use hqp::{BackendKind, Problem, Solution, Solver};
 use uam_config::{Airframe, Scenario};
 use uam_msgs::Phase;
 use uam_planner::{Mission, Planner, PlannerParams, tasks};
+use uam_stats::{Summary, quantile};
 
 #[path = "../tests/support/plant.rs"]
 mod plant;
@@ -85,11 +86,6 @@ const BACKENDS: [BackendKind; 4] = [
     BackendKind::Nsb,
 ];
 
-fn percentile(sorted: &[f64], p: f64) -> f64 {
-    let i = ((sorted.len() as f64 - 1.0) * p).round() as usize;
-    sorted[i.min(sorted.len() - 1)]
-}
-
 fn table(problems: &[Problem]) {
     println!("per solve over 100 approach configurations × 20 sweeps (µs)");
     println!(
@@ -116,13 +112,13 @@ fn table(problems: &[Problem]) {
         }
         let total: f64 = times.iter().sum();
         let iters = iterations as f64 / times.len() as f64;
-        times.sort_by(f64::total_cmp);
+        let s = Summary::of(&mut times);
         println!(
             "{:<10} {:>9.1} {:>9.1} {:>9.1} {:>10} {:>12.1} {:>13.2}",
             b.as_str(),
-            percentile(&times, 0.5),
-            percentile(&times, 0.99),
-            times[times.len() - 1],
+            s.p50,
+            s.p99,
+            s.max,
             solver.fallbacks(),
             iters,
             if iterations > 0 {
@@ -169,10 +165,10 @@ fn consecutive_table(cycles: &[Problem]) {
             "{:<10} {:>6} {:>9.2} {:>9.2} {:>9.2} {:>9.2} {:>10}",
             b.as_str(),
             reps,
-            percentile(&t, 0.5),
-            percentile(&t, 0.9),
-            percentile(&t, 0.99),
-            t[t.len() - 1],
+            quantile(&t, 0.5),
+            quantile(&t, 0.9),
+            quantile(&t, 0.99),
+            quantile(&t, 1.0),
             fallbacks
         );
     }
