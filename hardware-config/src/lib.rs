@@ -5,7 +5,10 @@
 //! table and mount, link masses and CoGs, joint limits and velocity bounds,
 //! task gains and planner mode, the servo bus, the MAVLink link, rates and
 //! staleness timeouts. A scenario file (`scenarios/*.toml`) describes one SITL
-//! experiment. Both are validated at load: unknown keys and non-finite
+//! experiment in two tables: `[mission]` ([`Mission`]), all the flight
+//! planner reads, and `[sim]` ([`scenario::Sim`]), the world only the
+//! simulator plays; [`Mission::load`] reads the one table alone. Both files
+//! are validated at load: unknown keys and non-finite
 //! numbers are rejected, and every error names the file, the key and the
 //! broken rule:
 //!
@@ -27,6 +30,7 @@ pub mod airframe;
 pub mod bus;
 mod error;
 mod load;
+pub mod mission;
 pub mod model;
 pub mod override_latch;
 pub mod scenario;
@@ -37,6 +41,7 @@ pub use airframe::{
     Rates, SolverBackend, Timeouts,
 };
 pub use error::ConfigError;
+pub use mission::Mission;
 pub use model::FromAirframe;
 pub use scenario::Scenario;
 
@@ -118,14 +123,17 @@ impl Airframe {
 
 impl Scenario {
     /// Parses and validates scenario TOML; `file` labels errors. With an
-    /// airframe, the initial joint state is checked against it.
+    /// airframe, the joint angles (initial and preferred) are checked
+    /// against it.
     pub fn from_toml(
         text: &str,
         file: &str,
         overrides: &[String],
         airframe: Option<&Airframe>,
     ) -> Result<Self, ConfigError> {
-        let s: Scenario = load::parse(text, file, overrides)?;
+        let table = load::table(text, file, overrides)?;
+        load::check_moved(&table, file, load::MOVED_SCENARIO_TABLES)?;
+        let s: Scenario = load::deserialize(table, file, "")?;
         validate::scenario(&s, file, airframe)?;
         Ok(s)
     }
@@ -145,6 +153,46 @@ impl Scenario {
     }
 
     /// The shipped scenario of the paper's experiment.
+    pub fn paper(airframe: Option<&Airframe>) -> Result<Self, ConfigError> {
+        Self::from_toml(PAPER_SCENARIO_TOML, PAPER_SCENARIO_NAME, &[], airframe)
+    }
+}
+
+impl Mission {
+    /// Parses and validates the `[mission]` table of scenario TOML, and
+    /// nothing else of it; `file` labels errors, which name keys from the
+    /// top of the file (`mission.phases.grasp_tolerance_m`), as do
+    /// `overrides`. With an airframe, the preferred posture is checked
+    /// against it.
+    pub fn from_toml(
+        text: &str,
+        file: &str,
+        overrides: &[String],
+        airframe: Option<&Airframe>,
+    ) -> Result<Self, ConfigError> {
+        let table = load::table(text, file, overrides)?;
+        load::check_moved(&table, file, load::MOVED_SCENARIO_TABLES)?;
+        let m: Mission =
+            load::deserialize(load::section(table, "mission", file)?, file, "mission.")?;
+        validate::mission(&m, file, airframe)?;
+        Ok(m)
+    }
+
+    /// Loads and validates the mission of a scenario file.
+    pub fn load(
+        path: &Path,
+        overrides: &[String],
+        airframe: Option<&Airframe>,
+    ) -> Result<Self, ConfigError> {
+        Self::from_toml(
+            &read(path)?,
+            &path.display().to_string(),
+            overrides,
+            airframe,
+        )
+    }
+
+    /// The mission of the shipped scenario of the paper's experiment.
     pub fn paper(airframe: Option<&Airframe>) -> Result<Self, ConfigError> {
         Self::from_toml(PAPER_SCENARIO_TOML, PAPER_SCENARIO_NAME, &[], airframe)
     }

@@ -12,6 +12,14 @@ pub(crate) fn parse<T: DeserializeOwned>(
     file: &str,
     overrides: &[String],
 ) -> Result<T, ConfigError> {
+    let table = table(text, file, overrides)?;
+    check_removed(&table, file)?;
+    deserialize(table, file, "")
+}
+
+/// Parses `text` (labelled `file` in errors) into a table and applies
+/// `overrides` (`dotted.key=value`, keys from the top of the file).
+pub(crate) fn table(text: &str, file: &str, overrides: &[String]) -> Result<Table, ConfigError> {
     let mut table: Table = text
         .parse()
         .map_err(|e: toml::de::Error| ConfigError::Syntax {
@@ -21,9 +29,38 @@ pub(crate) fn parse<T: DeserializeOwned>(
     for spec in overrides {
         apply_override(&mut table, spec)?;
     }
-    check_removed(&table, file)?;
+    Ok(table)
+}
+
+/// The table `name` of `table`, to be read alone (the rest of the file is
+/// someone else's).
+pub(crate) fn section(mut table: Table, name: &str, file: &str) -> Result<Table, ConfigError> {
+    let schema = |message: String| ConfigError::Schema {
+        file: file.to_string(),
+        key: name.to_string(),
+        message,
+    };
+    match table.remove(name) {
+        Some(Value::Table(t)) => Ok(t),
+        Some(v) => Err(schema(format!("expected a table, got {}", v.type_str()))),
+        None => Err(ConfigError::Schema {
+            file: file.to_string(),
+            key: "(top level)".into(),
+            message: format!("missing table `[{name}]`"),
+        }),
+    }
+}
+
+/// Rejects non-finite numbers and deserializes `table` with unknown keys
+/// rejected; `prefix` (`""` or `"mission."`) is where the table sits in
+/// the file, so that errors name the file's keys.
+pub(crate) fn deserialize<T: DeserializeOwned>(
+    table: Table,
+    file: &str,
+    prefix: &str,
+) -> Result<T, ConfigError> {
     let root = Value::Table(table);
-    check_finite(&root, "", file)?;
+    check_finite(&root, prefix.trim_end_matches('.'), file)?;
     let Value::Table(table) = root else {
         unreachable!("root is a table")
     };
@@ -31,14 +68,43 @@ pub(crate) fn parse<T: DeserializeOwned>(
         let key = e.path().to_string();
         ConfigError::Schema {
             file: file.to_string(),
-            key: if key == "." {
-                "(top level)".into()
-            } else {
-                key
+            key: match (key.as_str(), prefix) {
+                (".", "") => "(top level)".into(),
+                (".", p) => p.trim_end_matches('.').to_string(),
+                (k, p) => format!("{p}{k}"),
             },
             message: e.into_inner().to_string().trim().to_string(),
         }
     })
+}
+
+/// Top-level tables of a scenario that moved into `[mission]` or `[sim]`,
+/// with where they are now.
+pub(crate) const MOVED_SCENARIO_TABLES: &[(&str, &str)] = &[
+    ("phases", "mission.phases"),
+    ("duration_s", "sim.duration_s"),
+    ("initial", "sim.initial"),
+    ("target", "sim.target"),
+    ("mocap", "sim.mocap"),
+    ("plant", "sim.plant"),
+    ("pilot", "sim.pilot"),
+];
+
+/// Refuses a file that still has one of the `moved` top-level keys, naming
+/// where it lives now (rather than the generic "unknown field").
+pub(crate) fn check_moved(
+    table: &Table,
+    file: &str,
+    moved: &[(&str, &str)],
+) -> Result<(), ConfigError> {
+    match moved.iter().find(|(old, _)| table.contains_key(*old)) {
+        Some((old, new)) => Err(ConfigError::Schema {
+            file: file.to_string(),
+            key: (*old).to_string(),
+            message: format!("moved: it is `{new}` now"),
+        }),
+        None => Ok(()),
+    }
 }
 
 /// Keys that no longer exist, with what to use instead. A file that still

@@ -1,7 +1,12 @@
-//! The scenario schema: initial state, target trajectory, phase timing,
-//! grasp tolerance and dwell, simulated sensor imperfections.
+//! The scenario schema: a SITL experiment is the mission the planner flies
+//! (`[mission]`, see [`crate::mission`]) and the world the simulator plays
+//! (`[sim]`): the run's duration, the initial state, the target's moving
+//! platform, the plant, the pilot and the simulated motion capture. Only
+//! the simulator reads `[sim]`; the planner loads `[mission]` alone.
 
 use serde::{Deserialize, Serialize};
+
+use crate::mission::Mission;
 
 /// A whole scenario file.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -9,14 +14,23 @@ use serde::{Deserialize, Serialize};
 pub struct Scenario {
     /// A name for logs and reports.
     pub name: String,
+    /// The mission the planner flies.
+    pub mission: Mission,
+    /// The world the simulator plays.
+    pub sim: Sim,
+}
+
+/// What only the simulator reads: the run, the initial state, the target,
+/// the plant, the pilot and the simulated motion capture.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Sim {
     /// Sim time at which the run ends, s.
     pub duration_s: f64,
     /// Initial state of the vehicle.
     pub initial: Initial,
     /// The target and its moving platform.
     pub target: Target,
-    /// Mission phases.
-    pub phases: Phases,
     /// Simulated motion capture.
     #[serde(default)]
     pub mocap: MocapSim,
@@ -92,37 +106,6 @@ pub struct Target {
     pub move_duration_s: f64,
 }
 
-/// Mission phases.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Phases {
-    /// Level-1 rows tracked in the steady phase, of `x y z roll pitch yaw`.
-    pub steady_rows: Vec<String>,
-    /// Level-1 rows tracked from the approach on.
-    pub approach_rows: Vec<String>,
-    /// Approach starts when the target's speed exceeds this, m/s.
-    pub approach_speed_mps: f64,
-    /// Approach starts at this time at the latest, s (0: only on motion).
-    #[serde(default)]
-    pub approach_at_s: f64,
-    /// Grasp pose relative to the target (ENU offset of the EE), m.
-    #[serde(default)]
-    pub grasp_offset_m: [f64; 3],
-    /// Pitch of the EE at the grasp, rad.
-    #[serde(default)]
-    pub grasp_pitch_rad: f64,
-    /// The EE must stay within this distance of the grasp pose, m.
-    pub grasp_tolerance_m: f64,
-    /// ... for this long before the gripper closes, s.
-    pub grasp_dwell_s: f64,
-    /// Time the gripper takes to close, s.
-    pub gripper_close_s: f64,
-    /// Height of the rise after the grasp, m.
-    pub disengage_height_m: f64,
-    /// Duration of the rise, s.
-    pub disengage_s: f64,
-}
-
 /// Simulated motion capture.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -176,22 +159,5 @@ impl Default for Plant {
             servo_max_radps: 5.0,
             step_s: 0.001,
         }
-    }
-}
-
-/// Names of the level-1 rows, in order.
-pub const EE_ROWS: [&str; 6] = ["x", "y", "z", "roll", "pitch", "yaw"];
-
-impl Phases {
-    /// The rows of `names` as a mask over [`EE_ROWS`] (unknown names are
-    /// rejected at load, so they never reach here).
-    pub fn row_mask(names: &[String]) -> [bool; 6] {
-        let mut m = [false; 6];
-        for n in names {
-            if let Some(i) = EE_ROWS.iter().position(|r| r == n) {
-                m[i] = true;
-            }
-        }
-        m
     }
 }

@@ -2,7 +2,8 @@
 
 use crate::ConfigError;
 use crate::airframe::{Airframe, BusKind};
-use crate::scenario::{EE_ROWS, Scenario};
+use crate::mission::{EE_ROWS, Mission};
+use crate::scenario::{Scenario, Sim};
 
 /// Collects the first broken rule with its key.
 pub(crate) struct Checker<'a> {
@@ -244,35 +245,52 @@ pub(crate) fn airframe(a: &Airframe, file: &str) -> Result<(), ConfigError> {
     c.finish()
 }
 
+/// The joint angles at `key` (`q` of them) fit the airframe: one per joint,
+/// each within its limits.
+fn joint_angles(c: &mut Checker<'_>, q: &[f64], key: &str, a: &Airframe) {
+    let n = a.arm.joints.len();
+    c.rule(q.len() == n, key, || {
+        format!("has {} entries, the airframe has {n} joints", q.len())
+    });
+    for (i, (q, j)) in q.iter().zip(&a.arm.joints).enumerate() {
+        let [lo, hi] = j.limit_rad;
+        c.rule(*q >= lo && *q <= hi, format!("{key}[{i}]"), || {
+            format!("{q} is outside the joint limits [{lo}, {hi}]")
+        });
+    }
+}
+
+/// The rules of a scenario's `[mission]`.
+pub(crate) fn mission(
+    m: &Mission,
+    file: &str,
+    airframe: Option<&Airframe>,
+) -> Result<(), ConfigError> {
+    let mut c = Checker::new(file);
+    check_mission(&mut c, m, airframe);
+    c.finish()
+}
+
+/// The rules of a whole scenario: its mission and its simulated world.
 pub(crate) fn scenario(
     s: &Scenario,
     file: &str,
     airframe: Option<&Airframe>,
 ) -> Result<(), ConfigError> {
     let mut c = Checker::new(file);
-    c.positive(s.duration_s, "duration_s");
+    check_mission(&mut c, &s.mission, airframe);
+    check_sim(&mut c, &s.sim, airframe);
+    c.finish()
+}
+
+fn check_mission(c: &mut Checker<'_>, m: &Mission, airframe: Option<&Airframe>) {
     if let Some(a) = airframe {
-        let n = a.arm.joints.len();
-        c.rule(s.initial.q_rad.len() == n, "initial.q_rad", || {
-            format!(
-                "has {} entries, the airframe has {n} joints",
-                s.initial.q_rad.len()
-            )
-        });
-        for (i, (q, j)) in s.initial.q_rad.iter().zip(&a.arm.joints).enumerate() {
-            let [lo, hi] = j.limit_rad;
-            c.rule(*q >= lo && *q <= hi, format!("initial.q_rad[{i}]"), || {
-                format!("{q} is outside the joint limits [{lo}, {hi}]")
-            });
-        }
+        joint_angles(c, &m.preferred_q_rad, "mission.preferred_q_rad", a);
     }
-    c.non_negative(s.target.start_s, "target.start_s");
-    c.non_negative(s.target.ramp_s, "target.ramp_s");
-    c.non_negative(s.target.move_duration_s, "target.move_duration_s");
-    let ph = &s.phases;
+    let ph = &m.phases;
     for (rows, key) in [
-        (&ph.steady_rows, "phases.steady_rows"),
-        (&ph.approach_rows, "phases.approach_rows"),
+        (&ph.steady_rows, "mission.phases.steady_rows"),
+        (&ph.approach_rows, "mission.phases.approach_rows"),
     ] {
         c.rule(!rows.is_empty(), key, || {
             "must name at least one row".into()
@@ -283,36 +301,48 @@ pub(crate) fn scenario(
             });
         }
     }
-    c.non_negative(ph.approach_speed_mps, "phases.approach_speed_mps");
-    c.non_negative(ph.approach_at_s, "phases.approach_at_s");
-    c.positive(ph.grasp_tolerance_m, "phases.grasp_tolerance_m");
-    c.non_negative(ph.grasp_dwell_s, "phases.grasp_dwell_s");
-    c.non_negative(ph.gripper_close_s, "phases.gripper_close_s");
-    c.non_negative(ph.disengage_height_m, "phases.disengage_height_m");
-    c.positive(ph.disengage_s, "phases.disengage_s");
+    let key = |k: &str| format!("mission.phases.{k}");
+    c.non_negative(ph.approach_speed_mps, key("approach_speed_mps"));
+    c.non_negative(ph.approach_at_s, key("approach_at_s"));
+    c.positive(ph.grasp_tolerance_m, key("grasp_tolerance_m"));
+    c.non_negative(ph.grasp_dwell_s, key("grasp_dwell_s"));
+    c.non_negative(ph.gripper_close_s, key("gripper_close_s"));
+    c.non_negative(ph.disengage_height_m, key("disengage_height_m"));
+    c.positive(ph.disengage_s, key("disengage_s"));
+}
+
+fn check_sim(c: &mut Checker<'_>, s: &Sim, airframe: Option<&Airframe>) {
+    c.positive(s.duration_s, "sim.duration_s");
+    if let Some(a) = airframe {
+        joint_angles(c, &s.initial.q_rad, "sim.initial.q_rad", a);
+    }
+    c.non_negative(s.target.start_s, "sim.target.start_s");
+    c.non_negative(s.target.ramp_s, "sim.target.ramp_s");
+    c.non_negative(s.target.move_duration_s, "sim.target.move_duration_s");
     let pl = &s.pilot;
-    c.non_negative(pl.arm_at_s, "pilot.arm_at_s");
-    c.non_negative(pl.offboard_at_s, "pilot.offboard_at_s");
-    c.positive(pl.retry_s, "pilot.retry_s");
+    c.non_negative(pl.arm_at_s, "sim.pilot.arm_at_s");
+    c.non_negative(pl.offboard_at_s, "sim.pilot.offboard_at_s");
+    c.positive(pl.retry_s, "sim.pilot.retry_s");
     if let Some(t) = pl.takeover_at_s {
-        c.non_negative(t, "pilot.takeover_at_s");
+        c.non_negative(t, "sim.pilot.takeover_at_s");
     }
     let m = &s.mocap;
-    c.non_negative(m.noise_m, "mocap.noise_m");
-    c.non_negative(m.noise_rad, "mocap.noise_rad");
-    c.non_negative(m.latency_ms, "mocap.latency_ms");
+    c.non_negative(m.noise_m, "sim.mocap.noise_m");
+    c.non_negative(m.noise_rad, "sim.mocap.noise_rad");
+    c.non_negative(m.latency_ms, "sim.mocap.latency_ms");
     c.rule(
         (0.0..1.0).contains(&m.dropout_probability),
-        "mocap.dropout_probability",
+        "sim.mocap.dropout_probability",
         || format!("must be in [0, 1), got {}", m.dropout_probability),
     );
     let p = &s.plant;
-    c.positive(p.velocity_tau_s, "plant.velocity_tau_s");
-    c.positive(p.yaw_tau_s, "plant.yaw_tau_s");
-    c.positive(p.servo_tau_s, "plant.servo_tau_s");
-    c.positive(p.servo_max_radps, "plant.servo_max_radps");
-    c.rule(p.step_s > 0.0 && p.step_s <= 0.01, "plant.step_s", || {
-        format!("must be in (0, 0.01], got {}", p.step_s)
-    });
-    c.finish()
+    c.positive(p.velocity_tau_s, "sim.plant.velocity_tau_s");
+    c.positive(p.yaw_tau_s, "sim.plant.yaw_tau_s");
+    c.positive(p.servo_tau_s, "sim.plant.servo_tau_s");
+    c.positive(p.servo_max_radps, "sim.plant.servo_max_radps");
+    c.rule(
+        p.step_s > 0.0 && p.step_s <= 0.01,
+        "sim.plant.step_s",
+        || format!("must be in (0, 0.01], got {}", p.step_s),
+    );
 }

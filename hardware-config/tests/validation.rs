@@ -1,7 +1,7 @@
 //! The shipped files load; bad values, unknown keys and non-finite numbers
 //! are rejected with errors that name the file and the key.
 
-use uam_config::{Airframe, BusKind, ConfigError, PlannerMode, Scenario};
+use uam_config::{Airframe, BusKind, ConfigError, Mission, PlannerMode, Scenario};
 
 fn bad(sets: &[&str]) -> ConfigError {
     let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
@@ -27,7 +27,7 @@ fn shipped_files_load_with_the_papers_values() {
     assert_eq!(hi, [0.5, 0.5, 0.2, 0.4, 0.0, 0.45, 0.3, 0.15]);
     let s = Scenario::paper(Some(&a)).unwrap();
     assert_eq!(s.target.start_s, 10.0);
-    assert_eq!(s.phases.grasp_tolerance_m, 0.02);
+    assert_eq!(s.mission.phases.grasp_tolerance_m, 0.02);
 }
 
 #[test]
@@ -196,27 +196,102 @@ fn syntax_errors_name_the_file_and_line() {
 fn scenario_is_checked_against_the_airframe() {
     let a = Airframe::paper();
     let text = uam_config::PAPER_SCENARIO_TOML.replace(
-        "q_rad = [0.0, 0.02, 0.0, 0.0]",
-        "q_rad = [0.0, 2.0, 0.0, 0.0]",
+        "\nq_rad = [0.0, 0.02, 0.0, 0.0]",
+        "\nq_rad = [0.0, 2.0, 0.0, 0.0]",
     );
+    assert_ne!(text, uam_config::PAPER_SCENARIO_TOML);
     let e = Scenario::from_toml(&text, "s.toml", &[], Some(&a)).unwrap_err();
-    assert_eq!(e.key(), Some("initial.q_rad[1]"), "{e}");
+    assert_eq!(e.key(), Some("sim.initial.q_rad[1]"), "{e}");
     let e = Scenario::from_toml(
         uam_config::PAPER_SCENARIO_TOML,
         "s.toml",
-        &["phases.steady_rows=[\"x\", \"w\"]".into()],
+        &["mission.phases.steady_rows=[\"x\", \"w\"]".into()],
         Some(&a),
     )
     .unwrap_err();
-    assert_eq!(e.key(), Some("phases.steady_rows[1]"), "{e}");
+    assert_eq!(e.key(), Some("mission.phases.steady_rows[1]"), "{e}");
     let e = Scenario::from_toml(
         uam_config::PAPER_SCENARIO_TOML,
         "s.toml",
-        &["initial.q_rad=[0.0]".into()],
+        &["sim.initial.q_rad=[0.0]".into()],
         Some(&a),
     )
     .unwrap_err();
-    assert_eq!(e.key(), Some("initial.q_rad"), "{e}");
+    assert_eq!(e.key(), Some("sim.initial.q_rad"), "{e}");
+    let e = Scenario::from_toml(
+        uam_config::PAPER_SCENARIO_TOML,
+        "s.toml",
+        &["mission.preferred_q_rad=[0.0, 1.3, 0.0, 0.0]".into()],
+        Some(&a),
+    )
+    .unwrap_err();
+    assert_eq!(e.key(), Some("mission.preferred_q_rad[1]"), "{e}");
+}
+
+#[test]
+fn the_mission_is_read_alone_and_its_errors_name_the_file_and_the_key() {
+    let a = Airframe::paper();
+    let s = Scenario::paper(Some(&a)).unwrap();
+    assert_eq!(Mission::paper(Some(&a)).unwrap(), s.mission);
+    // A broken simulator setting is none of the planner's business.
+    let m = Mission::from_toml(
+        uam_config::PAPER_SCENARIO_TOML,
+        "s.toml",
+        &["sim.plant.step_s=-1.0".into(), "sim.wind=3".into()],
+        Some(&a),
+    )
+    .unwrap();
+    assert_eq!(m, s.mission);
+    // A broken mission setting is, by the file's own key.
+    for (set, key) in [
+        (
+            "mission.phases.grasp_tolerance_m=0.0",
+            "mission.phases.grasp_tolerance_m",
+        ),
+        ("mission.phases.dwell=1.0", "mission.phases.dwell"),
+        ("mission.preferred_q_rad=[0.0]", "mission.preferred_q_rad"),
+        (
+            "mission.phases.grasp_offset_m=[0.0, nan, 0.0]",
+            "mission.phases.grasp_offset_m[1]",
+        ),
+    ] {
+        let e = Mission::from_toml(
+            uam_config::PAPER_SCENARIO_TOML,
+            "s.toml",
+            &[set.into()],
+            Some(&a),
+        )
+        .unwrap_err();
+        assert_eq!(e.key(), Some(key), "{set}: {e}");
+        assert!(e.to_string().starts_with(&format!("s.toml: {key}")), "{e}");
+    }
+    let e = Mission::from_toml(
+        "name = \"x\"\n[sim]\nduration_s = 1.0\n",
+        "s.toml",
+        &[],
+        None,
+    )
+    .unwrap_err();
+    assert!(e.to_string().contains("missing table `[mission]`"), "{e}");
+}
+
+#[test]
+fn a_scenario_of_the_old_layout_is_told_where_its_tables_went() {
+    let old = "name = \"old\"\nduration_s = 5.0\n[phases]\nsteady_rows = [\"x\"]\n";
+    for e in [
+        Scenario::from_toml(old, "old.toml", &[], None).unwrap_err(),
+        Mission::from_toml(old, "old.toml", &[], None)
+            .map(|_| ())
+            .unwrap_err(),
+    ] {
+        let msg = e.to_string();
+        assert!(msg.starts_with("old.toml: "), "{msg}");
+        assert!(
+            msg.contains("moved: it is `sim.duration_s` now")
+                || msg.contains("moved: it is `mission.phases` now"),
+            "{msg}"
+        );
+    }
 }
 
 #[test]
@@ -228,8 +303,11 @@ fn shipped_files_never_let_the_companion_arm_or_take_offboard() {
         assert!(uam_config::PAPER_AIRFRAME_TOML.contains(key), "{key}");
     }
     let s = Scenario::paper(Some(&a)).unwrap();
-    assert_eq!((s.pilot.arm_at_s, s.pilot.offboard_at_s), (0.5, 1.0));
-    assert_eq!(s.pilot.takeover_at_s, None);
+    assert_eq!(
+        (s.sim.pilot.arm_at_s, s.sim.pilot.offboard_at_s),
+        (0.5, 1.0)
+    );
+    assert_eq!(s.sim.pilot.takeover_at_s, None);
 }
 
 #[test]
@@ -264,21 +342,22 @@ fn pilot_section_defaults_and_rules() {
     let s = Scenario::from_toml(
         text,
         "s.toml",
-        &["pilot.takeover_at_s=20.0".into()],
+        &["sim.pilot.takeover_at_s=20.0".into()],
         Some(&a),
     )
     .unwrap();
-    assert_eq!(s.pilot.takeover_at_s, Some(20.0));
+    assert_eq!(s.sim.pilot.takeover_at_s, Some(20.0));
     // Without the section: the default pilot (arm 0.5 s, OFFBOARD 1.0 s).
-    let cut = text.split("\n[pilot]").next().unwrap();
+    let cut = text.split("\n[sim.pilot]").next().unwrap();
+    assert_ne!(cut, text);
     let s = Scenario::from_toml(cut, "s.toml", &[], Some(&a)).unwrap();
-    assert_eq!(s.pilot, uam_config::scenario::Pilot::default());
+    assert_eq!(s.sim.pilot, uam_config::scenario::Pilot::default());
     for (set, key) in [
-        ("pilot.arm_at_s=-1.0", "pilot.arm_at_s"),
-        ("pilot.offboard_at_s=-0.1", "pilot.offboard_at_s"),
-        ("pilot.retry_s=0.0", "pilot.retry_s"),
-        ("pilot.takeover_at_s=-2.0", "pilot.takeover_at_s"),
-        ("pilot.rc=1", "pilot.rc"),
+        ("sim.pilot.arm_at_s=-1.0", "sim.pilot.arm_at_s"),
+        ("sim.pilot.offboard_at_s=-0.1", "sim.pilot.offboard_at_s"),
+        ("sim.pilot.retry_s=0.0", "sim.pilot.retry_s"),
+        ("sim.pilot.takeover_at_s=-2.0", "sim.pilot.takeover_at_s"),
+        ("sim.pilot.rc=1", "sim.pilot.rc"),
     ] {
         let e = Scenario::from_toml(text, "s.toml", &[set.into()], Some(&a)).unwrap_err();
         assert_eq!(e.key(), Some(key), "{set}: {e}");

@@ -32,7 +32,7 @@ mod plant;
 fn approach_cycles(dt: f64, through_grasp: bool) -> Vec<Problem> {
     let a = Airframe::paper();
     let s = Scenario::paper(Some(&a)).expect("scenario");
-    let pp = PlannerParams::new(&a, &s).expect("params");
+    let pp = PlannerParams::new(&a, &s.mission).expect("params");
     let mut planner = Planner::new(pp.clone());
     let mut mission = Mission::new(pp.phases.clone());
     let mut plant = plant::Plant::new(&a, &s);

@@ -5,7 +5,7 @@ use std::path::PathBuf;
 
 use anyhow::Context;
 use clap::Parser;
-use uam_config::Scenario;
+use uam_config::{Mission, PAPER_SCENARIO_NAME};
 use uam_msgs::{NodeId, Phase, ServiceState, SkipReason, counters, topics};
 use uam_runtime::{CommonArgs, Flow, Runtime, Timer, mono_ns, trace};
 
@@ -16,8 +16,9 @@ use uam_planner::{FLAG_AUTOPILOT_STALE, Planner, resume, tally};
 struct Cli {
     #[command(flatten)]
     common: CommonArgs,
-    /// Scenario file: mission phases, grasp tolerance and dwell, preferred
-    /// posture (default: the shipped paper experiment).
+    /// Scenario file, of which the planner reads only `[mission]`: phases,
+    /// grasp tolerance and dwell, preferred posture (default: the shipped
+    /// paper experiment).
     #[arg(long, value_name = "FILE", env = "UAM_SCENARIO")]
     scenario: Option<PathBuf>,
     /// Plan without waiting for the autopilot to be armed in offboard mode
@@ -32,17 +33,20 @@ fn main() -> anyhow::Result<()> {
     let cli = Cli::parse();
     uam_runtime::init_logging();
     let airframe = cli.common.load_airframe().context("airframe")?;
-    let scenario = match &cli.scenario {
-        Some(p) => Scenario::load(p, &[], Some(&airframe)),
-        None => Scenario::paper(Some(&airframe)),
+    let mission = match &cli.scenario {
+        Some(p) => Mission::load(p, &[], Some(&airframe)),
+        None => Mission::paper(Some(&airframe)),
     }
-    .context("scenario")?;
-    let mut planner = Planner::from_config(&airframe, &scenario)?;
+    .context("scenario mission")?;
+    let mut planner = Planner::from_config(&airframe, &mission)?;
     tracing::info!(
-        "mode {}, backend {:?}, scenario {}",
+        "mode {}, backend {:?}, mission of {}",
         airframe.planner.mode.name(),
         uam_planner::backend_kind(airframe.planner.mode, airframe.planner.backend),
-        scenario.name
+        cli.scenario.as_deref().map_or_else(
+            || PAPER_SCENARIO_NAME.to_string(),
+            |p| p.display().to_string()
+        )
     );
 
     let mut rt = Runtime::new("planner", NodeId::Planner, &cli.common, &airframe)?;

@@ -1,11 +1,11 @@
-//! The planner's settings, from an airframe and a scenario.
+//! The planner's settings, from an airframe and a scenario's mission.
 
-use uam_config::{Airframe, FromAirframe, PlannerMode, Scenario, SolverBackend, scenario::Phases};
+use uam_config::{Airframe, FromAirframe, Mission, PlannerMode, SolverBackend, mission::Phases};
 use uam_kinematics::UamModel;
 
 use crate::PlannerError;
 
-/// Everything the mission phases need, from the scenario's `[phases]`.
+/// Everything the mission phases need, from the scenario's `[mission.phases]`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PhaseParams {
     /// Level-1 rows of the steady phase, over `x y z roll pitch yaw`.
@@ -35,8 +35,8 @@ pub struct PhaseParams {
 }
 
 impl PhaseParams {
-    /// From a scenario's phases.
-    pub fn from_scenario(p: &Phases) -> Self {
+    /// From a mission's phases.
+    pub fn from_mission(p: &Phases) -> Self {
         PhaseParams {
             steady_rows: Phases::row_mask(&p.steady_rows),
             approach_rows: Phases::row_mask(&p.approach_rows),
@@ -112,8 +112,8 @@ pub struct PlannerParams {
 }
 
 impl PlannerParams {
-    /// From an airframe and a scenario (phases and the preferred posture).
-    pub fn new(a: &Airframe, s: &Scenario) -> Result<Self, PlannerError> {
+    /// From an airframe and a mission (phases and the preferred posture).
+    pub fn new(a: &Airframe, m: &Mission) -> Result<Self, PlannerError> {
         let model = UamModel::from_airframe(a);
         model.validate()?;
         let n = model.n_joints();
@@ -123,10 +123,10 @@ impl PlannerParams {
                 uam_msgs::MAX_JOINTS
             )));
         }
-        if s.initial.q_rad.len() != n {
+        if m.preferred_q_rad.len() != n {
             return Err(PlannerError::Config(format!(
-                "scenario initial.q_rad has {} entries, the arm {n} joints",
-                s.initial.q_rad.len()
+                "scenario mission.preferred_q_rad has {} entries, the arm {n} joints",
+                m.preferred_q_rad.len()
             )));
         }
         let (xi_lower, xi_upper) = a.xi_bounds();
@@ -143,7 +143,7 @@ impl PlannerParams {
             cog_knee_m2: p.cog_damping_m2.max(0.0),
             cog_norm_m2: 1e-8,
             cog_damping: 0.02,
-            preferred_q: s.initial.q_rad.clone(),
+            preferred_q: m.preferred_q_rad.clone(),
             posture_gain: 0.05,
             regularize: p.regularization > 0.0,
             mode: p.mode,
@@ -154,7 +154,7 @@ impl PlannerParams {
             state_timeout_ns: (a.timeouts.state_ms.max(0.0) * 1e6) as u64,
             autopilot_timeout_ns: (a.timeouts.autopilot_ms.max(0.0) * 1e6) as u64,
             gripper_period_ns: (1e9 / a.rates.gripper_hz.max(1e-3)) as u64,
-            phases: PhaseParams::from_scenario(&s.phases),
+            phases: PhaseParams::from_mission(&m.phases),
         })
     }
 

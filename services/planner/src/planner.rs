@@ -1,7 +1,7 @@
 //! The planner step: a state in, references and a status out.
 
 use hqp::{BackendKind, Options, Regularization, Solver, Status, WeightedOptions};
-use uam_config::{Airframe, PlannerMode, Scenario, SolverBackend};
+use uam_config::{Airframe, PlannerMode, SolverBackend};
 use uam_msgs::stamp::{self, Stamp};
 use uam_msgs::{
     AutopilotState, Backend, BodyVelocityRef, FlightMode, GripperCmd, JointVelocityRef, MAX_LEVELS,
@@ -234,9 +234,9 @@ impl Planner {
         }
     }
 
-    /// A planner for an airframe and a scenario.
-    pub fn from_config(a: &Airframe, s: &Scenario) -> Result<Self, PlannerError> {
-        Ok(Self::new(PlannerParams::new(a, s)?))
+    /// A planner for an airframe and a scenario's mission.
+    pub fn from_config(a: &Airframe, m: &uam_config::Mission) -> Result<Self, PlannerError> {
+        Ok(Self::new(PlannerParams::new(a, m)?))
     }
 
     /// The settings.

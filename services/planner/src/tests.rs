@@ -3,7 +3,7 @@
 use std::f64::consts::PI;
 
 use hqp::BackendKind;
-use uam_config::{Airframe, PlannerMode, Scenario, SolverBackend};
+use uam_config::{Airframe, Mission, PlannerMode, SolverBackend};
 use uam_kinematics::{BodyPose, UamModel, ee_pose_world};
 use uam_msgs::{Phase, SkipReason, UamState};
 
@@ -15,9 +15,9 @@ use crate::{
 
 const DT_NS: u64 = 1_000_000_000 / 120;
 
-fn paper() -> (Airframe, Scenario) {
+fn paper() -> (Airframe, Mission) {
     let a = Airframe::paper();
-    let s = Scenario::paper(Some(&a)).unwrap();
+    let s = Mission::paper(Some(&a)).unwrap();
     (a, s)
 }
 
@@ -40,7 +40,7 @@ fn state(t_ns: u64, body: [f64; 3], q: [f64; 4], target: [f64; 3], tv: [f64; 3])
 }
 
 fn phases() -> PhaseParams {
-    PhaseParams::from_scenario(&paper().1.phases)
+    PhaseParams::from_mission(&paper().1.phases)
 }
 
 #[test]
@@ -530,7 +530,7 @@ fn the_stretched_arm_leaves_downward_by_the_preferred_posture() {
 #[test]
 fn mismatched_scenario_is_a_config_error() {
     let (a, mut s) = paper();
-    s.initial.q_rad.pop();
+    s.preferred_q_rad.pop();
     assert!(PlannerParams::new(&a, &s).is_err());
 }
 

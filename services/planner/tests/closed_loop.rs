@@ -27,7 +27,7 @@ fn run(mode: PlannerMode, until_s: f64, stop_at: Option<Phase>) -> Run {
     let mut a = Airframe::paper();
     a.planner.mode = mode;
     let s = Scenario::paper(Some(&a)).unwrap();
-    let mut planner = Planner::from_config(&a, &s).unwrap();
+    let mut planner = Planner::from_config(&a, &s.mission).unwrap();
     let mut plant = Plant::new(&a, &s);
     let (lo, hi) = a.xi_bounds();
     let dt = 1.0 / HZ;

@@ -25,7 +25,7 @@ const VX_MAX: f64 = 0.5;
 fn hover_at_q0() -> (PlannerParams, UamState) {
     let a = Airframe::paper();
     let s = Scenario::paper(Some(&a)).unwrap();
-    let pp = PlannerParams::new(&a, &s).unwrap();
+    let pp = PlannerParams::new(&a, &s.mission).unwrap();
     let q = [0.0; 4];
     let x = ee_pose_world(&UamModel::paper(), &BodyPose::level(BODY, 0.0), &q).unwrap();
     let st = UamState {

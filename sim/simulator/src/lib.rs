@@ -45,7 +45,7 @@
 //! | `arm/joint_state` | in | `JointState` | the gripper command as the arm driver applied it |
 //! | `health/simulator` | out | `Health` | 10 Hz |
 //!
-//! The scenario's `[pilot]` plays the RC switches on the emulated autopilot
+//! The scenario's `[sim.pilot]` plays the RC switches on the emulated autopilot
 //! ([`pilot::PilotScript`]): arm, OFFBOARD, an optional takeover to POSCTL.
 //!
 //! Everything here is a plain struct stepped by the binary's loop: no IPC.
@@ -205,11 +205,11 @@ impl Platform {
     /// The platform of a scenario.
     pub fn new(s: &Scenario) -> Self {
         Platform {
-            start: s.target.position_w_m,
-            velocity: s.target.velocity_w_mps,
-            start_s: s.target.start_s,
-            ramp_s: s.target.ramp_s,
-            duration_s: s.target.move_duration_s,
+            start: s.sim.target.position_w_m,
+            velocity: s.sim.target.velocity_w_mps,
+            start_s: s.sim.target.start_s,
+            ramp_s: s.sim.target.ramp_s,
+            duration_s: s.sim.target.move_duration_s,
         }
     }
 
@@ -320,11 +320,11 @@ pub struct Plant {
 impl Plant {
     /// The plant at the scenario's initial state.
     pub fn new(airframe: &Airframe, scenario: &Scenario) -> Self {
-        let p = &scenario.plant;
+        let p = &scenario.sim.plant;
         Plant {
             body: Quadrotor::new(
-                scenario.initial.body_position_w_m,
-                scenario.initial.body_yaw_rad,
+                scenario.sim.initial.body_position_w_m,
+                scenario.sim.initial.body_yaw_rad,
                 p.velocity_tau_s,
                 p.yaw_tau_s,
             ),
@@ -334,9 +334,9 @@ impl Plant {
             object: Object::OnPlatform { offset_m: [0.0; 3] },
             dropped_at_s: None,
             t_s: 0.0,
-            close_s: scenario.phases.gripper_close_s,
-            tolerance_m: scenario.phases.grasp_tolerance_m,
-            object_yaw: scenario.target.yaw_rad,
+            close_s: scenario.mission.phases.gripper_close_s,
+            tolerance_m: scenario.mission.phases.grasp_tolerance_m,
+            object_yaw: scenario.sim.target.yaw_rad,
         }
     }
 
@@ -531,11 +531,11 @@ impl Mocap {
     /// Mocap as the scenario says.
     pub fn new(s: &Scenario) -> Self {
         Mocap {
-            rng: StdRng::seed_from_u64(s.mocap.seed),
-            noise_m: s.mocap.noise_m,
-            noise_rad: s.mocap.noise_rad,
-            latency_ns: (s.mocap.latency_ms * 1e6) as u64,
-            dropout: s.mocap.dropout_probability,
+            rng: StdRng::seed_from_u64(s.sim.mocap.seed),
+            noise_m: s.sim.mocap.noise_m,
+            noise_rad: s.sim.mocap.noise_rad,
+            latency_ns: (s.sim.mocap.latency_ms * 1e6) as u64,
+            dropout: s.sim.mocap.dropout_probability,
             queue: VecDeque::new(),
         }
     }
@@ -657,12 +657,15 @@ mod tests {
     fn platform_waits_ramps_and_moves() {
         let (_, s) = paper();
         let p = Platform::new(&s);
-        assert_eq!(p.position(5.0), s.target.position_w_m);
+        assert_eq!(p.position(5.0), s.sim.target.position_w_m);
         assert_eq!(p.velocity(9.99), [0.0; 3]);
-        let v = s.target.velocity_w_mps[0];
-        assert!((p.velocity(s.target.start_s + s.target.ramp_s / 2.0)[0] - v / 2.0).abs() < 1e-12);
-        let t = s.target.start_s + 5.0;
-        let expect = s.target.position_w_m[0] + v * (5.0 - s.target.ramp_s / 2.0);
+        let v = s.sim.target.velocity_w_mps[0];
+        assert!(
+            (p.velocity(s.sim.target.start_s + s.sim.target.ramp_s / 2.0)[0] - v / 2.0).abs()
+                < 1e-12
+        );
+        let t = s.sim.target.start_s + 5.0;
+        let expect = s.sim.target.position_w_m[0] + v * (5.0 - s.sim.target.ramp_s / 2.0);
         assert!((p.position(t)[0] - expect).abs() < 1e-12);
         // Position is the integral of velocity.
         let (mut x, dt) = (p.position(9.0)[0], 1e-4);
@@ -678,7 +681,7 @@ mod tests {
     fn grasp_succeeds_only_within_tolerance_and_object_follows() {
         let (a, mut s) = paper();
         let q = [0.0, 0.3, 0.2, 0.1];
-        s.target.velocity_w_mps = [0.0; 3];
+        s.sim.target.velocity_w_mps = [0.0; 3];
         let mut plant = Plant::new(&a, &s);
         // Put the object at the EE: a grasp.
         plant.platform.start = plant.ee_position(&q);
@@ -713,7 +716,7 @@ mod tests {
     /// A plant holding the object at the EE, the platform at rest.
     fn holding(q: &[f64]) -> Plant {
         let (a, mut s) = paper();
-        s.target.velocity_w_mps = [0.0; 3];
+        s.sim.target.velocity_w_mps = [0.0; 3];
         let mut plant = Plant::new(&a, &s);
         plant.platform.start = plant.ee_position(q);
         for _ in 0..300 {
@@ -837,9 +840,9 @@ mod tests {
     #[test]
     fn mocap_latency_delays_and_dropouts_drop() {
         let (_, mut s) = paper();
-        s.mocap.latency_ms = 20.0;
-        s.mocap.noise_m = 0.0;
-        s.mocap.noise_rad = 0.0;
+        s.sim.mocap.latency_ms = 20.0;
+        s.sim.mocap.noise_m = 0.0;
+        s.sim.mocap.noise_rad = 0.0;
         let mut m = Mocap::new(&s);
         let at = |ns| MocapSample {
             stamp_ns: ns,
@@ -855,14 +858,14 @@ mod tests {
         let due = m.capture(at(20_000_000), at(20_000_000), 20_000_000);
         assert_eq!(due.len(), 1);
         assert_eq!(due[0].0.stamp_ns, 0);
-        s.mocap.latency_ms = 0.0;
-        s.mocap.dropout_probability = 0.5;
+        s.sim.mocap.latency_ms = 0.0;
+        s.sim.mocap.dropout_probability = 0.5;
         let mut m = Mocap::new(&s);
         let kept: usize = (0..2000u64).map(|i| m.capture(at(i), at(i), i).len()).sum();
         assert!((800..1200).contains(&kept), "{kept}");
         // An untracked frame keeps its flag and gets no noise on its zero pose.
-        s.mocap.dropout_probability = 0.0;
-        s.mocap.noise_m = 0.01;
+        s.sim.mocap.dropout_probability = 0.0;
+        s.sim.mocap.noise_m = 0.01;
         let mut m = Mocap::new(&s);
         let due = m.capture(MocapSample::untracked(5), at(5), 5);
         assert!(!due[0].0.tracked && due[0].0.position_w_m == [0.0; 3]);

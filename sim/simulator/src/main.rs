@@ -164,15 +164,15 @@ fn start_servos(a: &uam_config::Airframe, s: &Scenario, map: &[JointMapping]) ->
     let ids: Vec<u8> = map.iter().map(|m| m.servo_id).collect();
     let initial: Vec<f64> = map
         .iter()
-        .zip(&s.initial.q_rad)
+        .zip(&s.sim.initial.q_rad)
         .map(|(m, q)| m.joint_to_servo(*q))
         .collect();
     Ok(match a.arm.bus.kind {
         BusKind::Dynamixel => Servos::Dynamixel(EmulatedDynamixelBus::spawn(DynamixelEmuConfig {
             ids,
             initial_positions_rad: initial,
-            tau_s: s.plant.servo_tau_s,
-            max_velocity_radps: s.plant.servo_max_radps,
+            tau_s: s.sim.plant.servo_tau_s,
+            max_velocity_radps: s.sim.plant.servo_max_radps,
             ticks: buscfg::tick_scale(&a.arm.bus),
             clock: EmuClock::External,
             ..Default::default()
@@ -182,8 +182,8 @@ fn start_servos(a: &uam_config::Airframe, s: &Scenario, map: &[JointMapping]) ->
             initial_positions_rad: initial,
             ranges: buscfg::mit_ranges(&a.arm.bus.ak),
             master_id: a.arm.bus.ak.master_id,
-            tau_s: s.plant.servo_tau_s,
-            max_velocity_radps: s.plant.servo_max_radps,
+            tau_s: s.sim.plant.servo_tau_s,
+            max_velocity_radps: s.sim.plant.servo_max_radps,
             clock: EmuClock::External,
             ..Default::default()
         })?),
@@ -266,18 +266,18 @@ fn main() -> Result<()> {
 
     let mut plant = Plant::new(&airframe, &scenario);
     let mut mocap = Mocap::new(&scenario);
-    let step_ns = (scenario.plant.step_s * 1e9).round() as u64;
+    let step_ns = (scenario.sim.plant.step_s * 1e9).round() as u64;
     let clock_ns = (1e9 / airframe.rates.sim_clock_hz).round() as u64;
     let mocap_ns = (1e9 / airframe.rates.mocap_hz).round() as u64;
-    let end_ns = (scenario.duration_s * 1e9) as u64;
+    let end_ns = (scenario.sim.duration_s * 1e9) as u64;
     let n = map.len();
-    let mut q: Vec<f64> = scenario.initial.q_rad.clone();
+    let mut q: Vec<f64> = scenario.sim.initial.q_rad.clone();
     let mut t_ns: u64 = 0;
     let mut started: Option<(u64, u64)> = None; // (mono at start, sim at start)
     let mut close = false;
     let mut frame: u64 = 0;
     let mut grasp_logged = false;
-    let mut pilot = PilotScript::new(&scenario.pilot);
+    let mut pilot = PilotScript::new(&scenario.sim.pilot);
     let mut silent = vec![false; n];
     let mut cut = false;
     let mut drop_logged = false;
@@ -346,14 +346,14 @@ fn main() -> Result<()> {
             yaw_rate_radps: cmd.setpoint.yaw_rate_radps,
         };
         while t_ns + step_ns <= target {
-            servos.step(scenario.plant.step_s);
+            servos.step(scenario.sim.plant.step_s);
             let pos = servos.positions();
             for (i, m) in map.iter().enumerate() {
                 if let Some(p) = pos.get(i) {
                     q[i] = m.servo_to_joint(*p);
                 }
             }
-            plant.step(scenario.plant.step_s, &vcmd, &q, close);
+            plant.step(scenario.sim.plant.step_s, &vcmd, &q, close);
             t_ns += step_ns;
             sim_ns.store(t_ns, Ordering::Relaxed);
             if !schedule.is_empty() {

@@ -1,7 +1,7 @@
 //! The scenario's pilot: when the RC arm and mode switches move.
 //!
 //! The companion never arms or takes OFFBOARD on its own; in SITL the
-//! scenario's `[pilot]` does, through the emulated autopilot, as an RC switch
+//! scenario's `[sim.pilot]` does, through the emulated autopilot, as an RC switch
 //! would (PX4 applies its usual checks, so OFFBOARD is refused until the
 //! companion streams setpoints). Each switch moves once: a refused switch is
 //! tried again every `retry_s` until PX4 takes it, and never again after that
@@ -38,7 +38,7 @@ fn ns(s: f64) -> u64 {
 }
 
 impl PilotScript {
-    /// The script of a scenario's `[pilot]`: arm, OFFBOARD, then the
+    /// The script of a scenario's `[sim.pilot]`: arm, OFFBOARD, then the
     /// optional takeover (POSCTL).
     pub fn new(p: &Pilot) -> Self {
         let sw = |at_s: f64, action| Switch {

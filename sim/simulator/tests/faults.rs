@@ -349,7 +349,7 @@ fn an_opened_gripper_away_from_the_platform_drops_the_object_and_the_truth_shows
     // The object starts in the jaws' reach: at the EE of the initial pose.
     let a = Airframe::paper();
     let s = Scenario::paper(Some(&a)).unwrap();
-    let e = Plant::new(&a, &s).ee_position(&s.initial.q_rad);
+    let e = Plant::new(&a, &s).ee_position(&s.sim.initial.q_rad);
     let text = scenario_text(7.0).replace(
         "position_w_m = [2.6, 0.0, 0.75]",
         &format!("position_w_m = [{:?}, {:?}, {:?}]", e[0], e[1], e[2]),
@@ -416,7 +416,7 @@ fn an_opened_gripper_away_from_the_platform_drops_the_object_and_the_truth_shows
     );
     for i in 0..4 {
         assert!(
-            (t.servo_goal_rad[i] - s.initial.q_rad[i]).abs() < 2e-3,
+            (t.servo_goal_rad[i] - s.sim.initial.q_rad[i]).abs() < 2e-3,
             "{t:?}"
         );
     }

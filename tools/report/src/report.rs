@@ -158,10 +158,10 @@ pub fn compute(
             .map(|t| t.ee_error_at_grasp_m),
         velocity_bound_violations: violations,
         joint_limit_max_excess_rad: joint_limit_excess(rec, airframe),
-        cog_shift_at_motion_start_m: cog_shift_at(rec, scenario.target.start_s),
+        cog_shift_at_motion_start_m: cog_shift_at(rec, scenario.sim.target.start_s),
         cog_shift_while_moving_m: cog_shift_between(
             rec,
-            scenario.target.start_s,
+            scenario.sim.target.start_s,
             last_truth
                 .filter(|_| grasped)
                 .map_or(u64::MAX, |t| t.grasp_time_ns),

@@ -321,12 +321,12 @@ pub fn sitl(a: SitlArgs) -> Result<Verdict> {
         None => Scenario::paper(Some(&airframe))?,
     };
     for f in &a.faults {
-        if f.end_s() > scenario.duration_s {
+        if f.end_s() > scenario.sim.duration_s {
             bail!(
                 "--fault {f}: ends at {:.1} s, after the scenario `{}` ends ({:.1} s)",
                 f.end_s(),
                 scenario.name,
-                scenario.duration_s
+                scenario.sim.duration_s
             );
         }
     }
@@ -352,7 +352,7 @@ pub fn sitl(a: SitlArgs) -> Result<Verdict> {
         println!(
             "uam sitl: scenario `{}` ({:.0} s sim) on airframe `{}`, mode {}, speed {}x, IPC prefix {prefix}",
             scenario.name,
-            scenario.duration_s,
+            scenario.sim.duration_s,
             airframe.name,
             mode.name(),
             a.speed
@@ -570,7 +570,7 @@ fn run_stack(
                 for e in sup.take_events() {
                     progress.event(&e);
                 }
-                progress.show(&rec.borrow(), scenario.duration_s, &sup.restarts());
+                progress.show(&rec.borrow(), scenario.sim.duration_s, &sup.restarts());
                 if let Some(st) = sup.children().exited("uam-simulator")
                     && st.success()
                 {

@@ -27,9 +27,9 @@ impl Plant {
     pub fn new(a: &Airframe, s: &Scenario) -> Self {
         Plant {
             model: UamModel::from_airframe(a),
-            body: s.initial.body_position_w_m,
-            yaw: s.initial.body_yaw_rad,
-            q: s.initial.q_rad.clone(),
+            body: s.sim.initial.body_position_w_m,
+            yaw: s.sim.initial.body_yaw_rad,
+            q: s.sim.initial.q_rad.clone(),
             scenario: s.clone(),
         }
     }
@@ -37,7 +37,7 @@ impl Plant {
     /// The target's position and velocity at `t` s (at rest, then a ramp to
     /// the platform velocity).
     pub fn target(&self, t: f64) -> ([f64; 3], [f64; 3]) {
-        let tg = &self.scenario.target;
+        let tg = &self.scenario.sim.target;
         let tau = (t - tg.start_s).max(0.0);
         let ramp = tg.ramp_s.max(1e-9);
         let (dist, frac) = if tau < ramp {

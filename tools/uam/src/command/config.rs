@@ -45,7 +45,7 @@ pub fn run(c: ConfigCommand) -> Result<()> {
                 a.arm.bus.device,
                 a.planner.mode.name(),
                 s.name,
-                s.duration_s
+                s.sim.duration_s
             );
             Ok(())
         }
