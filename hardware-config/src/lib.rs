@@ -63,6 +63,27 @@ fn read(path: &Path) -> Result<String, ConfigError> {
     })
 }
 
+/// Reads the file at `path` and hands its text and its label for errors
+/// to `parse`.
+fn read_with<T>(
+    path: &Path,
+    parse: impl FnOnce(&str, &str) -> Result<T, ConfigError>,
+) -> Result<T, ConfigError> {
+    parse(&read(path)?, &path.display().to_string())
+}
+
+/// Scenario TOML as a table, overrides applied, refused when it still has
+/// the tables of the layout before `[mission]` and `[sim]`.
+fn scenario_table(
+    text: &str,
+    file: &str,
+    overrides: &[String],
+) -> Result<toml::Table, ConfigError> {
+    let table = load::table(text, file, overrides)?;
+    load::check_moved(&table, file, load::MOVED_SCENARIO_TABLES)?;
+    Ok(table)
+}
+
 impl Airframe {
     /// Parses and validates airframe TOML; `file` labels errors.
     pub fn from_toml(text: &str, file: &str, overrides: &[String]) -> Result<Self, ConfigError> {
@@ -131,9 +152,7 @@ impl Scenario {
         overrides: &[String],
         airframe: Option<&Airframe>,
     ) -> Result<Self, ConfigError> {
-        let table = load::table(text, file, overrides)?;
-        load::check_moved(&table, file, load::MOVED_SCENARIO_TABLES)?;
-        let s: Scenario = load::deserialize(table, file, "")?;
+        let s: Scenario = load::deserialize(scenario_table(text, file, overrides)?, file, "")?;
         validate::scenario(&s, file, airframe)?;
         Ok(s)
     }
@@ -144,12 +163,9 @@ impl Scenario {
         overrides: &[String],
         airframe: Option<&Airframe>,
     ) -> Result<Self, ConfigError> {
-        Self::from_toml(
-            &read(path)?,
-            &path.display().to_string(),
-            overrides,
-            airframe,
-        )
+        read_with(path, |text, file| {
+            Self::from_toml(text, file, overrides, airframe)
+        })
     }
 
     /// The shipped scenario of the paper's experiment.
@@ -170,10 +186,8 @@ impl Mission {
         overrides: &[String],
         airframe: Option<&Airframe>,
     ) -> Result<Self, ConfigError> {
-        let table = load::table(text, file, overrides)?;
-        load::check_moved(&table, file, load::MOVED_SCENARIO_TABLES)?;
-        let m: Mission =
-            load::deserialize(load::section(table, "mission", file)?, file, "mission.")?;
+        let table = load::section(scenario_table(text, file, overrides)?, "mission", file)?;
+        let m: Mission = load::deserialize(table, file, "mission.")?;
         validate::mission(&m, file, airframe)?;
         Ok(m)
     }
@@ -184,12 +198,9 @@ impl Mission {
         overrides: &[String],
         airframe: Option<&Airframe>,
     ) -> Result<Self, ConfigError> {
-        Self::from_toml(
-            &read(path)?,
-            &path.display().to_string(),
-            overrides,
-            airframe,
-        )
+        read_with(path, |text, file| {
+            Self::from_toml(text, file, overrides, airframe)
+        })
     }
 
     /// The mission of the shipped scenario of the paper's experiment.
