@@ -26,7 +26,7 @@ fn shipped_files_load_with_the_papers_values() {
     assert_eq!(lo, [-0.5, -0.5, -0.2, -0.4, 0.0, -0.45, -0.3, -0.15]);
     assert_eq!(hi, [0.5, 0.5, 0.2, 0.4, 0.0, 0.45, 0.3, 0.15]);
     let s = Scenario::paper(Some(&a)).unwrap();
-    assert_eq!(s.target.start_s, 10.0);
+    assert_eq!(s.sim.target.start_s, 10.0);
     assert_eq!(s.mission.phases.grasp_tolerance_m, 0.02);
 }
 

@@ -7,7 +7,7 @@ use std::os::unix::net::UnixDatagram;
 use std::time::{Duration, Instant};
 use uam_msgs::NodeId;
 use uam_runtime::{CommonArgs, Flow, Runtime};
-use uam_test_support::{spawn_test_child, unique_prefix, wait_for};
+use uam_test_support::{spawn_test_child, unique_prefix};
 
 fn service_main() {
     let args = CommonArgs {

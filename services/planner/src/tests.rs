@@ -3,7 +3,7 @@
 use std::f64::consts::PI;
 
 use hqp::BackendKind;
-use uam_config::{Airframe, Mission, PlannerMode, SolverBackend};
+use uam_config::{Airframe, PlannerMode, SolverBackend};
 use uam_kinematics::{BodyPose, UamModel, ee_pose_world};
 use uam_msgs::{Phase, SkipReason, UamState};
 
@@ -15,9 +15,9 @@ use crate::{
 
 const DT_NS: u64 = 1_000_000_000 / 120;
 
-fn paper() -> (Airframe, Mission) {
+fn paper() -> (Airframe, uam_config::Mission) {
     let a = Airframe::paper();
-    let s = Mission::paper(Some(&a)).unwrap();
+    let s = uam_config::Mission::paper(Some(&a)).unwrap();
     (a, s)
 }
 
