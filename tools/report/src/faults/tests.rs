@@ -22,6 +22,7 @@ fn info(faults: Vec<Injection>) -> RunInfo {
         ended: uam_record::Ended::COMPLETED,
         faults,
         restarts: Default::default(),
+        restart_log: Vec::new(),
     }
 }
 
