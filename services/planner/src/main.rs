@@ -63,7 +63,7 @@ fn main() -> anyhow::Result<()> {
     .map(|d| resume::path_in(&d));
     match &snapshot_path {
         Some(p) => {
-            planner.resume_from(resume::load(p), &scenario.name);
+            planner.resume_from(resume::load(p), &resume::mission_id(&mission));
             tracing::info!("mission saved to {}", p.display());
         }
         None => tracing::warn!(

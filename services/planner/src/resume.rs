@@ -34,12 +34,23 @@ pub const MAX_EE_MOVE_M: f64 = 0.5;
 /// How often a running mission is saved besides its phase changes, ns.
 pub const SAVE_PERIOD_NS: u64 = 100_000_000;
 
+/// The identity a snapshot is tagged with: a hash of the mission's settings,
+/// so that a snapshot is only resumed by a planner flying the same mission.
+pub fn mission_id(m: &uam_config::Mission) -> String {
+    // FNV-1a over the settings' JSON: stable across runs and builds.
+    let text = serde_json::to_string(m).unwrap_or_default();
+    let h = text.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| {
+        (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3)
+    });
+    format!("mission-{h:016x}")
+}
+
 /// What the planner saves.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Snapshot {
     /// [`VERSION`].
     pub version: u32,
-    /// The scenario's name.
+    /// The mission it belongs to ([`mission_id`]).
     pub scenario: String,
     /// Stamp of the state it was saved at, ns.
     pub saved_at_ns: u64,

@@ -9,6 +9,7 @@
 //!   under `cargo run`, else next to `uam`).
 
 pub mod binaries;
+pub mod campaign;
 pub mod children;
 pub mod faults;
 pub mod launcher;

@@ -3,6 +3,7 @@
 //! | command | what it does |
 //! |---|---|
 //! | `uam sitl` | the paper's grasp experiment in SITL: simulator + the four services, report, recording, plots |
+//! | `uam faults` | the fault campaign in SITL: one run per fault, a table of detection, hold, recovery and goals |
 //! | `uam launch` | the four onboard services alone, for bench use |
 //! | `uam top` | live rates, hop latencies and service health |
 //! | `uam echo TOPIC` | decode and print messages as they arrive |
@@ -60,6 +61,12 @@ to uam)."
     #[cfg(feature = "sitl")]
     /// The four onboard services alone, without the simulator, for bench use.
     Launch(uam_sitl::launcher::LaunchArgs),
+    #[cfg(feature = "sitl")]
+    /// The fault campaign in SITL: one run per fault (kills, restarts, stops, dropouts, servo faults, a cut link, a pilot override), a table with detection, hold, recovery and the goals.
+    #[command(
+        after_help = "Exit status: 0 every goal of every row was met; 3 a goal was not met; 1 the campaign could not run."
+    )]
+    Faults(uam_sitl::campaign::FaultsArgs),
     /// Configuration tools.
     #[command(subcommand)]
     Config(config::ConfigCommand),
@@ -111,6 +118,8 @@ pub fn run(cli: Cli) -> anyhow::Result<u8> {
         Command::Sitl(a) => command::sitl::run(a),
         #[cfg(feature = "sitl")]
         Command::Launch(a) => ok(command::launch::run(a)),
+        #[cfg(feature = "sitl")]
+        Command::Faults(a) => command::faults::run(a),
         #[cfg(feature = "bench")]
         Command::Bench(c) => ok(command::bench::run(c)),
     }

@@ -248,6 +248,11 @@ const HEADINGS: [&str; 17] = [
 ];
 
 impl CampaignRow {
+    /// True when a goal of the row is not met.
+    pub fn failed(&self) -> bool {
+        self.goals().contains(&Goal::Fail)
+    }
+
     fn goals(&self) -> [Goal; 6] {
         [
             self.no_unsafe_commands,

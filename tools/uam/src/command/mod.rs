@@ -5,6 +5,8 @@
 pub mod bench;
 pub mod config;
 pub mod echo;
+#[cfg(feature = "sitl")]
+pub mod faults;
 pub mod hqp;
 #[cfg(feature = "sitl")]
 pub mod launch;
