@@ -4,8 +4,8 @@
 //! the autopilot's velocity setpoint, with the roll and pitch the
 //! acceleration implies) and yaw; the arm joints, driven by emulated servos
 //! that answer the arm driver on a pseudo-terminal; the target on its moving
-//! platform; the gripper, which follows the command as the arm driver
-//! applied it both ways, closing and opening in `phases.gripper_close_s` (a
+//! platform; the gripper, which follows `plan/gripper` both ways and keeps its state
+//! without a command (a restarted arm driver or planner does not move it), closing and opening in `phases.gripper_close_s` (a
 //! grasp succeeds when it closes while the EE is within tolerance of the
 //! object, which then moves with the EE; opened away from a support, the
 //! object falls freely to the platform's top if above the platform, else to
@@ -42,7 +42,7 @@
 //! | `mocap/body`, `mocap/target` | out | `MocapPose` | 120 Hz sim time |
 //! | `sim/clock` | out | `SimClock` | 1 kHz sim time (no wake-ups: readers poll) |
 //! | `sim/truth` | out | `SimTruth` | with each mocap frame |
-//! | `arm/joint_state` | in | `JointState` | the gripper command as the arm driver applied it |
+//! | `plan/gripper` | in | `GripperCmd` | the gripper command |
 //! | `health/simulator` | out | `Health` | 10 Hz |
 //!
 //! The scenario's `[sim.pilot]` plays the RC switches on the emulated autopilot
@@ -51,6 +51,7 @@
 //! Everything here is a plain struct stepped by the binary's loop: no IPC.
 
 pub mod faults;
+pub mod pace;
 pub mod pilot;
 
 use rand::rngs::StdRng;

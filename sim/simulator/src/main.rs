@@ -2,8 +2,10 @@
 
 use anyhow::{Context, Result, bail};
 use clap::Parser;
+use nix::sys::signal::{SaFlags, SigAction, SigHandler, SigSet, Signal, sigaction};
 use std::path::PathBuf;
 use std::sync::Arc;
+use std::sync::atomic::AtomicBool;
 use std::sync::atomic::{AtomicU64, Ordering};
 use uam_config::bus as buscfg;
 use uam_config::{BusKind, Scenario};
@@ -19,6 +21,7 @@ use uam_servo_emu::{
     Faults,
 };
 use uam_simulator::faults::{Event, FaultSchedule};
+use uam_simulator::pace::Pace;
 use uam_simulator::pilot::PilotScript;
 use uam_simulator::{Endpoints, Mocap, MocapSample, Plant, VelocityCommand};
 
@@ -204,6 +207,13 @@ fn flight_mode(m: Px4Mode) -> FlightMode {
     }
 }
 
+/// Real time asked for (SIGUSR1), until SIGUSR2.
+static REAL_TIME: AtomicBool = AtomicBool::new(false);
+
+extern "C" fn on_pace_signal(sig: std::ffi::c_int) {
+    REAL_TIME.store(sig == Signal::SIGUSR1 as std::ffi::c_int, Ordering::Relaxed);
+}
+
 fn main() -> Result<()> {
     let cli = Cli::parse();
     uam_runtime::init_logging();
@@ -256,7 +266,9 @@ fn main() -> Result<()> {
     let mut pub_target = rt.ipc().publisher(&topics::MOCAP_TARGET)?;
     let mut pub_clock = rt.ipc().publisher(&topics::SIM_CLOCK)?;
     let mut pub_truth = rt.ipc().publisher(&topics::SIM_TRUTH)?;
-    let joints_sub = rt.ipc().subscriber(&topics::ARM_JOINT_STATE)?;
+    // The gripper keeps its state until commanded (as a position-held
+    // servo gripper does): a restarted arm driver or planner does not move it.
+    let gripper_sub = rt.ipc().subscriber(&topics::PLAN_GRIPPER)?;
     let health_subs: Vec<_> = cli
         .wait_for
         .iter()
@@ -273,7 +285,18 @@ fn main() -> Result<()> {
     let n = map.len();
     let mut q: Vec<f64> = scenario.sim.initial.q_rad.clone();
     let mut t_ns: u64 = 0;
-    let mut started: Option<(u64, u64)> = None; // (mono at start, sim at start)
+    let mut started: Option<Pace> = None;
+    // SIGUSR1: real time while a service starts again; SIGUSR2: the run's speed.
+    // SAFETY: the handler only stores to an atomic, which is async-signal-safe.
+    unsafe {
+        let action = SigAction::new(
+            SigHandler::Handler(on_pace_signal),
+            SaFlags::SA_RESTART,
+            SigSet::empty(),
+        );
+        sigaction(Signal::SIGUSR1, &action).context("installing the SIGUSR1 handler")?;
+        sigaction(Signal::SIGUSR2, &action).context("installing the SIGUSR2 handler")?;
+    }
     let mut close = false;
     let mut frame: u64 = 0;
     let mut grasp_logged = false;
@@ -282,34 +305,35 @@ fn main() -> Result<()> {
     let mut cut = false;
     let mut drop_logged = false;
 
-    let publish_clock = |p: &mut uam_runtime::Publisher<SimClock>, t: u64, running: bool| {
-        let mono = mono_ns();
-        let m = SimClock {
-            sim_ns: t,
-            speed: cli.speed,
-            running: running as u64,
-            header: uam_msgs::Header {
-                stamp_ns: t,
-                trace: trace::start(0, NodeId::Simulator, mono, mono),
-                ..Default::default()
-            },
+    let publish_clock =
+        |p: &mut uam_runtime::Publisher<SimClock>, t: u64, running: bool, speed: f64| {
+            let mono = mono_ns();
+            let m = SimClock {
+                sim_ns: t,
+                speed,
+                running: running as u64,
+                header: uam_msgs::Header {
+                    stamp_ns: t,
+                    trace: trace::start(0, NodeId::Simulator, mono, mono),
+                    ..Default::default()
+                },
+            };
+            let _ = p.publish_quiet(m);
         };
-        let _ = p.publish_quiet(m);
-    };
 
-    let joints_in = rt.attach(&joints_sub);
+    let gripper_in = rt.attach(&gripper_sub);
     rt.timer(Timer::hz(1000.0));
     rt.ctx().health.detail = "waiting for services".into();
     rt.ctx().health.state = Some(ServiceState::Starting);
     rt.spin(|ctx, ev| {
-        if ev.is(joints_in) {
-            if let Some(j) = joints_sub.latest() {
-                close = j.msg.gripper_closed != 0;
+        if ev.is(gripper_in) {
+            while let Some(g) = gripper_sub.receive() {
+                close = g.msg.close != 0;
             }
             return Flow::Continue;
         }
         let mono = mono_ns();
-        let Some((mono0, sim0)) = started else {
+        let Some(pace) = started.as_mut() else {
             for (i, s) in health_subs.iter().enumerate() {
                 // A service is up once its loop reports anything but
                 // Starting or Stopping: before the first mocap frame the
@@ -322,10 +346,10 @@ fn main() -> Result<()> {
                     );
                 }
             }
-            publish_clock(&mut pub_clock, 0, true);
+            publish_clock(&mut pub_clock, 0, true, cli.speed);
             if healthy.iter().all(|h| *h) {
                 tracing::info!("all services up: sim starts at speed {}", cli.speed);
-                started = Some((mono, t_ns));
+                started = Some(Pace::new(mono, t_ns, cli.speed));
                 ctx.health.state = None;
                 ctx.health.detail = "running".into();
             }
@@ -336,7 +360,24 @@ fn main() -> Result<()> {
             tracing::info!("pilot at {:.2} s: {action:?}", t_ns as f64 * 1e-9);
             ap.pilot(action);
         }
-        let target = sim0 + ((mono - mono0) as f64 * cli.speed) as u64;
+        let speed = if REAL_TIME.load(Ordering::Relaxed) {
+            1.0
+        } else {
+            cli.speed
+        };
+        if speed != pace.speed() {
+            tracing::info!(
+                "sim clock at {:.2} s: speed {speed}{}",
+                t_ns as f64 * 1e-9,
+                if speed == 1.0 {
+                    " while a service starts again"
+                } else {
+                    ""
+                }
+            );
+            pace.set_speed(mono, speed);
+        }
+        let target = pace.sim_at(mono);
         // Catch up in fixed steps, at most 100 ms of sim time per wake-up.
         let target = target.min(t_ns + 100_000_000);
         let status = ap.status();
@@ -378,7 +419,7 @@ fn main() -> Result<()> {
                 tracing::info!("the object dropped from the opened gripper at {t:.2} s");
             }
             if t_ns % clock_ns < step_ns {
-                publish_clock(&mut pub_clock, t_ns, true);
+                publish_clock(&mut pub_clock, t_ns, true, speed);
             }
             if t_ns % mocap_ns < step_ns {
                 frame += 1;
@@ -491,7 +532,7 @@ fn main() -> Result<()> {
         }
         .to_slots();
         if t_ns >= end_ns {
-            publish_clock(&mut pub_clock, t_ns, false);
+            publish_clock(&mut pub_clock, t_ns, false, cli.speed);
             tracing::info!(
                 "scenario `{}` ended at {:.2} s",
                 scenario.name,

@@ -497,7 +497,7 @@ fn run_stack(
         "RUNTIME_DIRECTORY".to_string(),
         std::path::absolute(&runtime_dir)?.display().to_string(),
     )];
-    let mut sup = Supervisor::new(kids, speed);
+    let mut sup = Supervisor::new(kids);
     for (i, name) in SERVICES.iter().enumerate() {
         let mut args = base("sim");
         match *name {
@@ -530,6 +530,7 @@ fn run_stack(
     // Fast enough to apply a fault within a few sim milliseconds at 10x.
     let mut timers = [Timer::hz(200.0)];
     let mut sim_s = 0.0;
+    let mut real_time = false;
     rt.run(&inputs, &mut timers, |_, ev| {
         match ev {
             Event::Input(i) => taps[i].drain(&mut rec.borrow_mut()),
@@ -567,6 +568,20 @@ fn run_stack(
                     ));
                 }
                 let tick = sup.tick(sim_s);
+                // Real time while a service is down: its start takes wall
+                // time, which must not be multiplied by the speed factor.
+                let down = sup.any_down();
+                if down != real_time {
+                    real_time = down;
+                    sup.signal(
+                        "uam-simulator",
+                        if down {
+                            Signal::SIGUSR1
+                        } else {
+                            Signal::SIGUSR2
+                        },
+                    );
+                }
                 for e in sup.take_events() {
                     progress.event(&e);
                 }
@@ -623,7 +638,7 @@ pub fn launch(a: LaunchArgs) -> Result<()> {
     let mut rt = Runtime::new("launch", NodeId::Tool, &common, &airframe)?;
     let sock_dir = std::env::temp_dir().join(format!("uam-launch-{}", std::process::id()));
     let kids = Children::new(&sock_dir, &a.logs, Duration::from_secs(3))?;
-    let mut sup = Supervisor::new(kids, 1.0);
+    let mut sup = Supervisor::new(kids);
     for (name, exe) in SERVICES.iter().zip(&exes) {
         let args = vec![
             "--ipc-prefix".into(),

@@ -3,10 +3,10 @@
 //! asks for it, until its start limit is hit; a restart requested by the
 //! operator (`systemctl restart`, the `term:` fault) is immediate.
 //!
-//! In SITL, `RestartSec=` passes in sim time (the wall wait is divided by
-//! the speed factor), so that the plant sees the outage it would see on the
-//! vehicle. The watchdog, the start limit and the start and stop timeouts
-//! are wall time: they guard processes, not the plant.
+//! Everything here is wall time, as on the vehicle. In SITL the launcher
+//! asks the simulator for real time while a service is down
+//! ([`Supervisor::any_down`]), so that the plant sees the outage it would
+//! see in flight, however fast the run goes otherwise.
 
 use std::collections::BTreeMap;
 use std::time::{Duration, Instant};
@@ -35,22 +35,16 @@ struct Service {
 pub struct Supervisor {
     kids: Children,
     services: Vec<Service>,
-    speed: f64,
     records: Vec<RestartRecord>,
     events: Vec<String>,
 }
 
 impl Supervisor {
-    /// Supervises `kids`; restarts wait `RestartSec=` divided by `speed`.
-    pub fn new(kids: Children, speed: f64) -> Self {
+    /// Supervises `kids`.
+    pub fn new(kids: Children) -> Self {
         Supervisor {
             kids,
             services: Vec::new(),
-            speed: if speed.is_finite() && speed > 0.0 {
-                speed
-            } else {
-                1.0
-            },
             records: Vec::new(),
             events: Vec::new(),
         }
@@ -115,6 +109,11 @@ impl Supervisor {
         m
     }
 
+    /// True while a service is down or starting again.
+    pub fn any_down(&self) -> bool {
+        self.services.iter().any(|s| s.down.is_some())
+    }
+
     /// Every restart so far.
     pub fn records(&self) -> &[RestartRecord] {
         &self.records
@@ -177,7 +176,7 @@ impl Supervisor {
             let wait = if requested {
                 Duration::ZERO
             } else {
-                s.policy.restart_sec.div_f64(self.speed)
+                s.policy.restart_sec
             };
             s.restart_due = Some(now + wait);
             self.records.push(RestartRecord {
