@@ -2,7 +2,6 @@
 
 use anyhow::{Context, Result, bail};
 use clap::Parser;
-use nix::sys::signal::{SaFlags, SigAction, SigHandler, SigSet, Signal, sigaction};
 use std::path::PathBuf;
 use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
@@ -21,7 +20,7 @@ use uam_servo_emu::{
     Faults,
 };
 use uam_simulator::faults::{Event, FaultSchedule};
-use uam_simulator::pace::Pace;
+use uam_simulator::pace::{self, Pace};
 use uam_simulator::pilot::PilotScript;
 use uam_simulator::{Endpoints, Mocap, MocapSample, Plant, VelocityCommand};
 
@@ -207,11 +206,11 @@ fn flight_mode(m: Px4Mode) -> FlightMode {
     }
 }
 
-/// Real time asked for (SIGUSR1), until SIGUSR2.
+/// Real time asked for, until the run's speed is asked for again.
 static REAL_TIME: AtomicBool = AtomicBool::new(false);
 
 extern "C" fn on_pace_signal(sig: std::ffi::c_int) {
-    REAL_TIME.store(sig == Signal::SIGUSR1 as std::ffi::c_int, Ordering::Relaxed);
+    REAL_TIME.store(sig == pace::real_time_signal(), Ordering::Relaxed);
 }
 
 fn main() -> Result<()> {
@@ -286,16 +285,23 @@ fn main() -> Result<()> {
     let mut q: Vec<f64> = scenario.sim.initial.q_rad.clone();
     let mut t_ns: u64 = 0;
     let mut started: Option<Pace> = None;
-    // SIGUSR1: real time while a service starts again; SIGUSR2: the run's speed.
-    // SAFETY: the handler only stores to an atomic, which is async-signal-safe.
-    unsafe {
-        let action = SigAction::new(
-            SigHandler::Handler(on_pace_signal),
-            SaFlags::SA_RESTART,
-            SigSet::empty(),
-        );
-        sigaction(Signal::SIGUSR1, &action).context("installing the SIGUSR1 handler")?;
-        sigaction(Signal::SIGUSR2, &action).context("installing the SIGUSR2 handler")?;
+    // Real time while a service starts again, then the run's speed.
+    for sig in [pace::real_time_signal(), pace::run_speed_signal()] {
+        // SAFETY: the handler only stores to an atomic (async-signal-safe);
+        // the sigaction struct is fully initialised before the call.
+        let ok = unsafe {
+            let mut sa: libc::sigaction = std::mem::zeroed();
+            sa.sa_sigaction = on_pace_signal as *const () as libc::sighandler_t;
+            sa.sa_flags = libc::SA_RESTART;
+            libc::sigemptyset(&mut sa.sa_mask);
+            libc::sigaction(sig, &sa, std::ptr::null_mut()) == 0
+        };
+        if !ok {
+            bail!(
+                "installing the handler of signal {sig}: {}",
+                std::io::Error::last_os_error()
+            );
+        }
     }
     let mut close = false;
     let mut frame: u64 = 0;

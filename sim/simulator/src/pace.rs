@@ -2,10 +2,23 @@
 //! factor that may change while the run goes on.
 //!
 //! While a service of the stack is down and starting again, the launcher
-//! asks for real time (SIGUSR1; SIGUSR2 goes back to the run's speed): a
+//! asks for real time ([`real_time_signal`]; [`run_speed_signal`] goes back
+//! to the run's speed): a
 //! process start takes wall time, and at a high speed factor it would last
 //! several times longer in sim time than on the vehicle. At real time the
 //! plant sees the outage it would see in flight.
+
+/// The signal that asks for real time: `SIGRTMIN+1` (real-time signals
+/// queue, so a quick down-and-up is never merged into one; SIGUSR1 is
+/// taken by iceoryx2's signal handler).
+pub fn real_time_signal() -> i32 {
+    libc::SIGRTMIN() + 1
+}
+
+/// The signal that goes back to the run's speed: `SIGRTMIN+2`.
+pub fn run_speed_signal() -> i32 {
+    libc::SIGRTMIN() + 2
+}
 
 /// Sim time as a function of monotonic time, continuous across speed changes.
 #[derive(Debug, Clone, Copy, PartialEq)]

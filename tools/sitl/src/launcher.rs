@@ -573,14 +573,15 @@ fn run_stack(
                 let down = sup.any_down();
                 if down != real_time {
                     real_time = down;
-                    sup.signal(
-                        "uam-simulator",
-                        if down {
-                            Signal::SIGUSR1
-                        } else {
-                            Signal::SIGUSR2
-                        },
-                    );
+                    let sig = if down {
+                        uam_simulator::pace::real_time_signal()
+                    } else {
+                        uam_simulator::pace::run_speed_signal()
+                    };
+                    if let Some(pid) = sup.children().pid("uam-simulator") {
+                        // SAFETY: kill(2) with a live child's pid and a valid signal number.
+                        unsafe { libc::kill(pid as i32, sig) };
+                    }
                 }
                 for e in sup.take_events() {
                     progress.event(&e);
