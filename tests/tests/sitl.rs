@@ -265,6 +265,104 @@ fn the_baselines_are_told_apart_by_the_report() {
     assert!(f(&rn, "bound_violation_max") > 0.1);
 }
 
+/// The fault of a report's `faults` list whose spec is `spec`.
+fn fault<'a>(r: &'a Value, spec: &str) -> &'a Value {
+    r["faults"]
+        .as_array()
+        .and_then(|a| a.iter().find(|f| f["spec"] == spec))
+        .unwrap_or_else(|| panic!("report: no fault `{spec}` in {}", r["faults"]))
+}
+
+fn opt(v: &Value, key: &str) -> Option<f64> {
+    v[key].as_f64()
+}
+
+#[test]
+fn a_planner_killed_in_the_approach_and_after_the_grasp_comes_back_resumes_and_keeps_the_object() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("kills");
+    let r = sitl_expecting(
+        "paper",
+        5.0,
+        &out,
+        &["--fault", "kill:planner@14", "--fault", "kill:planner@25"],
+        0,
+    );
+    let s = summary(&r);
+    assert_eq!(r["restarts"]["uam-planner"], 2, "{s}");
+    assert!(grasped(&r), "the grasp still succeeds: {s}");
+    assert_eq!(r["object_dropped"], false, "{s}");
+    let z = r["object_final_position_m"][2]
+        .as_f64()
+        .expect("object_final_position_m");
+    assert!(z > 0.9, "the object is up in the gripper, at z {z:.2} m");
+    assert_eq!(r["unsafe_commands"]["count"], 0, "{}", r["unsafe_commands"]);
+    assert_eq!(r["reengaged_without_pilot"], false);
+    for spec in ["kill:planner@14", "kill:planner@25"] {
+        let k = fault(&r, spec);
+        let at = opt(k, "injected_at_s").expect("injected");
+        // Back (READY=1) within 1 s of sim time, the sim running at real
+        // time while the planner starts again.
+        let back = opt(k, "back_at_s").unwrap_or_else(|| panic!("{spec} never back: {k}"));
+        assert!(back - at < 1.0, "{spec}: back after {:.2} s", back - at);
+        // The bridge holds on its reference timeout (100 ms).
+        let safe = opt(k, "safe_at_s").unwrap_or_else(|| panic!("{spec} never safe: {k}"));
+        assert!(safe - at < 0.15, "{spec}: safe after {:.3} s", safe - at);
+    }
+    // The restarted planner resumed the mission (it did not start again
+    // from steady): the approach ended in a grasp.
+    assert!(opt(fault(&r, "kill:planner@14"), "recovered_at_s").is_some());
+    let log = std::fs::read_to_string(out.join("logs/uam-planner.log")).unwrap();
+    assert!(
+        log.contains("resuming the saved mission in phase approach"),
+        "{log}"
+    );
+    assert!(
+        log.contains("resuming the saved mission in phase hold"),
+        "{log}"
+    );
+    let run: Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("run.json")).unwrap()).unwrap();
+    assert_eq!(run["restart_log"].as_array().map(Vec::len), Some(2));
+}
+
+#[test]
+fn a_pilot_override_stops_the_mission_until_the_pilot_switches_back() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("override");
+    let r = sitl_expecting(
+        "paper",
+        5.0,
+        &out,
+        &[
+            "--fault",
+            "pilot-override@14",
+            "--fault",
+            "pilot-offboard@20",
+        ],
+        0,
+    );
+    let s = summary(&r);
+    let o = fault(&r, "pilot-override@14");
+    assert_eq!(
+        o["mission_cycles_after_mode_change"]
+            .as_u64()
+            .map(|c| c <= 1),
+        Some(true),
+        "{o}"
+    );
+    assert_eq!(r["reengaged_without_pilot"], false, "{s}");
+    assert_eq!(r["restarts"].as_object().map(|m| m.len()), Some(0));
+    // The mission moves on only after the pilot's switch back at 20 s.
+    let rec = opt(o, "recovered_at_s").unwrap_or_else(|| panic!("never recovered: {o}"));
+    assert!(
+        rec > 20.0,
+        "recovered at {rec:.2} s, before the pilot switched back"
+    );
+    assert!(grasped(&r), "{s}");
+    assert!(f(&r, "grasp_time_s") > 20.0, "{s}");
+}
+
 #[test]
 fn uam_top_lists_every_topic_at_its_rate_against_a_running_sitl() {
     let _one = SERIAL.lock().unwrap_or_else(|p| p.into_inner());
