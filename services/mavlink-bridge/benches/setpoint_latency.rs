@@ -49,7 +49,7 @@ fn real_binary(n: usize) {
     use uam_msgs::{BodyVelocityRef, NodeId, topics};
     use uam_runtime::{Ipc, mono_ns, trace};
 
-    let prefix = common::prefix("bench");
+    let prefix = common::unique_prefix("bench");
     let vehicle = common::Vehicle::start(Default::default());
     let mut bridge = common::spawn_bridge(
         env!("CARGO_BIN_EXE_uam-mavlink-bridge"),

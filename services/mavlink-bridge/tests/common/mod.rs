@@ -20,6 +20,8 @@ pub fn command_topic() -> Topic<BodyVelocityRef> {
     Topic::owned("test/velocity".into())
 }
 
+// Shared with the bench, which uses only part of it.
+#[allow(unused_imports)]
 pub use uam_test_support::{ChildGuard, unique_prefix, wait_for};
 
 /// Starts the bridge binary on `prefix`, sending to the autopilot at
