@@ -8,7 +8,7 @@ use uam_config::{Airframe, Scenario};
 use uam_mavlink_link::messages::{arm_disarm, onboard_heartbeat, velocity_setpoint};
 use uam_mavlink_link::telemetry::{Telemetry, parse_telemetry};
 use uam_mavlink_link::{LinkConfig, MavLink, Px4Mode, Target, VelocitySetpoint};
-use uam_msgs::{JointState, SimClock, SimTruth, topics};
+use uam_msgs::{GripperCmd, SimClock, SimTruth, topics};
 use uam_runtime::{Ipc, Subscriber};
 use uam_servo_bus::dynamixel::{Decoder, Instruction, Packet, Status, table};
 use uam_servo_bus::transport::{SerialConfig, SerialLink};
@@ -360,7 +360,7 @@ fn an_opened_gripper_away_from_the_platform_drops_the_object_and_the_truth_shows
     );
     let mut sim = Sim::start("drop", text, 2.0, &[]);
     let truth = sim.ipc.subscriber(&topics::SIM_TRUTH).unwrap();
-    let mut gripper = sim.ipc.publisher(&topics::ARM_JOINT_STATE).unwrap();
+    let mut gripper = sim.ipc.publisher(&topics::PLAN_GRIPPER).unwrap();
     let link = sim.mavlink();
     let sp = VelocitySetpoint {
         velocity_enu_mps: [0.0, 0.6, 0.3],
@@ -377,8 +377,8 @@ fn an_opened_gripper_away_from_the_platform_drops_the_object_and_the_truth_shows
                 .unwrap();
             // Close at once; open at 4 s, 1.7 m to the side and 0.9 m up.
             let close = sim.now_s() < 4.0;
-            let _ = gripper.publish(JointState {
-                gripper_closed: u64::from(close),
+            let _ = gripper.publish(GripperCmd {
+                close: u64::from(close),
                 ..Default::default()
             });
             if !armed_by_us && sim.now_s() > 2.0 {

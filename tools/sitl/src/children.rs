@@ -41,6 +41,8 @@ pub struct Child {
     start_timeout: Option<Duration>,
     /// The grace after the watchdog's SIGABRT before SIGKILL.
     abort_grace: Duration,
+    /// Stopped by a SIGSTOP from [`Children::signal`] and not continued since.
+    stopped: bool,
 }
 
 /// Why a child is no longer running.
@@ -240,6 +242,7 @@ impl Children {
             aborting: None,
             start_timeout: None,
             abort_grace: Duration::from_secs(1),
+            stopped: false,
         })
     }
 
@@ -251,7 +254,23 @@ impl Children {
         if c.exited.is_some() || c.proc.try_wait().ok().flatten().is_some() {
             return false;
         }
-        kill(Pid::from_raw(c.proc.id() as i32), sig).is_ok()
+        let ok = kill(Pid::from_raw(c.proc.id() as i32), sig).is_ok();
+        match sig {
+            Signal::SIGSTOP if ok => c.stopped = true,
+            Signal::SIGCONT if ok => c.stopped = false,
+            _ => {}
+        }
+        ok
+    }
+
+    /// Continues `name` if a SIGSTOP stopped it, so that a signal sent to
+    /// it is taken. A running child gets no SIGCONT: iceoryx2's signal
+    /// handler keeps only the last signal, and a SIGCONT after a SIGTERM
+    /// would hide the SIGTERM.
+    pub fn continue_if_stopped(&mut self, name: &str) {
+        if self.get(name).is_some_and(|c| c.stopped) {
+            self.signal(name, Signal::SIGCONT);
+        }
     }
 
     /// The process id of `name` while it runs.
@@ -374,7 +393,10 @@ impl Children {
                     if let Some((why, ending)) = why {
                         let _ = kill(pid, Signal::SIGABRT);
                         // A stopped process only takes the signal once it runs.
-                        let _ = kill(pid, Signal::SIGCONT);
+                        if c.stopped {
+                            c.stopped = false;
+                            let _ = kill(pid, Signal::SIGCONT);
+                        }
                         c.aborting = Some((Instant::now(), why, ending));
                     }
                 }
@@ -400,7 +422,10 @@ impl Children {
                 let pid = Pid::from_raw(c.proc.id() as i32);
                 let _ = kill(pid, Signal::SIGTERM);
                 // As systemd does: a stopped process takes SIGTERM once continued.
-                let _ = kill(pid, Signal::SIGCONT);
+                if c.stopped {
+                    c.stopped = false;
+                    let _ = kill(pid, Signal::SIGCONT);
+                }
             }
         }
         let start = Instant::now();

@@ -90,7 +90,7 @@ impl Supervisor {
         if s.term_sent.is_some() || !self.kids.signal(name, Signal::SIGTERM) {
             return false;
         }
-        self.kids.signal(name, Signal::SIGCONT);
+        self.kids.continue_if_stopped(name);
         s.term_sent = Some(Instant::now());
         true
     }
