@@ -132,6 +132,22 @@ fn truth_at(k: u64) -> SimTruth {
     }
 }
 
+/// The run information of a completed fault-free run in `mode` at `speed`,
+/// 20 s of sim time on IPC prefix `t`, for tests that need a `run.json`.
+pub fn run_info(mode: &str, speed: f64) -> crate::RunInfo {
+    crate::RunInfo {
+        mode: mode.into(),
+        speed,
+        ipc_prefix: "t".into(),
+        started_unix_s: 0.0,
+        sim_time_s: 20.0,
+        ended: crate::Ended::COMPLETED,
+        faults: Vec::new(),
+        restarts: Default::default(),
+        restart_log: Vec::new(),
+    }
+}
+
 /// The synthetic recording.
 pub fn recording() -> Recording {
     let mut r = Recording::default();

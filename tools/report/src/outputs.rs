@@ -121,17 +121,7 @@ mod tests {
         let rec = synthetic::recording();
         let a = Airframe::paper();
         let s = Scenario::paper(Some(&a)).unwrap();
-        let info = RunInfo {
-            mode: "paper".into(),
-            speed: 4.0,
-            ipc_prefix: "t".into(),
-            started_unix_s: 0.0,
-            sim_time_s: 20.0,
-            ended: uam_record::Ended::COMPLETED,
-            faults: Vec::new(),
-            restarts: Default::default(),
-            restart_log: Vec::new(),
-        };
+        let info = synthetic::run_info("paper", 4.0);
         let report = write_outputs(dir.path(), &rec, &a, &s, &info).unwrap();
         let read: Report =
             serde_json::from_slice(&std::fs::read(dir.path().join(files::REPORT)).unwrap())

@@ -59,17 +59,7 @@ mod tests {
     fn regenerates_a_run_folder_from_its_recording() {
         let dir = tempfile::tempdir().unwrap();
         let d = dir.path();
-        let info = RunInfo {
-            mode: "hard-limits".into(),
-            speed: 8.0,
-            ipc_prefix: "x".into(),
-            started_unix_s: 1.0,
-            sim_time_s: 20.0,
-            ended: uam_record::Ended::COMPLETED,
-            faults: Vec::new(),
-            restarts: Default::default(),
-            restart_log: Vec::new(),
-        };
+        let info = synthetic::run_info("hard-limits", 8.0);
         std::fs::write(d.join(files::RUN), serde_json::to_string(&info).unwrap()).unwrap();
         std::fs::write(d.join(files::AIRFRAME), uam_config::PAPER_AIRFRAME_TOML).unwrap();
         std::fs::write(d.join(files::SCENARIO), uam_config::PAPER_SCENARIO_TOML).unwrap();

@@ -14,15 +14,8 @@ fn injection(spec: &str, at_s: f64) -> Injection {
 
 fn info(faults: Vec<Injection>) -> RunInfo {
     RunInfo {
-        mode: "paper".into(),
-        speed: 4.0,
-        ipc_prefix: "t".into(),
-        started_unix_s: 0.0,
-        sim_time_s: 20.0,
-        ended: uam_record::Ended::COMPLETED,
         faults,
-        restarts: Default::default(),
-        restart_log: Vec::new(),
+        ..synthetic::run_info("paper", 4.0)
     }
 }
 

@@ -2,17 +2,7 @@ use super::*;
 use uam_record::synthetic;
 
 fn info() -> RunInfo {
-    RunInfo {
-        mode: "paper".into(),
-        speed: 4.0,
-        ipc_prefix: "t".into(),
-        started_unix_s: 0.0,
-        sim_time_s: 20.0,
-        ended: uam_record::Ended::COMPLETED,
-        faults: Vec::new(),
-        restarts: Default::default(),
-        restart_log: Vec::new(),
-    }
+    synthetic::run_info("paper", 4.0)
 }
 
 fn report_of(rec: &Recording) -> Report {
