@@ -96,8 +96,8 @@ pub struct Planner {
     autopilot_ns: Option<u64>,
     future_stamps: u64,
     /// What a restarted planner read back, until its first valid state
-    /// decides what to make of it; the scenario's name.
-    pending_resume: Option<(Option<Result<Snapshot, String>>, String)>,
+    /// decides what to make of it.
+    pending_resume: Option<Option<Result<Snapshot, String>>>,
     decision: Option<Decision>,
     /// Phase and stamp of the last snapshot handed out.
     last_saved: Option<(Phase, u64)>,
@@ -150,7 +150,7 @@ impl Planner {
     /// [`Planner::take_snapshot`], tagged with `scenario`.
     pub fn resume_from(&mut self, saved: Option<Result<Snapshot, String>>, scenario: &str) {
         self.scenario = scenario.to_string();
-        self.pending_resume = Some((saved, scenario.to_string()));
+        self.pending_resume = Some(saved);
     }
 
     /// How the planner began, once its first valid state decided it.
@@ -317,8 +317,8 @@ impl Planner {
         if self.holding() {
             return self.hold(status, stamp);
         }
-        if let Some((saved, scenario)) = self.pending_resume.take() {
-            let (m, d) = resume::decide(saved, s, &self.p.phases, &scenario);
+        if let Some(saved) = self.pending_resume.take() {
+            let (m, d) = resume::decide(saved, s, &self.p.phases, &self.scenario);
             self.mission = m;
             self.decision = Some(d);
         }
