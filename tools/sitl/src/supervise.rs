@@ -220,3 +220,87 @@ impl Supervisor {
         Ok(())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::path::Path;
+
+    fn policy(restart: &str) -> Policy {
+        Policy::parse(
+            "x.service",
+            &format!(
+                "[Unit]\nStartLimitIntervalSec=60s\nStartLimitBurst=3\n[Service]\nRestart={restart}\nRestartSec=10ms\n"
+            ),
+        )
+        .unwrap()
+    }
+
+    /// Ticks until the supervisor gives up, at most 10 s.
+    fn run_until_given_up(sup: &mut Supervisor) -> Death {
+        let start = Instant::now();
+        while start.elapsed() < Duration::from_secs(10) {
+            if let Err(d) = sup.tick(0.0) {
+                return d;
+            }
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        panic!("still supervising after 10 s: {:?}", sup.records());
+    }
+
+    fn supervisor(dir: &Path) -> Supervisor {
+        let kids = Children::new(&dir.join("s"), &dir.join("l"), Duration::from_secs(3)).unwrap();
+        Supervisor::new(kids)
+    }
+
+    #[test]
+    fn a_failing_service_is_restarted_until_its_start_limit_then_given_up() {
+        let dir = tempfile::tempdir().unwrap();
+        let mut sup = supervisor(dir.path());
+        sup.spawn_service("x", Path::new("/bin/false"), &[], &[], policy("on-failure"))
+            .unwrap();
+        let d = run_until_given_up(&mut sup);
+        assert!(
+            d.what.contains("start limit hit (3 starts within 60 s)"),
+            "{}",
+            d.what
+        );
+        // Three starts: the first and two restarts; the fourth is refused.
+        assert_eq!(sup.restarts().get("x"), Some(&2));
+        assert!(
+            sup.records()
+                .iter()
+                .all(|r| r.why == "exited with status 1")
+        );
+    }
+
+    #[test]
+    fn a_clean_exit_is_not_restarted_on_failure_but_a_requested_restart_is() {
+        let dir = tempfile::tempdir().unwrap();
+        let mut sup = supervisor(dir.path());
+        sup.spawn_service("x", Path::new("/bin/true"), &[], &[], policy("on-failure"))
+            .unwrap();
+        let d = run_until_given_up(&mut sup);
+        assert_eq!(d.what, "exited with status 0");
+        assert!(sup.restarts().is_empty());
+
+        // A `systemctl restart` (SIGTERM, exits cleanly) starts it again at once.
+        let mut sup = supervisor(dir.path());
+        sup.spawn_service(
+            "y",
+            Path::new("/bin/sleep"),
+            &["30".into()],
+            &[],
+            policy("on-failure"),
+        )
+        .unwrap();
+        assert!(sup.request_restart("y"));
+        let start = Instant::now();
+        while sup.restarts().is_empty() && start.elapsed() < Duration::from_secs(5) {
+            sup.tick(0.0).unwrap();
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        assert_eq!(sup.restarts().get("y"), Some(&1));
+        assert_eq!(sup.records()[0].why, "was killed by signal SIGTERM");
+    }
+}
