@@ -90,6 +90,7 @@ fn codec_and_math_libraries_do_not_depend_on_the_config_schema() {
         "libs/servo-bus",
         "libs/kinematics",
         "libs/mavlink-link",
+        "libs/mocap-proto",
         "libs/hqp",
     ] {
         let p = repo_root().join(folder).join("Cargo.toml");

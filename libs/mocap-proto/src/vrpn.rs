@@ -1,0 +1,1 @@
+//! VRPN 07.35: codec and client (to be filled).

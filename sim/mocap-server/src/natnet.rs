@@ -1,0 +1,1 @@
+//! The NatNet server (to be filled).

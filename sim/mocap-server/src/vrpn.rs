@@ -1,0 +1,1 @@
+//! The VRPN tracker server (to be filled).
