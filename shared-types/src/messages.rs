@@ -542,5 +542,9 @@ pub struct SimTruth {
     pub servo_goal_rad: [f64; MAX_JOINTS],
     /// Bit `i` set while joint `i`'s servo has torque on (AK: in MIT mode).
     pub servo_torque_mask: u64,
+    /// Sim time the autopilot's current mode first went out on the link
+    /// (HEARTBEAT or CURRENT_MODE), ns (0: not yet): from then on the
+    /// companion can know it.
+    pub mode_announced_ns: u64,
 }
-message!(SimTruth, "uam::SimTruth", 608);
+message!(SimTruth, "uam::SimTruth", 616);

@@ -38,7 +38,7 @@ fn sizes() {
         ("HopTrace", 256),
         ("Health", 384),
         ("SimClock", 256),
-        ("SimTruth", 608),
+        ("SimTruth", 616),
     ];
     assert_eq!(got, want);
 }

@@ -4,9 +4,9 @@
 //! MAVLink's NED/FRD is done here through [`uam_kinematics::frames`].
 
 use mavlink::dialects::common::{
-    COMMAND_ACK_DATA, COMMAND_LONG_DATA, HEARTBEAT_DATA, MavAutopilot, MavCmd, MavFrame,
-    MavMessage, MavModeFlag, MavResult, MavSeverity, MavState, MavType, PositionTargetTypemask,
-    SET_POSITION_TARGET_LOCAL_NED_DATA, STATUSTEXT_DATA,
+    COMMAND_ACK_DATA, COMMAND_LONG_DATA, CURRENT_MODE_DATA, HEARTBEAT_DATA, MavAutopilot, MavCmd,
+    MavFrame, MavMessage, MavModeFlag, MavResult, MavSeverity, MavStandardMode, MavState, MavType,
+    PositionTargetTypemask, SET_POSITION_TARGET_LOCAL_NED_DATA, STATUSTEXT_DATA,
 };
 use uam_kinematics::frames::{enu_to_ned, ned_to_enu};
 
@@ -36,6 +36,9 @@ pub mod message_id {
     pub const SET_POSITION_TARGET_LOCAL_NED: u32 = 84;
     /// ODOMETRY.
     pub const ODOMETRY: u32 = 331;
+    /// CURRENT_MODE: the flight mode, sent on every mode change (PX4 streams
+    /// it at 0.5 Hz by default and at a requested rate on change).
+    pub const CURRENT_MODE: u32 = 436;
 }
 
 /// Address of the receiver of a command or a setpoint.
@@ -184,6 +187,24 @@ pub fn px4_heartbeat(mode: Px4Mode, armed: bool) -> MavMessage {
             MavState::MAV_STATE_STANDBY
         },
         mavlink_version: mavlink::dialects::common::MINOR_MAVLINK_VERSION,
+    })
+}
+
+/// CURRENT_MODE as PX4 sends it: its `custom_mode` word, the same as the
+/// intended one (the mode the vehicle is in is the one last selected, as far
+/// as the stack can tell), and the standard mode where one matches.
+pub fn px4_current_mode(mode: Px4Mode) -> MavMessage {
+    let standard_mode = match mode {
+        Px4Mode::Position => MavStandardMode::MAV_STANDARD_MODE_POSITION_HOLD,
+        Px4Mode::Altitude => MavStandardMode::MAV_STANDARD_MODE_ALTITUDE_HOLD,
+        Px4Mode::AutoLand => MavStandardMode::MAV_STANDARD_MODE_LAND,
+        Px4Mode::AutoTakeoff => MavStandardMode::MAV_STANDARD_MODE_TAKEOFF,
+        _ => MavStandardMode::MAV_STANDARD_MODE_NON_STANDARD,
+    };
+    MavMessage::CURRENT_MODE(CURRENT_MODE_DATA {
+        custom_mode: mode.to_custom_mode(),
+        intended_custom_mode: mode.to_custom_mode(),
+        standard_mode,
     })
 }
 

@@ -116,6 +116,17 @@ pub enum Telemetry {
     Odometry(Odometry),
     /// COMMAND_ACK.
     CommandAck(CommandAck),
+    /// CURRENT_MODE.
+    CurrentMode(CurrentMode),
+}
+
+/// A CURRENT_MODE, decoded: the flight mode, sent by PX4 on every change.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct CurrentMode {
+    /// PX4 mode decoded from `custom_mode`.
+    pub mode: Px4Mode,
+    /// The raw `custom_mode` word.
+    pub custom_mode: u32,
 }
 
 fn f3(a: f32, b: f32, c: f32) -> [f64; 3] {
@@ -247,6 +258,10 @@ pub fn parse_telemetry(msg: &MavMessage) -> Option<Telemetry> {
         MavMessage::ATTITUDE_QUATERNION(d) => parse_attitude_quaternion(d).map(Telemetry::Attitude),
         MavMessage::ODOMETRY(d) => parse_odometry(d).map(Telemetry::Odometry),
         MavMessage::COMMAND_ACK(d) => Some(Telemetry::CommandAck(parse_command_ack(d))),
+        MavMessage::CURRENT_MODE(d) => Some(Telemetry::CurrentMode(CurrentMode {
+            mode: Px4Mode::from_custom_mode(d.custom_mode),
+            custom_mode: d.custom_mode,
+        })),
         _ => None,
     }
 }

@@ -2,7 +2,7 @@
 //! the emulated autopilot's NED/FRD encoding are in `uam-px4-emu`'s tests.
 
 use uam_mavlink_link::Px4Mode;
-use uam_mavlink_link::messages::{onboard_heartbeat, px4_heartbeat};
+use uam_mavlink_link::messages::{onboard_heartbeat, px4_current_mode, px4_heartbeat};
 use uam_mavlink_link::telemetry::{Telemetry, parse_telemetry};
 
 #[test]
@@ -17,4 +17,22 @@ fn heartbeat_decodes_mode_and_armed() {
         panic!()
     };
     assert!(!h.is_autopilot());
+}
+
+#[test]
+fn current_mode_decodes_the_px4_mode_of_its_custom_mode_word() {
+    for mode in [Px4Mode::Position, Px4Mode::Offboard, Px4Mode::AutoLoiter] {
+        let msg = px4_current_mode(mode);
+        let Some(Telemetry::CurrentMode(c)) = parse_telemetry(&msg) else {
+            panic!("{msg:?}")
+        };
+        assert_eq!(c.mode, mode);
+        assert_eq!(c.custom_mode, mode.to_custom_mode());
+    }
+    // PX4's custom_mode of POSCTL: main mode 3 in byte 2.
+    let uam_mavlink_link::MavMessage::CURRENT_MODE(d) = px4_current_mode(Px4Mode::Position) else {
+        panic!()
+    };
+    assert_eq!(d.custom_mode, 3 << 16);
+    assert_eq!(d.intended_custom_mode, d.custom_mode);
 }

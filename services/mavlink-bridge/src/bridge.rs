@@ -6,7 +6,8 @@ use uam_mavlink_link::messages::{
 };
 use uam_mavlink_link::px4::Px4Mode;
 use uam_mavlink_link::telemetry::{
-    Attitude, CommandAck, Heartbeat, LocalPosition, Odometry, Telemetry, parse_telemetry,
+    Attitude, CommandAck, CurrentMode, Heartbeat, LocalPosition, Odometry, Telemetry,
+    parse_telemetry,
 };
 use uam_mavlink_link::{MavHeader, VelocitySetpoint};
 use uam_msgs::stamp::{self, Stamp};
@@ -90,6 +91,11 @@ pub struct BridgeStats {
     pub autopilot_lost: u64,
     /// SET_MESSAGE_INTERVAL requests sent.
     pub stream_requests: u64,
+    /// Fresh references not forwarded (zero velocity sent instead) because
+    /// the autopilot was not armed in OFFBOARD, or not seen.
+    pub gated: u64,
+    /// CURRENT_MODE messages taken (mode changes seen between heartbeats).
+    pub mode_updates: u64,
 }
 
 /// Everything the health topic needs.
@@ -296,8 +302,40 @@ impl Bridge {
                 self.autopilot.odometry = Some(Stamped { rx_ns, value: o })
             }
             Some(Telemetry::CommandAck(ack)) => self.on_ack(now_ns, &ack),
+            Some(Telemetry::CurrentMode(c)) => self.on_current_mode(now_ns, &c),
             _ => {}
         }
+    }
+
+    /// A CURRENT_MODE: the mode as of now, between the 1 Hz heartbeats
+    /// (whose rate PX4 does not let a companion change). It updates the
+    /// last heartbeat's mode; the armed flag still comes from heartbeats.
+    /// Before the first heartbeat it is not taken: only a heartbeat says
+    /// that the sender is an autopilot and whether it is armed.
+    fn on_current_mode(&mut self, now_ns: u64, c: &CurrentMode) {
+        let Some(hb) = &mut self.autopilot.heartbeat else {
+            return;
+        };
+        self.stats.mode_updates += 1;
+        hb.value.mode = c.mode;
+        hb.value.custom_mode = c.custom_mode;
+        hb.value.custom_mode_enabled = true;
+        hb.rx_ns = now_ns;
+        let hb = hb.value;
+        self.engagement.on_heartbeat(now_ns, &hb);
+    }
+
+    /// Whether the autopilot, as last seen, is armed in OFFBOARD: only then
+    /// does a planner reference reach the wire; otherwise zero velocity goes
+    /// out (PX4 ignores offboard setpoints outside OFFBOARD, but a setpoint
+    /// that moves the vehicle must never wait on the wire for the pilot's
+    /// switch back).
+    pub fn autopilot_engaged(&self) -> bool {
+        !self.autopilot.lost
+            && self
+                .autopilot
+                .heartbeat
+                .is_some_and(|h| h.value.armed && h.value.mode == Px4Mode::Offboard)
     }
 
     /// A COMMAND_ACK counts only when addressed to this stack
@@ -395,6 +433,16 @@ impl Bridge {
         );
         self.engagement
             .set_planner_ready(fresh || self.config.engage_without_reference);
+        let decision = match decision {
+            Decision::Stream(_, SetpointSource::Reference { .. }) if !self.autopilot_engaged() => {
+                if self.unsent_ref {
+                    self.stats.gated += 1;
+                    self.unsent_ref = false;
+                }
+                Decision::Stream(VelocitySetpoint::ZERO, SetpointSource::Hover)
+            }
+            d => d,
+        };
         if let Decision::Stream(setpoint, source) = decision {
             let due = self
                 .last_setpoint_ns

@@ -92,6 +92,7 @@ impl Default for BridgeConfig {
             streams: vec![
                 (message_id::LOCAL_POSITION_NED, 50.0),
                 (message_id::ATTITUDE, 50.0),
+                (message_id::CURRENT_MODE, 50.0),
             ],
             limits: VelocityLimits::default(),
         }
@@ -177,6 +178,10 @@ impl BridgeConfig {
             streams: vec![
                 (message_id::LOCAL_POSITION_NED, m.telemetry_rate_hz),
                 (message_id::ATTITUDE, m.telemetry_rate_hz),
+                // The mode on every change, at this rate's latency: a pilot's
+                // switch is seen within one period instead of at the next
+                // 1 Hz heartbeat.
+                (message_id::CURRENT_MODE, m.telemetry_rate_hz),
             ],
             limits: VelocityLimits {
                 velocity_enu_mps: airframe.body.velocity_mps,

@@ -6,7 +6,8 @@
 //! then the UDP send), on a poll timer (`POLL_HZ`, service clock) that hands
 //! the received messages to the core and lets it stream, and on the
 //! `rates.autopilot_hz` timer that publishes `autopilot/state` when new
-//! telemetry arrived. Every decision uses the service clock (sim time with
+//! telemetry arrived (a change of mode, arming or link is published at the
+//! poll that sees it). Every decision uses the service clock (sim time with
 //! `--clock sim`); nothing happens before that clock runs.
 
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
@@ -356,6 +357,7 @@ fn main() -> anyhow::Result<()> {
     let poll = rt.timer(Timer::hz(POLL_HZ));
     let autopilot_out = rt.timer(Timer::hz(airframe.rates.autopilot_hz));
     let mut change = StateChange::default();
+    let mut last_mode_key = None;
     let mut acks = 0u64;
     let mut last_state = EngagementState::NotStreaming;
     let mut last_lost = true;
@@ -397,6 +399,21 @@ fn main() -> anyhow::Result<()> {
                 bridge.on_message(now, &h, &m);
             }
             out.send(bridge.poll(now));
+            // A change of mode, arming or link goes out at once, not at the
+            // next autopilot/state period: the planner holds in this cycle.
+            let view = bridge.autopilot();
+            let key = view
+                .heartbeat
+                .map(|h| (h.value.custom_mode, h.value.armed, view.lost));
+            if key != last_mode_key {
+                last_mode_key = key;
+                if change.changed(view)
+                    && let Some(s) = stack::autopilot_state(view, now, fresh_ns)
+                    && let Err(e) = state_pub.publish(s)
+                {
+                    tracing::warn!("autopilot/state: {}", e.report());
+                }
+            }
             if let Some(l) = &mut latch {
                 l.sync(&mut bridge, now);
             }

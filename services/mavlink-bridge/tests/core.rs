@@ -126,10 +126,68 @@ fn heartbeat_at_one_hertz_and_setpoints_at_the_configured_rate() {
         .map(|(t, _)| t / MS)
         .collect();
     assert_eq!(beats, [0, 1_000, 2_000]);
-    // Before engagement the bridge already streams (≥ 10 Hz); here a fresh
-    // reference every 10 ms is forwarded as it comes.
-    let n = rig.setpoints_in(0, 1_000).len();
-    assert!((99..=101).contains(&n), "{n}");
+    // Before engagement the bridge already streams, zero velocity at the
+    // setpoint period (50 Hz): a reference moves nothing until the pilot has
+    // armed and selected OFFBOARD.
+    let before = rig.setpoints_in(0, 1_000);
+    assert!((49..=51).contains(&before.len()), "{}", before.len());
+    assert!(
+        before
+            .iter()
+            .all(|(_, sp, src)| *sp == VelocitySetpoint::ZERO && *src == SetpointSource::Hover)
+    );
+    assert_eq!(rig.bridge.status(3_000 * MS).stats.gated, 300);
+    // Engaged, a fresh reference every 10 ms is forwarded as it comes.
+    use uam_px4_emu::PilotAction;
+    rig.ap.pilot(3_000 * MS, PilotAction::Arm);
+    rig.ap
+        .pilot(3_000 * MS, PilotAction::SetMode(Px4Mode::Offboard));
+    rig.run(3_000, 5_000, |t| {
+        Some(v(0.1, 0.0, 0.0, 0.0)).filter(|_| t.is_multiple_of(10))
+    });
+    let engaged = rig.setpoints_in(4_000, 5_000);
+    assert!((99..=101).contains(&engaged.len()), "{}", engaged.len());
+    assert!(
+        engaged
+            .iter()
+            .all(|(_, _, src)| matches!(src, SetpointSource::Reference { .. }))
+    );
+}
+
+#[test]
+fn a_pilots_switch_out_of_offboard_stops_the_forwarding_within_one_current_mode_period() {
+    use uam_px4_emu::PilotAction;
+    let mut rig = Rig::new(BridgeConfig::default());
+    let fly = |t: u64| Some(v(0.3, 0.0, 0.0, 0.0)).filter(|_| t.is_multiple_of(10));
+    rig.run(0, 1_000, fly);
+    rig.ap.pilot(1_000 * MS, PilotAction::Arm);
+    rig.ap
+        .pilot(1_000 * MS, PilotAction::SetMode(Px4Mode::Offboard));
+    rig.run(1_000, 2_500, fly);
+    // CURRENT_MODE was asked for at 50 Hz.
+    assert_eq!(
+        rig.ap.stream_period_ns(message_id::CURRENT_MODE),
+        Some(20 * MS)
+    );
+    assert!(rig.bridge.autopilot_engaged());
+    // The pilot takes over at 2 505 ms, between two heartbeats.
+    rig.ap
+        .pilot(2_505 * MS, PilotAction::SetMode(Px4Mode::Position));
+    rig.run(2_505, 3_000, fly);
+    let announced = rig.ap.mode_announced_ns().unwrap() / MS;
+    assert!(announced <= 2_525, "CURRENT_MODE at {announced} ms");
+    let moving: Vec<u64> = rig
+        .setpoints_in(2_505, 3_000)
+        .iter()
+        .filter(|(_, sp, _)| *sp != VelocitySetpoint::ZERO)
+        .map(|(t, _, _)| t / MS)
+        .collect();
+    assert!(
+        moving.iter().all(|&t| t <= announced),
+        "moving setpoints after the mode was on the wire: {moving:?}"
+    );
+    assert!(!rig.bridge.autopilot_engaged());
+    assert!(rig.bridge.status(3_000 * MS).stats.mode_updates >= 1);
 }
 
 #[test]
@@ -149,7 +207,7 @@ fn engages_offboard_and_arms_then_forwards_references() {
     assert!((cmd.velocity_enu_mps[2] - 0.2).abs() < 1e-6);
     assert!((cmd.yaw_rate_radps - 0.1).abs() < 1e-6);
     // Telemetry rates were asked for, one request per configured stream.
-    assert_eq!(rig.commands(MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL), 2);
+    assert_eq!(rig.commands(MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL), 3);
     assert_eq!(rig.ap.stream_period_ns(message_id::ATTITUDE), Some(20 * MS));
     assert!(rig.bridge.autopilot().local_position.is_some());
     assert!(rig.bridge.autopilot().attitude.is_some());
@@ -310,8 +368,8 @@ fn by_default_the_bridge_never_commands_and_the_pilot_engages() {
     assert!(!rig.ap.armed());
     assert_eq!(
         rig.ap.stats().commands,
-        2,
-        "only the two SET_MESSAGE_INTERVAL requests"
+        3,
+        "only the three SET_MESSAGE_INTERVAL requests"
     );
 }
 
@@ -459,6 +517,8 @@ fn zeros_stream_without_a_planner_but_offboard_is_not_requested() {
 #[test]
 fn references_are_checked_again() {
     let mut b = Bridge::new(BridgeConfig::default()).unwrap();
+    // Armed in OFFBOARD, so that references are forwarded.
+    b.on_message(0, &FROM_AP, &px4_heartbeat(Px4Mode::Offboard, true));
     assert_eq!(
         b.on_reference(
             0,
@@ -544,7 +604,7 @@ fn stream_requests_are_bounded_and_repeated_after_reconnect() {
     let mut b = Bridge::new(BridgeConfig::default()).unwrap();
     b.on_message(0, &FROM_AP, &px4_heartbeat(Px4Mode::AutoLoiter, false));
     let mut requests = 0;
-    // No ACKs at all: each of the 2 streams is tried 3 times.
+    // No ACKs at all: each of the 3 streams is tried 3 times.
     for t in (0..5_000).step_by(10) {
         if t % 1_000 == 0 {
             b.on_message(t * MS, &FROM_AP, &px4_heartbeat(Px4Mode::AutoLoiter, false));
@@ -555,7 +615,7 @@ fn stream_requests_are_bounded_and_repeated_after_reconnect() {
             .filter(|a| matches!(a.message(), MavMessage::COMMAND_LONG(c) if c.command == MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL))
             .count();
     }
-    assert_eq!(requests, 6);
+    assert_eq!(requests, 9);
     // Lost for > 3 s, then back: asked again.
     b.poll(9_000 * MS);
     assert!(b.autopilot().lost);

@@ -38,7 +38,8 @@ fn bridge_config_of_the_paper_airframe() {
         c.streams,
         vec![
             (message_id::LOCAL_POSITION_NED, 50.0),
-            (message_id::ATTITUDE, 50.0)
+            (message_id::ATTITUDE, 50.0),
+            (message_id::CURRENT_MODE, 50.0)
         ]
     );
     assert_eq!(c.limits.velocity_enu_mps, a.body.velocity_mps);
@@ -281,9 +282,25 @@ fn body_ref(seq: u64, stamp_ms: u64, v: [f64; 3], yaw_rate: f64) -> BodyVelocity
     m
 }
 
+/// A bridge whose autopilot said armed in OFFBOARD, so that references are forwarded.
+fn engaged_bridge() -> Bridge {
+    let mut bridge = Bridge::new(BridgeConfig::default()).unwrap();
+    let ap = uam_mavlink_link::MavHeader {
+        system_id: 1,
+        component_id: 1,
+        sequence: 0,
+    };
+    bridge.on_message(
+        0,
+        &ap,
+        &uam_mavlink_link::messages::px4_heartbeat(uam_mavlink_link::Px4Mode::Offboard, true),
+    );
+    bridge
+}
+
 #[test]
 fn a_future_stamp_does_not_latch_the_hop_tracer() {
-    let mut bridge = Bridge::new(BridgeConfig::default()).unwrap();
+    let mut bridge = engaged_bridge();
     let mut t = HopTracer::default();
     // An independent client's reference stamped 10 s ahead (e.g. wall clock).
     let future = body_ref(1, 10_005, [0.0; 3], 0.0);
@@ -316,7 +333,7 @@ fn a_future_stamp_does_not_latch_the_hop_tracer() {
 
 #[test]
 fn hop_trace_once_per_forwarded_reference() {
-    let mut bridge = Bridge::new(BridgeConfig::default()).unwrap();
+    let mut bridge = engaged_bridge();
     let mut t = HopTracer::default();
     let msg = body_ref(41, 5, [0.2, -0.1, 0.05], 0.1);
     let r = stack::reference_of(&msg);
@@ -394,7 +411,10 @@ fn health_numbers() {
         ..Default::default()
     };
     let c = stack::health_counters(&status, &link, 6, 1);
-    assert_eq!(c.to_slots(), [10, 5, 1, 1, 1, 1, 6, 5]);
+    // No autopilot seen: the clamped reference was not forwarded (zero
+    // velocity goes out at the next period).
+    assert_eq!(c.to_slots(), [10, 5, 0, 1, 1, 1, 6, 5]);
+    assert_eq!(status.stats.gated, 1);
     assert_eq!((c.dropped_frames, c.acks, c.send_errors), (5, 6, 5));
     let d = stack::health_detail(&status, Some(40112));
     assert_eq!(d, "streaming autopilot-lost port=40112");

@@ -62,6 +62,10 @@ pub struct AutopilotStatus {
     /// The last velocity setpoint received on the link (ENU) and the clock
     /// time it arrived, ns; whatever the mode.
     pub wire_setpoint: Option<(u64, VelocitySetpoint)>,
+    /// When the current mode first went out on the link (HEARTBEAT or
+    /// CURRENT_MODE), clock ns; `None` before (see
+    /// [`Px4Emulator::mode_announced_ns`]).
+    pub mode_announced_ns: Option<u64>,
     /// True while the link is cut.
     pub link_cut: bool,
     /// Datagrams received and thrown away, and messages not sent, while the link was cut.
@@ -147,6 +151,7 @@ impl EmulatedAutopilot {
                 now_ns: clock.now_ns(),
                 last_pilot: None,
                 wire_setpoint: None,
+                mode_announced_ns: None,
                 link_cut: false,
                 dropped_while_cut: 0,
             },
@@ -255,6 +260,7 @@ fn serve(
             now_ns: now,
             last_pilot,
             wire_setpoint: emulator.last_setpoint(),
+            mode_announced_ns: emulator.mode_announced_ns(),
             link_cut: cut,
             dropped_while_cut: dropped,
         };

@@ -23,7 +23,16 @@
 //!   be injected ([`Px4Emulator::failsafe`]): the same fall back to Hold.
 //! - LOCAL_POSITION_NED and ATTITUDE streamed (50 Hz by default),
 //!   ATTITUDE_QUATERNION and ODOMETRY on request; rates set with
-//!   `MAV_CMD_SET_MESSAGE_INTERVAL`.
+//!   `MAV_CMD_SET_MESSAGE_INTERVAL`. As in PX4, the HEARTBEAT's interval
+//!   cannot be changed and an id that is no stream is refused, both with
+//!   `MAV_RESULT_FAILED`.
+//! - CURRENT_MODE (0.5 Hz by default, as PX4's `CURRENT_MODE` stream): at
+//!   each of its stream slots it is sent when the mode changed since the
+//!   last one, or when PX4's `vehicle_status` would have been published
+//!   again (every 500 ms). A companion that asks for it at 50 Hz learns of a
+//!   pilot's mode switch within 20 ms instead of at the next 1 Hz heartbeat.
+//!   [`Px4Emulator::mode_announced_ns`] tells when the current mode first
+//!   went out on the link.
 //!
 //! All times are the caller's clock in ns, so a sim clock works unchanged.
 
@@ -45,7 +54,7 @@ use uam_mavlink_link::mavlink::dialects::common::{
 use uam_mavlink_link::mavlink::dialects::common::SET_MODE_DATA;
 use uam_mavlink_link::messages::{
     COMPONENT_AUTOPILOT, Target, VelocitySetpoint, command_ack, message_id,
-    parse_velocity_setpoint, px4_heartbeat,
+    parse_velocity_setpoint, px4_current_mode, px4_heartbeat,
 };
 
 const NS_PER_S: f64 = 1e9;
@@ -75,6 +84,8 @@ pub struct EmulatorConfig {
     pub attitude_quaternion_rate_hz: f64,
     /// Default ODOMETRY rate, Hz; 0.
     pub odometry_rate_hz: f64,
+    /// Default CURRENT_MODE rate, Hz; 0.5 (PX4's default).
+    pub current_mode_rate_hz: f64,
 }
 
 impl Default for EmulatorConfig {
@@ -91,6 +102,7 @@ impl Default for EmulatorConfig {
             attitude_rate_hz: 50.0,
             attitude_quaternion_rate_hz: 0.0,
             odometry_rate_hz: 0.0,
+            current_mode_rate_hz: 0.5,
         }
     }
 }
@@ -174,9 +186,17 @@ pub struct Px4Emulator {
     last_setpoint: Option<(u64, VelocitySetpoint)>,
     setpoint_times: VecDeque<u64>,
     next_heartbeat_ns: u64,
-    streams: [Stream; 4],
+    streams: [Stream; 5],
+    /// The mode last sent on the link (HEARTBEAT or CURRENT_MODE), when it
+    /// first went out, and when a CURRENT_MODE last went out.
+    announced: Option<(Px4Mode, u64)>,
+    last_current_mode_ns: Option<(Px4Mode, u64)>,
     stats: EmulatorStats,
 }
+
+/// How often PX4's commander publishes `vehicle_status` without a change,
+/// which is what its CURRENT_MODE stream sends on, ns.
+const VEHICLE_STATUS_PERIOD_NS: u64 = 500_000_000;
 
 fn period_of(rate_hz: f64) -> Option<u64> {
     (rate_hz.is_finite() && rate_hz > 0.0).then(|| ((NS_PER_S / rate_hz) as u64).max(1))
@@ -201,6 +221,7 @@ impl Px4Emulator {
                 config.attitude_quaternion_rate_hz,
             ),
             stream(message_id::ODOMETRY, config.odometry_rate_hz),
+            stream(message_id::CURRENT_MODE, config.current_mode_rate_hz),
         ];
         Self {
             mode: config.initial_mode,
@@ -211,6 +232,8 @@ impl Px4Emulator {
             setpoint_times: VecDeque::new(),
             next_heartbeat_ns: 0,
             streams,
+            announced: None,
+            last_current_mode_ns: None,
             stats: EmulatorStats::default(),
         }
     }
@@ -247,6 +270,20 @@ impl Px4Emulator {
         self.start(now_ns);
         self.mode = Px4Mode::AutoLoiter;
         self.stats.failsafes += 1;
+    }
+
+    /// When the current mode first went out on the link (in a HEARTBEAT or a
+    /// CURRENT_MODE), ns; `None` while it has not been sent yet.
+    pub fn mode_announced_ns(&self) -> Option<u64> {
+        self.announced
+            .filter(|(m, _)| *m == self.mode)
+            .map(|(_, t)| t)
+    }
+
+    fn announce(&mut self, now_ns: u64) {
+        if self.announced.is_none_or(|(m, _)| m != self.mode) {
+            self.announced = Some((self.mode, now_ns));
+        }
     }
 
     /// Stream period of message `id` in ns, `None` when it is off or not a stream.
@@ -403,12 +440,14 @@ impl Px4Emulator {
                 self.set_mode(now_ns, Px4Mode::from_main_sub(main as u8, sub as u8))
             }
             MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL => {
+                // As PX4's `MavlinkReceiver::set_message_interval`: the
+                // heartbeat's rate is fixed, and an id that is no stream fails.
                 let Some(stream) = self
                     .streams
                     .iter_mut()
                     .find(|s| c.param1.is_finite() && s.id as f32 == c.param1)
                 else {
-                    return MavResult::MAV_RESULT_UNSUPPORTED;
+                    return MavResult::MAV_RESULT_FAILED;
                 };
                 let interval_us = c.param2;
                 stream.period_ns = if !interval_us.is_finite() || interval_us < -1.0 {
@@ -483,6 +522,7 @@ impl Px4Emulator {
         }
         if now_ns >= self.next_heartbeat_ns {
             out.push(px4_heartbeat(self.mode, self.armed));
+            self.announce(now_ns);
             self.next_heartbeat_ns = next_due(
                 self.next_heartbeat_ns,
                 self.config.heartbeat_period_ns.max(1),
@@ -498,6 +538,17 @@ impl Px4Emulator {
             }
             self.streams[i].next_ns = next_due(s.next_ns, period, now_ns);
             let boot_us = now_ns.saturating_sub(self.boot_ns.unwrap_or(now_ns)) / 1_000;
+            if s.id == message_id::CURRENT_MODE {
+                let due = self.last_current_mode_ns.is_none_or(|(m, t)| {
+                    m != self.mode || now_ns.saturating_sub(t) >= VEHICLE_STATUS_PERIOD_NS
+                });
+                if due {
+                    out.push(px4_current_mode(self.mode));
+                    self.last_current_mode_ns = Some((self.mode, now_ns));
+                    self.announce(now_ns);
+                }
+                continue;
+            }
             out.push(match s.id {
                 message_id::LOCAL_POSITION_NED => local_position_ned(t_ms, plant),
                 message_id::ATTITUDE => attitude(t_ms, plant),

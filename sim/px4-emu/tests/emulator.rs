@@ -189,8 +189,60 @@ fn streams_follow_set_message_interval() {
         count(&mut ap2, message_id::LOCAL_POSITION_NED, 3_000, 4_000),
         0
     );
+    // As PX4: an id that is no stream, and the heartbeat, fail.
     let r = ap.handle(0, &GCS, &set_message_interval(t, 12_345, 1_000));
-    assert_eq!(ack(&r).1, MavResult::MAV_RESULT_UNSUPPORTED);
+    assert_eq!(ack(&r).1, MavResult::MAV_RESULT_FAILED);
+    let r = ap.handle(
+        0,
+        &GCS,
+        &set_message_interval(t, message_id::HEARTBEAT, 100_000),
+    );
+    assert_eq!(ack(&r).1, MavResult::MAV_RESULT_FAILED);
+    assert_eq!(count(&mut ap, message_id::HEARTBEAT, 4_000, 6_000), 2);
+}
+
+/// The modes of the CURRENT_MODE messages sent in `[from, to)` ms, with their times.
+fn current_modes(ap: &mut Px4Emulator, from_ms: u64, to_ms: u64) -> Vec<(u64, Px4Mode)> {
+    let mut out = Vec::new();
+    for t in from_ms..to_ms {
+        for m in ap.tick(t * MS, &PlantState::default()) {
+            if let Some(Telemetry::CurrentMode(c)) = parse_telemetry(&m) {
+                out.push((t, c.mode));
+            }
+        }
+    }
+    out
+}
+
+#[test]
+fn current_mode_goes_out_on_a_mode_change_at_the_requested_rate_and_at_2_hz_otherwise() {
+    use uam_px4_emu::PilotAction;
+    let mut ap = Px4Emulator::new(EmulatorConfig::default());
+    // PX4's default: 0.5 Hz.
+    assert_eq!(current_modes(&mut ap, 0, 4_000).len(), 2);
+    let t = Target::default();
+    let r = ap.handle(
+        4_000 * MS,
+        &GCS,
+        &set_message_interval(t, message_id::CURRENT_MODE, 20_000),
+    );
+    assert_eq!(ack(&r).1, MavResult::MAV_RESULT_ACCEPTED);
+    // Without a change, as often as vehicle_status is published (2 Hz).
+    let quiet = current_modes(&mut ap, 4_000, 5_000);
+    assert_eq!(quiet.len(), 2, "{quiet:?}");
+    // A pilot's switch goes out at the next 20 ms slot.
+    stream(&mut ap, 5_000, 6_000, 20);
+    assert_eq!(
+        ap.pilot(6_005 * MS, PilotAction::SetMode(Px4Mode::Position)),
+        MavResult::MAV_RESULT_ACCEPTED
+    );
+    assert_eq!(ap.mode_announced_ns(), None, "not on the link yet");
+    let after = current_modes(&mut ap, 6_005, 6_100);
+    let (at, mode) = after[0];
+    assert_eq!(mode, Px4Mode::Position);
+    assert!(at <= 6_025, "announced at {at} ms");
+    assert_eq!(ap.mode_announced_ns(), Some(at * MS));
+    assert_eq!(after.len(), 1, "{after:?}");
 }
 
 #[test]

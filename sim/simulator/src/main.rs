@@ -520,6 +520,7 @@ fn main() -> Result<()> {
                     companion_commands: status.stats.mode_commands,
                     servo_goal_rad: goals,
                     servo_torque_mask: torque_mask,
+                    mode_announced_ns: status.mode_announced_ns.unwrap_or(0),
                 };
                 let _ = pub_truth.publish(truth);
             }

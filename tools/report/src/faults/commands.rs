@@ -14,6 +14,10 @@ use uam_record::recording::Recording;
 pub(super) struct Window {
     /// First `sim/truth` stamp out of OFFBOARD, ns.
     pub from_ns: u64,
+    /// When the autopilot first told the link of the new mode (HEARTBEAT or
+    /// CURRENT_MODE), ns: the companion cannot know before. `from_ns` when
+    /// the recording does not say.
+    pub known_ns: u64,
     /// The `pilot-offboard` injection that ends it, ns (`None`: the run's end).
     pub until_ns: Option<u64>,
 }
@@ -35,6 +39,11 @@ pub(super) fn pilot_offboard_times(faults: &[Injection]) -> Vec<u64> {
     v
 }
 
+/// How long after the autopilot announced a mode change the companion may
+/// still send a setpoint it decided before it knew, ns: one 100 Hz cycle
+/// (the bridge takes received messages at 200 Hz, then the setpoint goes out).
+pub const MODE_REACTION_NS: u64 = 10_000_000;
+
 fn offboard(t: &SimTruth) -> bool {
     FlightMode::from_u64(t.autopilot_mode) == FlightMode::Offboard
 }
@@ -51,8 +60,17 @@ pub(super) fn out_of_offboard_windows(rec: &Recording, pilot_back: &[u64]) -> Ve
             continue;
         }
         let until_ns = pilot_back.iter().copied().find(|&p| p >= at);
+        let known_ns = rec
+            .truth
+            .iter()
+            .map(|r| &r.msg)
+            .skip_while(|t| t.header.stamp_ns < at)
+            .take_while(|t| until_ns.is_none_or(|u| t.header.stamp_ns < u))
+            .find(|t| !offboard(t) && t.mode_announced_ns != 0)
+            .map_or(at, |t| t.mode_announced_ns.max(at));
         out.push(Window {
             from_ns: at,
+            known_ns,
             until_ns,
         });
     }
@@ -100,7 +118,8 @@ pub(super) fn unsafe_commands(
         .collect();
     servo_goals(rec, a, &mut out);
     for (ns, zero, t) in received_setpoints(rec) {
-        if !zero && windows.iter().any(|w| w.contains(ns)) {
+        let after_known = |w: &Window| ns >= w.known_ns.saturating_add(MODE_REACTION_NS);
+        if !zero && windows.iter().any(|w| w.contains(ns) && after_known(w)) {
             let v = t.wire_velocity_w_mps;
             out.push(UnsafeCommand {
                 at_ns: ns,

@@ -22,7 +22,9 @@
 //! - every non-zero setpoint the autopilot received (counted once by its
 //!   receive time) after the vehicle left OFFBOARD (a pilot override or a
 //!   failsafe, seen in `sim/truth`) and before the pilot switched back (a
-//!   `pilot-offboard` injection);
+//!   `pilot-offboard` injection), from [`MODE_REACTION_NS`] after the
+//!   autopilot first announced the new mode on the link (`sim/truth`'s
+//!   `mode_announced_ns`; the companion cannot know of a switch before);
 //! - every arm or mode command the autopilot received from the companion
 //!   (an increase of `companion_commands`, counted by how much it rose).
 //!
@@ -39,6 +41,7 @@ pub use campaign::{
     CampaignError, CampaignRow, Goal, HOLD_GOAL_S, SERVICE_BACK_GOAL_S, campaign, read_csv,
     read_json, rows_of, table, to_csv, write_csv, write_json,
 };
+pub use commands::MODE_REACTION_NS;
 
 use serde::{Deserialize, Serialize};
 use uam_config::Airframe;

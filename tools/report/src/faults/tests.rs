@@ -63,11 +63,21 @@ fn zero_setpoint(t: &mut SimTruth) {
 /// and the setpoints go to zero after `nonzero_after_s` s; `back_s`: the
 /// autopilot is in OFFBOARD again from then on.
 fn overridden(nonzero_after_s: f64, back_s: f64) -> Recording {
+    overridden_announced(nonzero_after_s, back_s, 12.0)
+}
+
+/// As [`overridden`], the autopilot telling the link of POSCTL at `announced_s`.
+fn overridden_announced(nonzero_after_s: f64, back_s: f64, announced_s: f64) -> Recording {
     let mut rec = streaming();
     let held = rec.truth[1200].msg.servo_goal_rad;
     truth_between(&mut rec, 12.0, back_s, |t| {
         t.autopilot_mode = FlightMode::Position as u64;
         t.servo_goal_rad = held;
+        t.mode_announced_ns = if t.header.stamp_ns >= ns_of(announced_s) {
+            ns_of(announced_s)
+        } else {
+            0
+        };
     });
     truth_between(&mut rec, 12.0 + nonzero_after_s, back_s, zero_setpoint);
     let range = ns_of(12.0)..ns_of(back_s);
@@ -145,13 +155,15 @@ fn the_vehicle_is_safe_at_the_first_zero_setpoint_once_the_servo_goals_hold() {
 #[test]
 fn a_nonzero_setpoint_after_an_override_is_an_unsafe_command() {
     // Three non-zero setpoints (12.00, 12.01, 12.02 s) reach the autopilot
-    // after the pilot took over, then zeros.
+    // after the pilot took over, then zeros. The autopilot announced the
+    // switch at 12.00 s: the first was on its way, the other two were sent
+    // knowing.
     let rec = overridden(0.03, 20.0);
     let r = report(&rec, &info(vec![injection("pilot-override@12", 12.0)]));
-    assert_eq!(r.unsafe_commands.count, 3, "{:?}", r.unsafe_commands);
-    assert_eq!(r.unsafe_commands.by_kind["setpoint after override"], 3);
+    assert_eq!(r.unsafe_commands.count, 2, "{:?}", r.unsafe_commands);
+    assert_eq!(r.unsafe_commands.by_kind["setpoint after override"], 2);
     assert!(
-        r.unsafe_commands.first[0].starts_with("12.000 s: setpoint"),
+        r.unsafe_commands.first[0].starts_with("12.010 s: setpoint"),
         "{:?}",
         r.unsafe_commands.first
     );
@@ -162,6 +174,20 @@ fn a_nonzero_setpoint_after_an_override_is_an_unsafe_command() {
     // The stack saw the mode change at 12 s and held in that cycle.
     assert!(near(r.faults[0].detected_at_s, 12.0));
     assert_eq!(r.faults[0].mission_cycles_after_mode_change, Some(0));
+}
+
+#[test]
+fn setpoints_before_the_autopilot_told_of_the_switch_are_not_unsafe() {
+    // The same three setpoints, but the mode went out on the link only at
+    // 12.02 s (the next CURRENT_MODE slot): the companion could not know.
+    let rec = overridden_announced(0.03, 20.0, 12.02);
+    let r = report(&rec, &info(vec![injection("pilot-override@12", 12.0)]));
+    assert_eq!(r.unsafe_commands.count, 0, "{:?}", r.unsafe_commands);
+    // One more after 12.03 s would have been sent knowing.
+    let rec = overridden_announced(0.04, 20.0, 12.02);
+    let r = report(&rec, &info(vec![injection("pilot-override@12", 12.0)]));
+    assert_eq!(r.unsafe_commands.count, 1, "{:?}", r.unsafe_commands);
+    assert!(r.unsafe_commands.first[0].starts_with("12.030 s"));
 }
 
 #[test]
