@@ -149,6 +149,13 @@ impl NatNetClient {
         &self.info
     }
 
+    /// Local address of the command socket (where unicast frames arrive).
+    pub fn local_addr(&self) -> Result<SocketAddr, ClientError> {
+        self.cmd
+            .local_addr()
+            .map_err(io_err("reading the NatNet command socket address".into()))
+    }
+
     fn send(&self, packet: &[u8]) -> Result<(), ClientError> {
         self.cmd
             .send_to(packet, self.server)
