@@ -9,7 +9,7 @@
 //! port. Dropping the server closes its sockets.
 
 use std::net::{Ipv4Addr, SocketAddr, SocketAddrV4, UdpSocket};
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard, PoisonError};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
@@ -98,6 +98,7 @@ struct Shared {
     data: Option<UdpSocket>,
     state: Mutex<State>,
     start: Instant,
+    modeldef_requests: AtomicU64,
 }
 
 impl Shared {
@@ -154,7 +155,10 @@ impl Shared {
                 }
                 Some(encode_server_info(&self.server_info()))
             }
-            Ok(Message::RequestModelDef) => self.model_defs().ok(),
+            Ok(Message::RequestModelDef) => {
+                self.modeldef_requests.fetch_add(1, Ordering::Relaxed);
+                self.model_defs().ok()
+            }
             Ok(Message::KeepAlive) => None,
             _ => Some(encode_empty(NAT_UNRECOGNIZED_REQUEST)),
         };
@@ -207,6 +211,7 @@ impl NatNetServer {
             data,
             state: Mutex::new(state),
             start: Instant::now(),
+            modeldef_requests: AtomicU64::new(0),
         });
         let stop = Arc::new(AtomicBool::new(false));
         let thread = {
@@ -235,6 +240,11 @@ impl NatNetServer {
     /// The bound command port.
     pub fn command_port(&self) -> u16 {
         self.command_port
+    }
+
+    /// Number of `NAT_REQUEST_MODELDEF` received.
+    pub fn modeldef_requests(&self) -> u64 {
+        self.shared.modeldef_requests.load(Ordering::Relaxed)
     }
 
     /// Addresses of the unicast clients that sent `NAT_CONNECT`.

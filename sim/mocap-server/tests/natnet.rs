@@ -343,8 +343,12 @@ fn a_body_added_later_is_found_after_the_model_changes() {
     .expect("server");
     let mut client =
         NatNetClient::connect(client_cfg(server.command_port(), &["drone"])).expect("connect");
-    // "late" gets id 2; the client asks for the model again and keeps going.
-    for _ in 0..5 {
+    let before = server.modeldef_requests();
+    // "late" gets id 2; the client asks for the model again (at most every
+    // 500 ms) and keeps going.
+    let start = Instant::now();
+    while server.modeldef_requests() == before {
+        assert!(start.elapsed() < Duration::from_secs(3), "no new request");
         exchange(
             &server,
             &mut client,
@@ -363,4 +367,5 @@ fn a_body_added_later_is_found_after_the_model_changes() {
     );
     assert_eq!(out.len(), 1);
     assert_eq!(out[0].body, 0);
+    assert!(server.modeldef_requests() > before);
 }
