@@ -9,6 +9,9 @@
 //! client that asked by UDP gets the server's UDP description, and once it
 //! sends its own, the tracker reports go to that UDP port (the reference's
 //! `vrpn_CONNECTION_LOW_LATENCY` class); descriptions and pongs stay on TCP.
+//! Like the reference, a sender name a client describes is registered and
+//! described back to every client (so clients check the server's
+//! descriptions before describing their own).
 //!
 //! Untracked bodies: [`VrpnServer::publish`] sends no report for a body with
 //! `tracked = false`, as VRPN tracker servers do (the reference's DTrack and
@@ -183,7 +186,10 @@ impl Peer {
         }
     }
 
-    fn read(&mut self, senders: &[String]) {
+    /// Reads and handles what the client sent; returns the sender names it
+    /// described.
+    fn read(&mut self, senders: &[String]) -> Vec<String> {
+        let mut described = Vec::new();
         let mut buf = [0u8; 4096];
         loop {
             match self.tcp.read(&mut buf) {
@@ -203,7 +209,14 @@ impl Peer {
         while let Some(item) = self.decoder.next_item() {
             match item {
                 Ok(StreamItem::Cookie(_)) => self.finish_setup(senders),
-                Ok(StreamItem::Message(m)) => self.handle(m, senders),
+                Ok(StreamItem::Message(m)) => {
+                    if m.header.msg_type == SENDER_DESCRIPTION
+                        && let Ok(name) = decode_name_description(&m.payload)
+                    {
+                        described.push(name);
+                    }
+                    self.handle(m, senders);
+                }
                 // A bad cookie or a lost framing ends the connection, as in
                 // the reference.
                 Err(_) => self.dead = true,
@@ -217,6 +230,7 @@ impl Peer {
             let _ = u.set_nonblocking(true);
             while u.recv(&mut buf).is_ok() {}
         }
+        described
     }
 
     fn handle(&mut self, m: Message, senders: &[String]) {
@@ -512,8 +526,22 @@ fn serve(shared: &Shared, listener: TcpListener, udp: UdpSocket) {
         let mut st = shared.lock();
         let st = &mut *st;
         st.peers.append(&mut new_peers);
+        let mut described = Vec::new();
         for p in &mut st.peers {
-            p.read(&st.senders);
+            described.extend(p.read(&st.senders));
+        }
+        // As the reference: a sender name a client describes is registered
+        // here too, and described to every client.
+        for name in described {
+            if !st.senders.contains(&name) {
+                st.senders.push(name.clone());
+                let id = st.senders.len() as i32 - 1;
+                for p in st.peers.iter_mut().filter(|p| p.connected) {
+                    p.describe(SENDER_DESCRIPTION, id, &name);
+                }
+            }
+        }
+        for p in &mut st.peers {
             p.flush();
         }
         st.peers.retain(|p| !p.dead);

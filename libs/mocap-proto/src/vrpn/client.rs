@@ -215,8 +215,9 @@ impl VrpnClient {
         };
         client.flush_tx()?;
         client.await_cookie(deadline)?;
-        client.introduce()?;
+        client.offer_udp()?;
         client.await_descriptions()?;
+        client.introduce()?;
         client.connected_at = Instant::now();
         if client.udp.is_some() {
             client
@@ -269,31 +270,31 @@ impl VrpnClient {
         }
     }
 
-    /// Sends the client's descriptions, its UDP port if any, and a ping.
+    /// Tells the server the UDP port for the reports, if the client has one.
+    fn offer_udp(&mut self) -> Result<(), ClientError> {
+        let Some(udp) = &self.udp else {
+            return Ok(());
+        };
+        let local = |e| ClientError::Io {
+            context: "local address".into(),
+            source: e,
+        };
+        let host = self.tcp.local_addr().map_err(local)?.ip().to_string();
+        let port = udp.local_addr().map_err(local)?.port();
+        encode_udp_description(&mut self.tx, &host, port, WireTime::now(), self.tx_seq)
+            .map_err(|e| ClientError::Protocol(format!("UDP description: {e}")))?;
+        self.tx_seq += 1;
+        self.flush_tx()
+    }
+
+    /// Describes the client's senders (the watched trackers) and types, and
+    /// sends a first ping. Only after the server's descriptions were
+    /// checked: a reference server registers every sender name a client
+    /// describes and describes it back, which would hide an unknown tracker.
     fn introduce(&mut self) -> Result<(), ClientError> {
         let time = WireTime::now();
         let mut out = std::mem::take(&mut self.tx);
         let mut result: Result<(), CodecError> = Ok(());
-        if let Some(udp) = &self.udp {
-            let host = self
-                .tcp
-                .local_addr()
-                .map_err(io_err("local address".into()))?
-                .ip()
-                .to_string();
-            let port = udp
-                .local_addr()
-                .map_err(io_err("local address".into()))?
-                .port();
-            result = result.and(encode_udp_description(
-                &mut out,
-                &host,
-                port,
-                time,
-                self.tx_seq,
-            ));
-            self.tx_seq += 1;
-        }
         for (id, name) in self.cfg.trackers.iter().enumerate() {
             let r = encode_name_description(
                 &mut out,
