@@ -143,6 +143,8 @@ pub struct VrpnClient {
     last_ping: Instant,
     connected_at: Instant,
     pending: Vec<BodySample>,
+    /// A connection error held back until the samples before it are out.
+    failed: Option<ClientError>,
     stats: ClientStats,
     rx: Vec<u8>,
 }
@@ -209,6 +211,7 @@ impl VrpnClient {
             last_ping: now,
             connected_at: now,
             pending: Vec::new(),
+            failed: None,
             stats: ClientStats::default(),
             rx: vec![0u8; 1 << 16],
             cfg,
@@ -670,6 +673,9 @@ impl MocapClient for VrpnClient {
     fn poll(&mut self, timeout: Duration, out: &mut Vec<BodySample>) -> Result<(), ClientError> {
         let start = Instant::now();
         let deadline = start + timeout;
+        if let Some(e) = self.failed.take() {
+            return Err(e);
+        }
         let connected = self.connected_at;
         let mut tried = false;
         loop {
@@ -701,7 +707,15 @@ impl MocapClient for VrpnClient {
             if let Some(limit) = self.cfg.silence_timeout {
                 until = until.min(self.last_rx + limit + Duration::from_millis(1));
             }
-            self.receive(until.saturating_duration_since(now))?;
+            if let Err(e) = self.receive(until.saturating_duration_since(now)) {
+                if self.pending.is_empty() {
+                    return Err(e);
+                }
+                // Deliver the samples that came before the error first.
+                self.failed = Some(e);
+                out.append(&mut self.pending);
+                return Ok(());
+            }
             tried = true;
         }
     }
