@@ -17,8 +17,12 @@
 //! | out | `plan/status` | `PlannerStatus` | per state; `SkipReason::NoState` at 10 Hz when none arrives |
 //! | out | `health/planner` | `Health` | 10 Hz; counters [`uam_msgs::counters::Planner`] ([`tally`]) |
 //!
-//! An invalid or stale state (older than `timeouts.state_ms`) produces no
-//! actuator message; the status carries the `skip` reason. Modes
+//! A cycle that cannot plan (an invalid or stale state, older than
+//! `timeouts.state_ms`; a failed solve or a bad answer) pauses the mission
+//! and sends zero references stamped at once ([`FLAG_SAFETY_HOLD`]), so that
+//! the vehicle hovers and the arm holds without waiting for the drivers'
+//! reference timeout; the status carries the `skip` reason. A state stamped
+//! in the future produces no actuator message. Modes
 //! (`planner.mode`): `paper` (soft joint limits, level 2), `hard-limits`
 //! (also position-dependent joint-rate bounds), `weighted` and `nsb`
 //! baselines; the NSB answer is not clamped, its bound violations are
@@ -39,7 +43,8 @@ pub use mission::{GRIP_REPORT_TIMEOUT_S, GRIP_SETTLE_S, Goal, Mission, MissionSt
 pub use params::{PhaseParams, PlannerParams};
 pub use planner::{
     FLAG_AUTOPILOT_HOLD, FLAG_AUTOPILOT_STALE, FLAG_BOX_VIOLATED, FLAG_EE_NEAR_SINGULAR,
-    FLAG_INACCURATE, Output, Planner, autopilot_engaged, backend_kind, backend_number, tally,
+    FLAG_INACCURATE, FLAG_SAFETY_HOLD, Output, Planner, autopilot_engaged, backend_kind,
+    backend_number, tally,
 };
 
 /// Errors of the planner core.

@@ -27,6 +27,12 @@ pub const FLAG_AUTOPILOT_HOLD: u64 = 1 << 3;
 /// no autopilot state arrived within `timeouts.autopilot_ms` (none yet, the
 /// bridge or the autopilot lost, or only future-stamped ones).
 pub const FLAG_AUTOPILOT_STALE: u64 = 1 << 4;
+/// `PlannerStatus::flags`: zero references went out because this cycle could
+/// not plan (the state invalid or stale, the solver failed or its answer was
+/// bad; `skip_reason` says which), stamped at the cycle's time so that the
+/// drivers hold at once instead of at their reference timeout.
+/// `published` stays 0: no planned reference was published.
+pub const FLAG_SAFETY_HOLD: u64 = 1 << 5;
 
 /// A strict-priority answer outside the box by more than this is rejected.
 const BOX_TOLERANCE: f64 = 1e-6;
@@ -210,10 +216,8 @@ impl Planner {
         self.engaged == Some(false)
     }
 
-    /// Zero references: the body hovers, the arm holds. Streaming them lets
-    /// the MAVLink bridge request offboard mode.
-    fn hold(&mut self, mut status: PlannerStatus, stamp: u64) -> Output {
-        self.mission.interrupt();
+    /// Zero body and joint references stamped `stamp`.
+    fn zero_refs(&self, stamp: u64) -> (BodyVelocityRef, JointVelocityRef) {
         let n = self.p.model.n_joints();
         let mut body = BodyVelocityRef::default();
         body.header.stamp_ns = stamp;
@@ -222,6 +226,14 @@ impl Planner {
             ..Default::default()
         };
         joints.header.stamp_ns = stamp;
+        (body, joints)
+    }
+
+    /// Zero references: the body hovers, the arm holds. Streaming them lets
+    /// the MAVLink bridge request offboard mode.
+    fn hold(&mut self, mut status: PlannerStatus, stamp: u64) -> Output {
+        self.mission.interrupt();
+        let (body, joints) = self.zero_refs(stamp);
         status.flags |= FLAG_AUTOPILOT_HOLD;
         status.published = 1;
         status.skip_reason = SkipReason::None.into();
@@ -281,13 +293,24 @@ impl Planner {
         Some(st)
     }
 
-    fn skipped(&mut self, mut status: PlannerStatus, reason: SkipReason) -> Output {
+    /// A cycle that cannot plan. The mission pauses, and zero references
+    /// stamped `now_ns` go out at once ([`FLAG_SAFETY_HOLD`]), except for a
+    /// future-stamped state: that is not ours to act on (another client's
+    /// clock), so it gets no actuator message at all.
+    fn skipped(&mut self, mut status: PlannerStatus, reason: SkipReason, now_ns: u64) -> Output {
         self.mission.interrupt();
         status.skip_reason = reason.into();
         status.phase = self.mission.phase() as u64;
+        let (body, joints) = if reason == SkipReason::StateFuture {
+            (None, None)
+        } else {
+            status.flags |= FLAG_SAFETY_HOLD;
+            let (b, j) = self.zero_refs(now_ns);
+            (Some(b), Some(j))
+        };
         Output {
-            body: None,
-            joints: None,
+            body,
+            joints,
             gripper: None,
             status,
         }
@@ -299,14 +322,14 @@ impl Planner {
         let stamp = s.header.stamp_ns;
         let status = self.base_status(stamp);
         if s.valid == 0 {
-            return self.skipped(status, SkipReason::StateInvalid);
+            return self.skipped(status, SkipReason::StateInvalid, now_ns);
         }
         match stamp::check(stamp, now_ns, self.p.state_timeout_ns) {
             Stamp::Fresh { .. } => {}
-            Stamp::Stale { .. } => return self.skipped(status, SkipReason::StateStale),
+            Stamp::Stale { .. } => return self.skipped(status, SkipReason::StateStale, now_ns),
             Stamp::Future { .. } => {
                 self.future_stamps += 1;
-                return self.skipped(status, SkipReason::StateFuture);
+                return self.skipped(status, SkipReason::StateFuture, now_ns);
             }
         }
         if self.autopilot_stale(now_ns) {
@@ -346,7 +369,7 @@ impl Planner {
             Ok(t) => t,
             Err(e) => {
                 tracing::debug!("tasks: {e}");
-                return self.skipped(status, SkipReason::StateInvalid);
+                return self.skipped(status, SkipReason::StateInvalid, now_ns);
             }
         };
         status.sigma_l = tasks.sigma_l;
@@ -357,7 +380,7 @@ impl Planner {
         }
         let sol = match self.solver.solve(&tasks.problem) {
             Ok(sol) if sol.status != Status::Failed => sol,
-            Ok(_) | Err(_) => return self.skipped(status, SkipReason::SolverFailed),
+            Ok(_) | Err(_) => return self.skipped(status, SkipReason::SolverFailed, now_ns),
         };
         status.backend = backend_number(sol.backend).into();
         status.fallbacks = sol.fallbacks;
@@ -378,7 +401,7 @@ impl Planner {
         let pr = &tasks.problem;
         let mut x: Vec<f64> = sol.x.iter().copied().collect();
         if x.len() != pr.n || x.iter().any(|v| !v.is_finite()) {
-            return self.skipped(status, SkipReason::BadSolution);
+            return self.skipped(status, SkipReason::BadSolution, now_ns);
         }
         let violation = (0..pr.n)
             .map(|i| (pr.lower[i] - x[i]).max(x[i] - pr.upper[i]).max(0.0))
@@ -390,7 +413,7 @@ impl Planner {
             }
         } else {
             if violation > BOX_TOLERANCE {
-                return self.skipped(status, SkipReason::BadSolution);
+                return self.skipped(status, SkipReason::BadSolution, now_ns);
             }
             for (i, v) in x.iter_mut().enumerate() {
                 *v = v.clamp(pr.lower[i], pr.upper[i]);

@@ -185,7 +185,7 @@ fn planner(mode: PlannerMode) -> Planner {
 }
 
 #[test]
-fn invalid_stale_and_absent_states_reach_no_actuator() {
+fn invalid_and_stale_states_hold_at_once_with_zero_references_and_never_move() {
     let mut p = planner(PlannerMode::Paper);
     assert_eq!(p.idle(0).map(|s| s.skip()), Some(Ok(SkipReason::NoState)));
     let mut s = state(
@@ -195,25 +195,47 @@ fn invalid_stale_and_absent_states_reach_no_actuator() {
         [2.6, 0.0, 0.75],
         [0.0; 3],
     );
+    let is_zero_hold = |out: &crate::Output, stamp: u64| {
+        let (Some(b), Some(j)) = (&out.body, &out.joints) else {
+            return false;
+        };
+        b.velocity_w_mps == [0.0; 3]
+            && b.yaw_rate_radps == 0.0
+            && j.qdot_radps.iter().all(|&v| v == 0.0)
+            && j.count == 4
+            && b.header.stamp_ns == stamp
+            && j.header.stamp_ns == stamp
+            && out.gripper.is_none()
+            && out.status.flags & crate::FLAG_SAFETY_HOLD != 0
+            && out.status.published == 0
+    };
     s.valid = 0;
     let out = p.step(&s, 0);
-    assert!(out.body.is_none() && out.joints.is_none() && out.gripper.is_none());
+    assert!(is_zero_hold(&out, 0), "{out:?}");
     assert_eq!(out.status.skip(), Ok(SkipReason::StateInvalid));
-    assert_eq!(out.status.published, 0);
     assert_eq!(p.phase(), Phase::Init, "an invalid state starts no mission");
+    // A stale state: the hold is stamped now, not with the stale sample time,
+    // so that the drivers take it at once.
     s.valid = 1;
     let out = p.step(&s, 150_000_000);
-    assert!(out.body.is_none() && out.joints.is_none());
+    assert!(is_zero_hold(&out, 150_000_000), "{out:?}");
     assert_eq!(out.status.skip(), Ok(SkipReason::StateStale));
     let out = p.step(&s, 50_000_000);
     assert_eq!(out.status.skip(), Ok(SkipReason::None));
     assert!(out.body.is_some() && out.joints.is_some());
     assert_eq!(out.status.published, 1);
+    assert_eq!(out.status.flags & crate::FLAG_SAFETY_HOLD, 0);
     assert_eq!(p.idle(100_000_000), None);
     assert_eq!(
         p.idle(160_000_000).map(|s| s.skip()),
         Some(Ok(SkipReason::NoState))
     );
+    // A future-stamped state (another client's clock) gets no actuator message.
+    let mut f = s;
+    f.header.stamp_ns = 10_000_000_000;
+    let out = p.step(&f, 200_000_000);
+    assert!(out.body.is_none() && out.joints.is_none() && out.gripper.is_none());
+    assert_eq!(out.status.skip(), Ok(SkipReason::StateFuture));
 }
 
 #[test]

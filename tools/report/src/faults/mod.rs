@@ -8,7 +8,8 @@
 //! |---|---|
 //! | `detected_at_s` | first time at or after the injection at which the stack shows it: a stack service's `health/<service>` leaves Ok (a sample not Ok after one that was) or falls silent beyond `timeouts.service_health_ms` (then: the last sample plus the timeout); the planner starts a hold (`plan/status` with the autopilot-hold flag, or a cycle that published nothing, after one that did neither); or `autopilot/state` leaves OFFBOARD. The simulator's own health is no detection: it applies the faults. |
 //! | `safe_at_s` | first `sim/truth` sample at or after the injection at which (a) the emulated autopilot commands zero velocity: it is out of OFFBOARD, has received no setpoint yet, or the last setpoint it received is zero (velocity and yaw rate within [`ZERO_TOL`]), and (b) the servo goals are held: unchanged (within [`HELD_TOL_RAD`]) from that sample over the next [`HOLD_WINDOW_S`]. A stream that stops is not safe by itself: the autopilot follows its last setpoint until `COM_OF_LOSS_T`, then leaves OFFBOARD. |
-//! | `hold_latency_s` | `safe_at_s` minus the time the fault became detectable, which is the injection time: every fault acts at once. |
+//! | `detectable_at_s` | when the fault became detectable to whoever must hold the vehicle. For a fault that takes the companion off the wire (the MAVLink bridge killed, terminated or stopped; a MAVLink cut) only PX4 can act, and it can tell only by the setpoints stopping: the last setpoint it received at or before the injection plus `COM_OF_LOSS_T` ([`OFFBOARD_LOSS_S`]). Every other fault acts on the stack's inputs at once: the injection time (the stack's own input timeouts count in the hold latency). |
+//! | `hold_latency_s` | `safe_at_s` minus `detectable_at_s`, at least 0 (a restarted bridge may stream zero velocity before PX4 would have noticed). |
 //! | `recovered_at_s` | first `plan/status` at or after the injection in a mission phase later than the phase at the injection (the last status before it): the mission advancing again. A restarted planner going through earlier phases again is not progress. |
 //! | `back_at_s` | process faults: the first Ok health sample of the hit service after it was seen down (a sample not Ok, a sequence number stepping back, i.e. a new process, or a gap beyond the health timeout). |
 //! | `mission_cycles_after_mode_change` | pilot overrides and failsafes: `plan/status` cycles that were no hold, from the first `autopilot/state` out of OFFBOARD at or after the injection until the planner's first hold. |
@@ -49,6 +50,10 @@ use uam_faults::FaultSpec;
 use uam_record::RunInfo;
 use uam_record::recording::Recording;
 
+/// PX4's offboard-loss time `COM_OF_LOSS_T` (its default, and the emulated
+/// autopilot's), s: how long after the last setpoint PX4 leaves OFFBOARD.
+pub const OFFBOARD_LOSS_S: f64 = 1.0;
+
 /// A wire setpoint component within this of zero is zero (m/s, rad/s).
 pub const ZERO_TOL: f64 = 1e-6;
 /// Servo goals within this of each other are the same goal, rad.
@@ -83,7 +88,11 @@ pub struct FaultOutcome {
     pub safe_at_s: Option<f64>,
     /// First time the mission phase advanced beyond the phase at the injection, s.
     pub recovered_at_s: Option<f64>,
-    /// `safe_at_s` minus the injection time (the fault is detectable at once), s.
+    /// When the fault became detectable to whoever must hold the vehicle, s
+    /// (see the module docs).
+    #[serde(default)]
+    pub detectable_at_s: Option<f64>,
+    /// `safe_at_s` minus `detectable_at_s`, at least 0, s.
     pub hold_latency_s: Option<f64>,
     /// Process faults: first Ok health of the hit service after it was down, s.
     #[serde(default)]

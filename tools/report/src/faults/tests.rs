@@ -367,3 +367,44 @@ fn the_text_table_aligns_its_columns() {
     assert!(lines[1].contains(" 12.000 "), "{text}");
     assert!(lines[3].contains(" 300.0 "), "{text}");
 }
+
+#[test]
+fn a_bridge_off_the_wire_is_detectable_when_px4s_offboard_loss_time_has_passed() {
+    // The bridge is killed at 14 s: the last setpoint reached the autopilot
+    // at 13.99 s; nothing after. PX4 leaves OFFBOARD for Hold 1 s later.
+    let mut rec = streaming();
+    let last = rec
+        .truth
+        .iter()
+        .map(|r| r.msg.header.stamp_ns)
+        .take_while(|&t| t < ns_of(14.0))
+        .last()
+        .unwrap();
+    let held = rec.truth[1400].msg.servo_goal_rad;
+    truth_between(&mut rec, 14.0, 20.0, |t| {
+        t.wire_setpoint_ns = last;
+        t.servo_goal_rad = held;
+    });
+    truth_between(&mut rec, s_of(last) + 1.0 + 0.02, 20.0, |t| {
+        t.autopilot_mode = FlightMode::Hold as u64;
+    });
+    let r = report(&rec, &info(vec![injection("kill:mavlink-bridge@14", 14.0)]));
+    let f = &r.faults[0];
+    assert!(
+        near(f.detectable_at_s, s_of(last) + OFFBOARD_LOSS_S),
+        "{f:?}"
+    );
+    assert!(near(f.safe_at_s, s_of(last) + 1.02), "{f:?}");
+    assert!(near(f.hold_latency_s, 0.02), "{f:?}");
+    assert_eq!(rows_of(&r)[0].hold_in_time, Goal::Pass);
+    // The same stop of the planner acts on the stack at once.
+    let r = report(&rec, &info(vec![injection("kill:planner@14", 14.0)]));
+    assert!(near(r.faults[0].detectable_at_s, 14.0));
+    assert_eq!(rows_of(&r)[0].hold_in_time, Goal::Fail);
+}
+
+#[test]
+fn the_offboard_loss_time_is_the_emulated_autopilots() {
+    let ns = uam_px4_emu::EmulatorConfig::default().offboard_loss_timeout_ns;
+    assert_eq!(ns_of(OFFBOARD_LOSS_S), ns);
+}

@@ -2,7 +2,10 @@
 //! and the planner cycles after a mode change (definitions in the module
 //! docs of [`crate::faults`]).
 
-use super::{FaultOutcome, HELD_TOL_RAD, HOLD_WINDOW_S, PLANNER_FLAG_HOLD, ZERO_TOL, ns_of, s_of};
+use super::{
+    FaultOutcome, HELD_TOL_RAD, HOLD_WINDOW_S, OFFBOARD_LOSS_S, PLANNER_FLAG_HOLD, ZERO_TOL, ns_of,
+    s_of,
+};
 use uam_config::Airframe;
 use uam_faults::{Fault, Service};
 use uam_msgs::{FlightMode, Health, MAX_JOINTS, Phase, PlannerStatus, ServiceState, SimTruth};
@@ -105,6 +108,7 @@ impl<'a> Context<'a> {
             detected_at_s: None,
             safe_at_s: None,
             recovered_at_s: None,
+            detectable_at_s: None,
             hold_latency_s: None,
             back_at_s: None,
             mission_cycles_after_mode_change: None,
@@ -118,7 +122,9 @@ impl<'a> Context<'a> {
         out.phase_at_injection = phase.name().to_string();
         out.detected_at_s = self.detected(at).map(s_of);
         out.safe_at_s = self.safe(at).map(s_of);
-        out.hold_latency_s = out.safe_at_s.map(|s| s - at_s);
+        let detectable = self.detectable(inj.spec.fault, at);
+        out.detectable_at_s = Some(s_of(detectable));
+        out.hold_latency_s = out.safe_at_s.map(|s| (s - s_of(detectable)).max(0.0));
         out.recovered_at_s = self.advanced(at, phase).map(s_of);
         if let Some(service) = inj.spec.fault.service() {
             out.back_at_s = self.back(service, at).map(s_of);
@@ -136,6 +142,29 @@ impl<'a> Context<'a> {
                 .min_by(f64::total_cmp);
         }
         out
+    }
+
+    /// When a fault applied at `at` became detectable (see the module docs).
+    fn detectable(&self, fault: Fault, at: u64) -> u64 {
+        let off_the_wire = match fault {
+            Fault::Kill { service } | Fault::Term { service } | Fault::Stop { service, .. } => {
+                service == Service::MavlinkBridge
+            }
+            Fault::MavlinkCut { .. } => true,
+            _ => false,
+        };
+        if !off_the_wire {
+            return at;
+        }
+        let last_setpoint = self
+            .rec
+            .truth
+            .iter()
+            .take_while(|r| r.msg.header.stamp_ns <= at)
+            .filter_map(|r| (r.msg.wire_setpoint_ns != 0).then_some(r.msg.wire_setpoint_ns))
+            .filter(|&t| t <= at)
+            .max();
+        last_setpoint.map_or(at, |t| t.saturating_add(ns_of(OFFBOARD_LOSS_S)).max(at))
     }
 
     /// The planner's phase in its last status before `at`.
