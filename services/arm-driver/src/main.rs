@@ -27,6 +27,10 @@ struct Cli {
     /// driver gives up and exits non-zero, so that systemd restarts it.
     #[arg(long, default_value_t = 5.0)]
     device_timeout_s: f64,
+    /// Seconds to keep asking servos that do not answer at start before the
+    /// driver exits non-zero (inside the unit's `TimeoutStartSec=10s`).
+    #[arg(long, default_value_t = 3.0)]
+    start_timeout_s: f64,
 }
 
 fn main() -> anyhow::Result<()> {
@@ -35,16 +39,41 @@ fn main() -> anyhow::Result<()> {
     if !(cli.device_timeout_s.is_finite() && cli.device_timeout_s > 0.0) {
         bail!("--device-timeout-s must be positive");
     }
+    if !(cli.start_timeout_s.is_finite() && cli.start_timeout_s >= 0.0) {
+        bail!("--start-timeout-s must be zero or positive");
+    }
     let give_up_ns = (cli.device_timeout_s * 1e9) as u64;
     let airframe = cli.common.load_airframe().context("airframe")?;
     let spec = bus_spec(&airframe).context("arm.bus")?;
     let cfg = core_config(&airframe).context("arm joints")?;
     let device = airframe.arm.bus.device.clone();
-    let bus = uam_servo_bus::open_bus(&spec)
-        .with_context(|| format!("cannot open arm bus device {device}"))?;
     let rate_hz = airframe.arm.bus.rate_hz;
-    let mut driver = ArmDriver::start(bus, cfg, rate_hz)
-        .with_context(|| format!("cannot start the servos on {device}"))?;
+    // Servos that do not answer yet (arm power switched on after the
+    // computer, a bus slow to come up) are asked again every 100 ms until
+    // the start timeout, which stays inside the unit's TimeoutStartSec.
+    let start_deadline =
+        std::time::Instant::now() + std::time::Duration::from_secs_f64(cli.start_timeout_s);
+    let mut attempts = 0u32;
+    let mut driver = loop {
+        attempts += 1;
+        let bus = uam_servo_bus::open_bus(&spec)
+            .with_context(|| format!("cannot open arm bus device {device}"))?;
+        match ArmDriver::start(bus, cfg.clone(), rate_hz) {
+            Ok(d) => break d,
+            Err(e) if std::time::Instant::now() < start_deadline => {
+                if attempts == 1 {
+                    tracing::warn!("servos on {device} not up yet ({e}); asking again");
+                }
+                std::thread::sleep(std::time::Duration::from_millis(100));
+            }
+            Err(e) => {
+                return Err(anyhow::Error::new(e).context(format!(
+                    "cannot start the servos on {device} ({attempts} attempts in {} s)",
+                    cli.start_timeout_s
+                )));
+            }
+        }
+    };
 
     let mut rt = Runtime::new("arm-driver", NodeId::ArmDriver, &cli.common, &airframe)?;
     let refs = rt.ipc().subscriber(&topics::PLAN_JOINT_VELOCITY)?;

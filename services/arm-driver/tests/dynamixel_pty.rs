@@ -150,6 +150,32 @@ fn no_servo_answering_at_start_is_a_start_failure() {
 }
 
 #[test]
+fn servos_that_answer_only_after_the_start_are_waited_for() {
+    // The arm's power comes on 0.6 s after the driver started.
+    let e = emu();
+    for id in 1..=4 {
+        e.set_fault(id, Faults::silent());
+    }
+    let p = unique_prefix("dxl-late");
+    let mut stack = Stack::new(&p);
+    let _driver = DriverProcess::spawn(&p, &sets("dynamixel", e.device_path()));
+    std::thread::sleep(Duration::from_millis(600));
+    assert!(
+        stack.states.is_empty(),
+        "no joint state before the servos answer"
+    );
+    for id in 1..=4 {
+        e.set_fault(id, Faults::none());
+    }
+    stack.wait_first_state(Duration::from_secs(30));
+    // A servo that came up a moment after the others is brought in too.
+    stack.idle(0.5);
+    let last = stack.states.last().expect("joint states");
+    assert_eq!(last.servo_ok_mask, 0b1111, "{last:?}");
+    assert!(e.torque_enabled().iter().all(|&t| t));
+}
+
+#[test]
 fn a_rebooted_servo_is_powered_again_where_it_stands() {
     let e = emu();
     let p = unique_prefix("dxl-reboot");
