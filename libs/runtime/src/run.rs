@@ -48,6 +48,10 @@ impl Event {
     }
 }
 
+/// The shortest wall time between two health messages sent because the
+/// state changed, ns (a state that flaps goes out at most at 100 Hz).
+const HEALTH_CHANGE_MIN_NS: u64 = 10_000_000;
+
 /// The handle of an input attached with [`Runtime::attach`]: compare events
 /// with it to learn which input has messages.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -264,11 +268,13 @@ impl<'a> Runtime<'a> {
         &self.service
     }
 
-    fn publish_health(&mut self, state: ServiceState) {
+    /// Publishes the health now; returns the state it published.
+    fn publish_health(&mut self, state: ServiceState) -> ServiceState {
         let h = &self.ctx.health;
+        let published = h.state.unwrap_or(state);
         let mut m = Health {
             node_id: self.ctx.node_id as u64,
-            state: h.state.unwrap_or(state) as u64,
+            state: published as u64,
             flags: h.flags,
             counters: h.counters,
             messages_in: h.messages_in,
@@ -282,6 +288,7 @@ impl<'a> Runtime<'a> {
         if let Err(e) = self.health_pub.publish(m) {
             tracing::warn!("health: {}", e.report());
         }
+        published
     }
 
     /// Runs the loop over the inputs and timers registered with
@@ -334,7 +341,8 @@ impl<'a> Runtime<'a> {
             .map_err(|e| RuntimeError::ipc("attach interval", e))?;
         let _ = sd_notify::notify(&[sd_notify::NotifyState::Ready]);
         tracing::info!("{} ready", self.service);
-        self.publish_health(ServiceState::Ok);
+        let mut last_state = self.publish_health(ServiceState::Ok);
+        let mut last_health = mono_ns();
         let mut fired: Vec<usize> = Vec::with_capacity(inputs.len());
         let mut next_health = mono_ns() + self.health_period.as_nanos() as u64;
         let mut next_watchdog = self
@@ -402,8 +410,14 @@ impl<'a> Runtime<'a> {
                 let _ = sd_notify::notify(&[sd_notify::NotifyState::Watchdog]);
                 next_watchdog = Some(mono + p.as_nanos() as u64);
             }
-            if mono >= next_health {
-                self.publish_health(ServiceState::Ok);
+            // A change of state goes out at once (at most every
+            // HEALTH_CHANGE_MIN_NS), not at the next period: the bridge's
+            // stack health and the fault report see it within a cycle.
+            let changed = self.ctx.health.state.unwrap_or(ServiceState::Ok) != last_state
+                && mono.saturating_sub(last_health) >= HEALTH_CHANGE_MIN_NS;
+            if mono >= next_health || changed {
+                last_state = self.publish_health(ServiceState::Ok);
+                last_health = mono;
                 next_health = mono + self.health_period.as_nanos() as u64;
             }
         }

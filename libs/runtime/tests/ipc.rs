@@ -95,11 +95,34 @@ fn publisher_main() {
     }
 }
 
+/// A service with a 5 s health period that turns Degraded on its first
+/// `mocap/body` message.
+fn flagger_main() {
+    let args = CommonArgs {
+        ipc_prefix: std::env::var("UAM_IPC_PREFIX").unwrap(),
+        ..Default::default()
+    };
+    let mut airframe = uam_config::Airframe::paper();
+    airframe.rates.health_hz = 0.2;
+    let mut rt = Runtime::new("flagger", NodeId::Estimator, &args, &airframe).unwrap();
+    let sub = rt.ipc().subscriber(&topics::MOCAP_BODY).unwrap();
+    let id = rt.attach(&sub);
+    rt.spin(|ctx, ev| {
+        if ev.is(id) {
+            while sub.receive().is_some() {}
+            ctx.health.state = Some(ServiceState::Degraded);
+        }
+        Flow::Continue
+    })
+    .unwrap();
+}
+
 #[test]
 fn child_entry() {
     match std::env::var("UAM_TEST_CHILD").as_deref() {
         Ok("relay") => relay_main(),
         Ok("publisher") => publisher_main(),
+        Ok("flagger") => flagger_main(),
         _ => {}
     }
 }
@@ -305,4 +328,32 @@ fn subscriber_receives_again_after_the_publisher_is_killed_and_restarted() {
     .expect("spawn child");
     wait_for(Duration::from_secs(10), || gen_of(2)(sub.receive()))
         .expect("no message after the restart");
+}
+
+#[test]
+fn a_change_of_health_state_is_published_at_once_not_at_the_next_period() {
+    let prefix = unique_prefix("flag");
+    let ipc = Ipc::new("test-parent", &prefix).unwrap();
+    let health = ipc.subscriber(&topics::health("flagger")).unwrap();
+    let _child = spawn_test_child("child_entry", "flagger", &prefix, &[]).expect("spawn child");
+    // The first health (Ok) goes out when the loop starts.
+    wait_for(Duration::from_secs(10), || {
+        health
+            .receive()
+            .filter(|h| h.msg.state == ServiceState::Ok as u64)
+    })
+    .expect("the first health");
+    let mut out = ipc.publisher(&topics::MOCAP_BODY).unwrap();
+    let sent = std::time::Instant::now();
+    let degraded = wait_for(Duration::from_secs(10), || {
+        out.publish(MocapPose::default()).unwrap();
+        std::thread::sleep(Duration::from_millis(5));
+        health
+            .receive()
+            .filter(|h| h.msg.state == ServiceState::Degraded as u64)
+    });
+    assert!(degraded.is_some(), "no Degraded health");
+    // The period is 5 s; the change came with the first message.
+    let after = sent.elapsed();
+    assert!(after < Duration::from_millis(2_500), "Degraded after {after:?}");
 }
