@@ -355,5 +355,8 @@ fn a_change_of_health_state_is_published_at_once_not_at_the_next_period() {
     assert!(degraded.is_some(), "no Degraded health");
     // The period is 5 s; the change came with the first message.
     let after = sent.elapsed();
-    assert!(after < Duration::from_millis(2_500), "Degraded after {after:?}");
+    assert!(
+        after < Duration::from_millis(2_500),
+        "Degraded after {after:?}"
+    );
 }

@@ -253,6 +253,66 @@ mod tests {
         Supervisor::new(kids)
     }
 
+    /// Run as a child (`UAM_TEST_CHILD=hang`): reports READY=1 on
+    /// `NOTIFY_SOCKET`, never pings the watchdog, and sleeps.
+    #[test]
+    fn child_entry() {
+        if std::env::var("UAM_TEST_CHILD").as_deref() != Ok("hang") {
+            return;
+        }
+        let path = std::env::var("NOTIFY_SOCKET").expect("NOTIFY_SOCKET");
+        let sock = std::os::unix::net::UnixDatagram::unbound().unwrap();
+        sock.send_to(b"READY=1", path).unwrap();
+        std::thread::sleep(Duration::from_secs(30));
+    }
+
+    #[test]
+    fn a_service_that_stops_pinging_its_watchdog_is_aborted_and_restarted() {
+        let dir = tempfile::tempdir().unwrap();
+        let mut sup = supervisor(dir.path());
+        let policy = Policy::parse(
+            "x.service",
+            "[Unit]\nStartLimitIntervalSec=60s\nStartLimitBurst=5\n[Service]\nRestart=on-failure\nRestartSec=10ms\nWatchdogSec=300ms\n",
+        )
+        .unwrap();
+        let exe = std::env::current_exe().unwrap();
+        let args: Vec<String> = [
+            "--exact",
+            "supervise::tests::child_entry",
+            "--nocapture",
+            "--test-threads=1",
+        ]
+        .map(String::from)
+        .to_vec();
+        sup.spawn_service(
+            "x",
+            &exe,
+            &args,
+            &[("UAM_TEST_CHILD".into(), "hang".into())],
+            policy,
+        )
+        .unwrap();
+        let start = Instant::now();
+        while sup.restarts().get("x").is_none_or(|&n| n < 2)
+            && start.elapsed() < Duration::from_secs(20)
+        {
+            if let Err(d) = sup.tick(0.0) {
+                panic!("gave up: {d:?}");
+            }
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        let r = sup.records();
+        assert!(r.len() >= 2, "{r:?}");
+        for rec in &r[..2] {
+            assert_eq!(
+                rec.why, "stopped pinging its watchdog for 0.3 s and was killed (SIGABRT)",
+                "{r:?}"
+            );
+        }
+        // The first new process reported READY=1 again before it hung.
+        assert!(r[0].ready_at_s.is_some(), "{r:?}");
+    }
+
     #[test]
     fn a_failing_service_is_restarted_until_its_start_limit_then_given_up() {
         let dir = tempfile::tempdir().unwrap();
