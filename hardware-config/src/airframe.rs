@@ -1,5 +1,6 @@
 //! The airframe schema: arm geometry and masses, bounds, gains, planner
-//! mode, servo bus, MAVLink link, rates and staleness timeouts.
+//! mode, servo bus, MAVLink link, rates, staleness timeouts and the
+//! motion-capture system.
 
 use serde::{Deserialize, Serialize};
 
@@ -27,6 +28,9 @@ pub struct Airframe {
     /// Staleness timeouts.
     #[serde(default)]
     pub timeouts: Timeouts,
+    /// The motion-capture system `uam-mocap` reads.
+    #[serde(default)]
+    pub mocap: Mocap,
 }
 
 /// The arm.
@@ -494,6 +498,108 @@ impl Default for Timeouts {
             no_reference_ms: 1000.0,
             heartbeat_ms: 3000.0,
             service_health_ms: 1000.0,
+        }
+    }
+}
+
+/// Kind of motion-capture system.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum MocapKind {
+    /// None on this airframe (SITL, where the simulator publishes mocap).
+    #[default]
+    None,
+    /// A VRPN tracker server (Vicon Tracker, Motive, QTM, `vrpn_server`).
+    Vrpn,
+    /// OptiTrack Motive's NatNet stream.
+    Natnet,
+}
+
+impl MocapKind {
+    /// The kind as written in configuration.
+    pub fn name(self) -> &'static str {
+        match self {
+            MocapKind::None => "none",
+            MocapKind::Vrpn => "vrpn",
+            MocapKind::Natnet => "natnet",
+        }
+    }
+}
+
+/// Which axis of the mocap world points up.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum MocapUpAxis {
+    /// Z up: the mocap world is taken as ENU.
+    #[default]
+    Z,
+    /// Y up (Motive's default): mapped by Rx(+90°).
+    Y,
+}
+
+/// How a VRPN client reaches its server.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum VrpnMode {
+    /// One outgoing TCP connection carries everything (nothing to open on
+    /// the vehicle).
+    #[default]
+    Tcp,
+    /// A UDP request that the server answers by connecting back over TCP,
+    /// and reports over UDP (what a plain `host:port` VRPN client does).
+    Udp,
+}
+
+/// The motion-capture system: what `uam-mocap` connects to and how its
+/// world maps to ENU.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Mocap {
+    /// `vrpn`, `natnet` or `none`.
+    pub kind: MocapKind,
+    /// Server host name or IPv4 address.
+    pub host: String,
+    /// VRPN server port (TCP and UDP).
+    pub port: u16,
+    /// VRPN connection mode: `tcp` or `udp`.
+    pub vrpn_mode: VrpnMode,
+    /// NatNet command port.
+    pub command_port: u16,
+    /// NatNet data port (multicast).
+    pub data_port: u16,
+    /// NatNet multicast group; empty for unicast.
+    pub multicast: String,
+    /// Rigid-body (NatNet) or tracker (VRPN) name of the vehicle.
+    pub body: String,
+    /// Rigid-body or tracker name of the target.
+    pub target: String,
+    /// Up axis of the mocap world: `z` or `y`.
+    pub up_axis: MocapUpAxis,
+    /// Position of the mocap origin in ENU, m.
+    pub world_offset_m: [f64; 3],
+    /// Rotation of the mocap world about ENU z, degrees (counter-clockwise).
+    pub world_yaw_deg: f64,
+    /// Latency added to the latency the system reports (NatNet), or the
+    /// whole latency where it reports none (VRPN), ms.
+    pub latency_ms: f64,
+}
+
+impl Default for Mocap {
+    fn default() -> Self {
+        Mocap {
+            kind: MocapKind::None,
+            host: String::new(),
+            port: 3883,
+            vrpn_mode: VrpnMode::Tcp,
+            command_port: 1510,
+            data_port: 1511,
+            multicast: String::new(),
+            body: String::new(),
+            target: String::new(),
+            up_axis: MocapUpAxis::Z,
+            world_offset_m: [0.0; 3],
+            world_yaw_deg: 0.0,
+            latency_ms: 0.0,
         }
     }
 }

@@ -37,8 +37,8 @@ pub mod scenario;
 mod validate;
 
 pub use airframe::{
-    Airframe, AkParams, Arm, Body, Bus, BusKind, Estimator, Joint, Mavlink, Planner, PlannerMode,
-    Rates, SolverBackend, Timeouts,
+    Airframe, AkParams, Arm, Body, Bus, BusKind, Estimator, Joint, Mavlink, Mocap, MocapKind,
+    MocapUpAxis, Planner, PlannerMode, Rates, SolverBackend, Timeouts, VrpnMode,
 };
 pub use error::ConfigError;
 pub use mission::Mission;

@@ -1,7 +1,7 @@
 //! Rules a loaded configuration must follow.
 
 use crate::ConfigError;
-use crate::airframe::{Airframe, BusKind};
+use crate::airframe::{Airframe, BusKind, Mocap, MocapKind};
 use crate::mission::{EE_ROWS, Mission};
 use crate::scenario::{Scenario, Sim};
 
@@ -242,7 +242,82 @@ pub(crate) fn airframe(a: &Airframe, file: &str) -> Result<(), ConfigError> {
             )
         },
     );
+    check_mocap(&mut c, &a.mocap);
     c.finish()
+}
+
+/// A name a mocap server can know a rigid body by.
+fn body_name(c: &mut Checker<'_>, name: &str, key: &str) {
+    c.rule(!name.trim().is_empty(), key, || {
+        "must name the rigid body (tracker) as the mocap system calls it".into()
+    });
+    c.rule(
+        name.trim() == name && !name.contains('\0') && name.len() < 128,
+        key,
+        || format!("{name:?} is not a usable rigid-body name"),
+    );
+}
+
+fn check_mocap(c: &mut Checker<'_>, m: &Mocap) {
+    c.non_negative(m.latency_ms, "mocap.latency_ms");
+    c.rule(m.latency_ms <= 1000.0, "mocap.latency_ms", || {
+        format!("must be <= 1000, got {}", m.latency_ms)
+    });
+    c.rule(
+        (-360.0..=360.0).contains(&m.world_yaw_deg),
+        "mocap.world_yaw_deg",
+        || format!("must be in [-360, 360], got {}", m.world_yaw_deg),
+    );
+    if m.kind == MocapKind::None {
+        return;
+    }
+    c.rule(!m.host.trim().is_empty(), "mocap.host", || {
+        format!("must name the {} server's host", m.kind.name())
+    });
+    c.rule(
+        !m.host.contains(char::is_whitespace) && !m.host.contains(':'),
+        "mocap.host",
+        || {
+            format!(
+                "{:?} is not a host name or IPv4 address (give the port in its own key)",
+                m.host
+            )
+        },
+    );
+    body_name(c, &m.body, "mocap.body");
+    body_name(c, &m.target, "mocap.target");
+    c.rule(m.body != m.target, "mocap.target", || {
+        format!(
+            "{:?} is also mocap.body: the target needs its own rigid body",
+            m.target
+        )
+    });
+    match m.kind {
+        MocapKind::Vrpn => c.rule(m.port != 0, "mocap.port", || "must be 1..=65535".into()),
+        MocapKind::Natnet => {
+            c.rule(m.command_port != 0, "mocap.command_port", || {
+                "must be 1..=65535".into()
+            });
+            if !m.multicast.is_empty() {
+                let group = m.multicast.parse::<std::net::Ipv4Addr>();
+                c.rule(
+                    group.is_ok_and(|g| g.is_multicast()),
+                    "mocap.multicast",
+                    || {
+                        format!(
+                            "{:?} is not an IPv4 multicast group (224.0.0.0/4; Motive's default \
+                             is 239.255.42.99); leave it empty for unicast",
+                            m.multicast
+                        )
+                    },
+                );
+                c.rule(m.data_port != 0, "mocap.data_port", || {
+                    "must be 1..=65535".into()
+                });
+            }
+        }
+        MocapKind::None => {}
+    }
 }
 
 /// The joint angles at `key` (`q` of them) fit the airframe: one per joint,

@@ -373,3 +373,108 @@ fn every_planner_mode_reads_by_the_name_its_status_carries() {
         assert_eq!(a.planner.mode.name(), wire.name());
     }
 }
+
+fn sets(s: &[&str]) -> Vec<String> {
+    s.iter().map(|s| s.to_string()).collect()
+}
+
+const VRPN: &[&str] = &[
+    "mocap.kind=vrpn",
+    "mocap.host=127.0.0.1",
+    "mocap.port=3883",
+    "mocap.body=body",
+    "mocap.target=target",
+];
+
+#[test]
+fn the_mocap_section_defaults_to_none_and_takes_overrides() {
+    use uam_config::{MocapKind, MocapUpAxis, VrpnMode};
+    let a = Airframe::paper();
+    assert_eq!(a.mocap.kind, MocapKind::None);
+    assert_eq!(
+        (a.mocap.port, a.mocap.command_port, a.mocap.data_port),
+        (3883, 1510, 1511)
+    );
+    let a = Airframe::paper_with(&sets(VRPN)).unwrap();
+    assert_eq!(a.mocap.kind, MocapKind::Vrpn);
+    assert_eq!(a.mocap.host, "127.0.0.1");
+    assert_eq!(
+        (a.mocap.body.as_str(), a.mocap.target.as_str()),
+        ("body", "target")
+    );
+    assert_eq!(a.mocap.vrpn_mode, VrpnMode::Tcp);
+    let a = Airframe::paper_with(&sets(&[
+        "mocap.kind=natnet",
+        "mocap.host=motive.lab",
+        "mocap.multicast=239.255.42.99",
+        "mocap.up_axis=y",
+        "mocap.world_offset_m=[1.0, 2.0, 0.0]",
+        "mocap.world_yaw_deg=90",
+        "mocap.latency_ms=2.5",
+        "mocap.body=uam",
+        "mocap.target=cup",
+    ]))
+    .unwrap();
+    assert_eq!(a.mocap.up_axis, MocapUpAxis::Y);
+    assert_eq!(a.mocap.world_offset_m, [1.0, 2.0, 0.0]);
+    assert_eq!((a.mocap.world_yaw_deg, a.mocap.latency_ms), (90.0, 2.5));
+}
+
+#[test]
+fn broken_mocap_rules_name_the_key() {
+    let with = |extra: &[&str]| {
+        let mut s: Vec<&str> = VRPN.to_vec();
+        s.extend_from_slice(extra);
+        bad(&s)
+    };
+    let cases: &[(&[&str], &str, &str)] = &[
+        (
+            &["mocap.host="],
+            "mocap.host",
+            "must name the vrpn server's host",
+        ),
+        (
+            &["mocap.host=10.0.0.5:3883"],
+            "mocap.host",
+            "give the port in its own key",
+        ),
+        (&["mocap.body="], "mocap.body", "must name the rigid body"),
+        (&["mocap.target=body"], "mocap.target", "is also mocap.body"),
+        (&["mocap.port=0"], "mocap.port", "must be 1..=65535"),
+        (&["mocap.latency_ms=-1"], "mocap.latency_ms", "must be >= 0"),
+        (
+            &["mocap.world_yaw_deg=400"],
+            "mocap.world_yaw_deg",
+            "must be in [-360, 360]",
+        ),
+        (
+            &["mocap.kind=natnet", "mocap.multicast=10.0.0.1"],
+            "mocap.multicast",
+            "not an IPv4 multicast group",
+        ),
+    ];
+    for (extra, key, rule) in cases {
+        let e = with(extra);
+        let msg = e.to_string();
+        assert_eq!(e.key(), Some(*key), "{extra:?}: {msg}");
+        assert!(msg.contains(rule), "{extra:?}: `{msg}` lacks `{rule}`");
+    }
+    // Schema errors name the key as the file spells it.
+    for (extra, key, text) in [
+        (&["mocap.kind=vicon"][..], "mocap.kind", "vicon"),
+        (&["mocap.up_axis=x"][..], "mocap.up_axis", "unknown variant"),
+        (&["mocap.port=70000"][..], "mocap.port", "70000"),
+        (
+            &["mocap.vrpn_mode=carrier-pigeon"][..],
+            "mocap.vrpn_mode",
+            "carrier-pigeon",
+        ),
+        (&["mocap.hots=x"][..], "mocap", "hots"),
+    ] {
+        let e = with(extra);
+        assert_eq!(e.key(), Some(key), "{extra:?}: {e}");
+        assert!(e.to_string().contains(text), "{e}");
+    }
+    // With kind = "none" the connection keys are not needed.
+    assert!(Airframe::paper_with(&sets(&["mocap.kind=none", "mocap.body="])).is_ok());
+}

@@ -160,6 +160,32 @@ health_counters! {
 }
 
 health_counters! {
+    /// `uam-mocap`'s counters, since start.
+    pub struct Mocap {
+        /// Poses published (body and target).
+        published,
+        /// Poses published with `tracked = 0` (the system lost the body, or
+        /// the pose was degenerate).
+        untracked,
+        /// Samples with a non-finite position or a quaternion whose norm is
+        /// far from 1 (published untracked).
+        degenerate,
+        /// Samples not published: no clock yet (sim clock), a stamp that
+        /// could not follow the previous one, or a failed publish.
+        dropped,
+        /// Connections made.
+        connects,
+        /// Connection attempts that failed.
+        connect_failures,
+        /// Connections lost after they were made.
+        disconnects,
+        /// Packets the protocol client dropped as undecodable (all
+        /// connections).
+        decode_errors,
+    }
+}
+
+health_counters! {
     /// `uam-simulator`'s counters.
     pub struct Simulator {
         /// Sim time, ms.
@@ -176,7 +202,8 @@ pub fn names(node: NodeId) -> Option<[&'static str; SLOTS]> {
         NodeId::ArmDriver => Some(ArmDriver::NAMES),
         NodeId::MavlinkBridge => Some(MavlinkBridge::NAMES),
         NodeId::Simulator => Some(Simulator::NAMES),
-        NodeId::None | NodeId::Mocap | NodeId::Tool => None,
+        NodeId::Mocap => Some(Mocap::NAMES),
+        NodeId::None | NodeId::Tool => None,
     }
 }
 
@@ -217,6 +244,7 @@ mod tests {
             Some("send_errors")
         );
         assert_eq!(names(NodeId::Simulator).map(|n| n[0]), Some("sim_time_ms"));
+        assert_eq!(names(NodeId::Mocap).map(|n| n[7]), Some("decode_errors"));
         assert_eq!(names(NodeId::Tool), None);
     }
 }

@@ -7,7 +7,8 @@ use std::path::{Path, PathBuf};
 pub use uam_test_support::{ChildGuard, unique_prefix, wait_for};
 
 /// The service binaries, as systemd runs them.
-pub const SERVICES: [&str; 4] = [
+pub const SERVICES: [&str; 5] = [
+    "uam-mocap",
     "uam-estimator",
     "uam-planner",
     "uam-arm-driver",
@@ -15,7 +16,8 @@ pub const SERVICES: [&str; 4] = [
 ];
 
 /// Every binary the install script installs.
-pub const BINARIES: [&str; 5] = [
+pub const BINARIES: [&str; 6] = [
+    "uam-mocap",
     "uam-estimator",
     "uam-planner",
     "uam-arm-driver",
