@@ -469,7 +469,7 @@ fn broken_mocap_rules_name_the_key() {
             "mocap.vrpn_mode",
             "carrier-pigeon",
         ),
-        (&["mocap.hots=x"][..], "mocap", "hots"),
+        (&["mocap.hots=x"][..], "mocap.hots", "unknown field"),
     ] {
         let e = with(extra);
         assert_eq!(e.key(), Some(key), "{extra:?}: {e}");

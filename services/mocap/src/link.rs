@@ -50,6 +50,7 @@ pub struct LinkHealth {
     host: String,
     connected: bool,
     last_error: Option<String>,
+    last_short: Option<String>,
     /// (receipt ns, tracked) of the samples in the window, oldest first.
     window: VecDeque<(u64, bool)>,
     /// Whether each body's latest sample was tracked.
@@ -66,6 +67,7 @@ impl LinkHealth {
             host: host.to_string(),
             connected: false,
             last_error: None,
+            last_short: None,
             window: VecDeque::new(),
             latest_tracked: [None; 2],
             counters: Counters::default(),
@@ -89,20 +91,23 @@ impl LinkHealth {
         self.latest_tracked = [None; 2];
     }
 
-    /// A connection attempt failed with `why`.
-    pub fn on_connect_failed(&mut self, why: String) {
+    /// A connection attempt failed with `why` (as logged; `short` for the
+    /// health detail).
+    pub fn on_connect_failed(&mut self, why: String, short: String) {
         self.connected = false;
         self.counters.connect_failures += 1;
         self.last_error = Some(why);
+        self.last_short = Some(short);
     }
 
-    /// The connection was lost with `why`; `decode_errors` is the lost
-    /// client's count.
-    pub fn on_lost(&mut self, why: String, decode_errors: u64) {
+    /// The connection was lost with `why` (`short` for the detail);
+    /// `decode_errors` is the lost client's count.
+    pub fn on_lost(&mut self, why: String, short: String, decode_errors: u64) {
         self.connected = false;
         self.counters.disconnects += 1;
         self.counters.decode_errors += decode_errors;
         self.last_error = Some(why);
+        self.last_short = Some(format!("lost: {short}"));
     }
 
     /// A pose of body `body` (0 body, 1 target) published at `now_ns`.
@@ -152,10 +157,7 @@ impl LinkHealth {
     pub fn report(&mut self, now_ns: u64) -> (ServiceState, String) {
         let (fps, untracked) = self.rates(now_ns);
         if !self.connected {
-            let why = self
-                .last_error
-                .as_deref()
-                .map_or("connecting", short_reason);
+            let why = self.last_short.as_deref().unwrap_or("connecting");
             return (
                 ServiceState::Error,
                 format!("{} {} down: {why}", self.kind, self.host),
@@ -181,17 +183,6 @@ impl LinkHealth {
     }
 }
 
-/// The gist of a logged error for the 48-byte health detail: the text
-/// after the key part (`mocap.body = "x": ...` keeps `... `), shortened.
-fn short_reason(e: &str) -> &str {
-    let rest = e.rsplit(": ").next().unwrap_or(e);
-    let mut end = rest.len().min(32);
-    while !rest.is_char_boundary(end) {
-        end -= 1;
-    }
-    &rest[..end]
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -215,14 +206,13 @@ mod tests {
             (s, d.as_str()),
             (ServiceState::Error, "vrpn 10.0.0.5 down: connecting")
         );
-        h.on_connect_failed("mocap.host = \"10.0.0.5\", mocap.port = 3883: cannot reach the vrpn server: connecting to 10.0.0.5:3883: Connection refused (os error 111)".into());
+        h.on_connect_failed("mocap.host = ...: refused".into(), "refused".into());
         let (s, d) = h.report(0);
-        assert_eq!(s, ServiceState::Error);
-        assert!(
-            d.starts_with("vrpn 10.0.0.5 down: Connection refused"),
-            "{d}"
+        assert_eq!(
+            (s, d.as_str()),
+            (ServiceState::Error, "vrpn 10.0.0.5 down: refused")
         );
-        assert!(d.len() <= uam_msgs::TEXT_CAP + 8, "{d}");
+        assert_eq!(h.last_error(), Some("mocap.host = ...: refused"));
         h.on_connected();
         assert_eq!(h.report(0).0, ServiceState::Degraded, "no frames yet");
         // 100 frames of both bodies over one second, all tracked.
@@ -247,8 +237,12 @@ mod tests {
             (ServiceState::Degraded, true),
             "{d}"
         );
-        h.on_lost("connection reset".into(), 3);
-        assert_eq!(h.report(3000 * MS).0, ServiceState::Error);
+        h.on_lost("connection reset".into(), "reset".into(), 3);
+        let (s, d) = h.report(3000 * MS);
+        assert_eq!(
+            (s, d.as_str()),
+            (ServiceState::Error, "vrpn 10.0.0.5 down: lost: reset")
+        );
         let c = h.counters;
         assert_eq!(
             (

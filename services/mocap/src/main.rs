@@ -10,7 +10,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, bail};
 use clap::Parser;
-use uam_msgs::{NodeId, ServiceState};
+use uam_msgs::NodeId;
 use uam_runtime::{CommonArgs, Flow, Runtime, Timer, mono_ns};
 
 use uam_mocap::{EXIT_NO_MOCAP, LinkHealth, Settings};
@@ -73,8 +73,12 @@ fn main() -> anyhow::Result<()> {
             .spawn(move || rx::run(rx))
             .context("starting the receive thread")?
     };
-    rt.ctx().health.state = Some(ServiceState::Error);
-    rt.ctx().health.detail = "connecting".into();
+    let (state, detail) = health
+        .lock()
+        .unwrap_or_else(|p| p.into_inner())
+        .report(mono_ns());
+    rt.ctx().health.state = Some(state);
+    rt.ctx().health.detail = detail;
     let report_tick = rt.timer(Timer::hz(airframe.rates.health_hz));
     let result = rt.spin(|ctx, ev| {
         if thread.is_finished() {

@@ -118,7 +118,7 @@ pub fn run(rx: Rx) -> anyhow::Result<()> {
                 Err(e) => {
                     let why = settings.explain_connect_error(&e);
                     errors.failed(&why);
-                    lock(&health).on_connect_failed(why);
+                    lock(&health).on_connect_failed(why, settings.short_reason(&e));
                     next_attempt = Instant::now() + Duration::from_nanos(backoff.next_delay_ns());
                 }
             }
@@ -142,7 +142,7 @@ pub fn run(rx: Rx) -> anyhow::Result<()> {
         if let Err(e) = result {
             let why = settings.explain_lost(&e);
             tracing::warn!("{why}; reconnecting");
-            lock(&health).on_lost(why, c.stats().decode_errors);
+            lock(&health).on_lost(why, settings.short_reason(&e), c.stats().decode_errors);
             client = None;
             next_attempt = Instant::now() + Duration::from_nanos(backoff.next_delay_ns());
         }

@@ -72,7 +72,7 @@ impl Settings {
                     VrpnMode::Udp => ConnectMode::UdpRequest,
                 };
                 c.connect_timeout = CONNECT_TIMEOUT;
-                // A report missing for two frames at the configured rate
+                // A report missing for three frames at the configured rate
                 // reads as untracked (VRPN servers send nothing for a lost body).
                 let frame = Duration::from_secs_f64(1.0 / airframe.rates.mocap_hz);
                 c.untracked_after = (frame * 3).max(Duration::from_millis(20));
@@ -144,7 +144,11 @@ impl Settings {
                 };
                 format!(
                     "{key} = {name:?}: the server has no rigid body named {name:?} (it offers: {})",
-                    if offered.is_empty() { "none" } else { offered }
+                    if offered.is_empty() {
+                        "none"
+                    } else {
+                        offered.as_str()
+                    }
                 )
             }
             ClientError::Io { .. } => format!(
@@ -160,6 +164,24 @@ impl Settings {
                 self.address_keys()
             ),
         }
+    }
+
+    /// The gist of `e` for the health detail (48 bytes in all).
+    pub fn short_reason(&self, e: &ClientError) -> String {
+        let mut s = match e {
+            ClientError::UnknownBody { name, .. } => format!("no body {name:?}"),
+            ClientError::Io { source, .. } => source.to_string(),
+            ClientError::Silent { .. } => "no answer".to_string(),
+            ClientError::Protocol(_) => format!("not {}", self.kind.name()),
+        };
+        if s.len() > 24 {
+            let mut end = 24;
+            while !s.is_char_boundary(end) {
+                end -= 1;
+            }
+            s.truncate(end);
+        }
+        s
     }
 
     /// A log line for a connection lost after it was made.
