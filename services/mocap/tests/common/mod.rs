@@ -165,7 +165,7 @@ impl Stack {
         sub: &Subscriber<MocapPose>,
         timeout: Duration,
         ok: impl Fn(&MocapPose) -> bool,
-    ) -> Result<Received<MocapPose>, Option<MocapPose>> {
+    ) -> Result<Received<MocapPose>, Box<Option<MocapPose>>> {
         let start = Instant::now();
         let mut last = None;
         while start.elapsed() < timeout {
@@ -177,7 +177,7 @@ impl Stack {
             }
             std::thread::sleep(Duration::from_millis(2));
         }
-        Err(last)
+        Err(Box::new(last))
     }
 
     /// Waits for a health report in `state`; the last one seen on failure.
@@ -185,7 +185,7 @@ impl Stack {
         &self,
         state: ServiceState,
         timeout: Duration,
-    ) -> Result<Health, Option<Health>> {
+    ) -> Result<Health, Box<Option<Health>>> {
         let start = Instant::now();
         let mut last = None;
         while start.elapsed() < timeout {
@@ -197,7 +197,7 @@ impl Stack {
             }
             std::thread::sleep(Duration::from_millis(5));
         }
-        Err(last)
+        Err(Box::new(last))
     }
 }
 
