@@ -400,6 +400,11 @@ pub struct Mavlink {
     /// Telemetry rate asked for with SET_MESSAGE_INTERVAL, Hz.
     #[serde(default = "default_telemetry_rate")]
     pub telemetry_rate_hz: f64,
+    /// Highest rate of the external-vision ODOMETRY (the mocap body pose)
+    /// sent to the autopilot, Hz (≥ 30: PX4 asks for 30–50 Hz). Poses go out
+    /// as they arrive, at most at this rate.
+    #[serde(default = "default_odometry_rate")]
+    pub odometry_rate_hz: f64,
     /// A file holding the 32-byte MAVLink 2 signing key (64 hex digits); absent: no signing.
     #[serde(default)]
     pub signing_key_file: Option<String>,
@@ -418,6 +423,9 @@ fn default_setpoint_rate() -> f64 {
     50.0
 }
 fn default_telemetry_rate() -> f64 {
+    50.0
+}
+fn default_odometry_rate() -> f64 {
     50.0
 }
 fn default_link_timeout_ms() -> f64 {

@@ -204,6 +204,16 @@ pub(crate) fn airframe(a: &Airframe, file: &str) -> Result<(), ConfigError> {
     );
     c.positive(m.telemetry_rate_hz, "mavlink.telemetry_rate_hz");
     c.rule(
+        m.odometry_rate_hz >= 30.0,
+        "mavlink.odometry_rate_hz",
+        || {
+            format!(
+                "PX4's EKF2 wants external vision at 30-50 Hz: must be >= 30, got {}",
+                m.odometry_rate_hz
+            )
+        },
+    );
+    c.rule(
         !m.request_arm || m.request_offboard,
         "mavlink.request_arm",
         || "the companion arms only after its own OFFBOARD request: needs mavlink.request_offboard = true".into(),

@@ -91,6 +91,11 @@ fn broken_rules_name_file_key_and_rule() {
             "must be >= 10",
         ),
         (
+            &["mavlink.odometry_rate_hz=20"],
+            "mavlink.odometry_rate_hz",
+            "must be >= 30",
+        ),
+        (
             &["mavlink.component_id=0"],
             "mavlink.component_id",
             "must be 1..=255",

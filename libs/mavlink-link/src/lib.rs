@@ -6,6 +6,8 @@
 //!   SET_MESSAGE_INTERVAL), COMMAND_ACK.
 //! - [`telemetry`]: HEARTBEAT, LOCAL_POSITION_NED, ATTITUDE,
 //!   ATTITUDE_QUATERNION, ODOMETRY and COMMAND_ACK into plain ENU/FLU structs.
+//! - [`vision`]: external vision (the mocap body pose) as ODOMETRY, both
+//!   ways, as PX4's EKF2 takes it.
 //! - [`link`]: a MAVLink 2 link from a URL (`udpin:`, `udpout:`, `serial:`),
 //!   optional signing, timeout receive, counted drops of garbage.
 //!
@@ -19,6 +21,7 @@ pub mod link;
 pub mod messages;
 pub mod px4;
 pub mod telemetry;
+pub mod vision;
 
 pub use mavlink;
 pub use mavlink::MavHeader;
@@ -28,6 +31,7 @@ pub use link::{Endpoint, LinkConfig, LinkStats, MavLink, SigningSettings, load_s
 pub use messages::{Target, VelocitySetpoint};
 pub use px4::Px4Mode;
 pub use telemetry::{Telemetry, parse_telemetry};
+pub use vision::{VisionPose, parse_vision_odometry, vision_odometry};
 
 /// Errors of the MAVLink link library.
 #[derive(Debug, thiserror::Error)]

@@ -192,6 +192,29 @@ impl BridgeConfig {
     }
 }
 
+/// The external-vision settings of an airframe: the rate cap
+/// `mavlink.odometry_rate_hz` (finite, ≥ 30 Hz, as PX4's EKF2 asks), and
+/// `timeouts.mocap_ms` as both the staleness and the track-restart time.
+pub fn vision_config(airframe: &Airframe) -> Result<crate::vision::VisionConfig, BridgeError> {
+    let rate = airframe.mavlink.odometry_rate_hz;
+    if !(rate.is_finite() && rate >= 30.0) {
+        return Err(BridgeError::InvalidConfig(format!(
+            "mavlink.odometry_rate_hz must be >= 30, got {rate}"
+        )));
+    }
+    let Some(stale) = ns_of_ms(airframe.timeouts.mocap_ms).filter(|&ns| ns > 0) else {
+        return Err(BridgeError::InvalidConfig(format!(
+            "timeouts.mocap_ms must be > 0, got {}",
+            airframe.timeouts.mocap_ms
+        )));
+    };
+    Ok(crate::vision::VisionConfig {
+        min_period_ns: (1e9 / rate).round() as u64,
+        stale_after_ns: stale,
+        restart_after_ns: stale,
+    })
+}
+
 /// The link settings of an airframe: `mavlink.url`, `system_id`,
 /// `component_id`, and signing with the key in `signing_key_file` (signed
 /// outgoing frames, only signed frames accepted) under `signing_link_id`.

@@ -10,8 +10,10 @@
 //! | direction | topic / link | type | use |
 //! |---|---|---|---|
 //! | in | `plan/body_velocity` | `BodyVelocityRef` | → [`Reference`] → [`Bridge::on_reference`] |
+//! | in | `mocap/body` | `MocapPose` | → [`vision::BodySample`] → [`VisionForwarder::on_sample`] |
 //! | in | MAVLink | HEARTBEAT, LOCAL_POSITION_NED, ATTITUDE(_QUATERNION), ODOMETRY, COMMAND_ACK | [`Bridge::on_message`] |
 //! | out | MAVLink | SET_POSITION_TARGET_LOCAL_NED, HEARTBEAT, COMMAND_LONG | [`Bridge::poll`] → [`Action`]s |
+//! | out | MAVLink | ODOMETRY (external vision: the mocap body pose) | [`vision`], [`uam_mavlink_link::vision_odometry`] |
 //! | out | `autopilot/state` | `AutopilotState` | [`stack::autopilot_state`] (ENU/FLU), at `rates.autopilot_hz` when new telemetry arrived |
 //! | out | `trace/hops` | `HopTrace` | [`stack::HopTracer`]: at the first send of each forwarded reference |
 //! | out | `health/mavlink-bridge` | `Health` | see below |
@@ -51,6 +53,11 @@
 //!   the "last reference".
 //! - Every reference is checked again: non-finite ones are dropped, the rest
 //!   clamped to the configured bounds.
+//! - External vision: each tracked, finite, fresh (`timeouts.mocap_ms`),
+//!   not future-stamped `mocap/body` sample goes to the autopilot as
+//!   ODOMETRY (`MAV_FRAME_LOCAL_FRD`, `MAV_ESTIMATOR_TYPE_VISION`), at most
+//!   at `mavlink.odometry_rate_hz`; the reset counter goes up when the track
+//!   restarts ([`vision`]). Without it PX4 has no position indoors.
 //! - Bench only: setpoints stream before OFFBOARD is requested; OFFBOARD
 //!   and arming are retried on timeout and refusal ([`engagement`]).
 //!   HEARTBEAT at 1 Hz from the same loop; a lost autopilot heartbeat is
@@ -63,11 +70,13 @@ pub mod link_watch;
 pub mod setpoint;
 pub mod stack;
 pub mod stack_health;
+pub mod vision;
 
 pub use bridge::{Action, AutopilotView, Bridge, BridgeStats, BridgeStatus, Stamped};
-pub use config::{BridgeConfig, VelocityLimits, link_config, ns_of_ms};
+pub use config::{BridgeConfig, VelocityLimits, link_config, ns_of_ms, vision_config};
 pub use engagement::{Engagement, EngagementConfig, EngagementState, EngagementStats};
 pub use setpoint::{Checked, Decision, Reference, SetpointSource, check_reference, decide};
+pub use vision::{BodySample, VisionConfig, VisionForwarder, VisionStats, VisionVerdict};
 
 /// Errors of the bridge core.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]

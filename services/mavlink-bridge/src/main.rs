@@ -1,5 +1,7 @@
 //! `uam-mavlink-bridge`: wires `plan/body_velocity` and the MAVLink link to
 //! the bridge core; publishes `autopilot/state`, `trace/hops` and its health.
+//! `mocap/body` goes to the autopilot as external vision (ODOMETRY) as each
+//! sample arrives ([`uam_mavlink_bridge::vision`]).
 //!
 //! A receive thread blocks on the link and forwards decoded messages through
 //! a channel. The wait loop wakes on a new reference (forwarded at once: core,
@@ -21,10 +23,13 @@ use uam_config::override_latch::OverrideLatch;
 use uam_mavlink_bridge::link_watch::{LinkWatch, LinkWatchConfig};
 use uam_mavlink_bridge::stack::{self, HopTracer, StateChange};
 use uam_mavlink_bridge::stack_health::StackHealth;
-use uam_mavlink_bridge::{Action, Bridge, BridgeConfig, EngagementState, link_config, ns_of_ms};
+use uam_mavlink_bridge::{
+    Action, Bridge, BridgeConfig, EngagementState, VisionForwarder, link_config, ns_of_ms,
+    vision_config,
+};
 use uam_mavlink_link::mavlink::dialects::common::MavSeverity;
 use uam_mavlink_link::messages::statustext;
-use uam_mavlink_link::{LinkConfig, MavHeader, MavLink, MavMessage};
+use uam_mavlink_link::{LinkConfig, MavHeader, MavLink, MavMessage, vision_odometry};
 use uam_msgs::{HopTrace, NodeId, ServiceState, topics};
 use uam_runtime::{CommonArgs, Flow, Publisher, Runtime, Timer, mono_ns};
 
@@ -282,6 +287,7 @@ fn main() -> anyhow::Result<()> {
         None
     };
     let link_cfg = link_config(&airframe)?;
+    let mut vision = VisionForwarder::new(vision_config(&airframe)?);
     let watch_cfg = LinkWatchConfig {
         give_up_after_ns: ns_of_ms(airframe.mavlink.link_timeout_ms).unwrap_or(0),
         ..LinkWatchConfig::default()
@@ -322,6 +328,7 @@ fn main() -> anyhow::Result<()> {
         &airframe,
     )?;
     let refs = rt.ipc().subscriber(&topics::PLAN_BODY_VELOCITY)?;
+    let mocap = rt.ipc().subscriber(&topics::MOCAP_BODY)?;
     let mut state_pub = rt.ipc().publisher(&topics::AUTOPILOT_STATE)?;
     let mut out = Sender {
         slot: slot.clone(),
@@ -354,6 +361,8 @@ fn main() -> anyhow::Result<()> {
     let mut fatal: Option<String> = None;
 
     let refs_in = rt.attach(&refs);
+    let mocap_in = rt.attach(&mocap);
+    let mut vision_streaming = false;
     let poll = rt.timer(Timer::hz(POLL_HZ));
     let autopilot_out = rt.timer(Timer::hz(airframe.rates.autopilot_hz));
     let mut change = StateChange::default();
@@ -365,6 +374,7 @@ fn main() -> anyhow::Result<()> {
         let Some(now) = ctx.now_ns() else {
             // Sim clock not running yet: nothing is decided, inputs are dropped.
             while refs.receive().is_some() {}
+            while mocap.receive().is_some() {}
             while rx.try_recv().is_ok() {}
             return Flow::Continue;
         };
@@ -375,6 +385,15 @@ fn main() -> anyhow::Result<()> {
                 out.tracer.on_reference(&r.msg, r.recv_ns, &checked);
             }
             out.send(bridge.poll(now));
+        } else if ev.is(mocap_in) {
+            let mut poses = Vec::new();
+            while let Some(m) = mocap.receive() {
+                ctx.health.messages_in += 1;
+                if let (Some(pose), _) = vision.on_sample(now, &stack::body_sample_of(&m.msg)) {
+                    poses.push(Action::Send(vision_odometry(&pose)));
+                }
+            }
+            out.send(poses);
         } else if ev.is(poll) {
             let mono = mono_ns();
             for (i, sub) in health_subs.iter().enumerate() {
@@ -425,6 +444,25 @@ fn main() -> anyhow::Result<()> {
                     status.state.name()
                 );
                 last_state = status.state;
+            }
+            if vision.streaming(now) != vision_streaming {
+                vision_streaming = !vision_streaming;
+                let v = vision.stats();
+                if vision_streaming {
+                    tracing::info!(
+                        "external vision to the autopilot (reset counter {})",
+                        vision.reset_counter()
+                    );
+                } else {
+                    tracing::warn!(
+                        "no external vision to the autopilot: {} untracked, {} stale, {} future, \
+                         {} non-finite samples so far",
+                        v.untracked,
+                        v.stale,
+                        v.future,
+                        v.non_finite
+                    );
+                }
             }
             if status.autopilot_lost != last_lost {
                 if status.autopilot_lost {

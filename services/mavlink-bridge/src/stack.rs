@@ -21,6 +21,16 @@ pub fn reference_of(msg: &BodyVelocityRef) -> Reference {
     }
 }
 
+/// The external-vision sample of a `mocap/body` message.
+pub fn body_sample_of(msg: &uam_msgs::MocapPose) -> crate::vision::BodySample {
+    crate::vision::BodySample {
+        stamp_ns: msg.header.stamp_ns,
+        position_enu_m: msg.position_w_m,
+        rpy_rad: msg.rpy_rad,
+        tracked: msg.tracked != 0,
+    }
+}
+
 /// The stack's flight mode of a PX4 mode: MANUAL, STABILIZED, ACRO and ALTCTL
 /// are `Manual`; POSCTL `Position`; AUTO.LOITER `Hold`; OFFBOARD `Offboard`;
 /// AUTO.LAND `Land`; every other mode `Unknown`.

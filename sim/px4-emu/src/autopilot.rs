@@ -66,6 +66,9 @@ pub struct AutopilotStatus {
     /// CURRENT_MODE), clock ns; `None` before (see
     /// [`Px4Emulator::mode_announced_ns`]).
     pub mode_announced_ns: Option<u64>,
+    /// Whether the position estimate is valid (fresh external vision, or EV
+    /// not required).
+    pub position_valid: bool,
     /// True while the link is cut.
     pub link_cut: bool,
     /// Datagrams received and thrown away, and messages not sent, while the link was cut.
@@ -152,6 +155,7 @@ impl EmulatedAutopilot {
                 last_pilot: None,
                 wire_setpoint: None,
                 mode_announced_ns: None,
+                position_valid: emulator.position_valid(clock.now_ns()),
                 link_cut: false,
                 dropped_while_cut: 0,
             },
@@ -261,6 +265,7 @@ fn serve(
             last_pilot,
             wire_setpoint: emulator.last_setpoint(),
             mode_announced_ns: emulator.mode_announced_ns(),
+            position_valid: emulator.position_valid(now),
             link_cut: cut,
             dropped_while_cut: dropped,
         };

@@ -34,6 +34,22 @@
 //!   [`Px4Emulator::mode_announced_ns`] tells when the current mode first
 //!   went out on the link.
 //!
+//! - No GPS ([`EmulatorConfig::external_vision`], on by default): the
+//!   position estimate comes only from external vision, the ODOMETRY the
+//!   companion sends ([`crate::vision`]). Without fresh EV, POSCTL, OFFBOARD
+//!   and the AUTO modes are refused (`MAV_RESULT_TEMPORARILY_REJECTED`), so
+//!   is arming in them, and LOCAL_POSITION_NED and ODOMETRY are not
+//!   streamed (PX4 sends LOCAL_POSITION_NED only while `xy_valid` and
+//!   `v_xy_valid`). Armed in such a mode when EV goes stale, it fails safe
+//!   as PX4 does with its default parameters: OFFBOARD → ALTCTL (velocity
+//!   offboard with `local_velocity_invalid` is an offboard loss,
+//!   `offboardCheck.cpp`; `COM_OBL_RC_ACT` = 0 asks for POSCTL, which cannot
+//!   run, and the failsafe framework falls through to ALTCTL), POSCTL →
+//!   ALTCTL (`COM_POSCTL_NAVL` = 0, `Failsafe::checkModeFallback`), the AUTO
+//!   modes → AUTO.LAND (RTL and Land need a position, so PX4 ends in
+//!   Descend, which it reports as AUTO.LAND). ALTCTL and AUTO.LAND hold
+//!   (zero velocity) here. Counted in [`EmulatorStats::position_losses`].
+//!
 //! All times are the caller's clock in ns, so a sim clock works unchanged.
 
 use std::collections::VecDeque;
@@ -56,6 +72,9 @@ use uam_mavlink_link::messages::{
     COMPONENT_AUTOPILOT, Target, VelocitySetpoint, command_ack, message_id,
     parse_velocity_setpoint, px4_current_mode, px4_heartbeat,
 };
+use uam_mavlink_link::{VisionPose, parse_vision_odometry};
+
+use crate::vision::{EvConfig, EvState};
 
 const NS_PER_S: f64 = 1e9;
 
@@ -86,6 +105,9 @@ pub struct EmulatorConfig {
     pub odometry_rate_hz: f64,
     /// Default CURRENT_MODE rate, Hz; 0.5 (PX4's default).
     pub current_mode_rate_hz: f64,
+    /// External vision: whether the position estimate needs it (PX4
+    /// without GPS, the default) and when it goes stale.
+    pub external_vision: EvConfig,
 }
 
 impl Default for EmulatorConfig {
@@ -103,6 +125,7 @@ impl Default for EmulatorConfig {
             attitude_quaternion_rate_hz: 0.0,
             odometry_rate_hz: 0.0,
             current_mode_rate_hz: 0.5,
+            external_vision: EvConfig::default(),
         }
     }
 }
@@ -154,6 +177,14 @@ pub struct EmulatorStats {
     pub mode_commands: u64,
     /// Falls back to hold forced by [`Px4Emulator::failsafe`].
     pub failsafes: u64,
+    /// External-vision ODOMETRY samples taken.
+    pub ev_samples: u64,
+    /// ODOMETRY messages EKF2 would not fuse (frame, estimator type, non-finite).
+    pub ev_ignored: u64,
+    /// Mode changes and arming refused for want of a position estimate.
+    pub position_refusals: u64,
+    /// Failsafes on the loss of the position estimate (stale EV) while armed.
+    pub position_losses: u64,
 }
 
 /// What the pilot does with the RC switches (or a ground station's
@@ -191,6 +222,7 @@ pub struct Px4Emulator {
     /// first went out, and when a CURRENT_MODE last went out.
     announced: Option<(Px4Mode, u64)>,
     last_current_mode_ns: Option<(Px4Mode, u64)>,
+    ev: EvState,
     stats: EmulatorStats,
 }
 
@@ -234,6 +266,7 @@ impl Px4Emulator {
             streams,
             announced: None,
             last_current_mode_ns: None,
+            ev: EvState::default(),
             stats: EmulatorStats::default(),
         }
     }
@@ -262,6 +295,23 @@ impl Px4Emulator {
     /// the wire's NED) and the time it arrived, ns; whatever the mode.
     pub fn last_setpoint(&self) -> Option<(u64, VelocitySetpoint)> {
         self.last_setpoint
+    }
+
+    /// The newest external-vision sample and when it arrived, ns.
+    pub fn external_vision(&self) -> Option<(u64, VisionPose)> {
+        self.ev.last()
+    }
+
+    /// Whether the position estimate is valid at `now_ns`: always without
+    /// [`EvConfig::required`], else while external vision is fresh.
+    pub fn position_valid(&self, now_ns: u64) -> bool {
+        let ev = &self.config.external_vision;
+        !ev.required || self.ev.fresh(now_ns, ev.timeout_ns)
+    }
+
+    /// Whether the position estimate is missing for `mode` at `now_ns`.
+    fn lacks_position(&self, now_ns: u64, mode: Px4Mode) -> bool {
+        needs_position(mode) && !self.position_valid(now_ns)
     }
 
     /// A failsafe of PX4's own (geofence, battery, RC loss, …): it leaves
@@ -345,6 +395,10 @@ impl Px4Emulator {
             {
                 MavResult::MAV_RESULT_TEMPORARILY_REJECTED
             }
+            PilotAction::Arm if self.lacks_position(now_ns, self.mode) => {
+                self.stats.position_refusals += 1;
+                MavResult::MAV_RESULT_TEMPORARILY_REJECTED
+            }
             PilotAction::Arm => {
                 self.armed = true;
                 MavResult::MAV_RESULT_ACCEPTED
@@ -389,6 +443,16 @@ impl Px4Emulator {
                 }
                 Vec::new()
             }
+            MavMessage::ODOMETRY(d) => {
+                match parse_vision_odometry(d) {
+                    Some(pose) => {
+                        self.stats.ev_samples += 1;
+                        self.ev.on_sample(now_ns, pose);
+                    }
+                    None => self.stats.ev_ignored += 1,
+                }
+                Vec::new()
+            }
             #[allow(deprecated)]
             MavMessage::SET_MODE(m) if self.addressed_to_us(m.target_system, 0) => {
                 self.stats.mode_commands += 1;
@@ -421,7 +485,10 @@ impl Px4Emulator {
         match c.command {
             MavCmd::MAV_CMD_COMPONENT_ARM_DISARM => {
                 // param1: 1 arms, 0 disarms; anything else is not a valid request.
-                if c.param1 == 1.0 || c.param1 == 0.0 {
+                if c.param1 == 1.0 && self.lacks_position(now_ns, self.mode) {
+                    self.stats.position_refusals += 1;
+                    MavResult::MAV_RESULT_TEMPORARILY_REJECTED
+                } else if c.param1 == 1.0 || c.param1 == 0.0 {
                     self.armed = c.param1 == 1.0;
                     MavResult::MAV_RESULT_ACCEPTED
                 } else {
@@ -480,6 +547,13 @@ impl Px4Emulator {
     }
 
     fn set_mode(&mut self, now_ns: u64, mode: Px4Mode) -> MavResult {
+        if self.lacks_position(now_ns, mode) {
+            self.stats.position_refusals += 1;
+            if mode == Px4Mode::Offboard {
+                self.stats.offboard_refusals += 1;
+            }
+            return MavResult::MAV_RESULT_TEMPORARILY_REJECTED;
+        }
         match mode {
             Px4Mode::Offboard => {
                 if self.offboard_available(now_ns) {
@@ -520,6 +594,24 @@ impl Px4Emulator {
                 self.stats.offboard_losses += 1;
             }
         }
+        if self.armed && self.lacks_position(now_ns, self.mode) {
+            // PX4's fallbacks with its default parameters (see the module docs).
+            self.mode = match self.mode {
+                Px4Mode::Offboard | Px4Mode::Position => Px4Mode::Altitude,
+                _ => Px4Mode::AutoLand,
+            };
+            self.stats.position_losses += 1;
+        }
+        let valid = self.position_valid(now_ns);
+        // The local position: the last EV sample when EV is needed (as
+        // EKF2's estimate), velocity and attitude from the plant.
+        let estimate = match (self.config.external_vision.required, self.ev.last()) {
+            (true, Some((_, ev))) => PlantState {
+                position_enu_m: ev.position_enu_m,
+                ..*plant
+            },
+            _ => *plant,
+        };
         if now_ns >= self.next_heartbeat_ns {
             out.push(px4_heartbeat(self.mode, self.armed));
             self.announce(now_ns);
@@ -549,15 +641,33 @@ impl Px4Emulator {
                 }
                 continue;
             }
+            if !valid && matches!(s.id, message_id::LOCAL_POSITION_NED | message_id::ODOMETRY) {
+                continue;
+            }
             out.push(match s.id {
-                message_id::LOCAL_POSITION_NED => local_position_ned(t_ms, plant),
+                message_id::LOCAL_POSITION_NED => local_position_ned(t_ms, &estimate),
                 message_id::ATTITUDE => attitude(t_ms, plant),
                 message_id::ATTITUDE_QUATERNION => attitude_quaternion(t_ms, plant),
-                _ => odometry(boot_us, plant),
+                _ => odometry(boot_us, &estimate),
             });
         }
         out
     }
+}
+
+/// Whether PX4 needs a position estimate to run `mode` (POSCTL, OFFBOARD
+/// with velocity setpoints, and the AUTO modes; `mode_requirements.cpp`).
+fn needs_position(mode: Px4Mode) -> bool {
+    matches!(
+        mode,
+        Px4Mode::Position
+            | Px4Mode::Offboard
+            | Px4Mode::AutoLoiter
+            | Px4Mode::AutoTakeoff
+            | Px4Mode::AutoMission
+            | Px4Mode::AutoRtl
+            | Px4Mode::AutoLand
+    )
 }
 
 /// The next deadline after `due` on a `period` grid, skipping missed slots.

@@ -11,11 +11,14 @@
 //!   ([`EmulatedAutopilot`]), the owner writing the plant state and reading
 //!   the command through an [`AutopilotHandle`].
 //! - [`clock`]: its time source (wall or sim clock).
+//! - [`vision`]: the position estimate from external vision (PX4 without
+//!   GPS, the default: [`EvConfig`]).
 
 pub mod autopilot;
 pub mod clock;
 pub mod emulator;
 pub mod error;
+pub mod vision;
 
 pub use autopilot::{AutopilotHandle, AutopilotStatus, EmulatedAutopilot};
 pub use clock::{Clock, ManualClock, WallClock};
@@ -23,3 +26,4 @@ pub use emulator::{
     AutopilotCommand, EmulatorConfig, EmulatorStats, PilotAction, PlantState, Px4Emulator,
 };
 pub use error::{Error, Result};
+pub use vision::EvConfig;
