@@ -31,7 +31,7 @@ impl Rig {
     fn new(config: BridgeConfig) -> Self {
         Self {
             bridge: Bridge::new(config).unwrap(),
-            ap: Px4Emulator::new(EmulatorConfig::default()),
+            ap: Px4Emulator::new(EmulatorConfig::no_ev_needed()),
             sent: Vec::new(),
         }
     }

@@ -127,7 +127,7 @@ fn engages_moves_the_vehicle_survives_garbage_and_falls_back_to_hold() {
     let port = link.local_addr().unwrap().port();
     let autopilot = EmulatedAutopilot::spawn(
         &LinkConfig::new(format!("udpout:127.0.0.1:{port}"), 1, 1),
-        EmulatorConfig::default(),
+        EmulatorConfig::no_ev_needed(),
         clock.clone(),
     )
     .unwrap();

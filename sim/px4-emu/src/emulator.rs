@@ -130,6 +130,17 @@ impl Default for EmulatorConfig {
     }
 }
 
+impl EmulatorConfig {
+    /// The default settings with a position estimate that needs no external
+    /// vision (a vehicle with GPS outdoors, or a test that sends none).
+    pub fn no_ev_needed() -> Self {
+        Self {
+            external_vision: EvConfig::not_required(),
+            ..Self::default()
+        }
+    }
+}
+
 /// The vehicle state the plant (simulator) supplies, in ENU/FLU.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct PlantState {

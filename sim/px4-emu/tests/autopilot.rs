@@ -39,7 +39,7 @@ fn serves_commands_setpoints_and_telemetry_on_the_owners_clock() {
     let clock = Arc::new(ManualClock::new(0));
     let ap = EmulatedAutopilot::spawn(
         &LinkConfig::new("udpin:127.0.0.1:0", 1, 1),
-        EmulatorConfig::default(),
+        EmulatorConfig::no_ev_needed(),
         clock.clone(),
     )
     .unwrap();
@@ -99,7 +99,7 @@ fn a_cut_link_neither_takes_in_nor_sends_while_the_autopilot_runs_on() {
     let clock = Arc::new(ManualClock::new(0));
     let ap = EmulatedAutopilot::spawn(
         &LinkConfig::new("udpin:127.0.0.1:0", 1, 1),
-        EmulatorConfig::default(),
+        EmulatorConfig::no_ev_needed(),
         clock.clone(),
     )
     .unwrap();

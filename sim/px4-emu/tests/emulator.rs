@@ -44,7 +44,7 @@ fn stream(ap: &mut Px4Emulator, from: u64, to: u64, period: u64) {
 
 #[test]
 fn offboard_is_refused_without_setpoints_and_at_two_hertz() {
-    let mut ap = Px4Emulator::new(EmulatorConfig::default());
+    let mut ap = Px4Emulator::new(EmulatorConfig::no_ev_needed());
     let offboard = set_mode(Target::default(), Px4Mode::Offboard);
     assert_eq!(
         ack(&ap.handle(0, &GCS, &offboard)),
@@ -71,7 +71,7 @@ fn offboard_is_refused_without_setpoints_and_at_two_hertz() {
 
 #[test]
 fn offboard_accepted_when_streaming_then_arm_moves_plant_then_loss_holds() {
-    let mut ap = Px4Emulator::new(EmulatorConfig::default());
+    let mut ap = Px4Emulator::new(EmulatorConfig::no_ev_needed());
     stream(&mut ap, 0, 1_000, 100);
     assert!(ap.setpoint_rate_hz(1_000 * MS) > 2.0);
     let r = ap.handle(
@@ -111,7 +111,7 @@ fn heartbeat_at_one_hertz_reports_mode_and_armed() {
     let mut ap = Px4Emulator::new(EmulatorConfig {
         local_position_rate_hz: 0.0,
         attitude_rate_hz: 0.0,
-        ..EmulatorConfig::default()
+        ..EmulatorConfig::no_ev_needed()
     });
     let mut beats = Vec::new();
     for t in (0..=3_000).step_by(10) {
@@ -149,7 +149,7 @@ fn count(ap: &mut Px4Emulator, id: u32, from_ms: u64, to_ms: u64) -> usize {
 
 #[test]
 fn streams_follow_set_message_interval() {
-    let mut ap = Px4Emulator::new(EmulatorConfig::default());
+    let mut ap = Px4Emulator::new(EmulatorConfig::no_ev_needed());
     assert_eq!(count(&mut ap, message_id::LOCAL_POSITION_NED, 0, 1_000), 50);
     assert_eq!(
         count(&mut ap, message_id::ATTITUDE_QUATERNION, 1_000, 2_000),
@@ -217,7 +217,7 @@ fn current_modes(ap: &mut Px4Emulator, from_ms: u64, to_ms: u64) -> Vec<(u64, Px
 #[test]
 fn current_mode_goes_out_on_a_mode_change_at_the_requested_rate_and_at_2_hz_otherwise() {
     use uam_px4_emu::PilotAction;
-    let mut ap = Px4Emulator::new(EmulatorConfig::default());
+    let mut ap = Px4Emulator::new(EmulatorConfig::no_ev_needed());
     // PX4's default: 0.5 Hz.
     assert_eq!(current_modes(&mut ap, 0, 4_000).len(), 2);
     let t = Target::default();
@@ -247,7 +247,7 @@ fn current_mode_goes_out_on_a_mode_change_at_the_requested_rate_and_at_2_hz_othe
 
 #[test]
 fn commands_for_other_systems_and_bad_setpoints_are_ignored() {
-    let mut ap = Px4Emulator::new(EmulatorConfig::default());
+    let mut ap = Px4Emulator::new(EmulatorConfig::no_ev_needed());
     let other = Target {
         system: 7,
         component: 1,
@@ -277,7 +277,7 @@ fn commands_for_other_systems_and_bad_setpoints_are_ignored() {
 
 #[test]
 fn acks_are_addressed_to_the_sender_of_the_command() {
-    let mut ap = Px4Emulator::new(EmulatorConfig::default());
+    let mut ap = Px4Emulator::new(EmulatorConfig::no_ev_needed());
     let other = MavHeader {
         system_id: 255,
         component_id: 190,
@@ -300,7 +300,7 @@ fn acks_are_addressed_to_the_sender_of_the_command() {
 #[test]
 fn the_pilot_arms_and_switches_modes_with_px4s_checks() {
     use uam_px4_emu::PilotAction;
-    let mut ap = Px4Emulator::new(EmulatorConfig::default());
+    let mut ap = Px4Emulator::new(EmulatorConfig::no_ev_needed());
     // Arming in hold is the pilot's call.
     assert_eq!(
         ap.pilot(0, PilotAction::Arm),
@@ -343,7 +343,7 @@ fn the_pilot_arms_and_switches_modes_with_px4s_checks() {
 #[allow(deprecated)] // SET_MODE: superseded, still sent by ground stations
 fn arm_and_mode_requests_on_the_link_are_counted_and_set_mode_is_taken_as_px4_does() {
     use uam_mavlink_link::mavlink::dialects::common::{MavModeFlag, SET_MODE_DATA};
-    let mut ap = Px4Emulator::new(EmulatorConfig::default());
+    let mut ap = Px4Emulator::new(EmulatorConfig::no_ev_needed());
     ap.handle(0, &GCS, &arm_disarm(Target::default(), true));
     ap.handle(MS, &GCS, &set_mode(Target::default(), Px4Mode::Position));
     assert_eq!(ap.mode(), Px4Mode::Position);
@@ -377,7 +377,7 @@ fn arm_and_mode_requests_on_the_link_are_counted_and_set_mode_is_taken_as_px4_do
 
 #[test]
 fn the_last_setpoint_on_the_wire_is_kept_in_enu_with_its_time_whatever_the_mode() {
-    let mut ap = Px4Emulator::new(EmulatorConfig::default());
+    let mut ap = Px4Emulator::new(EmulatorConfig::no_ev_needed());
     assert_eq!(ap.last_setpoint(), None);
     ap.handle(250 * MS, &GCS, &sp(0.75));
     let (t, s) = ap.last_setpoint().expect("a setpoint");
@@ -392,7 +392,7 @@ fn the_last_setpoint_on_the_wire_is_kept_in_enu_with_its_time_whatever_the_mode(
 
 #[test]
 fn a_failsafe_leaves_offboard_for_hold_on_its_own() {
-    let mut ap = Px4Emulator::new(EmulatorConfig::default());
+    let mut ap = Px4Emulator::new(EmulatorConfig::no_ev_needed());
     stream(&mut ap, 0, 1_000, 100);
     ap.handle(
         1_000 * MS,

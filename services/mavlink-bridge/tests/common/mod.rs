@@ -126,7 +126,7 @@ impl Vehicle {
     pub fn start(initial: PlantState) -> Self {
         let ap = EmulatedAutopilot::spawn(
             &LinkConfig::new("udpin:127.0.0.1:0", 1, 1),
-            EmulatorConfig::default(),
+            EmulatorConfig::no_ev_needed(),
             Arc::new(WallClock::new()),
         )
         .expect("emulated autopilot");
