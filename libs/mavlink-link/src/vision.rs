@@ -30,7 +30,9 @@
 //!   `EKF2_EV_QMIN` (0 by default: any).
 
 use mavlink::dialects::common::{MavEstimatorType, MavFrame, MavMessage, ODOMETRY_DATA};
-use uam_kinematics::frames::{enu_to_ned, ned_to_enu, quat_enu_flu_to_ned_frd, quat_ned_frd_to_enu_flu};
+use uam_kinematics::frames::{
+    enu_to_ned, ned_to_enu, quat_enu_flu_to_ned_frd, quat_ned_frd_to_enu_flu,
+};
 
 /// A body pose from an external system (motion capture), in the stack's frames.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -147,7 +149,10 @@ mod tests {
         );
         assert!(d.vx.is_nan() && d.rollspeed.is_nan());
         assert!(d.pose_covariance[0].is_nan() && d.velocity_covariance[0].is_nan());
-        assert_eq!((d.time_usec, d.reset_counter, d.quality), (1_234_567, 3, 100));
+        assert_eq!(
+            (d.time_usec, d.reset_counter, d.quality),
+            (1_234_567, 3, 100)
+        );
         let back = parse_vision_odometry(d).expect("accepted");
         assert_eq!(back.position_enu_m, [1.0, 2.0, 3.0]);
         for (a, b) in back.quat_wxyz.iter().zip(pose.quat_wxyz) {

@@ -149,7 +149,11 @@ impl VisionForwarder {
     }
 
     /// A sample at `now_ns`: the pose to send, if any, and why.
-    pub fn on_sample(&mut self, now_ns: u64, s: &BodySample) -> (Option<VisionPose>, VisionVerdict) {
+    pub fn on_sample(
+        &mut self,
+        now_ns: u64,
+        s: &BodySample,
+    ) -> (Option<VisionPose>, VisionVerdict) {
         let v = self.judge(now_ns, s);
         let s_ = &mut self.stats;
         match v {
@@ -175,7 +179,12 @@ impl VisionForwarder {
         if !s.tracked {
             return VisionVerdict::Untracked;
         }
-        if !s.position_enu_m.iter().chain(&s.rpy_rad).all(|x| x.is_finite()) {
+        if !s
+            .position_enu_m
+            .iter()
+            .chain(&s.rpy_rad)
+            .all(|x| x.is_finite())
+        {
             return VisionVerdict::NonFinite;
         }
         if s.stamp_ns > now_ns.saturating_add(FUTURE_MARGIN_NS) {
@@ -255,7 +264,10 @@ mod tests {
             tracked: false,
             ..sample(now)
         };
-        assert_eq!(f.on_sample(now, &untracked), (None, VisionVerdict::Untracked));
+        assert_eq!(
+            f.on_sample(now, &untracked),
+            (None, VisionVerdict::Untracked)
+        );
         let mut nan = sample(now);
         nan.rpy_rad[2] = f64::NAN;
         assert_eq!(f.on_sample(now, &nan), (None, VisionVerdict::NonFinite));
@@ -270,7 +282,11 @@ mod tests {
         assert!(!f.streaming(now));
         // Just inside both margins: sent.
         assert!(f.on_sample(now, &sample(now - 100 * MS)).0.is_some());
-        assert!(f.on_sample(now, &sample(now + FUTURE_MARGIN_NS)).0.is_some());
+        assert!(
+            f.on_sample(now, &sample(now + FUTURE_MARGIN_NS))
+                .0
+                .is_some()
+        );
         let s = f.stats();
         assert_eq!(
             (s.untracked, s.non_finite, s.future, s.stale, s.sent),

@@ -134,7 +134,10 @@ fn the_mocap_pose_reaches_px4_as_frd_odometry_with_a_reset_counter() {
     let o = first.expect("an ODOMETRY for a published sample");
     assert_eq!(o.frame_id, MavFrame::MAV_FRAME_LOCAL_FRD);
     assert_eq!(o.child_frame_id, MavFrame::MAV_FRAME_BODY_FRD);
-    assert_eq!(o.estimator_type, MavEstimatorType::MAV_ESTIMATOR_TYPE_VISION);
+    assert_eq!(
+        o.estimator_type,
+        MavEstimatorType::MAV_ESTIMATOR_TYPE_VISION
+    );
     assert_eq!((o.x, o.y, o.z), (2.0, 1.0, -3.0));
     assert!(same_rotation(o.q, [1.0, 0.0, 0.0, 0.0]), "{:?}", o.q);
     assert!(o.vx.is_nan() && o.vy.is_nan() && o.vz.is_nan());
@@ -144,11 +147,24 @@ fn the_mocap_pose_reaches_px4_as_frd_odometry_with_a_reset_counter() {
 
     // 2. Roll 0.1, pitch 0.2 (nose down in FLU), facing east (yaw 0 ENU):
     //    in NED/FRD roll 0.1, pitch −0.2, yaw +90°.
-    let (stamps, got) = rig.stream(Duration::from_millis(500), [-1.0, 0.5, 1.2], [0.1, 0.2, 0.0], true);
-    let mine: Vec<_> = got.iter().filter(|o| stamps.contains(&o.time_usec)).collect();
+    let (stamps, got) = rig.stream(
+        Duration::from_millis(500),
+        [-1.0, 0.5, 1.2],
+        [0.1, 0.2, 0.0],
+        true,
+    );
+    let mine: Vec<_> = got
+        .iter()
+        .filter(|o| stamps.contains(&o.time_usec))
+        .collect();
     assert!(mine.len() >= 10, "{} of {} sent", mine.len(), stamps.len());
     // 100 Hz in, capped at 50 Hz (mavlink.odometry_rate_hz): about half.
-    assert!(mine.len() * 10 <= stamps.len() * 7, "{} of {} sent", mine.len(), stamps.len());
+    assert!(
+        mine.len() * 10 <= stamps.len() * 7,
+        "{} of {} sent",
+        mine.len(),
+        stamps.len()
+    );
     let want = zyx_quat(0.1, -0.2, FRAC_PI_2);
     for o in &mine {
         assert_eq!((o.x, o.y, o.z), (0.5, -1.0, -1.2));
@@ -162,7 +178,10 @@ fn the_mocap_pose_reaches_px4_as_frd_odometry_with_a_reset_counter() {
     rig.publish(now - 500 * MS, [5.0; 3], north, true);
     rig.publish(now + 500 * MS, [6.0; 3], north, true);
     let (_, got) = rig.stream(Duration::from_millis(400), [7.0; 3], north, false);
-    let got: Vec<_> = got.into_iter().chain(rig.odometry_for(Duration::from_millis(50))).collect();
+    let got: Vec<_> = got
+        .into_iter()
+        .chain(rig.odometry_for(Duration::from_millis(50)))
+        .collect();
     assert!(
         got.iter().all(|o| o.x != 5.0 && o.x != 6.0 && o.x != 7.0),
         "an unusable sample went out: {got:?}"
@@ -170,7 +189,10 @@ fn the_mocap_pose_reaches_px4_as_frd_odometry_with_a_reset_counter() {
 
     // 4. Tracked again after the gap: the track restarted, reset counter 1.
     let (stamps, got) = rig.stream(Duration::from_millis(300), [1.0, 2.0, 3.0], north, true);
-    let mine: Vec<_> = got.iter().filter(|o| stamps.contains(&o.time_usec)).collect();
+    let mine: Vec<_> = got
+        .iter()
+        .filter(|o| stamps.contains(&o.time_usec))
+        .collect();
     assert!(!mine.is_empty());
     assert!(mine.iter().all(|o| o.reset_counter == 1), "{mine:?}");
 }

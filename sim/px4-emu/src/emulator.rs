@@ -606,12 +606,17 @@ impl Px4Emulator {
             }
         }
         if self.armed && self.lacks_position(now_ns, self.mode) {
-            // PX4's fallbacks with its default parameters (see the module docs).
-            self.mode = match self.mode {
+            // PX4's fallbacks with its default parameters (see the module
+            // docs). AUTO.LAND without a position is PX4's Descend, which
+            // it reports as AUTO.LAND: nothing further to fall to.
+            let fallback = match self.mode {
                 Px4Mode::Offboard | Px4Mode::Position => Px4Mode::Altitude,
                 _ => Px4Mode::AutoLand,
             };
-            self.stats.position_losses += 1;
+            if fallback != self.mode {
+                self.mode = fallback;
+                self.stats.position_losses += 1;
+            }
         }
         let valid = self.position_valid(now_ns);
         // The local position: the last EV sample when EV is needed (as

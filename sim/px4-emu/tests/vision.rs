@@ -80,10 +80,16 @@ fn local_positions(msgs: &[MavMessage]) -> Vec<[f64; 3]> {
 #[test]
 fn without_external_vision_position_modes_and_arming_in_them_are_refused() {
     let mut ap = Px4Emulator::new(EmulatorConfig::default());
-    assert!(ap.config().external_vision.required, "PX4 without GPS by default");
+    assert!(
+        ap.config().external_vision.required,
+        "PX4 without GPS by default"
+    );
     let out = run(&mut ap, 0, 1_500, false);
     assert!(!ap.position_valid(1_500 * MS));
-    assert!(local_positions(&out).is_empty(), "no LOCAL_POSITION_NED without a position");
+    assert!(
+        local_positions(&out).is_empty(),
+        "no LOCAL_POSITION_NED without a position"
+    );
     let t = 1_500 * MS;
     let tr = MavResult::MAV_RESULT_TEMPORARILY_REJECTED;
     // Setpoints stream at 50 Hz, yet OFFBOARD is refused: no position.
@@ -91,7 +97,10 @@ fn without_external_vision_position_modes_and_arming_in_them_are_refused() {
     assert_eq!(result(&ap.handle(t, &GCS, &off)), tr);
     assert_eq!(ap.pilot(t, PilotAction::SetMode(Px4Mode::Position)), tr);
     // Arming in Hold (the initial mode) needs a position too.
-    assert_eq!(result(&ap.handle(t, &GCS, &arm_disarm(Target::default(), true))), tr);
+    assert_eq!(
+        result(&ap.handle(t, &GCS, &arm_disarm(Target::default(), true))),
+        tr
+    );
     assert_eq!(ap.pilot(t, PilotAction::Arm), tr);
     assert!(!ap.armed());
     // Altitude needs none: the pilot can fly there.
@@ -99,7 +108,10 @@ fn without_external_vision_position_modes_and_arming_in_them_are_refused() {
         ap.pilot(t, PilotAction::SetMode(Px4Mode::Altitude)),
         MavResult::MAV_RESULT_ACCEPTED
     );
-    assert_eq!(ap.pilot(t, PilotAction::Arm), MavResult::MAV_RESULT_ACCEPTED);
+    assert_eq!(
+        ap.pilot(t, PilotAction::Arm),
+        MavResult::MAV_RESULT_ACCEPTED
+    );
     let s = ap.stats();
     assert_eq!((s.position_refusals, s.offboard_refusals), (4, 1));
 }
@@ -119,7 +131,10 @@ fn with_external_vision_offboard_engages_and_the_position_is_the_vision_pose() {
     let (_, pose) = ap.external_vision().expect("EV kept");
     assert_eq!(pose.reset_counter, 0);
     let t = 1_500 * MS;
-    assert_eq!(ap.pilot(t, PilotAction::Arm), MavResult::MAV_RESULT_ACCEPTED);
+    assert_eq!(
+        ap.pilot(t, PilotAction::Arm),
+        MavResult::MAV_RESULT_ACCEPTED
+    );
     assert_eq!(
         ap.pilot(t, PilotAction::SetMode(Px4Mode::Offboard)),
         MavResult::MAV_RESULT_ACCEPTED
@@ -133,7 +148,10 @@ fn offboard_falls_back_to_altitude_when_vision_goes_stale() {
     let mut ap = Px4Emulator::new(EmulatorConfig::default());
     run(&mut ap, 0, 1_500, true);
     let t = 1_500 * MS;
-    assert_eq!(ap.pilot(t, PilotAction::Arm), MavResult::MAV_RESULT_ACCEPTED);
+    assert_eq!(
+        ap.pilot(t, PilotAction::Arm),
+        MavResult::MAV_RESULT_ACCEPTED
+    );
     assert_eq!(
         ap.pilot(t, PilotAction::SetMode(Px4Mode::Offboard)),
         MavResult::MAV_RESULT_ACCEPTED
@@ -161,18 +179,25 @@ fn offboard_falls_back_to_altitude_when_vision_goes_stale() {
 fn hold_without_vision_lands_and_position_mode_goes_to_altitude() {
     let mut ap = Px4Emulator::new(EmulatorConfig::default());
     run(&mut ap, 0, 500, true);
-    assert_eq!(ap.pilot(500 * MS, PilotAction::Arm), MavResult::MAV_RESULT_ACCEPTED);
+    assert_eq!(
+        ap.pilot(500 * MS, PilotAction::Arm),
+        MavResult::MAV_RESULT_ACCEPTED
+    );
     run(&mut ap, 520, 1_000, false);
     // Hold (AUTO.LOITER) cannot run without a position: PX4 ends in Descend,
     // reported as AUTO.LAND.
     assert_eq!(ap.mode(), Px4Mode::AutoLand);
+    assert_eq!(ap.stats().position_losses, 1, "counted once");
     let mut ap = Px4Emulator::new(EmulatorConfig::default());
     run(&mut ap, 0, 500, true);
     assert_eq!(
         ap.pilot(500 * MS, PilotAction::SetMode(Px4Mode::Position)),
         MavResult::MAV_RESULT_ACCEPTED
     );
-    assert_eq!(ap.pilot(500 * MS, PilotAction::Arm), MavResult::MAV_RESULT_ACCEPTED);
+    assert_eq!(
+        ap.pilot(500 * MS, PilotAction::Arm),
+        MavResult::MAV_RESULT_ACCEPTED
+    );
     run(&mut ap, 520, 1_000, false);
     assert_eq!(ap.mode(), Px4Mode::Altitude);
     assert_eq!(ap.stats().position_losses, 1);
@@ -199,7 +224,10 @@ fn odometry_ekf2_would_not_fuse_gives_no_position() {
 #[test]
 fn a_vehicle_that_needs_no_vision_streams_the_truth() {
     let mut ap = Px4Emulator::new(EmulatorConfig::no_ev_needed());
-    assert!(ap.stream_period_ns(message_id::LOCAL_POSITION_NED).is_some());
+    assert!(
+        ap.stream_period_ns(message_id::LOCAL_POSITION_NED)
+            .is_some()
+    );
     let out = run(&mut ap, 0, 200, false);
     assert!(ap.position_valid(200 * MS));
     let lp = local_positions(&out);

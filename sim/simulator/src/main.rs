@@ -307,6 +307,9 @@ fn main() -> Result<()> {
     let mut frame: u64 = 0;
     let mut grasp_logged = false;
     let mut pilot = PilotScript::new(&scenario.sim.pilot);
+    // The emulated PX4 has a position only on the external vision the
+    // bridge forwards from this simulator's mocap: say when it comes and goes.
+    let mut position_valid = false;
     let mut silent = vec![false; n];
     let mut cut = false;
     let mut drop_logged = false;
@@ -388,6 +391,21 @@ fn main() -> Result<()> {
         let target = target.min(t_ns + 100_000_000);
         let status = ap.status();
         let cmd = status.command;
+        if status.position_valid != position_valid {
+            position_valid = status.position_valid;
+            if position_valid {
+                tracing::info!(
+                    "autopilot at {:.2} s: position from external vision",
+                    t_ns as f64 * 1e-9
+                );
+            } else {
+                tracing::warn!(
+                    "autopilot at {:.2} s: no external vision, no position ({} losses so far)",
+                    t_ns as f64 * 1e-9,
+                    status.stats.position_losses
+                );
+            }
+        }
         let vcmd = VelocityCommand {
             velocity_w_mps: cmd.setpoint.velocity_enu_mps,
             yaw_rate_radps: cmd.setpoint.yaw_rate_radps,
