@@ -158,12 +158,14 @@ fn the_mocap_pose_reaches_px4_as_frd_odometry_with_a_reset_counter() {
         .filter(|o| stamps.contains(&o.time_usec))
         .collect();
     assert!(mine.len() >= 10, "{} of {} sent", mine.len(), stamps.len());
-    // 100 Hz in, capped at 50 Hz (mavlink.odometry_rate_hz): about half.
+    // Capped at 50 Hz (mavlink.odometry_rate_hz) on average, by sample time.
+    let first = mine.iter().map(|o| o.time_usec).min().unwrap_or(0);
+    let last = mine.iter().map(|o| o.time_usec).max().unwrap_or(0);
     assert!(
-        mine.len() * 10 <= stamps.len() * 7,
-        "{} of {} sent",
+        mine.len() as u64 <= (last - first) / 20_000 + 2,
+        "{} sent over {} µs",
         mine.len(),
-        stamps.len()
+        last - first
     );
     let want = zyx_quat(0.1, -0.2, FRAC_PI_2);
     for o in &mine {
