@@ -7,14 +7,15 @@
 //! modes that need a position and to fail safe when it goes.
 //!
 //! Freshness: EKF2 starts EV fusion only on samples less than
-//! `EV_MAX_INTERVAL` (200 ms) apart and stops it once the newest is older
-//! than `2 × EV_MAX_INTERVAL` (400 ms; `ev_control.cpp`, `common.h`). The
-//! emulator takes EV as fresh while the newest sample arrived within
-//! [`EvConfig::timeout_ns`] (400 ms by default), and the position estimate as
-//! valid exactly while EV is fresh. Real PX4 may dead-reckon on the IMU a
-//! little longer before it declares the local position invalid (up to
-//! `EKF2_NOAID_TOUT`, 5 s, or until the accuracy passes `COM_POS_FS_EPH` /
-//! `COM_VEL_FS_EVH`); the emulator fails safe at the earliest point.
+//! `EV_MAX_INTERVAL` (200 ms) apart and stops fusing once the newest is
+//! older than `2 × EV_MAX_INTERVAL` (400 ms; `ev_control.cpp`, `common.h`).
+//! It then dead-reckons on the IMU, and the local position stays valid until
+//! no aiding source has been fused for `EKF2_NOAID_TOUT` (5 s by default;
+//! earlier only if its accuracy passes `COM_POS_FS_EPH`, which a short gap
+//! does not). The emulator takes the position estimate as valid from the
+//! first EV sample until the newest is older than [`EvConfig::timeout_ns`]
+//! (5 s by default): a mocap dropout or a bridge restart of a fraction of a
+//! second does not make PX4 fail safe, a lost mocap system does.
 //!
 //! How far it is emulated: the local position the autopilot streams
 //! (LOCAL_POSITION_NED, ODOMETRY) is the last EV position, as EKF2's would be
@@ -32,8 +33,8 @@ pub struct EvConfig {
     /// `false`: the position estimate is always valid (GPS outdoors, or a
     /// test that does not send EV).
     pub required: bool,
-    /// EV whose newest sample arrived longer ago than this is not fresh, ns
-    /// (400 ms: EKF2 stops EV fusion after `2 × EV_MAX_INTERVAL`).
+    /// The position estimate is lost once the newest EV sample arrived
+    /// longer ago than this, ns (5 s: PX4's `EKF2_NOAID_TOUT`).
     pub timeout_ns: u64,
 }
 
@@ -41,7 +42,7 @@ impl Default for EvConfig {
     fn default() -> Self {
         Self {
             required: true,
-            timeout_ns: 400_000_000,
+            timeout_ns: 5_000_000_000,
         }
     }
 }

@@ -156,10 +156,11 @@ fn offboard_falls_back_to_altitude_when_vision_goes_stale() {
         ap.pilot(t, PilotAction::SetMode(Px4Mode::Offboard)),
         MavResult::MAV_RESULT_ACCEPTED
     );
-    // Setpoints go on, EV stops after 1500 ms. 400 ms later it is still fresh.
-    run(&mut ap, 1_520, 1_900, false);
+    // Setpoints go on, EV stops after 1500 ms. PX4 dead-reckons: 5 s later
+    // the position is still valid (EKF2_NOAID_TOUT).
+    run(&mut ap, 1_520, 6_500, false);
     assert_eq!(ap.mode(), Px4Mode::Offboard);
-    let out = run(&mut ap, 1_920, 2_100, false);
+    let out = run(&mut ap, 6_520, 6_700, false);
     assert_eq!(ap.mode(), Px4Mode::Altitude);
     assert!(ap.armed());
     assert_eq!(ap.command().setpoint, VelocitySetpoint::ZERO, "holds");
@@ -167,10 +168,10 @@ fn offboard_falls_back_to_altitude_when_vision_goes_stale() {
     // No position streamed once it is lost.
     assert!(local_positions(&out).is_empty());
     // EV back: the pilot may select OFFBOARD again; Altitude is not left on its own.
-    run(&mut ap, 2_120, 2_400, true);
+    run(&mut ap, 6_720, 7_000, true);
     assert_eq!(ap.mode(), Px4Mode::Altitude);
     assert_eq!(
-        ap.pilot(2_400 * MS, PilotAction::SetMode(Px4Mode::Offboard)),
+        ap.pilot(7_000 * MS, PilotAction::SetMode(Px4Mode::Offboard)),
         MavResult::MAV_RESULT_ACCEPTED
     );
 }
@@ -183,7 +184,7 @@ fn hold_without_vision_lands_and_position_mode_goes_to_altitude() {
         ap.pilot(500 * MS, PilotAction::Arm),
         MavResult::MAV_RESULT_ACCEPTED
     );
-    run(&mut ap, 520, 1_000, false);
+    run(&mut ap, 520, 5_700, false);
     // Hold (AUTO.LOITER) cannot run without a position: PX4 ends in Descend,
     // reported as AUTO.LAND.
     assert_eq!(ap.mode(), Px4Mode::AutoLand);
@@ -198,7 +199,7 @@ fn hold_without_vision_lands_and_position_mode_goes_to_altitude() {
         ap.pilot(500 * MS, PilotAction::Arm),
         MavResult::MAV_RESULT_ACCEPTED
     );
-    run(&mut ap, 520, 1_000, false);
+    run(&mut ap, 520, 5_700, false);
     assert_eq!(ap.mode(), Px4Mode::Altitude);
     assert_eq!(ap.stats().position_losses, 1);
 }
