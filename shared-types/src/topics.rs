@@ -141,8 +141,11 @@ pub fn health(service: &str) -> Topic<Health> {
     Topic::owned(format!("health/{service}"))
 }
 
-/// The services that publish health, by the name used in their topic.
-pub const SERVICES: [&str; 5] = [
+/// The services that publish health, by the name used in their topic
+/// (`uam top` lists them, `uam sitl` records them; `mocap` only publishes
+/// when `uam-mocap` runs).
+pub const SERVICES: [&str; 6] = [
+    "mocap",
     "estimator",
     "planner",
     "arm-driver",

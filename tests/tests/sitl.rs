@@ -363,6 +363,63 @@ fn a_pilot_override_stops_the_mission_until_the_pilot_switches_back() {
     assert!(f(&r, "grasp_time_s") > 20.0, "{s}");
 }
 
+/// `uam sitl --mocap KIND` at 8×: the simulator serves its mocap over
+/// KIND on 127.0.0.1, `uam-mocap` reads it as the sixth process, and the
+/// paper's grasp still succeeds; the estimator's mocap comes from
+/// `uam-mocap` (the traces start there), not from the simulator.
+fn grasps_with_mocap_over(kind: &str) {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join(kind);
+    let r = sitl_expecting("paper", 8.0, &out, &["--mocap", kind], 0);
+    check_common(&r, "paper");
+    let s = summary(&r);
+    assert!(grasped(&r), "{kind}: {s}");
+    assert!(f(&r, "ee_error_at_grasp_m") < 0.02, "{kind}: {s}");
+    assert_eq!(n(&r, "velocity_bound_violations"), 0, "{kind}: {s}");
+    // uam-mocap ran: it published the mocap and its health, unrestarted.
+    let topics = &r["messages_by_topic"];
+    assert!(
+        topics["health/mocap"].as_u64().unwrap_or(0) > 10,
+        "{kind}: no health/mocap recorded: {topics}"
+    );
+    // 32 s at 120 Hz: 3840 frames each.
+    for t in ["mocap/body", "mocap/target"] {
+        let c = topics[t].as_u64().unwrap_or(0);
+        assert!(c > 3000, "{kind}: {t}: {c} samples");
+    }
+    assert_eq!(
+        r["restarts"].as_object().map(|m| m.len()),
+        Some(0),
+        "{kind}"
+    );
+    let log = std::fs::read_to_string(out.join("logs/uam-mocap.log")).unwrap();
+    assert!(log.contains(&format!("{kind} server")), "{log}");
+    // The hop table: the chain starts at uam-mocap.
+    let hops = &r["latency_us"];
+    for hop in ["mocap", "mocap->estimator"] {
+        assert!(
+            hops[hop]["p50"].as_f64().is_some_and(|v| v >= 0.0),
+            "{kind}: no hop `{hop}` in {hops}"
+        );
+    }
+    assert!(
+        hops.get("simulator->estimator").is_none(),
+        "{kind}: the simulator still publishes mocap: {hops}"
+    );
+    let hops_jsonl = std::fs::read_to_string(out.join("hops.jsonl")).unwrap();
+    assert!(hops_jsonl.lines().count() > 1000);
+}
+
+#[test]
+fn the_grasp_succeeds_with_mocap_served_over_vrpn() {
+    grasps_with_mocap_over("vrpn");
+}
+
+#[test]
+fn the_grasp_succeeds_with_mocap_served_over_natnet() {
+    grasps_with_mocap_over("natnet");
+}
+
 #[test]
 fn uam_top_lists_every_topic_at_its_rate_against_a_running_sitl() {
     let _one = SERIAL.lock().unwrap_or_else(|p| p.into_inner());

@@ -178,6 +178,19 @@ pub fn quat_xyzw_y_up_to_z_up(q: [f64; 4]) -> [f64; 4] {
     [q[0], -q[2], q[1], q[3]]
 }
 
+/// A position in a Z-up mocap world to a Y-up one, the inverse of
+/// [`y_up_to_z_up`]: `Cᵀ = Rx(−90°)`, `(x, y, z) ↦ (x, z, −y)` (how a
+/// simulated Motive serves an ENU world).
+pub fn z_up_to_y_up(p: [f64; 3]) -> [f64; 3] {
+    [p[0], p[2], -p[1]]
+}
+
+/// A rigid-body quaternion `[x, y, z, w]` in a Z-up mocap world to a Y-up
+/// one, the inverse of [`quat_xyzw_y_up_to_z_up`]: `(qx, qy, qz, qw) ↦ (qx, qz, −qy, qw)`.
+pub fn quat_xyzw_z_up_to_y_up(q: [f64; 4]) -> [f64; 4] {
+    [q[0], q[2], -q[1], q[3]]
+}
+
 impl MocapWorld {
     /// A mocap position (m) in ENU.
     pub fn position_to_enu(&self, p: [f64; 3]) -> [f64; 3] {
@@ -217,6 +230,34 @@ impl MocapWorld {
 mod mocap_tests {
     use super::*;
     use std::f64::consts::FRAC_1_SQRT_2;
+
+    #[test]
+    fn z_up_to_y_up_inverts_the_y_up_mapping() {
+        // Hand-computed: ENU east-north-up (1, 2, 3) is (1, 3, -2) in a Y-up world.
+        close(&z_up_to_y_up([1.0, 2.0, 3.0]), &[1.0, 3.0, -2.0]);
+        close(
+            &y_up_to_z_up(z_up_to_y_up([1.0, 2.0, 3.0])),
+            &[1.0, 2.0, 3.0],
+        );
+        // A yaw of +90° in ENU (east to north) is +90° about the Y-up
+        // world's +y axis (its +x to its −z, which is north).
+        let h = FRAC_1_SQRT_2;
+        let q = quat_xyzw_z_up_to_y_up([0.0, 0.0, h, h]);
+        close(&q, &[0.0, h, 0.0, h]);
+        let q = [0.1, -0.2, 0.3, 0.9];
+        close(&quat_xyzw_y_up_to_z_up(quat_xyzw_z_up_to_y_up(q)), &q);
+        // Served as Motive does, read back through the Y-up mocap world.
+        let rpy = [0.1, -0.2, 0.7];
+        let [w, x, y, z] = rpy_to_quat(rpy);
+        let back = Y_UP.rpy_of_quat_xyzw(quat_xyzw_z_up_to_y_up([x, y, z, w]));
+        for (a, b) in back.iter().zip(rpy) {
+            assert!((a - b).abs() < 1e-9, "{back:?} != {rpy:?}");
+        }
+        close(
+            &Y_UP.position_to_enu(z_up_to_y_up([1.0, 2.0, 3.0])),
+            &[1.0, 2.0, 3.0],
+        );
+    }
 
     fn close(a: &[f64], b: &[f64]) {
         assert_eq!(a.len(), b.len());

@@ -18,6 +18,17 @@
 //! Its endpoints (servo pty, MAVLink URL) go to the launcher as the JSON of
 //! [`Endpoints`] in sd_notify `STATUS`, and on stdout.
 //!
+//! # Mocap over the network
+//!
+//! `uam-simulator --mocap vrpn|natnet` ([`MocapServe`]) publishes no
+//! `mocap/body` or `mocap/target`: each mocap frame (same rate, noise,
+//! latency and faults) goes out through a `uam_mocap_server` server on
+//! 127.0.0.1 (an ephemeral port, in [`Endpoints::mocap`]) for `uam-mocap` to
+//! read. VRPN serves a Z-up world (ENU as is) and sends no report for an
+//! untracked body; NatNet serves a Y-up world as Motive does (ENU
+//! `(x, y, z)` → `(x, z, −y)`, [`served_body`]) and sends an untracked body
+//! with its tracking-valid bit clear.
+//!
 //! # Faults
 //!
 //! `uam-simulator --fault SPEC` (repeatable; [`uam_faults::FaultSpec`],
@@ -71,6 +82,7 @@ pub const G: f64 = 9.80665;
 /// let e = Endpoints {
 ///     servo_device: "/dev/pts/7".into(),
 ///     mavlink_url: "udpout:127.0.0.1:14550".into(),
+///     mocap: None,
 /// };
 /// assert_eq!(Endpoints::from_status(&e.to_status()).unwrap(), e);
 /// ```
@@ -82,6 +94,103 @@ pub struct Endpoints {
     /// The emulated autopilot's MAVLink URL as the companion opens it
     /// (the bridge's `mavlink.url`).
     pub mavlink_url: String,
+    /// The mocap server, when the simulator serves its mocap
+    /// (`--mocap vrpn|natnet`); absent (and left out of the JSON, so older
+    /// readers still parse it) when it publishes `mocap/*` itself.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mocap: Option<MocapEndpoint>,
+}
+
+/// How the simulator hands out its motion capture (`--mocap`).
+#[derive(
+    Debug,
+    Clone,
+    Copy,
+    PartialEq,
+    Eq,
+    Default,
+    serde::Serialize,
+    serde::Deserialize,
+    clap::ValueEnum,
+)]
+#[serde(rename_all = "lowercase")]
+pub enum MocapServe {
+    /// Published on `mocap/body` and `mocap/target` by the simulator.
+    #[default]
+    Direct,
+    /// Served by a VRPN tracker server (Z-up world) for `uam-mocap`.
+    Vrpn,
+    /// Served by a NatNet (Motive) server (Y-up world) for `uam-mocap`.
+    Natnet,
+}
+
+impl MocapServe {
+    /// The name as on the command line (`direct`, `vrpn`, `natnet`), which
+    /// is also the airframe's `mocap.kind` of the two servers.
+    pub fn name(self) -> &'static str {
+        match self {
+            MocapServe::Direct => "direct",
+            MocapServe::Vrpn => "vrpn",
+            MocapServe::Natnet => "natnet",
+        }
+    }
+
+    /// The up axis of the world the server serves: `z` for VRPN, `y` for
+    /// NatNet (the airframe's `mocap.up_axis`).
+    pub fn up_axis(self) -> &'static str {
+        match self {
+            MocapServe::Natnet => "y",
+            MocapServe::Direct | MocapServe::Vrpn => "z",
+        }
+    }
+}
+
+/// Rigid-body (tracker) name the simulator serves the vehicle under.
+pub const MOCAP_BODY_NAME: &str = "uam";
+/// Rigid-body (tracker) name the simulator serves the target under.
+pub const MOCAP_TARGET_NAME: &str = "target";
+
+/// The simulator's mocap server, as `uam-mocap` is configured for it.
+#[derive(Debug, Clone, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MocapEndpoint {
+    /// `vrpn` or `natnet` (never `direct`).
+    pub kind: MocapServe,
+    /// On 127.0.0.1: the VRPN port (TCP and UDP) or the NatNet command port
+    /// (`mocap.port` / `mocap.command_port`).
+    pub port: u16,
+    /// The vehicle's rigid body (`mocap.body`).
+    pub body: String,
+    /// The target's rigid body (`mocap.target`).
+    pub target: String,
+    /// The served world's up axis, `z` or `y` (`mocap.up_axis`).
+    pub up_axis: String,
+}
+
+/// A mocap sample (ENU) as `kind`'s server sends it: the pose as a unit
+/// quaternion `[x, y, z, w]`, in a Y-up world for NatNet (the inverse of the
+/// Y-up mapping of DESIGN.md §3: positions `(x, y, z)` → `(x, z, −y)`,
+/// quaternions `(qx, qy, qz, qw)` → `(qx, qz, −qy, qw)`), in ENU as is
+/// otherwise. An untracked sample keeps its zero pose and identity
+/// orientation, flagged untracked.
+pub fn served_body(name: &str, s: &MocapSample, kind: MocapServe) -> uam_mocap_server::ServedBody {
+    use uam_kinematics::frames::{quat_xyzw_z_up_to_y_up, rpy_to_quat, z_up_to_y_up};
+    let (position_m, quat_xyzw) = if s.tracked {
+        let [w, x, y, z] = rpy_to_quat(s.rpy_rad);
+        (s.position_w_m, [x, y, z, w])
+    } else {
+        ([0.0; 3], [0.0, 0.0, 0.0, 1.0])
+    };
+    let (position_m, quat_xyzw) = match kind {
+        MocapServe::Natnet => (z_up_to_y_up(position_m), quat_xyzw_z_up_to_y_up(quat_xyzw)),
+        MocapServe::Direct | MocapServe::Vrpn => (position_m, quat_xyzw),
+    };
+    uam_mocap_server::ServedBody {
+        name: name.to_string(),
+        position_m,
+        quat_xyzw,
+        tracked: s.tracked,
+    }
 }
 
 /// Why a `STATUS` text is not the simulator's endpoints.
@@ -100,7 +209,7 @@ pub enum EndpointsError {
 impl Endpoints {
     /// The `STATUS` text: one line of JSON.
     pub fn to_status(&self) -> String {
-        // A struct of two strings always serialises.
+        // Strings, a number and a unit enum always serialise.
         serde_json::to_string(self).unwrap_or_default()
     }
 
@@ -600,7 +709,29 @@ mod tests {
         let e = Endpoints {
             servo_device: "/dev/pts/3".into(),
             mavlink_url: "udpout:127.0.0.1:40000".into(),
+            mocap: None,
         };
+        // Without a mocap server the JSON is what older readers expect.
+        assert_eq!(
+            e.to_status(),
+            r#"{"servo_device":"/dev/pts/3","mavlink_url":"udpout:127.0.0.1:40000"}"#
+        );
+        let served = Endpoints {
+            mocap: Some(MocapEndpoint {
+                kind: MocapServe::Natnet,
+                port: 40001,
+                body: MOCAP_BODY_NAME.into(),
+                target: MOCAP_TARGET_NAME.into(),
+                up_axis: "y".into(),
+            }),
+            ..e.clone()
+        };
+        let st = served.to_status();
+        assert!(
+            st.contains(r#""kind":"natnet""#) && st.contains(r#""port":40001"#),
+            "{st}"
+        );
+        assert_eq!(Endpoints::from_status(&st).unwrap(), served);
         let st = e.to_status();
         assert!(!st.contains('\n'));
         assert_eq!(Endpoints::from_status(&format!(" {st}\n")).unwrap(), e);
@@ -612,6 +743,41 @@ mod tests {
             let err = Endpoints::from_status(bad).unwrap_err().to_string();
             assert!(err.contains(bad), "names the status: {err}");
         }
+    }
+
+    #[test]
+    fn served_bodies_are_enu_for_vrpn_and_y_up_for_natnet() {
+        use uam_kinematics::frames::{MocapWorld, UpAxis};
+        let s = MocapSample {
+            stamp_ns: 1,
+            position_w_m: [1.0, 2.0, 3.0],
+            rpy_rad: [0.05, -0.1, 1.2],
+            tracked: true,
+        };
+        let v = served_body("uam", &s, MocapServe::Vrpn);
+        assert_eq!(v.position_m, [1.0, 2.0, 3.0]);
+        let n = served_body("uam", &s, MocapServe::Natnet);
+        assert_eq!(n.position_m, [1.0, 3.0, -2.0]);
+        assert!(n.tracked && n.name == "uam");
+        // Read back as uam-mocap reads each world.
+        for (b, up) in [(&v, UpAxis::Z), (&n, UpAxis::Y)] {
+            let w = MocapWorld {
+                up,
+                ..Default::default()
+            };
+            let p = w.position_to_enu(b.position_m);
+            let rpy = w.rpy_of_quat_xyzw(b.quat_xyzw);
+            for (a, e) in p
+                .iter()
+                .chain(&rpy)
+                .zip(s.position_w_m.iter().chain(&s.rpy_rad))
+            {
+                assert!((a - e).abs() < 1e-9, "{up:?}: {p:?} {rpy:?}");
+            }
+        }
+        let lost = served_body("target", &MocapSample::untracked(5), MocapServe::Natnet);
+        assert!(!lost.tracked);
+        assert_eq!(lost.quat_xyzw, [0.0, 0.0, 0.0, 1.0]);
     }
 
     #[test]

@@ -10,6 +10,8 @@ use uam_config::bus as buscfg;
 use uam_config::{BusKind, Scenario};
 use uam_faults::{Body, Fault, FaultSpec};
 use uam_mavlink_link::{LinkConfig, Px4Mode};
+use uam_mocap_server::natnet::{NatNetServer, NatNetServerConfig};
+use uam_mocap_server::vrpn::VrpnServer;
 use uam_msgs::{FlightMode, MocapPose, NodeId, ServiceState, SimClock, SimTruth, topics};
 use uam_px4_emu::PilotAction;
 use uam_px4_emu::{EmulatedAutopilot, EmulatorConfig, PlantState};
@@ -22,7 +24,10 @@ use uam_servo_emu::{
 use uam_simulator::faults::{Event, FaultSchedule};
 use uam_simulator::pace::{self, Pace};
 use uam_simulator::pilot::PilotScript;
-use uam_simulator::{Endpoints, Mocap, MocapSample, Plant, VelocityCommand};
+use uam_simulator::{
+    Endpoints, MOCAP_BODY_NAME, MOCAP_TARGET_NAME, Mocap, MocapEndpoint, MocapSample, MocapServe,
+    Plant, VelocityCommand, served_body,
+};
 
 #[derive(Parser, Debug)]
 #[command(
@@ -49,6 +54,57 @@ struct Cli {
     /// Process faults (kill, term, stop) are the launcher's.
     #[arg(long = "fault", value_name = "SPEC")]
     faults: Vec<FaultSpec>,
+    /// Motion capture: `direct` publishes `mocap/body` and `mocap/target`;
+    /// `vrpn` and `natnet` serve the same frames on 127.0.0.1 (an ephemeral
+    /// port, reported in the STATUS JSON) for `uam-mocap` to read.
+    #[arg(long, value_enum, default_value_t = MocapServe::Direct)]
+    mocap: MocapServe,
+}
+
+/// The simulator's mocap server (`--mocap vrpn|natnet`).
+enum MocapServer {
+    Vrpn(VrpnServer),
+    NatNet(NatNetServer),
+}
+
+impl MocapServer {
+    fn start(kind: MocapServe) -> Result<Option<Self>> {
+        let names = [MOCAP_BODY_NAME, MOCAP_TARGET_NAME];
+        Ok(match kind {
+            MocapServe::Direct => None,
+            MocapServe::Vrpn => Some(MocapServer::Vrpn(
+                VrpnServer::bind(0, names).context("starting the VRPN server")?,
+            )),
+            MocapServe::Natnet => Some(MocapServer::NatNet(
+                NatNetServer::bind(NatNetServerConfig {
+                    bodies: names.map(String::from).to_vec(),
+                    // The frames leave after the scenario's latency (sim
+                    // time) already: the server adds none of its own.
+                    system_latency: std::time::Duration::ZERO,
+                    ..Default::default()
+                })
+                .context("starting the NatNet server")?,
+            )),
+        })
+    }
+
+    fn port(&self) -> u16 {
+        match self {
+            MocapServer::Vrpn(s) => s.port(),
+            MocapServer::NatNet(s) => s.command_port(),
+        }
+    }
+
+    /// Sends one frame; an error is described (NatNet's send can fail).
+    fn publish(&self, bodies: &[uam_mocap_server::ServedBody]) -> Result<(), String> {
+        match self {
+            MocapServer::Vrpn(s) => {
+                s.publish(bodies);
+                Ok(())
+            }
+            MocapServer::NatNet(s) => s.publish(bodies).map_err(|e| e.to_string()),
+        }
+    }
 }
 
 enum Servos {
@@ -253,16 +309,31 @@ fn main() -> Result<()> {
         .map(|a| a.port())
         .context("the emulated autopilot has no UDP port")?;
     let ap = autopilot.handle();
+    let server = MocapServer::start(cli.mocap)?;
     let endpoints = Endpoints {
         servo_device: servos.device().to_string(),
         mavlink_url: format!("udpout:127.0.0.1:{ap_port}"),
+        mocap: server.as_ref().map(|s| MocapEndpoint {
+            kind: cli.mocap,
+            port: s.port(),
+            body: MOCAP_BODY_NAME.into(),
+            target: MOCAP_TARGET_NAME.into(),
+            up_axis: cli.mocap.up_axis().into(),
+        }),
     }
     .to_status();
     println!("{endpoints}");
     let _ = sd_notify::notify(&[sd_notify::NotifyState::Status(&endpoints)]);
 
-    let mut pub_body = rt.ipc().publisher(&topics::MOCAP_BODY)?;
-    let mut pub_target = rt.ipc().publisher(&topics::MOCAP_TARGET)?;
+    // Served mocap: uam-mocap is the topics' only publisher.
+    let mut pubs = match server {
+        None => Some((
+            rt.ipc().publisher(&topics::MOCAP_BODY)?,
+            rt.ipc().publisher(&topics::MOCAP_TARGET)?,
+        )),
+        Some(_) => None,
+    };
+    let mut serve_errors: u64 = 0;
     let mut pub_clock = rt.ipc().publisher(&topics::SIM_CLOCK)?;
     let mut pub_truth = rt.ipc().publisher(&topics::SIM_TRUTH)?;
     // The gripper keeps its state until commanded (as a position-held
@@ -450,8 +521,26 @@ fn main() -> Result<()> {
                     MocapSample::untracked(t_ns)
                 };
                 for (b, t) in mocap.capture(body, target, t_ns) {
+                    if let Some(srv) = &server {
+                        let frame = [
+                            served_body(MOCAP_BODY_NAME, &b, cli.mocap),
+                            served_body(MOCAP_TARGET_NAME, &t, cli.mocap),
+                        ];
+                        if let Err(e) = srv.publish(&frame) {
+                            serve_errors += 1;
+                            if serve_errors == 1 {
+                                tracing::warn!(
+                                    "sending a mocap frame: {e} (counting further ones)"
+                                );
+                            }
+                        }
+                        continue;
+                    }
+                    let Some((pub_body, pub_target)) = pubs.as_mut() else {
+                        continue;
+                    };
                     let mono = mono_ns();
-                    for (p, s) in [(&mut pub_body, b), (&mut pub_target, t)] {
+                    for (p, s) in [(pub_body, b), (pub_target, t)] {
                         let m = MocapPose {
                             position_w_m: s.position_w_m,
                             rpy_rad: s.rpy_rad,
@@ -550,5 +639,9 @@ fn main() -> Result<()> {
         Flow::Continue
     })?;
     drop(autopilot);
+    if serve_errors > 0 {
+        tracing::warn!("{serve_errors} mocap frames could not be sent");
+    }
+    drop(server);
     Ok(())
 }

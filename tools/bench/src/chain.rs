@@ -76,6 +76,7 @@ pub fn run_in(dir: &Path, quick: bool) -> Result<(Report, RunInfo)> {
         set: Vec::new(),
         quiet: true,
         expect: Expect::Any,
+        mocap: Default::default(),
         faults: Vec::new(),
     };
     sitl(args).context("the SITL run of the chain benchmark")?;

@@ -129,6 +129,7 @@ pub fn run(a: FaultsArgs) -> Result<bool> {
             mode: None,
             set: Vec::new(),
             quiet: true,
+            mocap: Default::default(),
             faults: row.clone(),
         };
         // A run that ends early (a process its policy gives up on) still

@@ -18,6 +18,12 @@ use uam_msgs::*;
 use uam_record::recording::{Rec, Recording};
 use uam_record::{Ended, RunInfo, files};
 use uam_runtime::{CommonArgs, Event, Flow, Input, Ipc, Runtime, Subscriber, Timer};
+use uam_simulator::MocapServe;
+
+/// The mocap service, started (after the simulator, before the
+/// estimator) when `uam sitl --mocap vrpn|natnet` has the simulator serve
+/// its mocap over the network.
+pub const MOCAP_SERVICE: &str = "uam-mocap";
 
 /// The four onboard services, in start order.
 pub const SERVICES: [&str; 4] = [
@@ -63,6 +69,15 @@ pub struct SitlArgs {
     /// (T and D in sim seconds).
     #[arg(long = "fault", value_name = "SPEC")]
     pub faults: Vec<FaultSpec>,
+    /// How mocap reaches the estimator. `direct` (the default): the
+    /// simulator publishes `mocap/body` and `mocap/target` itself; it is the
+    /// fastest and what the paper's results use. `vrpn` or `natnet`: the
+    /// simulator serves the same frames (rate, noise, latency, dropouts) as a
+    /// VRPN tracker server (Z-up) or a NatNet/Motive server (Y-up) on
+    /// 127.0.0.1, and `uam-mocap` runs as a sixth process reading them, as on
+    /// the vehicle; its hop shows in the report's latencies.
+    #[arg(long, value_enum, default_value_t = MocapServe::Direct)]
+    pub mocap: MocapServe,
 }
 
 /// The outcome a run is expected to show (`uam sitl --expect`).
@@ -330,7 +345,10 @@ pub fn sitl(a: SitlArgs) -> Result<Verdict> {
             );
         }
     }
-    let names: Vec<&str> = std::iter::once("uam-simulator").chain(SERVICES).collect();
+    let services = services_for(a.mocap);
+    let names: Vec<&str> = std::iter::once("uam-simulator")
+        .chain(services.iter().copied())
+        .collect();
     let exes = binaries::resolve(&binaries::source()?, &names, a.quiet)?;
     let mode = airframe.planner.mode;
     let out = match &a.out {
@@ -360,7 +378,8 @@ pub fn sitl(a: SitlArgs) -> Result<Verdict> {
     }
     let started = now_unix();
     let outcome = run_stack(
-        &exes, &prefix, &af_path, &sc_path, &out, &scenario, a.speed, a.quiet, &a.faults,
+        &exes, &services, &prefix, &af_path, &sc_path, &out, &scenario, a.speed, a.quiet,
+        &a.faults, a.mocap,
     )?;
     let sim_time_s = outcome
         .recording
@@ -431,9 +450,49 @@ fn chrono_like_stamp() -> String {
     )
 }
 
+/// The services `uam sitl` starts after the simulator, in start order:
+/// `uam-mocap` first when the simulator serves its mocap.
+pub fn services_for(mocap: MocapServe) -> Vec<&'static str> {
+    let mocap = (mocap != MocapServe::Direct).then_some(MOCAP_SERVICE);
+    mocap.into_iter().chain(SERVICES).collect()
+}
+
+/// The health-topic name of a service binary (`uam-arm-driver` →
+/// `arm-driver`).
+fn health_name(service: &str) -> &str {
+    service.trim_start_matches("uam-")
+}
+
+/// `uam-mocap`'s arguments for the simulator's mocap server: the airframe
+/// keys of its `[mocap]` table, and the scenario's mocap latency (sim ms)
+/// as the wall-clock latency it undoes (it scales it by the sim speed).
+pub fn mocap_args(
+    m: &uam_simulator::MocapEndpoint,
+    latency_sim_ms: f64,
+    speed: f64,
+) -> Vec<String> {
+    let port_key = match m.kind {
+        MocapServe::Natnet => "mocap.command_port",
+        MocapServe::Direct | MocapServe::Vrpn => "mocap.port",
+    };
+    [
+        format!("mocap.kind={}", m.kind.name()),
+        "mocap.host=127.0.0.1".to_string(),
+        format!("{port_key}={}", m.port),
+        format!("mocap.body={}", m.body),
+        format!("mocap.target={}", m.target),
+        format!("mocap.up_axis={}", m.up_axis),
+        format!("mocap.latency_ms={:?}", latency_sim_ms / speed),
+    ]
+    .into_iter()
+    .flat_map(|kv| ["--set".to_string(), kv])
+    .collect()
+}
+
 #[allow(clippy::too_many_arguments)]
 fn run_stack(
     exes: &[PathBuf],
+    services: &[&str],
     prefix: &str,
     airframe: &Path,
     scenario_path: &Path,
@@ -442,6 +501,7 @@ fn run_stack(
     speed: f64,
     quiet: bool,
     faults: &[FaultSpec],
+    mocap: MocapServe,
 ) -> Result<RunOutcome> {
     let common = CommonArgs {
         ipc_prefix: prefix.to_string(),
@@ -472,7 +532,13 @@ fn run_stack(
         "--speed".into(),
         speed.to_string(),
         "--wait-for".into(),
-        "estimator,planner,arm-driver,mavlink-bridge".into(),
+        services
+            .iter()
+            .map(|s| health_name(s))
+            .collect::<Vec<_>>()
+            .join(","),
+        "--mocap".into(),
+        mocap.name().into(),
     ]);
     for f in schedule.simulator_faults() {
         sim_args.extend(["--fault".into(), f.to_string()]);
@@ -486,8 +552,17 @@ fn run_stack(
     let uam_simulator::Endpoints {
         servo_device: device,
         mavlink_url: url,
+        mocap: served,
     } = uam_simulator::Endpoints::from_status(&status)
         .context("the simulator did not report its endpoints")?;
+    let mocap_set = match (mocap, served) {
+        (MocapServe::Direct, _) => Vec::new(),
+        (_, Some(m)) if m.kind == mocap => mocap_args(&m, scenario.sim.mocap.latency_ms, speed),
+        (_, m) => bail!(
+            "the simulator was asked to serve its mocap over {} but reports {m:?}",
+            mocap.name()
+        ),
+    };
     // The services' runtime directory, as systemd's `RuntimeDirectory=uam`
     // gives them /run/uam: it outlives their restarts within the run.
     let runtime_dir = out.join("runtime");
@@ -498,9 +573,10 @@ fn run_stack(
         std::path::absolute(&runtime_dir)?.display().to_string(),
     )];
     let mut sup = Supervisor::new(kids);
-    for (i, name) in SERVICES.iter().enumerate() {
+    for (i, name) in services.iter().enumerate() {
         let mut args = base("sim");
         match *name {
+            MOCAP_SERVICE => args.extend(mocap_set.iter().cloned()),
             "uam-planner" => {
                 args.extend(["--scenario".into(), scenario_path.display().to_string()])
             }
@@ -511,10 +587,15 @@ fn run_stack(
         sup.spawn_service(name, &exes[i + 1], &args, &env, Policy::shipped(name)?)?;
     }
     sup.children()
-        .wait_ready(&SERVICES, false, Duration::from_secs(15))?;
+        .wait_ready(services, false, Duration::from_secs(15))?;
     if !quiet {
         println!(
-            "uam sitl: all five processes ready; logs in {}",
+            "uam sitl: all {} processes ready; logs in {}",
+            if services.len() == SERVICES.len() {
+                "five"
+            } else {
+                "six"
+            },
             out.join("logs").display()
         );
     }
@@ -727,4 +808,65 @@ fn write_outputs(
         println!("  run folder {}", out.display());
     }
     Ok(r)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn uam_mocap_starts_first_and_is_configured_for_the_simulators_server() {
+        assert_eq!(services_for(MocapServe::Direct), SERVICES.to_vec());
+        let s = services_for(MocapServe::Natnet);
+        assert_eq!(s[0], MOCAP_SERVICE);
+        assert_eq!(&s[1..], &SERVICES[..]);
+        let m = uam_simulator::MocapEndpoint {
+            kind: MocapServe::Natnet,
+            port: 40123,
+            body: "uam".into(),
+            target: "target".into(),
+            up_axis: "y".into(),
+        };
+        let args = mocap_args(&m, 8.0, 4.0);
+        let sets: Vec<&str> = args
+            .chunks(2)
+            .map(|kv| {
+                assert_eq!(kv[0], "--set");
+                kv[1].as_str()
+            })
+            .collect();
+        assert_eq!(
+            sets,
+            [
+                "mocap.kind=natnet",
+                "mocap.host=127.0.0.1",
+                "mocap.command_port=40123",
+                "mocap.body=uam",
+                "mocap.target=target",
+                "mocap.up_axis=y",
+                "mocap.latency_ms=2.0",
+            ]
+        );
+        // The airframe takes them as uam-mocap will.
+        let a = Airframe::paper_with(&args.iter().skip(1).step_by(2).cloned().collect::<Vec<_>>())
+            .unwrap();
+        assert_eq!(a.mocap.kind, uam_config::MocapKind::Natnet);
+        assert_eq!(a.mocap.command_port, 40123);
+        assert_eq!(a.mocap.up_axis, uam_config::MocapUpAxis::Y);
+        assert_eq!(a.mocap.latency_ms, 2.0);
+        let v = mocap_args(
+            &uam_simulator::MocapEndpoint {
+                kind: MocapServe::Vrpn,
+                up_axis: "z".into(),
+                ..m
+            },
+            0.0,
+            8.0,
+        );
+        assert!(v.contains(&"mocap.port=40123".to_string()), "{v:?}");
+        let a = Airframe::paper_with(&v.iter().skip(1).step_by(2).cloned().collect::<Vec<_>>())
+            .unwrap();
+        assert_eq!(a.mocap.kind, uam_config::MocapKind::Vrpn);
+        assert_eq!(a.mocap.port, 40123);
+    }
 }

@@ -65,6 +65,9 @@ pub struct Policy {
     /// `TimeoutStopSec=`: the grace after SIGTERM (and after the watchdog's
     /// SIGABRT) before SIGKILL.
     pub timeout_stop: Duration,
+    /// `RestartPreventExitStatus=`: exit statuses never restarted (only
+    /// numbers are read; signal names are ignored).
+    pub restart_prevent_exit_status: Vec<i32>,
 }
 
 /// Why a unit file could not be read as a policy; each names the unit and key.
@@ -87,8 +90,12 @@ pub enum PolicyError {
     },
 }
 
-/// The shipped units of the four services, built into the binary.
-const UNITS: [(&str, &str); 4] = [
+/// The shipped units of the services, built into the binary.
+const UNITS: [(&str, &str); 5] = [
+    (
+        "uam-mocap",
+        include_str!("../../../systemd/uam-mocap.service"),
+    ),
     (
         "uam-estimator",
         include_str!("../../../systemd/uam-estimator.service"),
@@ -150,6 +157,7 @@ impl Policy {
             watchdog: None,
             timeout_start: Duration::from_secs(90),
             timeout_stop: Duration::from_secs(90),
+            restart_prevent_exit_status: Vec::new(),
         };
         let mut section = String::new();
         for line in text.lines() {
@@ -196,6 +204,17 @@ impl Policy {
                 ("Service", "WatchdogSec") => p.watchdog = span()?.filter(|d| !d.is_zero()),
                 ("Service", "TimeoutStartSec") => p.timeout_start = finite()?,
                 ("Service", "TimeoutStopSec") => p.timeout_stop = finite()?,
+                ("Service", "RestartPreventExitStatus") => {
+                    // An empty assignment resets the list, as in systemd.
+                    if value.is_empty() {
+                        p.restart_prevent_exit_status.clear();
+                    }
+                    for v in value.split_whitespace() {
+                        if let Ok(code) = v.parse::<i32>() {
+                            p.restart_prevent_exit_status.push(code);
+                        }
+                    }
+                }
                 _ => {}
             }
         }
@@ -204,6 +223,13 @@ impl Policy {
 
     /// Whether a process that ended so is restarted.
     pub fn restarts_after(&self, ending: Ending) -> bool {
+        if let Ending::Exited(st) = ending
+            && st
+                .code()
+                .is_some_and(|c| self.restart_prevent_exit_status.contains(&c))
+        {
+            return false;
+        }
         match self.restart {
             Restart::No => false,
             Restart::Always => true,
@@ -242,6 +268,7 @@ mod tests {
     #[test]
     fn the_shipped_units_restart_on_failure_after_half_a_second_with_a_one_second_watchdog() {
         for s in [
+            "uam-mocap",
             "uam-estimator",
             "uam-planner",
             "uam-arm-driver",
@@ -300,6 +327,20 @@ mod tests {
         assert!(!p.restarts_after(signal(15)));
         assert!(!p.restarts_after(signal(2)));
         assert!(p.restarts_after(Ending::Watchdog));
+        assert!(p.restart_prevent_exit_status.is_empty());
+        assert!(p.restarts_after(exit(2)));
+        // uam-mocap's unit: status 2 (no mocap configured) is not restarted.
+        let m = Policy::shipped("uam-mocap").unwrap();
+        assert_eq!(m.restart_prevent_exit_status, vec![2]);
+        assert!(!m.restarts_after(exit(2)));
+        assert!(m.restarts_after(exit(1)));
+        assert!(m.restarts_after(signal(9)));
+        let r = Policy::parse(
+            "x.service",
+            "[Service]\nRestartPreventExitStatus=3 SIGKILL 4\nRestartPreventExitStatus=5\n",
+        )
+        .unwrap();
+        assert_eq!(r.restart_prevent_exit_status, vec![3, 4, 5]);
     }
 
     #[test]

@@ -2,7 +2,7 @@
 //!
 //! | command | what it does |
 //! |---|---|
-//! | `uam sitl` | the paper's grasp experiment in SITL: simulator + the four services, report, recording, plots |
+//! | `uam sitl` | the paper's grasp experiment in SITL: simulator + the four services (and `uam-mocap` with `--mocap vrpn` or `natnet`), report, recording, plots |
 //! | `uam faults` | the fault campaign in SITL: one run per fault, a table of detection, hold, recovery and goals |
 //! | `uam launch` | the four onboard services alone, for bench use |
 //! | `uam top` | live rates, hop latencies and service health |
