@@ -46,8 +46,10 @@ fn publishes_mocap_clock_and_truth_serves_autopilot_and_ends_cleanly() {
     let uam_simulator::Endpoints {
         servo_device: device,
         mavlink_url: url,
+        mocap,
     } = uam_simulator::Endpoints::from_status(&line).unwrap();
     assert!(std::path::Path::new(&device).exists(), "{device}");
+    assert_eq!(mocap, None, "direct mocap reports no server");
 
     // The emulated autopilot answers with a PX4 heartbeat.
     let link = MavLink::open(&LinkConfig::new(&url, 1, 191)).unwrap();
@@ -173,4 +175,97 @@ fn the_scenario_pilot_arms_switches_to_offboard_once_setpoints_stream_and_takes_
     for w in want {
         assert!(it.any(|s| *s == w), "{w:?} missing in order from {seen:?}");
     }
+}
+
+/// `--mocap natnet`: no `mocap/*` on IPC; a NatNet client gets the frames
+/// at 120 Hz in a Y-up world (ENU (x, y, z) → (x, z, −y)), the target lost
+/// (tracking-valid clear) during its dropout and tracked again after.
+#[test]
+fn natnet_mode_serves_a_y_up_world_with_the_dropout_as_a_lost_body() {
+    use uam_mocap_proto::MocapClient;
+    use uam_mocap_proto::natnet::{NatNetClient, NatNetConfig};
+    let prefix = unique_prefix("simnatnet");
+    let ipc = Ipc::new("sim-test", &prefix).unwrap();
+    let body = ipc.subscriber(&topics::MOCAP_BODY).unwrap();
+    let truth = ipc.subscriber(&topics::SIM_TRUTH).unwrap();
+    let scenario = scenario_file(3.0);
+    let mut child = ChildGuard::spawn(
+        Command::new(env!("CARGO_BIN_EXE_uam-simulator"))
+            .args(["--ipc-prefix", &prefix, "--speed", "1", "--mocap", "natnet"])
+            .args(["--fault", "mocap-dropout:target@1.5+0.5", "--scenario"])
+            .arg(&scenario)
+            .stdout(Stdio::piped())
+            .stderr(Stdio::null()),
+    )
+    .unwrap();
+    let mut line = String::new();
+    BufReader::new(child.child_mut().stdout.take().unwrap())
+        .read_line(&mut line)
+        .unwrap();
+    let m = uam_simulator::Endpoints::from_status(&line)
+        .unwrap()
+        .mocap
+        .expect("the NatNet server in the status");
+    assert_eq!(m.kind, uam_simulator::MocapServe::Natnet);
+    assert_eq!(m.up_axis, "y");
+    assert_ne!(m.port, 0);
+    let mut client = NatNetClient::connect(NatNetConfig {
+        server: "127.0.0.1".into(),
+        command_port: m.port,
+        bodies: vec![m.body.clone(), m.target.clone()],
+        ..NatNetConfig::default()
+    })
+    .unwrap();
+    let start = Instant::now();
+    let mut samples = Vec::new();
+    let mut truths = 0;
+    let status = loop {
+        let _ = client.poll(Duration::from_millis(5), &mut samples);
+        while truth.receive().is_some() {
+            truths += 1;
+        }
+        if let Some(st) = child.try_status().unwrap() {
+            break st;
+        }
+        assert!(start.elapsed() < Duration::from_secs(20), "did not end");
+    };
+    assert!(status.success(), "{status:?}");
+    assert!(
+        body.receive().is_none(),
+        "mocap/body published in natnet mode"
+    );
+    let bodies: Vec<_> = samples.iter().filter(|s| s.body == 0).collect();
+    let targets: Vec<_> = samples.iter().filter(|s| s.body == 1).collect();
+    // 3 s at 120 Hz, from the moment the client connected.
+    assert!(
+        (300..=362).contains(&bodies.len()),
+        "{} frames",
+        bodies.len()
+    );
+    assert_eq!(bodies.len(), targets.len());
+    assert!(truths >= 300, "sim/truth still published: {truths}");
+    // The body hovers at ENU (0, 0, 1): Y-up (0, 1, 0), level and facing +x.
+    for b in &bodies {
+        assert!(b.tracked);
+        let [x, y, z] = b.position_m;
+        assert!(
+            x.abs() < 0.01 && (y - 1.0).abs() < 0.01 && z.abs() < 0.01,
+            "{b:?}"
+        );
+        assert!((b.quat_xyzw[3].abs() - 1.0).abs() < 1e-3, "{b:?}");
+    }
+    // The target at ENU (2.6, 0, 0.75): Y-up (2.6, 0.75, 0); lost for 0.5 s
+    // (60 frames), then tracked again.
+    let lost = targets.iter().filter(|t| !t.tracked).count();
+    assert!((55..=65).contains(&lost), "{lost} untracked target frames");
+    let first_lost = targets.iter().position(|t| !t.tracked).unwrap();
+    assert!(targets[first_lost + lost..].iter().all(|t| t.tracked));
+    for t in targets.iter().filter(|t| t.tracked) {
+        let [x, y, z] = t.position_m;
+        assert!(
+            (x - 2.6).abs() < 0.01 && (y - 0.75).abs() < 0.01 && z.abs() < 0.01,
+            "{t:?}"
+        );
+    }
+    let _ = std::fs::remove_file(scenario);
 }
