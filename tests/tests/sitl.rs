@@ -365,17 +365,31 @@ fn a_pilot_override_stops_the_mission_until_the_pilot_switches_back() {
 
 /// `uam sitl --mocap KIND` at 8×: the simulator serves its mocap over
 /// KIND on 127.0.0.1, `uam-mocap` reads it as the sixth process, and the
-/// paper's grasp still succeeds; the estimator's mocap comes from
-/// `uam-mocap` (the traces start there), not from the simulator.
+/// paper's grasp still succeeds, through a target dropout in the approach
+/// (sent as the protocol reports a lost body); the estimator's mocap comes
+/// from `uam-mocap` (the traces start there), not from the simulator.
 fn grasps_with_mocap_over(kind: &str) {
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join(kind);
-    let r = sitl_expecting("paper", 8.0, &out, &["--mocap", kind], 0);
+    let dropout = "mocap-dropout:target@14+0.5";
+    let r = sitl_expecting(
+        "paper",
+        8.0,
+        &out,
+        &["--mocap", kind, "--fault", dropout],
+        0,
+    );
     check_common(&r, "paper");
     let s = summary(&r);
     assert!(grasped(&r), "{kind}: {s}");
     assert!(f(&r, "ee_error_at_grasp_m") < 0.02, "{kind}: {s}");
     assert_eq!(n(&r, "velocity_bound_violations"), 0, "{kind}: {s}");
+    // The lost target is seen (VRPN: after three missing reports) and the
+    // vehicle held, as with the simulator's own mocap (~0.1 s).
+    let d = fault(&r, dropout);
+    let detected = opt(d, "detected_at_s").unwrap_or_else(|| panic!("{kind}: {d}"));
+    assert!(detected > 14.0 && detected < 14.25, "{kind}: {d}");
+    assert!(opt(d, "safe_at_s").is_some_and(|t| t < 14.3), "{kind}: {d}");
     // uam-mocap ran: it published the mocap and its health, unrestarted.
     let topics = &r["messages_by_topic"];
     assert!(
