@@ -50,7 +50,7 @@
 //!
 //! | topic | direction | type | rate |
 //! |---|---|---|---|
-//! | `mocap/body`, `mocap/target` | out | `MocapPose` | 120 Hz sim time |
+//! | `mocap/body`, `mocap/target` | out | `MocapPose` | 120 Hz sim time (`--mocap direct`, the default) |
 //! | `sim/clock` | out | `SimClock` | 1 kHz sim time (no wake-ups: readers poll) |
 //! | `sim/truth` | out | `SimTruth` | with each mocap frame |
 //! | `plan/gripper` | in | `GripperCmd` | the gripper command |
