@@ -7,7 +7,9 @@ use std::time::{Duration, Instant};
 use uam_config::{Airframe, Scenario};
 use uam_mavlink_link::messages::{arm_disarm, onboard_heartbeat, velocity_setpoint};
 use uam_mavlink_link::telemetry::{Telemetry, parse_telemetry};
-use uam_mavlink_link::{LinkConfig, MavLink, Px4Mode, Target, VelocitySetpoint};
+use uam_mavlink_link::{
+    LinkConfig, MavLink, MavMessage, Px4Mode, Target, VelocitySetpoint, VisionPose, vision_odometry,
+};
 use uam_msgs::{GripperCmd, SimClock, SimTruth, topics};
 use uam_runtime::{Ipc, Subscriber};
 use uam_servo_bus::dynamixel::{Decoder, Instruction, Packet, Status, table};
@@ -320,6 +322,7 @@ fn the_pilot_overrides_gives_offboard_back_and_a_failsafe_holds() {
     while !sim.ended() && start.elapsed() < Duration::from_secs(15) {
         if Instant::now() >= next {
             link.send(&onboard_heartbeat()).unwrap();
+            link.send(&vision()).unwrap();
             let sp = velocity_setpoint(0, Target::default(), &VelocitySetpoint::ZERO);
             link.send(&sp).unwrap();
             next += Duration::from_millis(20);
@@ -373,6 +376,7 @@ fn an_opened_gripper_away_from_the_platform_drops_the_object_and_the_truth_shows
     while !sim.ended() && start.elapsed() < Duration::from_secs(15) {
         if Instant::now() >= next {
             link.send(&onboard_heartbeat()).unwrap();
+            link.send(&vision()).unwrap();
             link.send(&velocity_setpoint(0, Target::default(), &sp))
                 .unwrap();
             // Close at once; open at 4 s, 1.7 m to the side and 0.9 m up.
@@ -420,4 +424,16 @@ fn an_opened_gripper_away_from_the_platform_drops_the_object_and_the_truth_shows
             "{t:?}"
         );
     }
+}
+
+/// External vision as the bridge streams it (the emulated PX4 has no GPS:
+/// without it, it refuses OFFBOARD). The pose itself does not matter here.
+fn vision() -> MavMessage {
+    vision_odometry(&VisionPose {
+        time_usec: 0,
+        position_enu_m: [0.0, 0.0, 1.0],
+        quat_wxyz: [1.0, 0.0, 0.0, 0.0],
+        reset_counter: 0,
+        quality: 100,
+    })
 }

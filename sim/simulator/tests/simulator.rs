@@ -138,7 +138,7 @@ fn the_scenario_pilot_arms_switches_to_offboard_once_setpoints_stream_and_takes_
         .unwrap()
         .mavlink_url;
     let link = MavLink::open(&LinkConfig::new(&url, 1, 191)).unwrap();
-    // The companion's part: a heartbeat and, from 1 s of wall time (2 s of sim time) on, a
+    // The companion's part: a heartbeat, external vision and, from 1 s of wall time (2 s of sim time) on, a
     // zero setpoint stream at 50 Hz (PX4 refuses OFFBOARD without one).
     let start = Instant::now();
     let mut seen: Vec<(Px4Mode, bool)> = Vec::new();
@@ -149,6 +149,18 @@ fn the_scenario_pilot_arms_switches_to_offboard_once_setpoints_stream_and_takes_
         }
         if Instant::now() >= next_sp {
             link.send(&onboard_heartbeat()).unwrap();
+            // External vision from the start, as the bridge forwards the
+            // mocap (the emulated PX4 has no GPS).
+            link.send(&uam_mavlink_link::vision_odometry(
+                &uam_mavlink_link::VisionPose {
+                    time_usec: 0,
+                    position_enu_m: [0.0, 0.0, 1.0],
+                    quat_wxyz: [1.0, 0.0, 0.0, 0.0],
+                    reset_counter: 0,
+                    quality: 100,
+                },
+            ))
+            .unwrap();
             if start.elapsed() > Duration::from_millis(1_000) {
                 let sp = velocity_setpoint(0, Target::default(), &VelocitySetpoint::ZERO);
                 link.send(&sp).unwrap();
