@@ -543,6 +543,13 @@ fn a_bench_override_survives_a_restart_and_only_the_operator_clears_it() {
     ];
     let env = [("RUNTIME_DIRECTORY", run_dir.as_str())];
     let mut rig = Rig::new("override", initial_plant());
+    // The rig's own bridge is replaced by one with the bench keys; it is
+    // stopped only once it is up, so that it is not killed while it creates
+    // its IPC services (which would leave them half made for the others).
+    assert!(
+        rig.until(LONG, |r| r.health.is_some()),
+        "the first bridge never reported health"
+    );
     rig.bridge = spawn_bridge_env(BRIDGE, &rig.prefix, rig.vehicle.port(), &bench, &env);
     rig.start_refgen();
     // Bench keys: the bridge takes OFFBOARD and arms by itself.
