@@ -298,27 +298,13 @@ impl VrpnClient {
         let time = WireTime::now();
         let mut out = std::mem::take(&mut self.tx);
         let mut result: Result<(), CodecError> = Ok(());
-        for (id, name) in self.cfg.trackers.iter().enumerate() {
-            let r = encode_name_description(
-                &mut out,
-                SENDER_DESCRIPTION,
-                id as i32,
-                name,
-                time,
-                self.tx_seq,
-            );
-            result = result.and(r);
-            self.tx_seq += 1;
-        }
-        for (id, name) in MY_TYPES.iter().enumerate() {
-            let r = encode_name_description(
-                &mut out,
-                TYPE_DESCRIPTION,
-                id as i32,
-                name,
-                time,
-                self.tx_seq,
-            );
+        let senders = self.cfg.trackers.iter().map(String::as_str).enumerate();
+        let types = MY_TYPES.iter().copied().enumerate();
+        let descriptions = senders
+            .map(|(id, n)| (SENDER_DESCRIPTION, id, n))
+            .chain(types.map(|(id, n)| (TYPE_DESCRIPTION, id, n)));
+        for (kind, id, name) in descriptions {
+            let r = encode_name_description(&mut out, kind, id as i32, name, time, self.tx_seq);
             result = result.and(r);
             self.tx_seq += 1;
         }
