@@ -31,23 +31,12 @@ fn publishes_mocap_clock_and_truth_serves_autopilot_and_ends_cleanly() {
     let truth = ipc.subscriber(&topics::SIM_TRUTH).unwrap();
     let clock = ipc.subscriber(&topics::SIM_CLOCK).unwrap();
     let scenario = scenario_file(3.0);
-    let mut child = ChildGuard::spawn(
-        Command::new(env!("CARGO_BIN_EXE_uam-simulator"))
-            .args(["--ipc-prefix", &prefix, "--speed", "3", "--scenario"])
-            .arg(&scenario)
-            .stdout(Stdio::piped())
-            .stderr(Stdio::null()),
-    )
-    .unwrap();
-    let mut line = String::new();
-    BufReader::new(child.child_mut().stdout.take().unwrap())
-        .read_line(&mut line)
-        .unwrap();
+    let (mut child, endpoints) = start_sim(&prefix, &["--speed", "3"], &scenario);
     let uam_simulator::Endpoints {
         servo_device: device,
         mavlink_url: url,
         mocap,
-    } = uam_simulator::Endpoints::from_status(&line).unwrap();
+    } = endpoints;
     assert!(std::path::Path::new(&device).exists(), "{device}");
     assert_eq!(mocap, None, "direct mocap reports no server");
 
@@ -122,21 +111,8 @@ fn the_scenario_pilot_arms_switches_to_offboard_once_setpoints_stream_and_takes_
         .replace("retry_s = 0.5", "retry_s = 0.5\ntakeover_at_s = 5.0");
     let path = std::env::temp_dir().join(format!("{}.toml", unique_prefix("uam-sim-pilot")));
     std::fs::write(&path, text).unwrap();
-    let mut child = ChildGuard::spawn(
-        Command::new(env!("CARGO_BIN_EXE_uam-simulator"))
-            .args(["--ipc-prefix", &prefix, "--speed", "2", "--scenario"])
-            .arg(&path)
-            .stdout(Stdio::piped())
-            .stderr(Stdio::null()),
-    )
-    .unwrap();
-    let mut line = String::new();
-    BufReader::new(child.child_mut().stdout.take().unwrap())
-        .read_line(&mut line)
-        .unwrap();
-    let url = uam_simulator::Endpoints::from_status(&line)
-        .unwrap()
-        .mavlink_url;
+    let (mut child, endpoints) = start_sim(&prefix, &["--speed", "2"], &path);
+    let url = endpoints.mavlink_url;
     let link = MavLink::open(&LinkConfig::new(&url, 1, 191)).unwrap();
     // The companion's part: a heartbeat, external vision and, from 1 s of wall time (2 s of sim time) on, a
     // zero setpoint stream at 50 Hz (PX4 refuses OFFBOARD without one).
@@ -201,23 +177,13 @@ fn natnet_mode_serves_a_y_up_world_with_the_dropout_as_a_lost_body() {
     let body = ipc.subscriber(&topics::MOCAP_BODY).unwrap();
     let truth = ipc.subscriber(&topics::SIM_TRUTH).unwrap();
     let scenario = scenario_file(3.0);
-    let mut child = ChildGuard::spawn(
-        Command::new(env!("CARGO_BIN_EXE_uam-simulator"))
-            .args(["--ipc-prefix", &prefix, "--speed", "1", "--mocap", "natnet"])
-            .args(["--fault", "mocap-dropout:target@1.5+0.5", "--scenario"])
-            .arg(&scenario)
-            .stdout(Stdio::piped())
-            .stderr(Stdio::null()),
-    )
-    .unwrap();
-    let mut line = String::new();
-    BufReader::new(child.child_mut().stdout.take().unwrap())
-        .read_line(&mut line)
-        .unwrap();
-    let m = uam_simulator::Endpoints::from_status(&line)
-        .unwrap()
-        .mocap
-        .expect("the NatNet server in the status");
+    let args = ["--speed", "1", "--mocap", "natnet"];
+    let (mut child, endpoints) = start_sim(
+        &prefix,
+        &[&args[..], &["--fault", "mocap-dropout:target@1.5+0.5"]].concat(),
+        &scenario,
+    );
+    let m = endpoints.mocap.expect("the NatNet server in the status");
     assert_eq!(m.kind, uam_simulator::MocapServe::Natnet);
     assert_eq!(m.up_axis, "y");
     assert_ne!(m.port, 0);
@@ -280,4 +246,29 @@ fn natnet_mode_serves_a_y_up_world_with_the_dropout_as_a_lost_body() {
         );
     }
     let _ = std::fs::remove_file(scenario);
+}
+
+/// Starts the simulator on `prefix` with `args` and `scenario`; returns it
+/// and the endpoints of the STATUS line it prints first.
+fn start_sim(
+    prefix: &str,
+    args: &[&str],
+    scenario: &std::path::Path,
+) -> (ChildGuard, uam_simulator::Endpoints) {
+    let mut child = ChildGuard::spawn(
+        Command::new(env!("CARGO_BIN_EXE_uam-simulator"))
+            .args(["--ipc-prefix", prefix])
+            .args(args)
+            .arg("--scenario")
+            .arg(scenario)
+            .stdout(Stdio::piped())
+            .stderr(Stdio::null()),
+    )
+    .unwrap();
+    let mut line = String::new();
+    BufReader::new(child.child_mut().stdout.take().unwrap())
+        .read_line(&mut line)
+        .unwrap();
+    let endpoints = uam_simulator::Endpoints::from_status(&line).unwrap();
+    (child, endpoints)
 }
