@@ -368,17 +368,17 @@ fn a_pilot_override_stops_the_mission_until_the_pilot_switches_back() {
 /// paper's grasp still succeeds, through a target dropout in the approach
 /// (sent as the protocol reports a lost body); the estimator's mocap comes
 /// from `uam-mocap` (the traces start there), not from the simulator.
-fn grasps_with_mocap_over(kind: &str) {
+/// The grasp with the mocap served over `kind`, a target dropout at 14 s,
+/// and, when `restart` is given, that mocap-server restart too.
+fn grasps_with_mocap_over(kind: &str, restart: Option<&str>) {
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join(kind);
     let dropout = "mocap-dropout:target@14+0.5";
-    let r = sitl_expecting(
-        "paper",
-        8.0,
-        &out,
-        &["--mocap", kind, "--fault", dropout],
-        0,
-    );
+    let mut args = vec!["--mocap", kind, "--fault", dropout];
+    if let Some(r) = restart {
+        args.extend(["--fault", r]);
+    }
+    let r = sitl_expecting("paper", 8.0, &out, &args, 0);
     check_common(&r, "paper");
     let s = summary(&r);
     assert!(grasped(&r), "{kind}: {s}");
@@ -408,6 +408,20 @@ fn grasps_with_mocap_over(kind: &str) {
     );
     let log = std::fs::read_to_string(out.join("logs/uam-mocap.log")).unwrap();
     assert!(log.contains(&format!("{kind} server")), "{log}");
+    if let Some(spec) = restart {
+        // The server went away and came back: uam-mocap connected again by
+        // itself, the vehicle held meanwhile, and the mission went on.
+        let connects = log
+            .matches(&format!("connected to the {kind} server"))
+            .count();
+        assert!(connects >= 2, "{kind}: {connects} connects:\n{log}");
+        let d = fault(&r, spec);
+        assert!(opt(d, "detected_at_s").is_some(), "{kind}: {d}");
+        assert!(
+            opt(d, "hold_latency_s").is_some_and(|l| l <= 0.15),
+            "{kind}: {d}"
+        );
+    }
     // The hop table: the chain starts at uam-mocap.
     let hops = &r["latency_us"];
     for hop in ["mocap", "mocap->estimator"] {
@@ -425,13 +439,13 @@ fn grasps_with_mocap_over(kind: &str) {
 }
 
 #[test]
-fn the_grasp_succeeds_with_mocap_served_over_vrpn() {
-    grasps_with_mocap_over("vrpn");
+fn the_grasp_succeeds_with_mocap_served_over_vrpn_and_through_a_server_restart() {
+    grasps_with_mocap_over("vrpn", Some("mocap-restart@12+1"));
 }
 
 #[test]
 fn the_grasp_succeeds_with_mocap_served_over_natnet() {
-    grasps_with_mocap_over("natnet");
+    grasps_with_mocap_over("natnet", None);
 }
 
 #[test]

@@ -12,6 +12,7 @@
 //! | `mocap-dropout:body\|target@T+D` | the mocap frames say untracked | the simulator |
 //! | `servo-silent:JOINT@T+D` | the joint's servo does not answer | the simulator |
 //! | `servo-reboot:JOINT@T` | the joint's servo reboots (torque off) | the simulator |
+//! | `mocap-restart@T+D` | the mocap server goes away for D s and comes back on its port | the simulator |
 //! | `mavlink-cut@T+D` | no datagram either way | the simulator |
 //! | `pilot-override@T` | the pilot switches to POSCTL | the simulator |
 //! | `pilot-offboard@T` | the pilot switches back to OFFBOARD | the simulator |
@@ -144,6 +145,14 @@ pub enum Fault {
         /// Joint number, 1-based.
         joint: u8,
     },
+    /// The mocap server (`uam sitl --mocap vrpn|natnet`) goes away for
+    /// `duration_s`, then comes back on the same port: its clients lose
+    /// their connection and must connect again. With `--mocap direct` no
+    /// mocap frame is published for that long.
+    MocapRestart {
+        /// How long the server is away, s.
+        duration_s: f64,
+    },
     /// No MAVLink datagram goes either way for `duration_s`.
     MavlinkCut {
         /// How long, s.
@@ -170,6 +179,7 @@ impl Fault {
             Fault::MocapDropout { .. } => "mocap-dropout",
             Fault::ServoSilent { .. } => "servo-silent",
             Fault::ServoReboot { .. } => "servo-reboot",
+            Fault::MocapRestart { .. } => "mocap-restart",
             Fault::MavlinkCut { .. } => "mavlink-cut",
             Fault::PilotOverride => "pilot-override",
             Fault::PilotOffboard => "pilot-offboard",
@@ -195,6 +205,7 @@ impl Fault {
             Fault::Stop { duration_s, .. }
             | Fault::MocapDropout { duration_s, .. }
             | Fault::ServoSilent { duration_s, .. }
+            | Fault::MocapRestart { duration_s }
             | Fault::MavlinkCut { duration_s } => Some(duration_s),
             _ => None,
         }
@@ -230,7 +241,7 @@ pub enum FaultSpecError {
     NoTime(String),
     /// An unknown fault keyword.
     #[error(
-        "fault `{spec}`: unknown kind `{kind}` (kill, term, stop, mocap-dropout, servo-silent, servo-reboot, mavlink-cut, pilot-override, pilot-offboard, autopilot-failsafe)"
+        "fault `{spec}`: unknown kind `{kind}` (kill, term, stop, mocap-dropout, mocap-restart, servo-silent, servo-reboot, mavlink-cut, pilot-override, pilot-offboard, autopilot-failsafe)"
     )]
     UnknownKind {
         /// The spec.
@@ -384,6 +395,12 @@ impl FromStr for FaultSpec {
                     duration_s: lasting()?,
                 }
             }
+            "mocap-restart" => {
+                no_target()?;
+                Fault::MocapRestart {
+                    duration_s: lasting()?,
+                }
+            }
             "pilot-override" | "pilot-offboard" | "autopilot-failsafe" => {
                 no_target()?;
                 event()?;
@@ -453,6 +470,7 @@ mod tests {
             "servo-silent:q2@14+1",
             "servo-reboot:q3@14",
             "mavlink-cut@14+3",
+            "mocap-restart@14+0.3",
             "pilot-override@14",
             "pilot-offboard@20",
             "autopilot-failsafe@14",

@@ -150,6 +150,13 @@ impl FaultSchedule {
         })
     }
 
+    /// Whether the mocap server is away (`mocap-restart`) at `now_ns`.
+    pub fn mocap_server_down(&self, now_ns: u64) -> bool {
+        self.faults
+            .iter()
+            .any(|e| matches!(e.spec.fault, Fault::MocapRestart { .. }) && e.holds(now_ns))
+    }
+
     /// Whether the MAVLink link is cut at `now_ns`.
     pub fn link_cut(&self, now_ns: u64) -> bool {
         self.faults

@@ -68,15 +68,17 @@ enum MocapServer {
 }
 
 impl MocapServer {
-    fn start(kind: MocapServe) -> Result<Option<Self>> {
+    /// Starts the server of `kind` on `port` (0: an ephemeral one).
+    fn start(kind: MocapServe, port: u16) -> Result<Option<Self>> {
         let names = [MOCAP_BODY_NAME, MOCAP_TARGET_NAME];
         Ok(match kind {
             MocapServe::Direct => None,
             MocapServe::Vrpn => Some(MocapServer::Vrpn(
-                VrpnServer::bind(0, names).context("starting the VRPN server")?,
+                VrpnServer::bind(port, names).context("starting the VRPN server")?,
             )),
             MocapServe::Natnet => Some(MocapServer::NatNet(
                 NatNetServer::bind(NatNetServerConfig {
+                    command_port: port,
                     bodies: names.map(String::from).to_vec(),
                     // The frames leave after the scenario's latency (sim
                     // time) already: the server adds none of its own.
@@ -201,6 +203,10 @@ fn apply(
             format!("MAVLink cut both ways for {duration_s} s")
         }
         (Event::End(_), Fault::MavlinkCut { .. }) => "MAVLink restored".into(),
+        (Event::Begin(_), Fault::MocapRestart { duration_s }) => {
+            format!("the mocap server goes away for {duration_s} s")
+        }
+        (Event::End(_), Fault::MocapRestart { .. }) => "the mocap server is back".into(),
         (_, Fault::PilotOverride) => {
             pilot.switch(t_ns, PilotAction::SetMode(Px4Mode::Position));
             "the pilot switches to POSCTL".into()
@@ -309,7 +315,10 @@ fn main() -> Result<()> {
         .map(|a| a.port())
         .context("the emulated autopilot has no UDP port")?;
     let ap = autopilot.handle();
-    let server = MocapServer::start(cli.mocap)?;
+    let mut server = MocapServer::start(cli.mocap, 0)?;
+    let server_port = server.as_ref().map_or(0, |s| s.port());
+    // `mocap-restart`: the server is away (None) while the fault holds.
+    let mut server_down = false;
     let endpoints = Endpoints {
         servo_device: servos.device().to_string(),
         mavlink_url: format!("udpout:127.0.0.1:{ap_port}"),
@@ -538,7 +547,32 @@ fn main() -> Result<()> {
                 } else {
                     MocapSample::untracked(t_ns)
                 };
+                let down = schedule.mocap_server_down(t_ns);
+                if down != server_down && cli.mocap != MocapServe::Direct {
+                    server_down = down;
+                    if down {
+                        server = None;
+                        tracing::info!("mocap server stopped at {:.3} s", t_ns as f64 * 1e-9);
+                    } else {
+                        // Back on the same port, as a restarted mocap PC.
+                        match MocapServer::start(cli.mocap, server_port) {
+                            Ok(s) => {
+                                server = s;
+                                tracing::info!(
+                                    "mocap server back on port {server_port} at {:.3} s",
+                                    t_ns as f64 * 1e-9
+                                );
+                            }
+                            Err(e) => tracing::error!("mocap server not back: {e:#}"),
+                        }
+                    }
+                }
                 for (b, t) in mocap.capture(body, target, t_ns) {
+                    if down {
+                        // Nothing reaches the stack: no server, or (direct)
+                        // no frame published.
+                        continue;
+                    }
                     if let Some(srv) = &server {
                         let frame = [
                             served_body(MOCAP_BODY_NAME, &b, cli.mocap),
