@@ -368,8 +368,9 @@ fn a_pilot_override_stops_the_mission_until_the_pilot_switches_back() {
 /// paper's grasp still succeeds, through a target dropout in the approach
 /// (sent as the protocol reports a lost body); the estimator's mocap comes
 /// from `uam-mocap` (the traces start there), not from the simulator.
-/// The grasp with the mocap served over `kind`, a target dropout at 14 s,
-/// and, when `restart` is given, that mocap-server restart too.
+/// When `restart` is given, the mocap server also goes away and comes back
+/// in the approach, briefly enough that uam-mocap is connected again before
+/// the bridge stops its setpoints (`timeouts.no_reference_ms`, 1 s).
 fn grasps_with_mocap_over(kind: &str, restart: Option<&str>) {
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join(kind);
@@ -440,7 +441,7 @@ fn grasps_with_mocap_over(kind: &str, restart: Option<&str>) {
 
 #[test]
 fn the_grasp_succeeds_with_mocap_served_over_vrpn_and_through_a_server_restart() {
-    grasps_with_mocap_over("vrpn", Some("mocap-restart@12+1"));
+    grasps_with_mocap_over("vrpn", Some("mocap-restart@12+0.3"));
 }
 
 #[test]
