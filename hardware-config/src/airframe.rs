@@ -31,6 +31,9 @@ pub struct Airframe {
     /// The motion-capture system `uam-mocap` reads.
     #[serde(default)]
     pub mocap: Mocap,
+    /// The flight recorder (`uam-recorder`, `uam record`).
+    #[serde(default)]
+    pub recorder: Recorder,
 }
 
 /// The arm.
@@ -608,6 +611,58 @@ impl Default for Mocap {
             world_offset_m: [0.0; 3],
             world_yaw_deg: 0.0,
             latency_ms: 0.0,
+        }
+    }
+}
+
+/// Compression of the recorder's MCAP chunks.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum RecorderCompression {
+    /// Zstandard: smaller files, more CPU.
+    #[default]
+    Zstd,
+    /// LZ4: less CPU, larger files.
+    Lz4,
+    /// Uncompressed chunks.
+    None,
+}
+
+/// The flight recorder: where it writes MCAP files, what, and how much.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Recorder {
+    /// Folder of the recordings (created if missing).
+    pub dir: String,
+    /// Topics to record (e.g. `state`, `health/*`); empty: every topic.
+    pub topics: Vec<String>,
+    /// Chunk compression: `zstd`, `lz4` or `none`.
+    pub compression: RecorderCompression,
+    /// Longest time a message waits in memory before its chunk goes to
+    /// disk, ms: what a SIGKILL or a power cut can lose at most.
+    pub chunk_ms: f64,
+    /// A file is closed and the next one started at this size, MB.
+    pub split_mb: f64,
+    /// ... or after this long, s.
+    pub split_s: f64,
+    /// The recordings of this folder together stay under this size, MB: the
+    /// oldest files are deleted first.
+    pub budget_mb: f64,
+    /// Recording stops while the disk has less free space than this, MB.
+    pub min_free_mb: f64,
+}
+
+impl Default for Recorder {
+    fn default() -> Self {
+        Recorder {
+            dir: "/var/lib/uam/recordings".into(),
+            topics: Vec::new(),
+            compression: RecorderCompression::Zstd,
+            chunk_ms: 500.0,
+            split_mb: 512.0,
+            split_s: 900.0,
+            budget_mb: 8192.0,
+            min_free_mb: 256.0,
         }
     }
 }

@@ -1,7 +1,7 @@
 //! Rules a loaded configuration must follow.
 
 use crate::ConfigError;
-use crate::airframe::{Airframe, BusKind, Mocap, MocapKind};
+use crate::airframe::{Airframe, BusKind, Mocap, MocapKind, Recorder};
 use crate::mission::{EE_ROWS, Mission};
 use crate::scenario::{Scenario, Sim};
 
@@ -253,7 +253,35 @@ pub(crate) fn airframe(a: &Airframe, file: &str) -> Result<(), ConfigError> {
         },
     );
     check_mocap(&mut c, &a.mocap);
+    check_recorder(&mut c, &a.recorder);
     c.finish()
+}
+
+fn check_recorder(c: &mut Checker<'_>, r: &Recorder) {
+    c.rule(!r.dir.trim().is_empty(), "recorder.dir", || {
+        "must name a folder".into()
+    });
+    c.rule(
+        r.chunk_ms > 0.0 && r.chunk_ms <= 1000.0,
+        "recorder.chunk_ms",
+        || format!("must be in (0, 1000], got {}", r.chunk_ms),
+    );
+    c.positive(r.split_mb, "recorder.split_mb");
+    c.positive(r.split_s, "recorder.split_s");
+    c.rule(r.budget_mb >= r.split_mb, "recorder.budget_mb", || {
+        format!(
+            "{} must be >= recorder.split_mb {}",
+            r.budget_mb, r.split_mb
+        )
+    });
+    c.non_negative(r.min_free_mb, "recorder.min_free_mb");
+    for (i, t) in r.topics.iter().enumerate() {
+        c.rule(
+            !t.trim().is_empty(),
+            format!("recorder.topics[{i}]"),
+            || "must name a topic".into(),
+        );
+    }
 }
 
 /// A name a mocap server can know a rigid body by.

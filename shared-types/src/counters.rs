@@ -186,6 +186,27 @@ health_counters! {
 }
 
 health_counters! {
+    /// `uam-recorder`'s counters, since start.
+    pub struct Recorder {
+        /// Messages written, all topics.
+        written,
+        /// Messages that never reached the recorder (gaps in `header.seq`),
+        /// or that it dropped (writer behind, disk full), all topics.
+        missing,
+        /// Files started.
+        files,
+        /// Bytes on disk in the current file.
+        bytes,
+        /// Chunks put on disk.
+        chunks,
+        /// Old files deleted to keep `recorder.budget_mb`.
+        deleted,
+        /// 1 while recording is stopped (disk full or a write error).
+        stopped,
+    }
+}
+
+health_counters! {
     /// `uam-simulator`'s counters.
     pub struct Simulator {
         /// Sim time, ms.
@@ -203,6 +224,7 @@ pub fn names(node: NodeId) -> Option<[&'static str; SLOTS]> {
         NodeId::MavlinkBridge => Some(MavlinkBridge::NAMES),
         NodeId::Simulator => Some(Simulator::NAMES),
         NodeId::Mocap => Some(Mocap::NAMES),
+        NodeId::Recorder => Some(Recorder::NAMES),
         NodeId::None | NodeId::Tool => None,
     }
 }

@@ -24,6 +24,8 @@ crate::wire_enum! {
         MavlinkBridge = 6 => "mavlink-bridge",
         /// The `uam` command line (launcher, recorder, harnesses).
         Tool = 7 => "tool",
+        /// `uam-recorder` (and `uam record`).
+        Recorder = 8 => "recorder",
     }
 }
 

@@ -143,12 +143,14 @@ pub fn health(service: &str) -> Topic<Health> {
 
 /// The services that publish health, by the name used in their topic
 /// (`uam top` lists them, `uam sitl` records them; `mocap` only publishes
-/// when `uam-mocap` runs).
-pub const SERVICES: [&str; 6] = [
+/// when `uam-mocap` runs, `recorder` when `uam-recorder` or `uam record`
+/// runs).
+pub const SERVICES: [&str; 7] = [
     "mocap",
     "estimator",
     "planner",
     "arm-driver",
     "mavlink-bridge",
     "simulator",
+    "recorder",
 ];
