@@ -20,7 +20,7 @@
 
 set -euo pipefail
 
-SERVICES=(uam-mocap uam-estimator uam-planner uam-arm-driver uam-mavlink-bridge)
+SERVICES=(uam-recorder uam-mocap uam-estimator uam-planner uam-arm-driver uam-mavlink-bridge)
 BINARIES=("${SERVICES[@]}" uam)
 USER_NAME=uam
 

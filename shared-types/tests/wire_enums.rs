@@ -95,6 +95,7 @@ fn every_wire_enum_keeps_its_numbers_and_names() {
             (5, "arm-driver"),
             (6, "mavlink-bridge"),
             (7, "tool"),
+            (8, "recorder"),
         ])
     );
 }

@@ -7,7 +7,8 @@ use std::path::{Path, PathBuf};
 pub use uam_test_support::{ChildGuard, unique_prefix, wait_for};
 
 /// The service binaries, as systemd runs them.
-pub const SERVICES: [&str; 5] = [
+pub const SERVICES: [&str; 6] = [
+    "uam-recorder",
     "uam-mocap",
     "uam-estimator",
     "uam-planner",
@@ -16,7 +17,8 @@ pub const SERVICES: [&str; 5] = [
 ];
 
 /// Every binary the install script installs.
-pub const BINARIES: [&str; 6] = [
+pub const BINARIES: [&str; 7] = [
+    "uam-recorder",
     "uam-mocap",
     "uam-estimator",
     "uam-planner",

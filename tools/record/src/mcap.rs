@@ -167,9 +167,6 @@ pub fn write_mcap(rec: &Recording, path: &Path) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// Reads an MCAP file written by [`write_mcap`] (or any file with the same
-/// topics and JSON messages) back into a [`Recording`]. Channels of other
-/// topics are skipped; a message that does not decode is an error naming
 /// One JSON message of a recording, as [`for_each_json`] hands it over.
 #[derive(Debug, Clone, PartialEq)]
 pub struct JsonMessage<'a> {
@@ -186,7 +183,8 @@ pub struct JsonMessage<'a> {
 /// Calls `f` with every JSON message of the MCAP file `path` on `topic`, in
 /// file order, until `f` returns false. Returns whether the topic had any
 /// message; a message that is not JSON is an error naming its topic and
-/// sequence number.
+/// sequence number. A file that was never closed is read up to its last
+/// complete chunk, with a warning on stderr.
 pub fn for_each_json(
     path: &Path,
     topic: &str,
@@ -194,10 +192,23 @@ pub fn for_each_json(
 ) -> anyhow::Result<bool> {
     let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
     let mut found = false;
-    for m in
-        mcap::MessageStream::new(&bytes).with_context(|| format!("opening {}", path.display()))?
-    {
-        let m = m.with_context(|| format!("reading {}", path.display()))?;
+    let mut read = 0usize;
+    let stream =
+        mcap::MessageStream::new_with_options(&bytes, mcap::read::Options::IgnoreEndMagic.into())
+            .with_context(|| format!("opening {}", path.display()))?;
+    for m in stream {
+        let m = match m {
+            Ok(m) => m,
+            Err(e) if read > 0 => {
+                eprintln!(
+                    "warning: {}: cut after {read} messages ({e}): a recorder that did not close it",
+                    path.display()
+                );
+                break;
+            }
+            Err(e) => return Err(e).with_context(|| format!("reading {}", path.display())),
+        };
+        read += 1;
         if m.channel.topic != topic {
             continue;
         }
@@ -217,14 +228,32 @@ pub fn for_each_json(
     Ok(found)
 }
 
+/// Reads an MCAP file written by [`write_mcap`] (or any file with the same
+/// topics and JSON messages) back into a [`Recording`]. Channels of other
+/// topics are skipped; a message that does not decode is an error naming
 /// its topic.
+///
+/// A file whose writer was killed (no summary, a chunk cut short) is read up
+/// to its last complete chunk, with a warning on stderr.
 pub fn read_mcap(path: &Path) -> anyhow::Result<Recording> {
     let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
     let mut rec = Recording::default();
-    for m in
-        mcap::MessageStream::new(&bytes).with_context(|| format!("opening {}", path.display()))?
-    {
-        let m = m.with_context(|| format!("reading {}", path.display()))?;
+    let stream =
+        mcap::MessageStream::new_with_options(&bytes, mcap::read::Options::IgnoreEndMagic.into())
+            .with_context(|| format!("opening {}", path.display()))?;
+    for m in stream {
+        let m = match m {
+            Ok(m) => m,
+            Err(e) if !rec.is_empty() => {
+                eprintln!(
+                    "warning: {}: cut after {} messages ({e}): a recorder that did not close it",
+                    path.display(),
+                    rec.len()
+                );
+                break;
+            }
+            Err(e) => return Err(e).with_context(|| format!("reading {}", path.display())),
+        };
         let topic = m.channel.topic.as_str();
         if m.channel.message_encoding != "json" {
             continue;

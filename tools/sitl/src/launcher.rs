@@ -8,16 +8,16 @@ use crate::policy::Policy;
 use crate::supervise::Supervisor;
 use anyhow::{Context, Result, bail};
 use nix::sys::signal::Signal;
-use std::cell::RefCell;
 use std::io::{IsTerminal, Write};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 use uam_config::{Airframe, Scenario};
 use uam_faults::FaultSpec;
 use uam_msgs::*;
-use uam_record::recording::{Rec, Recording};
+use uam_record::recording::Recording;
 use uam_record::{Ended, RunInfo, files};
-use uam_runtime::{CommonArgs, Event, Flow, Input, Ipc, Runtime, Subscriber, Timer};
+use uam_recorder::writer::Writer;
+use uam_runtime::{CommonArgs, Event, Flow, Input, Runtime, Timer};
 use uam_simulator::MocapServe;
 
 /// The mocap service, started (after the simulator, before the
@@ -174,67 +174,39 @@ fn load_airframe(path: &Option<PathBuf>, set: &[String]) -> Result<Airframe> {
     })
 }
 
-/// A subscriber feeding one field of the [`Recording`].
-trait Tap {
-    fn input(&self) -> &dyn Input;
-    fn drain(&self, rec: &mut Recording);
+/// What the progress line shows, from the messages as they are recorded.
+#[derive(Debug, Default)]
+struct Live {
+    /// The last `sim/truth`.
+    truth: Option<SimTruth>,
+    /// The last `plan/status` that published references.
+    status: Option<PlannerStatus>,
+    /// `plan/body_velocity` messages so far.
+    body_refs: u64,
 }
 
-struct TapOf<T: Message> {
-    sub: Subscriber<T>,
-    push: fn(&mut Recording, Rec<T>),
-}
-
-impl<T: Message> Tap for TapOf<T> {
-    fn input(&self) -> &dyn Input {
-        &self.sub
-    }
-    fn drain(&self, rec: &mut Recording) {
-        while let Some(r) = self.sub.receive() {
-            (self.push)(
-                rec,
-                Rec {
-                    log_ns: r.recv_ns,
-                    msg: r.msg,
-                },
-            );
+impl Live {
+    fn observe(&mut self, msg: &dyn std::any::Any) {
+        if let Some(t) = msg.downcast_ref::<SimTruth>() {
+            self.truth = Some(*t);
+        } else if let Some(st) = msg.downcast_ref::<PlannerStatus>() {
+            if st.published != 0 {
+                self.status = Some(*st);
+            }
+        } else if msg.is::<BodyVelocityRef>() {
+            self.body_refs += 1;
         }
     }
 }
 
-fn tap<T: Message>(
-    ipc: &Ipc,
-    t: &Topic<T>,
-    push: fn(&mut Recording, Rec<T>),
-) -> Result<Box<dyn Tap>> {
-    Ok(Box::new(TapOf {
-        sub: ipc.subscriber(t)?,
-        push,
-    }))
-}
-
-/// A tap per topic of the stack. `sim/clock` is left out: it is published
-/// without a wake-up, so the run loop samples it.
-fn taps(ipc: &Ipc) -> Result<Vec<Box<dyn Tap>>> {
-    macro_rules! fixed_taps {
-        ($($(#[$doc:meta])* $field:ident, $c:ident, $t:ty, $name:literal, $kind:ident;)*) => {{
-            let mut v: Vec<Box<dyn Tap>> = Vec::new();
-            $(
-                if $name != topics::SIM_CLOCK.name() {
-                    v.push(tap(ipc, &topics::$c, |r, m| r.$field.push(m))?);
-                }
-            )*
-            v
-        }};
-    }
-    let mut v = uam_msgs::for_each_topic!(fixed_taps);
-    for s in topics::SERVICES {
-        v.push(tap(ipc, &topics::health(s), |r, m| {
-            let name = NodeId::from_u64(m.msg.node_id).map_or("unknown", |n| n.name());
-            r.health.entry(name.to_string()).or_default().push(m)
-        })?);
-    }
-    Ok(v)
+/// Drains `tap` into the recording and the progress line.
+fn record(tap: &dyn uam_recorder::taps::Tap, writer: &mut Writer, live: &mut Live) {
+    let mut push = |it| writer.push(it);
+    let mut observe = |m: &dyn std::any::Any, _: u64| live.observe(m);
+    tap.drain(&mut uam_recorder::taps::Drain {
+        item: &mut push,
+        observe: &mut observe,
+    });
 }
 
 /// Progress on the terminal: phase, sim time, EE error.
@@ -258,7 +230,7 @@ impl Progress {
 
     fn show(
         &mut self,
-        rec: &Recording,
+        live: &Live,
         duration_s: f64,
         restarts: &std::collections::BTreeMap<String, u32>,
     ) {
@@ -268,19 +240,16 @@ impl Progress {
             return;
         }
         self.last = Instant::now();
-        let t = rec
-            .truth
-            .last()
-            .map_or(0.0, |r| r.msg.header.stamp_ns as f64 * 1e-9);
-        let st = rec.status.iter().rev().find(|s| s.msg.published != 0);
-        let phase = st.map_or("init", |s| Phase::from_u64(s.msg.phase).name());
-        let err = st.map_or(f64::NAN, |s| s.msg.ee_error_m);
-        let cog = rec.truth.last().map_or(f64::NAN, |r| r.msg.cog_shift_m);
+        let t = live.truth.map_or(0.0, |r| r.header.stamp_ns as f64 * 1e-9);
+        let st = live.status;
+        let phase = st.map_or("init", |s| Phase::from_u64(s.phase).name());
+        let err = st.map_or(f64::NAN, |s| s.ee_error_m);
+        let cog = live.truth.map_or(f64::NAN, |r| r.cog_shift_m);
         let mut line = format!(
             "t {t:5.1}/{duration_s:.0} s  phase {phase:<9}  EE error {:6.1} mm  CoG shift {:5.1} mm  refs {}",
             err * 1e3,
             cog * 1e3,
-            rec.body_ref.len()
+            live.body_refs
         );
         if !restarts.is_empty() {
             let r: Vec<String> = restarts
@@ -377,6 +346,23 @@ pub fn sitl(a: SitlArgs) -> Result<Verdict> {
         );
     }
     let started = now_unix();
+    // Until the run ends: what `uam report` needs if the launcher itself is
+    // killed (the recording is on disk up to its last chunk).
+    let provisional = RunInfo {
+        mode: mode.name().to_string(),
+        speed: a.speed,
+        ipc_prefix: prefix.clone(),
+        started_unix_s: started,
+        sim_time_s: 0.0,
+        ended: Ended::Interrupted,
+        faults: Vec::new(),
+        restarts: Default::default(),
+        restart_log: Vec::new(),
+    };
+    std::fs::write(
+        out.join(files::RUN),
+        serde_json::to_string_pretty(&provisional)?,
+    )?;
     let outcome = run_stack(
         &exes, &services, &prefix, &af_path, &sc_path, &out, &scenario, a.speed, a.quiet,
         &a.faults, a.mocap,
@@ -509,8 +495,9 @@ fn run_stack(
     };
     let af = Airframe::load(airframe, &[])?;
     let mut rt = Runtime::new("sitl", NodeId::Tool, &common, &af)?;
-    let taps = taps(rt.ipc())?;
+    let taps = uam_recorder::taps::taps(rt.ipc(), &uam_recorder::taps::all_topics())?;
     let clock_sub = rt.ipc().subscriber(&topics::SIM_CLOCK)?;
+    let mut writer = recording_writer(out, &af, scenario_path, prefix, speed)?;
     let sock_dir = std::env::temp_dir().join(format!("uam-{prefix}"));
     let mut kids = Children::new(&sock_dir, &out.join("logs"), Duration::from_secs(3))?;
     let mut schedule = Schedule::new(faults);
@@ -599,7 +586,7 @@ fn run_stack(
             out.join("logs").display()
         );
     }
-    let rec = RefCell::new(Recording::default());
+    let mut live = Live::default();
     let mut progress = Progress {
         tty: std::io::stdout().is_terminal(),
         last: Instant::now(),
@@ -607,24 +594,26 @@ fn run_stack(
     };
     let mut ended = Ended::Interrupted;
     let mut death = None;
-    let inputs: Vec<&dyn Input> = taps.iter().map(|t| t.input()).collect();
+    let waited: Vec<usize> = (0..taps.len())
+        .filter(|&i| taps[i].input().is_some())
+        .collect();
+    let sampled: Vec<usize> = (0..taps.len())
+        .filter(|&i| taps[i].input().is_none())
+        .collect();
+    let inputs: Vec<&dyn Input> = waited.iter().filter_map(|&i| taps[i].input()).collect();
     // Fast enough to apply a fault within a few sim milliseconds at 10x.
     let mut timers = [Timer::hz(200.0)];
     let mut sim_s = 0.0;
     let mut real_time = false;
     rt.run(&inputs, &mut timers, |_, ev| {
         match ev {
-            Event::Input(i) => taps[i].drain(&mut rec.borrow_mut()),
+            Event::Input(i) => record(taps[waited[i]].as_ref(), &mut writer, &mut live),
             Event::Timer(_) => {
+                for &i in &sampled {
+                    record(taps[i].as_ref(), &mut writer, &mut live);
+                }
                 if let Some(c) = clock_sub.latest() {
                     sim_s = c.msg.sim_ns as f64 * 1e-9;
-                    let mut r = rec.borrow_mut();
-                    if r.clock.last().is_none_or(|l| l.msg.sim_ns != c.msg.sim_ns) {
-                        r.clock.push(Rec {
-                            log_ns: c.recv_ns,
-                            msg: c.msg,
-                        });
-                    }
                 }
                 for act in schedule.due(sim_s) {
                     let (name, what) = match act {
@@ -667,7 +656,7 @@ fn run_stack(
                 for e in sup.take_events() {
                     progress.event(&e);
                 }
-                progress.show(&rec.borrow(), scenario.sim.duration_s, &sup.restarts());
+                progress.show(&live, scenario.sim.duration_s, &sup.restarts());
                 if let Some(st) = sup.children().exited("uam-simulator")
                     && st.success()
                 {
@@ -687,11 +676,22 @@ fn run_stack(
         Flow::Continue
     })?;
     // Take what is still in flight.
-    let mut rec = rec.into_inner();
     for t in &taps {
-        t.drain(&mut rec);
+        record(t.as_ref(), &mut writer, &mut live);
     }
     progress.done();
+    let path = out.join(files::RECORDING);
+    let stats = writer
+        .close()
+        .with_context(|| format!("recording {}", path.display()))?;
+    if stats.missing() > 0 {
+        progress.event(&format!(
+            "{} messages did not reach the recording",
+            stats.missing()
+        ));
+    }
+    // The report is computed from the file, as `uam report` does.
+    let rec = uam_record::mcap::read_mcap(&path)?;
     let bad = sup.children().stop_all(Duration::from_secs(5));
     if death.is_none() && !bad.is_empty() && ended.completed() {
         ended = Ended::Completed { on_stop: bad };
@@ -704,6 +704,38 @@ fn run_stack(
         restarts: sup.restarts(),
         restart_log: sup.records().to_vec(),
     })
+}
+
+/// The recorder of a run: every topic into the run folder's one
+/// `recording.mcap`, with the run's metadata and configuration files.
+fn recording_writer(
+    out: &Path,
+    airframe: &Airframe,
+    scenario_path: &Path,
+    prefix: &str,
+    speed: f64,
+) -> Result<Writer> {
+    let mut meta = uam_recorder::service::run_meta(airframe, "uam sitl");
+    meta.run.insert("ipc_prefix".into(), prefix.to_string());
+    meta.run.insert("speed".into(), speed.to_string());
+    meta.run
+        .insert("mode".into(), airframe.planner.mode.name().into());
+    if let Ok(text) = std::fs::read_to_string(scenario_path) {
+        meta.records.insert(
+            "uam.scenario".into(),
+            std::collections::BTreeMap::from([("toml".to_string(), text)]),
+        );
+    }
+    let settings = uam_recorder::Settings {
+        target: uam_recorder::Target::File(out.join(files::RECORDING)),
+        compression: uam_config::RecorderCompression::Zstd,
+        chunk_ns: (airframe.recorder.chunk_ms * 1e6) as u64,
+        chunk_bytes: 4 << 20,
+        // A run folder is small: only a nearly full disk stops it.
+        min_free_bytes: 16_000_000,
+    };
+    let clock = uam_recorder::ClockMap::now();
+    Writer::spawn(settings, meta, clock).context("starting the recorder")
 }
 
 /// Runs `uam launch`: the four services alone, until Ctrl-C or a death.
@@ -772,7 +804,7 @@ fn write_outputs(
     info: &RunInfo,
     print: bool,
 ) -> Result<uam_report::report::Report> {
-    let r = uam_report::outputs::write_outputs(out, rec, airframe, scenario, info)?;
+    let r = uam_report::outputs::write_derived(out, rec, airframe, scenario, info)?;
     if print {
         let opt_mm = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{:.1} mm", v * 1e3));
         println!(

@@ -7,6 +7,7 @@
 //! | `uam launch` | the four onboard services alone, for bench use |
 //! | `uam top` | live rates, hop latencies and service health |
 //! | `uam echo TOPIC` | decode and print messages as they arrive |
+//! | `uam record` | record the stack into streaming MCAP files (as the `uam-recorder` unit); `--recover FILE` rewrites a killed recorder's file |
 //! | `uam report RUN_DIR` | regenerate report and plots from a recording |
 //! | `uam trace` | Chrome trace events (Perfetto) of the hops |
 //! | `uam hqp solve FILE` | solve one HQP given as JSON |
@@ -25,7 +26,7 @@ use clap::{Parser, Subcommand};
 pub mod command;
 pub mod live;
 
-use command::{config, echo, hqp, model, override_latch, top, trace};
+use command::{config, echo, hqp, model, override_latch, record, top, trace};
 
 /// The command line.
 #[derive(Parser, Debug)]
@@ -72,6 +73,8 @@ to uam)."
     Config(config::ConfigCommand),
     /// Decode and print messages of a topic as they arrive.
     Echo(echo::EchoArgs),
+    /// Record the stack into streaming MCAP files (the uam-recorder unit's code); --recover rewrites a killed recorder's file.
+    Record(record::RecordArgs),
     /// Live rates, hop latencies and service health.
     Top(top::TopArgs),
     /// Chrome trace events (Perfetto) of the hops.
@@ -109,6 +112,7 @@ pub fn run(cli: Cli) -> anyhow::Result<u8> {
         Command::Model(a) => ok(model::run(a)),
         Command::Config(c) => ok(config::run(c)),
         Command::Echo(a) => ok(echo::run(a)),
+        Command::Record(a) => ok(record::run(a)),
         Command::Top(a) => ok(top::run(a)),
         Command::Trace(c) => ok(trace::run(c)),
         Command::Override(c) => ok(override_latch::run(c)),

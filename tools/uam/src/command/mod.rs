@@ -12,6 +12,7 @@ pub mod hqp;
 pub mod launch;
 pub mod model;
 pub mod override_latch;
+pub mod record;
 #[cfg(feature = "sitl")]
 pub mod report;
 #[cfg(feature = "sitl")]
