@@ -115,10 +115,22 @@ pub fn channels() -> Vec<Channel> {
         schema: schema.to_owned(),
     };
     vec![
-        c(topics::TF, "foxglove.FrameTransforms", FOXGLOVE_FRAME_TRANSFORMS),
+        c(
+            topics::TF,
+            "foxglove.FrameTransforms",
+            FOXGLOVE_FRAME_TRANSFORMS,
+        ),
         c(topics::EE, "foxglove.PoseInFrame", FOXGLOVE_POSE_IN_FRAME),
-        c(topics::TARGET, "foxglove.PoseInFrame", FOXGLOVE_POSE_IN_FRAME),
-        c(topics::JOINTS, "foxglove.JointStates", FOXGLOVE_JOINT_STATES),
+        c(
+            topics::TARGET,
+            "foxglove.PoseInFrame",
+            FOXGLOVE_POSE_IN_FRAME,
+        ),
+        c(
+            topics::JOINTS,
+            "foxglove.JointStates",
+            FOXGLOVE_JOINT_STATES,
+        ),
         c(topics::SCENE, "foxglove.SceneUpdate", FOXGLOVE_SCENE_UPDATE),
         c(topics::LIMITS, "uam.Limits", UAM_LIMITS),
         c(topics::LOG, "foxglove.Log", FOXGLOVE_LOG),
@@ -290,9 +302,7 @@ impl SceneBuilder {
         let due = match self.last_scene_stamp_ns {
             None => true,
             // A stamp that goes back (a new run) starts the period again.
-            Some(last) => {
-                s.header.stamp_ns < last || s.header.stamp_ns - last >= SCENE_PERIOD_NS
-            }
+            Some(last) => s.header.stamp_ns < last || s.header.stamp_ns - last >= SCENE_PERIOD_NS,
         };
         if due {
             self.last_scene_stamp_ns = Some(s.header.stamp_ns);
@@ -421,11 +431,23 @@ impl SceneBuilder {
         for (i, f) in arm.links.iter().enumerate() {
             let name = frames::link(i + 1);
             let rel = relative(&parent.1, f);
-            tfs.push(transform(stamp, &parent.0, &name, &rel.origin, &rel.rotation));
+            tfs.push(transform(
+                stamp,
+                &parent.0,
+                &name,
+                &rel.origin,
+                &rel.rotation,
+            ));
             parent = (name, *f);
         }
         let rel = relative(&parent.1, &arm.ee);
-        tfs.push(transform(stamp, &parent.0, frames::EE, &rel.origin, &rel.rotation));
+        tfs.push(transform(
+            stamp,
+            &parent.0,
+            frames::EE,
+            &rel.origin,
+            &rel.rotation,
+        ));
         tfs
     }
 
