@@ -134,7 +134,7 @@ pub fn validate(o: &Out) -> Value {
 }
 
 /// The outputs on `topic`, parsed and checked.
-pub fn on<'a>(out: &'a [Out], topic: &str) -> Vec<Value> {
+pub fn on(out: &[Out], topic: &str) -> Vec<Value> {
     out.iter()
         .filter(|o| o.topic == topic)
         .map(validate)
