@@ -31,6 +31,23 @@
 //! JSON has no NaN or infinity. A non-finite input never reaches a
 //! message: the transform, pose, joint field or scene entity it would
 //! feed is left out, and a message that would still hold one is dropped.
+//!
+//! ```
+//! use uam_foxglove::{SceneBuilder, channels, topics};
+//!
+//! let airframe = uam_config::Airframe::paper();
+//! // The stack's clock read 0 at 2025-12-17 00:00:00 UTC.
+//! let mut scene = SceneBuilder::new(&airframe, 1_765_929_600_000_000_000);
+//! let mut out = Vec::new();
+//! let mut state = uam_msgs::UamState::default();
+//! state.joint_count = 4;
+//! scene.on_state(&state, &mut out);
+//! for o in &out {
+//!     // Write `o.json` at `o.time_ns` on the channel of `o.topic`.
+//!     assert!(channels().iter().any(|c| c.topic == o.topic));
+//! }
+//! assert!(out.iter().any(|o| o.topic == topics::TF));
+//! ```
 
 mod json;
 mod scene;
