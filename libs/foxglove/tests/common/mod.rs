@@ -1,4 +1,4 @@
-//! Shared test helpers: a checker for the subset of JSON Schema that the
+//! Shared test code: a checker for the subset of JSON Schema that the
 //! channels' schemas use, and sample inputs.
 
 #![allow(dead_code)]
