@@ -11,6 +11,8 @@
 //!   that a SIGKILL or a power cut loses at most that; split by size and
 //!   age; the oldest deleted beyond `recorder.budget_mb`; stopped while the
 //!   disk has less than `recorder.min_free_mb` free.
+//! - [`view`]: Foxglove's well-known-schema channels (`/tf`, `/scene`, ...)
+//!   in the same file, built in the writer thread ([`uam_foxglove`]).
 //! - [`recover`]: reading a file that was never closed, and rewriting it
 //!   whole (`uam record --recover`).
 //!
@@ -30,6 +32,7 @@ pub mod recorder;
 pub mod recover;
 pub mod service;
 pub mod taps;
+pub mod view;
 pub mod writer;
 
 pub use file::{ChannelSpec, McapFile};

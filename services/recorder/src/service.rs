@@ -8,7 +8,6 @@ use uam_config::Airframe;
 use uam_msgs::{NodeId, ServiceState, counters};
 use uam_runtime::{CommonArgs, Event, Flow, Input, Runtime, Timer};
 
-use crate::taps::Drain;
 use crate::writer::Writer;
 use crate::{ClockMap, RecorderError, RecorderStats, RunMeta, Settings, Stopped, Target};
 
@@ -97,12 +96,7 @@ fn health(stats: &RecorderStats, behind: u64) -> (ServiceState, String, [u64; 8]
 
 /// Drains `tap` into `writer`.
 fn drain(tap: &dyn crate::taps::Tap, writer: &mut Writer) {
-    let mut push = |it| writer.push(it);
-    let mut observe = |_: &dyn std::any::Any, _: u64| {};
-    tap.drain(&mut Drain {
-        item: &mut push,
-        observe: &mut observe,
-    });
+    crate::taps::drain(tap, writer, &mut |_, _| {});
 }
 
 /// Records the stack with IPC prefix `common.ipc_prefix` until SIGTERM,
@@ -123,11 +117,13 @@ pub fn run(common: &CommonArgs, o: &Overrides) -> anyhow::Result<RecorderStats> 
     let taps = crate::taps::taps(rt.ipc(), &names)?;
     let meta = run_meta(&airframe, "uam-recorder");
     let clock = ClockMap::now();
-    let mut writer =
-        Writer::spawn(settings.clone(), meta, clock).map_err(|e| RecorderError::Io {
+    let view = crate::view::View::new(&airframe, clock, None);
+    let mut writer = Writer::spawn(settings.clone(), meta, clock, Some(view)).map_err(|e| {
+        RecorderError::Io {
             path: "recorder-write".into(),
             source: e,
-        })?;
+        }
+    })?;
     let where_to = match &settings.target {
         Target::File(p) => p.display().to_string(),
         Target::Folder { dir, .. } => dir.display().to_string(),

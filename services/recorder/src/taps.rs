@@ -8,15 +8,36 @@ use serde::Serialize;
 use uam_msgs::{Message, Topic, topics};
 use uam_runtime::{Input, Ipc, Received, Subscriber};
 
+use crate::writer::Writer;
 use crate::{ChannelSpec, Item, RecorderError};
 
 /// What a drained message goes to.
 pub struct Drain<'a> {
-    /// Takes each message as an [`Item`].
-    pub item: &'a mut dyn FnMut(Item),
+    /// Takes each message (as an [`Item`], and a copy for its view).
+    pub writer: &'a mut Writer,
     /// Sees each typed message (`&dyn Any` of the message type) and its
-    /// receive time, before it is queued: for live views.
+    /// receive time, before it is queued: for live displays.
     pub observe: &'a mut dyn FnMut(&dyn Any, u64),
+}
+
+impl Drain<'_> {
+    fn take<T: Message + Serialize + 'static>(
+        &mut self,
+        channel: &Arc<ChannelSpec>,
+        r: &Received<T>,
+        counted: bool,
+    ) {
+        (self.observe)(&r.msg, r.recv_ns);
+        self.writer.push_view(&r.msg, r.recv_ns);
+        let mut it = item_of(channel, r);
+        it.counted = counted;
+        self.writer.push(it);
+    }
+}
+
+/// Drains `tap` into `writer`, showing each message to `observe`.
+pub fn drain(tap: &dyn Tap, writer: &mut Writer, observe: &mut dyn FnMut(&dyn Any, u64)) {
+    tap.drain(&mut Drain { writer, observe });
 }
 
 /// One recorded topic.
@@ -72,17 +93,13 @@ impl<T: Message + Serialize + 'static> Tap for TapOf<T> {
             if let Some(r) = self.sub.latest()
                 && self.last_seq.replace(Some(r.msg.header().seq)) != Some(r.msg.header().seq)
             {
-                (out.observe)(&r.msg, r.recv_ns);
-                let mut it = item_of(&self.channel, &r);
                 // Sampled: gaps are by design, not losses.
-                it.counted = false;
-                (out.item)(it);
+                out.take(&self.channel, &r, false);
             }
             return;
         }
         while let Some(r) = self.sub.receive() {
-            (out.observe)(&r.msg, r.recv_ns);
-            (out.item)(item_of(&self.channel, &r));
+            out.take(&self.channel, &r, true);
         }
     }
 }

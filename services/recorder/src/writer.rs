@@ -8,6 +8,7 @@ use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::Duration;
 
+use crate::view::{View, ViewMsg};
 use crate::{ClockMap, Item, Recorder, RecorderError, RecorderStats, RunMeta, Settings};
 
 /// Messages the queue holds; with the stack's messages (under 4 KB of JSON
@@ -16,6 +17,7 @@ pub const QUEUE: usize = 8192;
 
 enum Msg {
     Item(Item),
+    View(Box<ViewMsg>),
     Behind(BTreeMap<String, u64>),
 }
 
@@ -27,11 +29,19 @@ pub struct Writer {
     /// Drops not yet told to the thread, by topic.
     behind: BTreeMap<String, u64>,
     behind_total: u64,
+    has_view: bool,
 }
 
 impl Writer {
-    /// Starts the thread.
-    pub fn spawn(settings: Settings, meta: RunMeta, clock: ClockMap) -> std::io::Result<Self> {
+    /// Starts the thread; with `view`, it also writes Foxglove's channels
+    /// ([`Writer::push_view`]).
+    pub fn spawn(
+        settings: Settings,
+        meta: RunMeta,
+        clock: ClockMap,
+        view: Option<View>,
+    ) -> std::io::Result<Self> {
+        let has_view = view.is_some();
         let (tx, rx) = std::sync::mpsc::sync_channel(QUEUE);
         let stats = Arc::new(Mutex::new(RecorderStats::default()));
         let shared = Arc::clone(&stats);
@@ -40,7 +50,7 @@ impl Writer {
             .name("recorder-write".into())
             .spawn(move || {
                 let rec = Recorder::new(settings, meta, clock);
-                write_loop(rec, rx, shared, chunk_ns)
+                write_loop(rec, view, rx, shared, chunk_ns)
             })?;
         Ok(Writer {
             tx: Some(tx),
@@ -48,6 +58,7 @@ impl Writer {
             stats,
             behind: BTreeMap::new(),
             behind_total: 0,
+            has_view,
         })
     }
 
@@ -70,6 +81,18 @@ impl Writer {
                 self.behind_total += 1;
             }
             Err(_) => {}
+        }
+    }
+
+    /// Queues a copy of a message for the Foxglove view, if there is one;
+    /// never waits (a full queue drops it: the view is a picture, not the
+    /// record).
+    pub fn push_view(&mut self, msg: &dyn std::any::Any, recv_ns: u64) {
+        if !self.has_view {
+            return;
+        }
+        if let (Some(tx), Some(v)) = (&self.tx, ViewMsg::of(msg, recv_ns)) {
+            let _ = tx.try_send(Msg::View(Box::new(v)));
         }
     }
 
@@ -118,6 +141,7 @@ impl Drop for Writer {
 
 fn write_loop(
     mut rec: Recorder,
+    mut view: Option<View>,
     rx: Receiver<Msg>,
     shared: Arc<Mutex<RecorderStats>>,
     chunk_ns: u64,
@@ -130,6 +154,11 @@ fn write_loop(
         let now = uam_runtime::mono_ns();
         match msg {
             Ok(Msg::Item(item)) => rec.record(&item, now),
+            Ok(Msg::View(m)) => {
+                if let Some(v) = &mut view {
+                    v.convert(&m, &mut |item| rec.record(&item, now));
+                }
+            }
             Ok(Msg::Behind(b)) => {
                 for (topic, n) in b {
                     rec.dropped_behind(&topic, n);

@@ -74,6 +74,7 @@ impl Rig {
             s.header.stamp_ns = uam_runtime::mono_ns();
             s.body_position_w_m = [k as f64, 0.5, 1.0];
             s.valid = 1;
+            s.joint_count = 4;
             self.state.publish(s).unwrap();
             let mut p = PlannerStatus::default();
             p.header.stamp_ns = s.header.stamp_ns;
@@ -158,10 +159,11 @@ fn a_sigkill_loses_at_most_the_open_chunk_and_the_rest_is_recovered() {
     let (n, cut) = recover(&files[0], &out).unwrap();
     assert!(cut.is_some());
     let bytes = std::fs::read(&out).unwrap();
-    let strict = mcap::MessageStream::new(&bytes)
-        .unwrap()
-        .map(|m| m.unwrap())
-        .count();
+    let mut strict = 0;
+    for m in mcap::MessageStream::new(&bytes).unwrap() {
+        m.unwrap();
+        strict += 1;
+    }
     assert_eq!(strict, n);
     assert!(mcap::Summary::read(&bytes).unwrap().is_some());
 }
@@ -190,6 +192,41 @@ fn a_clean_stop_closes_the_file_with_its_counts() {
     let r = read_tolerant(&files[0]).unwrap();
     assert!(r.complete && r.cut.is_none());
     assert_eq!(states_in(&r).len(), 300);
+    // Foxglove's view is in the same file, on its well-known schemas, each
+    // message at the log_time of the state it was drawn from.
+    for (topic, schema) in [
+        ("/tf", "foxglove.FrameTransforms"),
+        ("/ee", "foxglove.PoseInFrame"),
+        ("/target", "foxglove.PoseInFrame"),
+        ("/joints", "foxglove.JointStates"),
+        ("/scene", "foxglove.SceneUpdate"),
+    ] {
+        let m = r
+            .messages
+            .iter()
+            .find(|m| m.channel.topic == topic)
+            .unwrap_or_else(|| panic!("no {topic}"));
+        assert_eq!(m.channel.schema_name, schema);
+    }
+    let state_times: Vec<u64> = r
+        .messages
+        .iter()
+        .filter(|m| m.channel.topic == "state")
+        .map(|m| m.log_time)
+        .collect();
+    let tf: Vec<_> = r
+        .messages
+        .iter()
+        .filter(|m| m.channel.topic == "/tf")
+        .collect();
+    assert_eq!(tf.len(), 300);
+    for (m, t) in tf.iter().zip(&state_times) {
+        assert_eq!(m.log_time, *t);
+        let v: serde_json::Value = serde_json::from_slice(&m.data).unwrap();
+        let stamp = &v["transforms"][0]["timestamp"];
+        let ns = stamp["sec"].as_u64().unwrap() * 1_000_000_000 + stamp["nsec"].as_u64().unwrap();
+        assert_eq!(ns, *t);
+    }
     let counts = &r
         .metadata
         .iter()

@@ -192,11 +192,10 @@ pub fn for_each_json(
 ) -> anyhow::Result<bool> {
     let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
     let mut found = false;
-    let mut read = 0usize;
     let stream =
         mcap::MessageStream::new_with_options(&bytes, mcap::read::Options::IgnoreEndMagic.into())
             .with_context(|| format!("opening {}", path.display()))?;
-    for m in stream {
+    for (read, m) in stream.enumerate() {
         let m = match m {
             Ok(m) => m,
             Err(e) if read > 0 => {
@@ -208,7 +207,6 @@ pub fn for_each_json(
             }
             Err(e) => return Err(e).with_context(|| format!("reading {}", path.display())),
         };
-        read += 1;
         if m.channel.topic != topic {
             continue;
         }

@@ -201,12 +201,7 @@ impl Live {
 
 /// Drains `tap` into the recording and the progress line.
 fn record(tap: &dyn uam_recorder::taps::Tap, writer: &mut Writer, live: &mut Live) {
-    let mut push = |it| writer.push(it);
-    let mut observe = |m: &dyn std::any::Any, _: u64| live.observe(m);
-    tap.drain(&mut uam_recorder::taps::Drain {
-        item: &mut push,
-        observe: &mut observe,
-    });
+    uam_recorder::taps::drain(tap, writer, &mut |m, _| live.observe(m));
 }
 
 /// Progress on the terminal: phase, sim time, EE error.
@@ -497,7 +492,7 @@ fn run_stack(
     let mut rt = Runtime::new("sitl", NodeId::Tool, &common, &af)?;
     let taps = uam_recorder::taps::taps(rt.ipc(), &uam_recorder::taps::all_topics())?;
     let clock_sub = rt.ipc().subscriber(&topics::SIM_CLOCK)?;
-    let mut writer = recording_writer(out, &af, scenario_path, prefix, speed)?;
+    let mut writer = recording_writer(out, &af, scenario, scenario_path, prefix, speed)?;
     let sock_dir = std::env::temp_dir().join(format!("uam-{prefix}"));
     let mut kids = Children::new(&sock_dir, &out.join("logs"), Duration::from_secs(3))?;
     let mut schedule = Schedule::new(faults);
@@ -711,6 +706,7 @@ fn run_stack(
 fn recording_writer(
     out: &Path,
     airframe: &Airframe,
+    scenario: &Scenario,
     scenario_path: &Path,
     prefix: &str,
     speed: f64,
@@ -735,7 +731,9 @@ fn recording_writer(
         min_free_bytes: 16_000_000,
     };
     let clock = uam_recorder::ClockMap::now();
-    Writer::spawn(settings, meta, clock).context("starting the recorder")
+    let tolerance = scenario.mission.phases.grasp_tolerance_m;
+    let view = uam_recorder::view::View::new(airframe, clock, Some(tolerance));
+    Writer::spawn(settings, meta, clock, Some(view)).context("starting the recorder")
 }
 
 /// Runs `uam launch`: the four services alone, until Ctrl-C or a death.
