@@ -41,6 +41,7 @@ impl NodeId {
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, ZeroCopySend)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[type_name("uam::Hop")]
 pub struct Hop {
     /// The [`NodeId`] of the handling node, as a number.
@@ -56,6 +57,7 @@ pub struct Hop {
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, ZeroCopySend)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[type_name("uam::Trace")]
 pub struct Trace {
     /// Monotonic time of the originating sample (the mocap sample), ns.
@@ -113,6 +115,7 @@ impl Trace {
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, ZeroCopySend)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[type_name("uam::Header")]
 pub struct Header {
     /// Sequence number per publisher, from 0.

@@ -22,6 +22,7 @@ macro_rules! message {
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[type_name("uam::MocapPose")]
 pub struct MocapPose {
     /// Header; `stamp_ns` is the capture time.
@@ -39,6 +40,7 @@ message!(MocapPose, "uam::MocapPose", 288);
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[type_name("uam::JointState")]
 pub struct JointState {
     /// Header; `stamp_ns` is the time of the bus read.
@@ -89,6 +91,7 @@ impl FlightMode {
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[type_name("uam::AutopilotState")]
 pub struct AutopilotState {
     /// Header; `stamp_ns` is the time the telemetry was received.
@@ -181,6 +184,7 @@ impl core::fmt::Display for InvalidReasons {
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[type_name("uam::UamState")]
 pub struct UamState {
     /// Header; `stamp_ns` is the body mocap sample time.
@@ -234,6 +238,7 @@ impl UamState {
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[type_name("uam::BodyVelocityRef")]
 pub struct BodyVelocityRef {
     /// Header; `stamp_ns` is the stamp of the state it was computed from.
@@ -249,6 +254,7 @@ message!(BodyVelocityRef, "uam::BodyVelocityRef", 264);
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[type_name("uam::JointVelocityRef")]
 pub struct JointVelocityRef {
     /// Header; `stamp_ns` is the stamp of the state it was computed from.
@@ -264,6 +270,7 @@ message!(JointVelocityRef, "uam::JointVelocityRef", 304);
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[type_name("uam::GripperCmd")]
 pub struct GripperCmd {
     /// Header.
@@ -356,6 +363,7 @@ crate::wire_enum! {
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[type_name("uam::PlannerStatus")]
 pub struct PlannerStatus {
     /// Header; carries the trace of the state it answers.
@@ -407,6 +415,7 @@ impl PlannerStatus {
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[type_name("uam::HopTrace")]
 pub struct HopTrace {
     /// Header; its trace ends with the sink's hop (`send_ns` = wire time).
@@ -449,6 +458,7 @@ impl ServiceState {
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[type_name("uam::Health")]
 pub struct Health {
     /// Header.
@@ -475,6 +485,7 @@ message!(Health, "uam::Health", 384);
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[type_name("uam::SimClock")]
 pub struct SimClock {
     /// Header; `stamp_ns` equals `sim_ns`.
@@ -493,6 +504,7 @@ message!(SimClock, "uam::SimClock", 256);
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[type_name("uam::SimTruth")]
 pub struct SimTruth {
     /// Header; `stamp_ns` is sim time.

@@ -21,7 +21,7 @@ pub struct Drain<'a> {
 }
 
 impl Drain<'_> {
-    fn take<T: Message + Serialize + 'static>(
+    fn take<T: Message + Serialize + schemars::JsonSchema + 'static>(
         &mut self,
         channel: &Arc<ChannelSpec>,
         r: &Received<T>,
@@ -52,7 +52,7 @@ pub trait Tap {
 }
 
 /// The channel of a stack topic of type `T`.
-pub fn channel_of<T: Message + Serialize>(topic: &str) -> Arc<ChannelSpec> {
+pub fn channel_of<T: Message + Serialize + schemars::JsonSchema>(topic: &str) -> Arc<ChannelSpec> {
     Arc::new(ChannelSpec {
         topic: topic.to_string(),
         schema_name: T::TYPE_NAME.to_string(),
@@ -81,7 +81,7 @@ fn item_of<T: Message + Serialize>(channel: &Arc<ChannelSpec>, r: &Received<T>) 
     }
 }
 
-impl<T: Message + Serialize + 'static> Tap for TapOf<T> {
+impl<T: Message + Serialize + schemars::JsonSchema + 'static> Tap for TapOf<T> {
     fn topic(&self) -> &str {
         &self.channel.topic
     }
@@ -104,7 +104,7 @@ impl<T: Message + Serialize + 'static> Tap for TapOf<T> {
     }
 }
 
-fn tap<T: Message + Serialize + 'static>(
+fn tap<T: Message + Serialize + schemars::JsonSchema + 'static>(
     ipc: &Ipc,
     t: &Topic<T>,
 ) -> Result<Box<dyn Tap>, RecorderError> {

@@ -19,6 +19,10 @@ pub mod mcap;
 pub mod recording;
 pub mod synthetic;
 
+/// The JSON Schema trait every recorded message type implements (with the
+/// `schema` feature of `uam-msgs`).
+pub use schemars::JsonSchema;
+
 use serde::{Deserialize, Serialize};
 
 /// What a run folder's `run.json` says about the run.

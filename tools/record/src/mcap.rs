@@ -24,11 +24,20 @@ use uam_msgs::Message;
 /// The JSON Schema of a message type, generated from the JSON form of its
 /// default value: objects list every key as a required property, `u64`
 /// fields are integers, `f64` fields numbers, fixed arrays have their length.
-pub fn json_schema<T: Message + Serialize>() -> Value {
+/// Each type and field carries its doc comment (units included) as its
+/// `description`, from the type's `schemars` schema.
+pub fn json_schema<T: Message + Serialize + schemars::JsonSchema>() -> Value {
     let mut schema = match serde_json::to_value(T::default()) {
         Ok(v) => schema_of(&v),
         Err(_) => json!({}),
     };
+    let documented = schemars::generate::SchemaSettings::draft2020_12()
+        .with(|s| s.inline_subschemas = true)
+        .into_generator()
+        .into_root_schema_for::<T>();
+    if let Ok(d) = serde_json::to_value(&documented) {
+        describe(&mut schema, &d);
+    }
     if let Value::Object(m) = &mut schema {
         m.insert(
             "$schema".into(),
@@ -37,6 +46,29 @@ pub fn json_schema<T: Message + Serialize>() -> Value {
         m.insert("title".into(), json!(T::TYPE_NAME));
     }
     schema
+}
+
+/// Copies the `description`s of `documented` onto the same places of
+/// `shape` (objects by property, arrays by their items).
+fn describe(shape: &mut Value, documented: &Value) {
+    if let Some(d) = documented.get("description").and_then(Value::as_str)
+        && let Value::Object(m) = shape
+    {
+        m.insert("description".into(), json!(d));
+    }
+    if let (Some(props), Some(docs)) = (
+        shape.get_mut("properties").and_then(Value::as_object_mut),
+        documented.get("properties").and_then(Value::as_object),
+    ) {
+        for (k, v) in props.iter_mut() {
+            if let Some(d) = docs.get(k) {
+                describe(v, d);
+            }
+        }
+    }
+    if let (Some(items), Some(d)) = (shape.get_mut("items"), documented.get("items")) {
+        describe(items, d);
+    }
 }
 
 /// The schema of one JSON value (see [`json_schema`]).
@@ -78,7 +110,7 @@ struct Typed<'a, T> {
     recs: &'a [Rec<T>],
 }
 
-impl<T: Message + Serialize> Stream for Typed<'_, T> {
+impl<T: Message + Serialize + schemars::JsonSchema> Stream for Typed<'_, T> {
     fn topic(&self) -> &str {
         &self.topic
     }
@@ -101,7 +133,10 @@ impl<T: Message + Serialize> Stream for Typed<'_, T> {
     }
 }
 
-fn typed<'a, T: Message + Serialize>(topic: &str, recs: &'a [Rec<T>]) -> Box<dyn Stream + 'a> {
+fn typed<'a, T: Message + Serialize + schemars::JsonSchema>(
+    topic: &str,
+    recs: &'a [Rec<T>],
+) -> Box<dyn Stream + 'a> {
     Box::new(Typed {
         topic: topic.to_string(),
         recs,
@@ -111,7 +146,11 @@ fn typed<'a, T: Message + Serialize>(topic: &str, recs: &'a [Rec<T>]) -> Box<dyn
 fn streams(rec: &Recording) -> Vec<Box<dyn Stream + '_>> {
     struct Streams<'a>(Vec<Box<dyn Stream + 'a>>);
     impl<'a> Visit<'a> for Streams<'a> {
-        fn topic<T: Message + Serialize>(&mut self, name: &str, recs: &'a [Rec<T>]) {
+        fn topic<T: Message + Serialize + schemars::JsonSchema>(
+            &mut self,
+            name: &str,
+            recs: &'a [Rec<T>],
+        ) {
             self.0.push(typed(name, recs));
         }
     }
@@ -480,6 +519,19 @@ mod tests {
         assert_eq!(hop["properties"]["send_ns"]["type"], "integer");
         let h = json_schema::<uam_msgs::Health>();
         assert_eq!(h["properties"]["detail"]["type"], "string");
+        // Doc comments, with their units, are the descriptions.
+        let st = json_schema::<uam_msgs::UamState>();
+        let d = st["properties"]["body_position_w_m"]["description"].as_str();
+        assert_eq!(d, Some("Body position (ENU), m."));
+        assert!(st["description"].as_str().is_some_and(|d| !d.is_empty()));
+        let seq = &st["properties"]["header"]["properties"]["seq"]["description"];
+        assert!(
+            seq.as_str().is_some_and(|d| d.contains("Sequence")),
+            "{seq}"
+        );
+        let hop = &s["properties"]["header"]["properties"]["trace"]["properties"]["hops"]["items"];
+        let recv = hop["properties"]["recv_ns"]["description"].as_str();
+        assert!(recv.is_some_and(|d| d.contains("ns")), "{hop}");
         // A wrong type is caught by the check.
         assert!(conforms(&s, &json!({"header": 1})).is_err());
     }

@@ -19,7 +19,11 @@ pub struct Rec<T> {
 pub trait Visit<'a> {
     /// The messages `recs` of the topic called `name`, in order of
     /// reception.
-    fn topic<T: Message + Serialize>(&mut self, name: &str, recs: &'a [Rec<T>]);
+    fn topic<T: Message + Serialize + schemars::JsonSchema>(
+        &mut self,
+        name: &str,
+        recs: &'a [Rec<T>],
+    );
 }
 
 macro_rules! recording {

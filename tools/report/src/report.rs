@@ -442,7 +442,11 @@ fn headers<T: Message>(v: &[Rec<T>]) -> impl Iterator<Item = &uam_msgs::Header> 
 fn messages_lost(rec: &Recording) -> (u64, BTreeMap<String, u64>) {
     struct Gaps(Vec<(String, u64)>);
     impl<'a> Visit<'a> for Gaps {
-        fn topic<T: Message + Serialize>(&mut self, name: &str, recs: &'a [Rec<T>]) {
+        fn topic<T: Message + Serialize + uam_record::JsonSchema>(
+            &mut self,
+            name: &str,
+            recs: &'a [Rec<T>],
+        ) {
             let sampled = name == topics::SIM_CLOCK.name();
             let own_sequences = name == topics::TRACE_HOPS.name();
             if !sampled && !own_sequences {
@@ -475,7 +479,11 @@ fn messages_lost(rec: &Recording) -> (u64, BTreeMap<String, u64>) {
 fn messages_by_topic(rec: &Recording) -> BTreeMap<String, u64> {
     struct Counts(BTreeMap<String, u64>);
     impl<'a> Visit<'a> for Counts {
-        fn topic<T: Message + Serialize>(&mut self, name: &str, recs: &'a [Rec<T>]) {
+        fn topic<T: Message + Serialize + uam_record::JsonSchema>(
+            &mut self,
+            name: &str,
+            recs: &'a [Rec<T>],
+        ) {
             self.0.insert(name.to_string(), recs.len() as u64);
         }
     }
