@@ -2,7 +2,7 @@
 //!
 //! The owner (the simulator) writes the plant state and reads the command
 //! through an [`AutopilotHandle`]; time comes from a [`Clock`], so the 1 s
-//! offboard loss, the 2 Hz check and the stream rates follow a sim clock.
+//! offboard loss and the stream rates follow a sim clock.
 //!
 //! Two faults of the link and of PX4 itself can be injected through the
 //! handle: a cut link ([`AutopilotHandle::set_link_cut`]: no datagram is

@@ -2,10 +2,11 @@
 //! messages and a velocity command for the plant out. No sockets; the
 //! threaded UDP server around it is [`crate::autopilot`].
 //!
-//! Behaviour (the parts of PX4 the stack relies on):
+//! Behaviour (the PX4 source each part follows is named in the crate docs):
 //! - HEARTBEAT at 1 Hz with PX4's `custom_mode` and the armed flag.
-//! - `MAV_CMD_COMPONENT_ARM_DISARM` and `MAV_CMD_DO_SET_MODE` answered with
-//!   a COMMAND_ACK addressed to the command's sender (`target_system`,
+//! - `MAV_CMD_COMPONENT_ARM_DISARM`, `MAV_CMD_DO_SET_MODE`,
+//!   `MAV_CMD_NAV_TAKEOFF` and `MAV_CMD_NAV_LAND` answered with a
+//!   COMMAND_ACK addressed to the command's sender (`target_system`,
 //!   `target_component`), as PX4's `MavlinkReceiver::acknowledge` does.
 //!   The SET_MODE message is taken as a `MAV_CMD_DO_SET_MODE` (PX4 turns it
 //!   into one), without an ACK. Every arm, disarm and mode request received
@@ -13,14 +14,28 @@
 //!   switches do not come over MAVLink, so a non-zero count means someone on
 //!   the link (the companion) asked.
 //! - The pilot's RC switches ([`Px4Emulator::pilot`]): arm, disarm, a mode
-//!   switch, with the same checks. OFFBOARD is refused (`MAV_RESULT_TEMPORARILY_REJECTED`)
-//!   unless velocity setpoints arrived at more than 2 Hz over the last second.
-//! - Velocity + yaw-rate setpoints (`type_mask` 0x05C7, `MAV_FRAME_LOCAL_NED`)
-//!   are handed to the plant in ENU while in OFFBOARD and armed; every other
-//!   mode commands zero velocity (hold).
-//! - No setpoint for more than `COM_OF_LOSS_T` (1 s) in OFFBOARD: fall back
-//!   to AUTO.LOITER (hold, zero velocity). A failsafe of another cause can
-//!   be injected ([`Px4Emulator::failsafe`]): the same fall back to Hold.
+//!   switch, with the same checks.
+//! - SET_POSITION_TARGET_LOCAL_NED as PX4's receiver takes it
+//!   ([`crate::setpoint`]): every `type_mask`, `MAV_FRAME_LOCAL_NED` and
+//!   `MAV_FRAME_BODY_NED`. Each accepted one is the offboard signal. OFFBOARD
+//!   is accepted (and arming in it) while the last one arrived less than
+//!   `COM_OF_LOSS_T` ago (PX4's `offboardCheck.cpp`), refused with
+//!   `MAV_RESULT_TEMPORARILY_REJECTED` otherwise.
+//! - In OFFBOARD and armed the setpoint is flown through PX4-like position,
+//!   velocity and yaw loops ([`crate::control`]); AUTO.TAKEOFF climbs at
+//!   `MPC_TKO_SPEED` to `MIS_TAKEOFF_ALT` above home (or the command's
+//!   altitude) and then holds (AUTO.LOITER), AUTO.LAND descends at
+//!   `MPC_LAND_SPEED` to home's height and disarms `COM_DISARM_LAND` (2 s)
+//!   after touching down. Every other mode, and a disarmed vehicle, commands
+//!   zero velocity (the plant holds).
+//! - Offboard loss: no setpoint for `COM_OF_LOSS_T` (1 s) in OFFBOARD: the
+//!   action of `COM_OBL_RC_ACT` ([`EmulatorConfig::offboard_loss_action`],
+//!   PX4's default Position mode), falling through PX4's chain where a mode
+//!   cannot run ([`crate::failsafe`]): without a manual control signal
+//!   ([`EmulatorConfig::manual_control`], none by default, as PX4 SITL
+//!   flown from a MAVSDK script) Position, Altitude and Stabilized cannot
+//!   run and the default ends in Hold (AUTO.LOITER). A failsafe of another
+//!   cause can be injected ([`Px4Emulator::failsafe`]): Hold.
 //! - LOCAL_POSITION_NED and ATTITUDE streamed (50 Hz by default),
 //!   ATTITUDE_QUATERNION and ODOMETRY on request; rates set with
 //!   `MAV_CMD_SET_MESSAGE_INTERVAL`. As in PX4, the HEARTBEAT's interval
@@ -41,22 +56,21 @@
 //!   is arming in them, and LOCAL_POSITION_NED and ODOMETRY are not
 //!   streamed (PX4 sends LOCAL_POSITION_NED only while `xy_valid` and
 //!   `v_xy_valid`). Armed in such a mode when EV goes stale, it fails safe
-//!   as PX4 does with its default parameters: OFFBOARD → ALTCTL (velocity
+//!   as PX4 does: OFFBOARD through the offboard-loss chain (velocity
 //!   offboard with `local_velocity_invalid` is an offboard loss,
-//!   `offboardCheck.cpp`; `COM_OBL_RC_ACT` = 0 asks for POSCTL, which cannot
-//!   run, and the failsafe framework falls through to ALTCTL), POSCTL →
-//!   ALTCTL (`COM_POSCTL_NAVL` = 0, `Failsafe::checkModeFallback`), the AUTO
-//!   modes → AUTO.LAND (RTL and Land need a position, so PX4 ends in
-//!   Descend, which it reports as AUTO.LAND). ALTCTL and AUTO.LAND hold
-//!   (zero velocity) here. Counted in [`EmulatorStats::position_losses`].
+//!   `offboardCheck.cpp`), POSCTL from Altitude on (`COM_POSCTL_NAVL` = 0,
+//!   `Failsafe::checkModeFallback`), the AUTO modes from Return on. With a
+//!   manual control signal that is ALTCTL for OFFBOARD and POSCTL; without
+//!   one, and for the AUTO modes, nothing that needs a position can run and
+//!   PX4 ends in Descend, which it reports as AUTO.LAND (and which descends
+//!   here as AUTO.LAND does). Counted in [`EmulatorStats::position_losses`].
 //!
 //! All times are the caller's clock in ns, so a sim clock works unchanged.
 
-use std::collections::VecDeque;
-
 use nalgebra::Vector3;
 use uam_kinematics::frames::{
-    enu_to_ned, flu_to_frd, quat_enu_flu_to_ned_frd, rpy_enu_flu_to_ned_frd, rpy_to_quat,
+    enu_to_ned, flu_to_frd, ned_to_enu, quat_enu_flu_to_ned_frd, rpy_enu_flu_to_ned_frd,
+    rpy_to_quat, yaw_enu_to_ned,
 };
 use uam_mavlink_link::Px4Mode;
 use uam_mavlink_link::mavlink::MavHeader;
@@ -69,11 +83,14 @@ use uam_mavlink_link::mavlink::dialects::common::{
 #[allow(deprecated)]
 use uam_mavlink_link::mavlink::dialects::common::SET_MODE_DATA;
 use uam_mavlink_link::messages::{
-    COMPONENT_AUTOPILOT, Target, VelocitySetpoint, command_ack, message_id,
-    parse_velocity_setpoint, px4_current_mode, px4_heartbeat,
+    COMPONENT_AUTOPILOT, Target, VelocitySetpoint, command_ack, message_id, px4_current_mode,
+    px4_heartbeat,
 };
 use uam_mavlink_link::{VisionPose, parse_vision_odometry};
 
+use crate::control::{NedState, PositionControlParams};
+use crate::failsafe::{OffboardLossAction, Step};
+use crate::setpoint::{TrajectorySetpoint, parse_position_target};
 use crate::vision::{EvConfig, EvState};
 
 const NS_PER_S: f64 = 1e9;
@@ -89,10 +106,19 @@ pub struct EmulatorConfig {
     pub initial_mode: Px4Mode,
     /// Offboard loss time (`COM_OF_LOSS_T`), ns; 1 s.
     pub offboard_loss_timeout_ns: u64,
-    /// OFFBOARD needs more than this setpoint rate over `rate_window_ns`, Hz; 2.
-    pub offboard_min_rate_hz: f64,
-    /// Window of the setpoint rate check, ns; 1 s.
-    pub rate_window_ns: u64,
+    /// What PX4 does on an offboard loss (`COM_OBL_RC_ACT`); Position mode,
+    /// PX4's default (which ends in Hold without a manual control signal).
+    pub offboard_loss_action: OffboardLossAction,
+    /// Whether PX4 has a manual control signal (RC or joystick), which
+    /// Position, Altitude and Stabilized need to run as failsafe fallbacks;
+    /// `false` by default (PX4 SITL flown from MAVSDK or a ground station
+    /// without a joystick). The pilot's switches ([`Px4Emulator::pilot`])
+    /// are taken either way.
+    pub manual_control: bool,
+    /// The position, velocity and yaw loops and the AUTO modes' speeds.
+    pub position_control: PositionControlParams,
+    /// Disarm this long after landing in AUTO.LAND (`COM_DISARM_LAND`), ns; 2 s.
+    pub disarm_after_land_ns: u64,
     /// Heartbeat period, ns; 1 s.
     pub heartbeat_period_ns: u64,
     /// Default LOCAL_POSITION_NED rate, Hz (0 = off); 50.
@@ -117,8 +143,10 @@ impl Default for EmulatorConfig {
             component_id: COMPONENT_AUTOPILOT,
             initial_mode: Px4Mode::AutoLoiter,
             offboard_loss_timeout_ns: 1_000_000_000,
-            offboard_min_rate_hz: 2.0,
-            rate_window_ns: 1_000_000_000,
+            offboard_loss_action: OffboardLossAction::default(),
+            manual_control: false,
+            position_control: PositionControlParams::default(),
+            disarm_after_land_ns: 2_000_000_000,
             heartbeat_period_ns: 1_000_000_000,
             local_position_rate_hz: 50.0,
             attitude_rate_hz: 50.0,
@@ -161,22 +189,25 @@ pub struct AutopilotCommand {
     pub armed: bool,
     /// Current flight mode.
     pub mode: Px4Mode,
-    /// Velocity and yaw rate to follow, ENU (zero unless OFFBOARD and armed).
+    /// Velocity and yaw rate to follow, ENU: the output of the emulated
+    /// position loops in OFFBOARD, AUTO.TAKEOFF and AUTO.LAND while armed,
+    /// zero otherwise (hold).
     pub setpoint: VelocitySetpoint,
 }
 
 /// Counters of the emulated autopilot.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct EmulatorStats {
-    /// Velocity setpoints accepted.
+    /// Position-target setpoints accepted (the offboard signal).
     pub setpoints: u64,
-    /// Position-target messages ignored (other frame, mask, target or non-finite).
+    /// Position-target messages ignored (other target, frame PX4 does not
+    /// support, nothing controlled, force, or non-finite).
     pub setpoints_ignored: u64,
     /// COMMAND_LONGs answered.
     pub commands: u64,
     /// OFFBOARD requests refused.
     pub offboard_refusals: u64,
-    /// Falls back to hold after an offboard loss.
+    /// Failsafes after an offboard loss (no setpoint for `COM_OF_LOSS_T`).
     pub offboard_losses: u64,
     /// Pilot actions (RC switches) applied.
     pub pilot_actions: u64,
@@ -196,6 +227,8 @@ pub struct EmulatorStats {
     pub position_refusals: u64,
     /// Failsafes on the loss of the position estimate (stale EV) while armed.
     pub position_losses: u64,
+    /// Disarms after landing (AUTO.LAND touched down).
+    pub landings: u64,
 }
 
 /// What the pilot does with the RC switches (or a ground station's
@@ -225,8 +258,21 @@ pub struct Px4Emulator {
     boot_ns: Option<u64>,
     mode: Px4Mode,
     armed: bool,
+    /// The last accepted setpoint and when it came.
+    trajectory: Option<(u64, TrajectorySetpoint)>,
+    /// Its velocity and yaw-rate fields in ENU (zero where not used).
     last_setpoint: Option<(u64, VelocitySetpoint)>,
-    setpoint_times: VecDeque<u64>,
+    /// The state estimate of the last tick (EV position when EV is needed).
+    estimate: PlantState,
+    last_tick_ns: Option<u64>,
+    /// Velocity integrated from acceleration-only setpoints, NED.
+    integrated_ned: Option<[f64; 3]>,
+    /// Home (set at arming), ENU.
+    home_enu: Option<[f64; 3]>,
+    /// AUTO.TAKEOFF's target height, ENU up, m.
+    takeoff_up_m: f64,
+    /// When AUTO.LAND touched down.
+    landed_ns: Option<u64>,
     next_heartbeat_ns: u64,
     streams: [Stream; 5],
     /// The mode last sent on the link (HEARTBEAT or CURRENT_MODE), when it
@@ -241,8 +287,28 @@ pub struct Px4Emulator {
 /// which is what its CURRENT_MODE stream sends on, ns.
 const VEHICLE_STATUS_PERIOD_NS: u64 = 500_000_000;
 
+/// Height above home under which AUTO.LAND has touched down, m.
+const TOUCHDOWN_M: f64 = 0.05;
+/// AUTO.TAKEOFF is done this close below its target height, m.
+const TAKEOFF_DONE_M: f64 = 0.1;
+
 fn period_of(rate_hz: f64) -> Option<u64> {
-    (rate_hz.is_finite() && rate_hz > 0.0).then(|| ((NS_PER_S / rate_hz) as u64).max(1))
+    (rate_hz.is_finite() && rate_hz > 0.0).then(|| (NS_PER_S / rate_hz).round().max(1.0) as u64)
+}
+
+fn ned_state(p: &PlantState) -> NedState {
+    NedState {
+        position_m: enu_to_ned(p.position_enu_m),
+        velocity_mps: enu_to_ned(p.velocity_enu_mps),
+        yaw_rad: yaw_enu_to_ned(p.rpy_rad[2]),
+    }
+}
+
+fn enu_setpoint(v_ned: [f64; 3], yaw_rate_ned: f64) -> VelocitySetpoint {
+    VelocitySetpoint {
+        velocity_enu_mps: ned_to_enu(v_ned),
+        yaw_rate_radps: -yaw_rate_ned,
+    }
 }
 
 impl Px4Emulator {
@@ -271,8 +337,14 @@ impl Px4Emulator {
             config,
             boot_ns: None,
             armed: false,
+            trajectory: None,
             last_setpoint: None,
-            setpoint_times: VecDeque::new(),
+            estimate: PlantState::default(),
+            last_tick_ns: None,
+            integrated_ned: None,
+            home_enu: None,
+            takeoff_up_m: 0.0,
+            landed_ns: None,
             next_heartbeat_ns: 0,
             streams,
             announced: None,
@@ -302,10 +374,23 @@ impl Px4Emulator {
         self.stats
     }
 
-    /// The last velocity setpoint received on the link (ENU, converted from
-    /// the wire's NED) and the time it arrived, ns; whatever the mode.
+    /// The velocity and yaw-rate fields of the last setpoint received on
+    /// the link (ENU, converted from the wire's NED, rotated to the local
+    /// frame for `MAV_FRAME_BODY_NED`; zero where the setpoint does not use
+    /// them) and the time it arrived, ns; whatever the mode.
     pub fn last_setpoint(&self) -> Option<(u64, VelocitySetpoint)> {
         self.last_setpoint
+    }
+
+    /// The last setpoint received on the link as PX4's `trajectory_setpoint`
+    /// (NED) and the time it arrived, ns.
+    pub fn last_trajectory_setpoint(&self) -> Option<(u64, TrajectorySetpoint)> {
+        self.trajectory
+    }
+
+    /// Home (the position where it last armed), ENU; `None` before.
+    pub fn home_enu(&self) -> Option<[f64; 3]> {
+        self.home_enu
     }
 
     /// The newest external-vision sample and when it arrived, ns.
@@ -352,10 +437,27 @@ impl Px4Emulator {
         self.streams.iter().find(|s| s.id == id)?.period_ns
     }
 
-    /// The command for the plant now.
+    /// The command for the plant now, from the state estimate of the last
+    /// [`Px4Emulator::tick`].
     pub fn command(&self) -> AutopilotCommand {
-        let setpoint = match (self.armed, self.mode, self.last_setpoint) {
-            (true, Px4Mode::Offboard, Some((_, sp))) => sp,
+        let pc = &self.config.position_control;
+        let s = ned_state(&self.estimate);
+        let setpoint = match (self.armed, self.mode) {
+            (true, Px4Mode::Offboard) => match self.trajectory {
+                Some((_, sp)) => {
+                    let c = pc.track(&sp, &s, self.integrated_ned.unwrap_or(s.velocity_mps));
+                    enu_setpoint(c.velocity_mps, c.yaw_rate_radps)
+                }
+                None => VelocitySetpoint::ZERO,
+            },
+            (true, Px4Mode::AutoTakeoff) => {
+                let up = self.estimate.position_enu_m[2];
+                let climb = (pc.z_p * (self.takeoff_up_m - up)).min(pc.takeoff_speed_mps);
+                enu_setpoint(pc.limit([0.0, 0.0, -climb]), 0.0)
+            }
+            (true, Px4Mode::AutoLand) if self.landed_ns.is_none() => {
+                enu_setpoint([0.0, 0.0, pc.land_speed_mps], 0.0)
+            }
             _ => VelocitySetpoint::ZERO,
         };
         AutopilotCommand {
@@ -363,13 +465,6 @@ impl Px4Emulator {
             mode: self.mode,
             setpoint,
         }
-    }
-
-    /// Velocity setpoints received in the rate window ending at `now_ns`, per second.
-    pub fn setpoint_rate_hz(&self, now_ns: u64) -> f64 {
-        let from = now_ns.saturating_sub(self.config.rate_window_ns);
-        let n = self.setpoint_times.iter().filter(|&&t| t > from).count();
-        n as f64 * NS_PER_S / self.config.rate_window_ns.max(1) as f64
     }
 
     fn time_boot_ms(&self, now_ns: u64) -> u32 {
@@ -387,13 +482,21 @@ impl Px4Emulator {
         }
     }
 
-    /// Whether OFFBOARD may be entered now: setpoints arrived within the
-    /// offboard-loss time and faster than the minimum rate.
-    fn offboard_available(&self, now_ns: u64) -> bool {
-        let recent = self
-            .last_setpoint
-            .is_some_and(|(t, _)| now_ns.saturating_sub(t) <= self.config.offboard_loss_timeout_ns);
-        recent && self.setpoint_rate_hz(now_ns) > self.config.offboard_min_rate_hz
+    /// Whether the offboard signal is there at `now_ns`: a setpoint arrived
+    /// less than `COM_OF_LOSS_T` ago (PX4's `offboardCheck.cpp`; the
+    /// estimate it needs is checked with the mode's requirements).
+    pub fn offboard_available(&self, now_ns: u64) -> bool {
+        self.trajectory
+            .is_some_and(|(t, _)| now_ns.saturating_sub(t) < self.config.offboard_loss_timeout_ns)
+    }
+
+    /// Arms (setting home where the vehicle is) or disarms.
+    fn set_armed(&mut self, armed: bool) {
+        if armed && !self.armed {
+            self.home_enu = Some(self.estimate.position_enu_m);
+            self.landed_ns = None;
+        }
+        self.armed = armed;
     }
 
     /// The pilot moves an RC switch: applied with PX4's checks (OFFBOARD and
@@ -401,21 +504,9 @@ impl Px4Emulator {
     pub fn pilot(&mut self, now_ns: u64, action: PilotAction) -> MavResult {
         self.start(now_ns);
         let result = match action {
-            PilotAction::Arm
-                if self.mode == Px4Mode::Offboard && !self.offboard_available(now_ns) =>
-            {
-                MavResult::MAV_RESULT_TEMPORARILY_REJECTED
-            }
-            PilotAction::Arm if self.lacks_position(now_ns, self.mode) => {
-                self.stats.position_refusals += 1;
-                MavResult::MAV_RESULT_TEMPORARILY_REJECTED
-            }
-            PilotAction::Arm => {
-                self.armed = true;
-                MavResult::MAV_RESULT_ACCEPTED
-            }
+            PilotAction::Arm => self.arm(now_ns),
             PilotAction::Disarm => {
-                self.armed = false;
+                self.set_armed(false);
                 MavResult::MAV_RESULT_ACCEPTED
             }
             PilotAction::SetMode(mode) => self.set_mode(now_ns, mode),
@@ -428,6 +519,20 @@ impl Px4Emulator {
         result
     }
 
+    /// Arming with PX4's pre-arm checks: the mode's requirements (a
+    /// position estimate, the offboard signal).
+    fn arm(&mut self, now_ns: u64) -> MavResult {
+        if self.mode == Px4Mode::Offboard && !self.offboard_available(now_ns) {
+            MavResult::MAV_RESULT_TEMPORARILY_REJECTED
+        } else if self.lacks_position(now_ns, self.mode) {
+            self.stats.position_refusals += 1;
+            MavResult::MAV_RESULT_TEMPORARILY_REJECTED
+        } else {
+            self.set_armed(true);
+            MavResult::MAV_RESULT_ACCEPTED
+        }
+    }
+
     fn addressed_to_us(&self, system: u8, component: u8) -> bool {
         (system == 0 || system == self.config.system_id)
             && (component == 0 || component == self.config.component_id)
@@ -438,17 +543,20 @@ impl Px4Emulator {
         self.start(now_ns);
         match msg {
             MavMessage::SET_POSITION_TARGET_LOCAL_NED(d) => {
-                match parse_velocity_setpoint(d)
+                let heading = yaw_enu_to_ned(self.estimate.rpy_rad[2]);
+                match parse_position_target(d, heading)
+                    .ok()
                     .filter(|_| self.addressed_to_us(d.target_system, d.target_component))
                 {
                     Some(sp) => {
                         self.stats.setpoints += 1;
-                        self.last_setpoint = Some((now_ns, sp));
-                        self.setpoint_times.push_back(now_ns);
-                        let from = now_ns.saturating_sub(self.config.rate_window_ns);
-                        while self.setpoint_times.front().is_some_and(|&t| t <= from) {
-                            self.setpoint_times.pop_front();
+                        if !sp.has_acceleration() {
+                            self.integrated_ned = None;
                         }
+                        self.trajectory = Some((now_ns, sp));
+                        let v = sp.velocity_ned_mps.map(|v| v.unwrap_or(0.0));
+                        let wire = enu_setpoint(v, sp.yaw_rate_radps.unwrap_or(0.0));
+                        self.last_setpoint = Some((now_ns, wire));
                     }
                     None => self.stats.setpoints_ignored += 1,
                 }
@@ -496,11 +604,10 @@ impl Px4Emulator {
         match c.command {
             MavCmd::MAV_CMD_COMPONENT_ARM_DISARM => {
                 // param1: 1 arms, 0 disarms; anything else is not a valid request.
-                if c.param1 == 1.0 && self.lacks_position(now_ns, self.mode) {
-                    self.stats.position_refusals += 1;
-                    MavResult::MAV_RESULT_TEMPORARILY_REJECTED
-                } else if c.param1 == 1.0 || c.param1 == 0.0 {
-                    self.armed = c.param1 == 1.0;
+                if c.param1 == 1.0 {
+                    self.arm(now_ns)
+                } else if c.param1 == 0.0 {
+                    self.set_armed(false);
                     MavResult::MAV_RESULT_ACCEPTED
                 } else {
                     MavResult::MAV_RESULT_DENIED
@@ -512,11 +619,29 @@ impl Px4Emulator {
                     return MavResult::MAV_RESULT_UNSUPPORTED;
                 }
                 let (main, sub) = (c.param2, c.param3);
+                // MAVSDK sends NaN for a parameter it leaves unset: sub mode 0.
+                let sub = if sub.is_nan() { 0.0 } else { sub };
                 if !(0.0..=255.0).contains(&main) || !(0.0..=255.0).contains(&sub) {
                     return MavResult::MAV_RESULT_DENIED;
                 }
                 self.set_mode(now_ns, Px4Mode::from_main_sub(main as u8, sub as u8))
             }
+            MavCmd::MAV_CMD_NAV_TAKEOFF => {
+                // param7: altitude AMSL; NaN (MAVSDK with PX4): MIS_TAKEOFF_ALT
+                // above home. The local frame's origin is at AMSL 0 here.
+                let home_up = self.home_enu.unwrap_or(self.estimate.position_enu_m)[2];
+                let target = if c.param7.is_finite() {
+                    f64::from(c.param7)
+                } else {
+                    home_up + self.config.position_control.takeoff_alt_m
+                };
+                let r = self.set_mode(now_ns, Px4Mode::AutoTakeoff);
+                if r == MavResult::MAV_RESULT_ACCEPTED {
+                    self.takeoff_up_m = target;
+                }
+                r
+            }
+            MavCmd::MAV_CMD_NAV_LAND => self.set_mode(now_ns, Px4Mode::AutoLand),
             MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL => {
                 // As PX4's `MavlinkReceiver::set_message_interval`: the
                 // heartbeat's rate is fixed, and an id that is no stream fails.
@@ -568,7 +693,7 @@ impl Px4Emulator {
         match mode {
             Px4Mode::Offboard => {
                 if self.offboard_available(now_ns) {
-                    self.mode = mode;
+                    self.enter(mode);
                     MavResult::MAV_RESULT_ACCEPTED
                 } else {
                     self.stats.offboard_refusals += 1;
@@ -584,50 +709,96 @@ impl Px4Emulator {
             | Px4Mode::AutoLand
             | Px4Mode::AutoRtl
             | Px4Mode::AutoTakeoff => {
-                self.mode = mode;
+                self.enter(mode);
                 MavResult::MAV_RESULT_ACCEPTED
             }
             _ => MavResult::MAV_RESULT_DENIED,
         }
     }
 
-    /// Advances time: offboard-loss failsafe, heartbeat, telemetry streams.
-    /// Returns the messages due now.
+    fn enter(&mut self, mode: Px4Mode) {
+        if mode != self.mode {
+            self.integrated_ned = None;
+            self.landed_ns = None;
+            if mode == Px4Mode::AutoTakeoff {
+                let home_up = self.home_enu.unwrap_or(self.estimate.position_enu_m)[2];
+                self.takeoff_up_m = home_up + self.config.position_control.takeoff_alt_m;
+            }
+        }
+        self.mode = mode;
+    }
+
+    /// Whether PX4 could run the mode of a failsafe step now.
+    fn can_run(&self, now_ns: u64, step: Step) -> bool {
+        let pos = self.position_valid(now_ns);
+        let manual = self.config.manual_control;
+        match step {
+            Step::PosCtrl => manual && pos,
+            Step::AltCtrl | Step::Stab => manual,
+            Step::Hold | Step::Rtl | Step::Land => pos,
+            Step::Descend | Step::Terminate | Step::Disarm => true,
+        }
+    }
+
+    /// Applies the first step from `from` on that can run (PX4's fall-through).
+    fn fall_back(&mut self, now_ns: u64, from: Step) {
+        let mut step = from;
+        while !self.can_run(now_ns, step) {
+            match step.next() {
+                Some(s) => step = s,
+                None => break,
+            }
+        }
+        match step {
+            Step::PosCtrl => self.enter(Px4Mode::Position),
+            Step::AltCtrl => self.enter(Px4Mode::Altitude),
+            Step::Stab => self.enter(Px4Mode::Stabilized),
+            Step::Hold => self.enter(Px4Mode::AutoLoiter),
+            Step::Rtl => self.enter(Px4Mode::AutoRtl),
+            // Descend is reported as AUTO.LAND.
+            Step::Land | Step::Descend => self.enter(Px4Mode::AutoLand),
+            // Flight termination: the motors stop.
+            Step::Terminate | Step::Disarm => self.set_armed(false),
+        }
+    }
+
+    /// Advances time: failsafes, the AUTO modes' progress, heartbeat,
+    /// telemetry streams. Returns the messages due now.
     pub fn tick(&mut self, now_ns: u64, plant: &PlantState) -> Vec<MavMessage> {
         self.start(now_ns);
-        let mut out = Vec::new();
-        if self.mode == Px4Mode::Offboard {
-            let lost = self.last_setpoint.is_none_or(|(t, _)| {
-                now_ns.saturating_sub(t) > self.config.offboard_loss_timeout_ns
-            });
-            if lost {
-                self.mode = Px4Mode::AutoLoiter;
-                self.stats.offboard_losses += 1;
-            }
-        }
-        if self.armed && self.lacks_position(now_ns, self.mode) {
-            // PX4's fallbacks with its default parameters (see the module
-            // docs). AUTO.LAND without a position is PX4's Descend, which
-            // it reports as AUTO.LAND: nothing further to fall to.
-            let fallback = match self.mode {
-                Px4Mode::Offboard | Px4Mode::Position => Px4Mode::Altitude,
-                _ => Px4Mode::AutoLand,
-            };
-            if fallback != self.mode {
-                self.mode = fallback;
-                self.stats.position_losses += 1;
-            }
-        }
+        let dt_s = self
+            .last_tick_ns
+            .map_or(0.0, |t| now_ns.saturating_sub(t) as f64 / NS_PER_S);
+        self.last_tick_ns = Some(now_ns);
         let valid = self.position_valid(now_ns);
         // The local position: the last EV sample when EV is needed (as
         // EKF2's estimate), velocity and attitude from the plant.
-        let estimate = match (self.config.external_vision.required, self.ev.last()) {
+        self.estimate = match (self.config.external_vision.required, self.ev.last()) {
             (true, Some((_, ev))) => PlantState {
                 position_enu_m: ev.position_enu_m,
                 ..*plant
             },
             _ => *plant,
         };
+        let mut out = Vec::new();
+        if self.mode == Px4Mode::Offboard && !self.offboard_available(now_ns) {
+            self.stats.offboard_losses += 1;
+            self.fall_back(now_ns, self.config.offboard_loss_action.step());
+        }
+        if self.armed && self.lacks_position(now_ns, self.mode) {
+            // PX4's fallbacks (see the module docs).
+            let from = match self.mode {
+                Px4Mode::Offboard => self.config.offboard_loss_action.step(),
+                Px4Mode::Position => Step::AltCtrl,
+                _ => Step::Rtl,
+            };
+            let before = (self.mode, self.armed);
+            self.fall_back(now_ns, from);
+            if (self.mode, self.armed) != before {
+                self.stats.position_losses += 1;
+            }
+        }
+        self.advance_modes(now_ns, dt_s);
         if now_ns >= self.next_heartbeat_ns {
             out.push(px4_heartbeat(self.mode, self.armed));
             self.announce(now_ns);
@@ -638,6 +809,7 @@ impl Px4Emulator {
             );
         }
         let t_ms = self.time_boot_ms(now_ns);
+        let estimate = self.estimate;
         for i in 0..self.streams.len() {
             let s = self.streams[i];
             let Some(period) = s.period_ns else { continue };
@@ -668,6 +840,42 @@ impl Px4Emulator {
             });
         }
         out
+    }
+
+    /// The acceleration integrator, takeoff's end and landing's touchdown.
+    fn advance_modes(&mut self, now_ns: u64, dt_s: f64) {
+        let v_now = enu_to_ned(self.estimate.velocity_enu_mps);
+        match (self.armed, self.mode, self.trajectory) {
+            (true, Px4Mode::Offboard, Some((_, sp))) if sp.has_acceleration() => {
+                let mut v = self.integrated_ned.unwrap_or(v_now);
+                for (vi, a) in v.iter_mut().zip(sp.acceleration_ned_mps2) {
+                    *vi += a.unwrap_or(0.0) * dt_s;
+                }
+                self.integrated_ned = Some(self.config.position_control.limit(v));
+            }
+            _ => self.integrated_ned = None,
+        }
+        let up = self.estimate.position_enu_m[2];
+        if self.armed
+            && self.mode == Px4Mode::AutoTakeoff
+            && up >= self.takeoff_up_m - TAKEOFF_DONE_M
+        {
+            // As PX4's navigator: takeoff done, loiter.
+            self.enter(Px4Mode::AutoLoiter);
+        }
+        if self.armed && self.mode == Px4Mode::AutoLand {
+            let ground = self.home_enu.map_or(f64::NEG_INFINITY, |h| h[2]);
+            if self.landed_ns.is_none() && up <= ground + TOUCHDOWN_M {
+                self.landed_ns = Some(now_ns);
+            }
+            if self
+                .landed_ns
+                .is_some_and(|t| now_ns.saturating_sub(t) >= self.config.disarm_after_land_ns)
+            {
+                self.set_armed(false);
+                self.stats.landings += 1;
+            }
+        }
     }
 }
 

@@ -16,8 +16,11 @@
 
 pub mod autopilot;
 pub mod clock;
+pub mod control;
 pub mod emulator;
 pub mod error;
+pub mod failsafe;
+pub mod setpoint;
 pub mod vision;
 
 pub use autopilot::{AutopilotHandle, AutopilotStatus, EmulatedAutopilot};
@@ -26,4 +29,6 @@ pub use emulator::{
     AutopilotCommand, EmulatorConfig, EmulatorStats, PilotAction, PlantState, Px4Emulator,
 };
 pub use error::{Error, Result};
+pub use failsafe::OffboardLossAction;
+pub use setpoint::{SetpointRejection, TrajectorySetpoint};
 pub use vision::EvConfig;

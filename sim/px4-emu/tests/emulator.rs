@@ -43,7 +43,7 @@ fn stream(ap: &mut Px4Emulator, from: u64, to: u64, period: u64) {
 }
 
 #[test]
-fn offboard_is_refused_without_setpoints_and_at_two_hertz() {
+fn offboard_needs_a_setpoint_within_com_of_loss_t_not_a_rate() {
     let mut ap = Px4Emulator::new(EmulatorConfig::no_ev_needed());
     let offboard = set_mode(Target::default(), Px4Mode::Offboard);
     assert_eq!(
@@ -53,27 +53,32 @@ fn offboard_is_refused_without_setpoints_and_at_two_hertz() {
             MavResult::MAV_RESULT_TEMPORARILY_REJECTED
         )
     );
-    // Exactly 2 Hz (two setpoints in the last second) is not "more than 2 Hz".
-    stream(&mut ap, 100, 600, 500);
+    // One setpoint (MAVSDK sends one before `offboard.start()`): accepted
+    // until COM_OF_LOSS_T (1 s) after it, as PX4's offboardCheck.
+    stream(&mut ap, 100, 100, 1);
     assert_eq!(
-        ack(&ap.handle(1_000 * MS, &GCS, &offboard)).1,
+        ack(&ap.handle(1_099 * MS, &GCS, &offboard)).1,
+        MavResult::MAV_RESULT_ACCEPTED
+    );
+    assert_eq!(ap.mode(), Px4Mode::Offboard);
+    // Out and back in: at exactly COM_OF_LOSS_T the signal is gone.
+    ap.handle(
+        1_099 * MS,
+        &GCS,
+        &set_mode(Target::default(), Px4Mode::Position),
+    );
+    assert_eq!(
+        ack(&ap.handle(1_100 * MS, &GCS, &offboard)).1,
         MavResult::MAV_RESULT_TEMPORARILY_REJECTED
     );
-    assert_eq!(ap.mode(), Px4Mode::AutoLoiter);
-    // A burst that is over a second old does not count either.
-    stream(&mut ap, 2_000, 2_300, 50);
-    assert_eq!(
-        ack(&ap.handle(3_400 * MS, &GCS, &offboard)).1,
-        MavResult::MAV_RESULT_TEMPORARILY_REJECTED
-    );
-    assert_eq!(ap.stats().offboard_refusals, 3);
+    assert_eq!(ap.mode(), Px4Mode::Position);
+    assert_eq!(ap.stats().offboard_refusals, 2);
 }
 
 #[test]
 fn offboard_accepted_when_streaming_then_arm_moves_plant_then_loss_holds() {
     let mut ap = Px4Emulator::new(EmulatorConfig::no_ev_needed());
     stream(&mut ap, 0, 1_000, 100);
-    assert!(ap.setpoint_rate_hz(1_000 * MS) > 2.0);
     let r = ap.handle(
         1_000 * MS,
         &GCS,
@@ -96,10 +101,12 @@ fn offboard_accepted_when_streaming_then_arm_moves_plant_then_loss_holds() {
     let v = cmd.setpoint.velocity_enu_mps;
     assert!((v[0] - 1.0).abs() < 1e-6 && (v[1] + 0.5).abs() < 1e-6 && (v[2] - 0.25).abs() < 1e-6);
     assert!((cmd.setpoint.yaw_rate_radps - 0.1).abs() < 1e-6);
-    // Last setpoint at 1000 ms: still OFFBOARD at 2000 ms, hold after 2000 ms.
-    ap.tick(2_000 * MS, &PlantState::default());
+    // Last setpoint at 1000 ms: still OFFBOARD at 1999 ms, out at 2000 ms
+    // (COM_OF_LOSS_T). COM_OBL_RC_ACT 0 (Position) without a manual control
+    // signal falls through Altitude and Stabilized to Hold.
+    ap.tick(1_999 * MS, &PlantState::default());
     assert_eq!(ap.mode(), Px4Mode::Offboard);
-    ap.tick(2_001 * MS, &PlantState::default());
+    ap.tick(2_000 * MS, &PlantState::default());
     assert_eq!(ap.mode(), Px4Mode::AutoLoiter);
     assert_eq!(ap.command().setpoint, VelocitySetpoint::ZERO);
     assert!(ap.command().armed);
@@ -407,4 +414,68 @@ fn a_failsafe_leaves_offboard_for_hold_on_its_own() {
     assert_eq!(ap.command().setpoint, VelocitySetpoint::ZERO);
     assert_eq!(ap.stats().failsafes, 1);
     assert_eq!(ap.stats().offboard_losses, 0);
+}
+
+/// Streams, engages and arms, then stops the setpoints at 1 s; the mode and
+/// armed flag after COM_OF_LOSS_T.
+fn after_loss(config: EmulatorConfig) -> (Px4Mode, bool, u64) {
+    let mut ap = Px4Emulator::new(config);
+    stream(&mut ap, 0, 1_000, 100);
+    ap.handle(
+        1_000 * MS,
+        &GCS,
+        &set_mode(Target::default(), Px4Mode::Offboard),
+    );
+    ap.handle(1_000 * MS, &GCS, &arm_disarm(Target::default(), true));
+    assert_eq!(ap.mode(), Px4Mode::Offboard);
+    ap.tick(2_100 * MS, &PlantState::default());
+    (ap.mode(), ap.armed(), ap.stats().offboard_losses)
+}
+
+#[test]
+fn the_offboard_loss_action_is_com_obl_rc_act_with_px4s_fall_through() {
+    use uam_px4_emu::OffboardLossAction as A;
+    let cfg = |action, manual_control| EmulatorConfig {
+        offboard_loss_action: action,
+        manual_control,
+        ..EmulatorConfig::no_ev_needed()
+    };
+    // PX4's default, 0 (Position): with an RC Position mode, without one Hold.
+    assert_eq!(A::default(), A::Position);
+    assert_eq!(
+        after_loss(cfg(A::Position, true)),
+        (Px4Mode::Position, true, 1)
+    );
+    assert_eq!(
+        after_loss(cfg(A::Position, false)),
+        (Px4Mode::AutoLoiter, true, 1)
+    );
+    assert_eq!(
+        after_loss(cfg(A::Altitude, true)),
+        (Px4Mode::Altitude, true, 1)
+    );
+    assert_eq!(
+        after_loss(cfg(A::Stabilized, true)),
+        (Px4Mode::Stabilized, true, 1)
+    );
+    assert_eq!(
+        after_loss(cfg(A::Return, false)),
+        (Px4Mode::AutoRtl, true, 1)
+    );
+    assert_eq!(
+        after_loss(cfg(A::Land, false)),
+        (Px4Mode::AutoLand, true, 1)
+    );
+    assert_eq!(
+        after_loss(cfg(A::Hold, true)),
+        (Px4Mode::AutoLoiter, true, 1)
+    );
+    let (_, armed, _) = after_loss(cfg(A::Disarm, false));
+    assert!(!armed);
+    let (_, armed, _) = after_loss(cfg(A::Terminate, true));
+    assert!(!armed, "flight termination stops the motors");
+    for v in 0..8 {
+        assert_eq!(A::from_param(v).param(), v);
+    }
+    assert_eq!(A::from_param(42), A::Position);
 }

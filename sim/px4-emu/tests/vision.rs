@@ -143,9 +143,17 @@ fn with_external_vision_offboard_engages_and_the_position_is_the_vision_pose() {
     assert!(ap.stats().ev_samples >= 75);
 }
 
+/// PX4 with an RC (or joystick): Altitude and Position mode can run as fallbacks.
+fn with_rc() -> EmulatorConfig {
+    EmulatorConfig {
+        manual_control: true,
+        ..EmulatorConfig::default()
+    }
+}
+
 #[test]
 fn offboard_falls_back_to_altitude_when_vision_goes_stale() {
-    let mut ap = Px4Emulator::new(EmulatorConfig::default());
+    let mut ap = Px4Emulator::new(with_rc());
     run(&mut ap, 0, 1_500, true);
     let t = 1_500 * MS;
     assert_eq!(
@@ -177,6 +185,35 @@ fn offboard_falls_back_to_altitude_when_vision_goes_stale() {
 }
 
 #[test]
+fn without_rc_offboard_without_vision_descends() {
+    // No manual control signal (PX4's SITL default): Position, Altitude and
+    // Stabilized cannot run, Hold, Return and Land need a position, so PX4
+    // ends in Descend, reported as AUTO.LAND.
+    let mut ap = Px4Emulator::new(EmulatorConfig::default());
+    run(&mut ap, 0, 1_500, true);
+    assert_eq!(
+        ap.pilot(1_500 * MS, PilotAction::Arm),
+        MavResult::MAV_RESULT_ACCEPTED
+    );
+    assert_eq!(
+        ap.pilot(1_500 * MS, PilotAction::SetMode(Px4Mode::Offboard)),
+        MavResult::MAV_RESULT_ACCEPTED
+    );
+    // The vehicle climbed 2 m above home before the vision went away.
+    let mut higher = ev(1_510);
+    if let MavMessage::ODOMETRY(d) = &mut higher {
+        d.z -= 2.0;
+    }
+    ap.handle(1_510 * MS, &GCS, &higher);
+    run(&mut ap, 1_520, 6_700, false);
+    assert_eq!(ap.mode(), Px4Mode::AutoLand);
+    assert!(ap.armed());
+    let v = ap.command().setpoint.velocity_enu_mps;
+    assert_eq!(v, [0.0, 0.0, -0.7], "MPC_LAND_SPEED down");
+    assert_eq!(ap.stats().position_losses, 1);
+}
+
+#[test]
 fn hold_without_vision_lands_and_position_mode_goes_to_altitude() {
     let mut ap = Px4Emulator::new(EmulatorConfig::default());
     run(&mut ap, 0, 500, true);
@@ -189,7 +226,12 @@ fn hold_without_vision_lands_and_position_mode_goes_to_altitude() {
     // reported as AUTO.LAND.
     assert_eq!(ap.mode(), Px4Mode::AutoLand);
     assert_eq!(ap.stats().position_losses, 1, "counted once");
-    let mut ap = Px4Emulator::new(EmulatorConfig::default());
+    // It never left home's height: landed, and disarmed COM_DISARM_LAND later.
+    assert_eq!(ap.command().setpoint, VelocitySetpoint::ZERO);
+    run(&mut ap, 5_720, 7_700, false);
+    assert!(!ap.armed());
+    assert_eq!(ap.stats().landings, 1);
+    let mut ap = Px4Emulator::new(with_rc());
     run(&mut ap, 0, 500, true);
     assert_eq!(
         ap.pilot(500 * MS, PilotAction::SetMode(Px4Mode::Position)),
