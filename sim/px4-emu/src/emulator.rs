@@ -76,7 +76,7 @@ use uam_mavlink_link::Px4Mode;
 use uam_mavlink_link::mavlink::MavHeader;
 use uam_mavlink_link::mavlink::dialects::common::{
     ATTITUDE_DATA, ATTITUDE_QUATERNION_DATA, COMMAND_LONG_DATA, LOCAL_POSITION_NED_DATA, MavCmd,
-    MavFrame, MavMessage, MavModeFlag, MavResult, ODOMETRY_DATA,
+    MavFrame, MavLandedState, MavMessage, MavModeFlag, MavResult, ODOMETRY_DATA,
 };
 // SET_MODE is deprecated in favour of MAV_CMD_DO_SET_MODE, but ground
 // stations still send it and PX4 still obeys it.
@@ -90,7 +90,9 @@ use uam_mavlink_link::{VisionPose, parse_vision_odometry};
 
 use crate::control::{NedState, PositionControlParams};
 use crate::failsafe::{OffboardLossAction, Step};
+use crate::params::{self, ParamValue};
 use crate::setpoint::{TrajectorySetpoint, parse_position_target};
+use crate::status::{self, GeoOrigin};
 use crate::vision::{EvConfig, EvState};
 
 const NS_PER_S: f64 = 1e9;
@@ -131,6 +133,17 @@ pub struct EmulatorConfig {
     pub odometry_rate_hz: f64,
     /// Default CURRENT_MODE rate, Hz; 0.5 (PX4's default).
     pub current_mode_rate_hz: f64,
+    /// Default SYS_STATUS rate, Hz; 1.
+    pub sys_status_rate_hz: f64,
+    /// Default EXTENDED_SYS_STATE rate, Hz; 1.
+    pub extended_sys_state_rate_hz: f64,
+    /// Default GLOBAL_POSITION_INT rate, Hz; 5.
+    pub global_position_rate_hz: f64,
+    /// Default HOME_POSITION rate, Hz; 0.5.
+    pub home_position_rate_hz: f64,
+    /// The local frame's origin on the earth, for GLOBAL_POSITION_INT,
+    /// HOME_POSITION and the takeoff altitude (AMSL); PX4 SITL's default home.
+    pub origin: GeoOrigin,
     /// External vision: whether the position estimate needs it (PX4
     /// without GPS, the default) and when it goes stale.
     pub external_vision: EvConfig,
@@ -153,6 +166,11 @@ impl Default for EmulatorConfig {
             attitude_quaternion_rate_hz: 0.0,
             odometry_rate_hz: 0.0,
             current_mode_rate_hz: 0.5,
+            sys_status_rate_hz: 1.0,
+            extended_sys_state_rate_hz: 1.0,
+            global_position_rate_hz: 5.0,
+            home_position_rate_hz: 0.5,
+            origin: GeoOrigin::default(),
             external_vision: EvConfig::default(),
         }
     }
@@ -274,7 +292,7 @@ pub struct Px4Emulator {
     /// When AUTO.LAND touched down.
     landed_ns: Option<u64>,
     next_heartbeat_ns: u64,
-    streams: [Stream; 5],
+    streams: Vec<Stream>,
     /// The mode last sent on the link (HEARTBEAT or CURRENT_MODE), when it
     /// first went out, and when a CURRENT_MODE last went out.
     announced: Option<(Px4Mode, u64)>,
@@ -286,6 +304,13 @@ pub struct Px4Emulator {
 /// How often PX4's commander publishes `vehicle_status` without a change,
 /// which is what its CURRENT_MODE stream sends on, ns.
 const VEHICLE_STATUS_PERIOD_NS: u64 = 500_000_000;
+
+/// Message ids of the streams besides the ones in `message_id`.
+const SYS_STATUS: u32 = 1;
+const GLOBAL_POSITION_INT: u32 = 33;
+const AUTOPILOT_VERSION: u32 = 148;
+const HOME_POSITION: u32 = 242;
+const EXTENDED_SYS_STATE: u32 = 245;
 
 /// Height above home under which AUTO.LAND has touched down, m.
 const TOUCHDOWN_M: f64 = 0.05;
@@ -319,7 +344,7 @@ impl Px4Emulator {
             period_ns: period_of(rate),
             next_ns: 0,
         };
-        let streams = [
+        let streams = vec![
             stream(
                 message_id::LOCAL_POSITION_NED,
                 config.local_position_rate_hz,
@@ -331,6 +356,10 @@ impl Px4Emulator {
             ),
             stream(message_id::ODOMETRY, config.odometry_rate_hz),
             stream(message_id::CURRENT_MODE, config.current_mode_rate_hz),
+            stream(SYS_STATUS, config.sys_status_rate_hz),
+            stream(EXTENDED_SYS_STATE, config.extended_sys_state_rate_hz),
+            stream(GLOBAL_POSITION_INT, config.global_position_rate_hz),
+            stream(HOME_POSITION, config.home_position_rate_hz),
         ];
         Self {
             mode: config.initial_mode,
@@ -578,9 +607,7 @@ impl Px4Emulator {
                 self.set_mode_message(now_ns, m);
                 Vec::new()
             }
-            MavMessage::COMMAND_LONG(c)
-                if self.addressed_to_us(c.target_system, c.target_component) =>
-            {
+            MavMessage::COMMAND_LONG(c) if self.command_for_us(c) => {
                 self.stats.commands += 1;
                 if matches!(
                     c.command,
@@ -588,19 +615,152 @@ impl Px4Emulator {
                 ) {
                     self.stats.mode_commands += 1;
                 }
-                let result = self.command_long(now_ns, c);
-                // As PX4: the ACK is addressed to the command's sender.
+                let mut out = Vec::new();
+                let result = self.command_long(now_ns, c, &mut out);
+                // As PX4: the ACK is addressed to the command's sender, and
+                // follows a requested message.
                 let to = Target {
                     system: u8::try_from(header.system_id).unwrap_or(0),
                     component: header.component_id,
                 };
-                vec![command_ack(c.command, result, to)]
+                out.push(command_ack(c.command, result, to));
+                out
+            }
+            MavMessage::PARAM_REQUEST_LIST(r)
+                if self.addressed_to_us(r.target_system, r.target_component) =>
+            {
+                (0..params::count())
+                    .filter_map(|i| params::param_value(&self.config, i))
+                    .map(MavMessage::PARAM_VALUE)
+                    .collect()
+            }
+            MavMessage::PARAM_REQUEST_READ(r)
+                if self.addressed_to_us(r.target_system, r.target_component) =>
+            {
+                let index = if r.param_index == -1 {
+                    params::index_of(r.param_id.to_str().unwrap_or(""))
+                } else {
+                    usize::try_from(r.param_index).ok()
+                };
+                index
+                    .and_then(|i| params::param_value(&self.config, i))
+                    .map(MavMessage::PARAM_VALUE)
+                    .into_iter()
+                    .collect()
+            }
+            MavMessage::PARAM_SET(p)
+                if self.addressed_to_us(p.target_system, p.target_component) =>
+            {
+                let Some(i) = params::index_of(p.param_id.to_str().unwrap_or("")) else {
+                    return Vec::new();
+                };
+                if let Some(v) = ParamValue::decode(p.param_value, p.param_type) {
+                    params::set(&mut self.config, i, v);
+                }
+                // The value it has now, set or not.
+                params::param_value(&self.config, i)
+                    .map(MavMessage::PARAM_VALUE)
+                    .into_iter()
+                    .collect()
+            }
+            MavMessage::TIMESYNC(t) => {
+                let to = (
+                    u8::try_from(header.system_id).unwrap_or(0),
+                    header.component_id,
+                );
+                status::timesync_reply(t, now_ns, to).into_iter().collect()
             }
             _ => Vec::new(),
         }
     }
 
-    fn command_long(&mut self, now_ns: u64, c: &COMMAND_LONG_DATA) -> MavResult {
+    /// PX4's `evaluate_target_ok`: capability and protocol requests go to
+    /// the system, every other command to us (or all components).
+    // REQUEST_AUTOPILOT_CAPABILITIES and GET_HOME_POSITION are superseded by
+    // REQUEST_MESSAGE, but clients still send them and PX4 still answers.
+    #[allow(deprecated)]
+    fn command_for_us(&self, c: &COMMAND_LONG_DATA) -> bool {
+        match c.command {
+            MavCmd::MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES => {
+                self.addressed_to_us(c.target_system, 0)
+            }
+            _ => self.addressed_to_us(c.target_system, c.target_component),
+        }
+    }
+
+    /// A message asked for with `MAV_CMD_REQUEST_MESSAGE`, if we have it.
+    fn requested(&self, now_ns: u64, id: u32) -> Option<MavMessage> {
+        let t_ms = self.time_boot_ms(now_ns);
+        let valid = self.position_valid(now_ns);
+        Some(match id {
+            AUTOPILOT_VERSION => status::autopilot_version(self.config.system_id),
+            HOME_POSITION => {
+                status::home_position(u64::from(t_ms) * 1_000, &self.config.origin, self.home_enu?)
+            }
+            message_id::HEARTBEAT => px4_heartbeat(self.mode, self.armed),
+            message_id::CURRENT_MODE => px4_current_mode(self.mode),
+            SYS_STATUS => self.sys_status(now_ns),
+            EXTENDED_SYS_STATE => status::extended_sys_state(self.landed_state()),
+            GLOBAL_POSITION_INT if valid => self.global_position(t_ms),
+            message_id::LOCAL_POSITION_NED if valid => local_position_ned(t_ms, &self.estimate),
+            message_id::ATTITUDE => attitude(t_ms, &self.estimate),
+            message_id::ATTITUDE_QUATERNION => attitude_quaternion(t_ms, &self.estimate),
+            _ => return None,
+        })
+    }
+
+    fn sys_status(&self, now_ns: u64) -> MavMessage {
+        let armable = (self.mode != Px4Mode::Offboard || self.offboard_available(now_ns))
+            && !self.lacks_position(now_ns, self.mode);
+        status::sys_status(
+            self.config.external_vision.required,
+            self.position_valid(now_ns),
+            armable,
+        )
+    }
+
+    fn global_position(&self, t_ms: u32) -> MavMessage {
+        let home_up = self.home_enu.map_or(0.0, |h| h[2]);
+        status::global_position_int(t_ms, &self.config.origin, &self.estimate, home_up)
+    }
+
+    /// EXTENDED_SYS_STATE's landed state: on the ground disarmed or after
+    /// AUTO.LAND touched down, taking off and landing in those modes, in
+    /// the air otherwise while armed.
+    pub fn landed_state(&self) -> MavLandedState {
+        match (self.armed, self.mode) {
+            (false, _) => MavLandedState::MAV_LANDED_STATE_ON_GROUND,
+            (true, Px4Mode::AutoTakeoff) => MavLandedState::MAV_LANDED_STATE_TAKEOFF,
+            (true, Px4Mode::AutoLand) if self.landed_ns.is_some() => {
+                MavLandedState::MAV_LANDED_STATE_ON_GROUND
+            }
+            (true, Px4Mode::AutoLand) => MavLandedState::MAV_LANDED_STATE_LANDING,
+            (true, _) => MavLandedState::MAV_LANDED_STATE_IN_AIR,
+        }
+    }
+
+    #[allow(deprecated)] // see `command_for_us`
+    fn command_long(
+        &mut self,
+        now_ns: u64,
+        c: &COMMAND_LONG_DATA,
+        out: &mut Vec<MavMessage>,
+    ) -> MavResult {
+        let mut request = |id: f32| match self.requested(now_ns, id.round() as u32) {
+            Some(m) if id.is_finite() && id >= 0.0 => {
+                out.push(m);
+                MavResult::MAV_RESULT_ACCEPTED
+            }
+            _ => MavResult::MAV_RESULT_FAILED,
+        };
+        match c.command {
+            MavCmd::MAV_CMD_REQUEST_MESSAGE => return request(c.param1),
+            MavCmd::MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES => {
+                return request(AUTOPILOT_VERSION as f32);
+            }
+            MavCmd::MAV_CMD_GET_HOME_POSITION => return request(HOME_POSITION as f32),
+            _ => {}
+        }
         match c.command {
             MavCmd::MAV_CMD_COMPONENT_ARM_DISARM => {
                 // param1: 1 arms, 0 disarms; anything else is not a valid request.
@@ -628,10 +788,10 @@ impl Px4Emulator {
             }
             MavCmd::MAV_CMD_NAV_TAKEOFF => {
                 // param7: altitude AMSL; NaN (MAVSDK with PX4): MIS_TAKEOFF_ALT
-                // above home. The local frame's origin is at AMSL 0 here.
+                // above home.
                 let home_up = self.home_enu.unwrap_or(self.estimate.position_enu_m)[2];
                 let target = if c.param7.is_finite() {
-                    f64::from(c.param7)
+                    f64::from(c.param7) - self.config.origin.alt_amsl_m
                 } else {
                     home_up + self.config.position_control.takeoff_alt_m
                 };
@@ -780,6 +940,10 @@ impl Px4Emulator {
             },
             _ => *plant,
         };
+        if self.home_enu.is_none() && valid {
+            // As PX4's commander: home at the first valid position, again at arming.
+            self.home_enu = Some(self.estimate.position_enu_m);
+        }
         let mut out = Vec::new();
         if self.mode == Px4Mode::Offboard && !self.offboard_available(now_ns) {
             self.stats.offboard_losses += 1;
@@ -829,13 +993,25 @@ impl Px4Emulator {
                 }
                 continue;
             }
-            if !valid && matches!(s.id, message_id::LOCAL_POSITION_NED | message_id::ODOMETRY) {
+            if !valid
+                && matches!(
+                    s.id,
+                    message_id::LOCAL_POSITION_NED | message_id::ODOMETRY | GLOBAL_POSITION_INT
+                )
+            {
                 continue;
             }
             out.push(match s.id {
                 message_id::LOCAL_POSITION_NED => local_position_ned(t_ms, &estimate),
                 message_id::ATTITUDE => attitude(t_ms, plant),
                 message_id::ATTITUDE_QUATERNION => attitude_quaternion(t_ms, plant),
+                SYS_STATUS => self.sys_status(now_ns),
+                EXTENDED_SYS_STATE => status::extended_sys_state(self.landed_state()),
+                GLOBAL_POSITION_INT => self.global_position(t_ms),
+                HOME_POSITION => match self.home_enu {
+                    Some(h) => status::home_position(boot_us, &self.config.origin, h),
+                    None => continue,
+                },
                 _ => odometry(boot_us, &estimate),
             });
         }

@@ -20,7 +20,9 @@ pub mod control;
 pub mod emulator;
 pub mod error;
 pub mod failsafe;
+pub mod params;
 pub mod setpoint;
+pub mod status;
 pub mod vision;
 
 pub use autopilot::{AutopilotHandle, AutopilotStatus, EmulatedAutopilot};
@@ -31,4 +33,5 @@ pub use emulator::{
 pub use error::{Error, Result};
 pub use failsafe::OffboardLossAction;
 pub use setpoint::{SetpointRejection, TrajectorySetpoint};
+pub use status::GeoOrigin;
 pub use vision::EvConfig;

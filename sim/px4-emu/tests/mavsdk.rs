@@ -188,6 +188,8 @@ struct Flight {
     next_send_ms: u64,
     /// The last HEARTBEAT: main mode, sub mode, armed.
     heartbeat: Option<(u8, u8, bool)>,
+    /// Every message received since the last [`Flight::take`].
+    received: Vec<MavMessage>,
 }
 
 impl Flight {
@@ -217,6 +219,7 @@ impl Flight {
             streaming: None,
             next_send_ms: 0,
             heartbeat: None,
+            received: Vec::new(),
         };
         // MAVSDK's first message makes the autopilot know its peer.
         f.send(&command(
@@ -239,6 +242,7 @@ impl Flight {
     fn drain(&mut self) -> Option<(MavCmd, MavResult)> {
         let mut ack = None;
         while let Ok(Some((_, m))) = self.link.recv_timeout(Duration::from_millis(0)) {
+            self.received.push(m.clone());
             match m {
                 MavMessage::HEARTBEAT(h) => {
                     let main = ((h.custom_mode >> 16) & 0xFF) as u8;
@@ -352,6 +356,12 @@ impl Flight {
         self.heartbeat = None;
         self.step(1_000);
         self.heartbeat.expect("a HEARTBEAT a second")
+    }
+
+    /// The messages received since the last call.
+    fn take(&mut self) -> Vec<MavMessage> {
+        self.drain();
+        std::mem::take(&mut self.received)
     }
 
     /// Heading of the plant in NED, degrees.
@@ -577,4 +587,350 @@ fn takeoff_and_land_as_mavsdk() {
         f.ack(&set_flight_mode(false, MAIN_POSCTL, 0)),
         MavResult::MAV_RESULT_ACCEPTED
     );
+}
+
+// What MAVSDK and QGroundControl ask of a PX4 at connection.
+
+use uam_mavlink_link::mavlink::dialects::common::{
+    MavAutopilot, MavLandedState, MavParamType, MavProtocolCapability, MavSysStatusSensor, MavType,
+    PARAM_REQUEST_LIST_DATA, PARAM_REQUEST_READ_DATA, PARAM_SET_DATA, TIMESYNC_DATA,
+};
+
+fn request_message(id: u32) -> MavMessage {
+    command(
+        MavCmd::MAV_CMD_REQUEST_MESSAGE,
+        [Some(id as f32), None, None, None, None, None, None],
+    )
+}
+
+/// The message a command asked for, which comes before its ACK.
+fn requested(f: &mut Flight, m: &MavMessage) -> (Vec<MavMessage>, MavResult) {
+    f.take();
+    let r = f.ack(m);
+    (f.take(), r)
+}
+
+fn param_value(msgs: &[MavMessage], name: &str) -> Option<(f32, MavParamType, u16, u16)> {
+    msgs.iter().rev().find_map(|m| match m {
+        MavMessage::PARAM_VALUE(p) if p.param_id.to_str().ok() == Some(name) => {
+            Some((p.param_value, p.param_type, p.param_index, p.param_count))
+        }
+        _ => None,
+    })
+}
+
+/// Sends `m` and collects what comes back until `done` says it is all
+/// there (within 3 s of wall time; the clock stands).
+fn exchange_until(
+    f: &mut Flight,
+    m: &MavMessage,
+    done: impl Fn(&[MavMessage]) -> bool,
+) -> Vec<MavMessage> {
+    f.take();
+    f.send(m);
+    let deadline = Instant::now() + Duration::from_secs(3);
+    let mut got = Vec::new();
+    while !done(&got) && Instant::now() < deadline {
+        std::thread::sleep(Duration::from_millis(1));
+        got.extend(f.take());
+    }
+    got
+}
+
+/// [`exchange_until`] a PARAM_VALUE of `name` came.
+fn exchange_param(f: &mut Flight, m: &MavMessage, name: &str) -> Vec<MavMessage> {
+    exchange_until(f, m, |got| param_value(got, name).is_some())
+}
+
+#[test]
+fn connection_heartbeat_status_position_home_and_version_as_mavsdk_reads_them() {
+    let mut f = Flight::new(EmulatorConfig::no_ev_needed(), PlantState::default());
+    f.step(2_000);
+    let msgs = f.take();
+    let hb = msgs
+        .iter()
+        .find_map(|m| match m {
+            MavMessage::HEARTBEAT(h) => Some(h.clone()),
+            _ => None,
+        })
+        .expect("HEARTBEAT");
+    assert_eq!(hb.autopilot, MavAutopilot::MAV_AUTOPILOT_PX4);
+    assert_eq!(hb.mavtype, MavType::MAV_TYPE_QUADROTOR);
+    assert!(
+        hb.base_mode
+            .contains(MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED)
+    );
+    assert_eq!(
+        hb.custom_mode,
+        (u32::from(SUB_LOITER) << 24) | (u32::from(MAIN_AUTO) << 16)
+    );
+    let sys = msgs
+        .iter()
+        .find_map(|m| match m {
+            MavMessage::SYS_STATUS(s) => Some(s.clone()),
+            _ => None,
+        })
+        .expect("SYS_STATUS");
+    for s in [
+        MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_3D_GYRO,
+        MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_3D_ACCEL,
+        MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_GPS,
+        MavSysStatusSensor::MAV_SYS_STATUS_PREARM_CHECK,
+    ] {
+        assert!(sys.onboard_control_sensors_health.contains(s), "{s:?}");
+    }
+    assert!(
+        msgs.iter()
+            .any(|m| matches!(m, MavMessage::EXTENDED_SYS_STATE(e)
+        if e.landed_state == MavLandedState::MAV_LANDED_STATE_ON_GROUND))
+    );
+    let g = msgs
+        .iter()
+        .find_map(|m| match m {
+            MavMessage::GLOBAL_POSITION_INT(g) => Some(g.clone()),
+            _ => None,
+        })
+        .expect("GLOBAL_POSITION_INT");
+    assert_eq!((g.lat, g.lon), (473_977_420, 85_455_940));
+    assert_eq!((g.alt, g.relative_alt), (488_000, 0));
+    // MAVSDK's telemetry sets these rates: PX4 takes every one.
+    for id in [31_u32, 32, 33, 242, 245, 1] {
+        let m = command(
+            MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL,
+            [
+                Some(id as f32),
+                Some(50_000.0),
+                None,
+                None,
+                None,
+                None,
+                None,
+            ],
+        );
+        assert_eq!(
+            f.ack(&m),
+            MavResult::MAV_RESULT_ACCEPTED,
+            "interval of {id}"
+        );
+    }
+    f.step(1_000);
+    let n = |msgs: &[MavMessage], want: u32| {
+        msgs.iter()
+            .filter(|m| uam_mavlink_link::mavlink::Message::message_id(*m) == want)
+            .count()
+    };
+    let msgs = f.take();
+    assert!(
+        (19..=21).contains(&n(&msgs, 245)),
+        "EXTENDED_SYS_STATE at 20 Hz"
+    );
+    // Home, on request (MAVSDK asks every 2 s until it has one).
+    let (msgs, r) = requested(&mut f, &request_message(242));
+    assert_eq!(r, MavResult::MAV_RESULT_ACCEPTED);
+    let home = msgs
+        .iter()
+        .find_map(|m| match m {
+            MavMessage::HOME_POSITION(h) => Some(h.clone()),
+            _ => None,
+        })
+        .expect("HOME_POSITION before the ACK");
+    assert_eq!(
+        (home.latitude, home.longitude, home.altitude),
+        (473_977_420, 85_455_940, 488_000)
+    );
+    // AUTOPILOT_VERSION both ways.
+    for req in [
+        request_message(148),
+        #[allow(deprecated)]
+        command(
+            MavCmd::MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES,
+            [Some(1.0), None, None, None, None, None, None],
+        ),
+    ] {
+        let (msgs, r) = requested(&mut f, &req);
+        assert_eq!(r, MavResult::MAV_RESULT_ACCEPTED);
+        let v = msgs
+            .iter()
+            .find_map(|m| match m {
+                MavMessage::AUTOPILOT_VERSION(v) => Some(v.clone()),
+                _ => None,
+            })
+            .expect("AUTOPILOT_VERSION");
+        assert!(v.capabilities.contains(
+            MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_MAVLINK2
+                | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE
+        ));
+        assert_eq!(v.flight_sw_version >> 24, 1, "PX4 v1.x");
+    }
+    // A message that is none of ours: FAILED, as PX4.
+    assert_eq!(
+        f.ack(&request_message(12_345)),
+        MavResult::MAV_RESULT_FAILED
+    );
+    // TIMESYNC: our clock in tc1, theirs echoed.
+    f.step(1_234);
+    let now = f.clock.now_ns();
+    let replies = exchange_until(
+        &mut f,
+        &MavMessage::TIMESYNC(TIMESYNC_DATA {
+            tc1: 0,
+            ts1: 777,
+            target_system: 1,
+            target_component: 1,
+        }),
+        |got| got.iter().any(|m| matches!(m, MavMessage::TIMESYNC(_))),
+    );
+    let t = replies
+        .iter()
+        .find_map(|m| match m {
+            MavMessage::TIMESYNC(t) => Some(t.clone()),
+            _ => None,
+        })
+        .expect("TIMESYNC answer");
+    assert_eq!((t.tc1, t.ts1), (now as i64, 777));
+    assert_eq!(
+        (t.target_system, t.target_component),
+        (MAVSDK_SYSTEM, MAVSDK_COMPONENT)
+    );
+}
+
+#[test]
+fn parameters_list_read_and_set_change_the_offboard_failsafe() {
+    let mut f = Flight::new(EmulatorConfig::no_ev_needed(), PlantState::default());
+    let last = uam_px4_emu::params::name_of(uam_px4_emu::params::count() - 1).unwrap();
+    let list = exchange_param(
+        &mut f,
+        &MavMessage::PARAM_REQUEST_LIST(PARAM_REQUEST_LIST_DATA {
+            target_system: 1,
+            target_component: 1,
+        }),
+        last,
+    );
+    let values: Vec<_> = list
+        .iter()
+        .filter_map(|m| match m {
+            MavMessage::PARAM_VALUE(p) => Some(p.clone()),
+            _ => None,
+        })
+        .collect();
+    assert!(values.len() >= 10);
+    let count = values[0].param_count as usize;
+    assert_eq!(values.len(), count);
+    assert!(
+        values
+            .iter()
+            .enumerate()
+            .all(|(i, p)| p.param_index as usize == i)
+    );
+    let (v, t, _, _) = param_value(
+        &values
+            .iter()
+            .map(|p| MavMessage::PARAM_VALUE(p.clone()))
+            .collect::<Vec<_>>(),
+        "COM_OF_LOSS_T",
+    )
+    .unwrap();
+    assert_eq!((v, t), (1.0, MavParamType::MAV_PARAM_TYPE_REAL32));
+    // Read by name: COM_OBL_RC_ACT, an INT32 encoded bytewise, PX4's default 0.
+    let read = |name: &str| {
+        MavMessage::PARAM_REQUEST_READ(PARAM_REQUEST_READ_DATA {
+            param_index: -1,
+            target_system: 1,
+            target_component: 1,
+            param_id: name.into(),
+        })
+    };
+    let r = exchange_param(&mut f, &read("COM_OBL_RC_ACT"), "COM_OBL_RC_ACT");
+    let (v, t, _, _) = param_value(&r, "COM_OBL_RC_ACT").expect("PARAM_VALUE");
+    assert_eq!((v.to_bits(), t), (0, MavParamType::MAV_PARAM_TYPE_INT32));
+    let set = |name: &str, value: f32, t: MavParamType| {
+        MavMessage::PARAM_SET(PARAM_SET_DATA {
+            param_value: value,
+            target_system: 1,
+            target_component: 1,
+            param_id: name.into(),
+            param_type: t,
+        })
+    };
+    // COM_OBL_RC_ACT = 4 (Land), COM_OF_LOSS_T = 0.5 s: each answered with its new value.
+    let int32 = MavParamType::MAV_PARAM_TYPE_INT32;
+    let real32 = MavParamType::MAV_PARAM_TYPE_REAL32;
+    let m = set("COM_OBL_RC_ACT", f32::from_bits(4), int32);
+    let r = exchange_param(&mut f, &m, "COM_OBL_RC_ACT");
+    assert_eq!(param_value(&r, "COM_OBL_RC_ACT").unwrap().0.to_bits(), 4);
+    let m = set("COM_OF_LOSS_T", 0.5, real32);
+    let r = exchange_param(&mut f, &m, "COM_OF_LOSS_T");
+    assert_eq!(param_value(&r, "COM_OF_LOSS_T").unwrap().0, 0.5);
+    // Out of range: refused, the old value comes back.
+    let m = set("COM_OBL_RC_ACT", f32::from_bits(99), int32);
+    let r = exchange_param(&mut f, &m, "COM_OBL_RC_ACT");
+    assert_eq!(param_value(&r, "COM_OBL_RC_ACT").unwrap().0.to_bits(), 4);
+    // Unknown: no answer, as PX4 (the read that follows is answered first).
+    f.send(&set("NO_SUCH_PARAM", 1.0, real32));
+    let r = exchange_param(&mut f, &read("MPC_XY_P"), "MPC_XY_P");
+    assert!(param_value(&r, "NO_SUCH_PARAM").is_none());
+    // The new values fly: lost 0.5 s after the last setpoint, then Land.
+    f.set_setpoint(velocity_ned_yaw(0.0, 0.0, -1.0, 0.0));
+    assert_eq!(
+        f.ack(&set_flight_mode(false, MAIN_OFFBOARD, 0)),
+        MavResult::MAV_RESULT_ACCEPTED
+    );
+    assert_eq!(f.ack(&arm()), MavResult::MAV_RESULT_ACCEPTED);
+    f.step(1_000);
+    f.stop_streaming();
+    f.step(490);
+    assert_eq!(f.handle.command().mode, uam_mavlink_link::Px4Mode::Offboard);
+    f.step(20);
+    assert_eq!(f.handle.command().mode, uam_mavlink_link::Px4Mode::AutoLand);
+    assert_eq!(f.reported(), (MAIN_AUTO, SUB_LAND, true));
+}
+
+#[test]
+#[allow(deprecated)] // SET_MODE: superseded, still sent by ground stations
+fn set_mode_and_no_arming_without_a_position_estimate() {
+    use uam_mavlink_link::mavlink::dialects::common::SET_MODE_DATA;
+    use uam_mavlink_link::{VisionPose, vision_odometry};
+    // PX4 indoors: the position comes from external vision only.
+    let mut f = Flight::new(EmulatorConfig::default(), PlantState::default());
+    f.step(1_000);
+    let health = |msgs: &[MavMessage]| {
+        msgs.iter()
+            .rev()
+            .find_map(|m| match m {
+                MavMessage::SYS_STATUS(s) => Some(s.onboard_control_sensors_health),
+                _ => None,
+            })
+            .expect("SYS_STATUS")
+    };
+    let h = health(&f.take());
+    assert!(
+        !h.contains(MavSysStatusSensor::MAV_SYS_STATUS_PREARM_CHECK),
+        "not armable"
+    );
+    assert!(!h.contains(MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_VISION_POSITION));
+    assert_eq!(f.ack(&arm()), MavResult::MAV_RESULT_TEMPORARILY_REJECTED);
+    assert!(!f.reported().2);
+    // Vision arrives (50 Hz): position valid, armable, arming accepted.
+    for i in 0..50 {
+        f.send(&vision_odometry(&VisionPose {
+            time_usec: i * 20_000,
+            position_enu_m: [0.0, 0.0, 0.0],
+            quat_wxyz: [1.0, 0.0, 0.0, 0.0],
+            reset_counter: 0,
+            quality: 100,
+        }));
+        f.step(20);
+    }
+    f.step(1_000);
+    let h = health(&f.take());
+    assert!(h.contains(MavSysStatusSensor::MAV_SYS_STATUS_PREARM_CHECK));
+    assert!(h.contains(MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_VISION_POSITION));
+    assert_eq!(f.ack(&arm()), MavResult::MAV_RESULT_ACCEPTED);
+    // SET_MODE (QGroundControl's older way): POSCTL, no ACK, the heartbeat tells.
+    f.send(&MavMessage::SET_MODE(SET_MODE_DATA {
+        custom_mode: u32::from(MAIN_POSCTL) << 16,
+        target_system: 1,
+        base_mode: MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
+    }));
+    assert_eq!(f.reported(), (MAIN_POSCTL, 0, true));
 }
