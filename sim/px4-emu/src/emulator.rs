@@ -435,8 +435,15 @@ impl Px4Emulator {
     }
 
     /// Whether the position estimate is missing for `mode` at `now_ns`.
+    /// OFFBOARD needs it for position and velocity setpoints, not for
+    /// acceleration setpoints, which need only the attitude
+    /// (`offboardCheck.cpp`).
     fn lacks_position(&self, now_ns: u64, mode: Px4Mode) -> bool {
-        needs_position(mode) && !self.position_valid(now_ns)
+        let needs = match (mode, self.trajectory) {
+            (Px4Mode::Offboard, Some((_, sp))) => sp.has_position() || sp.has_velocity(),
+            (m, _) => needs_position(m),
+        };
+        needs && !self.position_valid(now_ns)
     }
 
     /// A failsafe of PX4's own (geofence, battery, RC loss, …): it leaves

@@ -277,3 +277,46 @@ fn a_vehicle_that_needs_no_vision_streams_the_truth() {
     assert!(!lp.is_empty());
     assert!(lp.iter().all(|p| *p == [9.0, 9.0, 9.0]));
 }
+
+#[test]
+fn acceleration_setpoints_need_no_position_estimate() {
+    use uam_mavlink_link::mavlink::dialects::common::{
+        MavFrame, PositionTargetTypemask, SET_POSITION_TARGET_LOCAL_NED_DATA,
+    };
+    let mut ap = Px4Emulator::new(EmulatorConfig::default());
+    let off = set_mode(Target::default(), Px4Mode::Offboard);
+    // A velocity setpoint without EV: refused (PX4 needs a local velocity).
+    ap.handle(0, &GCS, &sp());
+    assert_eq!(
+        result(&ap.handle(MS, &GCS, &off)),
+        MavResult::MAV_RESULT_TEMPORARILY_REJECTED
+    );
+    // Acceleration only (all but afx, afy, afz and yaw rate ignored): the
+    // attitude is enough.
+    let acc = MavMessage::SET_POSITION_TARGET_LOCAL_NED(SET_POSITION_TARGET_LOCAL_NED_DATA {
+        afx: 0.5,
+        type_mask: PositionTargetTypemask::from_bits_retain(0x043F),
+        target_system: 1,
+        target_component: 1,
+        coordinate_frame: MavFrame::MAV_FRAME_LOCAL_NED,
+        ..SET_POSITION_TARGET_LOCAL_NED_DATA::DEFAULT
+    });
+    ap.handle(2 * MS, &GCS, &acc);
+    assert_eq!(
+        result(&ap.handle(3 * MS, &GCS, &off)),
+        MavResult::MAV_RESULT_ACCEPTED
+    );
+    assert_eq!(
+        result(&ap.handle(3 * MS, &GCS, &arm_disarm(Target::default(), true))),
+        MavResult::MAV_RESULT_ACCEPTED
+    );
+    // The acceleration is integrated into the velocity command: 0.5 m/s² north for 1 s.
+    let mut t = 3;
+    while t <= 1_003 {
+        ap.handle(t * MS, &GCS, &acc);
+        ap.tick(t * MS, &PlantState::default());
+        t += 10;
+    }
+    let v = ap.command().setpoint.velocity_enu_mps;
+    assert!((v[1] - 0.5).abs() < 0.01 && v[0].abs() < 1e-9, "{v:?}");
+}
