@@ -216,16 +216,30 @@ fn engages_offboard_and_arms_then_forwards_references() {
 
 #[test]
 fn refused_offboard_is_retried_until_accepted() {
-    // Streaming starts only once references come, but prestream is short here,
-    // so the first request goes out before the autopilot has seen 2 Hz.
+    // PX4 takes OFFBOARD once a setpoint came within COM_OF_LOSS_T, and only
+    // with a position estimate: here the autopilot has external vision only
+    // from 1 s on, so the first requests are refused.
     let config = BridgeConfig {
         prestream_ns: 0,
         ..bench()
     };
     let mut rig = Rig::new(config);
-    rig.run(0, 3_000, |t| {
-        Some(v(0.0, 0.0, 0.1, 0.0)).filter(|_| t % 20 == 0)
+    rig.ap = Px4Emulator::new(EmulatorConfig::default());
+    let ev = uam_mavlink_link::vision_odometry(&uam_mavlink_link::VisionPose {
+        time_usec: 0,
+        position_enu_m: [0.0; 3],
+        quat_wxyz: [1.0, 0.0, 0.0, 0.0],
+        reset_counter: 0,
+        quality: 100,
     });
+    for t0 in (0..3_000).step_by(20) {
+        if t0 >= 1_000 {
+            rig.ap.handle(t0 * MS, &FROM_BRIDGE, &ev);
+        }
+        rig.run(t0, t0 + 20, |t| {
+            Some(v(0.0, 0.0, 0.1, 0.0)).filter(|_| t % 20 == 0)
+        });
+    }
     assert!(rig.ap.stats().offboard_refusals >= 1);
     assert!(rig.commands(MavCmd::MAV_CMD_DO_SET_MODE) >= 2);
     assert_eq!(rig.bridge.state(), EngagementState::Engaged);
