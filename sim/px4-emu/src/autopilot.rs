@@ -4,6 +4,12 @@
 //! through an [`AutopilotHandle`]; time comes from a [`Clock`], so the 1 s
 //! offboard loss and the stream rates follow a sim clock.
 //!
+//! A second link to a ground station can be opened
+//! ([`EmulatedAutopilot::spawn_with_gcs`], e.g. `udpout:127.0.0.1:14550`
+//! for QGroundControl): everything the autopilot sends goes out on both
+//! links, and what the ground station sends is handled as PX4 handles a
+//! second MAVLink instance, its replies going back to it.
+//!
 //! Two faults of the link and of PX4 itself can be injected through the
 //! handle: a cut link ([`AutopilotHandle::set_link_cut`]: no datagram is
 //! taken in or sent out, while the autopilot keeps running, so its
@@ -32,6 +38,7 @@ use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::Duration;
 
+use uam_mavlink_link::MavHeader;
 use uam_mavlink_link::mavlink::dialects::common::{MavMessage, MavResult};
 
 use uam_mavlink_link::messages::VelocitySetpoint;
@@ -73,6 +80,8 @@ pub struct AutopilotStatus {
     pub link_cut: bool,
     /// Datagrams received and thrown away, and messages not sent, while the link was cut.
     pub dropped_while_cut: u64,
+    /// Counters of the ground-station link, if there is one.
+    pub gcs_link: Option<LinkStats>,
 }
 
 struct Shared {
@@ -135,14 +144,42 @@ pub struct EmulatedAutopilot {
     handle: AutopilotHandle,
     stop: Arc<AtomicBool>,
     thread: Option<JoinHandle<()>>,
+    gcs: Option<Gcs>,
     local_addr: Option<SocketAddr>,
 }
+
+/// The ground-station link and its reader thread.
+struct Gcs {
+    link: Arc<MavLink>,
+    inbox: Inbox,
+    reader: Option<JoinHandle<()>>,
+}
+
+/// Messages the ground station sent, not yet handled.
+type Inbox = Arc<Mutex<Vec<(MavHeader, MavMessage)>>>;
+
+/// How long the ground-station reader waits for a datagram before it looks
+/// at the stop flag (wall time).
+const GCS_POLL: Duration = Duration::from_millis(50);
 
 impl EmulatedAutopilot {
     /// Opens `link` (e.g. `udpin:127.0.0.1:0` to serve an ephemeral port, or
     /// `udpout:127.0.0.1:14540` to push to a companion) and starts serving.
     pub fn spawn(link: &LinkConfig, config: EmulatorConfig, clock: Arc<dyn Clock>) -> Result<Self> {
+        Self::spawn_with_gcs(link, None, config, clock)
+    }
+
+    /// [`EmulatedAutopilot::spawn`] with a second link to a ground station
+    /// (`gcs`, e.g. `udpout:127.0.0.1:14550`), which a link cut
+    /// ([`AutopilotHandle::set_link_cut`]) does not touch.
+    pub fn spawn_with_gcs(
+        link: &LinkConfig,
+        gcs: Option<&LinkConfig>,
+        config: EmulatorConfig,
+        clock: Arc<dyn Clock>,
+    ) -> Result<Self> {
         let link = MavLink::open(link)?;
+        let gcs = gcs.map(MavLink::open).transpose()?.map(Arc::new);
         let local_addr = link.local_addr();
         let emulator = Px4Emulator::new(config);
         let shared = Arc::new(Mutex::new(Shared {
@@ -158,6 +195,7 @@ impl EmulatedAutopilot {
                 position_valid: emulator.position_valid(clock.now_ns()),
                 link_cut: false,
                 dropped_while_cut: 0,
+                gcs_link: gcs.as_ref().map(|g| g.stats()),
             },
             pilot: Vec::new(),
             link_cut: false,
@@ -165,17 +203,45 @@ impl EmulatedAutopilot {
         }));
         let handle = AutopilotHandle { shared };
         let stop = Arc::new(AtomicBool::new(false));
+        // The ground station's datagrams are read on a thread of their own,
+        // so that the server's loop never waits on a second socket.
+        let gcs = match gcs {
+            None => None,
+            Some(g) => {
+                let inbox = Arc::new(Mutex::new(Vec::new()));
+                let reader = {
+                    let (g, inbox, stop) = (g.clone(), inbox.clone(), stop.clone());
+                    std::thread::Builder::new()
+                        .name("emulated-px4-gcs".into())
+                        .spawn(move || {
+                            while !stop.load(Ordering::Relaxed) {
+                                if let Ok(Some(m)) = g.recv_timeout(GCS_POLL) {
+                                    inbox.lock().unwrap_or_else(|p| p.into_inner()).push(m);
+                                }
+                            }
+                        })
+                        .map_err(Error::Spawn)?
+                };
+                Some(Gcs {
+                    link: g,
+                    inbox,
+                    reader: Some(reader),
+                })
+            }
+        };
         let thread = {
             let (handle, stop) = (handle.clone(), stop.clone());
+            let gcs_link = gcs.as_ref().map(|g| (g.link.clone(), g.inbox.clone()));
             std::thread::Builder::new()
                 .name("emulated-px4".into())
-                .spawn(move || serve(link, emulator, clock, handle, stop))
+                .spawn(move || serve(link, gcs_link, emulator, clock, handle, stop))
                 .map_err(Error::Spawn)?
         };
         Ok(Self {
             handle,
             stop,
             thread: Some(thread),
+            gcs,
             local_addr,
         })
     }
@@ -200,6 +266,14 @@ impl EmulatedAutopilot {
         if let Some(t) = self.thread.take() {
             let _ = t.join();
         }
+        if let Some(t) = self.gcs.as_mut().and_then(|g| g.reader.take()) {
+            let _ = t.join();
+        }
+    }
+
+    /// The ground-station link's local address, if there is one.
+    pub fn gcs_local_addr(&self) -> Option<SocketAddr> {
+        self.gcs.as_ref()?.link.local_addr()
     }
 }
 
@@ -218,6 +292,7 @@ fn send_all(link: &MavLink, msgs: &[MavMessage]) {
 
 fn serve(
     link: MavLink,
+    gcs: Option<(Arc<MavLink>, Inbox)>,
     mut emulator: Px4Emulator,
     clock: Arc<dyn Clock>,
     handle: AutopilotHandle,
@@ -234,6 +309,13 @@ fn serve(
             } else {
                 let replies = emulator.handle(clock.now_ns(), &header, &msg);
                 send_all(&link, &replies);
+            }
+        }
+        if let Some((g, inbox)) = &gcs {
+            let pending = std::mem::take(&mut *inbox.lock().unwrap_or_else(|p| p.into_inner()));
+            for (header, msg) in pending {
+                let replies = emulator.handle(clock.now_ns(), &header, &msg);
+                send_all(g, &replies);
             }
         }
         let now = clock.now_ns();
@@ -257,6 +339,9 @@ fn serve(
         } else {
             send_all(&link, &out);
         }
+        if let Some((g, _)) = &gcs {
+            send_all(g, &out);
+        }
         let status = AutopilotStatus {
             command: emulator.command(),
             stats: emulator.stats(),
@@ -268,6 +353,7 @@ fn serve(
             position_valid: emulator.position_valid(now),
             link_cut: cut,
             dropped_while_cut: dropped,
+            gcs_link: gcs.as_ref().map(|(g, _)| g.stats()),
         };
         handle.lock().status = status;
     }

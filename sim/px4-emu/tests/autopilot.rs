@@ -147,3 +147,81 @@ fn a_cut_link_neither_takes_in_nor_sends_while_the_autopilot_runs_on() {
     assert_eq!(handle.command().mode, Px4Mode::AutoLoiter);
     ap.stop();
 }
+
+#[test]
+fn a_ground_station_link_sees_the_telemetry_and_is_answered_on_its_own() {
+    use uam_mavlink_link::mavlink::dialects::common::{MavCmd, MavMessage};
+    use uam_mavlink_link::messages::command_long;
+    let clock = Arc::new(ManualClock::new(0));
+    // QGroundControl listens (here on an ephemeral port); the autopilot pushes to it.
+    let qgc = MavLink::open(&LinkConfig::new("udpin:127.0.0.1:0", 255, 190)).unwrap();
+    let qgc_port = qgc.local_addr().unwrap().port();
+    let ap = EmulatedAutopilot::spawn_with_gcs(
+        &LinkConfig::new("udpin:127.0.0.1:0", 1, 1),
+        Some(&LinkConfig::new(
+            format!("udpout:127.0.0.1:{qgc_port}"),
+            1,
+            1,
+        )),
+        EmulatorConfig::no_ev_needed(),
+        clock.clone(),
+    )
+    .unwrap();
+    let handle = ap.handle();
+    let port = ap.local_addr().unwrap().port();
+    let companion =
+        MavLink::open(&LinkConfig::new(format!("udpout:127.0.0.1:{port}"), 1, 191)).unwrap();
+    let heartbeat_on = |l: &MavLink| {
+        let deadline = Instant::now() + Duration::from_secs(2);
+        while Instant::now() < deadline {
+            clock.advance_ns(20 * MS);
+            if let Ok(Some((_, MavMessage::HEARTBEAT(_)))) =
+                l.recv_timeout(Duration::from_millis(5))
+            {
+                return true;
+            }
+        }
+        false
+    };
+    assert!(heartbeat_on(&qgc), "the ground station hears the autopilot");
+    // The companion's link is cut: the ground station still hears it.
+    companion
+        .send(&velocity_setpoint(
+            0,
+            Target::default(),
+            &VelocitySetpoint::ZERO,
+        ))
+        .unwrap();
+    assert!(wait_for(|| handle.status().stats.setpoints == 1));
+    handle.set_link_cut(true);
+    assert!(wait_for(|| handle.status().link_cut));
+    while qgc
+        .recv_timeout(Duration::from_millis(10))
+        .ok()
+        .flatten()
+        .is_some()
+    {}
+    assert!(heartbeat_on(&qgc));
+    // A command from the ground station is answered to it.
+    qgc.send(&command_long(
+        Target::default(),
+        MavCmd::MAV_CMD_REQUEST_MESSAGE,
+        [148.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    ))
+    .unwrap();
+    let (mut version, mut acked) = (false, false);
+    let deadline = Instant::now() + Duration::from_secs(2);
+    while !(version && acked) && Instant::now() < deadline {
+        match qgc.recv_timeout(Duration::from_millis(20)) {
+            Ok(Some((_, MavMessage::AUTOPILOT_VERSION(_)))) => version = true,
+            Ok(Some((_, MavMessage::COMMAND_ACK(a)))) => {
+                assert_eq!((a.target_system, a.target_component), (255, 190));
+                acked = true;
+            }
+            _ => {}
+        }
+    }
+    assert!(version && acked);
+    assert!(handle.status().gcs_link.expect("gcs link").rx_messages >= 1);
+    ap.stop();
+}
