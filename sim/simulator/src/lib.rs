@@ -17,6 +17,9 @@
 //! from the link, each servo's goal in joint space and the torque mask).
 //! Its endpoints (servo pty, MAVLink URL) go to the launcher as the JSON of
 //! [`Endpoints`] in sd_notify `STATUS`, and on stdout.
+//! `--gcs udp:HOST:PORT` ([`gcs_link_url`]) sends the emulated autopilot's
+//! MAVLink to a ground station as well (QGroundControl on UDP 14550), which
+//! can watch the run and talk to the autopilot as to PX4 SITL.
 //!
 //! # Mocap over the network
 //!
@@ -190,6 +193,29 @@ pub fn served_body(name: &str, s: &MocapSample, kind: MocapServe) -> uam_mocap_s
         position_m,
         quat_xyzw,
         tracked: s.tracked,
+    }
+}
+
+/// Why a `--gcs` value is not `udp:HOST:PORT`.
+#[derive(Debug, thiserror::Error)]
+#[error("--gcs {spec:?}: expected udp:HOST:PORT (e.g. udp:127.0.0.1:14550 for QGroundControl)")]
+pub struct GcsSpecError {
+    /// The value given.
+    pub spec: String,
+}
+
+/// The MAVLink link URL of `--gcs udp:HOST:PORT`: the emulated autopilot
+/// pushes its MAVLink to a ground station listening there (QGroundControl
+/// listens on UDP 14550), as PX4 SITL does, and answers what it sends.
+pub fn gcs_link_url(spec: &str) -> Result<String, GcsSpecError> {
+    let err = || GcsSpecError {
+        spec: spec.to_string(),
+    };
+    let rest = spec.strip_prefix("udp:").ok_or_else(err)?;
+    let (host, port) = rest.rsplit_once(':').ok_or_else(err)?;
+    match port.parse::<u16>() {
+        Ok(p) if p != 0 && !host.is_empty() => Ok(format!("udpout:{host}:{port}")),
+        _ => Err(err()),
     }
 }
 
@@ -697,6 +723,27 @@ impl Mocap {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn gcs_spec_is_udp_host_port() {
+        assert_eq!(
+            gcs_link_url("udp:127.0.0.1:14550").unwrap(),
+            "udpout:127.0.0.1:14550"
+        );
+        assert_eq!(
+            gcs_link_url("udp:qgc.local:14550").unwrap(),
+            "udpout:qgc.local:14550"
+        );
+        for bad in [
+            "127.0.0.1:14550",
+            "udp:127.0.0.1",
+            "udp::14550",
+            "udp:h:0",
+            "tcp:h:1",
+        ] {
+            assert!(gcs_link_url(bad).is_err(), "{bad}");
+        }
+    }
 
     fn paper() -> (Airframe, Scenario) {
         let a = Airframe::paper();

@@ -59,6 +59,10 @@ struct Cli {
     /// port, reported in the STATUS JSON) for `uam-mocap` to read.
     #[arg(long, value_enum, default_value_t = MocapServe::Direct)]
     mocap: MocapServe,
+    /// Also send the emulated autopilot's MAVLink to a ground station at
+    /// `udp:HOST:PORT` (QGroundControl listens on `udp:127.0.0.1:14550`).
+    #[arg(long, value_name = "udp:HOST:PORT", value_parser = uam_simulator::gcs_link_url)]
+    gcs: Option<String>,
 }
 
 /// The simulator's mocap server (`--mocap vrpn|natnet`).
@@ -304,12 +308,20 @@ fn main() -> Result<()> {
         component_id: airframe.mavlink.target_component,
         ..Default::default()
     };
-    let autopilot = EmulatedAutopilot::spawn(
+    let gcs = cli
+        .gcs
+        .as_ref()
+        .map(|url| LinkConfig::new(url, ap_cfg.system_id, ap_cfg.component_id));
+    let autopilot = EmulatedAutopilot::spawn_with_gcs(
         &LinkConfig::new("udpin:127.0.0.1:0", ap_cfg.system_id, ap_cfg.component_id),
+        gcs.as_ref(),
         ap_cfg,
         clock,
     )
     .context("starting the emulated autopilot")?;
+    if let Some(url) = &cli.gcs {
+        tracing::info!("emulated autopilot: MAVLink also to the ground station at {url}");
+    }
     let ap_port = autopilot
         .local_addr()
         .map(|a| a.port())

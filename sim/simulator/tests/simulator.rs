@@ -248,6 +248,45 @@ fn natnet_mode_serves_a_y_up_world_with_the_dropout_as_a_lost_body() {
     let _ = std::fs::remove_file(scenario);
 }
 
+#[test]
+fn a_ground_station_given_with_gcs_hears_the_autopilot_and_is_answered() {
+    use uam_mavlink_link::mavlink::dialects::common::MavCmd;
+    use uam_mavlink_link::messages::command_long;
+    // The ground station listens, as QGroundControl on 14550.
+    let gcs = MavLink::open(&LinkConfig::new("udpin:127.0.0.1:0", 255, 190)).unwrap();
+    let port = gcs.local_addr().unwrap().port();
+    let prefix = unique_prefix("simgcs");
+    let scenario = scenario_file(20.0);
+    let spec = format!("udp:127.0.0.1:{port}");
+    let (_child, _) = start_sim(&prefix, &["--gcs", &spec], &scenario);
+    let start = Instant::now();
+    let mut heartbeat = false;
+    while !heartbeat && start.elapsed() < Duration::from_secs(5) {
+        if let Ok(Some((h, MavMessage::HEARTBEAT(_)))) =
+            gcs.recv_timeout(Duration::from_millis(100))
+        {
+            heartbeat = h.system_id == 1;
+        }
+    }
+    assert!(heartbeat, "no heartbeat at the ground station");
+    gcs.send(&command_long(
+        uam_mavlink_link::Target::default(),
+        MavCmd::MAV_CMD_REQUEST_MESSAGE,
+        [148.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    ))
+    .unwrap();
+    let mut version = false;
+    while !version && start.elapsed() < Duration::from_secs(10) {
+        if let Ok(Some((_, MavMessage::AUTOPILOT_VERSION(_)))) =
+            gcs.recv_timeout(Duration::from_millis(100))
+        {
+            version = true;
+        }
+    }
+    assert!(version, "the ground station's request was not answered");
+    let _ = std::fs::remove_file(scenario);
+}
+
 /// Starts the simulator on `prefix` with `args` and `scenario`; returns it
 /// and the endpoints of the STATUS line it prints first.
 fn start_sim(
