@@ -77,6 +77,7 @@ pub fn run_in(dir: &Path, quick: bool) -> Result<(Report, RunInfo)> {
         quiet: true,
         expect: Expect::Any,
         mocap: Default::default(),
+        gcs: None,
         faults: Vec::new(),
     };
     sitl(args).context("the SITL run of the chain benchmark")?;

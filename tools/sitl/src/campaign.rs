@@ -130,6 +130,7 @@ pub fn run(a: FaultsArgs) -> Result<bool> {
             set: Vec::new(),
             quiet: true,
             mocap: Default::default(),
+            gcs: None,
             faults: row.clone(),
         };
         // A run that ends early (a process its policy gives up on) still

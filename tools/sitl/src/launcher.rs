@@ -78,6 +78,16 @@ pub struct SitlArgs {
     /// the vehicle; its hop shows in the report's latencies.
     #[arg(long, value_enum, default_value_t = MocapServe::Direct)]
     pub mocap: MocapServe,
+    /// Also send the emulated autopilot's MAVLink to a ground station at
+    /// `udp:HOST:PORT`, e.g. QGroundControl's `udp:127.0.0.1:14550`: it sees
+    /// the vehicle fly (and may command it, as on a real vehicle).
+    #[arg(long, value_name = "udp:HOST:PORT", value_parser = gcs_spec)]
+    pub gcs: Option<String>,
+}
+
+/// A `--gcs` spec, checked as the simulator will read it.
+fn gcs_spec(spec: &str) -> Result<String, uam_simulator::GcsSpecError> {
+    uam_simulator::gcs_link_url(spec).map(|_| spec.to_string())
 }
 
 /// The outcome a run is expected to show (`uam sitl --expect`).
@@ -360,7 +370,7 @@ pub fn sitl(a: SitlArgs) -> Result<Verdict> {
     )?;
     let outcome = run_stack(
         &exes, &services, &prefix, &af_path, &sc_path, &out, &scenario, a.speed, a.quiet,
-        &a.faults, a.mocap,
+        &a.faults, a.mocap, a.gcs.as_deref(),
     )?;
     let sim_time_s = outcome
         .recording
@@ -483,6 +493,7 @@ fn run_stack(
     quiet: bool,
     faults: &[FaultSpec],
     mocap: MocapServe,
+    gcs: Option<&str>,
 ) -> Result<RunOutcome> {
     let common = CommonArgs {
         ipc_prefix: prefix.to_string(),
@@ -524,6 +535,9 @@ fn run_stack(
     ]);
     for f in schedule.simulator_faults() {
         sim_args.extend(["--fault".into(), f.to_string()]);
+    }
+    if let Some(g) = gcs {
+        sim_args.extend(["--gcs".into(), g.to_string()]);
     }
     kids.spawn("uam-simulator", &exes[0], &sim_args)?;
     kids.wait_ready(&["uam-simulator"], true, Duration::from_secs(15))?;
