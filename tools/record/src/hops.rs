@@ -14,7 +14,9 @@
 //! processing span (receive to send; a hop that two sinks share appears
 //! once); and one flow arrow per hop, an `"s"` event inside the previous
 //! hop's span and an `"f"` event (`"bp": "e"`) inside this hop's span with
-//! the same id, unique per (trace id, hop index, node).
+//! the same id, unique per (trace id, hop index, node). `ts` and `dur`
+//! are µs, as the trace-event format defines them (the hops' ns divided
+//! by 1000, fractions kept); the file sets no `displayTimeUnit`.
 
 use anyhow::{Context, Result, bail};
 use serde_json::{Value, json};
@@ -87,7 +89,9 @@ pub fn chrome_trace(hops: &[HopTrace]) -> Value {
         );
     }
     all.extend(events);
-    json!({"traceEvents": all, "displayTimeUnit": "ns"})
+    // No `displayTimeUnit`: it only picks the viewer's display unit, and
+    // older Perfetto versions read every `ts` as ns when it says "ns".
+    json!({"traceEvents": all})
 }
 
 /// One `hops.jsonl` line for `h` (no newline).
@@ -233,6 +237,26 @@ mod tests {
             .map(|e| e["args"]["name"].as_str().unwrap())
             .collect();
         assert!(names.contains("planner") && names.contains("mavlink-bridge"));
+    }
+
+    #[test]
+    fn times_are_microseconds_and_no_display_unit_is_set() {
+        let v = chrome_trace(&[trace(7, NodeId::ArmDriver, 1_000_000)]);
+        let obj = v.as_object().unwrap();
+        assert_eq!(obj.keys().collect::<Vec<_>>(), ["traceEvents"]);
+        let ev = v["traceEvents"].as_array().unwrap();
+        let planner = ev
+            .iter()
+            .find(|e| e["ph"] == "X" && e["name"] == "planner")
+            .unwrap();
+        // The planner's hop: received at 1 010 000 ns, sent 50 000 ns later.
+        assert_eq!(planner["ts"].as_f64().unwrap(), 1010.0);
+        assert_eq!(planner["dur"].as_f64().unwrap(), 50.0);
+        let flow_end = ev
+            .iter()
+            .find(|e| e["ph"] == "f" && e["tid"] == NodeId::Planner as u64)
+            .unwrap();
+        assert_eq!(flow_end["ts"].as_f64().unwrap(), 1035.0);
     }
 
     #[test]

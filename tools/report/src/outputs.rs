@@ -47,7 +47,8 @@ pub fn write_derived(
     let plots_dir = dir.join(files::PLOTS);
     std::fs::create_dir_all(&plots_dir)
         .with_context(|| format!("creating {}", plots_dir.display()))?;
-    plots::plot_all(rec, airframe, scenario, &plots_dir)?;
+    let label = plots::RunLabel::of(dir, info, scenario);
+    plots::plot_all(rec, airframe, scenario, &label, &plots_dir)?;
     Ok(report)
 }
 
