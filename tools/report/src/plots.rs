@@ -525,7 +525,7 @@ fn draw_legend(
     ax: &Axis,
 ) -> anyhow::Result<()> {
     let mut y = 44;
-    let text = |s: &str, y: i32| Text::new(s.to_string(), (36, y - 7), (FONT, 12).into_font());
+    let text = |s: &str, y: i32| Text::new(s.to_string(), (36, y - 6), (FONT, 12).into_font());
     for l in panel.lines.iter().filter(|l| !l.label.is_empty()) {
         let style = l.color.stroke_width(2);
         if l.dashed {
@@ -1340,6 +1340,12 @@ mod tests {
         // And a plot without holds has none.
         let buf = render(&figs[2].1.columns[0][0], &ax, w, h);
         assert_eq!(columns_with(&buf, w, w, SAFETY_SHADE), 0);
+        if let Ok(keep) = std::env::var("UAM_KEEP_PLOTS") {
+            for (file, fig) in figures(&rec, &a, &s, &ax) {
+                let path = Path::new(&keep).join(format!("holds_{file}"));
+                write_figure(&path, &fig, &label(), &ax).unwrap();
+            }
+        }
     }
 
     #[test]
