@@ -7,6 +7,7 @@
 //! | `uam launch` | the four onboard services alone, for bench use |
 //! | `uam top` | live rates, hop latencies and service health |
 //! | `uam echo TOPIC` | decode and print messages as they arrive |
+//! | `uam view` | a live, read-only Foxglove WebSocket server on the stack (`ws://127.0.0.1:8765`) |
 //! | `uam record` | record the stack into streaming MCAP files (as the `uam-recorder` unit); `--recover FILE` rewrites a killed recorder's file |
 //! | `uam report RUN_DIR` | regenerate report and plots from a recording |
 //! | `uam trace` | Chrome trace events (Perfetto) of the hops |
@@ -16,10 +17,11 @@
 //! | `uam bench latency` / `scaling` | one-hop latency and HQP scaling benchmarks (tables, CSV) |
 //!
 //! Each command is a module of [`command`]; the work is done by the crates
-//! `uam-sitl`, `uam-report`, `uam-record` and `uam-bench`. The features
-//! `sitl` (`sitl`, `launch`, `report`) and `bench` are on by default; the
-//! vehicle's install builds without them (`--no-default-features`), so it
-//! carries no simulation, plotting or benchmark code.
+//! `uam-sitl`, `uam-report`, `uam-record`, `uam-bench` and `uam-view`. The
+//! features `sitl` (`sitl`, `launch`, `report`), `bench` and `view` are on
+//! by default; the vehicle's install builds without them
+//! (`--no-default-features`), so it carries no simulation, plotting,
+//! benchmark or WebSocket code.
 
 use clap::{Parser, Subcommand};
 
@@ -77,6 +79,9 @@ to uam)."
     Record(record::RecordArgs),
     /// Live rates, hop latencies and service health.
     Top(top::TopArgs),
+    #[cfg(feature = "view")]
+    /// A live, read-only Foxglove WebSocket server on the running stack (ws://127.0.0.1:8765 by default).
+    View(command::view::ViewArgs),
     /// Chrome trace events (Perfetto) of the hops.
     #[command(subcommand)]
     Trace(trace::TraceCommand),
@@ -114,6 +119,8 @@ pub fn run(cli: Cli) -> anyhow::Result<u8> {
         Command::Echo(a) => ok(echo::run(a)),
         Command::Record(a) => ok(record::run(a)),
         Command::Top(a) => ok(top::run(a)),
+        #[cfg(feature = "view")]
+        Command::View(a) => ok(command::view::run(a)),
         Command::Trace(c) => ok(trace::run(c)),
         Command::Override(c) => ok(override_latch::run(c)),
         #[cfg(feature = "sitl")]

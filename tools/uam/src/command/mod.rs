@@ -19,3 +19,5 @@ pub mod report;
 pub mod sitl;
 pub mod top;
 pub mod trace;
+#[cfg(feature = "view")]
+pub mod view;
