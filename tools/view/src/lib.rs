@@ -268,12 +268,13 @@ pub fn run(
     let sources = sources(&ipc, &channels)?;
     let clock = ClockMap::now();
     let mut view = View::new(&opts.airframe, clock, None);
-    let server = Server::bind(opts.listen, "uam view", &opts.ipc_prefix, channels).map_err(
-        |source| ViewError::Listen {
-            addr: opts.listen,
-            source,
-        },
-    )?;
+    let server =
+        Server::bind(opts.listen, "uam view", &opts.ipc_prefix, channels).map_err(|source| {
+            ViewError::Listen {
+                addr: opts.listen,
+                source,
+            }
+        })?;
 
     let ws = WaitSetBuilder::new()
         .create::<ipc::Service>()

@@ -360,8 +360,9 @@ fn handle(op: ClientOp, client: &Client, shared: &Shared) -> Option<String> {
                     subs.insert(s.channel, s.id);
                 }
             }
-            (!errors.is_empty())
-                .then(|| protocol::status(Level::Error, &format!("subscribe: {}", errors.join("; "))))
+            (!errors.is_empty()).then(|| {
+                protocol::status(Level::Error, &format!("subscribe: {}", errors.join("; ")))
+            })
         }
         ClientOp::Unsubscribe(ids) => {
             lock(&client.subs).retain(|_, id| !ids.contains(id));

@@ -92,7 +92,8 @@ fn connect(addr: SocketAddr) -> Ws {
         Some("foxglove.websocket.v1")
     );
     if let MaybeTlsStream::Plain(s) = ws.get_ref() {
-        s.set_read_timeout(Some(Duration::from_millis(100))).unwrap();
+        s.set_read_timeout(Some(Duration::from_millis(100)))
+            .unwrap();
     }
     ws
 }
@@ -156,7 +157,10 @@ fn decode(frame: &[u8]) -> Data {
 }
 
 fn utc_now_ns() -> u64 {
-    SystemTime::now().duration_since(UNIX_EPOCH).unwrap().as_nanos() as u64
+    SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .unwrap()
+        .as_nanos() as u64
 }
 
 fn a_state() -> UamState {
@@ -244,10 +248,17 @@ fn a_client_subscribes_to_state_and_tf_and_decodes_what_was_published() {
         .find(|t| t["parent_frame_id"] == "world" && t["child_frame_id"] == "body")
         .unwrap_or_else(|| panic!("no world → body in {}", tf.payload));
     assert_eq!(body["translation"], json!({"x": 1.25, "y": -0.5, "z": 2.0}));
-    assert!((before..=after).contains(&tf.time_ns), "tf at {}", tf.time_ns);
+    assert!(
+        (before..=after).contains(&tf.time_ns),
+        "tf at {}",
+        tf.time_ns
+    );
     let stamp = &body["timestamp"];
     let stamp_ns = stamp["sec"].as_u64().unwrap() * 1_000_000_000 + stamp["nsec"].as_u64().unwrap();
-    assert_eq!(stamp_ns, tf.time_ns, "the transform's stamp is its UTC receipt");
+    assert_eq!(
+        stamp_ns, tf.time_ns,
+        "the transform's stamp is its UTC receipt"
+    );
 
     // Unsubscribed, state stops; the stats count what went out.
     ws.send(Message::text(
