@@ -9,6 +9,7 @@
 //! per client, whatever the stack publishes.
 
 use std::collections::HashMap;
+use std::collections::hash_map::Entry;
 use std::io::ErrorKind;
 use std::net::{SocketAddr, TcpListener, TcpStream};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
@@ -354,10 +355,10 @@ fn handle(op: ClientOp, client: &Client, shared: &Shared) -> Option<String> {
                     errors.push(format!("no channel {}", s.channel));
                 } else if subs.values().any(|&id| id == s.id) {
                     errors.push(format!("subscription id {} is in use", s.id));
-                } else if subs.contains_key(&s.channel) {
-                    errors.push(format!("channel {} is subscribed already", s.channel));
+                } else if let Entry::Vacant(e) = subs.entry(s.channel) {
+                    e.insert(s.id);
                 } else {
-                    subs.insert(s.channel, s.id);
+                    errors.push(format!("channel {} is subscribed already", s.channel));
                 }
             }
             (!errors.is_empty()).then(|| {

@@ -164,13 +164,14 @@ fn utc_now_ns() -> u64 {
 }
 
 fn a_state() -> UamState {
-    let mut s = UamState::default();
-    s.valid = 1;
-    s.body_position_w_m = [1.25, -0.5, 2.0];
-    s.joint_count = 4;
-    s.ee_position_w_m = [1.5, -0.5, 1.7];
-    s.target_position_w_m = [1.6, -0.4, 1.2];
-    s
+    UamState {
+        valid: 1,
+        body_position_w_m: [1.25, -0.5, 2.0],
+        joint_count: 4,
+        ee_position_w_m: [1.5, -0.5, 1.7],
+        target_position_w_m: [1.6, -0.4, 1.2],
+        ..Default::default()
+    }
 }
 
 #[test]
