@@ -71,8 +71,11 @@ pub enum ViewError {
         source: std::io::Error,
     },
     /// A `--topics` pattern selects nothing.
+    #[error("--topics: `{0}` is no topic of the stack (see `uam top`)")]
+    UnknownTopic(String),
+    /// Selecting the topics failed otherwise.
     #[error(transparent)]
-    Topics(#[from] uam_recorder::RecorderError),
+    Topics(uam_recorder::RecorderError),
     /// The IPC side failed.
     #[error(transparent)]
     Runtime(#[from] uam_runtime::RuntimeError),
@@ -252,7 +255,10 @@ pub fn run(
     stop: &AtomicBool,
     ready: impl FnOnce(SocketAddr),
 ) -> Result<Stats, ViewError> {
-    let names = uam_recorder::taps::select(&opts.topics)?;
+    let names = uam_recorder::taps::select(&opts.topics).map_err(|e| match e {
+        uam_recorder::RecorderError::UnknownTopic(t) => ViewError::UnknownTopic(t),
+        other => ViewError::Topics(other),
+    })?;
     let channels = channels(&names);
     let fox: HashMap<String, u32> = channels
         .iter()
