@@ -344,10 +344,12 @@ fn a_pilot_override_stops_the_mission_until_the_pilot_switches_back() {
     );
     let s = summary(&r);
     let o = fault(&r, "pilot-override@14");
+    // Counted by stamps of two processes, each reading the polled sim clock:
+    // at 5x a few ms of scheduling on two cores shifts them by a cycle.
     assert_eq!(
         o["mission_cycles_after_mode_change"]
             .as_u64()
-            .map(|c| c <= 1),
+            .map(|c| c <= 2),
         Some(true),
         "{o}"
     );

@@ -76,33 +76,48 @@ fn main() -> anyhow::Result<()> {
     let mut joint_pub = rt.ipc().publisher(&topics::PLAN_JOINT_VELOCITY)?;
     let mut gripper_pub = rt.ipc().publisher(&topics::PLAN_GRIPPER)?;
     let mut status_pub = rt.ipc().publisher(&topics::PLAN_STATUS)?;
-    let states_in = rt.attach(&states);
+    // The autopilot first: a wake-up with both pending applies a pilot's
+    // takeover before it plans.
     let autopilot_in = rt.attach(&autopilot);
+    let states_in = rt.attach(&states);
     let idle_tick = rt.timer(Timer::hz(10.0));
     let mut counters = counters::Planner::default();
 
+    /// Applies every pending `autopilot/state`.
+    fn take_autopilot(
+        autopilot: &uam_runtime::Subscriber<uam_msgs::AutopilotState>,
+        planner: &mut Planner,
+        ctx: &mut uam_runtime::Ctx,
+        counters: &mut counters::Planner,
+    ) {
+        while let Some(a) = autopilot.receive() {
+            ctx.health.messages_in += 1;
+            let Some(now) = ctx.now_ns() else { continue };
+            let was = planner.holding();
+            planner.on_autopilot(&a.msg, now);
+            counters.future_stamps = planner.future_stamps();
+            if was != planner.holding() {
+                tracing::info!(
+                    "autopilot {}",
+                    if was {
+                        "engaged: planning"
+                    } else {
+                        "not engaged: holding"
+                    }
+                );
+            }
+        }
+    }
+
     rt.spin(|ctx, ev| {
         if ev.is(autopilot_in) {
-            while let Some(a) = autopilot.receive() {
-                ctx.health.messages_in += 1;
-                let Some(now) = ctx.now_ns() else { continue };
-                let was = planner.holding();
-                planner.on_autopilot(&a.msg, now);
-                counters.future_stamps = planner.future_stamps();
-                if was != planner.holding() {
-                    tracing::info!(
-                        "autopilot {}",
-                        if was {
-                            "engaged: planning"
-                        } else {
-                            "not engaged: holding"
-                        }
-                    );
-                }
-            }
+            take_autopilot(&autopilot, &mut planner, ctx, &mut counters);
         } else if ev.is(states_in) {
             while let Some(r) = states.receive() {
                 ctx.health.messages_in += 1;
+                // A mode change that arrived while this state waited is
+                // applied before the state is planned on.
+                take_autopilot(&autopilot, &mut planner, ctx, &mut counters);
                 let Some(now) = ctx.now_ns() else { continue };
                 let out = planner.step(&r.msg, now);
                 if let Some(d) = planner.take_decision() {

@@ -369,8 +369,18 @@ pub fn sitl(a: SitlArgs) -> Result<Verdict> {
         serde_json::to_string_pretty(&provisional)?,
     )?;
     let outcome = run_stack(
-        &exes, &services, &prefix, &af_path, &sc_path, &out, &scenario, a.speed, a.quiet,
-        &a.faults, a.mocap, a.gcs.as_deref(),
+        &exes,
+        &services,
+        &prefix,
+        &af_path,
+        &sc_path,
+        &out,
+        &scenario,
+        a.speed,
+        a.quiet,
+        &a.faults,
+        a.mocap,
+        a.gcs.as_deref(),
     )?;
     let sim_time_s = outcome
         .recording
