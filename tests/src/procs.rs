@@ -76,3 +76,58 @@ pub fn find_bin(name: &str) -> Result<PathBuf, MissingBinary> {
         Err(MissingBinary { path })
     }
 }
+
+/// A running `uam sitl` and what it printed after its start.
+pub struct RunningSitl {
+    /// The launcher.
+    pub child: ChildGuard,
+    /// Its IPC prefix, from its first line.
+    pub prefix: String,
+    /// Its further stdout lines.
+    pub lines: std::sync::mpsc::Receiver<String>,
+}
+
+/// Starts `uam sitl --speed SPEED --out OUT` and returns once it says every
+/// process is ready, with the IPC prefix it named (panics after `timeout`).
+pub fn start_sitl(uam: &Path, speed: f64, out: &Path, timeout: std::time::Duration) -> RunningSitl {
+    use std::io::BufRead;
+    use std::process::{Command, Stdio};
+    let mut child = ChildGuard::spawn(
+        Command::new(uam)
+            .args(["sitl", "--speed", &speed.to_string(), "--out"])
+            .arg(out)
+            .stdin(Stdio::null())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::null()),
+    )
+    .expect("start uam sitl");
+    let stdout = child.child_mut().stdout.take().expect("piped stdout");
+    let (tx, lines) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        for line in std::io::BufReader::new(stdout)
+            .lines()
+            .map_while(Result::ok)
+        {
+            if tx.send(line).is_err() {
+                break;
+            }
+        }
+    });
+    let mut prefix = None;
+    loop {
+        let line = lines
+            .recv_timeout(timeout)
+            .expect("uam sitl names its IPC prefix and says when it is ready");
+        if let Some(p) = line.split("IPC prefix ").nth(1) {
+            prefix = Some(p.trim().to_string());
+        }
+        if line.contains("processes ready") {
+            break;
+        }
+    }
+    RunningSitl {
+        child,
+        prefix: prefix.expect("an IPC prefix line before the ready line"),
+        lines,
+    }
+}

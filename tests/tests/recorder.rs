@@ -7,13 +7,13 @@
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
 use std::process::{Command, Stdio};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 use nix::sys::signal::Signal;
 use serde_json::Value;
 use uam_recorder::recover::{ReadMessage, read_tolerant};
-use uam_system_tests::procs::{ChildGuard, find_bin};
+use uam_system_tests::procs::{ChildGuard, RunningSitl, find_bin, start_sitl};
 
 fn utc_now_ns() -> u64 {
     std::time::SystemTime::now()
@@ -144,42 +144,11 @@ fn a_recorder_killed_mid_flight_keeps_all_but_its_last_chunk_and_foxglove_sees_t
     let rec_dir = tmp.path().join("recordings");
     let uam = find_bin("uam").unwrap_or_else(|e| panic!("{e}"));
     let recorder = find_bin("uam-recorder").unwrap_or_else(|e| panic!("{e}"));
-    let mut sitl = ChildGuard::spawn(
-        Command::new(&uam)
-            .args(["sitl", "--speed", "4", "--out"])
-            .arg(&out)
-            .stdin(Stdio::null())
-            .stdout(Stdio::piped())
-            .stderr(Stdio::null()),
-    )
-    .expect("start uam sitl");
-    let stdout = sitl.child_mut().stdout.take().unwrap();
-    let (tx, rx) = std::sync::mpsc::channel();
-    std::thread::spawn(move || {
-        use std::io::BufRead;
-        for line in std::io::BufReader::new(stdout)
-            .lines()
-            .map_while(Result::ok)
-        {
-            if tx.send(line).is_err() {
-                break;
-            }
-        }
-    });
-    let mut prefix = None;
-    let deadline = Instant::now() + Duration::from_secs(120);
-    while Instant::now() < deadline {
-        let Ok(line) = rx.recv_timeout(Duration::from_secs(1)) else {
-            continue;
-        };
-        if let Some(p) = line.split("IPC prefix ").nth(1) {
-            prefix = Some(p.trim().to_string());
-        }
-        if line.contains("processes ready") {
-            break;
-        }
-    }
-    let prefix = prefix.expect("uam sitl names its IPC prefix");
+    let RunningSitl {
+        child: mut sitl,
+        prefix,
+        lines: rx,
+    } = start_sitl(&uam, 4.0, &out, Duration::from_secs(120));
     let mut rec = ChildGuard::spawn(
         Command::new(&recorder)
             .args(["--ipc-prefix", &prefix])

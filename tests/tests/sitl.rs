@@ -23,7 +23,7 @@ use std::path::Path;
 use std::process::{Command, Stdio};
 use std::sync::Mutex;
 use std::time::Duration;
-use uam_system_tests::procs::{ChildGuard, find_bin};
+use uam_system_tests::procs::{ChildGuard, RunningSitl, find_bin, start_sitl};
 
 /// One SITL run at a time.
 static SERIAL: Mutex<()> = Mutex::new(());
@@ -457,42 +457,11 @@ fn uam_top_lists_every_topic_at_its_rate_against_a_running_sitl() {
     let out = tempfile::tempdir().unwrap();
     let uam = find_bin("uam").unwrap_or_else(|e| panic!("{e}"));
     // Speed 1: sim time runs at wall time, so rates are the configured ones.
-    let mut sitl = ChildGuard::spawn(
-        Command::new(&uam)
-            .args(["sitl", "--speed", "1", "--out"])
-            .arg(out.path())
-            .stdin(Stdio::null())
-            .stdout(Stdio::piped())
-            .stderr(Stdio::null()),
-    )
-    .expect("start uam sitl");
-    // Its first lines name the IPC prefix, then say every process is ready.
-    let stdout = sitl.child_mut().stdout.take().unwrap();
-    let (tx, rx) = std::sync::mpsc::channel();
-    std::thread::spawn(move || {
-        use std::io::BufRead;
-        for line in std::io::BufReader::new(stdout)
-            .lines()
-            .map_while(Result::ok)
-        {
-            if tx.send(line).is_err() {
-                break;
-            }
-        }
-    });
-    let mut prefix = None;
-    loop {
-        let line = rx
-            .recv_timeout(Duration::from_secs(60))
-            .expect("uam sitl reports its prefix and readiness");
-        if let Some(p) = line.split("IPC prefix ").nth(1) {
-            prefix = Some(p.trim().to_string());
-        }
-        if line.contains("ready") {
-            break;
-        }
-    }
-    let prefix = prefix.expect("IPC prefix line");
+    let RunningSitl {
+        child: mut sitl,
+        prefix,
+        ..
+    } = start_sitl(&uam, 1.0, out.path(), Duration::from_secs(60));
     std::thread::sleep(Duration::from_secs(1));
     let top = Command::new(&uam)
         .args([
