@@ -73,7 +73,7 @@ impl McapFile {
     ) -> Result<Self, RecorderError> {
         let io = |e: std::io::Error| RecorderError::Io {
             path: path.to_path_buf(),
-            source: e,
+            error: e,
         };
         let file = std::fs::OpenOptions::new()
             .write(true)
@@ -212,7 +212,7 @@ impl McapFile {
         let mut sink = self.writer.into_inner();
         sink.flush().map_err(|e| RecorderError::Io {
             path: self.path.clone(),
-            source: e,
+            error: e,
         })
     }
 }

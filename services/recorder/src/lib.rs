@@ -46,20 +46,21 @@ use std::path::{Path, PathBuf};
 #[derive(Debug, thiserror::Error)]
 pub enum RecorderError {
     /// A file-system call failed.
-    #[error("{}: {source}", path.display())]
+    #[error("{}: {error}", path.display())]
     Io {
         /// The file or folder.
         path: PathBuf,
-        /// The error.
-        source: std::io::Error,
+        /// The error (in the message: not a separate source, so that a
+        /// chain of causes does not say it twice).
+        error: std::io::Error,
     },
     /// The MCAP writer or reader failed.
-    #[error("{}: {source}", path.display())]
+    #[error("{}: {error}", path.display())]
     Mcap {
         /// The file.
         path: PathBuf,
-        /// The error.
-        source: mcap::McapError,
+        /// The error (in the message, as for `Io`).
+        error: mcap::McapError,
     },
     /// A configured topic is none of the stack's.
     #[error("recorder.topics: `{0}` is no topic of the stack (see `uam top`)")]
@@ -70,10 +71,10 @@ pub enum RecorderError {
 }
 
 impl RecorderError {
-    fn mcap(path: &Path, source: mcap::McapError) -> Self {
+    fn mcap(path: &Path, error: mcap::McapError) -> Self {
         RecorderError::Mcap {
             path: path.to_path_buf(),
-            source,
+            error,
         }
     }
 }

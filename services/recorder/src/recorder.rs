@@ -344,7 +344,7 @@ impl Recorder {
                     // One file only: a second open would overwrite the first.
                     return Err(RecorderError::Io {
                         path: p.clone(),
-                        source: std::io::Error::other("the recording file was already closed"),
+                        error: std::io::Error::other("the recording file was already closed"),
                     });
                 }
                 p.clone()
@@ -352,7 +352,7 @@ impl Recorder {
             Target::Folder { dir, prefix, .. } => {
                 std::fs::create_dir_all(&dir).map_err(|e| RecorderError::Io {
                     path: dir.clone(),
-                    source: e,
+                    error: e,
                 })?;
                 self.keep_budget()?;
                 next_file_name(&dir, &prefix, self.clock.utc(now_ns))

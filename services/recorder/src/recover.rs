@@ -46,7 +46,7 @@ pub struct Recovered {
 pub fn read_tolerant(path: &Path) -> Result<Recovered, RecorderError> {
     let bytes = std::fs::read(path).map_err(|e| RecorderError::Io {
         path: path.to_path_buf(),
-        source: e,
+        error: e,
     })?;
     let mut out = Recovered::default();
     let stream = mcap::MessageStream::new_with_options(&bytes, Options::IgnoreEndMagic.into())

@@ -121,7 +121,7 @@ pub fn run(common: &CommonArgs, o: &Overrides) -> anyhow::Result<RecorderStats> 
     let mut writer = Writer::spawn(settings.clone(), meta, clock, Some(view)).map_err(|e| {
         RecorderError::Io {
             path: "recorder-write".into(),
-            source: e,
+            error: e,
         }
     })?;
     let where_to = match &settings.target {

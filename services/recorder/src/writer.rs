@@ -123,7 +123,7 @@ impl Writer {
             Some(Ok(r)) => r,
             Some(Err(_)) => Err(RecorderError::Io {
                 path: "recorder-write".into(),
-                source: std::io::Error::other("the writer thread panicked"),
+                error: std::io::Error::other("the writer thread panicked"),
             }),
             None => Ok(RecorderStats::default()),
         }
