@@ -222,6 +222,10 @@ fn a_ground_station_link_sees_the_telemetry_and_is_answered_on_its_own() {
         }
     }
     assert!(version && acked);
-    assert!(handle.status().gcs_link.expect("gcs link").rx_messages >= 1);
+    // The status is a snapshot the server's loop refreshes: wait for it.
+    assert!(wait_for(|| handle
+        .status()
+        .gcs_link
+        .is_some_and(|g| g.rx_messages >= 1)));
     ap.stop();
 }
