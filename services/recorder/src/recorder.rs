@@ -347,7 +347,7 @@ impl Recorder {
                         error: std::io::Error::other("the recording file was already closed"),
                     });
                 }
-                p.clone()
+                p
             }
             Target::Folder { dir, prefix, .. } => {
                 std::fs::create_dir_all(&dir).map_err(|e| RecorderError::Io {

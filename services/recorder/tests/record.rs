@@ -4,7 +4,7 @@
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use nix::sys::signal::Signal;
 use uam_msgs::{Health, PlannerStatus, ServiceState, UamState, topics};
@@ -271,25 +271,24 @@ fn files_split_by_size_and_the_oldest_go_beyond_the_budget() {
 }
 
 #[test]
-fn a_full_disk_stops_recording_says_so_and_never_blocks_the_publisher() {
+fn a_full_disk_stops_recording_says_so_and_keeps_draining_the_topics() {
     let dir = tempfile::tempdir().unwrap();
     // More free space asked for than any disk has.
     let mut rig = start("full", dir.path(), &["recorder.min_free_mb=1e12"]);
-    let t0 = Instant::now();
     rig.publish(300);
-    // 300 publications at 2 ms: the publisher was not held up.
-    assert!(t0.elapsed() < Duration::from_secs(5));
+    // Every one of the 600 messages (and the view drawn from them) was taken
+    // from its topic and counted as dropped for the disk: the recorder kept
+    // draining (its subscribers' buffers hold 16), nothing was written.
     let h = rig
-        .wait_health(Duration::from_secs(5), |h| {
-            ServiceState::from_u64(h.state) == ServiceState::Degraded
-        })
-        .expect("degraded health");
+        .wait_health(Duration::from_secs(5), |h| h.counters[1] >= 600)
+        .expect("all 600 counted as missing");
+    assert_eq!(ServiceState::from_u64(h.state), ServiceState::Degraded);
     assert!(
         h.detail.as_str().contains("disk full"),
         "{}",
         h.detail.as_str()
     );
-    assert_eq!(h.counters[6], 1);
-    assert!(h.counters[1] >= 1);
+    assert_eq!(h.counters[6], 1, "stopped");
+    assert_eq!(h.counters[0], 0, "written");
     assert!(mcap_files(dir.path()).is_empty());
 }

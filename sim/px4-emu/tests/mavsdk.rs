@@ -193,6 +193,21 @@ struct Flight {
 }
 
 impl Flight {
+    /// MAVSDK's `offboard.start()` (DO_SET_MODE OFFBOARD) and then
+    /// `action.arm()`, each accepted.
+    fn start_offboard_and_arm(&mut self) {
+        assert_eq!(
+            self.ack(&set_flight_mode(false, MAIN_OFFBOARD, 0)),
+            MavResult::MAV_RESULT_ACCEPTED,
+            "offboard.start()"
+        );
+        assert_eq!(
+            self.ack(&arm()),
+            MavResult::MAV_RESULT_ACCEPTED,
+            "action.arm()"
+        );
+    }
+
     fn new(config: EmulatorConfig, plant: PlantState) -> Self {
         let clock = Arc::new(ManualClock::new(0));
         let ap = EmulatedAutopilot::spawn(
@@ -379,13 +394,8 @@ fn velocity_ned_with_yaw_start_arm_move_and_stop_as_mavsdk() {
     let mut f = Flight::new(EmulatorConfig::no_ev_needed(), PlantState::default());
     // offboard.set_velocity_ned({0, 0, 0, 0}): one setpoint, then 20 Hz.
     f.set_setpoint(velocity_ned_yaw(0.0, 0.0, 0.0, 0.0));
-    // offboard.start(): DO_SET_MODE OFFBOARD, disarmed.
-    assert_eq!(
-        f.ack(&set_flight_mode(false, MAIN_OFFBOARD, 0)),
-        MavResult::MAV_RESULT_ACCEPTED
-    );
-    // action.arm()
-    assert_eq!(f.ack(&arm()), MavResult::MAV_RESULT_ACCEPTED);
+    // offboard.start() (DO_SET_MODE OFFBOARD, disarmed), then action.arm().
+    f.start_offboard_and_arm();
     assert_eq!(f.reported(), (MAIN_OFFBOARD, 0, true));
     // North 1 m/s, up 0.5 m/s, facing east (yaw 90°).
     let start = f.plant.position_enu_m;
@@ -417,11 +427,8 @@ fn velocity_ned_with_yaw_start_arm_move_and_stop_as_mavsdk() {
 fn position_ned_is_reached_through_the_position_loop() {
     let mut f = Flight::new(EmulatorConfig::no_ev_needed(), PlantState::default());
     f.set_setpoint(position_ned_yaw(0.0, 0.0, 0.0, 90.0));
-    assert_eq!(
-        f.ack(&set_flight_mode(false, MAIN_OFFBOARD, 0)),
-        MavResult::MAV_RESULT_ACCEPTED
-    );
-    assert_eq!(f.ack(&arm()), MavResult::MAV_RESULT_ACCEPTED);
+    // offboard.start() (DO_SET_MODE OFFBOARD), then action.arm().
+    f.start_offboard_and_arm();
     // 4 m north, 2 m west, 3 m up.
     f.set_setpoint(position_ned_yaw(4.0, -2.0, -3.0, 90.0));
     f.step(500);
@@ -451,11 +458,8 @@ fn velocity_in_the_body_frame_follows_the_heading() {
     };
     let mut f = Flight::new(EmulatorConfig::no_ev_needed(), plant);
     f.set_setpoint(velocity_body_yawspeed(0.0, 0.0, 0.0, 0.0));
-    assert_eq!(
-        f.ack(&set_flight_mode(false, MAIN_OFFBOARD, 0)),
-        MavResult::MAV_RESULT_ACCEPTED
-    );
-    assert_eq!(f.ack(&arm()), MavResult::MAV_RESULT_ACCEPTED);
+    // offboard.start() (DO_SET_MODE OFFBOARD), then action.arm().
+    f.start_offboard_and_arm();
     // 1 m/s to the right: east while facing north.
     f.set_setpoint(velocity_body_yawspeed(0.0, 1.0, 0.0, 0.0));
     f.step(2_000);
@@ -496,11 +500,8 @@ fn offboard_loss_holds_after_com_of_loss_t_or_does_what_com_obl_rc_act_says() {
     // RC: Position mode cannot run, PX4 falls through to Hold.
     let mut f = Flight::new(EmulatorConfig::no_ev_needed(), PlantState::default());
     f.set_setpoint(velocity_ned_yaw(0.5, 0.0, 0.0, 0.0));
-    assert_eq!(
-        f.ack(&set_flight_mode(false, MAIN_OFFBOARD, 0)),
-        MavResult::MAV_RESULT_ACCEPTED
-    );
-    assert_eq!(f.ack(&arm()), MavResult::MAV_RESULT_ACCEPTED);
+    // offboard.start() (DO_SET_MODE OFFBOARD), then action.arm().
+    f.start_offboard_and_arm();
     f.step(1_000);
     // The client dies: no more setpoints, no mode change.
     f.stop_streaming();
@@ -871,11 +872,8 @@ fn parameters_list_read_and_set_change_the_offboard_failsafe() {
     assert!(param_value(&r, "NO_SUCH_PARAM").is_none());
     // The new values fly: lost 0.5 s after the last setpoint, then Land.
     f.set_setpoint(velocity_ned_yaw(0.0, 0.0, -1.0, 0.0));
-    assert_eq!(
-        f.ack(&set_flight_mode(false, MAIN_OFFBOARD, 0)),
-        MavResult::MAV_RESULT_ACCEPTED
-    );
-    assert_eq!(f.ack(&arm()), MavResult::MAV_RESULT_ACCEPTED);
+    // offboard.start() (DO_SET_MODE OFFBOARD), then action.arm().
+    f.start_offboard_and_arm();
     f.step(1_000);
     f.stop_streaming();
     f.step(490);
