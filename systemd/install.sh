@@ -22,6 +22,10 @@ set -euo pipefail
 
 SERVICES=(uam-recorder uam-mocap uam-estimator uam-planner uam-arm-driver uam-mavlink-bridge)
 BINARIES=("${SERVICES[@]}" uam)
+# Installed (binary and unit) only when built: `cargo build --release -p
+# uam-zenoh-bridge --features zenoh`. Not in uam.target's Also=: enable it
+# by name.
+OPTIONAL=(uam-zenoh-bridge)
 USER_NAME=uam
 
 SRC_DIR=$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)
@@ -185,6 +189,14 @@ install_stack() {
     for s in "${SERVICES[@]}"; do
         put "$SRC_DIR/$s.service" "$UNIT_DIR/$s.service" 0644 rewrite
     done
+    for s in "${OPTIONAL[@]}"; do
+        if [ -x "$BIN_SRC/$s" ]; then
+            put "$BIN_SRC/$s" "$BIN_DIR/$s" 0755
+            put "$SRC_DIR/$s.service" "$UNIT_DIR/$s.service" 0644 rewrite
+        else
+            echo "# $s not built: skipped (optional)"
+        fi
+    done
     put "$SRC_DIR/uam.target" "$UNIT_DIR/uam.target" 0644
     put "$SRC_DIR/uam-failure@.service" "$UNIT_DIR/uam-failure@.service" 0644
 
@@ -221,8 +233,17 @@ uninstall_stack() {
     [ $DRY -eq 1 ] && echo "# dry run: nothing is removed"
     if [ $SYSTEM -eq 1 ] && [ $HAVE_SYSTEMD -eq 1 ]; then
         run systemctl disable --now uam.target "${SERVICES[@]/%/.service}"
+        for s in "${OPTIONAL[@]}"; do
+            if [ -e "$UNIT_DIR/$s.service" ]; then run systemctl disable --now "$s.service"; fi
+        done
     fi
     for b in "${BINARIES[@]}"; do remove "$BIN_DIR/$b"; done
+    for s in "${OPTIONAL[@]}"; do
+        if [ -e "$BIN_DIR/$s" ] || [ -e "$UNIT_DIR/$s.service" ]; then
+            remove "$BIN_DIR/$s"
+            remove "$UNIT_DIR/$s.service"
+        fi
+    done
     for s in "${SERVICES[@]}"; do
         remove "$UNIT_DIR/$s.service"
         remove "$UNIT_DIR/$s.service.d/uam-rt.conf"

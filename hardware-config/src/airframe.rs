@@ -34,6 +34,10 @@ pub struct Airframe {
     /// The flight recorder (`uam-recorder`, `uam record`).
     #[serde(default)]
     pub recorder: Recorder,
+    /// The Zenoh bridge to ground stations and other vehicles
+    /// (`uam-zenoh-bridge`).
+    #[serde(default)]
+    pub zenoh: Zenoh,
 }
 
 /// The arm.
@@ -663,6 +667,85 @@ impl Default for Recorder {
             split_s: 900.0,
             budget_mb: 8192.0,
             min_free_mb: 256.0,
+        }
+    }
+}
+
+/// How the Zenoh bridge joins the network.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum ZenohMode {
+    /// A peer: finds the others (multicast scouting, `connect`, `listen`)
+    /// and talks to them directly.
+    #[default]
+    Peer,
+    /// A client of a Zenoh router (`connect` names it).
+    Client,
+}
+
+/// The Zenoh bridge: which topics leave the vehicle, which come in, and
+/// how old a sample may be at arrival.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Zenoh {
+    /// `peer` or `client`.
+    pub mode: ZenohMode,
+    /// Endpoints to connect to (`tcp/192.168.1.10:7447`).
+    pub connect: Vec<String>,
+    /// Endpoints to listen on (`tcp/0.0.0.0:7447`).
+    pub listen: Vec<String>,
+    /// A Zenoh JSON5 configuration file read first (TLS, access control,
+    /// scouting...); `mode`, `connect`, `listen` and timestamping are set
+    /// over it. Empty: none.
+    pub config_file: String,
+    /// This vehicle's name: its key expressions are `uam/<vehicle>/<topic>`.
+    pub vehicle: String,
+    /// Topics sent out (`state`, `plan/*`, `health/*`).
+    pub publish: Vec<String>,
+    /// Topics taken in, `<vehicle>/<topic>` (`uav2/state`, `*/health/*`):
+    /// republished read-only under `remote/<vehicle>/<topic>`, never on a
+    /// topic of this stack. Topics that command a vehicle are refused
+    /// ([`Zenoh::inbound_refusal`]).
+    pub subscribe: Vec<String>,
+    /// A sample older than this at arrival is dropped and counted, ms.
+    pub max_age_ms: f64,
+}
+
+impl Default for Zenoh {
+    fn default() -> Self {
+        Zenoh {
+            mode: ZenohMode::Peer,
+            connect: Vec::new(),
+            listen: Vec::new(),
+            config_file: String::new(),
+            vehicle: "uam".into(),
+            publish: [
+                "state",
+                "plan/status",
+                "health/*",
+                "trace/hops",
+                "autopilot/state",
+            ]
+            .map(String::from)
+            .to_vec(),
+            subscribe: Vec::new(),
+            max_age_ms: 500.0,
+        }
+    }
+}
+
+impl Zenoh {
+    /// Why topic (pattern) `topic` may never come in from another machine,
+    /// or `None` when it may: the references and the gripper command
+    /// (`plan/*`) reach the actuators, and the simulator's topics (`sim/*`)
+    /// drive every service's clock. Whatever is allowed is republished
+    /// under `remote/<vehicle>/`, which no onboard service reads.
+    pub fn inbound_refusal(topic: &str) -> Option<&'static str> {
+        let folder = topic.split('/').next().unwrap_or("");
+        match folder {
+            "plan" | "*" => Some("commands of a vehicle (plan/*) never cross inbound"),
+            "sim" => Some("the simulator's clock and truth (sim/*) never cross inbound"),
+            _ => None,
         }
     }
 }

@@ -39,7 +39,7 @@ mod validate;
 pub use airframe::{
     Airframe, AkParams, Arm, Body, Bus, BusKind, Estimator, Joint, Mavlink, Mocap, MocapKind,
     MocapUpAxis, Planner, PlannerMode, Rates, Recorder, RecorderCompression, SolverBackend,
-    Timeouts, VrpnMode,
+    Timeouts, VrpnMode, Zenoh, ZenohMode,
 };
 pub use error::ConfigError;
 pub use mission::Mission;

@@ -1,7 +1,7 @@
 //! Rules a loaded configuration must follow.
 
 use crate::ConfigError;
-use crate::airframe::{Airframe, BusKind, Mocap, MocapKind, Recorder};
+use crate::airframe::{Airframe, BusKind, Mocap, MocapKind, Recorder, Zenoh, ZenohMode};
 use crate::mission::{EE_ROWS, Mission};
 use crate::scenario::{Scenario, Sim};
 
@@ -254,6 +254,7 @@ pub(crate) fn airframe(a: &Airframe, file: &str) -> Result<(), ConfigError> {
     );
     check_mocap(&mut c, &a.mocap);
     check_recorder(&mut c, &a.recorder);
+    check_zenoh(&mut c, &a.zenoh);
     c.finish()
 }
 
@@ -280,6 +281,75 @@ fn check_recorder(c: &mut Checker<'_>, r: &Recorder) {
             !t.trim().is_empty(),
             format!("recorder.topics[{i}]"),
             || "must name a topic".into(),
+        );
+    }
+}
+
+/// A name usable as one chunk of a Zenoh key expression.
+fn key_chunk(name: &str) -> bool {
+    !name.is_empty()
+        && name
+            .chars()
+            .all(|ch| ch.is_ascii_alphanumeric() || ch == '-' || ch == '_' || ch == '.')
+}
+
+fn check_zenoh(c: &mut Checker<'_>, z: &Zenoh) {
+    c.rule(key_chunk(&z.vehicle), "zenoh.vehicle", || {
+        format!(
+            "{:?} must be a name of letters, digits, '-', '_' or '.' (it is a key chunk of uam/<vehicle>/<topic>)",
+            z.vehicle
+        )
+    });
+    for (key, list) in [("zenoh.connect", &z.connect), ("zenoh.listen", &z.listen)] {
+        for (i, e) in list.iter().enumerate() {
+            c.rule(
+                e.split_once('/')
+                    .is_some_and(|(p, a)| !p.is_empty() && !a.is_empty()),
+                format!("{key}[{i}]"),
+                || format!("{e:?} is not a Zenoh endpoint like tcp/192.168.1.10:7447"),
+            );
+        }
+    }
+    c.rule(
+        z.mode != ZenohMode::Client || !z.connect.is_empty() || !z.config_file.is_empty(),
+        "zenoh.connect",
+        || "client mode needs the router's endpoint (or a zenoh.config_file that names it)".into(),
+    );
+    c.rule(
+        z.max_age_ms > 0.0 && z.max_age_ms <= 60_000.0,
+        "zenoh.max_age_ms",
+        || format!("must be in (0, 60000], got {}", z.max_age_ms),
+    );
+    for (i, p) in z.publish.iter().enumerate() {
+        c.rule(
+            uam_msgs::topics::select(std::slice::from_ref(p)).is_ok(),
+            format!("zenoh.publish[{i}]"),
+            || format!("`{p}` is no topic of the stack (see `uam top`)"),
+        );
+    }
+    for (i, s) in z.subscribe.iter().enumerate() {
+        let key = format!("zenoh.subscribe[{i}]");
+        let Some((vehicle, topic)) = s.split_once('/') else {
+            c.rule(false, key, || {
+                format!("{s:?} must be <vehicle>/<topic>, e.g. uav2/state or */health/*")
+            });
+            continue;
+        };
+        c.rule(vehicle == "*" || key_chunk(vehicle), key.clone(), || {
+            format!("{vehicle:?} is not a vehicle name or *")
+        });
+        c.rule(vehicle != z.vehicle, key.clone(), || {
+            format!(
+                "{vehicle:?} is this vehicle (zenoh.vehicle): its own topics never come back in"
+            )
+        });
+        if let Some(why) = Zenoh::inbound_refusal(topic) {
+            c.rule(false, key.clone(), || format!("`{topic}`: {why}"));
+        }
+        c.rule(
+            uam_msgs::topics::select(&[topic.to_string()]).is_ok(),
+            key,
+            || format!("`{topic}` is no topic of the stack"),
         );
     }
 }

@@ -483,3 +483,83 @@ fn broken_mocap_rules_name_the_key() {
     // With kind = "none" the connection keys are not needed.
     assert!(Airframe::paper_with(&sets(&["mocap.kind=none", "mocap.body="])).is_ok());
 }
+
+#[test]
+fn the_zenoh_section_defaults_to_the_telemetry_set_and_its_errors_name_the_key() {
+    use uam_config::{Zenoh, ZenohMode};
+    let a = Airframe::paper();
+    assert_eq!(a.zenoh, Zenoh::default());
+    assert_eq!(a.zenoh.mode, ZenohMode::Peer);
+    assert_eq!(
+        a.zenoh.publish,
+        [
+            "state",
+            "plan/status",
+            "health/*",
+            "trace/hops",
+            "autopilot/state"
+        ]
+    );
+    assert!(a.zenoh.subscribe.is_empty());
+    let ok = Airframe::paper_with(&sets(&[
+        "zenoh.mode=client",
+        r#"zenoh.connect=["tcp/10.0.0.1:7447"]"#,
+        r#"zenoh.subscribe=["uav2/state", "*/health/*"]"#,
+        "zenoh.vehicle=uav1",
+    ]))
+    .unwrap();
+    assert_eq!(ok.zenoh.mode, ZenohMode::Client);
+    let cases: &[(&[&str], &str, &str)] = &[
+        (&["zenoh.vehicle=\"a/b\""], "zenoh.vehicle", "key chunk"),
+        (&["zenoh.mode=client"], "zenoh.connect", "router"),
+        (
+            &[r#"zenoh.connect=["7447"]"#],
+            "zenoh.connect[0]",
+            "endpoint",
+        ),
+        (&[r#"zenoh.listen=["tcp/"]"#], "zenoh.listen[0]", "endpoint"),
+        (&["zenoh.max_age_ms=0.0"], "zenoh.max_age_ms", "(0, 60000]"),
+        (
+            &[r#"zenoh.publish=["state", "stat"]"#],
+            "zenoh.publish[1]",
+            "`stat`",
+        ),
+        (
+            &[r#"zenoh.subscribe=["state"]"#],
+            "zenoh.subscribe[0]",
+            "<vehicle>/<topic>",
+        ),
+        (
+            &[r#"zenoh.subscribe=["uav2/plan/body_velocity"]"#],
+            "zenoh.subscribe[0]",
+            "never cross inbound",
+        ),
+        (
+            &[r#"zenoh.subscribe=["*/plan/*"]"#],
+            "zenoh.subscribe[0]",
+            "plan/*",
+        ),
+        (
+            &[r#"zenoh.subscribe=["uav2/sim/clock"]"#],
+            "zenoh.subscribe[0]",
+            "sim/*",
+        ),
+        (
+            &[r#"zenoh.subscribe=["uam/state"]"#],
+            "zenoh.subscribe[0]",
+            "this vehicle",
+        ),
+        (
+            &[r#"zenoh.subscribe=["uav2/nope"]"#],
+            "zenoh.subscribe[0]",
+            "no topic",
+        ),
+    ];
+    for (set, key, rule) in cases {
+        let e = bad(set);
+        assert_eq!(e.key(), Some(*key), "{set:?}: {e}");
+        assert!(e.to_string().contains(rule), "{set:?}: {e}");
+    }
+    assert_eq!(Zenoh::inbound_refusal("state"), None);
+    assert!(Zenoh::inbound_refusal("plan/gripper").is_some());
+}

@@ -207,6 +207,30 @@ health_counters! {
 }
 
 health_counters! {
+    /// `uam-zenoh-bridge`'s counters, since start (`linked` and `age_us` are
+    /// current). Per-topic counts are in its detail text.
+    pub struct ZenohBridge {
+        /// Samples sent to Zenoh, all topics.
+        sent,
+        /// Samples received from Zenoh and delivered, all topics.
+        received,
+        /// Samples dropped at arrival for being older than `zenoh.max_age_ms`.
+        stale,
+        /// Samples dropped at arrival for a timestamp in the future, or none.
+        bad_time,
+        /// Samples refused for an unknown type or layout.
+        bad_layout,
+        /// Samples dropped for another reason (not subscribed, refused
+        /// inbound topic, a failed put or publish).
+        other,
+        /// Number of other Zenoh sessions connected now (0: no link).
+        linked,
+        /// Age of the newest inbound sample at arrival, µs.
+        age_us,
+    }
+}
+
+health_counters! {
     /// `uam-simulator`'s counters.
     pub struct Simulator {
         /// Sim time, ms.
@@ -225,6 +249,7 @@ pub fn names(node: NodeId) -> Option<[&'static str; SLOTS]> {
         NodeId::Simulator => Some(Simulator::NAMES),
         NodeId::Mocap => Some(Mocap::NAMES),
         NodeId::Recorder => Some(Recorder::NAMES),
+        NodeId::ZenohBridge => Some(ZenohBridge::NAMES),
         NodeId::None | NodeId::Tool => None,
     }
 }

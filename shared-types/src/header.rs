@@ -26,6 +26,8 @@ crate::wire_enum! {
         Tool = 7 => "tool",
         /// `uam-recorder` (and `uam record`).
         Recorder = 8 => "recorder",
+        /// `uam-zenoh-bridge` (topics to and from other machines).
+        ZenohBridge = 9 => "zenoh-bridge",
     }
 }
 

@@ -56,6 +56,10 @@ pub trait Message:
 {
     /// The iceoryx2 type name of the payload (`uam::...`).
     const TYPE_NAME: &'static str;
+    /// The version of the payload's layout: raised with every change of
+    /// the type's fields, so that a reader on another machine (which gets
+    /// the bytes as they are) refuses a layout it does not know.
+    const LAYOUT_VERSION: u32 = 1;
     /// The header of the message.
     fn header(&self) -> &Header;
     /// The header of the message, mutable.

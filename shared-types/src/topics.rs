@@ -145,7 +145,7 @@ pub fn health(service: &str) -> Topic<Health> {
 /// (`uam top` lists them, `uam sitl` records them; `mocap` only publishes
 /// when `uam-mocap` runs, `recorder` when `uam-recorder` or `uam record`
 /// runs).
-pub const SERVICES: [&str; 7] = [
+pub const SERVICES: [&str; 8] = [
     "mocap",
     "estimator",
     "planner",
@@ -153,4 +153,84 @@ pub const SERVICES: [&str; 7] = [
     "mavlink-bridge",
     "simulator",
     "recorder",
+    "zenoh-bridge",
 ];
+
+/// Every topic name of the stack: the fixed topics and `health/<service>`
+/// for each of [`SERVICES`].
+pub fn names() -> Vec<String> {
+    let mut v: Vec<String> = ALL.iter().map(|(n, _)| n.to_string()).collect();
+    v.extend(SERVICES.iter().map(|s| format!("health/{s}")));
+    v
+}
+
+/// True when topic pattern `pattern` selects `topic`: a name (`state`), or
+/// a folder ending in `/*` (`plan/*`, `health/*`) for every topic under it.
+pub fn matches(pattern: &str, topic: &str) -> bool {
+    match pattern.strip_suffix("/*") {
+        Some(prefix) => topic
+            .strip_prefix(prefix)
+            .is_some_and(|r| r.starts_with('/')),
+        None => pattern == topic,
+    }
+}
+
+/// A topic pattern that selects none of the stack's topics.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct UnknownTopic(pub String);
+
+impl core::fmt::Display for UnknownTopic {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        write!(f, "`{}` is no topic of the stack", self.0)
+    }
+}
+
+impl core::error::Error for UnknownTopic {}
+
+/// The topics of [`names`] that `patterns` select ([`matches`]), in the
+/// table's order (empty patterns: all); an error names the first pattern
+/// that selects nothing.
+pub fn select(patterns: &[String]) -> Result<Vec<String>, UnknownTopic> {
+    let all = names();
+    if patterns.is_empty() {
+        return Ok(all);
+    }
+    if let Some(p) = patterns.iter().find(|p| !all.iter().any(|t| matches(p, t))) {
+        return Err(UnknownTopic(p.clone()));
+    }
+    Ok(all
+        .into_iter()
+        .filter(|t| patterns.iter().any(|p| matches(p, t)))
+        .collect())
+}
+
+/// The type name of the message `topic` carries (`health/...` included),
+/// `None` for a name that is no topic of the stack.
+pub fn type_name_of(topic: &str) -> Option<&'static str> {
+    if topic.starts_with("health/") {
+        return Some(<Health as Message>::TYPE_NAME);
+    }
+    ALL.iter().find(|(n, _)| *n == topic).map(|(_, t)| *t)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn patterns_select_topics_and_an_unknown_one_is_named() {
+        let all = select(&[]).unwrap();
+        assert!(all.contains(&"state".to_string()));
+        assert!(all.contains(&"health/zenoh-bridge".to_string()));
+        let some = select(&["state".into(), "health/*".into()]).unwrap();
+        assert_eq!(some.len(), 1 + SERVICES.len());
+        assert!(!some.contains(&"plan/status".to_string()));
+        assert_eq!(select(&["plan/*".into()]).unwrap().len(), 4);
+        assert!(!matches("plan/*", "planner"));
+        assert!(!matches("plan/*", "plan"));
+        assert_eq!(select(&["stat".into()]), Err(UnknownTopic("stat".into())));
+        assert_eq!(type_name_of("health/x"), Some("uam::Health"));
+        assert_eq!(type_name_of("state"), Some("uam::UamState"));
+        assert_eq!(type_name_of("nope"), None);
+    }
+}

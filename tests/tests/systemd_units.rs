@@ -508,3 +508,77 @@ fn units_wait_for_their_devices_and_report_a_final_failure() {
     assert!(fs::symlink_metadata(&link).is_err());
     assert!(!prefix.join("etc/systemd/system").join(FAILURE).exists());
 }
+
+/// The optional unit of the Zenoh bridge (built only with its feature).
+const OPTIONAL: &str = "uam-zenoh-bridge";
+
+#[test]
+fn the_zenoh_bridge_unit_is_optional_installed_when_built_and_verifies() {
+    let dir = repo_root().join("systemd");
+    let text = fs::read_to_string(dir.join(format!("{OPTIONAL}.service"))).unwrap();
+    let e = entries(&text);
+    assert_eq!(values(&e, "Type"), ["notify"]);
+    assert_eq!(values(&e, "Restart"), ["on-failure"]);
+    assert_eq!(values(&e, "RemoveIPC"), ["no"]);
+    assert_eq!(values(&e, "PrivateTmp"), ["no"]);
+    assert_eq!(values(&e, "PartOf"), [TARGET]);
+    assert_eq!(values(&e, "WantedBy"), [TARGET]);
+    assert_eq!(values(&e, "User"), ["uam"]);
+    assert_eq!(values(&e, "OnFailure"), ["uam-failure@%n.service"]);
+    assert_eq!(
+        values(&e, "ExecStart"),
+        [format!("/usr/local/bin/{OPTIONAL}")]
+    );
+    assert!(values(&e, "Requires").is_empty());
+    assert!(!values(&e, "WatchdogSec").is_empty());
+    // No onboard service waits for it.
+    let after = values(&e, "After").join(" ");
+    assert!(!after.contains("uam-"), "{after}");
+    let families = values(&e, "RestrictAddressFamilies").join(" ");
+    for f in ["AF_UNIX", "AF_INET", "AF_INET6"] {
+        assert!(families.contains(f), "{families}");
+    }
+    // Optional: enabling the target leaves it off.
+    let target = fs::read_to_string(dir.join(TARGET)).unwrap();
+    assert!(!target.contains(OPTIONAL));
+
+    // Not built: nothing of it installed. Built: binary and unit, and the unit verifies.
+    let tmp = tempfile::tempdir().unwrap();
+    let prefix = prefix_install(tmp.path());
+    assert!(!prefix.join(format!("bin/{OPTIONAL}")).exists());
+    let bins = tmp.path().join("built");
+    let exe = bins.join(OPTIONAL);
+    fs::write(&exe, "#!/bin/sh\nexit 0\n").unwrap();
+    fs::set_permissions(&exe, fs::Permissions::from_mode(0o755)).unwrap();
+    let with = tmp.path().join("with");
+    let lines = run_install(&[
+        "--prefix",
+        with.to_str().unwrap(),
+        "--bin-dir",
+        bins.to_str().unwrap(),
+    ]);
+    let unit = with.join(format!("etc/systemd/system/{OPTIONAL}.service"));
+    assert!(
+        lines.contains(&format!("file {}", unit.display())),
+        "{lines:?}"
+    );
+    let installed = entries(&fs::read_to_string(&unit).unwrap());
+    assert_eq!(
+        values(&installed, "ExecStart"),
+        [format!("{}/bin/{OPTIONAL}", with.display())]
+    );
+    if let Some(analyze) = systemd_analyze() {
+        let (ok, text) = verify(
+            &analyze,
+            unit.parent().unwrap(),
+            &format!("{OPTIONAL}.service"),
+        );
+        assert!(ok && text.trim().is_empty(), "verify {OPTIONAL}: {text}");
+    }
+    let removed = run_install(&["--uninstall", "--prefix", with.to_str().unwrap()]);
+    assert!(
+        removed.contains(&format!("remove {}", unit.display())),
+        "{removed:?}"
+    );
+    assert!(!unit.exists());
+}

@@ -119,36 +119,13 @@ fn tap<T: Message + Serialize + schemars::JsonSchema + 'static>(
 /// Every topic name the recorder knows: the fixed topics and
 /// `health/<service>`.
 pub fn all_topics() -> Vec<String> {
-    macro_rules! names {
-        ($($(#[$doc:meta])* $field:ident, $c:ident, $t:ty, $name:literal, $kind:ident;)*) => {
-            vec![$($name.to_string()),*]
-        };
-    }
-    let mut v: Vec<String> = uam_msgs::for_each_topic!(names);
-    v.extend(topics::SERVICES.iter().map(|s| format!("health/{s}")));
-    v
+    topics::names()
 }
 
 /// The topics `patterns` select (`state`, `plan/*`, `health/*`; empty:
 /// all); an error names a pattern that selects nothing.
 pub fn select(patterns: &[String]) -> Result<Vec<String>, RecorderError> {
-    let all = all_topics();
-    if patterns.is_empty() {
-        return Ok(all);
-    }
-    let matches = |p: &str, t: &str| match p.strip_suffix("/*") {
-        Some(prefix) => t.strip_prefix(prefix).is_some_and(|r| r.starts_with('/')),
-        None => p == t,
-    };
-    for p in patterns {
-        if !all.iter().any(|t| matches(p, t)) {
-            return Err(RecorderError::UnknownTopic(p.clone()));
-        }
-    }
-    Ok(all
-        .into_iter()
-        .filter(|t| patterns.iter().any(|p| matches(p, t)))
-        .collect())
+    topics::select(patterns).map_err(|e| RecorderError::UnknownTopic(e.0))
 }
 
 /// A tap for each of `names` (from [`select`]).

@@ -24,6 +24,8 @@
 pub mod chain;
 pub mod scaling;
 pub mod wire;
+#[cfg(feature = "zenoh")]
+pub mod zenoh;
 
 use anyhow::{Context, Result, bail};
 use std::io::{BufRead, BufReader, Write};
@@ -70,6 +72,9 @@ pub enum BenchCommand {
     Chain(BenchOpts),
     /// All three.
     All(BenchOpts),
+    /// The Zenoh bridge: state's hop over loopback and veth, and 1–8 vehicles into one ground.
+    #[cfg(feature = "zenoh")]
+    Zenoh(BenchOpts),
     /// The receiving side of a latency measurement.
     #[command(hide = true)]
     Peer(PeerArgs),
@@ -423,6 +428,19 @@ pub fn run(c: BenchCommand) -> Result<()> {
         BenchCommand::Scaling(o) => (o, false, true, false),
         BenchCommand::Chain(o) => (o, false, false, true),
         BenchCommand::All(o) => (o, true, true, true),
+        #[cfg(feature = "zenoh")]
+        BenchCommand::Zenoh(o) => {
+            println!("machine: {}", machine());
+            let rows = zenoh::run(o.quick)?;
+            println!(
+                "\nZenoh bridge: state (608 B) at 120 Hz per vehicle, shared memory → bridge → ground (µs)\n{}",
+                zenoh::table(&rows)
+            );
+            if let Some(d) = &o.csv {
+                write_csv(d, "zenoh.csv", &zenoh::csv(&rows))?;
+            }
+            return Ok(());
+        }
     };
     let t0 = Instant::now();
     println!("machine: {}", machine());

@@ -15,6 +15,10 @@
 //! ([`uam_msgs::counters::names`]). Ends after `--count N` messages, on
 //! Ctrl-C or SIGTERM, or when stdout is closed.
 //!
+//! `--zenoh ENDPOINT VEHICLE/TOPIC` (with the feature `zenoh`) prints a
+//! vehicle's topic as its Zenoh bridge sends it, with no shared memory on
+//! this machine; samples older than `--max-age-ms` at arrival are dropped.
+//!
 //! `--from RUN_DIR/recording.mcap` prints the topic's messages from a SITL
 //! recording instead (in reception order, same formats), so that a run can
 //! be inspected with the same command and piped into any JSON tool.
@@ -45,6 +49,10 @@ pub struct EchoArgs {
     /// the run folder itself) instead of the live stack.
     #[arg(long, value_name = "FILE")]
     pub from: Option<std::path::PathBuf>,
+    /// Over Zenoh instead of shared memory (TOPIC is then VEHICLE/TOPIC).
+    #[cfg(feature = "zenoh")]
+    #[command(flatten)]
+    pub ground: crate::live::zenoh::GroundArgs,
 }
 
 /// Prints the topic's messages from a recording.
@@ -90,7 +98,7 @@ fn run_from(a: &EchoArgs, path: &std::path::Path) -> Result<()> {
 
 /// Adds `counters_named` (`{"outliers": 3, ...}`) to a `Health` message's
 /// JSON when its `node_id` names a service with named counters.
-fn name_counters(v: &mut serde_json::Value) {
+pub fn name_counters(v: &mut serde_json::Value) {
     let Some(names) = v["node_id"]
         .as_u64()
         .and_then(uam_msgs::NodeId::from_u64)
@@ -132,6 +140,10 @@ pub fn format_message(topic: &str, msg: &dyn tap::Erased, meta: &tap::Meta, json
 pub fn run(a: EchoArgs) -> Result<()> {
     if let Some(path) = &a.from {
         return run_from(&a, path);
+    }
+    #[cfg(feature = "zenoh")]
+    if let Some(endpoint) = &a.ground.zenoh {
+        return crate::live::zenoh::echo(&a.ground, endpoint, &a.topic, a.json, a.count);
     }
     let ipc = tap::tool_node("echo", &a.ipc_prefix)?;
     let t = tap::open(&ipc, &a.topic)?;

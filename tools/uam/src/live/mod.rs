@@ -3,3 +3,5 @@
 
 pub mod procinfo;
 pub mod tap;
+#[cfg(feature = "zenoh")]
+pub mod zenoh;

@@ -15,6 +15,11 @@
 //! - Per service: the last health (state, detail, age) and, for the
 //!   processes `uam-<service>` of this stack found in `/proc`, CPU % and RSS.
 //!
+//! `--zenoh ENDPOINT` (with the feature `zenoh`) shows every vehicle seen
+//! over Zenoh instead: per vehicle its topics (rate, age at arrival by
+//! Zenoh's HLC: the hop from the vehicle's bridge), its services' health,
+//! and what was dropped at arrival; no shared memory needed.
+//!
 //! `--once` samples for the window (default 2 s) and prints once; with
 //! `--json` it prints one object:
 //! `{"window_s", "topics": {"<name>": {"rate_hz", "publishers",
@@ -54,6 +59,10 @@ pub struct TopArgs {
     /// Sliding window, seconds.
     #[arg(long, value_name = "S", default_value_t = 2.0)]
     pub window: f64,
+    /// Every vehicle seen over Zenoh instead of this machine's stack.
+    #[cfg(feature = "zenoh")]
+    #[command(flatten)]
+    pub ground: crate::live::zenoh::GroundArgs,
 }
 
 /// What `uam top` knows about one service.
@@ -342,6 +351,10 @@ fn drain(
 
 /// Runs `uam top`.
 pub fn run(a: TopArgs) -> Result<()> {
+    #[cfg(feature = "zenoh")]
+    if let Some(endpoint) = &a.ground.zenoh {
+        return crate::live::zenoh::top(&a.ground, endpoint, a.once, a.json, a.window);
+    }
     let mut m = Monitor::new(&a.ipc_prefix, a.window)?;
     m.refresh();
     if a.once {
