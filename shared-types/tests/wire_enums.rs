@@ -96,6 +96,7 @@ fn every_wire_enum_keeps_its_numbers_and_names() {
             (6, "mavlink-bridge"),
             (7, "tool"),
             (8, "recorder"),
+            (9, "zenoh-bridge"),
         ])
     );
 }

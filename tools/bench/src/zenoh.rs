@@ -144,11 +144,7 @@ pub fn measure(vehicles: usize, veth: bool, duration: Duration) -> Result<ZenohR
         config_file: cfg.display().to_string(),
         ..Zenoh::default()
     })?;
-    let mut ground = Ground::new(
-        s.clone(),
-        &key::vehicle_expr("*"),
-        Freshness::new(1000.0, 100.0),
-    )?;
+    let mut ground = Ground::new(s, &key::vehicle_expr("*"), Freshness::new(1000.0, 100.0))?;
     let stop = Arc::new(AtomicBool::new(false));
     let mut threads = Vec::new();
     for p in &prefixes {
