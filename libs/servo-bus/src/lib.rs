@@ -40,8 +40,8 @@ pub mod slcan;
 pub mod transport;
 
 pub use bus::{
-    AkBus, AkBusConfig, BusSpec, BusStats, DynamixelBus, DynamixelBusConfig, JointMapping,
-    JointReading, RetryPolicy, ServoBus, ServoCheck, ServoStats, open_bus,
+    AkBus, AkBusConfig, BusSpec, BusStats, BusTiming, DynamixelBus, DynamixelBusConfig,
+    JointMapping, JointReading, RetryPolicy, ServoBus, ServoCheck, ServoStats, open_bus,
 };
 pub use can::CanFrame;
 pub use error::{Error, Result};

@@ -96,8 +96,18 @@ pub struct ArmDriver {
     bus: Box<dyn ServoBus>,
     core: ArmDriverCore,
     period_s: f64,
-    last_cycle_ns: Option<u64>,
+    /// Service time of the last integration step.
+    last_step_ns: Option<u64>,
+    /// A reference was written since the last cycle.
+    written_since_cycle: bool,
+    /// Monotonic time the last goal write started.
+    last_write_mono: Option<u64>,
+    write_spacing_ns: u64,
     pending: Option<PendingRef>,
+    /// The last reference written since the previous joint state.
+    unreported: Option<PendingRef>,
+    writes: u64,
+    spaced_writes: u64,
     gripper_closed: bool,
     seeded: Vec<bool>,
     status: RefStatus,
@@ -159,8 +169,14 @@ impl ArmDriver {
             bus,
             core,
             period_s: 1.0 / rate_hz,
-            last_cycle_ns: None,
+            last_step_ns: None,
+            written_since_cycle: false,
+            last_write_mono: None,
+            write_spacing_ns: 0,
             pending: None,
+            unreported: None,
+            writes: 0,
+            spaced_writes: 0,
             gripper_closed: false,
             seeded: vec![false; n],
             status: RefStatus::NeverReceived,
@@ -336,46 +352,117 @@ impl ArmDriver {
         self.gripper_closed = g.close != 0;
     }
 
-    /// One bus cycle at service time `now_ns`: integrate (over the time
-    /// since the last cycle, one period for the first), write the goals,
-    /// read the joints.
-    pub fn cycle(&mut self, now_ns: u64) -> CycleOutput {
-        let dt = match self.last_cycle_ns {
+    /// Sets the shortest wall time between the starts of two goal writes
+    /// (see [`crate::spec::bus_timing`]); 0 (the default) spaces nothing.
+    pub fn set_write_spacing(&mut self, spacing: std::time::Duration) {
+        self.write_spacing_ns = spacing.as_nanos() as u64;
+    }
+
+    /// Goal writes sent, and those of them that waited for the bus's
+    /// spacing first.
+    pub fn write_counts(&self) -> (u64, u64) {
+        (self.writes, self.spaced_writes)
+    }
+
+    /// Integrates the reference in force up to `now_ns` (one period for
+    /// the first step).
+    fn step(&mut self, now_ns: u64) {
+        let dt = match self.last_step_ns {
             Some(t) => now_ns.saturating_sub(t) as f64 * 1e-9,
             None => self.period_s,
         };
-        self.last_cycle_ns = Some(now_ns);
-        self.cycles += 1;
+        self.last_step_ns = Some(now_ns);
         self.status = self.core.step(now_ns, dt);
-        let used = match self.status {
-            RefStatus::Fresh => self.pending.take(),
-            _ => None,
-        };
-        let mut hop = None;
-        let mut state_trace = None;
-        if self.device_lost_since_ns.is_some() {
-            return self.lost_output(now_ns);
+    }
+
+    /// Waits until the bus allows the next goal write (at most the write
+    /// spacing), then writes the goals in force. On success returns the
+    /// monotonic time the write returned.
+    fn write(&mut self, now_ns: u64) -> Option<u64> {
+        if let Some(t) = self.last_write_mono {
+            let due = t + self.write_spacing_ns;
+            let mono = mono_ns();
+            if mono < due {
+                self.spaced_writes += 1;
+                std::thread::sleep(std::time::Duration::from_nanos(due - mono));
+            }
         }
+        self.last_write_mono = Some(mono_ns());
+        self.writes += 1;
         match self.bus.write_goals(self.core.goals()) {
             Ok(()) => {
-                let wire = mono_ns();
-                if let Some(p) = used {
-                    let t = trace::forward(&p.trace, NodeId::ArmDriver, p.recv_ns, wire);
-                    let mut h = HopTrace {
-                        sink: NodeId::ArmDriver as u64,
-                        wire_ns: wire,
-                        ref_seq: p.seq,
-                        ..Default::default()
-                    };
-                    h.header.stamp_ns = now_ns;
-                    h.header.trace = t;
-                    hop = Some(h);
-                    state_trace = Some(p);
-                }
                 self.last_error = None;
+                Some(mono_ns())
             }
-            Err(e) => self.bus_failed(format!("write: {e}"), &e, now_ns),
+            Err(e) => {
+                self.bus_failed(format!("write: {e}"), &e, now_ns);
+                None
+            }
         }
+    }
+
+    /// The hop of a reference whose goals went on the wire at `wire`.
+    fn hop(&mut self, p: PendingRef, now_ns: u64, wire: u64) -> HopTrace {
+        let t = trace::forward(&p.trace, NodeId::ArmDriver, p.recv_ns, wire);
+        let mut h = HopTrace {
+            sink: NodeId::ArmDriver as u64,
+            wire_ns: wire,
+            ref_seq: p.seq,
+            ..Default::default()
+        };
+        h.header.stamp_ns = now_ns;
+        h.header.trace = t;
+        self.unreported = Some(p);
+        h
+    }
+
+    /// Writes the goals for the reference received last, at once: called
+    /// when references arrive, so that a reference waits for the bus only
+    /// (at most the write spacing), not for the next cycle. Integrates up
+    /// to `now_ns` first. Nothing is written when no reference is pending,
+    /// when it is stale (the cycle holds), or when the device is lost.
+    /// Returns the hop for `trace/hops` when the write succeeded.
+    pub fn write_reference(&mut self, now_ns: u64) -> Option<HopTrace> {
+        if self.pending.is_none() || self.device_lost_since_ns.is_some() {
+            return None;
+        }
+        self.step(now_ns);
+        if self.status != RefStatus::Fresh {
+            self.pending = None;
+            return None;
+        }
+        let p = self.pending.take()?;
+        self.written_since_cycle = true;
+        let wire = self.write(now_ns)?;
+        Some(self.hop(p, now_ns, wire))
+    }
+
+    /// One bus cycle at service time `now_ns`, at the bus rate: unless a
+    /// reference was written since the previous cycle (by
+    /// [`write_reference`](Self::write_reference)), integrate and write
+    /// the goals (holding them on a stale reference); then read the joints.
+    pub fn cycle(&mut self, now_ns: u64) -> CycleOutput {
+        self.cycles += 1;
+        let written = std::mem::take(&mut self.written_since_cycle);
+        let mut hop = None;
+        if self.device_lost_since_ns.is_some() {
+            self.step(now_ns);
+            self.pending = None;
+            return self.lost_output(now_ns);
+        }
+        if !written {
+            self.step(now_ns);
+            let used = match self.status {
+                RefStatus::Fresh => self.pending.take(),
+                _ => None,
+            };
+            if let Some(wire) = self.write(now_ns)
+                && let Some(p) = used
+            {
+                hop = Some(self.hop(p, now_ns, wire));
+            }
+        }
+        let state_trace = self.unreported.take();
         let readings = match self.bus.read_states() {
             Ok(r) => r,
             Err(e) => {

@@ -16,13 +16,22 @@
 //! | out | `trace/hops` | `HopTrace` | after each bus write |
 //! | out | `health/arm-driver` | `Health` | state, detail, flags and counters below |
 //!
-//! [`driver::ArmDriver`] runs one bus cycle per timer tick at
-//! `arm.bus.rate_hz` in the service clock: [`ArmDriverCore::step`] →
-//! `write_goals` → `read_states` → `arm/joint_state`. When the cycle used a
-//! reference that arrived since the previous cycle, a `HopTrace` follows
-//! the write (the reference's trace plus this driver's hop, sent at the
-//! time `write_goals` returned) and the joint state carries the same trace;
-//! otherwise the joint state starts a trace of its own.
+//! [`driver::ArmDriver`] writes the goals as soon as a reference arrives
+//! ([`ArmDriver::write_reference`]: integrate to now, `write_goals`), and
+//! runs one bus cycle per timer tick at `arm.bus.rate_hz` in the service
+//! clock ([`ArmDriver::cycle`]): unless a reference was written since the
+//! previous cycle, [`ArmDriverCore::step`] → `write_goals` (this holds the
+//! goals when references stop or go stale); then `read_states` →
+//! `arm/joint_state`. The state reads stay periodic whatever the
+//! references do. Two goal writes start at least the write spacing apart
+//! ([`spec::bus_timing`]: goal writes and state reads together take at
+//! most half of the bus's time at its baud rate, and writes go out at most
+//! at 1 kHz; see `uam_servo_bus::bus::timing`); a reference that comes
+//! sooner waits for the rest of the spacing, and the references that
+//! arrive meanwhile are written together as the latest. After each write
+//! of a reference a `HopTrace` follows (the reference's trace plus this
+//! driver's hop, sent at the time `write_goals` returned); the next joint
+//! state carries the same trace, and otherwise starts a trace of its own.
 //! [`spec::bus_spec`] and [`spec::core_config`] read the airframe.
 //!
 //! Health counters (since start): [`uam_msgs::counters::ArmDriver`], in
@@ -60,7 +69,7 @@ use uam_msgs::stamp;
 
 pub use driver::{ArmDriver, CycleOutput, DriverError, DriverHealth};
 pub use reopen::Backoff;
-pub use spec::{bus_spec, core_config};
+pub use spec::{bus_spec, bus_timing, core_config};
 pub use stop::{Release, on_stop};
 
 /// Default staleness timeout of the joint-rate reference: 100 ms.

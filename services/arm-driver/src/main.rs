@@ -12,7 +12,7 @@ use uam_msgs::{AutopilotState, NodeId, ServiceState, topics};
 use uam_runtime::{CommonArgs, Flow, Runtime, Timer};
 
 use uam_arm_driver::reopen::Step;
-use uam_arm_driver::{ArmDriver, Backoff, bus_spec, core_config, on_stop};
+use uam_arm_driver::{ArmDriver, Backoff, bus_spec, bus_timing, core_config, on_stop};
 
 #[derive(Parser, Debug)]
 #[command(version, about = "Arm servo driver of the UAM flight stack")]
@@ -46,6 +46,7 @@ fn main() -> anyhow::Result<()> {
     let airframe = cli.common.load_airframe().context("airframe")?;
     let spec = bus_spec(&airframe).context("arm.bus")?;
     let cfg = core_config(&airframe).context("arm joints")?;
+    let (timing, spacing) = bus_timing(&airframe).context("arm.bus")?;
     let device = airframe.arm.bus.device.clone();
     let rate_hz = airframe.arm.bus.rate_hz;
     // Servos that do not answer yet (arm power switched on after the
@@ -75,6 +76,7 @@ fn main() -> anyhow::Result<()> {
         }
     };
 
+    driver.set_write_spacing(spacing);
     let mut rt = Runtime::new("arm-driver", NodeId::ArmDriver, &cli.common, &airframe)?;
     let refs = rt.ipc().subscriber(&topics::PLAN_JOINT_VELOCITY)?;
     let gripper = rt.ipc().subscriber(&topics::PLAN_GRIPPER)?;
@@ -82,7 +84,12 @@ fn main() -> anyhow::Result<()> {
     let mut joints_out = rt.ipc().publisher(&topics::ARM_JOINT_STATE)?;
     let mut hops_out = rt.ipc().publisher(&topics::TRACE_HOPS)?;
     set_health(rt.ctx(), &driver);
-    tracing::info!("arm bus on {device} at {rate_hz} Hz");
+    tracing::info!(
+        "arm bus on {device}: goals written on each reference, at most every {:.0} µs (a write takes {:.0} µs on the wire); states read at {rate_hz} Hz ({:.0} µs each)",
+        spacing.as_secs_f64() * 1e6,
+        timing.write.as_secs_f64() * 1e6,
+        timing.read.as_secs_f64() * 1e6
+    );
 
     let mut autopilot: Option<AutopilotState> = None;
     let mut backoff: Option<Backoff> = None;
@@ -97,6 +104,15 @@ fn main() -> anyhow::Result<()> {
                 ctx.health.messages_in += 1;
                 if let Err(e) = driver.on_reference(&r.msg, r.recv_ns) {
                     tracing::debug!("reference rejected: {e}");
+                }
+            }
+            // The goals go on the bus now, not at the next cycle.
+            if let Some(now) = ctx.now_ns()
+                && let Some(h) = driver.write_reference(now)
+            {
+                match hops_out.publish(h) {
+                    Ok(_) => ctx.health.messages_out += 1,
+                    Err(e) => tracing::warn!("trace/hops: {}", e.report()),
                 }
             }
         } else if ev.is(gripper_in) {
@@ -156,6 +172,8 @@ fn main() -> anyhow::Result<()> {
         }
         Flow::Continue
     });
+    let (writes, spaced) = driver.write_counts();
+    tracing::info!("{writes} goal writes, {spaced} of them waited for the bus spacing");
     // Whatever ended the loop, hold unless disarmed or asked to release.
     while let Some(r) = autopilot_sub.receive() {
         autopilot = Some(r.msg);

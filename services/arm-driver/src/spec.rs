@@ -6,7 +6,7 @@ use uam_config::bus::{joint_mappings, mit_ranges, tick_scale};
 use uam_config::{Airframe, BusKind};
 use uam_servo_bus::slcan::Bitrate;
 use uam_servo_bus::transport::SerialConfig;
-use uam_servo_bus::{AkBusConfig, BusSpec, DynamixelBusConfig, RetryPolicy};
+use uam_servo_bus::{AkBusConfig, BusSpec, BusTiming, DynamixelBusConfig, RetryPolicy};
 
 use crate::{CoreConfig, CoreError};
 
@@ -75,6 +75,33 @@ pub fn bus_spec(a: &Airframe) -> Result<BusSpec, CoreError> {
     })
 }
 
+/// The bus's wire time per goal write and per state read
+/// ([`BusTiming`], from `arm.bus.kind`, `baud`, `can_bitrate` and the
+/// joint count), and the shortest spacing of goal writes it allows with
+/// the states read at `arm.bus.rate_hz`. An error names the keys when the
+/// reads alone would take more than
+/// [`BUS_SHARE`](uam_servo_bus::bus::timing::BUS_SHARE) of the bus.
+pub fn bus_timing(a: &Airframe) -> Result<(BusTiming, Duration), CoreError> {
+    let bus = &a.arm.bus;
+    let n = a.arm.joints.len();
+    let t = match bus.kind {
+        BusKind::Dynamixel => BusTiming::dynamixel(n, bus.baud),
+        BusKind::AkSlcan => BusTiming::ak_slcan(n, bus.baud, bus.can_bitrate),
+        BusKind::AkSocketcan => BusTiming::ak_can(n, bus.can_bitrate),
+    };
+    let spacing = t.min_write_spacing(bus.rate_hz).ok_or_else(|| {
+        CoreError::Config(format!(
+            "arm.bus.rate_hz {} is too fast for the bus: a state read takes {:.0} µs on the wire at arm.bus.baud {} / arm.bus.can_bitrate {}, {:.0} % of the bus at that rate",
+            bus.rate_hz,
+            t.read.as_secs_f64() * 1e6,
+            bus.baud,
+            bus.can_bitrate,
+            100.0 * t.load(0.0, bus.rate_hz)
+        ))
+    })?;
+    Ok((t, spacing))
+}
+
 /// The core's limits from the joints, staleness from `timeouts.reference_ms`.
 pub fn core_config(a: &Airframe) -> Result<CoreConfig, CoreError> {
     let j = &a.arm.joints;
@@ -102,6 +129,28 @@ mod tests {
     fn with(sets: &[&str]) -> Airframe {
         let s: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
         Airframe::paper_with(&s).unwrap()
+    }
+
+    #[test]
+    fn bus_timing_follows_the_baud_rate_and_refuses_a_bus_too_slow_for_its_reads() {
+        let (t, spacing) = bus_timing(&Airframe::paper()).unwrap();
+        // Four Dynamixels at 1 Mbaud: the 1 kHz cap applies.
+        assert_eq!(t.write, Duration::from_micros(340));
+        assert_eq!(spacing, Duration::from_millis(1));
+        // 115200 baud: a read takes 8.2 ms, too much at 100 Hz, room at 40 Hz.
+        assert!(bus_timing(&with(&["arm.bus.baud=115200"])).is_err());
+        let (slow, s2) = bus_timing(&with(&["arm.bus.baud=115200", "arm.bus.rate_hz=40"])).unwrap();
+        assert!(slow.write > t.write * 8);
+        assert!(s2 > Duration::from_millis(16), "{s2:?}");
+        let e = bus_timing(&with(&["arm.bus.baud=9600"])).unwrap_err();
+        let msg = e.to_string();
+        assert!(
+            msg.contains("arm.bus.rate_hz") && msg.contains("arm.bus.baud"),
+            "{msg}"
+        );
+        let (ak, _) =
+            bus_timing(&with(&["arm.bus.kind=ak-socketcan", "arm.bus.device=can0"])).unwrap();
+        assert_eq!(ak.write, ak.read);
     }
 
     #[test]

@@ -351,3 +351,107 @@ fn a_lost_device_is_reopened_and_one_gone_too_long_ends_the_driver() {
     );
     eprintln!("exited {after:?} after the device went away");
 }
+
+/// Gaps between consecutive times, s.
+fn gaps(t: &[std::time::Instant]) -> Vec<f64> {
+    t.windows(2)
+        .map(|w| w[1].duration_since(w[0]).as_secs_f64())
+        .collect()
+}
+
+#[test]
+fn goals_are_written_on_each_reference_and_held_at_the_bus_rate_when_references_stop() {
+    let e = emu();
+    let p = unique_prefix("dxl-on-ref");
+    let mut stack = Stack::new(&p);
+    let mut sets = sets("dynamixel", e.device_path());
+    sets.push("arm.bus.rate_hz=50".into());
+    let _driver = DriverProcess::spawn(&p, &sets);
+    stack.wait_first_state(Duration::from_secs(30));
+    stack.idle(0.2);
+    // References at 200 Hz, states read at 50 Hz: the writes follow the
+    // references, not the 50 Hz cycle.
+    let before = e.goal_write_times().len();
+    stack.stream([0.0, 0.1, 0.0, 0.0], 200.0, 1.0);
+    let streamed = e.goal_write_times().len() - before;
+    let sent = stack.sent.len();
+    assert!(
+        streamed * 10 >= sent * 7,
+        "{streamed} goal writes for {sent} references"
+    );
+    // Every write of a reference has its hop.
+    assert!(
+        stack.traces.len() * 10 >= sent * 7,
+        "{} hops",
+        stack.traces.len()
+    );
+    // Stopped: the goals hold, written by the 50 Hz cycle, and the joint
+    // states keep coming at that rate.
+    stack.idle(0.3);
+    let held_from = e.goal_write_times().len();
+    let n0 = stack.states.len();
+    let goals = e.goals();
+    stack.idle(1.0);
+    let held = e.goal_write_times().len() - held_from;
+    assert!(
+        (35..=65).contains(&held),
+        "{held} writes in 1 s of hold at 50 Hz"
+    );
+    let states = stack.states.len() - n0;
+    assert!((35..=65).contains(&states), "{states} joint states in 1 s");
+    assert_eq!(e.goals(), goals, "the held goals do not move");
+    assert!(
+        stack
+            .last_health()
+            .detail
+            .as_str()
+            .contains("stale refs: holding")
+    );
+}
+
+#[test]
+fn goal_writes_keep_the_spacing_the_baud_rate_allows() {
+    let e = emu();
+    let p = unique_prefix("dxl-spacing");
+    let mut stack = Stack::new(&p);
+    // At 115200 baud, four servos: a Sync Write takes 2.95 ms and a state
+    // read 8.16 ms on the wire; read at 40 Hz, the writes may take 17.4 %
+    // of the bus: at most 59 a second, 16.9 ms apart.
+    let mut sets = sets("dynamixel", e.device_path());
+    sets.push("arm.bus.baud=115200".into());
+    sets.push("arm.bus.rate_hz=40".into());
+    let airframe = uam_config::Airframe::paper_with(&sets).unwrap();
+    let (_, spacing) = uam_arm_driver::bus_timing(&airframe).unwrap();
+    assert!(
+        (spacing.as_secs_f64() - 0.01695).abs() < 2e-4,
+        "{spacing:?}"
+    );
+    let _driver = DriverProcess::spawn(&p, &sets);
+    stack.wait_first_state(Duration::from_secs(30));
+    stack.idle(0.2);
+    let before = e.goal_write_times().len();
+    // References at 500 Hz, far faster than the bus allows.
+    stack.stream([0.0, 0.2, 0.0, 0.0], 500.0, 1.0);
+    let times = e.goal_write_times()[before..].to_vec();
+    let g = gaps(&times);
+    let n = times.len();
+    // Not one write per reference (500), but about one per spacing (59);
+    // the emulator's reading thread may see two writes closer than they
+    // were sent, never by much.
+    assert!((30..=62).contains(&n), "{n} goal writes in 1 s");
+    let mut sorted = g.clone();
+    sorted.sort_by(f64::total_cmp);
+    let median = sorted[sorted.len() / 2];
+    assert!(
+        median >= spacing.as_secs_f64() * 0.95,
+        "median gap {median} s, spacing {spacing:?}"
+    );
+    assert!(
+        sorted[0] >= spacing.as_secs_f64() * 0.5,
+        "smallest gap {} s",
+        sorted[0]
+    );
+    // The latest reference still goes out: the joint moved with the rates.
+    let last = stack.states.last().unwrap();
+    assert!(last.goal_rad[1] > 0.1 + 0.15, "{}", last.goal_rad[1]);
+}

@@ -211,6 +211,9 @@ fn execute(st: &mut AkState, f: &CanFrame) -> Option<u8> {
     let id = u8::try_from(f.id()).ok()?;
     let ranges = st.bus.ranges;
     let req = decode_request(f.data()).ok()?;
+    if matches!(req, MitRequest::Command(_)) && st.servos.first().is_some_and(|s| s.id == id) {
+        st.note_goal_write();
+    }
     let m = st.servo(id)?;
     if m.faults.silent {
         return None;

@@ -310,6 +310,9 @@ fn serve(st: &mut DxlState, id: u8, inst: &Instruction, out: &mut Vec<u8>) {
         Instruction::SyncWrite {
             address, entries, ..
         } => {
+            if *address == table::GOAL_POSITION {
+                st.note_goal_write();
+            }
             for e in entries {
                 if live(st, e.id)
                     && let Some(s) = st.servo(e.id)

@@ -83,6 +83,7 @@ pub struct EmuState<P: Protocol> {
     pub(crate) bus: P::Bus,
     pub(crate) counters: EmuCounters,
     pub(crate) noise: Noise,
+    goal_writes: Vec<std::time::Instant>,
 }
 
 impl<P: Protocol> fmt::Debug for EmuState<P> {
@@ -120,7 +121,17 @@ impl<P: Protocol> EmuState<P> {
             bus,
             counters: EmuCounters::default(),
             noise: Noise::new(P::NOISE_SEED),
+            goal_writes: Vec::new(),
         }
+    }
+
+    /// Notes that the goals were written now (the most recent
+    /// [`MAX_GOAL_WRITES`] are kept).
+    pub(crate) fn note_goal_write(&mut self) {
+        if self.goal_writes.len() >= MAX_GOAL_WRITES {
+            self.goal_writes.drain(..MAX_GOAL_WRITES / 2);
+        }
+        self.goal_writes.push(std::time::Instant::now());
     }
 
     /// Servo `id`, if the bus has it.
@@ -139,6 +150,9 @@ impl<P: Protocol> EmuState<P> {
         self.servos.iter().map(f).collect()
     }
 }
+
+/// How many goal-write times an emulator keeps.
+pub const MAX_GOAL_WRITES: usize = 100_000;
 
 /// The protocol part and the initial state of a bus of `cfg`.
 pub(crate) fn initial_state<P: Protocol>(cfg: &P::Config) -> Result<(P, EmuState<P>)> {
@@ -257,6 +271,13 @@ impl<P: Protocol> ServoEmulator<P> {
     /// with a wall clock it adds to the automatic advance).
     pub fn step(&self, dt_s: f64) {
         self.state().advance(dt_s);
+    }
+
+    /// When the goals were written (a Dynamixel Sync Write of Goal
+    /// Position; an AK command frame to the first motor), as received, in
+    /// order: the most recent [`MAX_GOAL_WRITES`].
+    pub fn goal_write_times(&self) -> Vec<std::time::Instant> {
+        self.state().goal_writes.clone()
     }
 
     /// What the emulator has done so far.

@@ -4,10 +4,12 @@
 pub mod ak;
 pub mod dynamixel;
 pub mod open;
+pub mod timing;
 
 pub use ak::{AkBus, AkBusConfig};
 pub use dynamixel::{DynamixelBus, DynamixelBusConfig};
 pub use open::{BusSpec, open_bus};
+pub use timing::BusTiming;
 
 use std::time::Duration;
 

@@ -170,3 +170,72 @@ fn goals_rounded_to_ticks_stay_inside_the_limits() {
         "{g:?}"
     );
 }
+
+#[test]
+fn a_reference_is_written_at_once_and_the_next_cycle_only_reads() {
+    let (emu, mut d) = setup(vec![0.0, 0.2, 0.0, 0.0]);
+    let w0 = emu.goal_write_times().len();
+    d.on_reference(&reference(1000 * MS, 4, [0.0, 0.3, 0.0, 0.0]), 555)
+        .unwrap();
+    let hop = d.write_reference(1000 * MS).expect("written");
+    assert_eq!(hop.ref_seq, 4);
+    assert_eq!(hop.header.trace.hops()[1].send_ns, hop.wire_ns);
+    // Nothing pending: no second write.
+    assert!(d.write_reference(1001 * MS).is_none());
+    std::thread::sleep(std::time::Duration::from_millis(20));
+    assert_eq!(emu.goal_write_times().len(), w0 + 1);
+    // The cycle after it reads, without writing, and its state carries
+    // the reference's trace.
+    let out = d.cycle(1005 * MS);
+    assert!(out.hop.is_none());
+    assert_eq!(out.state.header.trace.trace_id, 7);
+    std::thread::sleep(std::time::Duration::from_millis(20));
+    assert_eq!(emu.goal_write_times().len(), w0 + 1);
+    // The cycle after that writes again (the reference still in force).
+    let out = d.cycle(1015 * MS);
+    assert_eq!(out.state.header.trace.hops().len(), 1);
+    std::thread::sleep(std::time::Duration::from_millis(20));
+    assert_eq!(emu.goal_write_times().len(), w0 + 2);
+    assert!((d.goals()[1] - (0.2 + 0.3 * (0.01 + 0.015))).abs() < 0.01);
+}
+
+#[test]
+fn stale_and_future_references_are_not_written() {
+    let (emu, mut d) = setup(vec![0.0, 0.2, 0.0, 0.0]);
+    let held = d.goals().to_vec();
+    let w0 = emu.goal_write_times().len();
+    // Stamped 0.5 s ago, and 0.5 s ahead: both beyond the 100 ms timeout.
+    for stamp in [500 * MS, 1500 * MS] {
+        d.on_reference(&reference(stamp, 1, [0.0, 0.45, 0.0, 0.0]), 1)
+            .unwrap();
+        assert!(d.write_reference(1000 * MS).is_none());
+    }
+    std::thread::sleep(std::time::Duration::from_millis(20));
+    assert_eq!(emu.goal_write_times().len(), w0);
+    assert_eq!(d.goals(), &held[..]);
+    // The cycle holds them on the bus.
+    let out = d.cycle(1010 * MS);
+    assert_eq!(out.status, RefStatus::Stale);
+    assert!(out.hop.is_none());
+    assert_eq!(d.goals(), &held[..]);
+}
+
+#[test]
+fn writes_closer_than_the_spacing_wait_for_it() {
+    let (emu, mut d) = setup(vec![0.0, 0.2, 0.0, 0.0]);
+    d.set_write_spacing(std::time::Duration::from_millis(15));
+    let w0 = emu.goal_write_times().len();
+    for k in 0..5 {
+        d.on_reference(&reference(1000 * MS + k * MS, k, [0.0, 0.1, 0.0, 0.0]), 1)
+            .unwrap();
+        assert!(d.write_reference(1000 * MS + k * MS).is_some());
+    }
+    std::thread::sleep(std::time::Duration::from_millis(20));
+    let t = emu.goal_write_times();
+    assert_eq!(t.len(), w0 + 5);
+    for w in t[w0..].windows(2) {
+        let gap = w[1].duration_since(w[0]);
+        assert!(gap >= std::time::Duration::from_millis(10), "{gap:?}");
+    }
+    assert_eq!(d.write_counts(), (5, 4));
+}

@@ -255,21 +255,36 @@ pub fn sets(kind: &str, device: &str) -> Vec<String> {
 
 /// Every joint state's goals moved no faster than the rate bounds allow
 /// over the time between the stamps, and stayed within the joint limits.
+/// A joint state carries the goals of the last write, which a reference
+/// may have made up to one bus period (10 ms, plus the cycle's jitter)
+/// before the state's stamp: the goals of two states span at most their
+/// stamps' difference plus [`WRITE_SLACK_S`]. Over ten states the same
+/// slack is a small part of the span.
 pub fn check_rate_and_limits(states: &[JointState]) {
-    for w in states.windows(2) {
-        let dt = w[1].header.stamp_ns.saturating_sub(w[0].header.stamp_ns) as f64 * 1e-9;
-        let dt = dt.min(0.05);
-        for i in 0..4 {
-            let dg = (w[1].goal_rad[i] - w[0].goal_rad[i]).abs();
+    let check = |a: &JointState, b: &JointState, cap: f64| {
+        let dt = b.header.stamp_ns.saturating_sub(a.header.stamp_ns) as f64 * 1e-9;
+        let dt = (dt + WRITE_SLACK_S).min(cap);
+        for (i, rate) in RATE_MAX.iter().enumerate() {
+            let dg = (b.goal_rad[i] - a.goal_rad[i]).abs();
             assert!(
-                dg <= RATE_MAX[i] * dt + 1e-9,
+                dg <= rate * dt + 1e-9,
                 "joint {i}: goal moved {dg} in {dt} s"
             );
-            assert!(w[1].goal_rad[i] <= Q_MAX[i] + 1e-12);
-            assert!(w[1].goal_rad[i] >= -Q_MAX[i] - 1e-12);
+        }
+    };
+    for w in states.windows(2) {
+        check(&w[0], &w[1], 0.05 + WRITE_SLACK_S);
+        for (g, q) in w[1].goal_rad.iter().zip(Q_MAX) {
+            assert!(*g <= q + 1e-12 && *g >= -q - 1e-12);
         }
     }
+    for w in states.windows(11) {
+        check(&w[0], &w[10], f64::INFINITY);
+    }
 }
+
+/// See [`check_rate_and_limits`].
+pub const WRITE_SLACK_S: f64 = 0.015;
 
 /// The full scenario: follow the integrated references (clamped to rate
 /// bounds and limits), hold on stale references, hop traces after the
