@@ -34,6 +34,9 @@ pub struct Airframe {
     /// The flight recorder (`uam-recorder`, `uam record`).
     #[serde(default)]
     pub recorder: Recorder,
+    /// How every service's loop waits for its inputs.
+    #[serde(default)]
+    pub runtime: RuntimeWait,
 }
 
 /// The arm.
@@ -442,6 +445,28 @@ fn default_stack_services() -> Vec<String> {
     ["estimator", "planner", "arm-driver"]
         .map(String::from)
         .to_vec()
+}
+
+/// How every service's loop waits for its inputs (`[runtime]`).
+///
+/// With `spin_us = 0` (the default) a loop sleeps in the kernel until an
+/// input's notification wakes it, which costs the wake-up latency (tens of
+/// µs, more on a loaded machine) at each hop. With `spin_us > 0` it trades
+/// CPU for that latency: after each message it polls its inputs for up to
+/// `spin_us` before it sleeps, and it wakes `spin_us` before the expected
+/// arrival of a periodic input (its mean period after the last arrival)
+/// and polls until `spin_us` after it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RuntimeWait {
+    /// Busy-poll window, µs (0 to 5000; 0 = always sleep).
+    pub spin_us: u32,
+}
+
+impl Default for RuntimeWait {
+    fn default() -> Self {
+        RuntimeWait { spin_us: 0 }
+    }
 }
 
 /// Publication rates, Hz.

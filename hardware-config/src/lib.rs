@@ -38,8 +38,8 @@ mod validate;
 
 pub use airframe::{
     Airframe, AkParams, Arm, Body, Bus, BusKind, Estimator, Joint, Mavlink, Mocap, MocapKind,
-    MocapUpAxis, Planner, PlannerMode, Rates, Recorder, RecorderCompression, SolverBackend,
-    Timeouts, VrpnMode,
+    MocapUpAxis, Planner, PlannerMode, Rates, Recorder, RecorderCompression, RuntimeWait,
+    SolverBackend, Timeouts, VrpnMode,
 };
 pub use error::ConfigError;
 pub use mission::Mission;

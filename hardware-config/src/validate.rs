@@ -254,6 +254,9 @@ pub(crate) fn airframe(a: &Airframe, file: &str) -> Result<(), ConfigError> {
     );
     check_mocap(&mut c, &a.mocap);
     check_recorder(&mut c, &a.recorder);
+    c.rule(a.runtime.spin_us <= 5000, "runtime.spin_us", || {
+        format!("must be in [0, 5000] µs, got {}", a.runtime.spin_us)
+    });
     c.finish()
 }
 

@@ -196,6 +196,59 @@ pub struct Runtime<'a> {
     health_pub: Publisher<Health>,
     health_period: Duration,
     watchdog_period: Option<Duration>,
+    spin_ns: u64,
+}
+
+/// When an input's messages came, to expect the next one: the last
+/// arrival and a running mean of the period (monotonic ns).
+#[derive(Debug, Clone, Copy, Default)]
+struct Arrivals {
+    last_ns: Option<u64>,
+    period_ns: f64,
+}
+
+/// Periods outside this range are not taken as periodic, ns.
+const PERIODIC_NS: std::ops::RangeInclusive<f64> = 100_000.0..=1_000_000_000.0;
+
+impl Arrivals {
+    fn note(&mut self, mono: u64) {
+        if let Some(last) = self.last_ns {
+            let dt = mono.saturating_sub(last) as f64;
+            if !PERIODIC_NS.contains(&dt) {
+                // A gap or a burst: start the mean again.
+                self.period_ns = 0.0;
+            } else if self.period_ns == 0.0 {
+                self.period_ns = dt;
+            } else {
+                self.period_ns += (dt - self.period_ns) / 8.0;
+            }
+        }
+        self.last_ns = Some(mono);
+    }
+
+    /// The expected next arrival, once a period is known.
+    fn expected_ns(&self) -> Option<u64> {
+        let last = self.last_ns?;
+        PERIODIC_NS
+            .contains(&self.period_ns)
+            .then(|| last + self.period_ns as u64)
+    }
+}
+
+/// Busy-polls `inputs` until one has a wake-up or `until_ns` (monotonic);
+/// the positions of those that have one go in `fired`.
+fn poll_inputs(inputs: &[&dyn Input], until_ns: u64, fired: &mut Vec<usize>) {
+    loop {
+        for (i, input) in inputs.iter().enumerate() {
+            if input.listener().try_wait(|_| {}).is_ok_and(|n| n > 0) {
+                fired.push(i);
+            }
+        }
+        if !fired.is_empty() || mono_ns() >= until_ns {
+            return;
+        }
+        std::hint::spin_loop();
+    }
 }
 
 impl<'a> Runtime<'a> {
@@ -236,7 +289,14 @@ impl<'a> Runtime<'a> {
             health_pub,
             health_period: Duration::from_secs_f64(1.0 / airframe.rates.health_hz),
             watchdog_period,
+            spin_ns: u64::from(airframe.runtime.spin_us) * 1000,
         })
+    }
+
+    /// Sets the busy-poll window (`runtime.spin_us` of the airframe by
+    /// default; zero sleeps until woken). See [`uam_config::RuntimeWait`].
+    pub fn set_spin(&mut self, spin: Duration) {
+        self.spin_ns = spin.as_nanos() as u64;
     }
 
     /// Adds `input` to what [`spin`](Self::spin) waits on. The callback gets
@@ -352,6 +412,10 @@ impl<'a> Runtime<'a> {
             .watchdog_period
             .map(|_| sd_notify::notify(&[sd_notify::NotifyState::Watchdog]));
         let mut stop = false;
+        let spin_ns = self.spin_ns;
+        let mut arrivals = vec![Arrivals::default(); inputs.len()];
+        // Poll after a message until then (spinning only).
+        let mut poll_after_ns = 0u64;
         while !stop {
             // Sleep until the earliest of: a timer, health, watchdog, max_sleep.
             let now = self.ctx.clock.now_ns();
@@ -372,17 +436,44 @@ impl<'a> Runtime<'a> {
                 sleep = sleep.min(Duration::from_nanos(w.saturating_sub(mono)));
             }
             fired.clear();
-            let result = waitset.wait_and_process_once_with_timeout(
-                |id| {
-                    for (i, g) in guards.iter().enumerate() {
-                        if id.has_event_from(g) {
-                            fired.push(i);
-                        }
+            if spin_ns > 0 {
+                // Poll through the window after the last message, and
+                // through each periodic input's window around its
+                // expected arrival; sleep until the next window opens.
+                let mono = mono_ns();
+                let mut until = poll_after_ns;
+                for a in &arrivals {
+                    let Some(e) = a.expected_ns() else { continue };
+                    let open = e.saturating_sub(spin_ns);
+                    if open <= mono {
+                        until = until.max(e + spin_ns);
+                    } else {
+                        sleep = sleep.min(Duration::from_nanos(open - mono));
                     }
-                    CallbackProgression::Continue
-                },
-                sleep,
-            );
+                }
+                let until = until.min(mono + sleep.as_nanos() as u64);
+                if until > mono {
+                    poll_inputs(inputs, until, &mut fired);
+                    sleep = Duration::from_nanos(
+                        (mono + sleep.as_nanos() as u64).saturating_sub(mono_ns()),
+                    );
+                }
+            }
+            let result = if !fired.is_empty() {
+                Ok(WaitSetRunResult::AllEventsHandled)
+            } else {
+                waitset.wait_and_process_once_with_timeout(
+                    |id| {
+                        for (i, g) in guards.iter().enumerate() {
+                            if id.has_event_from(g) {
+                                fired.push(i);
+                            }
+                        }
+                        CallbackProgression::Continue
+                    },
+                    sleep,
+                )
+            };
             match result {
                 Ok(WaitSetRunResult::TerminationRequest) => break,
                 Ok(_) => {}
@@ -390,11 +481,20 @@ impl<'a> Runtime<'a> {
             }
             fired.sort_unstable();
             fired.dedup();
+            if spin_ns > 0 && !fired.is_empty() {
+                let mono = mono_ns();
+                for &i in &fired {
+                    arrivals[i].note(mono);
+                }
+            }
             for &i in &fired {
                 inputs[i].clear_wakeups();
                 if f(&mut self.ctx, Event::Input(i)) == Flow::Stop {
                     stop = true;
                 }
+            }
+            if spin_ns > 0 && !fired.is_empty() {
+                poll_after_ns = mono_ns() + spin_ns;
             }
             if let Some(now) = self.ctx.clock.now_ns() {
                 for (i, t) in timers.iter_mut().enumerate() {
@@ -432,6 +532,28 @@ impl<'a> Runtime<'a> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_periodic_input_is_expected_one_mean_period_after_its_last_message() {
+        let mut a = Arrivals::default();
+        assert_eq!(a.expected_ns(), None);
+        a.note(1_000_000);
+        assert_eq!(a.expected_ns(), None, "no period from one message");
+        for k in 1..=20u64 {
+            // 8 ms ± 0.2 ms.
+            let jitter = if k % 2 == 0 { 200_000 } else { 0 };
+            a.note(1_000_000 + k * 8_000_000 + jitter);
+        }
+        let e = a.expected_ns().unwrap();
+        let next = 1_000_000 + 21 * 8_000_000;
+        assert!(e.abs_diff(next) < 300_000, "{e} vs {next}");
+        // A gap of two seconds is not a period: nothing is expected until
+        // the messages come regularly again.
+        a.note(e + 2_000_000_000);
+        assert_eq!(a.expected_ns(), None);
+        a.note(e + 2_008_000_000);
+        assert!(a.expected_ns().is_some());
+    }
 
     #[test]
     fn an_event_is_its_own_handle_and_no_other() {

@@ -51,7 +51,10 @@ fn relay_main() {
         ipc_prefix: std::env::var("UAM_IPC_PREFIX").unwrap(),
         ..Default::default()
     };
-    let airframe = uam_config::Airframe::paper();
+    let mut airframe = uam_config::Airframe::paper();
+    if let Ok(us) = std::env::var("UAM_TEST_SPIN_US") {
+        airframe.runtime.spin_us = us.parse().unwrap();
+    }
     let mut rt = Runtime::new("relay", NodeId::Estimator, &args, &airframe).unwrap();
     let ipc = rt.ipc();
     let relays: Vec<Box<dyn Relay>> = vec![
@@ -290,6 +293,58 @@ fn every_message_type_crosses_processes_with_a_hop_appended() {
             ..Default::default()
         },
     );
+}
+
+#[test]
+fn a_spinning_loop_relays_every_message_of_a_periodic_stream_in_order() {
+    let prefix = unique_prefix("relay-spin");
+    let ipc = Ipc::new("test-parent", &prefix).unwrap();
+    let health = ipc.subscriber(&topics::health("relay")).unwrap();
+    let back = ipc.subscriber(&echo(&topics::MOCAP_BODY)).unwrap();
+    let mut out = ipc.publisher(&topics::MOCAP_BODY).unwrap();
+    let _child = spawn_test_child(
+        "child_entry",
+        "relay",
+        &prefix,
+        &[("UAM_TEST_SPIN_US", "200")],
+    )
+    .expect("spawn child");
+    wait_for(Duration::from_secs(10), || health.receive()).expect("relay never became ready");
+    // Until the relay's subscriber is connected, nothing comes back.
+    wait_for(Duration::from_secs(5), || {
+        out.publish(MocapPose::default()).unwrap();
+        std::thread::sleep(Duration::from_millis(5));
+        back.receive()
+    })
+    .expect("no echo");
+    std::thread::sleep(Duration::from_millis(50));
+    while back.receive().is_some() {}
+    // A 500 Hz stream, then a burst of 10 back to back (within the
+    // subscribers' buffers of 16): the loop expects the periodic messages
+    // and polls after each one.
+    let mut sent = Vec::new();
+    let mut got = Vec::new();
+    for k in 0..210u64 {
+        let m = MocapPose {
+            tracked: 1000 + k,
+            ..Default::default()
+        };
+        out.publish(m).unwrap();
+        sent.push(1000 + k);
+        if k < 200 {
+            std::thread::sleep(Duration::from_millis(2));
+            while let Some(r) = back.receive() {
+                got.push(r.msg.tracked);
+            }
+        }
+    }
+    wait_for(Duration::from_secs(5), || {
+        while let Some(r) = back.receive() {
+            got.push(r.msg.tracked);
+        }
+        (got.len() >= sent.len()).then_some(())
+    });
+    assert_eq!(got, sent);
 }
 
 #[test]
