@@ -456,17 +456,11 @@ fn default_stack_services() -> Vec<String> {
 /// `spin_us` before it sleeps, and it wakes `spin_us` before the expected
 /// arrival of a periodic input (its mean period after the last arrival)
 /// and polls until `spin_us` after it.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct RuntimeWait {
     /// Busy-poll window, µs (0 to 5000; 0 = always sleep).
     pub spin_us: u32,
-}
-
-impl Default for RuntimeWait {
-    fn default() -> Self {
-        RuntimeWait { spin_us: 0 }
-    }
 }
 
 /// Publication rates, Hz.
