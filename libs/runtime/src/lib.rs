@@ -44,6 +44,7 @@ mod args;
 mod clock;
 mod error;
 mod ports;
+pub mod procinfo;
 mod run;
 mod shm;
 pub mod trace;

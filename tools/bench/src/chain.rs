@@ -65,15 +65,16 @@ pub fn rows(r: &Report) -> Vec<ChainRow> {
     out
 }
 
-/// Runs the scenario into `dir` and returns its report and run information.
-pub fn run_in(dir: &Path, quick: bool) -> Result<(Report, RunInfo)> {
+/// Runs the scenario into `dir` with airframe overrides `set` and returns
+/// its report and run information.
+pub fn run_in(dir: &Path, quick: bool, set: &[String]) -> Result<(Report, RunInfo)> {
     let args = SitlArgs {
         airframe: None,
         scenario: None,
         speed: if quick { 4.0 } else { 1.0 },
         out: Some(dir.to_path_buf()),
         mode: None,
-        set: Vec::new(),
+        set: set.to_vec(),
         quiet: true,
         expect: Expect::Any,
         mocap: Default::default(),
@@ -93,13 +94,168 @@ pub fn run_in(dir: &Path, quick: bool) -> Result<(Report, RunInfo)> {
     Ok((report, info))
 }
 
+/// Runs the scenario once with `set` in a scratch folder (removed afterwards).
+pub fn run_with(quick: bool, set: &[String]) -> Result<Report> {
+    let dir = std::env::temp_dir().join(format!(
+        "uam-bench-chain-{}-{}",
+        std::process::id(),
+        set.join("_").replace(['/', '='], "-")
+    ));
+    let res = run_in(&dir, quick, set);
+    let _ = std::fs::remove_dir_all(&dir);
+    Ok(res?.0)
+}
+
 /// Runs the chain benchmark in a scratch folder (removed afterwards).
 pub fn run(quick: bool) -> Result<(Vec<ChainRow>, Report)> {
-    let dir = std::env::temp_dir().join(format!("uam-bench-chain-{}", std::process::id()));
-    let res = run_in(&dir, quick);
-    let _ = std::fs::remove_dir_all(&dir);
-    let (report, _) = res?;
+    let report = run_with(quick, &[])?;
     Ok((rows(&report), report))
+}
+
+/// The runs of the sweep: (mocap rate Hz, `runtime.spin_us`).
+pub const SWEEP: [(f64, u32); 6] = [
+    (120.0, 0),
+    (250.0, 0),
+    (500.0, 0),
+    (1000.0, 0),
+    (120.0, 50),
+    (120.0, 200),
+];
+
+/// One run of the sweep: latency and CPU at a mocap rate and wait strategy.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SweepRow {
+    /// Mocap rate, Hz.
+    pub mocap_hz: f64,
+    /// `runtime.spin_us`.
+    pub spin_us: u32,
+    /// Mocap sample to servo goals on the bus, µs.
+    pub to_bus: Latency,
+    /// Mocap sample to MAVLink setpoint on the wire, µs.
+    pub to_wire: Latency,
+    /// The planner's processing, µs.
+    pub planner: Latency,
+    /// The stack's services, % of one core.
+    pub cpu_stack: f64,
+    /// Every process (simulator and launcher too), % of one core.
+    pub cpu_all: f64,
+    /// Per process, % of one core.
+    pub cpu: std::collections::BTreeMap<String, f64>,
+    /// The run grasped.
+    pub grasped: bool,
+}
+
+/// The sweep row of a report.
+pub fn sweep_row(mocap_hz: f64, spin_us: u32, r: &Report) -> SweepRow {
+    let sink = |s: &str| r.end_to_end_by_sink_us.get(s).copied().unwrap_or_default();
+    SweepRow {
+        mocap_hz,
+        spin_us,
+        to_bus: sink("arm-driver"),
+        to_wire: sink("mavlink-bridge"),
+        planner: r.latency_us.get("planner").copied().unwrap_or_default(),
+        cpu_stack: r.cpu_percent_stack,
+        cpu_all: r.cpu_percent_all,
+        cpu: r.cpu_percent.clone(),
+        grasped: r.grasped,
+    }
+}
+
+/// Runs every configuration of [`SWEEP`], printing progress.
+pub fn sweep(quick: bool) -> Result<Vec<SweepRow>> {
+    let mut out = Vec::new();
+    for (i, &(hz, spin)) in SWEEP.iter().enumerate() {
+        println!(
+            "  run {}/{}: mocap {hz} Hz, runtime.spin_us {spin}",
+            i + 1,
+            SWEEP.len()
+        );
+        let set = [
+            format!("rates.mocap_hz={hz}"),
+            format!("runtime.spin_us={spin}"),
+        ];
+        let r = run_with(quick, &set)?;
+        out.push(sweep_row(hz, spin, &r));
+    }
+    Ok(out)
+}
+
+/// The sweep table.
+pub fn sweep_table(rows: &[SweepRow]) -> String {
+    let mut s = format!(
+        "{:>6} {:>5} | {:>8} {:>8} | {:>8} {:>8} | {:>8} {:>8} | {:>6} {:>6} {:>5} {:>5} {:>5} {:>5} {:>5}\n",
+        "mocap",
+        "spin",
+        "bus p50",
+        "bus p99",
+        "wire p50",
+        "wire p99",
+        "plan p50",
+        "plan p99",
+        "stack%",
+        "all%",
+        "est",
+        "plan",
+        "arm",
+        "mav",
+        "sim"
+    );
+    let pct = |r: &SweepRow, n: &str| r.cpu.get(n).copied().unwrap_or(0.0);
+    for r in rows {
+        s.push_str(&format!(
+            "{:>6} {:>5} | {:>8.0} {:>8.0} | {:>8.0} {:>8.0} | {:>8.1} {:>8.1} | {:>6.1} {:>6.1} {:>5.1} {:>5.1} {:>5.1} {:>5.1} {:>5.1}{}\n",
+            r.mocap_hz,
+            r.spin_us,
+            r.to_bus.p50,
+            r.to_bus.p99,
+            r.to_wire.p50,
+            r.to_wire.p99,
+            r.planner.p50,
+            r.planner.p99,
+            r.cpu_stack,
+            r.cpu_all,
+            pct(r, "uam-estimator"),
+            pct(r, "uam-planner"),
+            pct(r, "uam-arm-driver"),
+            pct(r, "uam-mavlink-bridge"),
+            pct(r, "uam-simulator"),
+            if r.grasped { "" } else { "  (no grasp)" }
+        ));
+    }
+    s.push_str("latency µs from the mocap sample (bus: servo goals written, wire: MAVLink setpoint sent); CPU % of one core over the steady window");
+    s
+}
+
+/// The sweep as CSV.
+pub fn sweep_csv(rows: &[SweepRow]) -> String {
+    let mut s = String::from(
+        "mocap_hz,spin_us,bus_p50_us,bus_p99_us,bus_p999_us,wire_p50_us,wire_p99_us,wire_p999_us,planner_p50_us,planner_p99_us,cpu_stack_pct,cpu_all_pct,cpu_estimator_pct,cpu_planner_pct,cpu_arm_driver_pct,cpu_mavlink_bridge_pct,cpu_simulator_pct,grasped\n",
+    );
+    let pct = |r: &SweepRow, n: &str| r.cpu.get(n).copied().unwrap_or(0.0);
+    for r in rows {
+        s.push_str(&format!(
+            "{},{},{:.1},{:.1},{:.1},{:.1},{:.1},{:.1},{:.2},{:.2},{:.2},{:.2},{:.2},{:.2},{:.2},{:.2},{:.2},{}\n",
+            r.mocap_hz,
+            r.spin_us,
+            r.to_bus.p50,
+            r.to_bus.p99,
+            r.to_bus.p999,
+            r.to_wire.p50,
+            r.to_wire.p99,
+            r.to_wire.p999,
+            r.planner.p50,
+            r.planner.p99,
+            r.cpu_stack,
+            r.cpu_all,
+            pct(r, "uam-estimator"),
+            pct(r, "uam-planner"),
+            pct(r, "uam-arm-driver"),
+            pct(r, "uam-mavlink-bridge"),
+            pct(r, "uam-simulator"),
+            r.grasped
+        ));
+    }
+    s
 }
 
 /// The chain table.
@@ -177,5 +333,31 @@ mod tests {
         assert!(c.starts_with("hop,p50_us"));
         assert!(c.contains("\nestimator,2.000,4.000,6.000,8.000,10\n"));
         assert!(table(&rows(&r), &r).contains("end-to-end (all sinks)"));
+    }
+
+    #[test]
+    fn a_sweep_row_takes_both_sinks_the_planner_and_the_cpu() {
+        let mut r = Report::default();
+        r.end_to_end_by_sink_us
+            .insert("arm-driver".into(), lat(400.0));
+        r.end_to_end_by_sink_us
+            .insert("mavlink-bridge".into(), lat(300.0));
+        r.latency_us.insert("planner".into(), lat(40.0));
+        r.cpu_percent.insert("uam-planner".into(), 1.5);
+        r.cpu_percent_stack = 4.0;
+        r.cpu_percent_all = 9.0;
+        r.grasped = true;
+        let row = sweep_row(250.0, 50, &r);
+        assert_eq!(row.to_bus.p50, 400.0);
+        assert_eq!(row.to_wire.p99, 600.0);
+        assert_eq!(row.planner.p50, 40.0);
+        let c = sweep_csv(&[row.clone()]);
+        assert!(
+            c.lines().nth(1).unwrap().starts_with(
+                "250,50,400.0,800.0,1200.0,300.0,600.0,900.0,40.00,80.00,4.00,9.00,0.00,1.50,"
+            ),
+            "{c}"
+        );
+        assert!(sweep_table(&[row]).contains("   250    50 |"));
     }
 }

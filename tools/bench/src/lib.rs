@@ -16,10 +16,13 @@
 //! a synthetic DH arm with the three tasks) and number of levels (1–6).
 //!
 //! Chain ([`chain`]): the full chain mocap → estimator → planner → drivers
-//! under the SITL load, per hop and end to end, from a `uam sitl` run.
+//! under the SITL load, per hop and end to end, from a `uam sitl` run; then
+//! the same scenario at mocap rates 120, 250, 500 and 1000 Hz and with
+//! `runtime.spin_us` 50 and 200 at 120 Hz: latency to the servo bus and
+//! to the MAVLink wire, the planner's processing, and each process's CPU.
 //!
 //! Prints tables (µs) and, with `--csv DIR`, writes `DIR/latency.csv`,
-//! `DIR/scaling.csv` and `DIR/chain.csv`. Run it from a release build.
+//! `DIR/scaling.csv`, `DIR/chain.csv` and `DIR/chain-sweep.csv`. Run it from a release build.
 
 pub mod chain;
 pub mod scaling;
@@ -449,6 +452,14 @@ pub fn run(c: BenchCommand) -> Result<()> {
         println!("{}", chain::table(&rows, &report));
         if let Some(d) = &opts.csv {
             write_csv(d, "chain.csv", &chain::csv(&rows))?;
+        }
+        println!(
+            "\nlatency and CPU against the mocap rate and runtime.spin_us (the same scenario per run)"
+        );
+        let sweep = chain::sweep(opts.quick)?;
+        println!("{}", chain::sweep_table(&sweep));
+        if let Some(d) = &opts.csv {
+            write_csv(d, "chain-sweep.csv", &chain::sweep_csv(&sweep))?;
         }
     }
     println!("total {:.1} s", t0.elapsed().as_secs_f64());

@@ -52,6 +52,29 @@ pub struct RunInfo {
     /// Every restart, in order: why, and how long the service was down.
     #[serde(default)]
     pub restart_log: Vec<RestartRecord>,
+    /// CPU use of the run's processes over its steady window (`None`
+    /// when the run ended before the window).
+    #[serde(default)]
+    pub cpu: Option<CpuUse>,
+}
+
+/// CPU use of a run's processes: user + system time from
+/// `/proc/<pid>/stat` over a window of wall time, in % of one core.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct CpuUse {
+    /// Wall seconds of the window.
+    pub window_s: f64,
+    /// Per process (`uam-planner`, `uam-simulator`, `uam-sitl` for the
+    /// launcher and its recorder).
+    pub percent: std::collections::BTreeMap<String, f64>,
+    /// The stack: every service, without the simulator and the launcher.
+    pub stack_percent: f64,
+    /// Every process of the run.
+    pub all_percent: f64,
+    /// Processes that were restarted within the window: theirs counts
+    /// from their last start.
+    #[serde(default)]
+    pub restarted: Vec<String>,
 }
 
 /// One restart of a service by the launcher.

@@ -145,6 +145,7 @@ pub fn run_info(mode: &str, speed: f64) -> crate::RunInfo {
         faults: Vec::new(),
         restarts: Default::default(),
         restart_log: Vec::new(),
+        cpu: None,
     }
 }
 

@@ -14,6 +14,7 @@
 //! | `chatter_flips` | a reference component on one bound and on the opposite bound in the next message |
 //! | `faults`, `unsafe_commands`, `reengaged_without_pilot` | the injections of `run.json` and the recording ([`crate::faults`]) |
 //! | `restarts` | `run.json` |
+//! | `cpu_percent`, `cpu_percent_stack`, `cpu_percent_all`, `cpu_window_s` | `run.json`: user + system time of each process over the steady window, % of one core |
 //! | `object_dropped`, `object_final_position_m` | the last `sim/truth` (the target is the object) |
 //!
 //! Times of phases and the grasp are sim seconds (the stamps of sim-clock mode).
@@ -126,6 +127,20 @@ pub struct Report {
     /// Where the object ended, ENU, m (the last `sim/truth`; null without one).
     #[serde(default)]
     pub object_final_position_m: Option<[f64; 3]>,
+    /// CPU use per process over the steady window, % of one core (user +
+    /// system, `/proc/<pid>/stat`; empty when not measured).
+    #[serde(default)]
+    pub cpu_percent: BTreeMap<String, f64>,
+    /// The stack's services together (not the simulator or the
+    /// launcher), % of one core.
+    #[serde(default)]
+    pub cpu_percent_stack: f64,
+    /// Every process of the run, % of one core.
+    #[serde(default)]
+    pub cpu_percent_all: f64,
+    /// Wall seconds of the window the CPU use is measured over.
+    #[serde(default)]
+    pub cpu_window_s: f64,
     /// Commands that should never have been sent or received (see [`crate::faults`]).
     #[serde(default)]
     pub unsafe_commands: UnsafeCommands,
@@ -198,6 +213,14 @@ pub fn compute(
         messages_by_topic: messages_by_topic(rec),
         faults: faults.faults,
         restarts: info.restarts.clone(),
+        cpu_percent: info
+            .cpu
+            .as_ref()
+            .map(|c| c.percent.clone())
+            .unwrap_or_default(),
+        cpu_percent_stack: info.cpu.as_ref().map_or(0.0, |c| c.stack_percent),
+        cpu_percent_all: info.cpu.as_ref().map_or(0.0, |c| c.all_percent),
+        cpu_window_s: info.cpu.as_ref().map_or(0.0, |c| c.window_s),
         object_dropped: last_truth.is_some_and(|t| t.object_dropped != 0),
         object_final_position_m: last_truth.map(|t| t.target_position_w_m),
         unsafe_commands: faults.unsafe_commands,

@@ -3,6 +3,7 @@
 
 use crate::binaries;
 use crate::children::{Children, Death};
+use crate::cpu::{self, CpuMeter};
 use crate::faults::{Action, Schedule};
 use crate::policy::Policy;
 use crate::supervise::Supervisor;
@@ -292,6 +293,8 @@ pub struct RunOutcome {
     pub restarts: std::collections::BTreeMap<String, u32>,
     /// Every restart.
     pub restart_log: Vec<uam_record::RestartRecord>,
+    /// CPU use over the steady window.
+    pub cpu: Option<uam_record::CpuUse>,
 }
 
 /// Runs `uam sitl`: `Ok` when the run completed, with its [`Verdict`];
@@ -363,6 +366,7 @@ pub fn sitl(a: SitlArgs) -> Result<Verdict> {
         faults: Vec::new(),
         restarts: Default::default(),
         restart_log: Vec::new(),
+        cpu: None,
     };
     std::fs::write(
         out.join(files::RUN),
@@ -397,6 +401,7 @@ pub fn sitl(a: SitlArgs) -> Result<Verdict> {
         faults: outcome.injections.clone(),
         restarts: outcome.restarts.clone(),
         restart_log: outcome.restart_log.clone(),
+        cpu: outcome.cpu.clone(),
     };
     std::fs::write(out.join(files::RUN), serde_json::to_string_pretty(&info)?)?;
     let report = write_outputs(
@@ -624,6 +629,15 @@ fn run_stack(
     let mut timers = [Timer::hz(200.0)];
     let mut sim_s = 0.0;
     let mut real_time = false;
+    let mut cpu = CpuMeter::default();
+    let procs = |sup: &mut Supervisor| -> Vec<(String, u32)> {
+        let kids = sup.children();
+        std::iter::once("uam-simulator")
+            .chain(services.iter().copied())
+            .filter_map(|n| kids.pid(n).map(|p| (n.to_string(), p)))
+            .chain([(cpu::LAUNCHER.to_string(), std::process::id())])
+            .collect()
+    };
     rt.run(&inputs, &mut timers, |_, ev| {
         match ev {
             Event::Input(i) => record(taps[waited[i]].as_ref(), &mut writer, &mut live),
@@ -633,6 +647,9 @@ fn run_stack(
                 }
                 if let Some(c) = clock_sub.latest() {
                     sim_s = c.msg.sim_ns as f64 * 1e-9;
+                }
+                if !cpu.started() && sim_s >= cpu::STEADY_FROM_S {
+                    cpu.start(&procs(&mut sup));
                 }
                 for act in schedule.due(sim_s) {
                     let (name, what) = match act {
@@ -694,6 +711,7 @@ fn run_stack(
         }
         Flow::Continue
     })?;
+    let cpu = cpu.finish(&procs(&mut sup));
     // Take what is still in flight.
     for t in &taps {
         record(t.as_ref(), &mut writer, &mut live);
@@ -722,6 +740,7 @@ fn run_stack(
         injections: schedule.injections(),
         restarts: sup.restarts(),
         restart_log: sup.records().to_vec(),
+        cpu,
     })
 }
 
@@ -859,6 +878,20 @@ fn write_outputs(
             r.end_to_end_us.p99,
             r.messages_lost
         );
+        if r.cpu_window_s > 0.0 {
+            let per: Vec<String> = r
+                .cpu_percent
+                .iter()
+                .map(|(n, p)| format!("{} {p:.1}", n.trim_start_matches("uam-")))
+                .collect();
+            println!(
+                "  CPU (% of one core over {:.0} s) stack {:.1}, all {:.1}: {}",
+                r.cpu_window_s,
+                r.cpu_percent_stack,
+                r.cpu_percent_all,
+                per.join(", ")
+            );
+        }
         println!("  run folder {}", out.display());
     }
     Ok(r)

@@ -5,12 +5,14 @@
 //!   READY, run, record, stop cleanly, judge the run.
 //! - [`children`]: the child processes with their own `NOTIFY_SOCKET` and
 //!   watchdog.
+//! - [`cpu`]: CPU use of the run's processes over its steady window.
 //! - [`binaries`]: where the executables come from (built by the same cargo
 //!   under `cargo run`, else next to `uam`).
 
 pub mod binaries;
 pub mod campaign;
 pub mod children;
+pub mod cpu;
 pub mod faults;
 pub mod launcher;
 pub mod policy;

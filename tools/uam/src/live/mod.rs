@@ -1,5 +1,4 @@
 //! Live views of a running stack, used by `uam top`, `uam echo` and
 //! `uam trace live`: taps on its topics and the processes' CPU and memory.
 
-pub mod procinfo;
 pub mod tap;

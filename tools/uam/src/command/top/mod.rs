@@ -33,8 +33,8 @@ use std::time::Duration;
 use uam_msgs::{Health, HopTrace, ServiceState, topics};
 use uam_runtime::{Ipc, mono_ns};
 
-use crate::live::procinfo;
 use crate::live::tap::{self, Tap};
+use uam_runtime::procinfo;
 
 mod stats;
 pub use stats::{HopStats, TopicStat};
