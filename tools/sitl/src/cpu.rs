@@ -22,35 +22,48 @@ pub const LAUNCHER: &str = "uam-sitl";
 /// Processes that are not the stack itself.
 const NOT_STACK: [&str; 2] = ["uam-simulator", LAUNCHER];
 
-/// One reading: wall time and each process's pid and ticks.
-#[derive(Debug, Clone)]
+/// One process at one moment: its pid and ticks, and when.
+#[derive(Debug, Clone, Copy)]
 struct Reading {
     at: Instant,
-    ticks: BTreeMap<String, (u32, u64)>,
+    pid: u32,
+    ticks: u64,
 }
 
-fn read(procs: &[(String, u32)]) -> Reading {
-    let at = Instant::now();
-    let ticks = procs
+fn read(procs: &[(String, u32)]) -> BTreeMap<String, Reading> {
+    procs
         .iter()
         .filter_map(|(name, pid)| {
-            procinfo::sample(*pid).map(|s| (name.clone(), (*pid, s.cpu_ticks)))
+            let s = procinfo::sample(*pid)?;
+            Some((
+                name.clone(),
+                Reading {
+                    at: Instant::now(),
+                    pid: *pid,
+                    ticks: s.cpu_ticks,
+                },
+            ))
         })
-        .collect();
-    Reading { at, ticks }
+        .collect()
 }
 
-/// Measures the window: [`start`](Self::start) once, [`finish`](Self::finish) at the end.
+/// Measures the window: [`start`](Self::start) once,
+/// [`sample`](Self::sample) now and then (a process that exits before the
+/// end, as the simulator does when its scenario is over, counts up to its
+/// last sample), [`finish`](Self::finish) at the end.
 #[derive(Debug, Default)]
 pub struct CpuMeter {
-    start: Option<Reading>,
+    start: Option<(Instant, BTreeMap<String, Reading>)>,
+    last: BTreeMap<String, Reading>,
 }
 
 impl CpuMeter {
     /// Opens the window over `procs` (name, pid), the launcher included by the caller.
     pub fn start(&mut self, procs: &[(String, u32)]) {
         if self.start.is_none() {
-            self.start = Some(read(procs));
+            let r = read(procs);
+            self.last = r.clone();
+            self.start = Some((Instant::now(), r));
         }
     }
 
@@ -59,28 +72,47 @@ impl CpuMeter {
         self.start.is_some()
     }
 
+    /// Takes a reading of `procs` within the window.
+    pub fn sample(&mut self, procs: &[(String, u32)]) {
+        if self.start.is_some() {
+            self.last.extend(read(procs));
+        }
+    }
+
     /// Closes the window over `procs`; `None` if it never opened.
-    pub fn finish(&self, procs: &[(String, u32)]) -> Option<CpuUse> {
-        let start = self.start.as_ref()?;
-        let end = read(procs);
-        Some(usage(start, &end, procinfo::clock_ticks_per_s()))
+    pub fn finish(&mut self, procs: &[(String, u32)]) -> Option<CpuUse> {
+        self.sample(procs);
+        let (t0, start) = self.start.as_ref()?;
+        Some(usage(
+            *t0,
+            start,
+            &self.last,
+            Instant::now(),
+            procinfo::clock_ticks_per_s(),
+        ))
     }
 }
 
-fn usage(start: &Reading, end: &Reading, ticks_per_s: f64) -> CpuUse {
-    let window_s = end.at.duration_since(start.at).as_secs_f64();
+fn usage(
+    t0: Instant,
+    start: &BTreeMap<String, Reading>,
+    end: &BTreeMap<String, Reading>,
+    t1: Instant,
+    ticks_per_s: f64,
+) -> CpuUse {
     let mut percent = BTreeMap::new();
     let mut restarted = Vec::new();
-    for (name, &(pid, t1)) in &end.ticks {
-        let t0 = match start.ticks.get(name) {
-            Some(&(p0, t0)) if p0 == pid => t0,
+    for (name, e) in end {
+        let (from, ticks0) = match start.get(name) {
+            Some(s) if s.pid == e.pid => (s.at, s.ticks),
             _ => {
                 restarted.push(name.clone());
-                0
+                (t0, 0)
             }
         };
-        let pct = if window_s > 0.0 {
-            100.0 * t1.saturating_sub(t0) as f64 / ticks_per_s / window_s
+        let secs = e.at.duration_since(from).as_secs_f64();
+        let pct = if secs > 0.0 {
+            100.0 * e.ticks.saturating_sub(ticks0) as f64 / ticks_per_s / secs
         } else {
             0.0
         };
@@ -93,7 +125,7 @@ fn usage(start: &Reading, end: &Reading, ticks_per_s: f64) -> CpuUse {
         .sum();
     let all_percent = percent.values().sum();
     CpuUse {
-        window_s,
+        window_s: t1.duration_since(t0).as_secs_f64(),
         percent,
         stack_percent,
         all_percent,
@@ -109,12 +141,20 @@ mod tests {
     #[test]
     fn percent_of_one_core_per_process_and_for_the_stack() {
         let t0 = Instant::now();
-        let r = |at: Instant, v: &[(&str, u32, u64)]| Reading {
-            at,
-            ticks: v
-                .iter()
-                .map(|(n, p, t)| (n.to_string(), (*p, *t)))
-                .collect(),
+        let t10 = t0 + Duration::from_secs(10);
+        let r = |at: Instant, v: &[(&str, u32, u64)]| -> BTreeMap<String, Reading> {
+            v.iter()
+                .map(|(n, pid, ticks)| {
+                    (
+                        n.to_string(),
+                        Reading {
+                            at,
+                            pid: *pid,
+                            ticks: *ticks,
+                        },
+                    )
+                })
+                .collect()
         };
         let start = r(
             t0,
@@ -126,16 +166,17 @@ mod tests {
             ],
         );
         // 10 s at 100 ticks/s: 1000 ticks are one core.
-        let end = r(
-            t0 + Duration::from_secs(10),
+        let mut end = r(
+            t10,
             &[
                 ("uam-planner", 10, 150),
-                ("uam-simulator", 11, 1500),
                 ("uam-estimator", 20, 30),
                 (LAUNCHER, 13, 110),
             ],
         );
-        let u = usage(&start, &end, 100.0);
+        // The simulator was last seen after 5 s.
+        end.extend(r(t0 + Duration::from_secs(5), &[("uam-simulator", 11, 1250)]));
+        let u = usage(t0, &start, &end, t10, 100.0);
         assert!((u.window_s - 10.0).abs() < 1e-9);
         assert!((u.percent["uam-planner"] - 5.0).abs() < 1e-9);
         assert!((u.percent["uam-simulator"] - 50.0).abs() < 1e-9);

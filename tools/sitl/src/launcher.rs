@@ -630,6 +630,7 @@ fn run_stack(
     let mut sim_s = 0.0;
     let mut real_time = false;
     let mut cpu = CpuMeter::default();
+    let mut cpu_every = Instant::now();
     let procs = |sup: &mut Supervisor| -> Vec<(String, u32)> {
         let kids = sup.children();
         std::iter::once("uam-simulator")
@@ -650,6 +651,10 @@ fn run_stack(
                 }
                 if !cpu.started() && sim_s >= cpu::STEADY_FROM_S {
                     cpu.start(&procs(&mut sup));
+                }
+                if cpu_every.elapsed() >= Duration::from_secs(1) {
+                    cpu_every = Instant::now();
+                    cpu.sample(&procs(&mut sup));
                 }
                 for act in schedule.due(sim_s) {
                     let (name, what) = match act {
