@@ -117,6 +117,7 @@ pub struct ArmDriver {
     cycles: u64,
     trace_ids: u64,
     last_readings: Vec<JointReading>,
+    readings: Vec<JointReading>,
     /// Per joint: check its servo at the next answer (it missed a cycle,
     /// or has not been checked yet).
     needs_check: Vec<bool>,
@@ -186,6 +187,7 @@ impl ArmDriver {
             cycles: 0,
             trace_ids: 0,
             last_readings: vec![JointReading::default(); n],
+            readings: Vec::with_capacity(n),
             needs_check: vec![true; n],
             powered: vec![false; n],
             ever_up: vec![false; n],
@@ -195,7 +197,7 @@ impl ArmDriver {
             shutdown_errors: vec![0; n],
             device_lost_since_ns: None,
         };
-        let readings = d.bus.read_states().map_err(DriverError::Bus)?;
+        let readings = d.bus.read_states().map_err(DriverError::Bus)?.to_vec();
         // Started servos are up with their goal at their position.
         for (p, r) in d.powered.iter_mut().zip(&readings) {
             *p = r.ok;
@@ -221,7 +223,7 @@ impl ArmDriver {
             }));
         }
         bus.start().map_err(DriverError::Bus)?;
-        let readings = bus.read_states().map_err(DriverError::Bus)?;
+        let readings = bus.read_states().map_err(DriverError::Bus)?.to_vec();
         self.bus = bus;
         let mut goals = self.core.goals().to_vec();
         for (i, r) in readings.iter().enumerate() {
@@ -315,6 +317,14 @@ impl ArmDriver {
 
     /// Seeds the goal of every joint that answered for the first time.
     fn seed(&mut self, readings: &[JointReading]) {
+        let unseeded = readings
+            .iter()
+            .zip(&self.seeded)
+            .any(|(r, s)| r.ok && !s && r.position_rad.is_finite());
+        if !unseeded {
+            self.ok_mask = self.live_mask(readings);
+            return;
+        }
         let mut goals = self.core.goals().to_vec();
         let mut changed = false;
         for (i, r) in readings.iter().enumerate() {
@@ -463,23 +473,30 @@ impl ArmDriver {
             }
         }
         let state_trace = self.unreported.take();
-        let readings = match self.bus.read_states() {
-            Ok(r) => r,
+        // The readings go through a buffer of the driver's own, so that a
+        // steady cycle allocates nothing.
+        let mut readings = std::mem::take(&mut self.readings);
+        readings.clear();
+        match self.bus.read_states() {
+            Ok(r) => readings.extend_from_slice(r),
             Err(e) => {
                 self.bus_failed(format!("read: {e}"), &e, now_ns);
                 // The last measurement, marked as not answered.
-                self.last_readings
-                    .iter()
-                    .map(|r| JointReading { ok: false, ..*r })
-                    .collect()
+                readings.extend(
+                    self.last_readings
+                        .iter()
+                        .map(|r| JointReading { ok: false, ..*r }),
+                );
             }
-        };
+        }
         if self.device_lost_since_ns.is_none() {
             self.check_servos(&readings, now_ns);
         }
         self.seed(&readings);
         self.last_readings.clone_from(&readings);
-        self.joint_state(&readings, now_ns, state_trace, hop)
+        let out = self.joint_state(&readings, now_ns, state_trace, hop);
+        self.readings = readings;
+        out
     }
 
     /// The checks of this cycle: every joint that answered again after a
@@ -559,6 +576,28 @@ impl ArmDriver {
             self.device_lost_since_ns = Some(now_ns);
         }
         self.last_error = Some(what);
+    }
+
+    /// A summary of what [`health`](Self::health) reports that changes
+    /// when its state or flags do (reference status, live servos, device,
+    /// bus errors, shut-down and re-powered servos), without building the
+    /// health: cheap and allocation-free, for a loop that publishes the
+    /// health at once when this changes and otherwise at its own rate.
+    pub fn health_key(&self) -> (RefStatus, u64, bool, bool, u64, u64) {
+        let shut = self
+            .shutdown_errors
+            .iter()
+            .enumerate()
+            .filter(|(_, e)| **e != 0)
+            .fold(0u64, |m, (i, _)| m | (1 << i));
+        (
+            self.status,
+            self.ok_mask,
+            self.device_lost_since_ns.is_some(),
+            self.last_error.is_some(),
+            shut,
+            self.repowered_mask,
+        )
     }
 
     /// Health after the last cycle.

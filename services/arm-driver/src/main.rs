@@ -98,6 +98,10 @@ fn main() -> anyhow::Result<()> {
     let gripper_in = rt.attach(&gripper);
     let autopilot_in = rt.attach(&autopilot_sub);
     let bus_cycle = rt.timer(Timer::hz(rate_hz));
+    // The health is built (strings, counters) at the health rate, and at
+    // once when its state or flags change: not in every bus cycle.
+    let health_tick = rt.timer(Timer::hz(airframe.rates.health_hz));
+    let mut health_key = driver.health_key();
     let result = rt.spin(|ctx, ev| {
         if ev.is(refs_in) {
             while let Some(r) = refs.receive() {
@@ -168,6 +172,12 @@ fn main() -> anyhow::Result<()> {
                 Ok(_) => ctx.health.messages_out += 1,
                 Err(e) => tracing::warn!("arm/joint_state: {}", e.report()),
             }
+            let key = driver.health_key();
+            if key != health_key {
+                health_key = key;
+                set_health(ctx, &driver);
+            }
+        } else if ev.is(health_tick) {
             set_health(ctx, &driver);
         }
         Flow::Continue

@@ -351,7 +351,7 @@ mod tests {
         assert_eq!(row.to_bus.p50, 400.0);
         assert_eq!(row.to_wire.p99, 600.0);
         assert_eq!(row.planner.p50, 40.0);
-        let c = sweep_csv(&[row.clone()]);
+        let c = sweep_csv(std::slice::from_ref(&row));
         assert!(
             c.lines().nth(1).unwrap().starts_with(
                 "250,50,400.0,800.0,1200.0,300.0,600.0,900.0,40.00,80.00,4.00,9.00,0.00,1.50,"

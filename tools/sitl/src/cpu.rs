@@ -175,7 +175,10 @@ mod tests {
             ],
         );
         // The simulator was last seen after 5 s.
-        end.extend(r(t0 + Duration::from_secs(5), &[("uam-simulator", 11, 1250)]));
+        end.extend(r(
+            t0 + Duration::from_secs(5),
+            &[("uam-simulator", 11, 1250)],
+        ));
         let u = usage(t0, &start, &end, t10, 100.0);
         assert!((u.window_s - 10.0).abs() < 1e-9);
         assert!((u.percent["uam-planner"] - 5.0).abs() < 1e-9);

@@ -64,6 +64,7 @@ pub struct AkBus<T: CanTransport> {
     cfg: AkBusConfig,
     stats: BusStats,
     last: Vec<JointReading>,
+    out: Vec<JointReading>,
     fresh: Option<Vec<bool>>,
     last_goals: Option<Vec<f64>>,
     /// Per motor: in MIT mode with a goal taken from its position.
@@ -95,6 +96,7 @@ impl<T: CanTransport> AkBus<T> {
             transport,
             stats: BusStats::for_joints(&cfg.joints),
             last: vec![JointReading::default(); cfg.joints.len()],
+            out: Vec::with_capacity(cfg.joints.len()),
             cfg,
             fresh: None,
             last_goals: None,
@@ -294,7 +296,7 @@ impl<T: CanTransport> ServoBus for AkBus<T> {
         self.write_commands(goals_rad, &zeros)
     }
 
-    fn read_states(&mut self) -> Result<Vec<JointReading>> {
+    fn read_states(&mut self) -> Result<&[JointReading]> {
         if self.fresh.is_none() {
             match self.last_goals.clone() {
                 Some(goals) => self.write_goals(&goals)?,
@@ -310,15 +312,13 @@ impl<T: CanTransport> ServoBus for AkBus<T> {
             }
         }
         let answered = self.fresh.take().unwrap_or_default();
-        Ok(self
-            .last
-            .iter()
-            .enumerate()
-            .map(|(i, r)| JointReading {
+        self.out.clear();
+        self.out
+            .extend(self.last.iter().enumerate().map(|(i, r)| JointReading {
                 ok: answered.get(i).copied().unwrap_or(false),
                 ..*r
-            })
-            .collect())
+            }));
+        Ok(&self.out)
     }
 
     fn stop(&mut self) -> Result<()> {

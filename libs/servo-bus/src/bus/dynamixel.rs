@@ -21,11 +21,11 @@ use std::time::Instant;
 
 use super::{
     BusStats, JointMapping, JointReading, RetryPolicy, ServoBus, ServoCheck, account_cycle,
-    check_goals, default_joints, due_joints, validate_joints,
+    check_goals, default_joints, due_joints_into, validate_joints,
 };
-use crate::dynamixel::packet::status_error;
+use crate::dynamixel::packet::{code, encode_raw, status_error};
 use crate::dynamixel::table::{self, TickScale};
-use crate::dynamixel::{BROADCAST_ID, Decoder, Instruction, Packet, Status, SyncWriteEntry};
+use crate::dynamixel::{BROADCAST_ID, Decoder};
 use crate::error::{Error, Result};
 use crate::transport::{SerialConfig, SerialLink};
 
@@ -60,6 +60,27 @@ pub struct DynamixelBus {
     last: Vec<JointReading>,
     live: Vec<bool>,
     tx: Vec<u8>,
+    // Buffers of the cycle, kept from cycle to cycle so that a steady
+    // cycle allocates nothing.
+    params: Vec<u8>,
+    body: Vec<u8>,
+    waiting: Vec<u8>,
+    replies: Vec<Reply>,
+    reply_data: Vec<u8>,
+    asked: Vec<bool>,
+    answered: Vec<bool>,
+    pending: Vec<usize>,
+    out: Vec<JointReading>,
+}
+
+/// One error-free status packet of the last exchange; its parameters are
+/// `reply_data[start..start + len]`.
+#[derive(Debug, Clone, Copy)]
+struct Reply {
+    id: u8,
+    error: u8,
+    start: usize,
+    len: usize,
 }
 
 impl DynamixelBus {
@@ -80,9 +101,18 @@ impl DynamixelBus {
             stats: BusStats::for_joints(&cfg.joints),
             last: vec![JointReading::default(); cfg.joints.len()],
             live: vec![false; cfg.joints.len()],
-            cfg,
             decoder: Decoder::new(),
             tx: Vec::with_capacity(64),
+            params: Vec::with_capacity(64),
+            body: Vec::with_capacity(64),
+            waiting: Vec::with_capacity(cfg.joints.len()),
+            replies: Vec::with_capacity(cfg.joints.len()),
+            reply_data: Vec::with_capacity(16 * cfg.joints.len()),
+            asked: Vec::with_capacity(cfg.joints.len()),
+            answered: Vec::with_capacity(cfg.joints.len()),
+            pending: Vec::with_capacity(cfg.joints.len()),
+            out: Vec::with_capacity(cfg.joints.len()),
+            cfg,
         })
     }
 
@@ -91,47 +121,63 @@ impl DynamixelBus {
         &self.cfg
     }
 
-    /// Sends `packet` and collects the error-free status packets of the
-    /// `expect` ids, until all have answered (or failed) or the reply
-    /// timeout passes.
-    fn transact(&mut self, packet: &Packet, expect: &[u8]) -> Result<Vec<Status>> {
+    /// Encodes an instruction from `self.params` into `self.tx`, for the
+    /// servos in `self.waiting` to answer.
+    fn encode(&mut self, id: u8, instruction: u8) -> Result<()> {
         self.tx.clear();
-        packet.encode_into(&mut self.tx)?;
+        encode_raw(id, instruction, &self.params, &mut self.tx)
+    }
+
+    /// Sends `self.tx` and collects into `self.replies` the error-free
+    /// status packets of the ids in `self.waiting`, until all have answered
+    /// (or failed) or the reply timeout passes.
+    fn exchange(&mut self) -> Result<()> {
         self.link.discard_input()?;
         self.decoder.clear();
         self.link.write_all(&self.tx)?;
-        let mut got = Vec::with_capacity(expect.len());
-        if expect.is_empty() {
-            return Ok(got);
+        self.replies.clear();
+        self.reply_data.clear();
+        if self.waiting.is_empty() {
+            return Ok(());
         }
-        let mut waiting = expect.to_vec();
         let deadline = Instant::now() + self.cfg.policy.reply_timeout;
         let mut rx = [0u8; 512];
         loop {
-            while let Some(r) = self.decoder.next_packet() {
+            while let Some(r) = self.decoder.next_frame(&mut self.body) {
                 match r {
-                    Ok(Packet::Status(st)) => match waiting.iter().position(|&id| id == st.id) {
-                        Some(pos) => {
-                            waiting.swap_remove(pos);
-                            if let Some(i) = self.index_of(st.id) {
-                                self.stats.servos[i].hardware_alert =
-                                    st.error & status_error::ALERT != 0;
-                            }
-                            if st.has_instruction_error() {
-                                self.stats.status_errors += 1;
-                            } else {
-                                got.push(st);
-                            }
+                    Ok(id) if self.body[0] == code::STATUS => {
+                        let Some(&error) = self.body.get(1) else {
+                            self.stats.malformed += 1;
+                            continue;
+                        };
+                        let Some(pos) = self.waiting.iter().position(|&w| w == id) else {
+                            self.stats.stray += 1;
+                            continue;
+                        };
+                        self.waiting.swap_remove(pos);
+                        if let Some(i) = self.index_of(id) {
+                            self.stats.servos[i].hardware_alert = error & status_error::ALERT != 0;
                         }
-                        None => self.stats.stray += 1,
-                    },
+                        if error & status_error::CODE_MASK != 0 {
+                            self.stats.status_errors += 1;
+                        } else {
+                            let start = self.reply_data.len();
+                            self.reply_data.extend_from_slice(&self.body[2..]);
+                            self.replies.push(Reply {
+                                id,
+                                error,
+                                start,
+                                len: self.body.len() - 2,
+                            });
+                        }
+                    }
                     // Our own request echoed by a half-duplex adapter.
-                    Ok(Packet::Instruction { .. }) => {}
+                    Ok(_) => {}
                     Err(Error::Crc { .. }) => self.stats.crc_errors += 1,
                     Err(_) => self.stats.malformed += 1,
                 }
             }
-            if waiting.is_empty() {
+            if self.waiting.is_empty() {
                 break;
             }
             let n = self.link.read_until(&mut rx, deadline)?;
@@ -145,57 +191,80 @@ impl DynamixelBus {
             self.decoder.push(&rx[..n]);
         }
         self.stats.garbage_bytes = self.decoder.garbage_bytes();
-        Ok(got)
+        Ok(())
     }
 
-    /// One request to one servo with retries; the error-free status if any.
-    fn ask(&mut self, id: u8, instruction: Instruction) -> Result<Option<Status>> {
-        let packet = Packet::Instruction { id, instruction };
+    /// One request (`instruction` with `self.params`) to one servo, with
+    /// retries; true when it answered without error (its status is
+    /// `self.replies[0]`).
+    fn ask(&mut self, id: u8, instruction: u8) -> Result<bool> {
+        self.encode(id, instruction)?;
         for attempt in 0..=self.cfg.policy.retries {
             if attempt > 0 {
                 self.stats.retries += 1;
             }
-            if let Some(st) = self.transact(&packet, &[id])?.pop() {
-                return Ok(Some(st));
+            self.waiting.clear();
+            self.waiting.push(id);
+            self.exchange()?;
+            if !self.replies.is_empty() {
+                return Ok(true);
             }
         }
-        Ok(None)
+        Ok(false)
     }
 
-    /// Reads `length` bytes at `address` of one servo (with retries).
-    fn read(&mut self, id: u8, address: u16, length: u16) -> Result<Option<Vec<u8>>> {
-        let st = self.ask(id, Instruction::Read { address, length })?;
-        Ok(st
-            .map(|s| s.params)
-            .filter(|p| p.len() == usize::from(length)))
+    /// Reads `length` (1 to 4) bytes at `address` of one servo (with
+    /// retries), as a little-endian value.
+    fn read(&mut self, id: u8, address: u16, length: u16) -> Result<Option<u32>> {
+        self.params.clear();
+        self.params.extend_from_slice(&address.to_le_bytes());
+        self.params.extend_from_slice(&length.to_le_bytes());
+        if !self.ask(id, code::READ)? {
+            return Ok(None);
+        }
+        let r = self.replies[0];
+        if r.len != usize::from(length) || r.len > 4 {
+            return Ok(None);
+        }
+        let mut v = [0u8; 4];
+        v[..r.len].copy_from_slice(&self.reply_data[r.start..r.start + r.len]);
+        Ok(Some(u32::from_le_bytes(v)))
     }
 
     /// Writes `data` at `address` of one servo; true when acknowledged.
-    fn write(&mut self, id: u8, address: u16, data: Vec<u8>) -> Result<bool> {
-        Ok(self
-            .ask(id, Instruction::Write { address, data })?
-            .is_some())
+    fn write(&mut self, id: u8, address: u16, data: &[u8]) -> Result<bool> {
+        self.params.clear();
+        self.params.extend_from_slice(&address.to_le_bytes());
+        self.params.extend_from_slice(data);
+        self.ask(id, code::WRITE)
     }
 
     fn index_of(&self, id: u8) -> Option<usize> {
         self.cfg.joints.iter().position(|j| j.servo_id == id)
     }
 
-    fn sync_write(
-        &mut self,
-        address: u16,
-        entries: Vec<SyncWriteEntry>,
-        length: u16,
-    ) -> Result<()> {
-        let p = Packet::Instruction {
-            id: BROADCAST_ID,
-            instruction: Instruction::SyncWrite {
-                address,
-                length,
-                entries,
-            },
-        };
-        self.transact(&p, &[]).map(|_| ())
+    /// Starts a Sync Write of `length` bytes per servo at `address` in
+    /// `self.params`; add each servo with [`Self::sync_entry`].
+    fn sync_begin(&mut self, address: u16, length: u16) {
+        self.params.clear();
+        self.params.extend_from_slice(&address.to_le_bytes());
+        self.params.extend_from_slice(&length.to_le_bytes());
+    }
+
+    fn sync_entry(&mut self, id: u8, data: &[u8]) {
+        self.params.push(id);
+        self.params.extend_from_slice(data);
+    }
+
+    /// Sends the Sync Write built in `self.params` (no answer), unless it
+    /// has no servo.
+    fn sync_send(&mut self) -> Result<()> {
+        if self.params.len() <= 4 {
+            return Ok(());
+        }
+        self.encode(BROADCAST_ID, code::SYNC_WRITE)?;
+        self.waiting.clear();
+        self.exchange()
     }
 }
 
@@ -250,11 +319,11 @@ impl ServoBus for DynamixelBus {
             return Ok(None);
         };
         // The present position as it is, so the goal is exactly where it stands.
-        let ticks = i32::from_le_bytes([p[0], p[1], p[2], p[3]]);
-        if !self.write(id, table::GOAL_POSITION, ticks.to_le_bytes().to_vec())? {
+        let ticks = p as i32;
+        if !self.write(id, table::GOAL_POSITION, &ticks.to_le_bytes())? {
             return Ok(None);
         }
-        if !self.write(id, table::TORQUE_ENABLE, vec![1])? {
+        if !self.write(id, table::TORQUE_ENABLE, &[1])? {
             return Ok(None);
         }
         let q = j.servo_to_joint(self.cfg.ticks.ticks_to_rad(ticks));
@@ -277,70 +346,65 @@ impl ServoBus for DynamixelBus {
         let Some(hw) = self.read(id, table::HARDWARE_ERROR_STATUS, 1)? else {
             return Ok(ServoCheck::default());
         };
-        self.stats.servos[joint].hardware_error = hw[0];
+        let hw = hw as u8;
+        self.stats.servos[joint].hardware_error = hw;
         Ok(ServoCheck {
             answered: true,
-            powered: torque[0] != 0,
-            hardware_error: hw[0],
+            powered: torque != 0,
+            hardware_error: hw,
         })
     }
 
     fn write_goals(&mut self, goals_rad: &[f64]) -> Result<()> {
         check_goals(goals_rad, self.cfg.joints.len())?;
-        let entries: Vec<SyncWriteEntry> = self
-            .cfg
-            .joints
-            .iter()
-            .zip(goals_rad)
-            .zip(&self.live)
-            .filter(|(_, live)| **live)
-            .map(|((j, &q), _)| SyncWriteEntry {
-                id: j.servo_id,
-                data: self
-                    .cfg
-                    .ticks
-                    .rad_to_ticks(j.joint_to_servo(q))
-                    .to_le_bytes()
-                    .to_vec(),
-            })
-            .collect();
-        if entries.is_empty() {
-            return Ok(());
+        self.sync_begin(table::GOAL_POSITION, 4);
+        for (i, &q) in goals_rad.iter().enumerate() {
+            if self.live[i] {
+                let j = self.cfg.joints[i];
+                let t = self.cfg.ticks.rad_to_ticks(j.joint_to_servo(q));
+                self.sync_entry(j.servo_id, &t.to_le_bytes());
+            }
         }
-        self.sync_write(table::GOAL_POSITION, entries, 4)
+        self.sync_send()
     }
 
-    fn read_states(&mut self) -> Result<Vec<JointReading>> {
+    fn read_states(&mut self) -> Result<&[JointReading]> {
         self.stats.cycles += 1;
         let policy = self.cfg.policy;
-        let asked = due_joints(&self.stats, &policy, self.stats.cycles);
-        let mut answered = vec![false; asked.len()];
-        let mut pending: Vec<usize> = (0..asked.len()).filter(|&i| asked[i]).collect();
+        let n = self.cfg.joints.len();
+        due_joints_into(&self.stats, &policy, self.stats.cycles, &mut self.asked);
+        self.answered.clear();
+        self.answered.resize(n, false);
+        self.pending.clear();
+        self.pending.extend((0..n).filter(|&i| self.asked[i]));
         for attempt in 0..=policy.retries {
-            if pending.is_empty() {
+            if self.pending.is_empty() {
                 break;
             }
             if attempt > 0 {
                 self.stats.retries += 1;
             }
-            let ids: Vec<u8> = pending
-                .iter()
-                .map(|&i| self.cfg.joints[i].servo_id)
-                .collect();
-            let request = Packet::Instruction {
-                id: BROADCAST_ID,
-                instruction: Instruction::SyncRead {
-                    address: table::STATE_ADDRESS,
-                    length: table::STATE_LENGTH,
-                    ids: ids.clone(),
-                },
-            };
-            for st in self.transact(&request, &ids)? {
-                let Some(i) = self.index_of(st.id) else {
+            self.params.clear();
+            self.params
+                .extend_from_slice(&table::STATE_ADDRESS.to_le_bytes());
+            self.params
+                .extend_from_slice(&table::STATE_LENGTH.to_le_bytes());
+            self.waiting.clear();
+            for &i in &self.pending {
+                let id = self.cfg.joints[i].servo_id;
+                self.params.push(id);
+                self.waiting.push(id);
+            }
+            self.encode(BROADCAST_ID, code::SYNC_READ)?;
+            self.exchange()?;
+            for k in 0..self.replies.len() {
+                let r = self.replies[k];
+                let Some(i) = self.index_of(r.id) else {
                     continue;
                 };
-                match table::split_state(&st.params) {
-                    Some((vel, pos)) if st.params.len() == usize::from(table::STATE_LENGTH) => {
+                let data = &self.reply_data[r.start..r.start + r.len];
+                match table::split_state(data) {
+                    Some((vel, pos)) if r.len == usize::from(table::STATE_LENGTH) => {
                         let j = self.cfg.joints[i];
                         let t = &self.cfg.ticks;
                         self.last[i] = JointReading {
@@ -348,36 +412,35 @@ impl ServoBus for DynamixelBus {
                             velocity_radps: j.servo_to_joint_rate(t.raw_to_radps(vel)),
                             ok: true,
                         };
-                        self.stats.servos[i].hardware_alert = st.error & status_error::ALERT != 0;
-                        answered[i] = true;
+                        self.stats.servos[i].hardware_alert = r.error & status_error::ALERT != 0;
+                        self.answered[i] = true;
                     }
                     _ => self.stats.malformed += 1,
                 }
             }
             // Silent servos being probed get one chance only.
-            pending.retain(|&i| !answered[i] && !self.stats.servos[i].silent);
+            let (answered, servos) = (&self.answered, &self.stats.servos);
+            self.pending.retain(|&i| !answered[i] && !servos[i].silent);
         }
-        account_cycle(&mut self.stats, &policy, &asked, &answered);
-        self.live.clone_from(&answered);
-        Ok(self
-            .last
-            .iter()
-            .zip(&answered)
-            .map(|(r, &ok)| JointReading { ok, ..*r })
-            .collect())
+        account_cycle(&mut self.stats, &policy, &self.asked, &self.answered);
+        self.live.clone_from(&self.answered);
+        self.out.clear();
+        self.out.extend(
+            self.last
+                .iter()
+                .zip(&self.answered)
+                .map(|(r, &ok)| JointReading { ok, ..*r }),
+        );
+        Ok(&self.out)
     }
 
     fn stop(&mut self) -> Result<()> {
-        let entries = self
-            .cfg
-            .joints
-            .iter()
-            .map(|j| SyncWriteEntry {
-                id: j.servo_id,
-                data: vec![0],
-            })
-            .collect();
-        self.sync_write(table::TORQUE_ENABLE, entries, 1)
+        self.sync_begin(table::TORQUE_ENABLE, 1);
+        for i in 0..self.cfg.joints.len() {
+            let id = self.cfg.joints[i].servo_id;
+            self.sync_entry(id, &[0]);
+        }
+        self.sync_send()
     }
 
     fn stats(&self) -> BusStats {

@@ -241,7 +241,8 @@ pub trait ServoBus: Send {
     fn write_goals(&mut self, goals_rad: &[f64]) -> Result<()>;
     /// Measures every joint. Servos that do not answer come back with
     /// `ok = false` and their last good values; the others are unaffected.
-    fn read_states(&mut self) -> Result<Vec<JointReading>>;
+    /// The slice is the bus's own buffer, valid until the next call.
+    fn read_states(&mut self) -> Result<&[JointReading]>;
     /// Releases the servos (torque off / exit MIT mode).
     fn stop(&mut self) -> Result<()>;
     /// Reads back one joint's servo state (Dynamixel: Torque Enable and
@@ -307,8 +308,21 @@ pub(crate) fn account_cycle(
 /// Which joints to ask this cycle: all that are not silent, plus the silent
 /// ones whose probe is due.
 pub(crate) fn due_joints(stats: &BusStats, policy: &RetryPolicy, cycle: u64) -> Vec<bool> {
+    let mut out = Vec::with_capacity(stats.servos.len());
+    due_joints_into(stats, policy, cycle, &mut out);
+    out
+}
+
+/// [`due_joints`] into `out` (cleared first).
+pub(crate) fn due_joints_into(
+    stats: &BusStats,
+    policy: &RetryPolicy,
+    cycle: u64,
+    out: &mut Vec<bool>,
+) {
     let probe = cycle.is_multiple_of(u64::from(policy.probe_every));
-    stats.servos.iter().map(|s| !s.silent || probe).collect()
+    out.clear();
+    out.extend(stats.servos.iter().map(|s| !s.silent || probe));
 }
 
 #[cfg(test)]

@@ -4,7 +4,7 @@
 //! frames cost only themselves.
 
 use super::crc::crc16;
-use super::packet::{HEADER, MAX_LENGTH_FIELD, Packet, parse, unstuff};
+use super::packet::{HEADER, MAX_LENGTH_FIELD, Packet, parse, unstuff_into};
 use crate::error::{Error, Result};
 
 /// Stream decoder for Dynamixel Protocol 2.0 packets.
@@ -47,6 +47,21 @@ impl Decoder {
     /// The next complete packet, an error for a bad frame, or `None` when
     /// more bytes are needed. Call until it returns `None`.
     pub fn next_packet(&mut self) -> Option<Result<Packet>> {
+        let mut body = Vec::new();
+        let id = match self.next_frame(&mut body)? {
+            Ok(id) => id,
+            Err(e) => return Some(Err(e)),
+        };
+        let (&instruction, params) = body.split_first()?;
+        Some(parse(id, instruction, params.to_vec()))
+    }
+
+    /// The next complete frame without building a packet: its id, with
+    /// its unstuffed instruction byte and parameters in `body` (never
+    /// empty; it keeps its capacity, so a steady stream allocates
+    /// nothing); an error for a bad frame; `None` when more bytes are
+    /// needed. Call until it returns `None`.
+    pub fn next_frame(&mut self, body: &mut Vec<u8>) -> Option<Result<u8>> {
         loop {
             if !self.align_to_header() || self.buf.len() < PREFIX {
                 return None;
@@ -68,16 +83,15 @@ impl Decoder {
                 return Some(Err(Error::Crc { received, computed }));
             }
             let id = self.buf[4];
-            let body = unstuff(&self.buf[PREFIX..total - 2]);
+            let unstuffed = unstuff_into(&self.buf[PREFIX..total - 2], body);
             self.buf.drain(..total);
-            let body = match body {
-                Ok(b) => b,
-                Err(e) => return Some(Err(e)),
-            };
-            let Some((&instruction, params)) = body.split_first() else {
+            if let Err(e) = unstuffed {
+                return Some(Err(e));
+            }
+            if body.is_empty() {
                 continue;
-            };
-            return Some(parse(id, instruction, params.to_vec()));
+            }
+            return Some(Ok(id));
         }
     }
 

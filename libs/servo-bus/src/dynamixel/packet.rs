@@ -250,6 +250,14 @@ pub fn encode_raw(id: u8, instruction: u8, params: &[u8], out: &mut Vec<u8>) -> 
 /// Removes byte stuffing from the instruction/parameter bytes of a frame.
 pub fn unstuff(body: &[u8]) -> Result<Vec<u8>> {
     let mut out = Vec::with_capacity(body.len());
+    unstuff_into(body, &mut out)?;
+    Ok(out)
+}
+
+/// [`unstuff`] into `out` (cleared first), which keeps its capacity from
+/// frame to frame.
+pub fn unstuff_into(body: &[u8], out: &mut Vec<u8>) -> Result<()> {
+    out.clear();
     let mut i = 0;
     while i < body.len() {
         let b = body[i];
@@ -263,7 +271,7 @@ pub fn unstuff(body: &[u8]) -> Result<Vec<u8>> {
             i += 1;
         }
     }
-    Ok(out)
+    Ok(())
 }
 
 /// Parses one complete, CRC-checked frame's id, instruction byte and

@@ -27,7 +27,7 @@ pub fn run(bus: &mut dyn ServoBus, goals: &[f64], secs: f64) -> Vec<Vec<JointRea
     let mut next = Instant::now();
     while Instant::now() < end {
         bus.write_goals(goals).unwrap();
-        all.push(bus.read_states().unwrap());
+        all.push(bus.read_states().unwrap().to_vec());
         next += period;
         if let Some(d) = next.checked_duration_since(Instant::now()) {
             std::thread::sleep(d);
