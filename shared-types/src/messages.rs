@@ -170,11 +170,16 @@ impl InvalidReasons {
 /// Writes the names of the reasons set, comma-separated (`body_stale,joints_stale`).
 impl core::fmt::Display for InvalidReasons {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
-        for (i, n) in self.names().enumerate() {
+        use core::fmt::Write as _;
+        // Lower-cased as written: no allocation (a health detail is
+        // formatted on every state).
+        for (i, (n, _)) in self.iter_names().enumerate() {
             if i > 0 {
                 f.write_str(",")?;
             }
-            f.write_str(&n)?;
+            for c in n.chars() {
+                f.write_char(c.to_ascii_lowercase())?;
+            }
         }
         Ok(())
     }

@@ -14,6 +14,24 @@ pub(crate) struct WarmStart {
     cap: usize,
 }
 
+impl WarmStart {
+    /// Room for the working sets of `levels` levels (the problem's and the
+    /// regularising one) of up to `cap` entries each, reserved before the
+    /// first solve: a level first reached in a later cycle (the ones above
+    /// had left it nothing to do until then) does not allocate then.
+    fn prepare(&mut self, levels: usize, cap: usize) {
+        self.cap = cap;
+        while self.sets.len() < levels {
+            self.sets.push(Vec::with_capacity(cap));
+        }
+        for s in &mut self.sets {
+            if s.capacity() < cap {
+                s.reserve(cap);
+            }
+        }
+    }
+}
+
 impl Guess for WarmStart {
     fn guess(&mut self, level: usize, qp: &mut QpWork, tags: &[Tag]) -> GuessInfo {
         if let Some(set) = self.sets.get(level) {
@@ -80,7 +98,8 @@ impl NativeHqp {
         out: &mut Solution,
     ) -> Result<Status, Error> {
         p.validate()?;
-        self.warm.cap = Hierarchy::max_unknowns(p);
+        self.warm
+            .prepare(p.levels.len() + 1, Hierarchy::max_unknowns(p));
         let st = self.hier.solve(p, opts, x_prev, &mut self.warm, out);
         out.backend = BackendKind::Native;
         Ok(st)

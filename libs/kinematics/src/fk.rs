@@ -89,6 +89,17 @@ pub struct ArmFk {
     pub ee: Frame,
 }
 
+impl Default for ArmFk {
+    /// No links, every frame the identity.
+    fn default() -> Self {
+        Self {
+            base: Frame::identity(),
+            links: Vec::new(),
+            ee: Frame::identity(),
+        }
+    }
+}
+
 impl ArmFk {
     /// DH frame `k` for `k = 0..=n` (0 is the base).
     pub fn frame(&self, k: usize) -> Option<&Frame> {
@@ -137,12 +148,39 @@ pub(crate) fn check_body(body: &BodyPose) -> Result<(), KinematicsError> {
 
 /// Forward kinematics of the arm in the body frame at joint positions `q`.
 pub fn arm_fk(model: &UamModel, q: &[f64]) -> Result<ArmFk, KinematicsError> {
+    let mut out = ArmFk {
+        links: Vec::with_capacity(q.len()),
+        ..ArmFk::default()
+    };
+    arm_fk_into(model, q, &mut out)?;
+    Ok(out)
+}
+
+/// [`arm_fk`] into `out`, reusing its buffer: no allocation once `out` has
+/// held this many links.
+pub fn arm_fk_into(model: &UamModel, q: &[f64], out: &mut ArmFk) -> Result<(), KinematicsError> {
     check_q(model, q)?;
+    out.links.clear();
+    let (base, ee) = chain(model, q, |f| out.links.push(f));
+    out.base = base;
+    out.ee = ee;
+    Ok(())
+}
+
+/// The end-effector frame in the body frame: [`ArmFk::ee`] without the
+/// other frames, and without allocating.
+pub fn arm_ee_frame(model: &UamModel, q: &[f64]) -> Result<Frame, KinematicsError> {
+    check_q(model, q)?;
+    Ok(chain(model, q, |_| {}).1)
+}
+
+/// The DH chain at `q` (checked): the base and the end-effector frames,
+/// each link frame 1..=n handed to `each` in order.
+fn chain(model: &UamModel, q: &[f64], mut each: impl FnMut(Frame)) -> (Frame, Frame) {
     let base = Frame {
         origin: Vector3::from(model.mount_xyz_m),
         rotation: rpy_to_matrix(model.mount_rpy_rad),
     };
-    let mut links = Vec::with_capacity(q.len());
     let mut current = base;
     for (link, qi) in model.links.iter().zip(q) {
         let t = dh_transform(
@@ -152,13 +190,13 @@ pub fn arm_fk(model: &UamModel, q: &[f64]) -> Result<ArmFk, KinematicsError> {
             link.alpha_rad,
         );
         current = current.compose(&t);
-        links.push(current);
+        each(current);
     }
     let ee = current.compose(&Frame {
         origin: Vector3::from(model.tool_xyz_m),
         rotation: Matrix3::identity(),
     });
-    Ok(ArmFk { base, links, ee })
+    (base, ee)
 }
 
 /// End-effector frame in the world from the body pose and `q` (Eq. 1).
@@ -168,8 +206,7 @@ pub fn ee_frame_world(
     q: &[f64],
 ) -> Result<Frame, KinematicsError> {
     check_body(body)?;
-    let arm = arm_fk(model, q)?;
-    Ok(body.frame().compose(&arm.ee))
+    Ok(body.frame().compose(&arm_ee_frame(model, q)?))
 }
 
 /// End-effector pose `x_e = [P_e, Θ_e]` in the world (ZYX Euler).

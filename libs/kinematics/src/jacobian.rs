@@ -80,6 +80,31 @@ pub struct EeJacobians {
     pub body_euler_near_singular: bool,
 }
 
+impl Default for EeJacobians {
+    /// Empty matrices, sized by the first [`ee_jacobians_from_fk`].
+    fn default() -> Self {
+        Self {
+            ee_pose: [0.0; 6],
+            j_q: Matrix6::zeros(),
+            j_a: DMatrix::zeros(0, 0),
+            full: DMatrix::zeros(0, 0),
+            j_c: DMatrix::zeros(0, 0),
+            j_uc: DMatrix::zeros(0, 0),
+            twist_c: DMatrix::zeros(0, 0),
+            ee_cos_pitch: 1.0,
+            ee_euler_near_singular: false,
+            body_euler_near_singular: false,
+        }
+    }
+}
+
+/// Gives `m` the shape `rows × cols`, allocating only when the shape changes.
+pub(crate) fn ensure_shape(m: &mut DMatrix<f64>, rows: usize, cols: usize) {
+    if m.shape() != (rows, cols) {
+        *m = DMatrix::zeros(rows, cols);
+    }
+}
+
 /// All end-effector Jacobians at body pose `body` and joint positions `q`.
 pub fn ee_jacobians(
     model: &UamModel,
@@ -89,51 +114,94 @@ pub fn ee_jacobians(
 ) -> Result<EeJacobians, KinematicsError> {
     check_body(body)?;
     let fk = arm_fk(model, q)?;
-    let n = q.len();
+    let mut out = EeJacobians::default();
+    ee_jacobians_from_fk(body, &fk, settings, &mut out)?;
+    Ok(out)
+}
+
+/// [`ee_jacobians`] from an already computed forward kinematics, into
+/// `out`: no allocation once `out` has held this arm's sizes.
+pub fn ee_jacobians_from_fk(
+    body: &BodyPose,
+    fk: &ArmFk,
+    settings: &EulerInverseSettings,
+    out: &mut EeJacobians,
+) -> Result<(), KinematicsError> {
+    check_body(body)?;
+    let n = fk.links.len();
     let bf = body.frame();
     let r_b = bf.rotation;
     let ee = bf.compose(&fk.ee);
     let ee_pose = ee.pose6();
 
-    let j_eb = arm_jacobian_from_fk(&fk);
-    let mut j_a = DMatrix::zeros(6, n);
-    j_a.view_mut((0, 0), (3, n))
-        .copy_from(&(r_b * j_eb.view((0, 0), (3, n))));
-    j_a.view_mut((3, 0), (3, n))
-        .copy_from(&(r_b * j_eb.view((3, 0), (3, n))));
+    // J_a = diag(R_b, R_b) J_eb^b, column by column (Eq. 3-4).
+    ensure_shape(&mut out.j_a, 6, n);
+    let p_e = fk.ee.origin;
+    for col in 0..n {
+        let prev = if col == 0 {
+            &fk.base
+        } else {
+            &fk.links[col - 1]
+        };
+        let z: Vector3<f64> = prev.rotation.column(2).into_owned();
+        let lin = r_b * z.cross(&(p_e - prev.origin));
+        let ang = r_b * z;
+        for r in 0..3 {
+            out.j_a[(r, col)] = lin[r];
+            out.j_a[(r + 3, col)] = ang[r];
+        }
+    }
 
     let j_q = body_twist_map(&(r_b * fk.ee.origin));
     let t_b = euler_rate_map(body.rpy);
     let t_e_inv = euler_rate_map_inv([ee_pose[3], ee_pose[4], ee_pose[5]], settings);
     let body_cos = body.rpy[1].cos();
+    let jq_tb = j_q.fixed_view::<6, 3>(0, 3) * t_b;
 
-    // Twist of the EE per unit of [Ṗ_b, Θ̇_b, q̇]: [J_q T_b, J_a].
-    let mut twist = DMatrix::zeros(6, 6 + n);
-    twist
-        .view_mut((0, 0), (6, 3))
-        .copy_from(&j_q.fixed_view::<6, 3>(0, 0));
-    twist
-        .view_mut((0, 3), (6, 3))
-        .copy_from(&(j_q.fixed_view::<6, 3>(0, 3) * t_b));
-    twist.view_mut((0, 6), (6, n)).copy_from(&j_a);
-
-    let mut full = twist.clone();
-    let ang = t_e_inv.matrix * twist.view((3, 0), (3, 6 + n));
-    full.view_mut((3, 0), (3, 6 + n)).copy_from(&ang);
-
-    let j_c = full.select_columns(controlled_columns(n).iter());
-    let j_uc = full.select_columns(UNCONTROLLED_COLUMNS.iter());
-    let twist_c = twist.select_columns(controlled_columns(n).iter());
-    Ok(EeJacobians {
-        ee_pose,
-        j_q,
-        j_a,
-        full,
-        j_c,
-        j_uc,
-        twist_c,
-        ee_cos_pitch: t_e_inv.cos_pitch,
-        ee_euler_near_singular: t_e_inv.near_singular,
-        body_euler_near_singular: body_cos.abs() < settings.cos_pitch_threshold,
-    })
+    // Twist of the EE per unit of [Ṗ_b, Θ̇_b, q̇]: [J_q T_b, J_a]; `full`
+    // maps its angular rows through T_e⁻¹. Controlled columns: 0, 1, 2, 5, 6...
+    ensure_shape(&mut out.full, 6, 6 + n);
+    ensure_shape(&mut out.j_c, 6, 4 + n);
+    ensure_shape(&mut out.twist_c, 6, 4 + n);
+    ensure_shape(&mut out.j_uc, 6, 2);
+    for c in 0..6 + n {
+        let mut tw = [0.0; 6];
+        for (r, v) in tw.iter_mut().enumerate() {
+            *v = match c {
+                0..3 => j_q[(r, c)],
+                3..6 => jq_tb[(r, c - 3)],
+                _ => out.j_a[(r, c - 6)],
+            };
+        }
+        let ang = t_e_inv.matrix * Vector3::new(tw[3], tw[4], tw[5]);
+        let f = [tw[0], tw[1], tw[2], ang[0], ang[1], ang[2]];
+        for r in 0..6 {
+            out.full[(r, c)] = f[r];
+        }
+        let controlled = match c {
+            0..3 => Some(c),
+            5 => Some(3),
+            3 | 4 => None,
+            _ => Some(c - 2),
+        };
+        match controlled {
+            Some(k) => {
+                for r in 0..6 {
+                    out.j_c[(r, k)] = f[r];
+                    out.twist_c[(r, k)] = tw[r];
+                }
+            }
+            None => {
+                for r in 0..6 {
+                    out.j_uc[(r, c - 3)] = f[r];
+                }
+            }
+        }
+    }
+    out.ee_pose = ee_pose;
+    out.j_q = j_q;
+    out.ee_cos_pitch = t_e_inv.cos_pitch;
+    out.ee_euler_near_singular = t_e_inv.near_singular;
+    out.body_euler_near_singular = body_cos.abs() < settings.cos_pitch_threshold;
+    Ok(())
 }

@@ -24,15 +24,18 @@ pub mod rotation;
 pub mod snapshot;
 pub mod tasks;
 
-pub use fk::{ArmFk, BodyPose, Frame, arm_fk, ee_frame_world, ee_pose_world, frame_origins_world};
-pub use jacobian::{EeJacobians, arm_jacobian_body, ee_jacobians};
+pub use fk::{
+    ArmFk, BodyPose, Frame, arm_ee_frame, arm_fk, arm_fk_into, ee_frame_world, ee_pose_world,
+    frame_origins_world,
+};
+pub use jacobian::{EeJacobians, arm_jacobian_body, ee_jacobians, ee_jacobians_from_fk};
 pub use limits::{JointRateBounds, joint_limit_rate_bounds};
 pub use model::{DhLink, LinkCog, UamModel};
 pub use rotation::EulerInverseSettings;
-pub use snapshot::{ModelSnapshot, evaluate};
+pub use snapshot::{EvalWorkspace, ModelSnapshot, evaluate, evaluate_into};
 pub use tasks::{
-    CogTask, cog_body_m, cog_task, ee_desired_rate, horizontal_cog_offset_m, j_l,
-    scalar_task_desired_rate, sigma_l,
+    CogTask, cog_body_from_fk, cog_body_m, cog_task, cog_task_from_fk, ee_desired_rate,
+    horizontal_cog_offset_m, j_l, j_l_into, scalar_task_desired_rate, sigma_l,
 };
 
 /// Errors of the kinematics library: bad input, never a panic.

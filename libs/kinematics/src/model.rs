@@ -146,18 +146,24 @@ impl UamModel {
     /// The origin of frame `i−1` lies on joint `i`'s axis, so in frame `i` it
     /// is the constant point `Rx(−α)(−a, 0, −d)`; the midpoint is half of it.
     pub fn cog_points_in_link_frames(&self) -> Vec<[f64; 3]> {
+        (0..self.links.len())
+            .map(|i| self.cog_point_in_link_frame(i))
+            .collect()
+    }
+
+    /// Link `i`'s CoG in its own DH frame (one entry of
+    /// [`UamModel::cog_points_in_link_frames`], without building the list).
+    /// Panics when `i` is not a link of a validated model.
+    pub fn cog_point_in_link_frame(&self, i: usize) -> [f64; 3] {
         match &self.link_cog {
-            LinkCog::InLinkFrame(points) => points.clone(),
-            LinkCog::Midpoint => self
-                .links
-                .iter()
-                .map(|l| {
-                    let (s, c) = l.alpha_rad.sin_cos();
-                    // Rx(−α) applied to (−a, 0, −d).
-                    let prev = [-l.a_m, -s * l.d_m, -c * l.d_m];
-                    [0.5 * prev[0], 0.5 * prev[1], 0.5 * prev[2]]
-                })
-                .collect(),
+            LinkCog::InLinkFrame(points) => points[i],
+            LinkCog::Midpoint => {
+                let l = &self.links[i];
+                let (s, c) = l.alpha_rad.sin_cos();
+                // Rx(−α) applied to (−a, 0, −d).
+                let prev = [-l.a_m, -s * l.d_m, -c * l.d_m];
+                [0.5 * prev[0], 0.5 * prev[1], 0.5 * prev[2]]
+            }
         }
     }
 }

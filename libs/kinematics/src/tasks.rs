@@ -6,7 +6,7 @@
 use nalgebra::{DMatrix, DVector, Matrix2x3, Vector2, Vector3};
 
 use crate::KinematicsError;
-use crate::fk::{BodyPose, arm_fk, check_body, check_q};
+use crate::fk::{ArmFk, BodyPose, arm_fk, check_body, check_q};
 use crate::frames::wrap_angle;
 use crate::model::UamModel;
 use crate::rotation::rpy_to_matrix;
@@ -107,13 +107,28 @@ pub fn sigma_l(q: &[f64], q_min: &[f64], q_max: &[f64]) -> Result<f64, Kinematic
 
 /// `J_L = [0_{1×4}, ∂l_1/∂q_1, …, ∂l_n/∂q_n]` of Eq. 10 (`4 + n` entries).
 pub fn j_l(q: &[f64], q_min: &[f64], q_max: &[f64]) -> Result<DVector<f64>, KinematicsError> {
+    let mut j = DVector::zeros(4 + q.len());
+    j_l_into(q, q_min, q_max, &mut j)?;
+    Ok(j)
+}
+
+/// [`j_l`] into `out`, allocating only when its length changes.
+pub fn j_l_into(
+    q: &[f64],
+    q_min: &[f64],
+    q_max: &[f64],
+    out: &mut DVector<f64>,
+) -> Result<(), KinematicsError> {
     check_limits(q, q_min, q_max)?;
     let n = q.len();
-    let mut j = DVector::zeros(4 + n);
-    for i in 0..n {
-        j[4 + i] = l_i(q[i], q_min[i], q_max[i], n as f64).1;
+    if out.len() != 4 + n {
+        *out = DVector::zeros(4 + n);
     }
-    Ok(j)
+    out.fill(0.0);
+    for i in 0..n {
+        out[4 + i] = l_i(q[i], q_min[i], q_max[i], n as f64).1;
+    }
+    Ok(())
 }
 
 /// Desired rate of a scalar task driven to zero, Eq. 12 and Eq. 18: `−K σ`.
@@ -148,20 +163,43 @@ pub fn cog_body_with_jacobian(
 ) -> Result<(Vector3<f64>, DMatrix<f64>), KinematicsError> {
     model.validate()?;
     let fk = arm_fk(model, q)?;
-    let n = q.len();
-    let points = model.cog_points_in_link_frames();
+    let mut dp = DMatrix::zeros(3, q.len());
+    let p = cog_body_from_fk(model, &fk, &mut dp)?;
+    Ok((p, dp))
+}
+
+/// [`cog_body_with_jacobian`] from an already computed forward kinematics
+/// of a validated model ([`UamModel::validate`], not checked again here);
+/// the derivative goes into `dp`, allocating only when its shape changes.
+pub fn cog_body_from_fk(
+    model: &UamModel,
+    fk: &ArmFk,
+    dp: &mut DMatrix<f64>,
+) -> Result<Vector3<f64>, KinematicsError> {
+    let n = fk.links.len();
+    if model.link_mass_kg.len() != n {
+        return Err(KinematicsError::DimensionMismatch {
+            what: "link_mass_kg",
+            expected: n,
+            got: model.link_mass_kg.len(),
+        });
+    }
+    if let crate::model::LinkCog::InLinkFrame(points) = &model.link_cog
+        && points.len() != n
+    {
+        return Err(KinematicsError::DimensionMismatch {
+            what: "link_cog",
+            expected: n,
+            got: points.len(),
+        });
+    }
     let total: f64 = model.link_mass_kg.iter().sum();
     let mut p = Vector3::zeros();
-    let mut dp = DMatrix::zeros(3, n);
-    for (i, ((frame, point), mass)) in fk
-        .links
-        .iter()
-        .zip(&points)
-        .zip(&model.link_mass_kg)
-        .enumerate()
-    {
+    crate::jacobian::ensure_shape(dp, 3, n);
+    dp.fill(0.0);
+    for (i, (frame, mass)) in fk.links.iter().zip(&model.link_mass_kg).enumerate() {
         let w = mass / total;
-        let pg = frame.transform_point(&Vector3::from(*point));
+        let pg = frame.transform_point(&Vector3::from(model.cog_point_in_link_frame(i)));
         p += w * pg;
         // Joint j (1-based j ≤ i+1) turns link i about z_{j−1} through o_{j−1}.
         for j in 0..=i {
@@ -173,7 +211,7 @@ pub fn cog_body_with_jacobian(
             }
         }
     }
-    Ok((p, dp))
+    Ok(p)
 }
 
 /// The arm's CoG in the body frame, Eq. 13, metres.
@@ -189,26 +227,59 @@ pub fn cog_body_m(model: &UamModel, q: &[f64]) -> Result<[f64; 3], KinematicsErr
 pub fn cog_task(model: &UamModel, body: &BodyPose, q: &[f64]) -> Result<CogTask, KinematicsError> {
     check_body(body)?;
     check_q(model, q)?;
-    let (p, dp) = cog_body_with_jacobian(model, q)?;
-    let n = q.len();
+    model.validate()?;
+    let fk = arm_fk(model, q)?;
+    let mut dp = DMatrix::zeros(3, q.len());
+    let mut out = CogTask::default();
+    cog_task_from_fk(model, body, &fk, &mut dp, &mut out)?;
+    Ok(out)
+}
+
+impl Default for CogTask {
+    /// Zero, with an empty `J_G` (sized by the first [`cog_task_from_fk`]).
+    fn default() -> Self {
+        Self {
+            cog_body_m: [0.0; 3],
+            cog_offset_world_xy_m: [0.0; 2],
+            sigma_g: 0.0,
+            j_g: DVector::zeros(0),
+        }
+    }
+}
+
+/// [`cog_task`] from an already computed forward kinematics of a validated
+/// model, into `out`; `dp` is scratch space (3×n). No allocation once the
+/// buffers have this arm's sizes.
+pub fn cog_task_from_fk(
+    model: &UamModel,
+    body: &BodyPose,
+    fk: &ArmFk,
+    dp: &mut DMatrix<f64>,
+    out: &mut CogTask,
+) -> Result<(), KinematicsError> {
+    check_body(body)?;
+    let p = cog_body_from_fk(model, fk, dp)?;
+    let n = fk.links.len();
     let r = rpy_to_matrix(body.rpy);
     let w = r * p;
     let sel = Matrix2x3::new(1.0, 0.0, 0.0, 0.0, 1.0, 0.0);
     let wxy = sel * w;
     let sigma_g = wxy.norm_squared();
-    let mut j_g = DVector::zeros(4 + n);
-    let dw_dpsi = Vector3::z().cross(&w);
-    j_g[3] = 2.0 * wxy.dot(&(sel * dw_dpsi));
-    let dwxy_dq = sel * r * dp;
-    for j in 0..n {
-        j_g[4 + j] = 2.0 * wxy.dot(&dwxy_dq.column(j));
+    if out.j_g.len() != 4 + n {
+        out.j_g = DVector::zeros(4 + n);
     }
-    Ok(CogTask {
-        cog_body_m: p.into(),
-        cog_offset_world_xy_m: [wxy.x, wxy.y],
-        sigma_g,
-        j_g,
-    })
+    out.j_g.fill(0.0);
+    let dw_dpsi = Vector3::z().cross(&w);
+    out.j_g[3] = 2.0 * wxy.dot(&(sel * dw_dpsi));
+    let sr = sel * r;
+    for j in 0..n {
+        let col = Vector3::new(dp[(0, j)], dp[(1, j)], dp[(2, j)]);
+        out.j_g[4 + j] = 2.0 * wxy.dot(&(sr * col));
+    }
+    out.cog_body_m = p.into();
+    out.cog_offset_world_xy_m = [wxy.x, wxy.y];
+    out.sigma_g = sigma_g;
+    Ok(())
 }
 
 /// Horizontal offset of the arm's CoG from the body's vertical axis, metres.

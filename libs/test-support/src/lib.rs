@@ -7,15 +7,19 @@
 //!   [`spawn_test_child`] to run the test executable itself as one;
 //! - [`wait_for`]: polling with a timeout;
 //! - [`TestRng`]: a seeded random generator with the few draws tests use;
-//! - [`Pty`]: a pseudo-terminal pair in raw mode, a serial device for tests.
+//! - [`Pty`]: a pseudo-terminal pair in raw mode, a serial device for tests;
+//! - [`CountingAlloc`] and [`count_allocations`]: the no-allocation tests
+//!   of the services' steady-state steps.
 //!
 //! Only `[dev-dependencies]` (and the system-test crate) may name this
 //! crate; a layout test holds that rule.
 
+mod alloc;
 mod child;
 mod pty;
 mod rng;
 
+pub use alloc::{CountingAlloc, count_allocations, counter_works};
 pub use child::{ChildGuard, spawn_test_child};
 pub use pty::Pty;
 pub use rng::TestRng;

@@ -366,22 +366,39 @@ impl Estimator {
     /// followed a dropped future-stamped input, `Ok` otherwise (naming any
     /// non-fatal reason in the detail).
     pub fn health(&self, now_ns: u64) -> (ServiceState, String) {
+        let mut detail = String::new();
+        let state = self.health_into(now_ns, &mut detail);
+        (state, detail)
+    }
+
+    /// [`Estimator::health`], the detail written into `detail` (cleared
+    /// first): the loop's form, which reuses the buffer and does not
+    /// allocate once it has held the detail.
+    pub fn health_into(&self, now_ns: u64, detail: &mut String) -> ServiceState {
+        use std::fmt::Write;
+        detail.clear();
         if !Self::fresh(self.body_rx_ns, now_ns, self.params.mocap_timeout_ns) {
-            return (ServiceState::Error, "no mocap".to_string());
+            detail.push_str("no mocap");
+            return ServiceState::Error;
         }
         match self.last_reasons {
-            None => (ServiceState::Ok, String::new()),
-            Some(r) if r.is_empty() => (ServiceState::Ok, String::new()),
+            None => ServiceState::Ok,
+            Some(r) if r.is_empty() => ServiceState::Ok,
             Some(r) if r.intersects(self.fatal()) => {
-                (ServiceState::Degraded, format!("invalid: {}", r))
+                let _ = write!(detail, "invalid: {r}");
+                ServiceState::Degraded
             }
             // A dropped future stamp is a faulty input; other non-fatal
             // reasons (mocap attitude, a rejected outlier, a held target)
             // keep the service Ok and are named in the detail.
             Some(r) if r.contains(InvalidReasons::FUTURE_STAMP) => {
-                (ServiceState::Degraded, format!("degraded: {}", r))
+                let _ = write!(detail, "degraded: {r}");
+                ServiceState::Degraded
             }
-            Some(r) => (ServiceState::Ok, format!("degraded: {}", r)),
+            Some(r) => {
+                let _ = write!(detail, "degraded: {r}");
+                ServiceState::Ok
+            }
         }
     }
 

@@ -19,9 +19,7 @@ struct Cli {
 /// Copies the estimator's health and counters into the report.
 fn report(ctx: &mut Ctx, est: &Estimator, now: u64, no_clock: u64) {
     ctx.health.counters = est.counters.health(no_clock).to_slots();
-    let (state, detail) = est.health(now);
-    ctx.health.state = Some(state);
-    ctx.health.detail = detail;
+    ctx.health.state = Some(est.health_into(now, &mut ctx.health.detail));
 }
 
 fn main() -> anyhow::Result<()> {

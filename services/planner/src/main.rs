@@ -6,10 +6,10 @@ use std::path::PathBuf;
 use anyhow::Context;
 use clap::Parser;
 use uam_config::{Mission, PAPER_SCENARIO_NAME};
-use uam_msgs::{NodeId, Phase, ServiceState, SkipReason, counters, topics};
+use uam_msgs::{NodeId, ServiceState, SkipReason, counters, topics};
 use uam_runtime::{CommonArgs, Flow, Runtime, Timer, mono_ns, trace};
 
-use uam_planner::{FLAG_AUTOPILOT_STALE, Planner, resume, tally};
+use uam_planner::{Planner, health_of, resume, tally};
 
 #[derive(Parser, Debug)]
 #[command(version, about = "HQP planner of the UAM flight stack")]
@@ -120,19 +120,6 @@ fn main() -> anyhow::Result<()> {
                 take_autopilot(&autopilot, &mut planner, ctx, &mut counters);
                 let Some(now) = ctx.now_ns() else { continue };
                 let out = planner.step(&r.msg, now);
-                if let Some(d) = planner.take_decision() {
-                    tracing::info!("{d}");
-                }
-                if let (Some(snap), Some(p)) = (planner.take_snapshot(), &snapshot_path) {
-                    match resume::save(p, &snap) {
-                        Ok(()) => save_failed = false,
-                        Err(e) if !save_failed => {
-                            save_failed = true;
-                            tracing::warn!("cannot save the mission to {}: {e}", p.display());
-                        }
-                        Err(_) => {}
-                    }
-                }
                 let mut sent = 0;
                 // One send time for the whole cycle's outputs.
                 let hop =
@@ -157,21 +144,25 @@ fn main() -> anyhow::Result<()> {
                 counters.future_stamps = planner.future_stamps();
                 ctx.health.counters = counters.to_slots();
                 ctx.health.flags = st.flags;
-                let skip = st.skip();
-                if skip == Ok(SkipReason::None) {
-                    ctx.health.state = Some(ServiceState::Ok);
-                    ctx.health.detail = if st.flags & FLAG_AUTOPILOT_STALE != 0 {
-                        // An input is missing: degraded, holding.
-                        ctx.health.state = Some(ServiceState::Degraded);
-                        "holding: autopilot state stale".to_string()
-                    } else if planner.holding() {
-                        "holding: autopilot not in offboard".to_string()
-                    } else {
-                        Phase::from_u64(st.phase).name().to_string()
-                    };
-                } else {
-                    ctx.health.state = Some(ServiceState::Degraded);
-                    ctx.health.detail = skip.map_or_else(|e| e.to_string(), |r| r.to_string());
+                let (state, detail) = health_of(&st, planner.holding());
+                ctx.health.state = Some(state);
+                // Into the health's buffer: no allocation per cycle.
+                ctx.health.detail.clear();
+                ctx.health.detail.push_str(detail);
+                // Off the references' path: the log and the mission file
+                // (a write every 100 ms) after the publishes.
+                if let Some(d) = planner.take_decision() {
+                    tracing::info!("{d}");
+                }
+                if let (Some(snap), Some(p)) = (planner.take_snapshot(), &snapshot_path) {
+                    match resume::save(p, &snap) {
+                        Ok(()) => save_failed = false,
+                        Err(e) if !save_failed => {
+                            save_failed = true;
+                            tracing::warn!("cannot save the mission to {}: {e}", p.display());
+                        }
+                        Err(_) => {}
+                    }
                 }
             }
         } else if ev.is(idle_tick)

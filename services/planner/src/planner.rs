@@ -1,18 +1,20 @@
 //! The planner step: a state in, references and a status out.
 
-use hqp::{BackendKind, Options, Regularization, Solver, Status, WeightedOptions};
+use std::time::Instant;
+
+use hqp::{BackendKind, Options, Regularization, Solution, Solver, Status, WeightedOptions};
 use uam_config::{Airframe, PlannerMode, SolverBackend};
 use uam_msgs::stamp::{self, Stamp};
 use uam_msgs::{
-    AutopilotState, Backend, BodyVelocityRef, FlightMode, GripperCmd, JointVelocityRef, MAX_LEVELS,
-    Phase, PlannerStatus, SkipReason, UamState, counters,
+    AutopilotState, Backend, BodyVelocityRef, FlightMode, GripperCmd, JointVelocityRef, MAX_JOINTS,
+    MAX_LEVELS, Phase, PlannerStatus, ServiceState, SkipReason, UamState, counters,
 };
 
 use crate::PlannerError;
 use crate::mission::Mission;
 use crate::params::PlannerParams;
 use crate::resume::{self, Decision, Snapshot};
-use crate::tasks::build;
+use crate::tasks::TaskBuilder;
 
 /// `PlannerStatus::flags`: the EE Euler map was near singular (damped inverse).
 pub const FLAG_EE_NEAR_SINGULAR: u64 = 1 << 0;
@@ -75,6 +77,22 @@ pub fn tally(c: &mut counters::Planner, st: &PlannerStatus) {
     }
 }
 
+/// The health state and detail after a cycle with status `st` (`holding`:
+/// [`Planner::holding`]); a `&'static str`, so that the loop copies it into
+/// the health's buffer without allocating.
+pub fn health_of(st: &PlannerStatus, holding: bool) -> (ServiceState, &'static str) {
+    match st.skip() {
+        // An input is missing: degraded, holding.
+        Ok(SkipReason::None) if st.flags & FLAG_AUTOPILOT_STALE != 0 => {
+            (ServiceState::Degraded, "holding: autopilot state stale")
+        }
+        Ok(SkipReason::None) if holding => (ServiceState::Ok, "holding: autopilot not in offboard"),
+        Ok(SkipReason::None) => (ServiceState::Ok, Phase::from_u64(st.phase).name()),
+        Ok(r) => (ServiceState::Degraded, r.name()),
+        Err(_) => (ServiceState::Degraded, "unknown skip reason"),
+    }
+}
+
 /// What one step produces. Actuator messages are `None` when the state
 /// could not be planned on; the status always says why.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -87,6 +105,47 @@ pub struct Output {
     pub gripper: Option<GripperCmd>,
     /// Status of the step.
     pub status: PlannerStatus,
+}
+
+/// Time spent in each stage of the last [`Planner::step`], ns. A stage the
+/// cycle did not reach is 0.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct StageTimes {
+    /// The state to the model's input: stamp and validity checks, the
+    /// autopilot gate, the mission phase machine, the snapshot bookkeeping.
+    pub decode_ns: u64,
+    /// The kinematic model: FK, the EE Jacobians, `σ_L`/`J_L`, `σ_G`/`J_G`.
+    pub model_ns: u64,
+    /// Task assembly: the box and the HQP levels.
+    pub tasks_ns: u64,
+    /// The HQP solve.
+    pub solve_ns: u64,
+    /// The answer's checks (finite, in the box) and the output messages.
+    pub checks_ns: u64,
+}
+
+impl StageTimes {
+    /// The whole step, ns.
+    pub fn total_ns(&self) -> u64 {
+        self.decode_ns + self.model_ns + self.tasks_ns + self.solve_ns + self.checks_ns
+    }
+}
+
+fn ns_since(t: &mut Instant) -> u64 {
+    let now = Instant::now();
+    let d = now.duration_since(*t).as_nanos() as u64;
+    *t = now;
+    d
+}
+
+/// What is due to be saved: the mission at a state, made into a
+/// [`Snapshot`] only when handed out (off the cycle's path).
+#[derive(Debug, Clone)]
+struct PendingSave {
+    mission: Mission,
+    saved_at_ns: u64,
+    ee_position_w_m: [f64; 3],
+    gripper_closed: bool,
 }
 
 /// The planner: mission phases, the HQP and the bookkeeping of one control loop.
@@ -107,8 +166,11 @@ pub struct Planner {
     decision: Option<Decision>,
     /// Phase and stamp of the last snapshot handed out.
     last_saved: Option<(Phase, u64)>,
-    to_save: Option<Snapshot>,
+    to_save: Option<PendingSave>,
     scenario: String,
+    builder: TaskBuilder,
+    solution: Solution,
+    stages: StageTimes,
 }
 
 /// True when the autopilot follows offboard setpoints: heartbeat fresh,
@@ -147,6 +209,9 @@ impl Planner {
             last_saved: None,
             to_save: None,
             scenario: String::new(),
+            builder: TaskBuilder::default(),
+            solution: Solution::default(),
+            stages: StageTimes::default(),
         }
     }
 
@@ -167,7 +232,19 @@ impl Planner {
     /// The mission to save, at each phase change and every
     /// [`resume::SAVE_PERIOD_NS`] while it runs (after [`Planner::resume_from`]).
     pub fn take_snapshot(&mut self) -> Option<Snapshot> {
-        self.to_save.take()
+        self.to_save.take().map(|p| Snapshot {
+            version: resume::VERSION,
+            scenario: self.scenario.clone(),
+            saved_at_ns: p.saved_at_ns,
+            ee_position_w_m: p.ee_position_w_m,
+            gripper_closed: p.gripper_closed,
+            mission: p.mission.snapshot(),
+        })
+    }
+
+    /// Time spent in each stage of the last [`Planner::step`].
+    pub fn last_stages(&self) -> StageTimes {
+        self.stages
     }
 
     /// Plans only while the autopilot follows the body references: until
@@ -318,6 +395,22 @@ impl Planner {
 
     /// One cycle: plans on `s`, received at `now_ns` in the service clock.
     pub fn step(&mut self, s: &UamState, now_ns: u64) -> Output {
+        let mut t = Instant::now();
+        self.stages = StageTimes::default();
+        let out = self.plan(s, now_ns, &mut t);
+        // The stage the cycle ended in: the decode when it did not reach
+        // the model, else the checks.
+        if self.stages.model_ns == 0 {
+            self.stages.decode_ns = ns_since(&mut t);
+        } else {
+            self.stages.checks_ns = ns_since(&mut t);
+        }
+        out
+    }
+
+    /// [`Planner::step`], recording the stage times into `self.stages` up
+    /// to the checks (`t`: the end of the last stage recorded).
+    fn plan(&mut self, s: &UamState, now_ns: u64, t: &mut Instant) -> Output {
         self.last_input_ns = Some(now_ns);
         let stamp = s.header.stamp_ns;
         let status = self.base_status(stamp);
@@ -353,35 +446,40 @@ impl Planner {
             });
             if due {
                 self.last_saved = Some((phase, stamp));
-                self.to_save = Some(Snapshot {
-                    version: resume::VERSION,
-                    scenario: self.scenario.clone(),
+                self.to_save = Some(PendingSave {
+                    mission: self.mission.clone(),
                     saved_at_ns: stamp,
                     ee_position_w_m: s.ee_position_w_m,
                     gripper_closed: self.mission.gripper_latched(),
-                    mission: self.mission.snapshot(),
                 });
             }
         }
         let mut status = self.base_status(stamp);
         status.ee_error_m = goal.ee_error_m;
-        let tasks = match build(&self.p, s, &goal) {
+        self.stages.decode_ns = ns_since(t);
+        let model = self.builder.evaluate(&self.p, s);
+        // A non-zero model time marks the model stage as reached.
+        self.stages.model_ns = ns_since(t).max(1);
+        let tasks = match model.and_then(|()| self.builder.assemble(&self.p, s, &goal)) {
             Ok(t) => t,
             Err(e) => {
                 tracing::debug!("tasks: {e}");
                 return self.skipped(status, SkipReason::StateInvalid, now_ns);
             }
         };
+        self.stages.tasks_ns = ns_since(t);
         status.sigma_l = tasks.sigma_l;
         status.sigma_g = tasks.sigma_g;
         status.cog_shift_m = tasks.sigma_g.sqrt();
         if tasks.near_singular {
             status.flags |= FLAG_EE_NEAR_SINGULAR;
         }
-        let sol = match self.solver.solve(&tasks.problem) {
-            Ok(sol) if sol.status != Status::Failed => sol,
-            Ok(_) | Err(_) => return self.skipped(status, SkipReason::SolverFailed, now_ns),
-        };
+        let solved = self.solver.solve_into(&tasks.problem, &mut self.solution);
+        self.stages.solve_ns = ns_since(t);
+        let sol = &self.solution;
+        if solved.is_err() || sol.status == Status::Failed {
+            return self.skipped(status, SkipReason::SolverFailed, now_ns);
+        }
         status.backend = backend_number(sol.backend).into();
         status.fallbacks = sol.fallbacks;
         status.solve_time_us = sol.solve_time.as_secs_f64() * 1e6;
@@ -399,10 +497,13 @@ impl Planner {
             status.flags |= FLAG_INACCURATE;
         }
         let pr = &tasks.problem;
-        let mut x: Vec<f64> = sol.x.iter().copied().collect();
-        if x.len() != pr.n || x.iter().any(|v| !v.is_finite()) {
+        // ξ_c on the stack: 4 body rates and at most MAX_JOINTS joint rates.
+        let mut xs = [0.0; 4 + MAX_JOINTS];
+        if sol.x.len() != pr.n || pr.n > xs.len() || sol.x.iter().any(|v| !v.is_finite()) {
             return self.skipped(status, SkipReason::BadSolution, now_ns);
         }
+        let x = &mut xs[..pr.n];
+        x.copy_from_slice(sol.x.as_slice());
         let violation = (0..pr.n)
             .map(|i| (pr.lower[i] - x[i]).max(x[i] - pr.upper[i]).max(0.0))
             .fold(0.0, f64::max);

@@ -1,5 +1,5 @@
-//! `uam bench latency|scaling|chain|all [--quick] [--csv DIR]`: the latency and
-//! scaling benchmark suite, in one run on one machine.
+//! `uam bench latency|scaling|chain|planner|all [--quick] [--csv DIR]`: the
+//! latency and scaling benchmark suite, in one run on one machine.
 //!
 //! Latency (one hop, `CLOCK_MONOTONIC` send → receive across two processes;
 //! this process sends, `uam bench peer` children receive, blocked until
@@ -18,10 +18,15 @@
 //! Chain ([`chain`]): the full chain mocap → estimator → planner → drivers
 //! under the SITL load, per hop and end to end, from a `uam sitl` run.
 //!
+//! Planner ([`planner`]): the planner's cycle stage by stage (receive,
+//! decode, model, task assembly, solve, checks, publish), paced at 120 Hz
+//! and back to back.
+//!
 //! Prints tables (µs) and, with `--csv DIR`, writes `DIR/latency.csv`,
-//! `DIR/scaling.csv` and `DIR/chain.csv`. Run it from a release build.
+//! `DIR/scaling.csv`, `DIR/chain.csv` and `DIR/planner.csv`. Run it from a release build.
 
 pub mod chain;
+pub mod planner;
 pub mod scaling;
 pub mod wire;
 
@@ -68,7 +73,9 @@ pub enum BenchCommand {
     Scaling(BenchOpts),
     /// The full chain mocap → estimator → planner → drivers under the SITL load.
     Chain(BenchOpts),
-    /// All three.
+    /// The planner's cycle stage by stage: decode, model, tasks, solve, checks, publish.
+    Planner(BenchOpts),
+    /// All four.
     All(BenchOpts),
     /// The receiving side of a latency measurement.
     #[command(hide = true)]
@@ -417,12 +424,13 @@ fn machine() -> String {
 
 /// Runs a benchmark command.
 pub fn run(c: BenchCommand) -> Result<()> {
-    let (opts, lat, scal, chn) = match c {
+    let (opts, lat, scal, chn, plan) = match c {
         BenchCommand::Peer(a) => return peer(a),
-        BenchCommand::Latency(o) => (o, true, false, false),
-        BenchCommand::Scaling(o) => (o, false, true, false),
-        BenchCommand::Chain(o) => (o, false, false, true),
-        BenchCommand::All(o) => (o, true, true, true),
+        BenchCommand::Latency(o) => (o, true, false, false, false),
+        BenchCommand::Scaling(o) => (o, false, true, false, false),
+        BenchCommand::Chain(o) => (o, false, false, true, false),
+        BenchCommand::Planner(o) => (o, false, false, false, true),
+        BenchCommand::All(o) => (o, true, true, true, true),
     };
     let t0 = Instant::now();
     println!("machine: {}", machine());
@@ -449,6 +457,17 @@ pub fn run(c: BenchCommand) -> Result<()> {
         println!("{}", chain::table(&rows, &report));
         if let Some(d) = &opts.csv {
             write_csv(d, "chain.csv", &chain::csv(&rows))?;
+        }
+    }
+    if plan {
+        let rows = planner::run(opts.quick)?;
+        println!(
+            "\nplanner cycle by stage (µs; paced at {} Hz and back to back)\n{}",
+            planner::PACED_HZ,
+            planner::table(&rows)
+        );
+        if let Some(d) = &opts.csv {
+            write_csv(d, "planner.csv", &planner::csv(&rows))?;
         }
     }
     println!("total {:.1} s", t0.elapsed().as_secs_f64());
