@@ -391,19 +391,21 @@ impl MavLink {
                     bump(&self.counters.tx_no_peer);
                     return Ok(0);
                 };
-                let mut frame = Vec::with_capacity(300);
+                // On the stack: a MAVLink 2 frame is at most 280 bytes
+                // (header 10, payload 255, checksum 2, signature 13).
+                let mut frame = [0u8; 280];
                 mavlink::write_versioned_msg_signed(
-                    &mut frame,
+                    &mut io::Cursor::new(&mut frame[..]),
                     MavlinkVersion::V2,
                     header,
                     msg,
                     self.signing.as_ref(),
                 )
                 .map_err(|e| LinkError::Encode(e.to_string()))
-                .and_then(|_| {
+                .and_then(|len| {
                     u.socket
-                        .send_to(&frame, peer)
-                        .map_err(io_err(format!("sending to {peer}")))
+                        .send_to(&frame[..len], peer)
+                        .map_err(|e| io_err(format!("sending to {peer}"))(e))
                 })
             }
             Transport::Serial(conn) => conn.send(&header, msg).map_err(|e| match e {

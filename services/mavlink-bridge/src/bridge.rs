@@ -408,8 +408,15 @@ impl Bridge {
 
     /// Advances time to `now_ns`; returns what to send, in order.
     pub fn poll(&mut self, now_ns: u64) -> Vec<Action> {
-        let start = self.start(now_ns);
         let mut out = Vec::new();
+        self.poll_into(now_ns, &mut out);
+        out
+    }
+
+    /// [`Bridge::poll`], appending to `out`: the loop's form, which reuses
+    /// the buffer and does not allocate once it has held a cycle's actions.
+    pub fn poll_into(&mut self, now_ns: u64, out: &mut Vec<Action>) {
+        let start = self.start(now_ns);
         if now_ns >= self.next_heartbeat_ns {
             out.push(Action::Send(onboard_heartbeat_with(self.system_status)));
             self.stats.heartbeats += 1;
@@ -474,7 +481,6 @@ impl Bridge {
         if let Some(cmd) = self.poll_streams(now_ns) {
             out.push(Action::Send(cmd));
         }
-        out
     }
 
     fn check_autopilot(&mut self, now_ns: u64) {

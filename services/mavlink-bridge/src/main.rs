@@ -166,7 +166,7 @@ struct Sender {
 }
 
 impl Sender {
-    fn send(&mut self, actions: Vec<Action>) {
+    fn send(&mut self, actions: impl IntoIterator<Item = Action>) {
         // The device is gone: nothing goes out until it is back.
         let Some(link) = current(&self.slot) else {
             return;
@@ -370,6 +370,8 @@ fn main() -> anyhow::Result<()> {
     let mut acks = 0u64;
     let mut last_state = EngagementState::NotStreaming;
     let mut last_lost = true;
+    // The actions of one poll, the buffer reused: no allocation per reference.
+    let mut actions: Vec<Action> = Vec::with_capacity(8);
     let result = rt.spin(|ctx, ev| {
         let Some(now) = ctx.now_ns() else {
             // Sim clock not running yet: nothing is decided, inputs are dropped.
@@ -384,16 +386,16 @@ fn main() -> anyhow::Result<()> {
                 let checked = bridge.on_reference(now, stack::reference_of(&r.msg));
                 out.tracer.on_reference(&r.msg, r.recv_ns, &checked);
             }
-            out.send(bridge.poll(now));
+            bridge.poll_into(now, &mut actions);
+            out.send(actions.drain(..));
         } else if ev.is(mocap_in) {
-            let mut poses = Vec::new();
             while let Some(m) = mocap.receive() {
                 ctx.health.messages_in += 1;
                 if let (Some(pose), _) = vision.on_sample(now, &stack::body_sample_of(&m.msg)) {
-                    poses.push(Action::Send(vision_odometry(&pose)));
+                    actions.push(Action::Send(vision_odometry(&pose)));
                 }
             }
-            out.send(poses);
+            out.send(actions.drain(..));
         } else if ev.is(poll) {
             let mono = mono_ns();
             for (i, sub) in health_subs.iter().enumerate() {
@@ -417,7 +419,8 @@ fn main() -> anyhow::Result<()> {
                 }
                 bridge.on_message(now, &h, &m);
             }
-            out.send(bridge.poll(now));
+            bridge.poll_into(now, &mut actions);
+            out.send(actions.drain(..));
             // A change of mode, arming or link goes out at once, not at the
             // next autopilot/state period: the planner holds in this cycle.
             let view = bridge.autopilot();

@@ -42,10 +42,12 @@
 
 pub mod link;
 pub mod pose;
+pub mod sample;
 pub mod settings;
 
 pub use link::{Backoff, LinkHealth};
 pub use pose::{Converted, Stamper, convert, latency_ns, trace_id};
+pub use sample::SampleOut;
 pub use settings::{BODY, Settings, SettingsError, Source, TARGET};
 
 /// Exit status for a configuration that gives the service nothing to do

@@ -68,7 +68,8 @@ impl LinkHealth {
             connected: false,
             last_error: None,
             last_short: None,
-            window: VecDeque::new(),
+            // Its whole capacity at once: a sample never grows it.
+            window: VecDeque::with_capacity(WINDOW_CAP),
             latest_tracked: [None; 2],
             counters: Counters::default(),
         }

@@ -7,10 +7,10 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard};
 use std::time::{Duration, Instant};
 
-use uam_mocap::{Backoff, LinkHealth, Settings, Stamper, convert, latency_ns, trace_id};
+use uam_mocap::{Backoff, LinkHealth, SampleOut, Settings};
 use uam_mocap_proto::{BodySample, MocapClient};
-use uam_msgs::{Header, MocapPose, NodeId, topics};
-use uam_runtime::{Clock, ClockMode, Ipc, Publisher, mono_ns, trace};
+use uam_msgs::topics;
+use uam_runtime::{Clock, ClockMode, Ipc, mono_ns};
 
 /// How long one poll of the client may wait: also how quickly a stop is seen.
 const POLL: Duration = Duration::from_millis(50);
@@ -85,11 +85,7 @@ pub fn run(rx: Rx) -> anyhow::Result<()> {
         ClockMode::Monotonic => Clock::monotonic(),
         ClockMode::Sim => Clock::sim(ipc.subscriber(&topics::SIM_CLOCK)?, sim_tick_ns),
     };
-    let mut out = Out {
-        settings: &settings,
-        stampers: [Stamper::default(), Stamper::default()],
-        count: 0,
-    };
+    let mut out = SampleOut::new(&settings);
     let mut backoff = Backoff::default();
     let mut errors = ErrorLog::default();
     let mut client: Option<Box<dyn MocapClient>> = None;
@@ -151,60 +147,4 @@ pub fn run(rx: Rx) -> anyhow::Result<()> {
         lock(&health).counters.decode_errors += c.stats().decode_errors;
     }
     Ok(())
-}
-
-struct Out<'a> {
-    settings: &'a Settings,
-    stampers: [Stamper; 2],
-    count: u64,
-}
-
-impl Out<'_> {
-    /// Publishes one sample received at `now` (stack clock; `None`: not yet
-    /// running) and `mono`.
-    fn publish(
-        &mut self,
-        pubs: &mut [Publisher<MocapPose>; 2],
-        h: &mut LinkHealth,
-        s: &BodySample,
-        now: Option<u64>,
-        mono: u64,
-        speed: f64,
-    ) {
-        let (Some(now), Some(publisher), Some(stamper)) =
-            (now, pubs.get_mut(s.body), self.stampers.get_mut(s.body))
-        else {
-            h.on_dropped();
-            return;
-        };
-        self.count += 1;
-        let latency = latency_ns(s, self.settings.latency_ns);
-        let Some(stamp_ns) = stamper.stamp(now, (latency as f64 * speed) as u64) else {
-            h.on_dropped();
-            return;
-        };
-        let c = convert(s, &self.settings.world);
-        let msg = MocapPose {
-            header: Header {
-                stamp_ns,
-                trace: trace::start(
-                    trace_id(s, self.count),
-                    NodeId::Mocap,
-                    mono.saturating_sub(latency),
-                    mono_ns(),
-                ),
-                ..Default::default()
-            },
-            position_w_m: c.position_w_m,
-            rpy_rad: c.rpy_rad,
-            tracked: u64::from(c.tracked),
-        };
-        match publisher.publish(msg) {
-            Ok(_) => h.on_published(mono, s.body, c.tracked, c.degenerate),
-            Err(e) => {
-                h.on_dropped();
-                tracing::warn!("{}: {}", publisher.topic(), e.report());
-            }
-        }
-    }
 }
