@@ -1,4 +1,4 @@
-//! `uam bench`: the latency, scaling and chain benchmarks ([`uam_bench`]).
+//! `uam bench`: the latency, scaling, chain and planner benchmarks ([`uam_bench`]).
 
 use uam_bench::BenchCommand;
 
