@@ -175,8 +175,8 @@ pub fn ee_jacobians_from_fk(
         }
         let ang = t_e_inv.matrix * Vector3::new(tw[3], tw[4], tw[5]);
         let f = [tw[0], tw[1], tw[2], ang[0], ang[1], ang[2]];
-        for r in 0..6 {
-            out.full[(r, c)] = f[r];
+        for (r, v) in f.iter().enumerate() {
+            out.full[(r, c)] = *v;
         }
         let controlled = match c {
             0..3 => Some(c),
@@ -186,14 +186,14 @@ pub fn ee_jacobians_from_fk(
         };
         match controlled {
             Some(k) => {
-                for r in 0..6 {
-                    out.j_c[(r, k)] = f[r];
-                    out.twist_c[(r, k)] = tw[r];
+                for (r, (v, t)) in f.iter().zip(&tw).enumerate() {
+                    out.j_c[(r, k)] = *v;
+                    out.twist_c[(r, k)] = *t;
                 }
             }
             None => {
-                for r in 0..6 {
-                    out.j_uc[(r, c - 3)] = f[r];
+                for (r, v) in f.iter().enumerate() {
+                    out.j_uc[(r, c - 3)] = *v;
                 }
             }
         }
