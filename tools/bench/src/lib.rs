@@ -1,5 +1,5 @@
-//! `uam bench latency|scaling|chain|all [--quick] [--csv DIR]`: the latency and
-//! scaling benchmark suite, in one run on one machine.
+//! `uam bench latency|scaling|chain|planner|all [--quick] [--csv DIR]`: the
+//! latency and scaling benchmark suite, in one run on one machine.
 //!
 //! Latency (one hop, `CLOCK_MONOTONIC` send → receive across two processes;
 //! this process sends, `uam bench peer` children receive, blocked until
@@ -21,10 +21,16 @@
 //! `runtime.spin_us` 50 and 200 at 120 Hz: latency to the servo bus and
 //! to the MAVLink wire, the planner's processing, and each process's CPU.
 //!
+//! Planner ([`planner`]): the planner's cycle stage by stage (receive,
+//! decode, model, task assembly, solve, checks, publish), paced at 120 Hz
+//! and back to back.
+//!
 //! Prints tables (µs) and, with `--csv DIR`, writes `DIR/latency.csv`,
-//! `DIR/scaling.csv`, `DIR/chain.csv` and `DIR/chain-sweep.csv`. Run it from a release build.
+//! `DIR/scaling.csv`, `DIR/chain.csv`, `DIR/chain-sweep.csv` and
+//! `DIR/planner.csv`. Run it from a release build.
 
 pub mod chain;
+pub mod planner;
 pub mod scaling;
 pub mod wire;
 
@@ -71,7 +77,9 @@ pub enum BenchCommand {
     Scaling(BenchOpts),
     /// The full chain mocap → estimator → planner → drivers under the SITL load.
     Chain(BenchOpts),
-    /// All three.
+    /// The planner's cycle stage by stage: decode, model, tasks, solve, checks, publish.
+    Planner(BenchOpts),
+    /// All four.
     All(BenchOpts),
     /// The receiving side of a latency measurement.
     #[command(hide = true)]
@@ -420,12 +428,13 @@ fn machine() -> String {
 
 /// Runs a benchmark command.
 pub fn run(c: BenchCommand) -> Result<()> {
-    let (opts, lat, scal, chn) = match c {
+    let (opts, lat, scal, chn, plan) = match c {
         BenchCommand::Peer(a) => return peer(a),
-        BenchCommand::Latency(o) => (o, true, false, false),
-        BenchCommand::Scaling(o) => (o, false, true, false),
-        BenchCommand::Chain(o) => (o, false, false, true),
-        BenchCommand::All(o) => (o, true, true, true),
+        BenchCommand::Latency(o) => (o, true, false, false, false),
+        BenchCommand::Scaling(o) => (o, false, true, false, false),
+        BenchCommand::Chain(o) => (o, false, false, true, false),
+        BenchCommand::Planner(o) => (o, false, false, false, true),
+        BenchCommand::All(o) => (o, true, true, true, true),
     };
     let t0 = Instant::now();
     println!("machine: {}", machine());
@@ -460,6 +469,17 @@ pub fn run(c: BenchCommand) -> Result<()> {
         println!("{}", chain::sweep_table(&sweep));
         if let Some(d) = &opts.csv {
             write_csv(d, "chain-sweep.csv", &chain::sweep_csv(&sweep))?;
+        }
+    }
+    if plan {
+        let rows = planner::run(opts.quick)?;
+        println!(
+            "\nplanner cycle by stage (µs; paced at {} Hz and back to back)\n{}",
+            planner::PACED_HZ,
+            planner::table(&rows)
+        );
+        if let Some(d) = &opts.csv {
+            write_csv(d, "planner.csv", &planner::csv(&rows))?;
         }
     }
     println!("total {:.1} s", t0.elapsed().as_secs_f64());
