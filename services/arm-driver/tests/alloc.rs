@@ -2,56 +2,16 @@
 //! a reference in, its goals written at once, the bus-rate cycle's read
 //! and joint state out, over a Dynamixel bus on a pty.
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
-
 use uam_arm_driver::ArmDriver;
 use uam_config::Airframe;
 use uam_msgs::{JointVelocityRef, NodeId};
 use uam_runtime::trace;
 use uam_servo_bus::open_bus;
 use uam_servo_emu::{Clock, DynamixelEmuConfig, EmulatedDynamixelBus};
-
-struct Counting;
-
-thread_local! {
-    static ON: Cell<bool> = const { Cell::new(false) };
-    static COUNT: Cell<u64> = const { Cell::new(0) };
-}
-
-// SAFETY: forwards to the system allocator; only counts calls.
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        if ON.with(Cell::get) {
-            COUNT.with(|c| c.set(c.get() + 1));
-        }
-        // SAFETY: same contract as the caller's.
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        // SAFETY: same contract as the caller's.
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        if ON.with(Cell::get) {
-            COUNT.with(|c| c.set(c.get() + 1));
-        }
-        // SAFETY: same contract as the caller's.
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
+use uam_test_support::{CountingAlloc, count_allocations, counter_works};
 
 #[global_allocator]
-static GLOBAL: Counting = Counting;
-
-/// Allocations (on this thread) made by `f`.
-fn count(f: impl FnOnce()) -> u64 {
-    COUNT.with(|c| c.set(0));
-    ON.with(|o| o.set(true));
-    f();
-    ON.with(|o| o.set(false));
-    COUNT.with(Cell::get)
-}
+static GLOBAL: CountingAlloc = CountingAlloc;
 
 const MS: u64 = 1_000_000;
 
@@ -95,15 +55,12 @@ fn the_steady_cycle_allocates_nothing() {
     for k in 0..50 {
         step(k);
     }
-    let n = count(|| {
+    let ((), n) = count_allocations(|| {
         for k in 50..150 {
             step(k);
         }
     });
     assert_eq!(n, 0, "{n} allocations in 100 cycles");
     // The counter does count: an allocation is seen.
-    let seen = count(|| {
-        std::hint::black_box(vec![1u8; 16]);
-    });
-    assert_eq!(seen, 1);
+    assert!(counter_works());
 }
