@@ -4,7 +4,11 @@
 use std::io::{ErrorKind, Read, Write};
 use std::time::{Duration, Instant};
 
-use serialport::{ClearBuffer, SerialPort};
+use std::os::fd::{AsRawFd, BorrowedFd};
+
+use nix::poll::{PollFd, PollFlags, ppoll};
+use nix::sys::time::TimeSpec;
+use serialport::{ClearBuffer, SerialPort, TTYPort};
 
 use crate::error::{Error, Result};
 
@@ -55,7 +59,7 @@ fn busy_or(e: serialport::Error, cfg: &SerialConfig) -> Error {
 
 /// An open serial port.
 pub struct SerialLink {
-    port: Box<dyn SerialPort>,
+    port: TTYPort,
     io_timeout: Duration,
 }
 
@@ -73,13 +77,13 @@ impl SerialLink {
         let port = serialport::new(cfg.path.as_str(), cfg.baud)
             .timeout(cfg.io_timeout)
             .exclusive(cfg.exclusive)
-            .open()
+            .open_native()
             .map_err(|e| busy_or(e, cfg))?;
         Ok(Self::from_port(port, cfg.io_timeout))
     }
 
     /// Wraps an already open port.
-    pub fn from_port(port: Box<dyn SerialPort>, io_timeout: Duration) -> Self {
+    pub fn from_port(port: TTYPort, io_timeout: Duration) -> Self {
         Self { port, io_timeout }
     }
 
@@ -92,15 +96,26 @@ impl SerialLink {
     }
 
     /// Reads what is available, waiting at most until `deadline`.
-    /// Returns 0 when the deadline passed with nothing received.
+    /// Returns 0 when the deadline passed with nothing received. The wait
+    /// is a `ppoll` on the port: a deadline that passes is not an error
+    /// value (which would allocate), so a steady bus cycle allocates
+    /// nothing even when a servo is late.
     pub fn read_until(&mut self, buf: &mut [u8], deadline: Instant) -> Result<usize> {
         loop {
             let now = Instant::now();
             if now >= deadline {
                 return Ok(0);
             }
-            let wait = (deadline - now).min(self.io_timeout.max(Duration::from_micros(100)));
-            self.port.set_timeout(wait)?;
+            let wait = TimeSpec::from_duration(deadline - now);
+            // SAFETY: the fd is the port's, open for as long as `self`.
+            let fd = unsafe { BorrowedFd::borrow_raw(self.port.as_raw_fd()) };
+            let mut fds = [PollFd::new(fd, PollFlags::POLLIN)];
+            match ppoll(&mut fds, Some(wait), None) {
+                Ok(0) => continue,
+                Ok(_) => {}
+                Err(nix::errno::Errno::EINTR) => continue,
+                Err(e) => return Err(std::io::Error::from(e).into()),
+            }
             match self.port.read(buf) {
                 Ok(n) => return Ok(n),
                 Err(e) if e.kind() == ErrorKind::TimedOut => continue,
