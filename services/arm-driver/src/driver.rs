@@ -584,12 +584,7 @@ impl ArmDriver {
     /// health: cheap and allocation-free, for a loop that publishes the
     /// health at once when this changes and otherwise at its own rate.
     pub fn health_key(&self) -> (RefStatus, u64, bool, bool, u64, u64) {
-        let shut = self
-            .shutdown_errors
-            .iter()
-            .enumerate()
-            .filter(|(_, e)| **e != 0)
-            .fold(0u64, |m, (i, _)| m | (1 << i));
+        let shut = self.shutdown_mask();
         (
             self.status,
             self.ok_mask,
@@ -598,6 +593,15 @@ impl ArmDriver {
             shut,
             self.repowered_mask,
         )
+    }
+
+    /// Joints whose servo shut down on a hardware error.
+    fn shutdown_mask(&self) -> u64 {
+        self.shutdown_errors
+            .iter()
+            .enumerate()
+            .filter(|(_, e)| **e != 0)
+            .fold(0u64, |m, (i, _)| m | (1 << i))
     }
 
     /// Health after the last cycle.
@@ -649,12 +653,7 @@ impl ArmDriver {
             flags |= flag::DEVICE_LOST;
             parts.insert(0, "device lost: reopening".into());
         }
-        let shut = self
-            .shutdown_errors
-            .iter()
-            .enumerate()
-            .filter(|(_, e)| **e != 0)
-            .fold(0u64, |m, (i, _)| m | (1 << i));
+        let shut = self.shutdown_mask();
         if shut != 0 {
             flags |= flag::SHUTDOWN;
             let errs: Vec<String> = self
