@@ -38,8 +38,8 @@ mod validate;
 
 pub use airframe::{
     Airframe, AkParams, Arm, Body, Bus, BusKind, Estimator, Joint, Mavlink, Mocap, MocapKind,
-    MocapUpAxis, Planner, PlannerMode, Rates, Recorder, RecorderCompression, SolverBackend,
-    Timeouts, VrpnMode, Zenoh, ZenohMode,
+    MocapUpAxis, Planner, PlannerMode, Rates, Recorder, RecorderCompression, RuntimeWait,
+    SolverBackend, Timeouts, VrpnMode, Zenoh, ZenohMode,
 };
 pub use error::ConfigError;
 pub use mission::Mission;

@@ -96,8 +96,18 @@ pub struct ArmDriver {
     bus: Box<dyn ServoBus>,
     core: ArmDriverCore,
     period_s: f64,
-    last_cycle_ns: Option<u64>,
+    /// Service time of the last integration step.
+    last_step_ns: Option<u64>,
+    /// A reference was written since the last cycle.
+    written_since_cycle: bool,
+    /// Monotonic time the last goal write started.
+    last_write_mono: Option<u64>,
+    write_spacing_ns: u64,
     pending: Option<PendingRef>,
+    /// The last reference written since the previous joint state.
+    unreported: Option<PendingRef>,
+    writes: u64,
+    spaced_writes: u64,
     gripper_closed: bool,
     seeded: Vec<bool>,
     status: RefStatus,
@@ -107,6 +117,7 @@ pub struct ArmDriver {
     cycles: u64,
     trace_ids: u64,
     last_readings: Vec<JointReading>,
+    readings: Vec<JointReading>,
     /// Per joint: check its servo at the next answer (it missed a cycle,
     /// or has not been checked yet).
     needs_check: Vec<bool>,
@@ -159,8 +170,14 @@ impl ArmDriver {
             bus,
             core,
             period_s: 1.0 / rate_hz,
-            last_cycle_ns: None,
+            last_step_ns: None,
+            written_since_cycle: false,
+            last_write_mono: None,
+            write_spacing_ns: 0,
             pending: None,
+            unreported: None,
+            writes: 0,
+            spaced_writes: 0,
             gripper_closed: false,
             seeded: vec![false; n],
             status: RefStatus::NeverReceived,
@@ -170,6 +187,7 @@ impl ArmDriver {
             cycles: 0,
             trace_ids: 0,
             last_readings: vec![JointReading::default(); n],
+            readings: Vec::with_capacity(n),
             needs_check: vec![true; n],
             powered: vec![false; n],
             ever_up: vec![false; n],
@@ -179,7 +197,7 @@ impl ArmDriver {
             shutdown_errors: vec![0; n],
             device_lost_since_ns: None,
         };
-        let readings = d.bus.read_states().map_err(DriverError::Bus)?;
+        let readings = d.bus.read_states().map_err(DriverError::Bus)?.to_vec();
         // Started servos are up with their goal at their position.
         for (p, r) in d.powered.iter_mut().zip(&readings) {
             *p = r.ok;
@@ -205,7 +223,7 @@ impl ArmDriver {
             }));
         }
         bus.start().map_err(DriverError::Bus)?;
-        let readings = bus.read_states().map_err(DriverError::Bus)?;
+        let readings = bus.read_states().map_err(DriverError::Bus)?.to_vec();
         self.bus = bus;
         let mut goals = self.core.goals().to_vec();
         for (i, r) in readings.iter().enumerate() {
@@ -299,6 +317,14 @@ impl ArmDriver {
 
     /// Seeds the goal of every joint that answered for the first time.
     fn seed(&mut self, readings: &[JointReading]) {
+        let unseeded = readings
+            .iter()
+            .zip(&self.seeded)
+            .any(|(r, s)| r.ok && !s && r.position_rad.is_finite());
+        if !unseeded {
+            self.ok_mask = self.live_mask(readings);
+            return;
+        }
         let mut goals = self.core.goals().to_vec();
         let mut changed = false;
         for (i, r) in readings.iter().enumerate() {
@@ -336,63 +362,141 @@ impl ArmDriver {
         self.gripper_closed = g.close != 0;
     }
 
-    /// One bus cycle at service time `now_ns`: integrate (over the time
-    /// since the last cycle, one period for the first), write the goals,
-    /// read the joints.
-    pub fn cycle(&mut self, now_ns: u64) -> CycleOutput {
-        let dt = match self.last_cycle_ns {
+    /// Sets the shortest wall time between the starts of two goal writes
+    /// (see [`crate::spec::bus_timing`]); 0 (the default) spaces nothing.
+    pub fn set_write_spacing(&mut self, spacing: std::time::Duration) {
+        self.write_spacing_ns = spacing.as_nanos() as u64;
+    }
+
+    /// Goal writes sent, and those of them that waited for the bus's
+    /// spacing first.
+    pub fn write_counts(&self) -> (u64, u64) {
+        (self.writes, self.spaced_writes)
+    }
+
+    /// Integrates the reference in force up to `now_ns` (one period for
+    /// the first step).
+    fn step(&mut self, now_ns: u64) {
+        let dt = match self.last_step_ns {
             Some(t) => now_ns.saturating_sub(t) as f64 * 1e-9,
             None => self.period_s,
         };
-        self.last_cycle_ns = Some(now_ns);
-        self.cycles += 1;
+        self.last_step_ns = Some(now_ns);
         self.status = self.core.step(now_ns, dt);
-        let used = match self.status {
-            RefStatus::Fresh => self.pending.take(),
-            _ => None,
-        };
-        let mut hop = None;
-        let mut state_trace = None;
-        if self.device_lost_since_ns.is_some() {
-            return self.lost_output(now_ns);
+    }
+
+    /// Waits until the bus allows the next goal write (at most the write
+    /// spacing), then writes the goals in force. On success returns the
+    /// monotonic time the write returned.
+    fn write(&mut self, now_ns: u64) -> Option<u64> {
+        if let Some(t) = self.last_write_mono {
+            let due = t + self.write_spacing_ns;
+            let mono = mono_ns();
+            if mono < due {
+                self.spaced_writes += 1;
+                std::thread::sleep(std::time::Duration::from_nanos(due - mono));
+            }
         }
+        self.last_write_mono = Some(mono_ns());
+        self.writes += 1;
         match self.bus.write_goals(self.core.goals()) {
             Ok(()) => {
-                let wire = mono_ns();
-                if let Some(p) = used {
-                    let t = trace::forward(&p.trace, NodeId::ArmDriver, p.recv_ns, wire);
-                    let mut h = HopTrace {
-                        sink: NodeId::ArmDriver as u64,
-                        wire_ns: wire,
-                        ref_seq: p.seq,
-                        ..Default::default()
-                    };
-                    h.header.stamp_ns = now_ns;
-                    h.header.trace = t;
-                    hop = Some(h);
-                    state_trace = Some(p);
-                }
                 self.last_error = None;
+                Some(mono_ns())
             }
-            Err(e) => self.bus_failed(format!("write: {e}"), &e, now_ns),
+            Err(e) => {
+                self.bus_failed(format!("write: {e}"), &e, now_ns);
+                None
+            }
         }
-        let readings = match self.bus.read_states() {
-            Ok(r) => r,
+    }
+
+    /// The hop of a reference whose goals went on the wire at `wire`.
+    fn hop(&mut self, p: PendingRef, now_ns: u64, wire: u64) -> HopTrace {
+        let t = trace::forward(&p.trace, NodeId::ArmDriver, p.recv_ns, wire);
+        let mut h = HopTrace {
+            sink: NodeId::ArmDriver as u64,
+            wire_ns: wire,
+            ref_seq: p.seq,
+            ..Default::default()
+        };
+        h.header.stamp_ns = now_ns;
+        h.header.trace = t;
+        self.unreported = Some(p);
+        h
+    }
+
+    /// Writes the goals for the reference received last, at once: called
+    /// when references arrive, so that a reference waits for the bus only
+    /// (at most the write spacing), not for the next cycle. Integrates up
+    /// to `now_ns` first. Nothing is written when no reference is pending,
+    /// when it is stale (the cycle holds), or when the device is lost.
+    /// Returns the hop for `trace/hops` when the write succeeded.
+    pub fn write_reference(&mut self, now_ns: u64) -> Option<HopTrace> {
+        if self.pending.is_none() || self.device_lost_since_ns.is_some() {
+            return None;
+        }
+        self.step(now_ns);
+        if self.status != RefStatus::Fresh {
+            self.pending = None;
+            return None;
+        }
+        let p = self.pending.take()?;
+        self.written_since_cycle = true;
+        let wire = self.write(now_ns)?;
+        Some(self.hop(p, now_ns, wire))
+    }
+
+    /// One bus cycle at service time `now_ns`, at the bus rate: unless a
+    /// reference was written since the previous cycle (by
+    /// [`write_reference`](Self::write_reference)), integrate and write
+    /// the goals (holding them on a stale reference); then read the joints.
+    pub fn cycle(&mut self, now_ns: u64) -> CycleOutput {
+        self.cycles += 1;
+        let written = std::mem::take(&mut self.written_since_cycle);
+        let mut hop = None;
+        if self.device_lost_since_ns.is_some() {
+            self.step(now_ns);
+            self.pending = None;
+            return self.lost_output(now_ns);
+        }
+        if !written {
+            self.step(now_ns);
+            let used = match self.status {
+                RefStatus::Fresh => self.pending.take(),
+                _ => None,
+            };
+            if let Some(wire) = self.write(now_ns)
+                && let Some(p) = used
+            {
+                hop = Some(self.hop(p, now_ns, wire));
+            }
+        }
+        let state_trace = self.unreported.take();
+        // The readings go through a buffer of the driver's own, so that a
+        // steady cycle allocates nothing.
+        let mut readings = std::mem::take(&mut self.readings);
+        readings.clear();
+        match self.bus.read_states() {
+            Ok(r) => readings.extend_from_slice(r),
             Err(e) => {
                 self.bus_failed(format!("read: {e}"), &e, now_ns);
                 // The last measurement, marked as not answered.
-                self.last_readings
-                    .iter()
-                    .map(|r| JointReading { ok: false, ..*r })
-                    .collect()
+                readings.extend(
+                    self.last_readings
+                        .iter()
+                        .map(|r| JointReading { ok: false, ..*r }),
+                );
             }
-        };
+        }
         if self.device_lost_since_ns.is_none() {
             self.check_servos(&readings, now_ns);
         }
         self.seed(&readings);
         self.last_readings.clone_from(&readings);
-        self.joint_state(&readings, now_ns, state_trace, hop)
+        let out = self.joint_state(&readings, now_ns, state_trace, hop);
+        self.readings = readings;
+        out
     }
 
     /// The checks of this cycle: every joint that answered again after a
@@ -474,6 +578,32 @@ impl ArmDriver {
         self.last_error = Some(what);
     }
 
+    /// A summary of what [`health`](Self::health) reports that changes
+    /// when its state or flags do (reference status, live servos, device,
+    /// bus errors, shut-down and re-powered servos), without building the
+    /// health: cheap and allocation-free, for a loop that publishes the
+    /// health at once when this changes and otherwise at its own rate.
+    pub fn health_key(&self) -> (RefStatus, u64, bool, bool, u64, u64) {
+        let shut = self.shutdown_mask();
+        (
+            self.status,
+            self.ok_mask,
+            self.device_lost_since_ns.is_some(),
+            self.last_error.is_some(),
+            shut,
+            self.repowered_mask,
+        )
+    }
+
+    /// Joints whose servo shut down on a hardware error.
+    fn shutdown_mask(&self) -> u64 {
+        self.shutdown_errors
+            .iter()
+            .enumerate()
+            .filter(|(_, e)| **e != 0)
+            .fold(0u64, |m, (i, _)| m | (1 << i))
+    }
+
     /// Health after the last cycle.
     pub fn health(&self) -> DriverHealth {
         let bus = self.bus.stats();
@@ -523,12 +653,7 @@ impl ArmDriver {
             flags |= flag::DEVICE_LOST;
             parts.insert(0, "device lost: reopening".into());
         }
-        let shut = self
-            .shutdown_errors
-            .iter()
-            .enumerate()
-            .filter(|(_, e)| **e != 0)
-            .fold(0u64, |m, (i, _)| m | (1 << i));
+        let shut = self.shutdown_mask();
         if shut != 0 {
             flags |= flag::SHUTDOWN;
             let errs: Vec<String> = self

@@ -1,5 +1,5 @@
-//! `uam bench latency|scaling|chain|all [--quick] [--csv DIR]`: the latency and
-//! scaling benchmark suite, in one run on one machine.
+//! `uam bench latency|scaling|chain|planner|all [--quick] [--csv DIR]`: the
+//! latency and scaling benchmark suite, in one run on one machine.
 //!
 //! Latency (one hop, `CLOCK_MONOTONIC` send → receive across two processes;
 //! this process sends, `uam bench peer` children receive, blocked until
@@ -16,12 +16,21 @@
 //! a synthetic DH arm with the three tasks) and number of levels (1–6).
 //!
 //! Chain ([`chain`]): the full chain mocap → estimator → planner → drivers
-//! under the SITL load, per hop and end to end, from a `uam sitl` run.
+//! under the SITL load, per hop and end to end, from a `uam sitl` run; then
+//! the same scenario at mocap rates 120, 250, 500 and 1000 Hz and with
+//! `runtime.spin_us` 50 and 200 at 120 Hz: latency to the servo bus and
+//! to the MAVLink wire, the planner's processing, and each process's CPU.
+//!
+//! Planner ([`planner`]): the planner's cycle stage by stage (receive,
+//! decode, model, task assembly, solve, checks, publish), paced at 120 Hz
+//! and back to back.
 //!
 //! Prints tables (µs) and, with `--csv DIR`, writes `DIR/latency.csv`,
-//! `DIR/scaling.csv` and `DIR/chain.csv`. Run it from a release build.
+//! `DIR/scaling.csv`, `DIR/chain.csv`, `DIR/chain-sweep.csv` and
+//! `DIR/planner.csv`. Run it from a release build.
 
 pub mod chain;
+pub mod planner;
 pub mod scaling;
 pub mod wire;
 #[cfg(feature = "zenoh")]
@@ -70,7 +79,9 @@ pub enum BenchCommand {
     Scaling(BenchOpts),
     /// The full chain mocap → estimator → planner → drivers under the SITL load.
     Chain(BenchOpts),
-    /// All three.
+    /// The planner's cycle stage by stage: decode, model, tasks, solve, checks, publish.
+    Planner(BenchOpts),
+    /// All four.
     All(BenchOpts),
     /// The Zenoh bridge: state's hop over loopback and veth, and 1–8 vehicles into one ground.
     #[cfg(feature = "zenoh")]
@@ -422,12 +433,13 @@ fn machine() -> String {
 
 /// Runs a benchmark command.
 pub fn run(c: BenchCommand) -> Result<()> {
-    let (opts, lat, scal, chn) = match c {
+    let (opts, lat, scal, chn, plan) = match c {
         BenchCommand::Peer(a) => return peer(a),
-        BenchCommand::Latency(o) => (o, true, false, false),
-        BenchCommand::Scaling(o) => (o, false, true, false),
-        BenchCommand::Chain(o) => (o, false, false, true),
-        BenchCommand::All(o) => (o, true, true, true),
+        BenchCommand::Latency(o) => (o, true, false, false, false),
+        BenchCommand::Scaling(o) => (o, false, true, false, false),
+        BenchCommand::Chain(o) => (o, false, false, true, false),
+        BenchCommand::Planner(o) => (o, false, false, false, true),
+        BenchCommand::All(o) => (o, true, true, true, true),
         #[cfg(feature = "zenoh")]
         BenchCommand::Zenoh(o) => {
             println!("machine: {}", machine());
@@ -467,6 +479,25 @@ pub fn run(c: BenchCommand) -> Result<()> {
         println!("{}", chain::table(&rows, &report));
         if let Some(d) = &opts.csv {
             write_csv(d, "chain.csv", &chain::csv(&rows))?;
+        }
+        println!(
+            "\nlatency and CPU against the mocap rate and runtime.spin_us (the same scenario per run)"
+        );
+        let sweep = chain::sweep(opts.quick)?;
+        println!("{}", chain::sweep_table(&sweep));
+        if let Some(d) = &opts.csv {
+            write_csv(d, "chain-sweep.csv", &chain::sweep_csv(&sweep))?;
+        }
+    }
+    if plan {
+        let rows = planner::run(opts.quick)?;
+        println!(
+            "\nplanner cycle by stage (µs; paced at {} Hz and back to back)\n{}",
+            planner::PACED_HZ,
+            planner::table(&rows)
+        );
+        if let Some(d) = &opts.csv {
+            write_csv(d, "planner.csv", &planner::csv(&rows))?;
         }
     }
     println!("total {:.1} s", t0.elapsed().as_secs_f64());
