@@ -41,6 +41,10 @@ pub mod bridge;
 pub mod ground;
 #[cfg(feature = "zenoh")]
 pub mod session;
+/// The Zenoh crate this bridge is built on, for tools and tests that
+/// speak to it directly.
+#[cfg(feature = "zenoh")]
+pub use zenoh;
 
 pub use fresh::{Freshness, Verdict};
 pub use settings::{Settings, SettingsError};

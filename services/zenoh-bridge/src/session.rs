@@ -110,3 +110,29 @@ pub fn wait_linked(session: &Session, timeout: Duration) -> bool {
         std::thread::sleep(Duration::from_millis(20));
     }
 }
+
+/// Opens a Zenoh router listening on `listen` (`tcp/0.0.0.0:7447`), with
+/// HLC timestamps on: the ground side that vehicles' bridges connect to,
+/// and through which every client or peer of the router sees every
+/// vehicle. Multicast scouting is off: vehicles find it by its address.
+pub fn open_router(listen: &[String]) -> Result<Session, ZenohError> {
+    let mut c = zenoh::Config::default();
+    let items: Vec<String> = listen.iter().map(|e| format!("{e:?}")).collect();
+    let settings = [
+        ("mode", "\"router\"".to_string()),
+        ("timestamping/enabled", "true".to_string()),
+        ("listen/endpoints", format!("[{}]", items.join(", "))),
+        ("scouting/multicast/enabled", "false".to_string()),
+    ];
+    for (key, value) in settings {
+        c.insert_json5(key, &value)
+            .map_err(|e| ZenohError::Config {
+                key,
+                value: value.clone(),
+                error: e.to_string(),
+            })?;
+    }
+    zenoh::open(c)
+        .wait()
+        .map_err(|e| ZenohError::session("open the router", e))
+}

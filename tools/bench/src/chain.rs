@@ -80,6 +80,9 @@ pub fn run_in(dir: &Path, quick: bool, set: &[String]) -> Result<(Report, RunInf
         mocap: Default::default(),
         gcs: None,
         faults: Vec::new(),
+        vehicles: 1,
+        link_cuts: Vec::new(),
+        zenoh_bridge: false,
     };
     sitl(args).context("the SITL run of the chain benchmark")?;
     let read = |name: &str| -> Result<String> {

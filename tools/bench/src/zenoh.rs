@@ -84,10 +84,7 @@ fn bridge_exe() -> Result<PathBuf> {
 }
 
 fn cpu_ticks(pid: u32) -> Option<u64> {
-    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
-    let rest = stat.rsplit_once(')')?.1;
-    let f: Vec<&str> = rest.split_whitespace().collect();
-    Some(f.get(11)?.parse::<u64>().ok()? + f.get(12)?.parse::<u64>().ok()?)
+    uam_runtime::procinfo::sample(pid).map(|s| s.cpu_ticks)
 }
 
 fn free_port() -> Result<u16> {
@@ -189,10 +186,7 @@ pub fn measure(vehicles: usize, veth: bool, duration: Duration) -> Result<ZenohR
     }
     std::thread::sleep(Duration::from_millis(500));
     while ground.recv(Duration::ZERO).is_some() {}
-    let tck = nix::unistd::sysconf(nix::unistd::SysconfVar::CLK_TCK)
-        .ok()
-        .flatten()
-        .unwrap_or(100) as f64;
+    let tck = uam_runtime::procinfo::clock_ticks_per_s();
     let cpu0: Vec<u64> = bridges
         .iter()
         .map(|b| cpu_ticks(b.child.id()).unwrap_or(0))

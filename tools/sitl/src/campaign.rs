@@ -132,6 +132,9 @@ pub fn run(a: FaultsArgs) -> Result<bool> {
             mocap: Default::default(),
             gcs: None,
             faults: row.clone(),
+            vehicles: 1,
+            link_cuts: Vec::new(),
+            zenoh_bridge: false,
         };
         // A run that ends early (a process its policy gives up on) still
         // leaves its report: the row shows what it reached.

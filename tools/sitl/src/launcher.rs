@@ -12,7 +12,7 @@ use nix::sys::signal::Signal;
 use std::io::{IsTerminal, Write};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
-use uam_config::{Airframe, Scenario};
+pub(crate) use uam_config::{Airframe, Scenario};
 use uam_faults::FaultSpec;
 use uam_msgs::*;
 use uam_record::recording::Recording;
@@ -25,6 +25,10 @@ use uam_simulator::MocapServe;
 /// estimator) when `uam sitl --mocap vrpn|natnet` has the simulator serve
 /// its mocap over the network.
 pub const MOCAP_SERVICE: &str = "uam-mocap";
+
+/// The Zenoh bridge, started last with `--zenoh-bridge`; the simulator
+/// does not wait for it (the mission does not depend on the link).
+pub const ZENOH_SERVICE: &str = "uam-zenoh-bridge";
 
 /// The four onboard services, in start order.
 pub const SERVICES: [&str; 4] = [
@@ -84,6 +88,23 @@ pub struct SitlArgs {
     /// the vehicle fly (and may command it, as on a real vehicle).
     #[arg(long, value_name = "udp:HOST:PORT", value_parser = gcs_spec)]
     pub gcs: Option<String>,
+    /// Run N complete stacks, vehicles `uav1` to `uavN`, each with its own
+    /// simulator, target and `uam-zenoh-bridge`, all watched from one
+    /// ground Zenoh router (needs uam built with the feature `zenoh`). As
+    /// root, each vehicle runs in its own network namespace, joined to the
+    /// ground by a veth pair; otherwise all share loopback.
+    #[arg(long, value_name = "N", default_value_t = 1,
+          value_parser = clap::value_parser!(u32).range(1..=8))]
+    pub vehicles: u32,
+    /// With `--vehicles`: take VEHICLE's link to the ground down S wall
+    /// seconds after the ground first sees every vehicle, for D seconds
+    /// (`uav2@3+3`; repeatable). Needs the network namespaces (root).
+    #[arg(long = "link-cut", value_name = "VEHICLE@S+D")]
+    pub link_cuts: Vec<crate::fleet::LinkCut>,
+    /// Also run `uam-zenoh-bridge` in the stack, with the airframe's
+    /// `[zenoh]` table (`--vehicles` sets this for each vehicle).
+    #[arg(long)]
+    pub zenoh_bridge: bool,
 }
 
 /// A `--gcs` spec, checked as the simulator will read it.
@@ -178,7 +199,7 @@ fn now_unix() -> f64 {
         .map_or(0.0, |d| d.as_secs_f64())
 }
 
-fn load_airframe(path: &Option<PathBuf>, set: &[String]) -> Result<Airframe> {
+pub(crate) fn load_airframe(path: &Option<PathBuf>, set: &[String]) -> Result<Airframe> {
     Ok(match path {
         Some(p) => Airframe::load(p, set)?,
         None => Airframe::paper_with(set)?,
@@ -303,6 +324,9 @@ pub fn sitl(a: SitlArgs) -> Result<Verdict> {
     if !(a.speed.is_finite() && a.speed > 0.0 && a.speed <= 100.0) {
         bail!("--speed {}: must be in (0, 100]", a.speed);
     }
+    if a.vehicles > 1 || !a.link_cuts.is_empty() {
+        return crate::fleet::sitl(a);
+    }
     let mut set = a.set.clone();
     if let Some(m) = &a.mode {
         set.push(format!("planner.mode={m}"));
@@ -322,7 +346,10 @@ pub fn sitl(a: SitlArgs) -> Result<Verdict> {
             );
         }
     }
-    let services = services_for(a.mocap);
+    let mut services = services_for(a.mocap);
+    if a.zenoh_bridge {
+        services.push(ZENOH_SERVICE);
+    }
     let names: Vec<&str> = std::iter::once("uam-simulator")
         .chain(services.iter().copied())
         .collect();
@@ -433,7 +460,7 @@ pub fn sitl(a: SitlArgs) -> Result<Verdict> {
 }
 
 /// A sortable local-time-free stamp for run folder names.
-fn chrono_like_stamp() -> String {
+pub(crate) fn chrono_like_stamp() -> String {
     let s = std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)
         .map_or(0, |d| d.as_secs());
@@ -542,6 +569,7 @@ fn run_stack(
         "--wait-for".into(),
         services
             .iter()
+            .filter(|s| **s != ZENOH_SERVICE)
             .map(|s| health_name(s))
             .collect::<Vec<_>>()
             .join(","),
@@ -602,11 +630,7 @@ fn run_stack(
     if !quiet {
         println!(
             "uam sitl: all {} processes ready; logs in {}",
-            if services.len() == SERVICES.len() {
-                "five"
-            } else {
-                "six"
-            },
+            services.len() + 1,
             out.join("logs").display()
         );
     }

@@ -6,6 +6,7 @@
 //! - [`children`]: the child processes with their own `NOTIFY_SOCKET` and
 //!   watchdog.
 //! - [`cpu`]: CPU use of the run's processes over its steady window.
+//! - [`fleet`]: `uam sitl --vehicles N`, several stacks watched over Zenoh.
 //! - [`binaries`]: where the executables come from (built by the same cargo
 //!   under `cargo run`, else next to `uam`).
 
@@ -14,6 +15,7 @@ pub mod campaign;
 pub mod children;
 pub mod cpu;
 pub mod faults;
+pub mod fleet;
 pub mod launcher;
 pub mod policy;
 pub mod supervise;

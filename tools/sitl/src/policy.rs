@@ -91,7 +91,11 @@ pub enum PolicyError {
 }
 
 /// The shipped units of the services, built into the binary.
-const UNITS: [(&str, &str); 5] = [
+const UNITS: [(&str, &str); 6] = [
+    (
+        "uam-zenoh-bridge",
+        include_str!("../../../systemd/uam-zenoh-bridge.service"),
+    ),
     (
         "uam-mocap",
         include_str!("../../../systemd/uam-mocap.service"),

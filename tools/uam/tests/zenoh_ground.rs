@@ -13,8 +13,8 @@ use std::time::{Duration, Instant};
 use uam_config::Zenoh;
 use uam_msgs::{Health, Message, NodeId, ServiceState, Text, UamState};
 use uam_test_support::{ChildGuard, unique_prefix};
+use uam_zenoh_bridge::zenoh::{self, Wait};
 use uam_zenoh_bridge::{key, session, wire};
-use zenoh::Wait;
 
 fn free_port() -> u16 {
     std::net::TcpListener::bind("127.0.0.1:0")
@@ -56,7 +56,7 @@ fn vehicles(s: zenoh::Session, names: [String; 2], stop: Arc<AtomicBool>) -> Joi
                 m.header.seq = n;
                 m.body_position_w_m = [i as f64, 0.5, 1.0];
                 put(&s, state, &m);
-                if n % 12 == 0 {
+                if n.is_multiple_of(12) {
                     let mut h = Health::default();
                     h.header.seq = n / 12;
                     h.node_id = NodeId::Planner as u64;
