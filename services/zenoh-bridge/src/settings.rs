@@ -74,9 +74,19 @@ impl Settings {
     }
 }
 
+/// How often a lost `connect` endpoint is tried again, ms: from
+/// [`RETRY_INIT_MS`] doubling up to this. Zenoh's default (1 s doubling to
+/// 4 s) can leave a link that a cut longer than the 10 s lease closed
+/// down for up to 4 s after the network is back.
+pub const RETRY_MAX_MS: u64 = 1000;
+/// The first wait before a lost `connect` endpoint is tried again, ms.
+pub const RETRY_INIT_MS: u64 = 250;
+
 /// The keys (Zenoh configuration paths) and JSON5 values the bridge sets
 /// over the defaults or over `zenoh.config_file`: the mode, the endpoints,
-/// and timestamping on (every sample then carries its HLC time).
+/// and timestamping on (every sample then carries its HLC time). Without a
+/// `config_file`, also the connect retry ([`RETRY_INIT_MS`] to
+/// [`RETRY_MAX_MS`]); a `config_file` keeps its own.
 pub fn config_overrides(z: &Zenoh) -> Vec<(&'static str, String)> {
     let list = |v: &[String]| {
         let items: Vec<String> = v.iter().map(|e| format!("{e:?}")).collect();
@@ -95,6 +105,14 @@ pub fn config_overrides(z: &Zenoh) -> Vec<(&'static str, String)> {
     }
     if !z.listen.is_empty() {
         out.push(("listen/endpoints", list(&z.listen)));
+    }
+    if z.config_file.is_empty() {
+        out.push((
+            "connect/retry",
+            format!(
+                "{{ period_init_ms: {RETRY_INIT_MS}, period_max_ms: {RETRY_MAX_MS}, period_increase_factor: 2 }}"
+            ),
+        ));
     }
     out
 }
@@ -158,5 +176,18 @@ mod tests {
         assert!(o.contains(&("timestamping/enabled", "true".into())));
         assert!(o.contains(&("connect/endpoints", "[\"tcp/10.0.0.1:7447\"]".into())));
         assert!(!o.iter().any(|(k, _)| *k == "listen/endpoints"));
+        // Lost endpoints are tried again at least once a second, unless a
+        // configuration file says otherwise.
+        let retry = o.iter().find(|(k, _)| *k == "connect/retry").unwrap();
+        assert!(retry.1.contains("period_max_ms: 1000"), "{}", retry.1);
+        let with_file = Zenoh {
+            config_file: "/etc/uam/zenoh.json5".into(),
+            ..z
+        };
+        assert!(
+            !config_overrides(&with_file)
+                .iter()
+                .any(|(k, _)| *k == "connect/retry")
+        );
     }
 }

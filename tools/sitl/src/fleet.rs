@@ -152,7 +152,8 @@ mod run {
         max_age_ns: u64,
         age_sum_ns: u128,
         topics: BTreeMap<String, u64>,
-        /// States that arrived while its link was down (none should).
+        /// States published after its link went down that arrived before
+        /// it came up (none can).
         during_cut: u64,
         /// The largest jump in `header.seq` between two delivered states.
         max_seq_gap: u64,
@@ -162,10 +163,19 @@ mod run {
     struct CutRun {
         cut: LinkCut,
         down_at: Option<Instant>,
+        /// When it went down, ns since the Unix epoch (the clock Zenoh's
+        /// HLC stamps follow on this machine).
+        down_unix_ns: u64,
         up_at: Option<Instant>,
         seq_before: Option<u64>,
         back_after_s: Option<f64>,
         not_delivered: Option<u64>,
+    }
+
+    fn unix_ns() -> u64 {
+        std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0, |d| d.as_nanos() as u64)
     }
 
     fn free_port() -> Result<u16> {
@@ -318,6 +328,7 @@ mod run {
             .map(|c| CutRun {
                 cut: c.clone(),
                 down_at: None,
+                down_unix_ns: 0,
                 up_at: None,
                 seq_before: None,
                 back_after_s: None,
@@ -337,8 +348,14 @@ mod run {
                     *v.seen.topics.entry(arr.topic.clone()).or_default() += 1;
                     if arr.topic == "state" {
                         let seq = arr.decode::<UamState>().map(|m| m.header.seq).ok();
+                        // Sent (HLC) after the link went down, and here
+                        // before it came up: only possible if the cut leaked.
+                        let sent_ns = arr.now_ns.saturating_sub(arr.age_ns);
                         let down = cuts.iter().any(|c| {
-                            c.cut.vehicle == v.name && c.down_at.is_some() && c.up_at.is_none()
+                            c.cut.vehicle == v.name
+                                && c.down_at.is_some()
+                                && c.up_at.is_none()
+                                && sent_ns > c.down_unix_ns
                         });
                         let s = &mut v.seen;
                         s.states += 1;
@@ -397,6 +414,7 @@ mod run {
                     if c.down_at.is_none() && now >= t0 + Duration::from_secs_f64(c.cut.at_s) {
                         net.set_link(false)?;
                         c.down_at = Some(now);
+                        c.down_unix_ns = unix_ns();
                         c.seq_before = v.seen.last_seq;
                         if !a.quiet {
                             println!(
