@@ -60,7 +60,16 @@ pub fn config(z: &Zenoh) -> Result<zenoh::Config, ZenohError> {
             error: e.to_string(),
         })?
     };
-    for (key, value) in config_overrides(z) {
+    set(&mut c, config_overrides(z))?;
+    Ok(c)
+}
+
+/// Sets each key of `settings` (a path and a JSON5 value) in `c`.
+fn set(
+    c: &mut zenoh::Config,
+    settings: impl IntoIterator<Item = (&'static str, String)>,
+) -> Result<(), ZenohError> {
+    for (key, value) in settings {
         c.insert_json5(key, &value)
             .map_err(|e| ZenohError::Config {
                 key,
@@ -68,7 +77,7 @@ pub fn config(z: &Zenoh) -> Result<zenoh::Config, ZenohError> {
                 error: e.to_string(),
             })?;
     }
-    Ok(c)
+    Ok(())
 }
 
 /// Opens the session of `z`.
@@ -124,14 +133,7 @@ pub fn open_router(listen: &[String]) -> Result<Session, ZenohError> {
         ("listen/endpoints", format!("[{}]", items.join(", "))),
         ("scouting/multicast/enabled", "false".to_string()),
     ];
-    for (key, value) in settings {
-        c.insert_json5(key, &value)
-            .map_err(|e| ZenohError::Config {
-                key,
-                value: value.clone(),
-                error: e.to_string(),
-            })?;
-    }
+    set(&mut c, settings)?;
     zenoh::open(c)
         .wait()
         .map_err(|e| ZenohError::session("open the router", e))

@@ -129,6 +129,9 @@ fn beside(dir: &Path, name: &str) -> Result<PathBuf> {
 /// Runs `cargo build` of the binaries `names` and returns the executables
 /// it reports, by binary name. Cargo's progress and diagnostics go to our
 /// stderr as they come.
+/// Binaries that need a feature of their package to build.
+const FEATURED: [(&str, &str); 1] = [("uam-zenoh-bridge", "uam-zenoh-bridge/zenoh")];
+
 fn build(
     cargo: &Path,
     dir: &Path,
@@ -141,6 +144,12 @@ fn build(
         .arg("--message-format=json-render-diagnostics");
     for n in names {
         cmd.args(["--bin", n]);
+    }
+    // Binaries behind a feature of their own package.
+    for (bin, feature) in FEATURED {
+        if names.contains(&bin) {
+            cmd.args(["--features", feature]);
+        }
     }
     let mut child = cmd
         .stdout(Stdio::piped())
