@@ -111,7 +111,9 @@ fn start_bridge(cfg: &Path, prefix: &str, vehicle: &str, veth: bool) -> Result<(
         .args(["--set", &format!("zenoh.vehicle={vehicle}")])
         .args(["--set", &format!("zenoh.listen=[\"{endpoint}\"]")])
         .args(["--set", &format!("zenoh.config_file=\"{}\"", cfg.display())])
-        .env("RUST_LOG", "warn")
+        // Errors only: the bridges in other namespaces that gossip scouting
+        // names but this one cannot reach are warned about, not measured.
+        .env("RUST_LOG", "error")
         .stdout(Stdio::null())
         .stderr(Stdio::inherit());
     let child = cmd.spawn().context("spawn uam-zenoh-bridge")?;

@@ -628,3 +628,33 @@ mod run {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_link_cut_is_read_as_vehicle_start_and_length() {
+        let c: LinkCut = "uav2@3+15".parse().unwrap();
+        assert_eq!(
+            c,
+            LinkCut {
+                vehicle: "uav2".into(),
+                at_s: 3.0,
+                for_s: 15.0
+            }
+        );
+        assert_eq!(c.to_string(), "uav2@3+15");
+        for bad in [
+            "uav2",
+            "uav2@3",
+            "@3+3",
+            "uav2@-1+3",
+            "uav2@3+0",
+            "uav2@x+3",
+        ] {
+            assert!(bad.parse::<LinkCut>().is_err(), "{bad}");
+        }
+        assert_eq!(vehicle_names(3), ["uav1", "uav2", "uav3"]);
+    }
+}
