@@ -127,6 +127,18 @@ fn two_vehicles_each_grasp_and_the_ground_sees_both_through_link_cuts() {
             view["vehicles"][v]["services"]["planner"].is_object(),
             "{v}'s planner health is not seen: {view}"
         );
+        // The vehicle's own hop latencies, from its trace/hops.
+        let e2e = &view["vehicles"][v]["end_to_end"];
+        assert!(
+            e2e["count"].as_u64().unwrap_or(0) > 50,
+            "{v}'s onboard hops are not shown: {view}"
+        );
+        assert!(
+            e2e["p50_us"]
+                .as_f64()
+                .is_some_and(|p| p > 0.0 && p < 20_000.0),
+            "{v}: end to end {e2e}"
+        );
     }
 
     let status = fleet

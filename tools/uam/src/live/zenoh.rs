@@ -10,12 +10,12 @@ use std::time::{Duration, Instant};
 use anyhow::{Result, anyhow};
 use serde_json::{Value, json};
 use uam_config::Zenoh;
-use uam_msgs::{Health, ServiceState, counters};
+use uam_msgs::{Health, HopTrace, ServiceState, counters, topics};
 use uam_stats::Window;
 use uam_zenoh_bridge::ground::{Arrival, Ground};
 use uam_zenoh_bridge::{Drop, Freshness, key, session};
 
-use crate::command::top::TopicStat;
+use crate::command::top::{HopStats, TopicStat};
 
 /// How the ground joins: `--zenoh ENDPOINT`, `--zenoh-config FILE`,
 /// `--max-age-ms`.
@@ -133,6 +133,9 @@ pub struct GroundTop {
     window_ns: u64,
     topics: BTreeMap<(String, String), Seen>,
     health: BTreeMap<(String, String), (Health, Instant)>,
+    /// The vehicles' own hop latencies, from their `trace/hops` (each
+    /// trace's stamps are one vehicle's clock: no clock offset enters).
+    hops: BTreeMap<String, HopStats>,
 }
 
 impl GroundTop {
@@ -156,6 +159,14 @@ impl GroundTop {
             .map_or(0, |b| u64::from_ne_bytes(b.try_into().unwrap_or([0; 8])));
         seen.rate.add(0, seq, t_ns);
         seen.ages.push(t_ns, a.age_ns as f64 / 1e3);
+        if a.topic == topics::TRACE_HOPS.name()
+            && let Ok(h) = a.decode::<HopTrace>()
+        {
+            self.hops
+                .entry(a.vehicle.clone())
+                .or_default()
+                .add(&h, t_ns);
+        }
         if let Some(svc) = a.topic.strip_prefix("health/")
             && let Ok(h) = a.decode::<Health>()
         {
@@ -171,12 +182,17 @@ impl GroundTop {
             s.rate.prune(cut);
             s.ages.prune(cut);
         }
+        for h in self.hops.values_mut() {
+            h.prune(cut);
+        }
     }
 
     /// The view as JSON: `{"window_s", "vehicles": {"<v>": {"topics":
     /// {"<t>": {"rate_hz", "age_us": {p50_us, p99_us, max_us, count}}},
     /// "services": {"<s>": {"state", "detail", "health_age_ms",
-    /// "counters"}}}}, "dropped": {"<reason>": n}}`.
+    /// "counters"}}, "hops": {"<hop>": {p50_us, ...}}, "end_to_end": {...}}},
+    /// "dropped": {"<reason>": n}}` (hops as in `uam top`, from the
+    /// vehicle's `trace/hops`).
     pub fn json(&self, drops: &uam_zenoh_bridge::Stats) -> Value {
         let window_s = self.window_ns as f64 * 1e-9;
         let mut vehicles = serde_json::Map::new();
@@ -211,6 +227,14 @@ impl GroundTop {
                 "counters": named,
             });
         }
+        for (v, h) in &self.hops {
+            let e = vehicles
+                .entry(v.clone())
+                .or_insert_with(|| json!({"topics": {}, "services": {}}));
+            let (hops, e2e) = h.json();
+            e["hops"] = hops;
+            e["end_to_end"] = e2e;
+        }
         let dropped: serde_json::Map<String, Value> = Drop::ALL
             .iter()
             .map(|d| (d.name().to_string(), json!(drops.drops_for(*d))))
@@ -243,6 +267,24 @@ impl GroundTop {
                     a["p99_us"].as_f64().unwrap_or(0.0),
                     a["max_us"].as_f64().unwrap_or(0.0)
                 ));
+            }
+            let hops = veh["hops"].as_object().unwrap_or(&empty);
+            if !hops.is_empty() {
+                s.push_str(&format!(
+                    "  {:<28} {:>9} {:>10} {:>10} {:>10}\n",
+                    "hop (onboard)", "count", "p50", "p99", "max"
+                ));
+                let e2e = std::iter::once(("end-to-end", &veh["end_to_end"]));
+                for (h, x) in hops.iter().map(|(k, v)| (k.as_str(), v)).chain(e2e) {
+                    s.push_str(&format!(
+                        "  {:<28} {:>9} {:>8.0}µs {:>8.0}µs {:>8.0}µs\n",
+                        h,
+                        x["count"].as_u64().unwrap_or(0),
+                        x["p50_us"].as_f64().unwrap_or(0.0),
+                        x["p99_us"].as_f64().unwrap_or(0.0),
+                        x["max_us"].as_f64().unwrap_or(0.0)
+                    ));
+                }
             }
             for (svc, x) in veh["services"].as_object().unwrap_or(&empty) {
                 s.push_str(&format!(

@@ -17,7 +17,8 @@
 //!
 //! `--zenoh ENDPOINT` (with the feature `zenoh`) shows every vehicle seen
 //! over Zenoh instead: per vehicle its topics (rate, age at arrival by
-//! Zenoh's HLC: the hop from the vehicle's bridge), its services' health,
+//! Zenoh's HLC: the hop from the vehicle's bridge), its own hop latencies
+//! (from its `trace/hops`), its services' health,
 //! and what was dropped at arrival; no shared memory needed.
 //!
 //! `--once` samples for the window (default 2 s) and prints once; with
