@@ -127,6 +127,14 @@ fn two_vehicles_each_grasp_and_the_ground_sees_both_through_link_cuts() {
             view["vehicles"][v]["services"]["planner"].is_object(),
             "{v}'s planner health is not seen: {view}"
         );
+        // Its sinks' traces, each numbered on its own (two sinks at 120 Hz).
+        let traces = view["vehicles"][v]["topics"]["trace/hops"]["rate_hz"]
+            .as_f64()
+            .unwrap_or(0.0);
+        assert!(
+            (150.0..=300.0).contains(&traces),
+            "{v}'s trace/hops at {traces} Hz"
+        );
         // The vehicle's own hop latencies, from its trace/hops.
         let e2e = &view["vehicles"][v]["end_to_end"];
         assert!(

@@ -149,6 +149,12 @@ impl GroundTop {
 
     /// Takes one arrival, received at monotonic `t_ns`.
     pub fn add(&mut self, a: &Arrival, t_ns: u64) {
+        // Each sink publishes its own trace/hops, numbered on its own: the
+        // rate is counted per sink, as `uam top` counts per publisher.
+        let trace = (a.topic == topics::TRACE_HOPS.name())
+            .then(|| a.decode::<HopTrace>().ok())
+            .flatten();
+        let publisher = trace.as_ref().map_or(0, |h| h.sink);
         let seen = self
             .topics
             .entry((a.vehicle.clone(), a.topic.clone()))
@@ -157,15 +163,10 @@ impl GroundTop {
             .payload
             .get(..8)
             .map_or(0, |b| u64::from_ne_bytes(b.try_into().unwrap_or([0; 8])));
-        seen.rate.add(0, seq, t_ns);
+        seen.rate.add(publisher, seq, t_ns);
         seen.ages.push(t_ns, a.age_ns as f64 / 1e3);
-        if a.topic == topics::TRACE_HOPS.name()
-            && let Ok(h) = a.decode::<HopTrace>()
-        {
-            self.hops
-                .entry(a.vehicle.clone())
-                .or_default()
-                .add(&h, t_ns);
+        if let Some(h) = &trace {
+            self.hops.entry(a.vehicle.clone()).or_default().add(h, t_ns);
         }
         if let Some(svc) = a.topic.strip_prefix("health/")
             && let Ok(h) = a.decode::<Health>()
@@ -330,5 +331,52 @@ pub fn top(
             print!("{}{text}", if json_out { "" } else { "\x1b[2J\x1b[H" });
             next_print = Instant::now() + Duration::from_secs(1);
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use uam_msgs::Message;
+    use uam_zenoh_bridge::wire;
+
+    fn arrival<T: Message>(topic: &str, m: &T) -> Arrival {
+        Arrival {
+            vehicle: "uav1".into(),
+            topic: topic.into(),
+            payload: wire::encode(m),
+            attachment: Some(wire::attachment_of::<T>()),
+            age_ns: 500_000,
+            now_ns: 0,
+        }
+    }
+
+    #[test]
+    fn two_sinks_traces_are_counted_apart_and_their_hops_shown() {
+        let mut view = GroundTop::new(2.0);
+        // Two sinks at 100 Hz each for 1 s, numbered on their own.
+        for i in 0..100u64 {
+            for (sink, base) in [(3u64, 0u64), (4, 5000)] {
+                let mut h = HopTrace {
+                    sink,
+                    ..Default::default()
+                };
+                h.header.seq = base + i;
+                h.header.trace.origin_ns = 1_000;
+                h.wire_ns = 301_000;
+                view.add(&arrival("trace/hops", &h), 1_000_000_000 + i * 10_000_000);
+            }
+        }
+        let v = view.json(&uam_zenoh_bridge::Stats::default());
+        let rate = v["vehicles"]["uav1"]["topics"]["trace/hops"]["rate_hz"]
+            .as_f64()
+            .unwrap();
+        assert!((rate - 200.0).abs() < 10.0, "{rate}");
+        let e2e = &v["vehicles"]["uav1"]["end_to_end"];
+        assert_eq!(e2e["count"], 200, "{e2e}");
+        assert!(
+            (e2e["p50_us"].as_f64().unwrap() - 300.0).abs() < 1.0,
+            "{e2e}"
+        );
     }
 }
