@@ -1,10 +1,10 @@
 //! `uam top` against a running `uam sitl`: every topic at its configured
 //! rate, with its publishers and subscribers, read from a separate process.
 //!
-//! In a test binary of its own, so that its stack starts on a quiet machine,
-//! not while another test's stack is being torn down: run right after other
-//! SITL tests in the same process, `uam top` once saw every topic at its rate
-//! but with no publisher counted.
+//! In a test binary of its own, started after `sitl.rs` has ended all its
+//! stacks. On a machine whose `/tmp/iceoryx2` held the nodes of many
+//! killed processes, `uam top` saw every topic at its rate but counted no
+//! publisher; with that state cleared, it passes after the other SITL tests.
 
 use serde_json::Value;
 use std::process::Command;
