@@ -285,6 +285,10 @@ mod run {
             for s in &set {
                 cmd.args(["--set", s]);
             }
+            // Every vehicle gets the same faults, on its own sim clock.
+            for f in &a.faults {
+                cmd.args(["--fault", &f.to_string()]);
+            }
             cmd.args(["--set", &format!("zenoh.vehicle={name}")])
                 .args(["--set", "zenoh.mode=\"peer\""])
                 .args([

@@ -92,7 +92,8 @@ pub struct SitlArgs {
     /// simulator, target and `uam-zenoh-bridge`, all watched from one
     /// ground Zenoh router (needs uam built with the feature `zenoh`). As
     /// root, each vehicle runs in its own network namespace, joined to the
-    /// ground by a veth pair; otherwise all share loopback.
+    /// ground by a veth pair; otherwise all share loopback. `--fault`,
+    /// `--set`, `--mode` and `--mocap` apply to every vehicle.
     #[arg(long, value_name = "N", default_value_t = 1,
           value_parser = clap::value_parser!(u32).range(1..=8))]
     pub vehicles: u32,
