@@ -23,4 +23,4 @@ pub mod stream;
 
 pub use client::{ConnectMode, VrpnClient, VrpnConfig};
 pub use codec::{CodecError, PosQuat};
-pub use stream::{Datagram, StreamDecoder, StreamItem};
+pub use stream::{Datagram, StreamDecoder, StreamItem, StreamItemRef};

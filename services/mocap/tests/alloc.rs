@@ -1,12 +1,10 @@
-//! After warm-up, the service's per-sample step performs no heap
-//! allocation: each sample of the protocol client's poll (VRPN over TCP,
-//! NatNet over UDP, real localhost sockets against the simulated servers)
-//! stamped,
-//! mapped into ENU and handed to the health ([`SampleOut::prepare`]); the
-//! publish on the real IPC topics follows, not counted (iceoryx2 0.10
+//! After warm-up, neither the protocol client's poll (VRPN over TCP, NatNet
+//! over UDP, real localhost sockets against the simulated servers: reading
+//! and parsing) nor the service's per-sample step (each sample stamped,
+//! mapped into ENU and handed to the health, [`SampleOut::prepare`])
+//! performs a heap allocation: the clients decode into buffers they keep.
+//! The publish on the real IPC topics follows, not counted (iceoryx2 0.10
 //! allocates in every loan). The server's side runs on another thread.
-//! The poll itself (reading and parsing) still allocates in both clients:
-//! its tests are ignored until the decoders reuse their buffers.
 
 use std::sync::Arc;
 use std::time::{Duration, Instant};
@@ -194,13 +192,11 @@ fn natnet_no_allocation_per_sample_step_after_warm_up() {
 }
 
 #[test]
-#[ignore = "open: the VRPN decoder copies each message's payload (2 allocations per frame)"]
 fn vrpn_no_allocation_per_poll_after_warm_up() {
     vrpn(true);
 }
 
 #[test]
-#[ignore = "open: the NatNet client allocates 2 times per frame"]
 fn natnet_no_allocation_per_poll_after_warm_up() {
     natnet(true);
 }

@@ -6,8 +6,9 @@ use std::net::{Ipv4Addr, SocketAddr, SocketAddrV4, ToSocketAddrs, UdpSocket};
 use std::time::{Duration, Instant};
 
 use super::codec::{
-    ConnectRequest, FRAME_MODELS_CHANGED, Message, ModelDefinitions, NAT_KEEPALIVE,
-    NAT_REQUEST_MODELDEF, ServerInfo, Version, decode, encode_connect, encode_empty,
+    ConnectRequest, FRAME_MODELS_CHANGED, FrameOfData, Message, ModelDefinitions, NAT_FRAMEOFDATA,
+    NAT_KEEPALIVE, NAT_REQUEST_MODELDEF, ServerInfo, Version, decode, decode_frame_into,
+    empty_packet, encode_connect, split_packet,
 };
 use crate::{BodySample, ClientError, ClientStats, MocapClient};
 
@@ -85,6 +86,18 @@ pub struct NatNetClient {
     last_heard: Instant,
     stats: ClientStats,
     buf: Vec<u8>,
+    /// The last frame received, decoded in place.
+    frame: FrameOfData,
+}
+
+/// What one received datagram was.
+enum Received {
+    /// Nothing, or a datagram that did not decode.
+    Nothing,
+    /// A frame of data, decoded into [`NatNetClient::frame`].
+    Frame,
+    /// Another message.
+    Other(Message),
 }
 
 fn io_err(context: String) -> impl FnOnce(std::io::Error) -> ClientError {
@@ -138,6 +151,7 @@ impl NatNetClient {
             last_heard: now,
             stats: ClientStats::default(),
             buf: vec![0; MAX_DATAGRAM],
+            frame: FrameOfData::default(),
             cfg,
         };
         client.handshake()?;
@@ -160,14 +174,14 @@ impl NatNetClient {
         self.cmd
             .send_to(packet, self.server)
             .map(|_| ())
-            .map_err(io_err(format!(
-                "sending to NatNet server {}",
-                self.server_name
-            )))
+            .map_err(|source| ClientError::Io {
+                context: format!("sending to NatNet server {}", self.server_name),
+                source,
+            })
     }
 
     fn request_model_defs(&mut self) -> Result<(), ClientError> {
-        self.send(&encode_empty(NAT_REQUEST_MODELDEF))?;
+        self.send(&empty_packet(NAT_REQUEST_MODELDEF))?;
         self.modeldef_pending = true;
         self.last_modeldef_request = Instant::now();
         Ok(())
@@ -199,7 +213,7 @@ impl NatNetClient {
                 next_send = now + RETRY;
             }
             let wait = next_send.min(deadline) - now;
-            if let Some(Message::ServerInfo(info)) = self.recv_cmd(wait)? {
+            if let Received::Other(Message::ServerInfo(info)) = self.recv_cmd(wait)? {
                 if !info.natnet_version.is_supported() {
                     return Err(ClientError::Protocol(format!(
                         "NatNet server {} streams NatNet {}; 3.0 and later are supported",
@@ -223,7 +237,7 @@ impl NatNetClient {
                 next_send = now + RETRY;
             }
             let wait = next_send.min(deadline) - now;
-            if let Some(Message::ModelDef(defs)) = self.recv_cmd(wait)? {
+            if let Received::Other(Message::ModelDef(defs)) = self.recv_cmd(wait)? {
                 self.apply_model_defs(&defs)?;
                 break;
             }
@@ -235,15 +249,18 @@ impl NatNetClient {
     }
 
     /// One datagram from the command socket within `wait`; decode errors
-    /// are counted and give `None`.
-    fn recv_cmd(&mut self, wait: Duration) -> Result<Option<Message>, ClientError> {
+    /// are counted and give [`Received::Nothing`].
+    fn recv_cmd(&mut self, wait: Duration) -> Result<Received, ClientError> {
         let wait = wait.max(Duration::from_millis(1));
         self.cmd
             .set_read_timeout(Some(wait))
-            .map_err(io_err("setting the NatNet read timeout".into()))?;
+            .map_err(|source| ClientError::Io {
+                context: "setting the NatNet read timeout".into(),
+                source,
+            })?;
         match self.cmd.recv_from(&mut self.buf) {
             Ok((n, _from)) => Ok(self.decode(n)),
-            Err(e) if is_timeout(&e) => Ok(None),
+            Err(e) if is_timeout(&e) => Ok(Received::Nothing),
             Err(e) => Err(io_err(format!(
                 "receiving from NatNet server {}",
                 self.server_name
@@ -251,14 +268,20 @@ impl NatNetClient {
         }
     }
 
-    fn decode(&mut self, n: usize) -> Option<Message> {
-        match decode(&self.buf[..n], self.version) {
-            Ok(m) => Some(m),
-            Err(_) => {
-                self.stats.decode_errors += 1;
-                None
+    /// Decodes the first `n` bytes of the receive buffer; a frame of data
+    /// goes into `self.frame`, reusing its storage.
+    fn decode(&mut self, n: usize) -> Received {
+        let datagram = &self.buf[..n];
+        let decoded = match split_packet(datagram) {
+            Ok((NAT_FRAMEOFDATA, payload)) => {
+                decode_frame_into(payload, self.version, &mut self.frame).map(|()| Received::Frame)
             }
-        }
+            _ => decode(datagram, self.version).map(Received::Other),
+        };
+        decoded.unwrap_or_else(|_| {
+            self.stats.decode_errors += 1;
+            Received::Nothing
+        })
     }
 
     fn apply_model_defs(&mut self, defs: &ModelDefinitions) -> Result<(), ClientError> {
@@ -284,53 +307,70 @@ impl NatNetClient {
         Ok(())
     }
 
-    /// Handles one decoded message; returns whether it was a frame.
-    fn handle(&mut self, msg: Message, out: &mut Vec<BodySample>) -> Result<bool, ClientError> {
+    /// Handles one received datagram; returns whether it was a frame.
+    fn handle(&mut self, rx: Received, out: &mut Vec<BodySample>) -> Result<bool, ClientError> {
+        let msg = match rx {
+            Received::Nothing => return Ok(false),
+            Received::Frame => None,
+            Received::Other(msg) => Some(msg),
+        };
         self.last_heard = Instant::now();
         match msg {
-            Message::FrameOfData(f) => {
-                self.stats.frames += 1;
-                let clock = self.info.connection.map_or(0, |c| c.clock_frequency_hz);
-                let latency = f.system_latency_s(clock);
-                let mut unknown = f.params & FRAME_MODELS_CHANGED != 0;
-                for b in &f.rigid_bodies {
-                    unknown |= !self.known_ids.contains(&b.id);
-                    let Some(&body) = self.ids.get(&b.id) else {
-                        continue;
-                    };
-                    let tracked = b.tracked();
-                    if !tracked {
-                        self.stats.untracked += 1;
-                    }
-                    out.push(BodySample {
-                        body,
-                        position_m: b.position_m.map(f64::from),
-                        quat_xyzw: b.quat_xyzw.map(f64::from),
-                        tracked,
-                        mean_error_m: Some(f64::from(b.mean_error_m)),
-                        system_latency_s: latency,
-                        frame: u64::try_from(f.frame_number).ok(),
-                    });
-                }
-                if unknown && self.last_modeldef_request.elapsed() >= self.cfg.modeldef_min_interval
-                {
-                    self.request_model_defs()?;
-                }
+            None => {
+                self.handle_frame(out)?;
                 Ok(true)
             }
-            Message::ModelDef(defs) => {
+            Some(Message::FrameOfData(f)) => {
+                self.frame = f;
+                self.handle_frame(out)?;
+                Ok(true)
+            }
+            Some(Message::ModelDef(defs)) => {
                 self.apply_model_defs(&defs)?;
                 Ok(false)
             }
-            Message::ServerInfo(info) => {
+            Some(Message::ServerInfo(info)) => {
                 if info.natnet_version.is_supported() {
                     self.version = info.natnet_version;
                     self.info = info;
                 }
                 Ok(false)
             }
-            _ => Ok(false),
+            Some(_) => Ok(false),
         }
+    }
+
+    /// Appends the watched bodies of `self.frame` to `out`, and asks for
+    /// the model definitions again when the frame names unknown ids.
+    fn handle_frame(&mut self, out: &mut Vec<BodySample>) -> Result<(), ClientError> {
+        let f = &self.frame;
+        self.stats.frames += 1;
+        let clock = self.info.connection.map_or(0, |c| c.clock_frequency_hz);
+        let latency = f.system_latency_s(clock);
+        let mut unknown = f.params & FRAME_MODELS_CHANGED != 0;
+        for b in &f.rigid_bodies {
+            unknown |= !self.known_ids.contains(&b.id);
+            let Some(&body) = self.ids.get(&b.id) else {
+                continue;
+            };
+            let tracked = b.tracked();
+            if !tracked {
+                self.stats.untracked += 1;
+            }
+            out.push(BodySample {
+                body,
+                position_m: b.position_m.map(f64::from),
+                quat_xyzw: b.quat_xyzw.map(f64::from),
+                tracked,
+                mean_error_m: Some(f64::from(b.mean_error_m)),
+                system_latency_s: latency,
+                frame: u64::try_from(f.frame_number).ok(),
+            });
+        }
+        if unknown && self.last_modeldef_request.elapsed() >= self.cfg.modeldef_min_interval {
+            self.request_model_defs()?;
+        }
+        Ok(())
     }
 }
 
@@ -385,7 +425,7 @@ impl MocapClient for NatNetClient {
             if self.data.is_none()
                 && now.duration_since(self.last_keepalive) >= self.cfg.keepalive_interval
             {
-                self.send(&encode_empty(NAT_KEEPALIVE))?;
+                self.send(&empty_packet(NAT_KEEPALIVE))?;
                 self.last_keepalive = now;
             }
             if now >= deadline {
@@ -404,18 +444,15 @@ impl MocapClient for NatNetClient {
                 // there without waiting, and wait on the data socket in
                 // short slices while an answer is due.
                 if self.modeldef_pending {
-                    if let Some(m) = self.recv_cmd(Duration::from_millis(1))? {
-                        self.handle(m, out)?;
-                    }
+                    let rx = self.recv_cmd(Duration::from_millis(1))?;
+                    self.handle(rx, out)?;
                     wait = wait.min(Duration::from_millis(20));
                 }
                 self.recv_data(wait)?
             } else {
                 self.recv_cmd(wait)?
             };
-            if let Some(m) = msg
-                && self.handle(m, out)?
-            {
+            if self.handle(msg, out)? {
                 return Ok(());
             }
         }
@@ -427,16 +464,19 @@ impl MocapClient for NatNetClient {
 }
 
 impl NatNetClient {
-    fn recv_data(&mut self, wait: Duration) -> Result<Option<Message>, ClientError> {
+    fn recv_data(&mut self, wait: Duration) -> Result<Received, ClientError> {
         let Some(sock) = self.data.as_ref() else {
-            return Ok(None);
+            return Ok(Received::Nothing);
         };
         let wait = wait.max(Duration::from_millis(1));
         sock.set_read_timeout(Some(wait))
-            .map_err(io_err("setting the NatNet read timeout".into()))?;
+            .map_err(|source| ClientError::Io {
+                context: "setting the NatNet read timeout".into(),
+                source,
+            })?;
         match sock.recv_from(&mut self.buf) {
             Ok((n, _from)) => Ok(self.decode(n)),
-            Err(e) if is_timeout(&e) => Ok(None),
+            Err(e) if is_timeout(&e) => Ok(Received::Nothing),
             Err(e) => Err(io_err(format!(
                 "receiving NatNet multicast {}:{}",
                 self.cfg.multicast_group, self.cfg.data_port

@@ -503,8 +503,9 @@ pub fn decode(datagram: &[u8], version: Version) -> Result<Message, DecodeError>
         }
         NAT_REQUEST_FRAMEOFDATA => Message::RequestFrameOfData,
         NAT_FRAMEOFDATA => {
-            check_version(version)?;
-            Message::FrameOfData(decode_frame(&mut r, version)?)
+            let mut f = FrameOfData::default();
+            decode_frame_into(payload, version, &mut f)?;
+            Message::FrameOfData(f)
         }
         NAT_MESSAGESTRING => Message::MessageString(lenient_str(payload)),
         NAT_DISCONNECT => Message::Disconnect,
@@ -513,6 +514,20 @@ pub fn decode(datagram: &[u8], version: Version) -> Result<Message, DecodeError>
         other => return Err(DecodeError::UnknownMessage(other)),
     };
     Ok(msg)
+}
+
+/// Decodes the payload of a `NAT_FRAMEOFDATA` packet (as
+/// [`split_packet`] gives it) into `frame`, as [`decode`] does, replacing
+/// every field. The rigid bodies go into `frame`'s vector, which keeps its
+/// capacity: a frame no larger than earlier ones allocates nothing. After an
+/// error `frame` holds a partial decoding.
+pub fn decode_frame_into(
+    payload: &[u8],
+    version: Version,
+    frame: &mut FrameOfData,
+) -> Result<(), DecodeError> {
+    check_version(version)?;
+    decode_frame(&mut Reader::new(payload), version, frame)
 }
 
 fn check_version(v: Version) -> Result<(), DecodeError> {
@@ -716,11 +731,14 @@ fn skip_asset_desc(r: &mut Reader<'_>, v: Version) -> Result<(), DecodeError> {
 /// error, params.
 const RIGID_BODY_LEN: usize = 4 + 12 + 16 + 4 + 2;
 
-fn decode_frame(r: &mut Reader<'_>, v: Version) -> Result<FrameOfData, DecodeError> {
-    let mut f = FrameOfData {
-        frame_number: r.i32()?,
+fn decode_frame(r: &mut Reader<'_>, v: Version, f: &mut FrameOfData) -> Result<(), DecodeError> {
+    let mut bodies = std::mem::take(&mut f.rigid_bodies);
+    bodies.clear();
+    *f = FrameOfData {
+        rigid_bodies: bodies,
         ..FrameOfData::default()
     };
+    f.frame_number = r.i32()?;
 
     // Marker sets: name, marker count, positions.
     f.skipped_items += section(r, v, 1, |r| {
@@ -731,12 +749,11 @@ fn decode_frame(r: &mut Reader<'_>, v: Version) -> Result<FrameOfData, DecodeErr
     // Legacy unlabeled ("other") markers: positions.
     f.skipped_items += section(r, v, 12, |r| r.take(12).map(|_| ()))?;
     // Rigid bodies.
-    let mut bodies = Vec::new();
+    let bodies = &mut f.rigid_bodies;
     section_parse(r, v, RIGID_BODY_LEN, |r| {
         bodies.push(rigid_body_data(r)?);
         Ok(())
     })?;
-    f.rigid_bodies = bodies;
     // Skeletons: id, bone count, bones (rigid bodies).
     f.skipped_items += section(r, v, 8, |r| {
         r.i32()?;
@@ -784,7 +801,7 @@ fn decode_frame(r: &mut Reader<'_>, v: Version) -> Result<FrameOfData, DecodeErr
     }
     f.params = r.i16()?;
     // An end-of-data tag (i32 0) may follow; it is not needed.
-    Ok(f)
+    Ok(())
 }
 
 fn rigid_body_data(r: &mut Reader<'_>) -> Result<RigidBodyData, DecodeError> {
@@ -874,10 +891,13 @@ pub fn packet(id: u16, payload: &[u8]) -> Result<Vec<u8>, EncodeError> {
 /// An empty packet (`NAT_REQUEST_MODELDEF`, `NAT_KEEPALIVE`,
 /// `NAT_UNRECOGNIZED_REQUEST`, ...).
 pub fn encode_empty(id: u16) -> Vec<u8> {
-    let mut out = Vec::with_capacity(4);
-    out.extend_from_slice(&id.to_le_bytes());
-    out.extend_from_slice(&0u16.to_le_bytes());
-    out
+    empty_packet(id).to_vec()
+}
+
+/// [`encode_empty`] as an array: the message id and a zero byte count.
+pub fn empty_packet(id: u16) -> [u8; 4] {
+    let [a, b] = id.to_le_bytes();
+    [a, b, 0, 0]
 }
 
 fn put_fixed_str(out: &mut Vec<u8>, s: &str, n: usize) {

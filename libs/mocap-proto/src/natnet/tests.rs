@@ -64,6 +64,7 @@ fn keepalive_and_requests_are_four_bytes() {
     assert_eq!(encode_empty(NAT_KEEPALIVE), vec![10, 0, 0, 0]);
     assert_eq!(encode_empty(NAT_REQUEST_MODELDEF), vec![4, 0, 0, 0]);
     assert_eq!(encode_empty(NAT_UNRECOGNIZED_REQUEST), vec![100, 0, 0, 0]);
+    assert_eq!(empty_packet(NAT_KEEPALIVE), [10, 0, 0, 0]);
     assert_eq!(
         decode(&[10, 0, 0, 0], Version::V4_1),
         Ok(Message::KeepAlive)
@@ -466,6 +467,33 @@ fn frames_decode_in_every_version() {
         // (6e6 - 1e6) ticks at 10 MHz = 0.5 s.
         assert_eq!(f.system_latency_s(10_000_000), Some(0.5));
     }
+}
+
+#[test]
+fn frames_decode_in_place_as_decode_does() {
+    let mut f = FrameOfData::default();
+    for v in ALL {
+        let bytes = full_frame(v);
+        let Ok(Message::FrameOfData(want)) = decode(&bytes, v) else {
+            panic!("{v}: {:?}", decode(&bytes, v));
+        };
+        let (id, payload) = split_packet(&bytes).unwrap();
+        assert_eq!(id, NAT_FRAMEOFDATA);
+        // Into a frame holding other values: every field is replaced, the
+        // rigid bodies' storage is kept.
+        f.timecode = 99;
+        f.precision_timestamp = Some((1, 2));
+        let storage = f.rigid_bodies.as_ptr();
+        decode_frame_into(payload, v, &mut f).unwrap();
+        assert_eq!(f, want, "{v}");
+        if v != ALL[0] {
+            assert_eq!(f.rigid_bodies.as_ptr(), storage, "{v}");
+        }
+    }
+    assert_eq!(
+        decode_frame_into(&[], Version([2, 9, 0, 0]), &mut f),
+        Err(DecodeError::UnsupportedVersion(Version([2, 9, 0, 0])))
+    );
 }
 
 #[test]

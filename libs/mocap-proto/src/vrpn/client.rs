@@ -7,13 +7,13 @@ use std::net::{IpAddr, SocketAddr, TcpListener, TcpStream, ToSocketAddrs, UdpSoc
 use std::time::{Duration, Instant};
 
 use super::codec::{
-    CONTROL_SENDER, CodecError, DEFAULT_PORT, DISCONNECT_MESSAGE, LOG_DESCRIPTION, Message,
+    CONTROL_SENDER, CodecError, DEFAULT_PORT, DISCONNECT_MESSAGE, LOG_DESCRIPTION, MessageRef,
     PING_TYPE, PONG_TYPE, POS_QUAT_TYPE, PosQuat, SENDER_DESCRIPTION, TYPE_DESCRIPTION,
     UDP_DESCRIPTION, WireTime, decode_name_description, decode_udp_description,
     encode_connection_request, encode_cookie, encode_message, encode_name_description,
     encode_udp_description,
 };
-use super::stream::{Datagram, StreamDecoder, StreamItem};
+use super::stream::{Datagram, StreamDecoder, StreamItemRef};
 use crate::{BodySample, ClientError, ClientStats, MocapClient};
 
 /// How the client reaches the server.
@@ -252,9 +252,9 @@ impl VrpnClient {
 
     fn await_cookie(&mut self, deadline: Instant) -> Result<(), ClientError> {
         loop {
-            match self.decoder.next_item() {
-                Some(Ok(StreamItem::Cookie(_))) => return Ok(()),
-                Some(Ok(StreamItem::Message(_))) => {
+            match self.decoder.next_item_ref() {
+                Some(Ok(StreamItemRef::Cookie(_))) => return Ok(()),
+                Some(Ok(StreamItemRef::Message(_))) => {
                     return Err(ClientError::Protocol("message before the cookie".into()));
                 }
                 Some(Err(e)) => {
@@ -411,21 +411,27 @@ impl VrpnClient {
         }
     }
 
-    /// Handles every complete message the decoder holds.
+    /// Handles every complete message the decoder holds, each read in
+    /// place from the decoder's buffer.
     fn drain_decoder(&mut self) -> Result<(), ClientError> {
-        while let Some(item) = self.decoder.next_item() {
-            match item {
-                Ok(StreamItem::Message(m)) => self.handle(m),
-                Ok(StreamItem::Cookie(_)) => {}
-                Err(e) => {
-                    return Err(ClientError::Protocol(format!(
+        // Out of `self` while its messages are handled (an empty decoder
+        // holds no buffer); put back on every path.
+        let mut decoder = std::mem::take(&mut self.decoder);
+        let result = loop {
+            match decoder.next_item_ref() {
+                None => break Ok(()),
+                Some(Ok(StreamItemRef::Message(m))) => self.handle(m),
+                Some(Ok(StreamItemRef::Cookie(_))) => {}
+                Some(Err(e)) => {
+                    break Err(ClientError::Protocol(format!(
                         "TCP stream from {} lost its framing: {e}",
                         self.server
                     )));
                 }
             }
-        }
-        Ok(())
+        };
+        self.decoder = decoder;
+        result
     }
 
     /// Receives for at most `wait`, handling what arrives.
@@ -442,55 +448,73 @@ impl VrpnClient {
         let slice = wait
             .min(Duration::from_millis(5))
             .max(Duration::from_micros(100));
-        let mut datagrams: Vec<(IpAddr, Vec<u8>)> = Vec::new();
-        if let Some(udp) = &self.udp {
-            let _ = udp.set_read_timeout(Some(slice));
-            let mut buf = vec![0u8; 1 << 16];
-            match udp.recv_from(&mut buf) {
-                Ok((n, from)) => datagrams.push((from.ip(), buf[..n].to_vec())),
-                Err(e)
-                    if matches!(
-                        e.kind(),
-                        ErrorKind::WouldBlock | ErrorKind::TimedOut | ErrorKind::Interrupted
-                    ) => {}
-                Err(e) => {
-                    return Err(ClientError::Io {
-                        context: "reading UDP".into(),
-                        source: e,
-                    });
-                }
+        // The socket and the receive buffer are out of `self` while the
+        // datagrams are handled; put back on every path.
+        let Some(udp) = self.udp.take() else {
+            return Ok(());
+        };
+        let mut buf = std::mem::take(&mut self.rx);
+        let result = self.receive_udp(&udp, &mut buf, slice);
+        self.rx = buf;
+        self.udp = Some(udp);
+        result
+    }
+
+    /// Waits at most `slice` for a datagram on `udp`, then takes what else
+    /// is queued without waiting; each is handled in place in `buf`.
+    fn receive_udp(
+        &mut self,
+        udp: &UdpSocket,
+        buf: &mut [u8],
+        slice: Duration,
+    ) -> Result<(), ClientError> {
+        let _ = udp.set_read_timeout(Some(slice));
+        let (n, from) = match udp.recv_from(buf) {
+            Ok(got) => got,
+            Err(e)
+                if matches!(
+                    e.kind(),
+                    ErrorKind::WouldBlock | ErrorKind::TimedOut | ErrorKind::Interrupted
+                ) =>
+            {
+                return Ok(());
             }
-            if !datagrams.is_empty() {
-                // Take what else is queued without waiting.
-                let _ = udp.set_nonblocking(true);
-                while let Ok((n, from)) = udp.recv_from(&mut buf) {
-                    datagrams.push((from.ip(), buf[..n].to_vec()));
-                }
-                let _ = udp.set_nonblocking(false);
+            Err(e) => {
+                return Err(ClientError::Io {
+                    context: "reading UDP".into(),
+                    source: e,
+                });
             }
-        }
+        };
         let peer = self.tcp_peer_ip();
-        for (from, d) in datagrams {
-            if from != peer {
-                self.stats.decode_errors += 1;
-                self.stats.skipped_bytes += d.len() as u64;
-                continue;
-            }
-            self.last_rx = Instant::now();
-            let mut it = Datagram::new(&d);
-            let msgs: Vec<_> = it.by_ref().collect();
-            let rest = it.rest();
-            for m in msgs {
-                match m {
-                    Ok(m) => self.handle(m),
-                    Err(_) => {
-                        self.stats.decode_errors += 1;
-                        self.stats.skipped_bytes += rest as u64;
-                    }
+        self.handle_datagram(peer, from.ip(), &buf[..n]);
+        let _ = udp.set_nonblocking(true);
+        while let Ok((n, from)) = udp.recv_from(buf) {
+            self.handle_datagram(peer, from.ip(), &buf[..n]);
+        }
+        let _ = udp.set_nonblocking(false);
+        Ok(())
+    }
+
+    /// Handles the messages of one datagram from `from`; a datagram from
+    /// another host than the TCP peer is counted and dropped.
+    fn handle_datagram(&mut self, peer: IpAddr, from: IpAddr, d: &[u8]) {
+        if from != peer {
+            self.stats.decode_errors += 1;
+            self.stats.skipped_bytes += d.len() as u64;
+            return;
+        }
+        self.last_rx = Instant::now();
+        let mut it = Datagram::new(d);
+        while let Some(m) = it.next() {
+            match m {
+                Ok(m) => self.handle(m),
+                Err(_) => {
+                    self.stats.decode_errors += 1;
+                    self.stats.skipped_bytes += it.rest() as u64;
                 }
             }
         }
-        Ok(())
     }
 
     fn tcp_peer_ip(&self) -> IpAddr {
@@ -505,10 +529,10 @@ impl VrpnClient {
         self.cfg.trackers.iter().position(|t| t == name)
     }
 
-    fn handle(&mut self, m: Message) {
+    fn handle(&mut self, m: MessageRef<'_>) {
         let t = m.header.msg_type;
         match t {
-            SENDER_DESCRIPTION | TYPE_DESCRIPTION => match decode_name_description(&m.payload) {
+            SENDER_DESCRIPTION | TYPE_DESCRIPTION => match decode_name_description(m.payload) {
                 Ok(name) if t == SENDER_DESCRIPTION => {
                     self.senders.insert(m.header.sender, name);
                 }
@@ -523,7 +547,7 @@ impl VrpnClient {
                 Err(_) => self.stats.decode_errors += 1,
             },
             // Where the server takes lossy messages; this client sends none.
-            UDP_DESCRIPTION if decode_udp_description(&m).is_err() => {
+            UDP_DESCRIPTION if decode_udp_description(m).is_err() => {
                 self.stats.decode_errors += 1;
             }
             UDP_DESCRIPTION => {}
@@ -537,7 +561,7 @@ impl VrpnClient {
                 let Some(body) = self.body_of(m.header.sender) else {
                     return;
                 };
-                let r = match PosQuat::decode(&m.payload) {
+                let r = match PosQuat::decode(m.payload) {
                     Ok(r) => r,
                     Err(_) => {
                         self.stats.decode_errors += 1;

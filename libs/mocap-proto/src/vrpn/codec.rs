@@ -287,6 +287,42 @@ pub struct Message {
     pub payload: Vec<u8>,
 }
 
+impl Message {
+    /// The message as a [`MessageRef`] borrowing its payload.
+    pub fn view(&self) -> MessageRef<'_> {
+        MessageRef {
+            header: self.header,
+            payload: &self.payload,
+        }
+    }
+}
+
+/// One message whose payload (padding removed) borrows the bytes it was
+/// decoded from: decoding it copies nothing.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct MessageRef<'a> {
+    /// Its header.
+    pub header: Header,
+    /// Its payload (padding removed).
+    pub payload: &'a [u8],
+}
+
+impl MessageRef<'_> {
+    /// An owned copy of the message.
+    pub fn to_message(&self) -> Message {
+        Message {
+            header: self.header,
+            payload: self.payload.to_vec(),
+        }
+    }
+}
+
+impl<'a> From<&'a Message> for MessageRef<'a> {
+    fn from(m: &'a Message) -> Self {
+        m.view()
+    }
+}
+
 /// Appends one message (header, payload, NUL padding) to `out`.
 pub fn encode_message(
     out: &mut Vec<u8>,
@@ -318,6 +354,12 @@ pub fn encode_message(
 /// Decodes the message at the start of `buf`; returns it and the bytes it
 /// took (padding included). [`CodecError::Truncated`] if `buf` ends early.
 pub fn decode_message(buf: &[u8]) -> Result<(Message, usize), CodecError> {
+    decode_message_ref(buf).map(|(m, used)| (m.to_message(), used))
+}
+
+/// [`decode_message`] without the copy: the message's payload borrows
+/// `buf`.
+pub fn decode_message_ref(buf: &[u8]) -> Result<(MessageRef<'_>, usize), CodecError> {
     let header = Header::decode(buf)?;
     let wire = header.wire_len();
     if buf.len() < wire {
@@ -326,8 +368,8 @@ pub fn decode_message(buf: &[u8]) -> Result<(Message, usize), CodecError> {
             have: buf.len(),
         });
     }
-    let payload = buf[HEADER_LEN..HEADER_LEN + header.payload_len()].to_vec();
-    Ok((Message { header, payload }, wire))
+    let payload = &buf[HEADER_LEN..HEADER_LEN + header.payload_len()];
+    Ok((MessageRef { header, payload }, wire))
 }
 
 /// The payload of a sender (−1) or type (−2) description of `name`.
@@ -397,8 +439,12 @@ pub fn encode_udp_description(
     )
 }
 
-/// Decodes a UDP description message into host and port.
-pub fn decode_udp_description(msg: &Message) -> Result<(String, u16), CodecError> {
+/// Decodes a UDP description message (a [`Message`] by reference or a
+/// [`MessageRef`]) into host and port.
+pub fn decode_udp_description<'a>(
+    msg: impl Into<MessageRef<'a>>,
+) -> Result<(String, u16), CodecError> {
+    let msg = msg.into();
     let bad = CodecError::BadPayload {
         what: "UDP description",
         len: msg.payload.len(),
@@ -562,6 +608,9 @@ mod tests {
         let (m, used) = decode_message(&out).unwrap();
         assert_eq!(used, 32);
         assert_eq!(m.payload, b"abc");
+        let (r, used_ref) = decode_message_ref(&out).unwrap();
+        assert_eq!((r, used_ref), (m.view(), used));
+        assert_eq!(r.to_message(), m);
         assert_eq!(m.header.sender, 1);
         assert_eq!(m.header.msg_type, 4);
         assert_eq!(m.header.sequence, 7);
@@ -643,6 +692,7 @@ mod tests {
             decode_udp_description(&m).unwrap(),
             ("10.0.0.2".to_string(), 40000)
         );
+        assert_eq!(decode_udp_description(m.view()), decode_udp_description(&m));
     }
 
     #[test]

@@ -10,7 +10,7 @@
 
 use super::codec::{
     ALIGN, COOKIE_LEN, CodecError, Cookie, DISCONNECT_MESSAGE, HEADER_LEN, Header, Message,
-    decode_cookie, decode_message,
+    MessageRef, decode_cookie, decode_message_ref,
 };
 
 /// Something decoded from a stream.
@@ -20,6 +20,26 @@ pub enum StreamItem {
     Cookie(Cookie),
     /// A message.
     Message(Message),
+}
+
+/// Something decoded from a stream, a message's payload borrowing the
+/// decoder's buffer (see [`StreamDecoder::next_item_ref`]).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum StreamItemRef<'a> {
+    /// The peer's cookie (first on a connection).
+    Cookie(Cookie),
+    /// A message.
+    Message(MessageRef<'a>),
+}
+
+impl StreamItemRef<'_> {
+    /// The item with its message's payload copied.
+    pub fn into_owned(self) -> StreamItem {
+        match self {
+            StreamItemRef::Cookie(c) => StreamItem::Cookie(c),
+            StreamItemRef::Message(m) => StreamItem::Message(m.to_message()),
+        }
+    }
 }
 
 /// Counters of a decoder.
@@ -81,6 +101,13 @@ impl StreamDecoder {
     /// The next item, `None` when more bytes are needed. An `Err` is a
     /// counted error; calling again continues after it.
     pub fn next_item(&mut self) -> Option<Result<StreamItem, CodecError>> {
+        self.next_item_ref()
+            .map(|r| r.map(StreamItemRef::into_owned))
+    }
+
+    /// [`StreamDecoder::next_item`] without copying a message's payload: it
+    /// borrows the decoder's buffer until the next call.
+    pub fn next_item_ref(&mut self) -> Option<Result<StreamItemRef<'_>, CodecError>> {
         loop {
             let avail = &self.buf[self.start..];
             if self.want_cookie {
@@ -92,7 +119,7 @@ impl StreamDecoder {
                 return Some(match decode_cookie(avail) {
                     Ok(c) => {
                         self.stats.items += 1;
-                        Ok(StreamItem::Cookie(c))
+                        Ok(StreamItemRef::Cookie(c))
                     }
                     Err(e) => {
                         self.stats.errors += 1;
@@ -107,12 +134,15 @@ impl StreamDecoder {
                 self.skip(ALIGN.min(avail.len()));
                 continue;
             }
-            match decode_message(avail) {
+            match decode_message_ref(avail) {
                 Ok((msg, used)) => {
+                    let header = msg.header;
+                    let at = self.start + HEADER_LEN;
                     self.resyncing = false;
                     self.start += used;
                     self.stats.items += 1;
-                    return Some(Ok(StreamItem::Message(msg)));
+                    let payload = &self.buf[at..at + header.payload_len()];
+                    return Some(Ok(StreamItemRef::Message(MessageRef { header, payload })));
                 }
                 Err(CodecError::Truncated { .. }) => return None,
                 Err(e) => {
@@ -144,9 +174,9 @@ fn plausible(buf: &[u8]) -> bool {
     h.time.usec < 1_000_000 && ids_ok
 }
 
-/// Decodes the messages of one datagram, in order. An error ends the
-/// datagram (its remaining bytes cannot be framed); [`Datagram::rest`] says
-/// how many bytes were left.
+/// Decodes the messages of one datagram, in order, their payloads borrowing
+/// the datagram. An error ends the datagram (its remaining bytes cannot be
+/// framed); [`Datagram::rest`] says how many bytes were left.
 #[derive(Debug)]
 pub struct Datagram<'a> {
     buf: &'a [u8],
@@ -165,14 +195,14 @@ impl<'a> Datagram<'a> {
     }
 }
 
-impl Iterator for Datagram<'_> {
-    type Item = Result<Message, CodecError>;
+impl<'a> Iterator for Datagram<'a> {
+    type Item = Result<MessageRef<'a>, CodecError>;
 
     fn next(&mut self) -> Option<Self::Item> {
         if self.failed || self.buf.is_empty() {
             return None;
         }
-        match decode_message(self.buf) {
+        match decode_message_ref(self.buf) {
             Ok((m, used)) => {
                 self.buf = &self.buf[used..];
                 Some(Ok(m))
@@ -246,6 +276,30 @@ mod tests {
             other => panic!("not a message: {other:?}"),
         }
         assert_eq!(d.buffered(), 0);
+    }
+
+    #[test]
+    fn borrowed_items_match_the_owned_ones() {
+        let mut wire = encode_cookie(0).to_vec();
+        wire.extend(pos_quat_msg(0));
+        wire.extend(pos_quat_msg(1));
+        let mut owned = StreamDecoder::with_cookie();
+        owned.push(&wire);
+        let (want, _) = drain(&mut owned);
+        let mut d = StreamDecoder::with_cookie();
+        d.push(&wire);
+        let mut got = Vec::new();
+        while let Some(r) = d.next_item_ref() {
+            got.push(r.unwrap().into_owned());
+        }
+        assert_eq!(got, want);
+        assert_eq!(d.stats(), owned.stats());
+        let mut dg = pos_quat_msg(0);
+        dg.extend(pos_quat_msg(1));
+        let from_datagram: Vec<StreamItem> = Datagram::new(&dg)
+            .map(|m| StreamItem::Message(m.unwrap().to_message()))
+            .collect();
+        assert_eq!(from_datagram, want[1..]);
     }
 
     #[test]
@@ -334,9 +388,9 @@ mod tests {
                 while d.next_item().is_some() {}
                 proptest::prop_assert!(d.buffered() <= HEADER_LEN + super::super::codec::MAX_PAYLOAD_LEN);
                 for m in Datagram::new(c).flatten() {
-                    let _ = super::super::codec::decode_name_description(&m.payload);
-                    let _ = super::super::codec::decode_udp_description(&m);
-                    let _ = PosQuat::decode(&m.payload);
+                    let _ = super::super::codec::decode_name_description(m.payload);
+                    let _ = super::super::codec::decode_udp_description(m);
+                    let _ = PosQuat::decode(m.payload);
                 }
                 let _ = super::super::codec::decode_connection_request(c);
                 let _ = super::super::codec::decode_cookie(c);
