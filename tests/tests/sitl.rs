@@ -14,7 +14,8 @@
 //!   and hard-limit mode (grasp within the bounds), 0 for the weighted QP
 //!   run with `--expect none`, 3 for NSB run with the default `--expect grasp`;
 //! - the run folder holds the MCAP recording, the five plots and the trace
-//!   events, and `uam report` regenerates the report from the recording.
+//!   events, and `uam report` regenerates the report from the recording;
+//! - a run whose console closes (stdout's reader gone) still completes.
 //!
 //! The runs share the machine's two cores, so they run one at a time
 //! (`uam top` against a running stack is in `top.rs`).
@@ -450,4 +451,45 @@ fn the_grasp_succeeds_with_mocap_served_over_vrpn_and_through_a_server_restart()
 #[test]
 fn the_grasp_succeeds_with_mocap_served_over_natnet() {
     grasps_with_mocap_over("natnet", None);
+}
+
+/// `uam sitl | head -2`: the console goes away early (a closed terminal, a
+/// dropped SSH session). The run goes on to the end, with its report, and
+/// the stack is not stopped in the middle of the mission.
+#[test]
+fn a_run_whose_console_closes_completes_with_its_report() {
+    use std::io::{BufRead, BufReader};
+    let _one = SERIAL.lock().unwrap_or_else(|p| p.into_inner());
+    let out = tempfile::tempdir().unwrap();
+    let uam = find_bin("uam").unwrap_or_else(|e| panic!("{e}"));
+    let mut child = ChildGuard::spawn(
+        Command::new(&uam)
+            .args(["sitl", "--speed", "8", "--out"])
+            .arg(out.path())
+            .stdin(Stdio::null())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped()),
+    )
+    .expect("start uam sitl");
+    let stdout = child.child_mut().stdout.take().expect("piped stdout");
+    let mut lines = BufReader::new(stdout).lines();
+    for _ in 0..2 {
+        let line = lines.next().expect("a line").expect("readable");
+        assert!(line.starts_with("uam sitl:"), "{line}");
+    }
+    // The reader goes: every later line meets a closed pipe.
+    drop(lines);
+    let status = child
+        .wait_timeout(RUN_TIMEOUT)
+        .expect("wait for uam sitl")
+        .expect("uam sitl finishes");
+    let mut err = String::new();
+    if let Some(mut e) = child.child_mut().stderr.take() {
+        use std::io::Read;
+        let _ = e.read_to_string(&mut err);
+    }
+    assert_eq!(status.code(), Some(0), "{status}:\n{err}");
+    let r = read_report(out.path());
+    check_common(&r, "paper");
+    assert!(grasped(&r), "{}", summary(&r));
 }

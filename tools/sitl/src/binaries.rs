@@ -94,7 +94,7 @@ pub fn resolve(source: &Source, names: &[&str], quiet: bool) -> Result<Vec<PathB
             profile,
         } => {
             if !quiet {
-                println!(
+                crate::say!(
                     "uam: building {} (cargo, profile {profile}) ...",
                     names.join(", ")
                 );

@@ -106,7 +106,7 @@ pub fn run(a: FaultsArgs) -> Result<bool> {
         PathBuf::from("runs").join(format!("faults-{secs}"))
     });
     std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
-    println!(
+    crate::say!(
         "uam faults: {} runs at {}x into {}",
         chosen.len(),
         a.speed,
@@ -116,7 +116,7 @@ pub fn run(a: FaultsArgs) -> Result<bool> {
     let mut reports: Vec<Report> = Vec::new();
     for (k, (i, row)) in chosen.iter().enumerate() {
         let label: Vec<String> = row.iter().map(|f| f.to_string()).collect();
-        print!("[{:2}/{}] {:<40} ", k + 1, chosen.len(), label.join(" "));
+        crate::say_part!("[{:2}/{}] {:<40} ", k + 1, chosen.len(), label.join(" "));
         let _ = std::io::stdout().flush();
         let t = Instant::now();
         let dir = out.join(folder_name(*i, row));
@@ -139,7 +139,7 @@ pub fn run(a: FaultsArgs) -> Result<bool> {
         // A run that ends early (a process its policy gives up on) still
         // leaves its report: the row shows what it reached.
         if let Err(e) = sitl(args) {
-            print!(
+            crate::say_part!(
                 "(ended early: {}) ",
                 format!("{e:#}").lines().next().unwrap_or("")
             );
@@ -151,7 +151,7 @@ pub fn run(a: FaultsArgs) -> Result<bool> {
             serde_json::from_str(&text).with_context(|| format!("reading {}", path.display()))?;
         let rows = outcome::rows_of(&r);
         let fails = rows.iter().filter(|r| r.failed()).count();
-        println!(
+        crate::say!(
             "grasped {:<5} restarts {:<2} unsafe {:<2} {} ({:.0} s)",
             r.grasped,
             r.restarts.values().sum::<u32>(),
@@ -163,12 +163,12 @@ pub fn run(a: FaultsArgs) -> Result<bool> {
     }
     let rows: Vec<CampaignRow> = outcome::campaign(&reports);
     let table = outcome::table(&rows);
-    println!("\n{table}");
+    crate::say!("\n{table}");
     std::fs::write(out.join("campaign.txt"), &table)?;
     outcome::write_csv(&rows, std::fs::File::create(out.join("campaign.csv"))?)?;
     outcome::write_json(&rows, std::fs::File::create(out.join("campaign.json"))?)?;
     let ok = !rows.iter().any(|r| r.failed());
-    println!(
+    crate::say!(
         "uam faults: {} rows, {} with a goal not met, in {:.0} s; table, CSV and JSON in {}",
         rows.len(),
         rows.iter().filter(|r| r.failed()).count(),

@@ -240,7 +240,7 @@ mod run {
         }
         let port = free_port()?;
         let router = session::open_router(&[format!("tcp/0.0.0.0:{port}")])?;
-        println!(
+        crate::say!(
             "uam sitl: {} vehicles ({}), speed {}x; ground Zenoh router on tcp/0.0.0.0:{port} \
              (watch: uam top --zenoh tcp/127.0.0.1:{port}); runs in {}",
             a.vehicles,
@@ -304,7 +304,7 @@ mod run {
                 .spawn()
                 .with_context(|| format!("starting {name}'s uam sitl"))?;
             if !a.quiet {
-                println!(
+                crate::say!(
                     "uam sitl: {name} started{} (log {})",
                     net.as_ref()
                         .map(|n| format!(
@@ -385,7 +385,7 @@ mod run {
                                     _ => None,
                                 };
                                 if !a.quiet {
-                                    println!(
+                                    crate::say!(
                                         "ground: {} back {:.0} ms after link-up ({} states not delivered)",
                                         c.cut.vehicle,
                                         c.back_after_s.unwrap_or(0.0) * 1e3,
@@ -401,7 +401,7 @@ mod run {
             if all_seen.is_none() && vehicles.iter().all(|v| v.seen.states > 0) {
                 all_seen = Some(now);
                 if !a.quiet {
-                    println!(
+                    crate::say!(
                         "ground: all {} vehicles seen, {:.1} s after the start",
                         vehicles.len(),
                         now.duration_since(started).as_secs_f64()
@@ -421,9 +421,11 @@ mod run {
                         c.down_unix_ns = unix_ns();
                         c.seq_before = v.seen.last_seq;
                         if !a.quiet {
-                            println!(
+                            crate::say!(
                                 "ground: {} link down ({}) for {} s",
-                                c.cut.vehicle, net.outer_if, c.cut.for_s
+                                c.cut.vehicle,
+                                net.outer_if,
+                                c.cut.for_s
                             );
                         }
                     }
@@ -433,7 +435,7 @@ mod run {
                         net.set_link(true)?;
                         c.up_at = Some(now);
                         if !a.quiet {
-                            println!("ground: {} link up", c.cut.vehicle);
+                            crate::say!("ground: {} link up", c.cut.vehicle);
                         }
                     }
                 }
@@ -448,7 +450,7 @@ mod run {
                             format!("{} state {:.0} Hz", v.name, n as f64 / dt)
                         })
                         .collect();
-                    println!(
+                    crate::say!(
                         "ground {:5.1} s: {} (stale dropped {})",
                         now.duration_since(started).as_secs_f64(),
                         line.join(", "),
@@ -620,13 +622,13 @@ mod run {
         let path = out.join("fleet.json");
         std::fs::write(&path, serde_json::to_string_pretty(&doc)?)
             .with_context(|| format!("writing {}", path.display()))?;
-        println!("\n{table}uam sitl: fleet summary in {}", path.display());
+        crate::say!("\n{table}uam sitl: fleet summary in {}", path.display());
         if why.is_empty() {
-            println!("uam sitl: every vehicle met {:?}", a.expect);
+            crate::say!("uam sitl: every vehicle met {:?}", a.expect);
             Ok(Verdict::Met)
         } else {
             for w in &why {
-                println!("uam sitl: {w}");
+                crate::say!("uam sitl: {w}");
             }
             Ok(Verdict::NotMet(why))
         }

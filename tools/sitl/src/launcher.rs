@@ -251,9 +251,9 @@ impl Progress {
             return;
         }
         if self.tty {
-            print!("\r\x1b[K");
+            crate::say_part!("\r\x1b[K");
         }
-        println!("uam sitl: {line}");
+        crate::say!("uam sitl: {line}");
     }
 
     fn show(
@@ -287,16 +287,16 @@ impl Progress {
             line.push_str(&format!("  restarts {}", r.join(", ")));
         }
         if self.tty {
-            print!("\r{line}   ");
+            crate::say_part!("\r{line}   ");
             let _ = std::io::stdout().flush();
         } else {
-            println!("{line}");
+            crate::say!("{line}");
         }
     }
 
     fn done(&self) {
         if self.tty && !self.quiet {
-            println!();
+            crate::say!();
         }
     }
 }
@@ -372,7 +372,7 @@ pub fn sitl(a: SitlArgs) -> Result<Verdict> {
         .with_context(|| format!("writing {}", sc_path.display()))?;
     let prefix = unique_prefix();
     if !a.quiet {
-        println!(
+        crate::say!(
             "uam sitl: scenario `{}` ({:.0} s sim) on airframe `{}`, mode {}, speed {}x, IPC prefix {prefix}",
             scenario.name,
             scenario.sim.duration_s,
@@ -449,8 +449,8 @@ pub fn sitl(a: SitlArgs) -> Result<Verdict> {
     let verdict = a.expect.judge(&report);
     if !a.quiet {
         match &verdict {
-            Verdict::Met => println!("uam sitl: expected {:?}: met", a.expect),
-            Verdict::NotMet(why) => println!(
+            Verdict::Met => crate::say!("uam sitl: expected {:?}: met", a.expect),
+            Verdict::NotMet(why) => crate::say!(
                 "uam sitl: expected {:?}: not met: {}",
                 a.expect,
                 why.join("; ")
@@ -629,7 +629,7 @@ fn run_stack(
     sup.children()
         .wait_ready(services, false, Duration::from_secs(15))?;
     if !quiet {
-        println!(
+        crate::say!(
             "uam sitl: all {} processes ready; logs in {}",
             services.len() + 1,
             out.join("logs").display()
@@ -835,7 +835,7 @@ pub fn launch(a: LaunchArgs) -> Result<()> {
     }
     sup.children()
         .wait_ready(&SERVICES, false, Duration::from_secs(15))?;
-    println!(
+    crate::say!(
         "uam launch: {} ready (IPC prefix `{}`); Ctrl-C stops them; logs in {}",
         SERVICES.join(", "),
         a.ipc_prefix,
@@ -846,7 +846,7 @@ pub fn launch(a: LaunchArgs) -> Result<()> {
     rt.run(&[], &mut timers, |_, _| {
         let tick = sup.tick(0.0);
         for e in sup.take_events() {
-            println!("uam launch: {e}");
+            crate::say!("uam launch: {e}");
         }
         match tick {
             Err(d) => {
@@ -878,20 +878,20 @@ fn write_outputs(
     let r = uam_report::outputs::write_derived(out, rec, airframe, scenario, info)?;
     if print {
         let opt_mm = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{:.1} mm", v * 1e3));
-        println!(
+        crate::say!(
             "uam sitl: {} after {:.1} s sim, {} messages recorded",
             info.ended,
             info.sim_time_s,
             rec.len()
         );
-        println!(
+        crate::say!(
             "  grasped {}  at {}  EE error at grasp {}",
             r.grasped,
             r.grasp_time_s
                 .map_or("-".to_string(), |t| format!("{t:.2} s")),
             opt_mm(r.ee_error_at_grasp_m)
         );
-        println!(
+        crate::say!(
             "  CoG shift at motion start {}, while moving p50 {:.1} mm max {:.1} mm  velocity-bound violations {}  chatter flips {}  joint-limit excess {:.4} rad",
             opt_mm(r.cog_shift_at_motion_start_m),
             r.cog_shift_while_moving_m.p50 * 1e3,
@@ -900,7 +900,7 @@ fn write_outputs(
             r.chatter_flips,
             r.joint_limit_max_excess_rad
         );
-        println!(
+        crate::say!(
             "  HQP solve p50 {:.1} µs p99 {:.1} µs  end to end p50 {:.0} µs p99 {:.0} µs  messages lost {}",
             r.hqp_solve_us.p50,
             r.hqp_solve_us.p99,
@@ -914,7 +914,7 @@ fn write_outputs(
                 .iter()
                 .map(|(n, p)| format!("{} {p:.1}", n.trim_start_matches("uam-")))
                 .collect();
-            println!(
+            crate::say!(
                 "  CPU (% of one core over {:.0} s) stack {:.1}, all {:.1}: {}",
                 r.cpu_window_s,
                 r.cpu_percent_stack,
@@ -922,7 +922,7 @@ fn write_outputs(
                 per.join(", ")
             );
         }
-        println!("  run folder {}", out.display());
+        crate::say!("  run folder {}", out.display());
     }
     Ok(r)
 }

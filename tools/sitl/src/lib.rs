@@ -3,6 +3,7 @@
 //!
 //! - [`launcher`]: start the simulator and the services, wait for every
 //!   READY, run, record, stop cleanly, judge the run.
+//! - [`console`]: the launcher's lines on stdout, which may close first.
 //! - [`children`]: the child processes with their own `NOTIFY_SOCKET` and
 //!   watchdog.
 //! - [`cpu`]: CPU use of the run's processes over its steady window.
@@ -13,6 +14,7 @@
 pub mod binaries;
 pub mod campaign;
 pub mod children;
+pub mod console;
 pub mod cpu;
 pub mod faults;
 pub mod fleet;
