@@ -1,10 +1,13 @@
 //! `uam top` against a running `uam sitl`: every topic at its configured
-//! rate, with its publishers and subscribers, read from a separate process.
+//! rate, with its registered publishers and subscribers and the publishers
+//! heard from, read from a separate process.
 //!
 //! In a test binary of its own, started after `sitl.rs` has ended all its
-//! stacks. On a machine whose `/tmp/iceoryx2` held the nodes of many
-//! killed processes, `uam top` saw every topic at its rate but counted no
-//! publisher; with that state cleared, it passes after the other SITL tests.
+//! stacks. The launcher's stdout is read to the end: when this test let go
+//! of it after the ready line, the launcher died on its next progress line
+//! (4 s sim) and stopped the stack while `uam top` was still looking, which
+//! read as topics at their rates with no publishers (now a system test of
+//! its own in `sitl.rs`, and the launcher no longer dies of it).
 
 use serde_json::Value;
 use std::process::Command;
@@ -19,7 +22,7 @@ fn uam_top_lists_every_topic_at_its_rate_against_a_running_sitl() {
     let RunningSitl {
         child: mut sitl,
         prefix,
-        ..
+        lines,
     } = start_sitl(&uam, 1.0, out.path(), Duration::from_secs(60));
     std::thread::sleep(Duration::from_secs(1));
     let top = Command::new(&uam)
@@ -43,6 +46,12 @@ fn uam_top_lists_every_topic_at_its_rate_against_a_running_sitl() {
     // Stop the run cleanly (SIGTERM, as Ctrl-C would), then check.
     let _ = nix_kill(sitl.id());
     let _ = sitl.wait_timeout(Duration::from_secs(30));
+    // What the launcher printed, shown with a failure (the harness keeps a
+    // passing test's output to itself).
+    while let Ok(l) = lines.recv_timeout(Duration::from_millis(300)) {
+        eprintln!("uam sitl: {l}");
+    }
+    eprintln!("uam top: {}", String::from_utf8_lossy(&top.stderr));
 
     // DESIGN.md §2 at the paper airframe's rates (trace/hops: one per write
     // of each sink, 100 Hz arm + 120 Hz bridge; sim/clock is polled).
@@ -72,10 +81,16 @@ fn uam_top_lists_every_topic_at_its_rate_against_a_running_sitl() {
             "{topic}: {rate:.1} Hz, configured {hz} Hz"
         );
         assert!(t["publishers"].as_u64().unwrap() >= 1, "{topic}: {t}");
+        assert!(t["heard"].as_u64().unwrap() >= 1, "{topic}: {t}");
     }
+    // One publisher per topic, except trace/hops (the arm driver and the
+    // MAVLink bridge each trace their writes).
+    assert_eq!(v["topics"]["state"]["heard"], 1);
+    assert_eq!(v["topics"]["trace/hops"]["heard"], 2);
     // The gripper topic is listed with its publisher; it carries nothing
     // before the grasp (the planner never commands an open by default).
     assert!(v["topics"]["plan/gripper"]["publishers"].as_u64().unwrap() >= 1);
+    assert_eq!(v["topics"]["plan/gripper"]["heard"], 0);
     assert!(v["topics"]["sim/clock"]["rate_hz"].as_f64().unwrap() > 100.0);
     // Every hop of the chain, with its percentiles.
     for hop in [

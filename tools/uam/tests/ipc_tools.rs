@@ -214,7 +214,10 @@ fn top_reports_rates_hops_and_health() {
         assert_eq!(v["topics"][topic]["lost"], 0, "{topic}");
     }
     assert_eq!(v["topics"]["trace/hops"]["publishers"], 2);
+    assert_eq!(v["topics"]["trace/hops"]["heard"], 2);
     assert_eq!(v["topics"]["state"]["publishers"], 1);
+    assert_eq!(v["topics"]["state"]["heard"], 1);
+    assert_eq!(v["topics"]["plan/status"]["heard"], 0);
     assert_eq!(v["topics"]["state"]["subscribers"], 0);
     assert_eq!(rate(&v, "plan/status"), 0.0);
     for t in topics::ALL.iter().map(|(n, _)| *n) {

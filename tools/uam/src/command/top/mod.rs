@@ -4,8 +4,9 @@
 //! - Per topic (every fixed topic and `health/<service>`): the rate over
 //!   the sliding window (sequence numbers per publisher over wall time, so
 //!   it stays right when this monitor misses a sample), the number of
-//!   publishers and of subscribers (this monitor not counted), and the
-//!   samples lost in the window (sequence gaps per publisher, as seen here).
+//!   publishers and of subscribers registered with the topic (this monitor
+//!   not counted), the publishers heard from in the window, and the samples
+//!   lost in the window (sequence gaps per publisher, as seen here).
 //! - Per hop, from the `trace/hops` traces of the sinks: `<node>.transport`
 //!   (receive minus the previous hop's send) and `<node>.processing` (send
 //!   minus receive; for the first hop, send minus the sample time), p50 /
@@ -23,7 +24,7 @@
 //!
 //! `--once` samples for the window (default 2 s) and prints once; with
 //! `--json` it prints one object:
-//! `{"window_s", "topics": {"<name>": {"rate_hz", "publishers",
+//! `{"window_s", "topics": {"<name>": {"rate_hz", "publishers", "heard",
 //! "subscribers", "lost"}}, "hops": {"<hop>": {"p50_us", "p99_us", "max_us",
 //! "count"}}, "end_to_end": {"p50_us", "p99_us", "max_us", "count",
 //! "by_sink": {"<sink>": {...}}}, "services": {"<name>": {"state", "detail",
@@ -228,7 +229,8 @@ impl Monitor {
                 (
                     k.clone(),
                     json!({"rate_hz": s.rate_hz(w), "publishers": s.publishers,
-                           "subscribers": s.subscribers, "lost": s.lost()}),
+                           "heard": s.heard(), "subscribers": s.subscribers,
+                           "lost": s.lost()}),
                 )
             })
             .collect();
@@ -267,16 +269,17 @@ impl Monitor {
         let mut o = String::new();
         let _ = writeln!(
             o,
-            "{:<24} {:>9} {:>5} {:>5} {:>6}",
-            "TOPIC", "rate_hz", "pubs", "subs", "lost"
+            "{:<24} {:>9} {:>5} {:>6} {:>5} {:>6}",
+            "TOPIC", "rate_hz", "pubs", "heard", "subs", "lost"
         );
         for (k, s) in &self.topics {
             let _ = writeln!(
                 o,
-                "{:<24} {:>9.1} {:>5} {:>5} {:>6}",
+                "{:<24} {:>9.1} {:>5} {:>6} {:>5} {:>6}",
                 k,
                 s.rate_hz(w),
                 s.publishers,
+                s.heard(),
                 s.subscribers,
                 s.lost()
             );

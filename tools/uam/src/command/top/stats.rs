@@ -27,6 +27,13 @@ impl TopicStat {
             .push_back((t_ns, seq));
     }
 
+    /// Distinct publishers whose samples arrived in the window. Unlike
+    /// [`publishers`](Self::publishers), which iceoryx2's registry reports,
+    /// this is what actually reached this monitor.
+    pub fn heard(&self) -> usize {
+        self.pubs.len()
+    }
+
     /// Forgets samples older than `cutoff_ns`.
     pub fn prune(&mut self, cutoff_ns: u64) {
         for q in self.pubs.values_mut() {
@@ -188,6 +195,7 @@ mod tests {
         }
         assert!((s.rate_hz(2.0) - 150.0).abs() < 1.0, "{}", s.rate_hz(2.0));
         assert_eq!(s.lost(), 1);
+        assert_eq!(s.heard(), 2);
         // A restarted publisher (sequence falls) starts a new run, no loss.
         let mut r = TopicStat::default();
         for i in 0..10u64 {
@@ -200,6 +208,9 @@ mod tests {
         assert!((r.rate_hz(2.0) - 100.0).abs() < 1.0);
         s.prune(1_000_000_000);
         assert_eq!(s.lost(), 0);
+        // Publisher 2's last sample is at 1.985 s, publisher 1's at 1.99 s.
+        s.prune(1_988_000_000);
+        assert_eq!(s.heard(), 1);
     }
 
     fn trace(id: u64, sink: NodeId) -> HopTrace {
