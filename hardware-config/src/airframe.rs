@@ -460,11 +460,22 @@ fn default_stack_services() -> Vec<String> {
 /// `spin_us` before it sleeps, and it wakes `spin_us` before the expected
 /// arrival of a periodic input (its mean period after the last arrival)
 /// and polls until `spin_us` after it.
+///
+/// `rt_priority > 0` runs every service under the kernel's real-time
+/// scheduling (`SCHED_FIFO` at that priority): a woken service runs before
+/// any normal process, which shortens the tail of each hop's wake-up on a
+/// loaded computer. It needs root or `CAP_SYS_NICE` (in a unit,
+/// `LimitRTPRIO=` or `AmbientCapabilities=CAP_SYS_NICE`); a service that may
+/// not use it refuses to start, naming the key. 0 (the default) keeps the
+/// normal scheduler.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct RuntimeWait {
     /// Busy-poll window, µs (0 to 5000; 0 = always sleep).
     pub spin_us: u32,
+    /// `SCHED_FIFO` priority of every service (1 to 99; 0 = the normal
+    /// scheduler).
+    pub rt_priority: u8,
 }
 
 /// Publication rates, Hz.

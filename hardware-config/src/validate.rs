@@ -257,6 +257,12 @@ pub(crate) fn airframe(a: &Airframe, file: &str) -> Result<(), ConfigError> {
     c.rule(a.runtime.spin_us <= 5000, "runtime.spin_us", || {
         format!("must be in [0, 5000] µs, got {}", a.runtime.spin_us)
     });
+    c.rule(a.runtime.rt_priority <= 99, "runtime.rt_priority", || {
+        format!(
+            "must be in [0, 99] (0: the normal scheduler), got {}",
+            a.runtime.rt_priority
+        )
+    });
     check_zenoh(&mut c, &a.zenoh);
     c.finish()
 }

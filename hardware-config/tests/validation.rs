@@ -34,6 +34,11 @@ fn shipped_files_load_with_the_papers_values() {
 fn broken_rules_name_file_key_and_rule() {
     let cases: &[(&[&str], &str, &str)] = &[
         (
+            &["runtime.rt_priority=100"],
+            "runtime.rt_priority",
+            "must be in [0, 99]",
+        ),
+        (
             &["arm.joints[2].limit_rad=[1.0, 0.5]"],
             "arm.joints[2].limit_rad",
             "lower 1 > upper 0.5",

@@ -44,6 +44,18 @@ pub enum RuntimeError {
         /// The process id of the running one.
         pid: i64,
     },
+    /// `runtime.rt_priority` asks for real-time scheduling that the kernel
+    /// refused (no root, no `CAP_SYS_NICE`, `RLIMIT_RTPRIO` too low).
+    #[error(
+        "runtime.rt_priority = {priority}: SCHED_FIFO refused ({source}); run as root, give the \
+         service CAP_SYS_NICE or LimitRTPRIO={priority}, or set runtime.rt_priority = 0"
+    )]
+    RealTime {
+        /// The priority asked for.
+        priority: u8,
+        /// The kernel's error.
+        source: nix::Error,
+    },
 }
 
 /// iceoryx2's error of a failed operation, one variant per kind of

@@ -56,7 +56,9 @@ pub use ports::{
     BUFFER, Ipc, MAX_NODES, MAX_PUBLISHERS, MAX_SUBSCRIBERS, Publisher, Received, Subscriber,
     max_publishers, node_name, service_name,
 };
-pub use run::{Ctx, Event, Flow, HealthReport, Input, InputId, Runtime, Timer, TimerId};
+pub use run::{
+    Ctx, Event, Flow, HealthReport, Input, InputId, Runtime, Timer, TimerId, set_realtime,
+};
 pub use shm::{TORN_AGE, sweep_torn_shm};
 
 /// Silences iceoryx2's log below errors (it warns on every start when no

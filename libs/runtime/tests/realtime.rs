@@ -1,0 +1,70 @@
+//! `runtime.rt_priority`: a service's thread goes under SCHED_FIFO at the
+//! priority asked for, or the service refuses to start with an error that
+//! names the key; 0 leaves the normal scheduler.
+
+use uam_runtime::{RuntimeError, set_realtime};
+
+fn policy() -> (i32, i32) {
+    let mut param = libc::sched_param { sched_priority: 0 };
+    // SAFETY: pid 0 is the calling thread; `param` is a valid out-pointer.
+    unsafe {
+        let p = libc::sched_getscheduler(0);
+        libc::sched_getparam(0, &mut param);
+        (p, param.sched_priority)
+    }
+}
+
+#[test]
+fn priority_zero_keeps_the_normal_scheduler() {
+    std::thread::spawn(|| {
+        let before = policy();
+        set_realtime(0).unwrap();
+        assert_eq!(policy(), before);
+        assert_eq!(before.0, libc::SCHED_OTHER);
+    })
+    .join()
+    .unwrap();
+}
+
+#[test]
+fn a_priority_puts_the_thread_under_sched_fifo_or_names_the_key() {
+    // A thread of its own: the scheduling policy is per thread.
+    std::thread::spawn(|| {
+        // SAFETY: geteuid has no preconditions.
+        let root = unsafe { libc::geteuid() } == 0;
+        match set_realtime(3) {
+            Ok(()) => {
+                assert_eq!(policy(), (libc::SCHED_FIFO, 3));
+                // Threads started afterwards inherit it.
+                let child = std::thread::spawn(policy).join().unwrap();
+                assert_eq!(child, (libc::SCHED_FIFO, 3));
+            }
+            Err(e @ RuntimeError::RealTime { priority: 3, .. }) => {
+                assert!(!root, "root was refused SCHED_FIFO: {e}");
+                assert!(e.to_string().contains("runtime.rt_priority = 3"), "{e}");
+                assert_eq!(policy().0, libc::SCHED_OTHER);
+            }
+            Err(e) => panic!("{e}"),
+        }
+    })
+    .join()
+    .unwrap();
+}
+
+#[test]
+fn a_refusal_names_the_key_and_the_ways_out() {
+    let e = RuntimeError::RealTime {
+        priority: 20,
+        source: nix::Error::EPERM,
+    };
+    let s = e.to_string();
+    for want in [
+        "runtime.rt_priority = 20",
+        "EPERM",
+        "CAP_SYS_NICE",
+        "LimitRTPRIO=20",
+        "runtime.rt_priority = 0",
+    ] {
+        assert!(s.contains(want), "{want} not in: {s}");
+    }
+}
