@@ -461,10 +461,17 @@ fn default_stack_services() -> Vec<String> {
 /// arrival of a periodic input (its mean period after the last arrival)
 /// and polls until `spin_us` after it.
 ///
-/// `rt_priority > 0` runs every service under the kernel's real-time
-/// scheduling (`SCHED_FIFO` at that priority): a woken service runs before
-/// any normal process, which shortens the tail of each hop's wake-up on a
-/// loaded computer. It needs root or `CAP_SYS_NICE` (in a unit,
+/// `rt_priority > 0` runs the services of the control path (estimator,
+/// planner, arm driver, MAVLink bridge, mocap; the simulator in SITL)
+/// under the kernel's real-time scheduling (`SCHED_FIFO` at that
+/// priority): a woken service runs before any normal process, which
+/// shortens the tail of each hop's wake-up on a loaded computer. The
+/// recorder, the Zenoh bridge and the tools keep the normal scheduler.
+///
+/// `cpus` (empty by default: any CPU) keeps the same services on those
+/// CPUs. Wake-ups between processes on one CPU need no inter-processor
+/// interrupt and find the caches warmer; in SITL the simulator and the
+/// launcher then run on the other CPUs. It needs root or `CAP_SYS_NICE` (in a unit,
 /// `LimitRTPRIO=` or `AmbientCapabilities=CAP_SYS_NICE`); a service that may
 /// not use it refuses to start, naming the key. 0 (the default) keeps the
 /// normal scheduler.
@@ -473,9 +480,11 @@ fn default_stack_services() -> Vec<String> {
 pub struct RuntimeWait {
     /// Busy-poll window, µs (0 to 5000; 0 = always sleep).
     pub spin_us: u32,
-    /// `SCHED_FIFO` priority of every service (1 to 99; 0 = the normal
-    /// scheduler).
+    /// `SCHED_FIFO` priority of the control path's services (1 to 99; 0 =
+    /// the normal scheduler).
     pub rt_priority: u8,
+    /// CPUs the control path's services run on (empty = any).
+    pub cpus: Vec<u16>,
 }
 
 /// Publication rates, Hz.

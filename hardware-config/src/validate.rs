@@ -263,6 +263,13 @@ pub(crate) fn airframe(a: &Airframe, file: &str) -> Result<(), ConfigError> {
             a.runtime.rt_priority
         )
     });
+    let cpus = &a.runtime.cpus;
+    c.rule(
+        cpus.iter().all(|&n| n < 1024)
+            && cpus.iter().enumerate().all(|(i, n)| !cpus[..i].contains(n)),
+        "runtime.cpus",
+        || format!("must be distinct CPU numbers below 1024 ([]: all CPUs), got {cpus:?}"),
+    );
     check_zenoh(&mut c, &a.zenoh);
     c.finish()
 }

@@ -39,6 +39,12 @@ fn broken_rules_name_file_key_and_rule() {
             "must be in [0, 99]",
         ),
         (
+            &["runtime.cpus=[1, 1]"],
+            "runtime.cpus",
+            "must be distinct CPU numbers",
+        ),
+        (&["runtime.cpus=[4096]"], "runtime.cpus", "below 1024"),
+        (
             &["arm.joints[2].limit_rad=[1.0, 0.5]"],
             "arm.joints[2].limit_rad",
             "lower 1 > upper 0.5",

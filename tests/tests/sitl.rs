@@ -15,7 +15,9 @@
 //!   run with `--expect none`, 3 for NSB run with the default `--expect grasp`;
 //! - the run folder holds the MCAP recording, the five plots and the trace
 //!   events, and `uam report` regenerates the report from the recording;
-//! - a run whose console closes (stdout's reader gone) still completes.
+//! - a run whose console closes (stdout's reader gone) still completes;
+//! - `runtime.rt_priority` and `runtime.cpus` reach the control path and
+//!   not the launcher.
 //!
 //! The runs share the machine's two cores, so they run one at a time
 //! (`uam top` against a running stack is in `top.rs`).
@@ -492,4 +494,71 @@ fn a_run_whose_console_closes_completes_with_its_report() {
     let r = read_report(out.path());
     check_common(&r, "paper");
     assert!(grasped(&r), "{}", summary(&r));
+}
+
+/// `runtime.rt_priority = 5` and `runtime.cpus = [1]`: the control path
+/// (the four services) runs under `SCHED_FIFO` 5 on CPU 1, the simulator
+/// under `SCHED_FIFO` 5 on the other CPUs, the launcher with its recorder on
+/// the normal scheduler there too, and the mission is the same. As root
+/// only (the kernel refuses real-time scheduling to others, and the
+/// services then refuse to start, which `libs/runtime/tests/realtime.rs`
+/// checks), on two CPUs or more.
+#[test]
+fn rt_priority_and_cpus_reach_the_control_path_and_not_the_launcher() {
+    use std::os::unix::fs::MetadataExt;
+    // `/proc/self` belongs to this process's effective user.
+    if std::fs::metadata("/proc/self").map_or(true, |m| m.uid() != 0) {
+        eprintln!("skipped: SCHED_FIFO needs root here");
+        return;
+    }
+    let ncpu = std::thread::available_parallelism().map_or(1, |n| n.get());
+    if ncpu < 2 {
+        eprintln!("skipped: runtime.cpus = [1] needs two CPUs");
+        return;
+    }
+    let out = tempfile::tempdir().unwrap();
+    let r = sitl_expecting(
+        "paper",
+        8.0,
+        out.path(),
+        &[
+            "--set",
+            "runtime.rt_priority=5",
+            "--set",
+            "runtime.cpus=[1]",
+        ],
+        0,
+    );
+    check_common(&r, "paper");
+    assert!(grasped(&r), "{}", summary(&r));
+    let sched = r["scheduler"]
+        .as_object()
+        .expect("scheduler in report.json");
+    for p in [
+        "uam-estimator",
+        "uam-planner",
+        "uam-arm-driver",
+        "uam-mavlink-bridge",
+    ] {
+        assert_eq!(sched[p], "SCHED_FIFO 5 on CPU 1", "{p}: {sched:?}");
+    }
+    let others = if ncpu == 2 {
+        " on CPU 0".to_string()
+    } else {
+        let l: Vec<String> = (0..ncpu)
+            .filter(|&c| c != 1)
+            .map(|c| c.to_string())
+            .collect();
+        format!(" on CPUs {}", l.join(","))
+    };
+    assert_eq!(
+        sched["uam-simulator"],
+        format!("SCHED_FIFO 5{others}"),
+        "{sched:?}"
+    );
+    assert_eq!(
+        sched["uam-sitl"],
+        format!("SCHED_OTHER{others}"),
+        "{sched:?}"
+    );
 }

@@ -56,6 +56,20 @@ pub enum RuntimeError {
         /// The kernel's error.
         source: nix::Error,
     },
+    /// `runtime.cpus` names CPUs this process may not run on (none of them
+    /// online, outside the cpuset of its cgroup, or past the kernel's limit).
+    #[error(
+        "runtime.cpus = {cpus:?}: the kernel refused them ({source}); this computer has CPUs \
+         0 to {last}; name CPUs that exist, or set runtime.cpus = [] for all"
+    )]
+    Affinity {
+        /// The CPUs asked for.
+        cpus: Vec<u16>,
+        /// The last CPU this computer has configured.
+        last: usize,
+        /// The kernel's error.
+        source: nix::Error,
+    },
 }
 
 /// iceoryx2's error of a failed operation, one variant per kind of

@@ -46,6 +46,7 @@ mod error;
 mod ports;
 pub mod procinfo;
 mod run;
+mod sched;
 mod shm;
 pub mod trace;
 
@@ -56,9 +57,8 @@ pub use ports::{
     BUFFER, Ipc, MAX_NODES, MAX_PUBLISHERS, MAX_SUBSCRIBERS, Publisher, Received, Subscriber,
     max_publishers, node_name, service_name,
 };
-pub use run::{
-    Ctx, Event, Flow, HealthReport, Input, InputId, Runtime, Timer, TimerId, set_realtime,
-};
+pub use run::{Ctx, Event, Flow, HealthReport, Input, InputId, Runtime, Timer, TimerId};
+pub use sched::{control_path, other_cpus, set_affinity, set_realtime};
 pub use shm::{TORN_AGE, sweep_torn_shm};
 
 /// Silences iceoryx2's log below errors (it warns on every start when no

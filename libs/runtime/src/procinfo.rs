@@ -1,5 +1,5 @@
 //! Processes of the stack from `/proc`: which pid runs `uam-<service>` for a
-//! given IPC prefix, and its CPU time and resident memory.
+//! given IPC prefix, and its CPU time, resident memory and scheduling.
 //!
 //! A process belongs to service `s` when its `argv[0]` ends in `uam-<s>`
 //! (or its `comm`, which the kernel cuts to 15 bytes, is a prefix-cut of
@@ -16,6 +16,72 @@ pub struct ProcSample {
     pub cpu_ticks: u64,
     /// Resident set size, KiB.
     pub rss_kib: u64,
+    /// Scheduling policy, real-time priority and CPUs of its main thread.
+    pub sched: Sched,
+}
+
+/// A thread's scheduling: `policy` and `rt_priority` of `/proc/<pid>/stat`
+/// (the kernel's `SCHED_*` number, and 1 to 99 under a real-time policy),
+/// and the CPUs it may run on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Sched {
+    /// `SCHED_OTHER` 0, `SCHED_FIFO` 1, `SCHED_RR` 2, `SCHED_BATCH` 3,
+    /// `SCHED_IDLE` 5, `SCHED_DEADLINE` 6.
+    pub policy: u32,
+    /// Real-time priority (0 under a normal policy).
+    pub rt_priority: u32,
+    /// The CPUs it may run on, bit `n` for CPU `n` (the first 64); 0 when
+    /// unknown or when it may run on every CPU of the computer.
+    pub cpus: u64,
+}
+
+impl std::fmt::Display for Sched {
+    /// `SCHED_FIFO 10`, `SCHED_OTHER`, ...
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let name = match self.policy {
+            0 => "SCHED_OTHER",
+            1 => "SCHED_FIFO",
+            2 => "SCHED_RR",
+            3 => "SCHED_BATCH",
+            5 => "SCHED_IDLE",
+            6 => "SCHED_DEADLINE",
+            n => return write!(f, "policy {n}"),
+        };
+        if self.rt_priority > 0 {
+            write!(f, "{name} {}", self.rt_priority)?;
+        } else {
+            f.write_str(name)?;
+        }
+        if self.cpus != 0 {
+            let list: Vec<String> = (0..64)
+                .filter(|c| self.cpus & (1 << c) != 0)
+                .map(|c: u32| c.to_string())
+                .collect();
+            let s = if list.len() == 1 { "" } else { "s" };
+            write!(f, " on CPU{s} {}", list.join(","))?;
+        }
+        Ok(())
+    }
+}
+
+/// The CPUs `pid` may run on as a [`Sched::cpus`] mask: 0 when it may run
+/// on all of this computer's CPUs, or when that cannot be read.
+fn cpu_mask(pid: u32) -> u64 {
+    use nix::sched::{CpuSet, sched_getaffinity};
+    let Ok(set) = sched_getaffinity(nix::unistd::Pid::from_raw(pid as i32)) else {
+        return 0;
+    };
+    let n = match nix::unistd::sysconf(nix::unistd::SysconfVar::_NPROCESSORS_CONF) {
+        Ok(Some(n)) if n > 0 => n as usize,
+        _ => return 0,
+    };
+    let on: Vec<usize> = (0..CpuSet::count())
+        .filter(|&c| set.is_set(c).unwrap_or(false))
+        .collect();
+    if on.len() >= n || on.iter().any(|&c| c >= 64) {
+        return 0;
+    }
+    on.iter().fold(0, |m, &c| m | (1u64 << c))
 }
 
 /// Clock ticks per second of `/proc/<pid>/stat` times.
@@ -98,6 +164,18 @@ pub fn parse_stat_ticks(stat: &str) -> Option<u64> {
     Some(utime + stime)
 }
 
+/// Parses `/proc/<pid>/stat` text into the scheduling policy and priority.
+pub fn parse_stat_sched(stat: &str) -> Option<Sched> {
+    let rest = &stat[stat.rfind(')')? + 1..];
+    let f: Vec<&str> = rest.split_whitespace().collect();
+    // Fields 40 (rt_priority) and 41 (policy) of proc(5); the state is 3.
+    Some(Sched {
+        rt_priority: f.get(37)?.parse().ok()?,
+        policy: f.get(38)?.parse().ok()?,
+        cpus: 0,
+    })
+}
+
 /// Parses `VmRSS` (KiB) out of `/proc/<pid>/status` text.
 pub fn parse_status_rss_kib(status: &str) -> Option<u64> {
     status
@@ -115,6 +193,10 @@ pub fn sample(pid: u32) -> Option<ProcSample> {
     Some(ProcSample {
         cpu_ticks: parse_stat_ticks(&stat)?,
         rss_kib: parse_status_rss_kib(&status).unwrap_or(0),
+        sched: Sched {
+            cpus: cpu_mask(pid),
+            ..parse_stat_sched(&stat).unwrap_or_default()
+        },
     })
 }
 
@@ -158,5 +240,66 @@ mod tests {
         let me = sample(std::process::id()).unwrap();
         assert!(me.rss_kib > 0);
         assert!(clock_ticks_per_s() > 0.0);
+    }
+
+    #[test]
+    fn scheduling_parses_from_stat() {
+        // `chrt -f 7 cat /proc/self/stat`.
+        let fifo = "5295 (c a) R 5293 5293 1354 0 -1 4194560 175 0 1 0 0 0 0 0 -8 0 1 0 15726 \
+                    3133440 365 18446744073709551615 94646533447680 94646533467561 \
+                    140732653207200 0 0 0 0 0 0 0 0 0 17 0 7 1 0 0 0 94646533483568 \
+                    94646533485184 94647337512960 140732653214362 140732653214382 \
+                    140732653214382 140732653215723 0";
+        let s = parse_stat_sched(fifo).unwrap();
+        assert_eq!(
+            s,
+            Sched {
+                policy: 1,
+                rt_priority: 7,
+                cpus: 0
+            }
+        );
+        assert_eq!(s.to_string(), "SCHED_FIFO 7");
+        let on = |cpus| Sched { cpus, ..s }.to_string();
+        assert_eq!(on(0b10), "SCHED_FIFO 7 on CPU 1");
+        assert_eq!(on(0b101), "SCHED_FIFO 7 on CPUs 0,2");
+        assert_eq!(Sched::default().to_string(), "SCHED_OTHER");
+        assert_eq!(parse_stat_sched("1 (x) S 1 2 3"), None);
+        // The main thread, as the kernel reports it.
+        let pid = std::process::id();
+        // SAFETY: reads the policy of this process's main thread.
+        let policy = unsafe { libc::sched_getscheduler(pid as i32) };
+        assert_eq!(sample(pid).unwrap().sched.policy as i32, policy);
+    }
+
+    #[test]
+    fn a_process_kept_on_one_cpu_shows_it() {
+        let n = std::thread::available_parallelism().map_or(1, |n| n.get());
+        if n < 2 {
+            return;
+        }
+        // A child started from a thread kept on CPU 1 inherits it.
+        let child = std::thread::spawn(|| {
+            crate::set_affinity(&[1]).unwrap();
+            std::process::Command::new("sleep")
+                .arg("5")
+                .spawn()
+                .unwrap()
+        })
+        .join()
+        .unwrap();
+        let child = Guard(child);
+        let s = sample(child.0.id()).unwrap().sched;
+        assert_eq!(s.cpus, 0b10);
+        assert_eq!(s.to_string(), "SCHED_OTHER on CPU 1");
+    }
+
+    /// Kills the child when the test ends, also on failure.
+    struct Guard(std::process::Child);
+    impl Drop for Guard {
+        fn drop(&mut self) {
+            let _ = self.0.kill();
+            let _ = self.0.wait();
+        }
     }
 }

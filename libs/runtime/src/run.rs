@@ -235,28 +235,6 @@ impl Arrivals {
     }
 }
 
-/// Puts the calling thread, and the threads it starts afterwards, under
-/// `SCHED_FIFO` at `priority` (`runtime.rt_priority`); 0 leaves the
-/// scheduler alone. See [`uam_config::RuntimeWait`].
-pub fn set_realtime(priority: u8) -> Result<(), RuntimeError> {
-    if priority == 0 {
-        return Ok(());
-    }
-    let param = libc::sched_param {
-        sched_priority: i32::from(priority),
-    };
-    // SAFETY: pid 0 is the calling thread; `param` outlives the call.
-    let r = unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) };
-    if r == 0 {
-        Ok(())
-    } else {
-        Err(RuntimeError::RealTime {
-            priority,
-            source: nix::Error::last(),
-        })
-    }
-}
-
 /// Busy-polls `inputs` until one has a wake-up or `until_ns` (monotonic);
 /// the positions of those that have one go in `fired`.
 fn poll_inputs(inputs: &[&dyn Input], until_ns: u64, fired: &mut Vec<usize>) {
@@ -289,7 +267,6 @@ impl<'a> Runtime<'a> {
             &args.ipc_prefix,
         )?;
         ipc.ensure_sole(service)?;
-        set_realtime(airframe.runtime.rt_priority)?;
         let clock = match args.clock {
             ClockMode::Monotonic => Clock::monotonic(),
             ClockMode::Sim => {

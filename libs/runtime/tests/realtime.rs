@@ -1,8 +1,19 @@
 //! `runtime.rt_priority`: a service's thread goes under SCHED_FIFO at the
 //! priority asked for, or the service refuses to start with an error that
-//! names the key; 0 leaves the normal scheduler.
+//! names the key; 0 leaves the normal scheduler. `runtime.cpus`: the thread
+//! and those it starts run only on those CPUs; CPUs the computer does not
+//! have are refused, naming the key; `[]` leaves the affinity alone.
 
-use uam_runtime::{RuntimeError, set_realtime};
+use uam_config::RuntimeWait;
+use uam_runtime::{RuntimeError, control_path, other_cpus, set_affinity, set_realtime};
+
+/// The CPUs the calling thread may run on.
+fn affinity() -> Vec<usize> {
+    let set = nix::sched::sched_getaffinity(nix::unistd::Pid::from_raw(0)).unwrap();
+    (0..nix::sched::CpuSet::count())
+        .filter(|&c| set.is_set(c).unwrap_or(false))
+        .collect()
+}
 
 fn policy() -> (i32, i32) {
     let mut param = libc::sched_param { sched_priority: 0 };
@@ -67,4 +78,45 @@ fn a_refusal_names_the_key_and_the_ways_out() {
     ] {
         assert!(s.contains(want), "{want} not in: {s}");
     }
+}
+
+#[test]
+fn cpus_keep_the_thread_and_its_children_there_and_the_others_are_the_rest() {
+    std::thread::spawn(|| {
+        let before = affinity();
+        set_affinity(&[]).unwrap();
+        assert_eq!(affinity(), before);
+        let last = *before.last().unwrap() as u16;
+        set_affinity(&[last]).unwrap();
+        assert_eq!(affinity(), [usize::from(last)]);
+        let child = std::thread::spawn(affinity).join().unwrap();
+        assert_eq!(child, [usize::from(last)]);
+        let rest = other_cpus(&[last]);
+        assert!(!rest.contains(&last), "{rest:?}");
+        if before.len() > 1 {
+            set_affinity(&rest).unwrap();
+            assert!(!affinity().contains(&usize::from(last)));
+        }
+    })
+    .join()
+    .unwrap();
+}
+
+#[test]
+fn cpus_the_computer_lacks_are_refused_naming_the_key() {
+    std::thread::spawn(|| {
+        let before = affinity();
+        let e = control_path(&RuntimeWait {
+            cpus: vec![1000],
+            ..Default::default()
+        })
+        .unwrap_err();
+        assert!(matches!(e, RuntimeError::Affinity { .. }), "{e}");
+        let s = e.to_string();
+        assert!(s.contains("runtime.cpus = [1000]"), "{s}");
+        assert!(s.contains("runtime.cpus = []"), "{s}");
+        assert_eq!(affinity(), before, "a refused set changes nothing");
+    })
+    .join()
+    .unwrap();
 }

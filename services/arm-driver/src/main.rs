@@ -78,6 +78,8 @@ fn main() -> anyhow::Result<()> {
 
     driver.set_write_spacing(spacing);
     let mut rt = Runtime::new("arm-driver", NodeId::ArmDriver, &cli.common, &airframe)?;
+    // On the control path: `runtime.cpus` and `runtime.rt_priority` apply.
+    uam_runtime::control_path(&airframe.runtime)?;
     let refs = rt.ipc().subscriber(&topics::PLAN_JOINT_VELOCITY)?;
     let gripper = rt.ipc().subscriber(&topics::PLAN_GRIPPER)?;
     let autopilot_sub = rt.ipc().subscriber(&topics::AUTOPILOT_STATE)?;

@@ -30,6 +30,8 @@ fn main() -> anyhow::Result<()> {
     let mut est = Estimator::new(params, uam_kinematics::UamModel::from_airframe(&airframe));
 
     let mut rt = Runtime::new("estimator", NodeId::Estimator, &cli.common, &airframe)?;
+    // On the control path: `runtime.cpus` and `runtime.rt_priority` apply.
+    uam_runtime::control_path(&airframe.runtime)?;
     let body = rt.ipc().subscriber(&topics::MOCAP_BODY)?;
     let target = rt.ipc().subscriber(&topics::MOCAP_TARGET)?;
     let joints = rt.ipc().subscriber(&topics::ARM_JOINT_STATE)?;

@@ -327,6 +327,8 @@ fn main() -> anyhow::Result<()> {
         &cli.common,
         &airframe,
     )?;
+    // On the control path: `runtime.cpus` and `runtime.rt_priority` apply.
+    uam_runtime::control_path(&airframe.runtime)?;
     let refs = rt.ipc().subscriber(&topics::PLAN_BODY_VELOCITY)?;
     let mocap = rt.ipc().subscriber(&topics::MOCAP_BODY)?;
     let mut state_pub = rt.ipc().publisher(&topics::AUTOPILOT_STATE)?;

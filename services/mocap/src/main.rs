@@ -46,6 +46,8 @@ fn main() -> anyhow::Result<()> {
         }
     };
     let mut rt = Runtime::new("mocap", NodeId::Mocap, &cli.common, &airframe)?;
+    // On the control path: `runtime.cpus` and `runtime.rt_priority` apply.
+    uam_runtime::control_path(&airframe.runtime)?;
     tracing::info!(
         "{} server: {}; rigid bodies mocap.body = {:?}, mocap.target = {:?}; up axis {:?}",
         settings.kind.name(),

@@ -50,6 +50,8 @@ fn main() -> anyhow::Result<()> {
     );
 
     let mut rt = Runtime::new("planner", NodeId::Planner, &cli.common, &airframe)?;
+    // On the control path: `runtime.cpus` and `runtime.rt_priority` apply.
+    uam_runtime::control_path(&airframe.runtime)?;
     let states = rt.ipc().subscriber(&topics::STATE)?;
     let autopilot = rt.ipc().subscriber(&topics::AUTOPILOT_STATE)?;
     if !cli.no_autopilot_gate {

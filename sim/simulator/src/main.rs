@@ -295,6 +295,10 @@ fn main() -> Result<()> {
     let map = buscfg::joint_mappings(&airframe);
     let mut schedule = FaultSchedule::new(&cli.faults, map.len())?;
     let mut rt = Runtime::new("simulator", NodeId::Simulator, &common, &airframe)?;
+    // The world the control path reacts to: at its priority, on the CPUs
+    // the control path leaves (`runtime.cpus`).
+    uam_runtime::set_affinity(&uam_runtime::other_cpus(&airframe.runtime.cpus))?;
+    uam_runtime::set_realtime(airframe.runtime.rt_priority)?;
 
     let servos =
         start_servos(&airframe, &scenario, &map).context("starting the emulated servos")?;

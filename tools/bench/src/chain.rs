@@ -115,15 +115,87 @@ pub fn run(quick: bool) -> Result<(Vec<ChainRow>, Report)> {
     Ok((rows(&report), report))
 }
 
-/// The runs of the sweep: (mocap rate Hz, `runtime.spin_us`).
-pub const SWEEP: [(f64, u32); 6] = [
-    (120.0, 0),
-    (250.0, 0),
-    (500.0, 0),
-    (1000.0, 0),
-    (120.0, 50),
-    (120.0, 200),
+/// One run of the sweep: the settings it changes from the airframe.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SweepCase {
+    /// `rates.mocap_hz`.
+    pub mocap_hz: f64,
+    /// `runtime.spin_us`.
+    pub spin_us: u32,
+    /// `runtime.rt_priority` (needs root or `CAP_SYS_NICE`).
+    pub rt_priority: u8,
+    /// `runtime.cpus` (the control path's CPUs; empty: any).
+    pub cpus: &'static [u16],
+}
+
+const fn case(mocap_hz: f64, spin_us: u32, rt_priority: u8, cpus: &'static [u16]) -> SweepCase {
+    SweepCase {
+        mocap_hz,
+        spin_us,
+        rt_priority,
+        cpus,
+    }
+}
+
+/// The runs of the sweep: the mocap rate, then the wait strategy, then
+/// real-time scheduling and CPU affinity at 120 Hz.
+pub const SWEEP: [SweepCase; 9] = [
+    case(120.0, 0, 0, &[]),
+    case(250.0, 0, 0, &[]),
+    case(500.0, 0, 0, &[]),
+    case(1000.0, 0, 0, &[]),
+    case(120.0, 50, 0, &[]),
+    case(120.0, 200, 0, &[]),
+    case(120.0, 0, 0, &[1]),
+    case(120.0, 0, 10, &[]),
+    case(120.0, 0, 10, &[1]),
 ];
+
+impl SweepCase {
+    /// The `--set` overrides of this run.
+    pub fn sets(&self) -> Vec<String> {
+        let cpus: Vec<String> = self.cpus.iter().map(u16::to_string).collect();
+        vec![
+            format!("rates.mocap_hz={}", self.mocap_hz),
+            format!("runtime.spin_us={}", self.spin_us),
+            format!("runtime.rt_priority={}", self.rt_priority),
+            format!("runtime.cpus=[{}]", cpus.join(", ")),
+        ]
+    }
+
+    /// Why this machine cannot run the case, if it cannot.
+    pub fn unavailable(&self) -> Option<&'static str> {
+        let root = std::fs::metadata("/proc/self")
+            .map(|m| std::os::unix::fs::MetadataExt::uid(&m) == 0)
+            .unwrap_or(false);
+        let ncpu = std::thread::available_parallelism().map_or(1, |n| n.get());
+        if self.rt_priority > 0 && !root {
+            Some("runtime.rt_priority needs root")
+        } else if !self.cpus.is_empty()
+            && (self.cpus.len() >= ncpu || self.cpus.iter().any(|&c| usize::from(c) >= ncpu))
+        {
+            Some("runtime.cpus needs a CPU left for the simulator")
+        } else {
+            None
+        }
+    }
+
+    /// `cpus` as the table prints it (`any`, `1`, `1;2`).
+    pub fn cpus_label(&self) -> String {
+        cpus_label(self.cpus)
+    }
+}
+
+fn cpus_label(cpus: &[u16]) -> String {
+    if cpus.is_empty() {
+        "any".into()
+    } else {
+        cpus.iter()
+            .map(u16::to_string)
+            .collect::<Vec<_>>()
+            .join(";")
+    }
+}
 
 /// One run of the sweep: latency and CPU at a mocap rate and wait strategy.
 #[derive(Debug, Clone, PartialEq)]
@@ -132,6 +204,10 @@ pub struct SweepRow {
     pub mocap_hz: f64,
     /// `runtime.spin_us`.
     pub spin_us: u32,
+    /// `runtime.rt_priority`.
+    pub rt_priority: u8,
+    /// `runtime.cpus`.
+    pub cpus: Vec<u16>,
     /// Mocap sample to servo goals on the bus, µs.
     pub to_bus: Latency,
     /// Mocap sample to MAVLink setpoint on the wire, µs.
@@ -148,12 +224,14 @@ pub struct SweepRow {
     pub grasped: bool,
 }
 
-/// The sweep row of a report.
-pub fn sweep_row(mocap_hz: f64, spin_us: u32, r: &Report) -> SweepRow {
+/// The sweep row of a report of case `c`.
+pub fn sweep_row(c: &SweepCase, r: &Report) -> SweepRow {
     let sink = |s: &str| r.end_to_end_by_sink_us.get(s).copied().unwrap_or_default();
     SweepRow {
-        mocap_hz,
-        spin_us,
+        mocap_hz: c.mocap_hz,
+        spin_us: c.spin_us,
+        rt_priority: c.rt_priority,
+        cpus: c.cpus.to_vec(),
         to_bus: sink("arm-driver"),
         to_wire: sink("mavlink-bridge"),
         planner: r.latency_us.get("planner").copied().unwrap_or_default(),
@@ -164,21 +242,25 @@ pub fn sweep_row(mocap_hz: f64, spin_us: u32, r: &Report) -> SweepRow {
     }
 }
 
-/// Runs every configuration of [`SWEEP`], printing progress.
+/// Runs every configuration of [`SWEEP`] this machine can, printing
+/// progress (and which it skips, and why).
 pub fn sweep(quick: bool) -> Result<Vec<SweepRow>> {
     let mut out = Vec::new();
-    for (i, &(hz, spin)) in SWEEP.iter().enumerate() {
-        println!(
-            "  run {}/{}: mocap {hz} Hz, runtime.spin_us {spin}",
-            i + 1,
-            SWEEP.len()
+    for (i, c) in SWEEP.iter().enumerate() {
+        let what = format!(
+            "mocap {} Hz, runtime.spin_us {}, runtime.rt_priority {}, runtime.cpus {}",
+            c.mocap_hz,
+            c.spin_us,
+            c.rt_priority,
+            c.cpus_label()
         );
-        let set = [
-            format!("rates.mocap_hz={hz}"),
-            format!("runtime.spin_us={spin}"),
-        ];
-        let r = run_with(quick, &set)?;
-        out.push(sweep_row(hz, spin, &r));
+        if let Some(why) = c.unavailable() {
+            println!("  run {}/{}: {what}: skipped, {why}", i + 1, SWEEP.len());
+            continue;
+        }
+        println!("  run {}/{}: {what}", i + 1, SWEEP.len());
+        let r = run_with(quick, &c.sets())?;
+        out.push(sweep_row(c, &r));
     }
     Ok(out)
 }
@@ -186,9 +268,11 @@ pub fn sweep(quick: bool) -> Result<Vec<SweepRow>> {
 /// The sweep table.
 pub fn sweep_table(rows: &[SweepRow]) -> String {
     let mut s = format!(
-        "{:>6} {:>5} | {:>8} {:>8} | {:>8} {:>8} | {:>8} {:>8} | {:>6} {:>6} {:>5} {:>5} {:>5} {:>5} {:>5}\n",
+        "{:>6} {:>5} {:>3} {:>4} | {:>8} {:>8} | {:>8} {:>8} | {:>8} {:>8} | {:>6} {:>6} {:>5} {:>5} {:>5} {:>5} {:>5}\n",
         "mocap",
         "spin",
+        "rt",
+        "cpus",
         "bus p50",
         "bus p99",
         "wire p50",
@@ -206,9 +290,11 @@ pub fn sweep_table(rows: &[SweepRow]) -> String {
     let pct = |r: &SweepRow, n: &str| r.cpu.get(n).copied().unwrap_or(0.0);
     for r in rows {
         s.push_str(&format!(
-            "{:>6} {:>5} | {:>8.0} {:>8.0} | {:>8.0} {:>8.0} | {:>8.1} {:>8.1} | {:>6.1} {:>6.1} {:>5.1} {:>5.1} {:>5.1} {:>5.1} {:>5.1}{}\n",
+            "{:>6} {:>5} {:>3} {:>4} | {:>8.0} {:>8.0} | {:>8.0} {:>8.0} | {:>8.1} {:>8.1} | {:>6.1} {:>6.1} {:>5.1} {:>5.1} {:>5.1} {:>5.1} {:>5.1}{}\n",
             r.mocap_hz,
             r.spin_us,
+            r.rt_priority,
+            cpus_label(&r.cpus),
             r.to_bus.p50,
             r.to_bus.p99,
             r.to_wire.p50,
@@ -232,14 +318,16 @@ pub fn sweep_table(rows: &[SweepRow]) -> String {
 /// The sweep as CSV.
 pub fn sweep_csv(rows: &[SweepRow]) -> String {
     let mut s = String::from(
-        "mocap_hz,spin_us,bus_p50_us,bus_p99_us,bus_p999_us,wire_p50_us,wire_p99_us,wire_p999_us,planner_p50_us,planner_p99_us,cpu_stack_pct,cpu_all_pct,cpu_estimator_pct,cpu_planner_pct,cpu_arm_driver_pct,cpu_mavlink_bridge_pct,cpu_simulator_pct,grasped\n",
+        "mocap_hz,spin_us,rt_priority,cpus,bus_p50_us,bus_p99_us,bus_p999_us,wire_p50_us,wire_p99_us,wire_p999_us,planner_p50_us,planner_p99_us,cpu_stack_pct,cpu_all_pct,cpu_estimator_pct,cpu_planner_pct,cpu_arm_driver_pct,cpu_mavlink_bridge_pct,cpu_simulator_pct,grasped\n",
     );
     let pct = |r: &SweepRow, n: &str| r.cpu.get(n).copied().unwrap_or(0.0);
     for r in rows {
         s.push_str(&format!(
-            "{},{},{:.1},{:.1},{:.1},{:.1},{:.1},{:.1},{:.2},{:.2},{:.2},{:.2},{:.2},{:.2},{:.2},{:.2},{:.2},{}\n",
+            "{},{},{},{},{:.1},{:.1},{:.1},{:.1},{:.1},{:.1},{:.2},{:.2},{:.2},{:.2},{:.2},{:.2},{:.2},{:.2},{:.2},{}\n",
             r.mocap_hz,
             r.spin_us,
+            r.rt_priority,
+            cpus_label(&r.cpus),
             r.to_bus.p50,
             r.to_bus.p99,
             r.to_bus.p999,
@@ -350,17 +438,36 @@ mod tests {
         r.cpu_percent_stack = 4.0;
         r.cpu_percent_all = 9.0;
         r.grasped = true;
-        let row = sweep_row(250.0, 50, &r);
+        let row = sweep_row(&case(250.0, 50, 10, &[1]), &r);
         assert_eq!(row.to_bus.p50, 400.0);
         assert_eq!(row.to_wire.p99, 600.0);
         assert_eq!(row.planner.p50, 40.0);
         let c = sweep_csv(std::slice::from_ref(&row));
         assert!(
             c.lines().nth(1).unwrap().starts_with(
-                "250,50,400.0,800.0,1200.0,300.0,600.0,900.0,40.00,80.00,4.00,9.00,0.00,1.50,"
+                "250,50,10,1,400.0,800.0,1200.0,300.0,600.0,900.0,40.00,80.00,4.00,9.00,0.00,1.50,"
             ),
             "{c}"
         );
-        assert!(sweep_table(&[row]).contains("   250    50 |"));
+        assert!(sweep_table(&[row]).contains("   250    50  10    1 |"));
+    }
+
+    #[test]
+    fn a_sweep_case_sets_every_key_it_varies() {
+        let c = case(120.0, 0, 10, &[1]);
+        assert_eq!(
+            c.sets(),
+            [
+                "rates.mocap_hz=120",
+                "runtime.spin_us=0",
+                "runtime.rt_priority=10",
+                "runtime.cpus=[1]"
+            ]
+        );
+        assert_eq!(case(120.0, 0, 0, &[]).sets()[3], "runtime.cpus=[]");
+        assert_eq!(case(1.0, 0, 0, &[]).cpus_label(), "any");
+        assert_eq!(case(1.0, 0, 0, &[1, 3]).cpus_label(), "1;3");
+        // More CPUs than this machine has are never run.
+        assert!(case(120.0, 0, 0, &[4095]).unavailable().is_some());
     }
 }

@@ -17,9 +17,11 @@
 //!
 //! Chain ([`chain`]): the full chain mocap → estimator → planner → drivers
 //! under the SITL load, per hop and end to end, from a `uam sitl` run; then
-//! the same scenario at mocap rates 120, 250, 500 and 1000 Hz and with
-//! `runtime.spin_us` 50 and 200 at 120 Hz: latency to the servo bus and
-//! to the MAVLink wire, the planner's processing, and each process's CPU.
+//! the same scenario at mocap rates 120, 250, 500 and 1000 Hz, with
+//! `runtime.spin_us` 50 and 200 at 120 Hz, and with the control path on
+//! CPU 1 (`runtime.cpus`) and under `SCHED_FIFO` (`runtime.rt_priority`,
+//! as root): latency to the servo bus and to the MAVLink wire, the
+//! planner's processing, and each process's CPU.
 //!
 //! Planner ([`planner`]): the planner's cycle stage by stage (receive,
 //! decode, model, task assembly, solve, checks, publish), paced at 120 Hz
@@ -481,7 +483,7 @@ pub fn run(c: BenchCommand) -> Result<()> {
             write_csv(d, "chain.csv", &chain::csv(&rows))?;
         }
         println!(
-            "\nlatency and CPU against the mocap rate and runtime.spin_us (the same scenario per run)"
+            "\nlatency and CPU against the mocap rate, runtime.spin_us, runtime.rt_priority and runtime.cpus (the same scenario per run)"
         );
         let sweep = chain::sweep(opts.quick)?;
         println!("{}", chain::sweep_table(&sweep));

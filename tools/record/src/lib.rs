@@ -75,6 +75,10 @@ pub struct CpuUse {
     /// from their last start.
     #[serde(default)]
     pub restarted: Vec<String>,
+    /// Each process's scheduling at its last reading (`SCHED_OTHER`,
+    /// `SCHED_FIFO 10`: `runtime.rt_priority`).
+    #[serde(default)]
+    pub scheduler: std::collections::BTreeMap<String, String>,
 }
 
 /// One restart of a service by the launcher.

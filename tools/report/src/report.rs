@@ -15,6 +15,7 @@
 //! | `faults`, `unsafe_commands`, `reengaged_without_pilot` | the injections of `run.json` and the recording ([`crate::faults`]) |
 //! | `restarts` | `run.json` |
 //! | `cpu_percent`, `cpu_percent_stack`, `cpu_percent_all`, `cpu_window_s` | `run.json`: user + system time of each process over the steady window, % of one core |
+//! | `scheduler` | `run.json`: each process's scheduling policy and priority (`SCHED_FIFO 10`) |
 //! | `object_dropped`, `object_final_position_m` | the last `sim/truth` (the target is the object) |
 //!
 //! Times of phases and the grasp are sim seconds (the stamps of sim-clock mode).
@@ -138,6 +139,10 @@ pub struct Report {
     /// Every process of the run, % of one core.
     #[serde(default)]
     pub cpu_percent_all: f64,
+    /// Each process's scheduling over the window (`SCHED_OTHER`,
+    /// `SCHED_FIFO 10` with `runtime.rt_priority = 10`).
+    #[serde(default)]
+    pub scheduler: BTreeMap<String, String>,
     /// Wall seconds of the window the CPU use is measured over.
     #[serde(default)]
     pub cpu_window_s: f64,
@@ -220,6 +225,11 @@ pub fn compute(
             .unwrap_or_default(),
         cpu_percent_stack: info.cpu.as_ref().map_or(0.0, |c| c.stack_percent),
         cpu_percent_all: info.cpu.as_ref().map_or(0.0, |c| c.all_percent),
+        scheduler: info
+            .cpu
+            .as_ref()
+            .map(|c| c.scheduler.clone())
+            .unwrap_or_default(),
         cpu_window_s: info.cpu.as_ref().map_or(0.0, |c| c.window_s),
         object_dropped: last_truth.is_some_and(|t| t.object_dropped != 0),
         object_final_position_m: last_truth.map(|t| t.target_position_w_m),

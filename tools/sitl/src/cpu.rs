@@ -28,6 +28,7 @@ struct Reading {
     at: Instant,
     pid: u32,
     ticks: u64,
+    sched: procinfo::Sched,
 }
 
 fn read(procs: &[(String, u32)]) -> BTreeMap<String, Reading> {
@@ -41,6 +42,7 @@ fn read(procs: &[(String, u32)]) -> BTreeMap<String, Reading> {
                     at: Instant::now(),
                     pid: *pid,
                     ticks: s.cpu_ticks,
+                    sched: s.sched,
                 },
             ))
         })
@@ -124,12 +126,17 @@ fn usage(
         .map(|(_, p)| p)
         .sum();
     let all_percent = percent.values().sum();
+    let scheduler = end
+        .iter()
+        .map(|(name, e)| (name.clone(), e.sched.to_string()))
+        .collect();
     CpuUse {
         window_s: t1.duration_since(t0).as_secs_f64(),
         percent,
         stack_percent,
         all_percent,
         restarted,
+        scheduler,
     }
 }
 
@@ -151,6 +158,7 @@ mod tests {
                             at,
                             pid: *pid,
                             ticks: *ticks,
+                            sched: procinfo::Sched::default(),
                         },
                     )
                 })
@@ -186,6 +194,7 @@ mod tests {
         // Restarted: counted from its new start.
         assert!((u.percent["uam-estimator"] - 3.0).abs() < 1e-9);
         assert_eq!(u.restarted, ["uam-estimator"]);
+        assert_eq!(u.scheduler["uam-planner"], "SCHED_OTHER");
         assert!((u.stack_percent - 8.0).abs() < 1e-9);
         assert!((u.all_percent - 68.0).abs() < 1e-9);
     }

@@ -544,6 +544,10 @@ fn run_stack(
     };
     let af = Airframe::load(airframe, &[])?;
     let mut rt = Runtime::new("sitl", NodeId::Tool, &common, &af)?;
+    // The launcher, its recorder and the processes it starts run on the
+    // CPUs the control path leaves (`runtime.cpus`); the services then
+    // move to theirs.
+    uam_runtime::set_affinity(&uam_runtime::other_cpus(&af.runtime.cpus))?;
     let taps = uam_recorder::taps::taps(rt.ipc(), &uam_recorder::taps::all_topics())?;
     let clock_sub = rt.ipc().subscriber(&topics::SIM_CLOCK)?;
     let mut writer = recording_writer(out, &af, scenario, scenario_path, prefix, speed)?;
@@ -921,6 +925,15 @@ fn write_outputs(
                 r.cpu_percent_all,
                 per.join(", ")
             );
+        }
+        let realtime: Vec<String> = r
+            .scheduler
+            .iter()
+            .filter(|(_, s)| s.as_str() != "SCHED_OTHER")
+            .map(|(n, s)| format!("{} {s}", n.trim_start_matches("uam-")))
+            .collect();
+        if !realtime.is_empty() {
+            crate::say!("  scheduling: {}", realtime.join(", "));
         }
         crate::say!("  run folder {}", out.display());
     }
