@@ -21,6 +21,10 @@
 set -euo pipefail
 
 SERVICES=(uam-recorder uam-mocap uam-estimator uam-planner uam-arm-driver uam-mavlink-bridge)
+# The control path: the services the real-time drop-in is for. The recorder
+# stays on the normal scheduler, so that compressing a chunk never holds a
+# core the control path waits for.
+RT_SERVICES=(uam-mocap uam-estimator uam-planner uam-arm-driver uam-mavlink-bridge)
 BINARIES=("${SERVICES[@]}" uam)
 # Installed (binary and unit) only when built: `cargo build --release -p
 # uam-zenoh-bridge --features zenoh`. Not in uam.target's Also=: enable it
@@ -46,7 +50,8 @@ Options:
   --prefix DIR   install under DIR instead of / and /usr/local
   --bin-dir DIR  where the built binaries are (default: \$CARGO_TARGET_DIR/release
                  or target/release of the repository)
-  --rt           enable the real-time drop-in (uam-rt.conf) for every service
+  --rt           enable the real-time drop-in (uam-rt.conf) for the control
+                 path's services (not the recorder)
   --dry-run      print what would be done, change nothing
   --uninstall    remove binaries, units, udev rule and tmpfiles entry
                  (configuration stays)
@@ -211,7 +216,7 @@ install_stack() {
     put "$SRC_DIR/99-uam-serial.rules" "$UDEV_DIR/99-uam-serial.rules" 0644
     put "$SRC_DIR/uam-tmpfiles.conf" "$TMPFILES_DIR/uam.conf" 0644
     if [ $RT -eq 1 ]; then
-        for s in "${SERVICES[@]}"; do
+        for s in "${RT_SERVICES[@]}"; do
             link "$UNIT_DIR/$s.service.d/uam-rt.conf" "$UAM_ETC/uam-rt.conf"
         done
     fi

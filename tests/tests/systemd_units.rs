@@ -297,9 +297,15 @@ fn a_prefix_install_points_inside_the_prefix_and_still_verifies() {
         assert!(!text.contains("/usr/local/"), "{s} still names /usr/local");
         let exe = PathBuf::from(format!("{p}/bin/{s}"));
         assert!(fs::metadata(&exe).unwrap().permissions().mode() & 0o111 != 0);
-        // The real-time drop-in is a link to the one file in etc/uam.
-        let link = fs::read_link(unit_dir.join(format!("{s}.service.d/uam-rt.conf"))).unwrap();
-        assert_eq!(link, prefix.join("etc/uam/uam-rt.conf"));
+        // The real-time drop-in is a link to the one file in etc/uam, for
+        // the control path; the recorder has none.
+        let drop_in = unit_dir.join(format!("{s}.service.d/uam-rt.conf"));
+        if s == "uam-recorder" {
+            assert!(fs::symlink_metadata(&drop_in).is_err(), "{s} is real-time");
+        } else {
+            let link = fs::read_link(&drop_in).unwrap();
+            assert_eq!(link, prefix.join("etc/uam/uam-rt.conf"));
+        }
     }
     let env = fs::read_to_string(prefix.join("etc/uam/uam.env")).unwrap();
     let airframe = env

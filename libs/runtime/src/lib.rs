@@ -58,7 +58,7 @@ pub use ports::{
     max_publishers, node_name, service_name,
 };
 pub use run::{Ctx, Event, Flow, HealthReport, Input, InputId, Runtime, Timer, TimerId};
-pub use sched::{control_path, other_cpus, set_affinity, set_realtime};
+pub use sched::{AffinityGuard, control_path, other_cpus, set_affinity, set_realtime};
 pub use shm::{TORN_AGE, sweep_torn_shm};
 
 /// Silences iceoryx2's log below errors (it warns on every start when no

@@ -62,6 +62,36 @@ pub fn set_affinity(cpus: &[u16]) -> Result<(), RuntimeError> {
     sched_setaffinity(Pid::from_raw(0), &set).map_err(refused)
 }
 
+/// The calling thread's CPU affinity, set by [`AffinityGuard::set`] and
+/// given back when the guard drops: for a process that runs a stack inside
+/// its own thread (the SITL launcher inside a benchmark) and goes on
+/// afterwards.
+#[derive(Debug)]
+#[must_use = "the affinity is given back when the guard drops"]
+pub struct AffinityGuard {
+    before: Option<CpuSet>,
+}
+
+impl AffinityGuard {
+    /// [`set_affinity`]`(cpus)`, remembering the affinity it replaces.
+    pub fn set(cpus: &[u16]) -> Result<Self, RuntimeError> {
+        if cpus.is_empty() {
+            return Ok(AffinityGuard { before: None });
+        }
+        let before = nix::sched::sched_getaffinity(Pid::from_raw(0)).ok();
+        set_affinity(cpus)?;
+        Ok(AffinityGuard { before })
+    }
+}
+
+impl Drop for AffinityGuard {
+    fn drop(&mut self) {
+        if let Some(set) = &self.before {
+            let _ = sched_setaffinity(Pid::from_raw(0), set);
+        }
+    }
+}
+
 /// The CPUs of this computer that are not in `cpus`: where the rest of
 /// the processes go when the control path has CPUs of its own (in SITL, the
 /// simulator and the launcher). Empty when `cpus` is empty or names them

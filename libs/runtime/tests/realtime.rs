@@ -5,7 +5,9 @@
 //! have are refused, naming the key; `[]` leaves the affinity alone.
 
 use uam_config::RuntimeWait;
-use uam_runtime::{RuntimeError, control_path, other_cpus, set_affinity, set_realtime};
+use uam_runtime::{
+    AffinityGuard, RuntimeError, control_path, other_cpus, set_affinity, set_realtime,
+};
 
 /// The CPUs the calling thread may run on.
 fn affinity() -> Vec<usize> {
@@ -116,6 +118,23 @@ fn cpus_the_computer_lacks_are_refused_naming_the_key() {
         assert!(s.contains("runtime.cpus = [1000]"), "{s}");
         assert!(s.contains("runtime.cpus = []"), "{s}");
         assert_eq!(affinity(), before, "a refused set changes nothing");
+    })
+    .join()
+    .unwrap();
+}
+
+#[test]
+fn an_affinity_guard_gives_the_cpus_back() {
+    std::thread::spawn(|| {
+        let before = affinity();
+        let last = *before.last().unwrap() as u16;
+        {
+            let _g = AffinityGuard::set(&[last]).unwrap();
+            assert_eq!(affinity(), [usize::from(last)]);
+        }
+        assert_eq!(affinity(), before);
+        let _none = AffinityGuard::set(&[]).unwrap();
+        assert_eq!(affinity(), before);
     })
     .join()
     .unwrap();

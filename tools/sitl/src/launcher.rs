@@ -545,9 +545,9 @@ fn run_stack(
     let af = Airframe::load(airframe, &[])?;
     let mut rt = Runtime::new("sitl", NodeId::Tool, &common, &af)?;
     // The launcher, its recorder and the processes it starts run on the
-    // CPUs the control path leaves (`runtime.cpus`); the services then
-    // move to theirs.
-    uam_runtime::set_affinity(&uam_runtime::other_cpus(&af.runtime.cpus))?;
+    // CPUs the control path leaves (`runtime.cpus`) until the run ends; the
+    // services then move to theirs.
+    let _cpus = uam_runtime::AffinityGuard::set(&uam_runtime::other_cpus(&af.runtime.cpus))?;
     let taps = uam_recorder::taps::taps(rt.ipc(), &uam_recorder::taps::all_topics())?;
     let clock_sub = rt.ipc().subscriber(&topics::SIM_CLOCK)?;
     let mut writer = recording_writer(out, &af, scenario, scenario_path, prefix, speed)?;
