@@ -75,16 +75,27 @@ impl std::fmt::Display for Death {
 }
 
 fn tail(path: &Path, n: usize) -> Option<String> {
-    let text = std::fs::read_to_string(path).ok()?;
+    Some(tail_of(&std::fs::read_to_string(path).ok()?, n))
+}
+
+/// The last `n` lines of a log, indented, after the service's own error
+/// line (`Error: ...`, as a `main` returning an error prints it) when that
+/// line is further up: with `RUST_BACKTRACE` set, the backtrace after it
+/// would otherwise fill the tail.
+fn tail_of(text: &str, n: usize) -> String {
     let lines: Vec<&str> = text.lines().collect();
     let start = lines.len().saturating_sub(n);
-    Some(
-        lines[start..]
-            .iter()
-            .map(|l| format!("    {l}"))
-            .collect::<Vec<_>>()
-            .join("\n"),
-    )
+    let error = lines[..start]
+        .iter()
+        .rposition(|l| l.starts_with("Error: "))
+        .map(|i| lines[i]);
+    error
+        .into_iter()
+        .chain(error.map(|_| "..."))
+        .chain(lines[start..].iter().copied())
+        .map(|l| format!("    {l}"))
+        .collect::<Vec<_>>()
+        .join("\n")
 }
 
 /// Describes an exit status.
@@ -464,5 +475,23 @@ impl Drop for Children {
             let _ = std::fs::remove_file(&c.sock_path);
         }
         let _ = std::fs::remove_dir(&self.sock_dir);
+    }
+}
+
+#[cfg(test)]
+mod tail_tests {
+    use super::tail_of;
+
+    #[test]
+    fn the_error_line_comes_first_when_a_backtrace_follows_it() {
+        let log = "start\nError: runtime.cpus = [5]: refused\n\nStack backtrace:\n  0: a\n  1: b\n  2: c\n  3: d\n  4: e";
+        let t = tail_of(log, 3);
+        assert_eq!(
+            t,
+            "    Error: runtime.cpus = [5]: refused\n    ...\n      2: c\n      3: d\n      4: e"
+        );
+        // Within the tail already: the tail as it is.
+        assert_eq!(tail_of("a\nError: x\nb", 5), "    a\n    Error: x\n    b");
+        assert_eq!(tail_of("a\nb\nc", 2), "    b\n    c");
     }
 }
