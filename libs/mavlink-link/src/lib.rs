@@ -27,7 +27,10 @@ pub use mavlink;
 pub use mavlink::MavHeader;
 pub use mavlink::dialects::common::MavMessage;
 
-pub use link::{Endpoint, LinkConfig, LinkStats, MavLink, SigningSettings, load_signing_key};
+pub use link::{
+    Endpoint, LinkConfig, LinkStats, MavLink, SigningSettings, check_key_file_mode,
+    load_signing_key,
+};
 pub use messages::{Target, VelocitySetpoint};
 pub use px4::Px4Mode;
 pub use telemetry::{Telemetry, parse_telemetry};
@@ -55,6 +58,14 @@ pub enum LinkError {
     /// The signing key file is not 32 raw bytes or 64 hex characters.
     #[error("invalid signing key: {0}")]
     SigningKey(String),
+    /// The signing key file is open to other users, or owned by another user.
+    #[error("signing key {}: {reason}", path.display())]
+    KeyFileMode {
+        /// The key file.
+        path: std::path::PathBuf,
+        /// What is wrong with its mode or owner.
+        reason: String,
+    },
     /// A message could not be encoded.
     #[error("encoding a MAVLink message: {0}")]
     Encode(String),

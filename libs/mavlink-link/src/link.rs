@@ -1,7 +1,9 @@
 //! A MAVLink 2 link from a URL: UDP (`udpin:`, `udpout:`) or serial (`serial:`).
 //!
 //! - `udpin:<host>:<port>` binds the address and replies to the last peer that
-//!   sent a valid (and, with signing, correctly signed) frame. Port 0 binds an
+//!   sent an accepted frame: valid, correctly signed when the link signs,
+//!   and from the configured peer's system and component ids
+//!   ([`LinkConfig::peer_ids`]) when they are set. Port 0 binds an
 //!   ephemeral port; read it back with [`MavLink::local_addr`].
 //! - `udpout:<host>:<port>` binds an ephemeral port and sends to the address.
 //! - `serial:<device>:<baud>` opens the device through `mavlink::connect`.
@@ -9,12 +11,24 @@
 //! On UDP every datagram is decoded on its own: a datagram with no valid
 //! MAVLink frame is counted as garbage and dropped, frames with a bad
 //! signature are counted and dropped, and the reply peer of `udpin` only
-//! follows senders of valid frames (garbage cannot redirect the link).
+//! follows senders of accepted frames of the configured peer (garbage, an
+//! unsigned or forged frame, or another system's frame cannot redirect the
+//! link).
 //! Nothing received is ever an error; receive errors are only socket errors.
 //!
 //! Signing keys: a key file holds the 32-byte MAVLink 2 secret key either as
 //! exactly 32 raw bytes, or as 64 hexadecimal characters (surrounding white
-//! space, such as a final newline, is ignored). See [`load_signing_key`].
+//! space, such as a final newline, is ignored). It must be owned by the user
+//! that reads it and readable by nobody else (mode 0600 or stricter). See
+//! [`load_signing_key`].
+//!
+//! Signing follows the MAVLink 2 specification through the `mavlink`
+//! crate's [`SigningData`]: outgoing timestamps in 10 µs units since
+//! 2015-01-01 00:00 UTC, never going back; incoming frames checked per
+//! stream (link id, system id, component id), a frame whose timestamp is
+//! not newer than the last accepted one of its stream dropped (replay), a
+//! new stream more than a minute older than the newest timestamp seen
+//! dropped too.
 
 use std::collections::VecDeque;
 use std::io;
@@ -30,6 +44,8 @@ use mavlink::{
     MAVLinkMessageRaw, MavConnection, MavHeader, MavlinkReader, MavlinkVersion, Message,
     SigningConfig, SigningData,
 };
+
+use mavlink::consts::v2::IFLAG_SIGNED;
 
 use crate::LinkError;
 
@@ -49,6 +65,9 @@ pub struct SigningSettings {
     pub sign_outgoing: bool,
     /// Accept unsigned (and MAVLink 1) frames too. `false` is the safe default.
     pub allow_unsigned: bool,
+    /// Message ids accepted unsigned even so (PX4's allowlist, for the
+    /// emulated autopilot); empty on the companion: nothing unsigned.
+    pub accept_unsigned_ids: Vec<u32>,
 }
 
 impl std::fmt::Debug for SigningSettings {
@@ -58,19 +77,27 @@ impl std::fmt::Debug for SigningSettings {
             .field("link_id", &self.link_id)
             .field("sign_outgoing", &self.sign_outgoing)
             .field("allow_unsigned", &self.allow_unsigned)
+            .field("accept_unsigned_ids", &self.accept_unsigned_ids)
             .finish()
     }
 }
 
 impl SigningSettings {
-    /// Signs outgoing frames and accepts only signed ones, with the key from `path`.
+    /// Signs outgoing frames and accepts only signed ones, with the key from
+    /// `path` (see [`load_signing_key`]).
     pub fn from_key_file(path: &Path, link_id: u8) -> Result<Self, LinkError> {
-        Ok(Self {
-            key: load_signing_key(path)?,
+        Ok(Self::with_key(load_signing_key(path)?, link_id))
+    }
+
+    /// Signs outgoing frames and accepts only signed ones, with `key`.
+    pub fn with_key(key: [u8; 32], link_id: u8) -> Self {
+        Self {
+            key,
             link_id,
             sign_outgoing: true,
             allow_unsigned: false,
-        })
+            accept_unsigned_ids: Vec::new(),
+        }
     }
 
     fn config(&self) -> SigningConfig {
@@ -83,13 +110,56 @@ impl SigningSettings {
     }
 }
 
-/// Reads a signing key file: 32 raw bytes, or 64 hex characters (white space around it ignored).
+/// Reads a signing key file: 32 raw bytes, or 64 hex characters (white
+/// space around it ignored). The file must be owned by the effective user
+/// and neither group- nor other-accessible (mode 0600 or stricter,
+/// [`check_key_file_mode`]), as PX4 keeps its own key file.
 pub fn load_signing_key(path: &Path) -> Result<[u8; 32], LinkError> {
-    let bytes = std::fs::read(path).map_err(|cause| LinkError::Io {
+    use std::io::Read;
+    let mut file = std::fs::File::open(path).map_err(|cause| LinkError::Io {
         context: format!("reading signing key {}", path.display()),
         cause,
     })?;
+    let meta = file.metadata().map_err(|cause| LinkError::Io {
+        context: format!("reading signing key {}", path.display()),
+        cause,
+    })?;
+    check_key_file_mode(path, &meta)?;
+    let mut bytes = Vec::with_capacity(80);
+    file.read_to_end(&mut bytes)
+        .map_err(|cause| LinkError::Io {
+            context: format!("reading signing key {}", path.display()),
+            cause,
+        })?;
     parse_signing_key(&bytes)
+}
+
+/// Refuses a key file that another user owns, or that its group or others
+/// may read, write or execute.
+pub fn check_key_file_mode(path: &Path, meta: &std::fs::Metadata) -> Result<(), LinkError> {
+    use std::os::unix::fs::MetadataExt;
+    let mode = meta.mode() & 0o7777;
+    let euid = nix::unistd::geteuid().as_raw();
+    if mode & 0o077 != 0 {
+        return Err(LinkError::KeyFileMode {
+            path: path.to_path_buf(),
+            reason: format!(
+                "mode {mode:04o} lets its group or others at it: it must be 0600 or stricter \
+                 (chmod 600 {})",
+                path.display()
+            ),
+        });
+    }
+    if meta.uid() != euid {
+        return Err(LinkError::KeyFileMode {
+            path: path.to_path_buf(),
+            reason: format!(
+                "owned by uid {}, not by the user reading it (uid {euid})",
+                meta.uid()
+            ),
+        });
+    }
+    Ok(())
 }
 
 /// Parses the contents of a signing key file (see [`load_signing_key`]).
@@ -182,16 +252,21 @@ pub struct LinkConfig {
     pub component_id: u8,
     /// MAVLink 2 signing, if any.
     pub signing: Option<SigningSettings>,
+    /// The peer's (system id, component id): a `udpin` link learns where to
+    /// send only from an accepted frame of these ids. `None`: from any
+    /// accepted frame (a ground-station port that any client may use).
+    pub peer_ids: Option<(u8, u8)>,
 }
 
 impl LinkConfig {
-    /// An unsigned link.
+    /// An unsigned link that learns its peer from any valid frame.
     pub fn new(url: impl Into<String>, system_id: u8, component_id: u8) -> Self {
         Self {
             url: url.into(),
             system_id,
             component_id,
             signing: None,
+            peer_ids: None,
         }
     }
 }
@@ -244,6 +319,7 @@ struct UdpRx {
 struct UdpLink {
     socket: UdpSocket,
     learn_peer: bool,
+    peer_ids: Option<(u8, u8)>,
     peer: Mutex<Option<SocketAddr>>,
     rx: Mutex<UdpRx>,
 }
@@ -260,9 +336,41 @@ pub struct MavLink {
     system_id: u8,
     component_id: u8,
     sequence: AtomicU8,
-    signing: Option<SigningData>,
-    allow_unsigned: bool,
+    signing: Mutex<Option<Signing>>,
     counters: Counters,
+}
+
+/// What one datagram held.
+#[derive(Default)]
+struct Decoded {
+    /// Frames accepted and queued.
+    accepted: usize,
+    /// Frames dropped for a missing or wrong signature (or a replay).
+    bad_signature: usize,
+    /// One of the accepted frames came from the configured peer.
+    from_peer: bool,
+}
+
+/// The signing state of a link: the crate's [`SigningData`] (timestamps and
+/// the per-stream replay check) and what is accepted unsigned.
+struct Signing {
+    data: std::sync::Arc<SigningData>,
+    allow_unsigned: bool,
+    accept_unsigned_ids: Vec<u32>,
+}
+
+impl Signing {
+    fn new(s: &SigningSettings) -> Self {
+        Self {
+            data: std::sync::Arc::new(SigningData::from_config(s.config())),
+            allow_unsigned: s.allow_unsigned,
+            accept_unsigned_ids: s.accept_unsigned_ids.clone(),
+        }
+    }
+}
+
+fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
+    m.lock().unwrap_or_else(|p| p.into_inner())
 }
 
 fn io_err(context: impl Into<String>) -> impl FnOnce(io::Error) -> LinkError {
@@ -283,7 +391,7 @@ impl MavLink {
         let transport = match Endpoint::parse(&config.url)? {
             Endpoint::UdpIn(addr) => {
                 let socket = UdpSocket::bind(addr).map_err(io_err(format!("binding {addr}")))?;
-                Self::udp(socket, None)
+                Self::udp(socket, None, config.peer_ids)
             }
             Endpoint::UdpOut(addr) => {
                 let local: SocketAddr = if addr.is_ipv4() {
@@ -292,7 +400,7 @@ impl MavLink {
                     (std::net::Ipv6Addr::UNSPECIFIED, 0).into()
                 };
                 let socket = UdpSocket::bind(local).map_err(io_err("binding an ephemeral port"))?;
-                Self::udp(socket, Some(addr))
+                Self::udp(socket, Some(addr), config.peer_ids)
             }
             Endpoint::Serial { .. } => {
                 let mut conn = mavlink::connect::<MavMessage>(&config.url)
@@ -308,19 +416,16 @@ impl MavLink {
             system_id: config.system_id,
             component_id: config.component_id,
             sequence: AtomicU8::new(0),
-            signing: config
-                .signing
-                .as_ref()
-                .map(|s| SigningData::from_config(s.config())),
-            allow_unsigned: config.signing.as_ref().is_none_or(|s| s.allow_unsigned),
+            signing: Mutex::new(config.signing.as_ref().map(Signing::new)),
             counters: Counters::default(),
         })
     }
 
-    fn udp(socket: UdpSocket, peer: Option<SocketAddr>) -> Transport {
+    fn udp(socket: UdpSocket, peer: Option<SocketAddr>, peer_ids: Option<(u8, u8)>) -> Transport {
         Transport::Udp(UdpLink {
             socket,
             learn_peer: peer.is_none(),
+            peer_ids,
             peer: Mutex::new(peer),
             rx: Mutex::new(UdpRx {
                 buf: vec![0; MAX_DATAGRAM],
@@ -353,6 +458,19 @@ impl MavLink {
             Transport::Udp(u) => *u.peer.lock().unwrap_or_else(|p| p.into_inner()),
             Transport::Serial(_) => None,
         }
+    }
+
+    /// Whether the link signs and verifies now.
+    pub fn signing_active(&self) -> bool {
+        lock(&self.signing).is_some()
+    }
+
+    /// Replaces the signing of a UDP link from now on (`None`: unsigned,
+    /// everything accepted), as a `SETUP_SIGNING` does on an autopilot. The
+    /// new key starts with fresh streams; outgoing timestamps stay at least
+    /// the current time. A serial link keeps the signing it was opened with.
+    pub fn set_signing(&self, signing: Option<&SigningSettings>) {
+        *lock(&self.signing) = signing.map(Signing::new);
     }
 
     /// A snapshot of the counters.
@@ -394,12 +512,13 @@ impl MavLink {
                 // On the stack: a MAVLink 2 frame is at most 280 bytes
                 // (header 10, payload 255, checksum 2, signature 13).
                 let mut frame = [0u8; 280];
+                let signing = lock(&self.signing).as_ref().map(|s| s.data.clone());
                 mavlink::write_versioned_msg_signed(
                     &mut io::Cursor::new(&mut frame[..]),
                     MavlinkVersion::V2,
                     header,
                     msg,
-                    self.signing.as_ref(),
+                    signing.as_deref(),
                 )
                 .map_err(|e| LinkError::Encode(e.to_string()))
                 .and_then(|len| {
@@ -467,10 +586,13 @@ impl MavLink {
             match u.socket.recv_from(buf) {
                 Ok((n, from)) => {
                     bump(&self.counters.rx_datagrams);
-                    let accepted = self.decode_datagram(&buf[..n], queue);
-                    if accepted == 0 {
+                    let d = self.decode_datagram(&buf[..n], queue, u.peer_ids);
+                    if d.accepted == 0 && d.bad_signature == 0 {
                         bump(&self.counters.rx_garbage_datagrams);
-                    } else if u.learn_peer {
+                    }
+                    // Only an accepted (authenticated, when signing) frame
+                    // of the configured peer says where the peer is.
+                    if d.from_peer && u.learn_peer {
                         *u.peer.lock().unwrap_or_else(|p| p.into_inner()) = Some(from);
                     }
                 }
@@ -505,14 +627,17 @@ impl MavLink {
         }
     }
 
-    /// Decodes every frame of one datagram into `queue`; returns how many were accepted.
+    /// Decodes every frame of one datagram into `queue`; returns how many
+    /// were accepted, and whether one of them came from `peer_ids` (any
+    /// accepted frame when `None`).
     fn decode_datagram(
         &self,
         datagram: &[u8],
         queue: &mut VecDeque<(MavHeader, MavMessage)>,
-    ) -> usize {
+        peer_ids: Option<(u8, u8)>,
+    ) -> Decoded {
         let mut reader = MavlinkReader::new(datagram);
-        let mut accepted = 0;
+        let mut d = Decoded::default();
         // Each raw read consumes at least one frame; a datagram holds at most len/12 frames.
         for _ in 0..=datagram.len() / 12 {
             let raw = match reader.read_any_raw_message::<MavMessage>() {
@@ -525,6 +650,7 @@ impl MavLink {
             };
             if !self.signature_ok(&raw) {
                 bump(&self.counters.rx_bad_signature);
+                d.bad_signature += 1;
                 continue;
             }
             match MavMessage::parse(raw.version(), raw.message_id(), raw.payload()) {
@@ -535,22 +661,37 @@ impl MavLink {
                         sequence: raw.sequence(),
                     };
                     bump(&self.counters.rx_messages);
+                    d.from_peer |= peer_ids.is_none_or(|(sys, comp)| {
+                        header.system_id == u32::from(sys) && header.component_id == comp
+                    });
                     queue.push_back((header, msg));
-                    accepted += 1;
+                    d.accepted += 1;
                 }
                 Err(_) => bump(&self.counters.rx_parse_errors),
             }
         }
-        accepted
+        d
     }
 
     fn signature_ok(&self, raw: &MAVLinkMessageRaw) -> bool {
-        let Some(signing) = &self.signing else {
+        let guard = lock(&self.signing);
+        let Some(signing) = guard.as_ref() else {
             return true;
         };
         match raw {
-            MAVLinkMessageRaw::V1(_) => self.allow_unsigned,
-            MAVLinkMessageRaw::V2(m) => signing.verify_signature(m),
+            MAVLinkMessageRaw::V1(m) => {
+                signing.allow_unsigned
+                    || signing
+                        .accept_unsigned_ids
+                        .contains(&u32::from(m.message_id()))
+            }
+            MAVLinkMessageRaw::V2(m) => {
+                let signed = m.incompatibility_flags() & IFLAG_SIGNED != 0;
+                if !signed && signing.accept_unsigned_ids.contains(&m.message_id()) {
+                    return true;
+                }
+                signing.data.verify_signature(m)
+            }
         }
     }
 

@@ -168,12 +168,209 @@ fn garbage_is_counted_and_never_stops_the_link_nor_steals_the_peer() {
 }
 
 fn signing(key: [u8; 32]) -> SigningSettings {
-    SigningSettings {
-        key,
-        link_id: 0,
-        sign_outgoing: true,
-        allow_unsigned: false,
+    SigningSettings::with_key(key, 0)
+}
+
+/// A file with mode 0600 holding `contents`.
+fn private_file(path: &std::path::Path, contents: &[u8]) {
+    use std::os::unix::fs::OpenOptionsExt;
+    let mut f = std::fs::OpenOptions::new()
+        .write(true)
+        .create_new(true)
+        .mode(0o600)
+        .open(path)
+        .unwrap();
+    f.write_all(contents).unwrap();
+}
+
+fn addr_of(link: &MavLink) -> Option<std::net::SocketAddr> {
+    link.local_addr().map(|a| ([127, 0, 0, 1], a.port()).into())
+}
+
+#[test]
+fn udpin_learns_its_peer_only_from_the_configured_ids() {
+    let mut cfg = LinkConfig::new("udpin:127.0.0.1:0", 1, 191);
+    cfg.peer_ids = Some((1, 1));
+    let srv = MavLink::open(&cfg).unwrap();
+    let port = srv.local_addr().unwrap().port();
+    let other = MavLink::open(&LinkConfig::new(format!("udpout:127.0.0.1:{port}"), 99, 1)).unwrap();
+    let autopilot = client_of(&srv, None);
+    // Another system's heartbeat is delivered (the caller counts it) but
+    // says nothing about where the autopilot is.
+    other.send(&px4_heartbeat(Px4Mode::Offboard, true)).unwrap();
+    let (h, _) = srv
+        .recv_timeout(WAIT)
+        .unwrap()
+        .expect("the frame of system 99");
+    assert_eq!(h.system_id, 99);
+    assert_eq!(srv.peer_addr(), None, "system 99 must not become the peer");
+    assert_eq!(srv.send(&onboard_heartbeat()).unwrap(), 0);
+    autopilot
+        .send(&px4_heartbeat(Px4Mode::Position, false))
+        .unwrap();
+    assert!(is_heartbeat(&srv.recv_timeout(WAIT).unwrap()));
+    assert_eq!(srv.peer_addr(), addr_of(&autopilot));
+    other.send(&px4_heartbeat(Px4Mode::Offboard, true)).unwrap();
+    assert!(is_heartbeat(&srv.recv_timeout(WAIT).unwrap()));
+    assert_eq!(
+        srv.peer_addr(),
+        addr_of(&autopilot),
+        "a later frame of system 99 must not redirect the link"
+    );
+    srv.send(&onboard_heartbeat()).unwrap();
+    assert!(is_heartbeat(&autopilot.recv_timeout(WAIT).unwrap()));
+    assert!(
+        other
+            .recv_timeout(Duration::from_millis(100))
+            .unwrap()
+            .is_none(),
+        "system 99 receives nothing"
+    );
+}
+
+#[test]
+fn unsigned_or_forged_frames_of_the_right_ids_never_become_the_peer() {
+    let key = [0x42; 32];
+    let mut cfg = LinkConfig::new("udpin:127.0.0.1:0", 1, 191);
+    cfg.signing = Some(signing(key));
+    cfg.peer_ids = Some((1, 1));
+    let srv = MavLink::open(&cfg).unwrap();
+    let unsigned = client_of(&srv, None);
+    let forged = client_of(&srv, Some(signing([0x43; 32])));
+    unsigned
+        .send(&px4_heartbeat(Px4Mode::Offboard, true))
+        .unwrap();
+    forged
+        .send(&px4_heartbeat(Px4Mode::Offboard, true))
+        .unwrap();
+    assert!(
+        srv.recv_timeout(Duration::from_millis(200))
+            .unwrap()
+            .is_none()
+    );
+    assert_eq!(srv.peer_addr(), None);
+    assert_eq!(srv.stats().rx_bad_signature, 2);
+    assert_eq!(srv.stats().rx_garbage_datagrams, 0);
+    let good = client_of(&srv, Some(signing(key)));
+    good.send(&px4_heartbeat(Px4Mode::Offboard, true)).unwrap();
+    assert!(is_heartbeat(&srv.recv_timeout(WAIT).unwrap()));
+    assert_eq!(srv.peer_addr(), addr_of(&good));
+}
+
+#[test]
+fn a_replayed_signed_frame_is_dropped() {
+    let key = [0x77; 32];
+    // Capture what a signing autopilot puts on the wire.
+    let tap = UdpSocket::bind("127.0.0.1:0").unwrap();
+    tap.set_read_timeout(Some(WAIT)).unwrap();
+    let mut out = LinkConfig::new(
+        format!("udpout:127.0.0.1:{}", tap.local_addr().unwrap().port()),
+        1,
+        1,
+    );
+    out.signing = Some(signing(key));
+    let autopilot = MavLink::open(&out).unwrap();
+    autopilot
+        .send(&px4_heartbeat(Px4Mode::Offboard, true))
+        .unwrap();
+    let mut buf = [0u8; 300];
+    let (n, _) = tap.recv_from(&mut buf).unwrap();
+    let frame = &buf[..n];
+    assert_eq!(frame[2] & 1, 1, "the frame is signed");
+    let mut cfg = LinkConfig::new("udpin:127.0.0.1:0", 1, 191);
+    cfg.signing = Some(signing(key));
+    cfg.peer_ids = Some((1, 1));
+    let srv = MavLink::open(&cfg).unwrap();
+    let port = srv.local_addr().unwrap().port();
+    let real = UdpSocket::bind("127.0.0.1:0").unwrap();
+    real.send_to(frame, ("127.0.0.1", port)).unwrap();
+    assert!(is_heartbeat(&srv.recv_timeout(WAIT).unwrap()));
+    assert_eq!(srv.peer_addr(), real.local_addr().ok());
+    // The same bytes again, from elsewhere: same stream, same timestamp.
+    let attacker = UdpSocket::bind("127.0.0.1:0").unwrap();
+    attacker.send_to(frame, ("127.0.0.1", port)).unwrap();
+    assert!(
+        srv.recv_timeout(Duration::from_millis(200))
+            .unwrap()
+            .is_none(),
+        "a replay must be dropped"
+    );
+    let s = srv.stats();
+    assert_eq!((s.rx_messages, s.rx_bad_signature), (1, 1));
+    assert_eq!(
+        srv.peer_addr(),
+        real.local_addr().ok(),
+        "a replay redirects nothing"
+    );
+    // A newer frame of the same stream still passes.
+    autopilot
+        .send(&px4_heartbeat(Px4Mode::Offboard, true))
+        .unwrap();
+    let (n, _) = tap.recv_from(&mut buf).unwrap();
+    real.send_to(&buf[..n], ("127.0.0.1", port)).unwrap();
+    assert!(is_heartbeat(&srv.recv_timeout(WAIT).unwrap()));
+}
+
+#[test]
+fn allowlisted_messages_pass_unsigned_and_nothing_else() {
+    let key = [0x21; 32];
+    let mut s = signing(key);
+    s.accept_unsigned_ids = vec![0]; // HEARTBEAT, as PX4
+    let mut cfg = LinkConfig::new("udpin:127.0.0.1:0", 1, 1);
+    cfg.signing = Some(s);
+    let srv = MavLink::open(&cfg).unwrap();
+    let unsigned = client_of(&srv, None);
+    unsigned
+        .send(&uam_mavlink_link::messages::velocity_setpoint(
+            0,
+            uam_mavlink_link::Target::default(),
+            &uam_mavlink_link::VelocitySetpoint::ZERO,
+        ))
+        .unwrap();
+    unsigned.send(&onboard_heartbeat()).unwrap();
+    let (_, m) = srv.recv_timeout(WAIT).unwrap().expect("the heartbeat");
+    assert!(matches!(m, MavMessage::HEARTBEAT(_)));
+    assert!(
+        srv.recv_timeout(Duration::from_millis(100))
+            .unwrap()
+            .is_none()
+    );
+    assert_eq!(srv.stats().rx_bad_signature, 1);
+    // Signing switched off at run time (SETUP_SIGNING with a blank key): all passes.
+    srv.set_signing(None);
+    assert!(!srv.signing_active());
+    unsigned
+        .send(&uam_mavlink_link::messages::velocity_setpoint(
+            0,
+            uam_mavlink_link::Target::default(),
+            &uam_mavlink_link::VelocitySetpoint::ZERO,
+        ))
+        .unwrap();
+    assert!(srv.recv_timeout(WAIT).unwrap().is_some());
+}
+
+#[test]
+fn key_files_open_to_others_are_refused() {
+    use std::os::unix::fs::PermissionsExt;
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("mavlink.key");
+    private_file(&path, &[9; 32]);
+    assert_eq!(load_signing_key(&path).unwrap(), [9; 32]);
+    for mode in [0o640, 0o604, 0o660, 0o644, 0o610] {
+        std::fs::set_permissions(&path, std::fs::Permissions::from_mode(mode)).unwrap();
+        let e = load_signing_key(&path).unwrap_err();
+        assert!(matches!(e, LinkError::KeyFileMode { .. }), "{mode:o}: {e}");
+        let text = e.to_string();
+        assert!(
+            text.contains(&path.display().to_string()) && text.contains(&format!("{mode:04o}")),
+            "{text}"
+        );
     }
+    std::fs::set_permissions(&path, std::fs::Permissions::from_mode(0o400)).unwrap();
+    assert!(
+        load_signing_key(&path).is_ok(),
+        "0400 is stricter than 0600"
+    );
 }
 
 #[test]
@@ -207,12 +404,11 @@ fn signing_key_files_raw_or_hex() {
     let key: [u8; 32] = std::array::from_fn(|i| i as u8 * 7);
     let dir = tempfile::tempdir().unwrap();
     let raw = dir.path().join("raw.key");
-    std::fs::write(&raw, key).unwrap();
+    private_file(&raw, &key);
     assert_eq!(load_signing_key(&raw).unwrap(), key);
     let hex = dir.path().join("hex.key");
-    let mut f = std::fs::File::create(&hex).unwrap();
     let text: String = key.iter().map(|b| format!("{b:02X}")).collect();
-    writeln!(f, "  {text}").unwrap();
+    private_file(&hex, format!("  {text}\n").as_bytes());
     assert_eq!(load_signing_key(&hex).unwrap(), key);
     let s = SigningSettings::from_key_file(&hex, 3).unwrap();
     assert!(s.sign_outgoing && !s.allow_unsigned && s.link_id == 3);

@@ -9,7 +9,9 @@
 //! - [`TestRng`]: a seeded random generator with the few draws tests use;
 //! - [`Pty`]: a pseudo-terminal pair in raw mode, a serial device for tests;
 //! - [`CountingAlloc`] and [`count_allocations`]: the no-allocation tests
-//!   of the services' steady-state steps.
+//!   of the services' steady-state steps;
+//! - [`signing_key_file`]: a fresh MAVLink 2 signing key in a mode-0600
+//!   file, for the tests that talk to a signed bridge or autopilot.
 //!
 //! Only `[dev-dependencies]` (and the system-test crate) may name this
 //! crate; a layout test holds that rule.
@@ -52,6 +54,25 @@ pub fn wait_for<T>(timeout: Duration, mut f: impl FnMut() -> Option<T>) -> Optio
         }
         std::thread::sleep(Duration::from_millis(1));
     }
+}
+
+/// Writes a fresh random 32-byte MAVLink 2 signing key to `dir/name` with
+/// mode 0600 (as the bridge requires) and returns its path and the key.
+pub fn signing_key_file(dir: &std::path::Path, name: &str) -> (std::path::PathBuf, [u8; 32]) {
+    use rand::Rng;
+    use std::io::Write;
+    use std::os::unix::fs::OpenOptionsExt;
+    let key: [u8; 32] = rand::rng().random();
+    let path = dir.join(name);
+    let mut f = std::fs::OpenOptions::new()
+        .write(true)
+        .create(true)
+        .truncate(true)
+        .mode(0o600)
+        .open(&path)
+        .expect("create the signing key file");
+    f.write_all(&key).expect("write the signing key");
+    (path, key)
 }
 
 #[cfg(test)]
