@@ -41,6 +41,24 @@ pub enum ConfigError {
         /// The broken rule, with the values.
         rule: String,
     },
+    /// A value lies beyond the fixed physical envelope
+    /// ([`uam_msgs::envelope`]), which no configuration widens.
+    #[error(
+        "{file}: {key}: {value} is beyond the physical envelope {limit} \
+         (uam_msgs::envelope::{name}, docs/safety.md \"Envelopes\")"
+    )]
+    OutOfEnvelope {
+        /// The file.
+        file: String,
+        /// The key, dotted (`body.velocity_mps[0]`).
+        key: String,
+        /// The value given.
+        value: f64,
+        /// The limit, `[min, max] unit`.
+        limit: uam_msgs::envelope::Limit,
+        /// The limit's name in [`uam_msgs::envelope`].
+        name: &'static str,
+    },
     /// A `--set key=value` override is malformed.
     #[error("--set {spec}: {message}")]
     Override {
@@ -55,7 +73,9 @@ impl ConfigError {
     /// The key the error is about, if it names one.
     pub fn key(&self) -> Option<&str> {
         match self {
-            ConfigError::Schema { key, .. } | ConfigError::Invalid { key, .. } => Some(key),
+            ConfigError::Schema { key, .. }
+            | ConfigError::Invalid { key, .. }
+            | ConfigError::OutOfEnvelope { key, .. } => Some(key),
             _ => None,
         }
     }

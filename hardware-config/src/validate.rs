@@ -4,6 +4,7 @@ use crate::ConfigError;
 use crate::airframe::{Airframe, BusKind, Mocap, MocapKind, Recorder, Zenoh, ZenohMode};
 use crate::mission::{EE_ROWS, Mission};
 use crate::scenario::{Scenario, Sim};
+use uam_msgs::envelope::{self, Limit};
 
 /// Collects the first broken rule with its key.
 pub(crate) struct Checker<'a> {
@@ -23,6 +24,20 @@ impl<'a> Checker<'a> {
                 file: self.file.to_string(),
                 key: key.into(),
                 rule: rule(),
+            });
+        }
+    }
+
+    /// Records `v` against `key` unless `limit` (the envelope constant
+    /// `name`) contains it.
+    fn within(&mut self, v: f64, limit: Limit, name: &'static str, key: impl Into<String>) {
+        if !limit.contains(v) && self.first.is_none() {
+            self.first = Some(ConfigError::OutOfEnvelope {
+                file: self.file.to_string(),
+                key: key.into(),
+                value: v,
+                limit,
+                name,
             });
         }
     }
@@ -271,7 +286,112 @@ pub(crate) fn airframe(a: &Airframe, file: &str) -> Result<(), ConfigError> {
         || format!("must be distinct CPU numbers below 1024 ([]: all CPUs), got {cpus:?}"),
     );
     check_zenoh(&mut c, &a.zenoh);
+    check_envelope(&mut c, a);
     c.finish()
+}
+
+/// Records a value beyond the envelope limit `$limit` (a constant of
+/// [`uam_msgs::envelope`], named in the error) against `$key`.
+macro_rules! within {
+    ($c:expr, $v:expr, $limit:ident, $key:expr) => {
+        $c.within($v, envelope::$limit, stringify!($limit), $key)
+    };
+}
+
+/// The fixed physical envelope ([`uam_msgs::envelope`]): checked after
+/// the other rules, so that a value both malformed and out of the
+/// envelope gets the more specific message.
+fn check_envelope(c: &mut Checker<'_>, a: &Airframe) {
+    for (i, b) in a.body.velocity_mps.iter().enumerate() {
+        let key = format!("body.velocity_mps[{i}]");
+        for v in b {
+            let name = if i < 2 {
+                "BODY_HORIZONTAL_VELOCITY_MPS"
+            } else {
+                "BODY_VERTICAL_VELOCITY_MPS"
+            };
+            c.within(*v, envelope::body_velocity_mps(i), name, key.clone());
+        }
+    }
+    for v in a.body.yaw_rate_radps {
+        within!(c, v, BODY_YAW_RATE_RADPS, "body.yaw_rate_radps");
+    }
+    for (i, j) in a.arm.joints.iter().enumerate() {
+        for v in j.velocity_radps {
+            let key = format!("arm.joints[{i}].velocity_radps");
+            within!(c, v, JOINT_VELOCITY_RADPS, key);
+        }
+        for v in j.limit_rad {
+            within!(
+                c,
+                v,
+                JOINT_POSITION_RAD,
+                format!("arm.joints[{i}].limit_rad")
+            );
+        }
+    }
+    let r = &a.rates;
+    within!(c, r.mocap_hz, MOCAP_RATE_HZ, "rates.mocap_hz");
+    within!(
+        c,
+        r.joint_state_hz,
+        JOINT_STATE_RATE_HZ,
+        "rates.joint_state_hz"
+    );
+    within!(c, r.autopilot_hz, AUTOPILOT_RATE_HZ, "rates.autopilot_hz");
+    let sp = a.mavlink.setpoint_rate_hz;
+    within!(c, sp, SETPOINT_RATE_HZ, "mavlink.setpoint_rate_hz");
+    let t = &a.timeouts;
+    within!(c, t.mocap_ms, MOCAP_TIMEOUT_MS, "timeouts.mocap_ms");
+    let js = t.joint_state_ms;
+    within!(c, js, JOINT_STATE_TIMEOUT_MS, "timeouts.joint_state_ms");
+    within!(
+        c,
+        t.autopilot_ms,
+        AUTOPILOT_TIMEOUT_MS,
+        "timeouts.autopilot_ms"
+    );
+    within!(c, t.state_ms, STATE_TIMEOUT_MS, "timeouts.state_ms");
+    within!(
+        c,
+        t.reference_ms,
+        REFERENCE_TIMEOUT_MS,
+        "timeouts.reference_ms"
+    );
+    let nr = t.no_reference_ms;
+    within!(c, nr, NO_REFERENCE_TIMEOUT_MS, "timeouts.no_reference_ms");
+    within!(
+        c,
+        t.heartbeat_ms,
+        HEARTBEAT_TIMEOUT_MS,
+        "timeouts.heartbeat_ms"
+    );
+    let sh = t.service_health_ms;
+    within!(
+        c,
+        sh,
+        SERVICE_HEALTH_TIMEOUT_MS,
+        "timeouts.service_health_ms"
+    );
+    let p = &a.planner;
+    for (i, k) in p.k1.iter().enumerate() {
+        within!(c, *k, TASK_GAIN_K1, format!("planner.k1[{i}]"));
+    }
+    within!(c, p.k2, TASK_GAIN_K2, "planner.k2");
+    within!(c, p.k3, TASK_GAIN_K3, "planner.k3");
+    within!(
+        c,
+        p.hard_limit_gain,
+        HARD_LIMIT_GAIN,
+        "planner.hard_limit_gain"
+    );
+    within!(
+        c,
+        p.regularization,
+        REGULARIZATION,
+        "planner.regularization"
+    );
+    within!(c, p.period_s, PLANNER_PERIOD_S, "planner.period_s");
 }
 
 fn check_recorder(c: &mut Checker<'_>, r: &Recorder) {

@@ -574,3 +574,240 @@ fn the_zenoh_section_defaults_to_the_telemetry_set_and_its_errors_name_the_key()
     assert_eq!(Zenoh::inbound_refusal("state"), None);
     assert!(Zenoh::inbound_refusal("plan/gripper").is_some());
 }
+
+/// An override as `--set` gives it (`CommonArgs::load_airframe` passes its
+/// `--set` list to `Airframe::paper_with`, or to `Airframe::load` with a file).
+fn out_of_envelope(set: &str) -> (String, String, f64) {
+    match bad(&[set]) {
+        ConfigError::OutOfEnvelope {
+            key, limit, value, ..
+        } => (key, limit.to_string(), value),
+        e => panic!("{set}: not an envelope error: {e}"),
+    }
+}
+
+#[test]
+fn values_beyond_the_physical_envelope_are_refused_naming_the_key_and_the_limit() {
+    let cases = [
+        (
+            "body.velocity_mps=[[-30, 30], [-30, 30], [-1, 1]]",
+            "body.velocity_mps[0]",
+            "[-1, 1] m/s",
+        ),
+        (
+            "body.velocity_mps[1]=[-0.5, 30]",
+            "body.velocity_mps[1]",
+            "[-1, 1] m/s",
+        ),
+        (
+            "body.velocity_mps[2]=[-1, 0.2]",
+            "body.velocity_mps[2]",
+            "[-0.5, 0.5] m/s",
+        ),
+        ("timeouts.mocap_ms=1e9", "timeouts.mocap_ms", "[0, 250] ms"),
+        (
+            "timeouts.reference_ms=300",
+            "timeouts.reference_ms",
+            "[0, 250] ms",
+        ),
+        (
+            "body.yaw_rate_radps=[-6, 6]",
+            "body.yaw_rate_radps",
+            "[-1, 1] rad/s",
+        ),
+        (
+            "arm.joints[2].velocity_radps=[-10, 10]",
+            "arm.joints[2].velocity_radps",
+            "[-2, 2] rad/s",
+        ),
+        (
+            "arm.joints[1].limit_rad=[-7, 7]",
+            "arm.joints[1].limit_rad",
+            "[-3.141592653589793, 3.141592653589793] rad",
+        ),
+        ("rates.mocap_hz=5000", "rates.mocap_hz", "[30, 1000] Hz"),
+        ("planner.k1[2]=50", "planner.k1[2]", "[0, 5] 1/s"),
+        (
+            "planner.period_s=0.0001",
+            "planner.period_s",
+            "[0.001, 0.05] s",
+        ),
+    ];
+    for (set, key, limit) in cases {
+        let (k, l, _) = out_of_envelope(set);
+        assert_eq!((k.as_str(), l.as_str()), (key, limit), "{set}");
+        let msg = bad(&[set]).to_string();
+        assert!(
+            msg.starts_with(&format!("airframes/paper-uam.toml: {key}: ")),
+            "{msg}"
+        );
+        assert!(
+            msg.contains(limit) && msg.contains("physical envelope"),
+            "{msg}"
+        );
+    }
+    let (_, _, v) = out_of_envelope("timeouts.mocap_ms=1e9");
+    assert_eq!(v, 1e9);
+    assert!(
+        bad(&["timeouts.mocap_ms=1e9"])
+            .to_string()
+            .contains("uam_msgs::envelope::MOCAP_TIMEOUT_MS"),
+    );
+    // The same through a file of one's own, and in the file itself.
+    let dir = tempfile::tempdir().expect("temp dir");
+    let path = dir.path().join("wide.toml");
+    std::fs::write(&path, uam_config::PAPER_AIRFRAME_TOML).expect("write");
+    let e = Airframe::load(&path, &["timeouts.mocap_ms=1e9".into()]).unwrap_err();
+    assert_eq!(e.key(), Some("timeouts.mocap_ms"), "{e}");
+    let wide = uam_config::PAPER_AIRFRAME_TOML.replace(
+        "velocity_mps = [[-0.5, 0.5], [-0.5, 0.5], [-0.2, 0.2]]",
+        "velocity_mps = [[-0.5, 0.5], [-30.0, 30.0], [-0.2, 0.2]]",
+    );
+    let e = Airframe::from_toml(&wide, "wide.toml", &[]).unwrap_err();
+    assert!(matches!(e, ConfigError::OutOfEnvelope { .. }), "{e}");
+    assert_eq!(e.key(), Some("body.velocity_mps[1]"), "{e}");
+}
+
+#[test]
+fn the_shipped_airframe_is_inside_the_envelope_and_every_value_at_a_limit_passes() {
+    use uam_msgs::envelope::{self as env, Limit};
+    let a = Airframe::paper();
+    for (i, b) in a.body.velocity_mps.iter().enumerate() {
+        assert!(b.iter().all(|v| env::body_velocity_mps(i).contains(*v)));
+    }
+    assert!(env::MOCAP_TIMEOUT_MS.contains(a.timeouts.mocap_ms));
+    // (key, limit, is the key a [lower, upper] pair, may the value be the limit's min)
+    let cases: &[(&str, Limit, bool, bool)] = &[
+        (
+            "body.velocity_mps[0]",
+            env::BODY_HORIZONTAL_VELOCITY_MPS,
+            true,
+            true,
+        ),
+        (
+            "body.velocity_mps[1]",
+            env::BODY_HORIZONTAL_VELOCITY_MPS,
+            true,
+            true,
+        ),
+        (
+            "body.velocity_mps[2]",
+            env::BODY_VERTICAL_VELOCITY_MPS,
+            true,
+            true,
+        ),
+        ("body.yaw_rate_radps", env::BODY_YAW_RATE_RADPS, true, true),
+        (
+            "arm.joints[1].velocity_radps",
+            env::JOINT_VELOCITY_RADPS,
+            true,
+            true,
+        ),
+        (
+            "arm.joints[3].limit_rad",
+            env::JOINT_POSITION_RAD,
+            true,
+            true,
+        ),
+        ("rates.mocap_hz", env::MOCAP_RATE_HZ, false, true),
+        (
+            "rates.joint_state_hz",
+            env::JOINT_STATE_RATE_HZ,
+            false,
+            true,
+        ),
+        ("rates.autopilot_hz", env::AUTOPILOT_RATE_HZ, false, true),
+        (
+            "mavlink.setpoint_rate_hz",
+            env::SETPOINT_RATE_HZ,
+            false,
+            true,
+        ),
+        ("timeouts.mocap_ms", env::MOCAP_TIMEOUT_MS, false, false),
+        (
+            "timeouts.joint_state_ms",
+            env::JOINT_STATE_TIMEOUT_MS,
+            false,
+            false,
+        ),
+        (
+            "timeouts.autopilot_ms",
+            env::AUTOPILOT_TIMEOUT_MS,
+            false,
+            false,
+        ),
+        ("timeouts.state_ms", env::STATE_TIMEOUT_MS, false, false),
+        (
+            "timeouts.reference_ms",
+            env::REFERENCE_TIMEOUT_MS,
+            false,
+            false,
+        ),
+        (
+            "timeouts.no_reference_ms",
+            env::NO_REFERENCE_TIMEOUT_MS,
+            false,
+            false,
+        ),
+        (
+            "timeouts.heartbeat_ms",
+            env::HEARTBEAT_TIMEOUT_MS,
+            false,
+            false,
+        ),
+        (
+            "timeouts.service_health_ms",
+            env::SERVICE_HEALTH_TIMEOUT_MS,
+            false,
+            false,
+        ),
+        ("planner.k1[0]", env::TASK_GAIN_K1, false, true),
+        ("planner.k1[5]", env::TASK_GAIN_K1, false, true),
+        ("planner.k2", env::TASK_GAIN_K2, false, true),
+        ("planner.k3", env::TASK_GAIN_K3, false, true),
+        (
+            "planner.hard_limit_gain",
+            env::HARD_LIMIT_GAIN,
+            false,
+            false,
+        ),
+        ("planner.regularization", env::REGULARIZATION, false, true),
+        ("planner.period_s", env::PLANNER_PERIOD_S, false, true),
+    ];
+    for &(key, l, pair, min_ok) in cases {
+        let (lo, hi) = (l.min, l.max);
+        let at = |lo: f64, hi: f64| {
+            if pair {
+                format!("{key}=[{lo:?}, {hi:?}]")
+            } else {
+                format!("{key}={hi:?}")
+            }
+        };
+        let ok = |set: String| {
+            if let Err(e) = Airframe::paper_with(std::slice::from_ref(&set)) {
+                panic!("{set}: at the limit {l}, refused: {e}");
+            }
+        };
+        ok(at(lo, hi));
+        if min_ok && !pair {
+            ok(format!("{key}={lo:?}"));
+        }
+        let beyond = at(lo, hi.next_up());
+        if key == "planner.hard_limit_gain" {
+            // The older rule of the same limit speaks first.
+            let e = bad(&[&beyond]);
+            assert_eq!(e.key(), Some(key), "{e}");
+            assert!(e.to_string().contains("must be in (0, 1]"), "{e}");
+        } else {
+            let (k, limit, _) = out_of_envelope(&beyond);
+            assert_eq!((k.as_str(), limit), (key, l.to_string()));
+        }
+        if pair {
+            let (k, _, _) = out_of_envelope(&at(lo.next_down(), hi));
+            assert_eq!(k, key);
+        } else if min_ok {
+            let e = bad(&[&format!("{key}={:?}", lo.next_down())]);
+            assert_eq!(e.key(), Some(key), "{e}");
+        }
+    }
+}

@@ -25,9 +25,13 @@
 //!
 //! [`counters`] names the slots of each service's [`Health::counters`].
 //!
+//! [`envelope`] holds the fixed physical limits (velocities, rates,
+//! timeouts, gains) that validation and the drivers enforce.
+//!
 //! With the `serde` feature every message is `Serialize`/`Deserialize`.
 
 pub mod counters;
+pub mod envelope;
 mod header;
 mod messages;
 pub mod stamp;
