@@ -204,10 +204,10 @@ fn the_lint_fails_on_an_unknown_key_that_verify_only_warns_about() {
     let dir = prefix.join("etc/systemd/system");
     let unit = dir.join("uam-planner.service");
     let text = fs::read_to_string(&unit).unwrap();
-    assert!(text.contains("\nRestart=on-failure\n"));
+    assert!(text.contains("\nRestart=always\n"));
     fs::write(
         &unit,
-        text.replace("\nRestart=on-failure\n", "\nRestartt=on-failure\n"),
+        text.replace("\nRestart=always\n", "\nRestartt=always\n"),
     )
     .unwrap();
     let (ok, out) = verify(&analyze, &dir, "uam-planner.service");
@@ -410,7 +410,9 @@ fn units_follow_the_deployment_rules() {
         };
         assert_eq!(one("Type"), "notify", "{s}");
         assert!(!one("WatchdogSec").is_empty(), "{s}");
-        assert_eq!(one("Restart"), "on-failure", "{s}");
+        // Any exit of a control-path service (and the recorder) is a fault:
+        // a clean one too (exit 0, an external SIGTERM).
+        assert_eq!(one("Restart"), "always", "{s}");
         assert!(!one("StartLimitIntervalSec").is_empty(), "{s}");
         assert!(!one("StartLimitBurst").is_empty(), "{s}");
         assert_eq!(one("RemoveIPC"), "no", "{s}");

@@ -91,7 +91,11 @@ pub enum PolicyError {
 }
 
 /// The shipped units of the services, built into the binary.
-const UNITS: [(&str, &str); 6] = [
+const UNITS: [(&str, &str); 7] = [
+    (
+        "uam-recorder",
+        include_str!("../../../systemd/uam-recorder.service"),
+    ),
     (
         "uam-zenoh-bridge",
         include_str!("../../../systemd/uam-zenoh-bridge.service"),
@@ -269,17 +273,21 @@ mod tests {
     use std::os::unix::process::ExitStatusExt;
     use std::time::Instant;
 
+    /// The control path and the recorder: every one restarted after any exit.
+    const ALWAYS: [&str; 6] = [
+        "uam-recorder",
+        "uam-mocap",
+        "uam-estimator",
+        "uam-planner",
+        "uam-arm-driver",
+        "uam-mavlink-bridge",
+    ];
+
     #[test]
-    fn the_shipped_units_restart_on_failure_after_half_a_second_with_a_one_second_watchdog() {
-        for s in [
-            "uam-mocap",
-            "uam-estimator",
-            "uam-planner",
-            "uam-arm-driver",
-            "uam-mavlink-bridge",
-        ] {
+    fn the_shipped_units_restart_always_after_half_a_second_with_a_one_second_watchdog() {
+        for s in ALWAYS {
             let p = Policy::shipped(s).unwrap();
-            assert_eq!(p.restart, Restart::OnFailure, "{s}");
+            assert_eq!(p.restart, Restart::Always, "{s}");
             assert_eq!(p.restart_sec, Duration::from_millis(500), "{s}");
             assert_eq!(p.start_limit_interval, Duration::from_secs(60), "{s}");
             assert_eq!(p.start_limit_burst, 5, "{s}");
@@ -291,6 +299,34 @@ mod tests {
             Policy::shipped("uam-simulator"),
             Err(PolicyError::NoUnit(_))
         ));
+        // The Zenoh bridge is telemetry, off the control path.
+        let z = Policy::shipped("uam-zenoh-bridge").unwrap();
+        assert_eq!(z.restart, Restart::OnFailure);
+    }
+
+    #[test]
+    fn under_always_a_clean_exit_and_an_external_sigterm_restart_too() {
+        let exit = |c: i32| Ending::Exited(ExitStatus::from_raw(c << 8));
+        let signal = |s: i32| Ending::Exited(ExitStatus::from_raw(s));
+        for s in ALWAYS {
+            let p = Policy::shipped(s).unwrap();
+            // `kill -TERM`: a clean ending, exit 0 or death by SIGTERM.
+            assert!(exit(0).clean() && signal(15).clean());
+            assert!(p.restarts_after(exit(0)), "{s}: exit 0");
+            assert!(p.restarts_after(signal(15)), "{s}: SIGTERM");
+            assert!(p.restarts_after(signal(2)), "{s}: SIGINT");
+            assert!(p.restarts_after(exit(1)), "{s}: exit 1");
+            assert!(p.restarts_after(signal(9)), "{s}: SIGKILL");
+            assert!(p.restarts_after(Ending::Watchdog), "{s}: watchdog");
+            assert!(p.restarts_after(Ending::Timeout), "{s}: start timeout");
+        }
+        // uam-mocap's status 2 (no mocap configured) stays down under always
+        // too, as systemd reads RestartPreventExitStatus= whatever Restart= is.
+        let m = Policy::shipped("uam-mocap").unwrap();
+        assert!(!m.restarts_after(exit(2)));
+        // The same text under on-failure does not restart a clean exit.
+        let f = Policy::parse("x.service", "[Service]\nRestart=on-failure\n").unwrap();
+        assert!(!f.restarts_after(exit(0)) && !f.restarts_after(signal(15)));
     }
 
     #[test]
@@ -321,7 +357,11 @@ mod tests {
 
     #[test]
     fn on_failure_restarts_after_a_crash_a_kill_or_the_watchdog_but_not_a_clean_stop() {
-        let p = Policy::shipped("uam-planner").unwrap();
+        let p = Policy::parse(
+            "x.service",
+            "[Service]\nRestart=on-failure\nRestartPreventExitStatus=\n",
+        )
+        .unwrap();
         let exit = |c: i32| Ending::Exited(ExitStatus::from_raw(c << 8));
         let signal = |s: i32| Ending::Exited(ExitStatus::from_raw(s));
         assert!(!p.restarts_after(exit(0)));
@@ -337,6 +377,7 @@ mod tests {
         let m = Policy::shipped("uam-mocap").unwrap();
         assert_eq!(m.restart_prevent_exit_status, vec![2]);
         assert!(!m.restarts_after(exit(2)));
+        assert!(m.restarts_after(exit(0)));
         assert!(m.restarts_after(exit(1)));
         assert!(m.restarts_after(signal(9)));
         let r = Policy::parse(

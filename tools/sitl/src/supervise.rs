@@ -1,7 +1,14 @@
 //! Supervision of the services as their shipped units say ([`Policy`]): a
 //! service that ends is restarted after `RestartSec=` when its `Restart=`
 //! asks for it, until its start limit is hit; a restart requested by the
-//! operator (`systemctl restart`, the `term:` fault) is immediate.
+//! operator (`systemctl restart`, the `restart:` fault) is immediate.
+//!
+//! A unit that is given up on (its start limit hit, or an ending its policy
+//! does not restart) either ends the run ([`GiveUp::EndRun`], `uam sitl`:
+//! the mission cannot be judged without it) or is reported and left down
+//! while the others go on ([`GiveUp::KeepOthers`], `uam launch`): what
+//! systemd does with `uam.target`, whose services are only `PartOf=` it
+//! and require none of each other, so a failed one stops nothing else.
 //!
 //! Everything here is wall time, as on the vehicle. In SITL the launcher
 //! asks the simulator for real time while a service is down
@@ -17,6 +24,17 @@ use uam_record::RestartRecord;
 
 use crate::children::{Children, Death};
 use crate::policy::{Policy, StartLimit};
+
+/// What a unit given up on does to the rest.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum GiveUp {
+    /// [`Supervisor::tick`] returns the death: the run ends.
+    #[default]
+    EndRun,
+    /// The unit is reported ([`Supervisor::failed`], an event line) and
+    /// stays down; the others go on.
+    KeepOthers,
+}
 
 struct Service {
     name: String,
@@ -37,6 +55,8 @@ pub struct Supervisor {
     services: Vec<Service>,
     records: Vec<RestartRecord>,
     events: Vec<String>,
+    give_up: GiveUp,
+    failed: Vec<Death>,
 }
 
 impl Supervisor {
@@ -47,7 +67,45 @@ impl Supervisor {
             services: Vec::new(),
             records: Vec::new(),
             events: Vec::new(),
+            give_up: GiveUp::EndRun,
+            failed: Vec::new(),
         }
+    }
+
+    /// Sets what a unit given up on does to the rest.
+    pub fn with_give_up(mut self, g: GiveUp) -> Self {
+        self.give_up = g;
+        self
+    }
+
+    /// The units given up on so far ([`GiveUp::KeepOthers`]), each with
+    /// its last death.
+    pub fn failed(&self) -> &[Death] {
+        &self.failed
+    }
+
+    /// The services still supervised (running, or to be started again).
+    pub fn supervised(&self) -> Vec<&str> {
+        self.services.iter().map(|s| s.name.as_str()).collect()
+    }
+
+    /// A service given up on: the run's end, or reported and left down.
+    fn give_up_on(&mut self, d: Death) -> Result<(), Death> {
+        if self.give_up == GiveUp::EndRun || !self.services.iter().any(|s| s.name == d.name) {
+            return Err(d);
+        }
+        let unit = self
+            .services
+            .iter()
+            .find(|s| s.name == d.name)
+            .map_or_else(|| d.name.clone(), |s| s.policy.unit.clone());
+        self.services.retain(|s| s.name != d.name);
+        self.events.push(format!(
+            "{unit} failed for good: {}; the other services go on",
+            d.what
+        ));
+        self.failed.push(d);
+        Ok(())
     }
 
     /// The children.
@@ -159,19 +217,19 @@ impl Supervisor {
             };
             let requested = s.term_sent.take().is_some();
             if !requested && !s.policy.restarts_after(d.ending) {
-                return Err(d);
+                self.give_up_on(d)?;
+                continue;
             }
             if !s.limit.admit(&s.policy, now) {
-                return Err(Death {
-                    what: format!(
-                        "{}; start limit hit ({} starts within {:.0} s): given up, as systemd gives up on {}",
-                        d.what,
-                        s.policy.start_limit_burst,
-                        s.policy.start_limit_interval.as_secs_f64(),
-                        s.policy.unit
-                    ),
-                    ..d
-                });
+                let what = format!(
+                    "{}; start limit hit ({} starts within {:.0} s): given up, as systemd gives up on {}",
+                    d.what,
+                    s.policy.start_limit_burst,
+                    s.policy.start_limit_interval.as_secs_f64(),
+                    s.policy.unit
+                );
+                self.give_up_on(Death { what, ..d })?;
+                continue;
             }
             let wait = if requested {
                 Duration::ZERO
@@ -199,6 +257,7 @@ impl Supervisor {
                 wait.as_secs_f64() * 1e3
             ));
         }
+        let mut unstarted = Vec::new();
         for s in &mut self.services {
             if s.restart_due.is_some_and(|t| now >= t) {
                 s.restart_due = None;
@@ -208,7 +267,7 @@ impl Supervisor {
                         .get(&s.name)
                         .map(|c| c.log.clone())
                         .unwrap_or_default();
-                    return Err(Death {
+                    unstarted.push(Death {
                         name: s.name.clone(),
                         what: format!("could not be started again: {e:#}"),
                         log,
@@ -216,6 +275,9 @@ impl Supervisor {
                     });
                 }
             }
+        }
+        for d in unstarted {
+            self.give_up_on(d)?;
         }
         Ok(())
     }
@@ -332,6 +394,95 @@ mod tests {
                 .iter()
                 .all(|r| r.why == "exited with status 1")
         );
+    }
+
+    #[test]
+    fn under_always_a_clean_exit_and_a_sigterm_from_outside_are_restarted_after_restart_sec() {
+        let dir = tempfile::tempdir().unwrap();
+        let mut sup = supervisor(dir.path());
+        sup.spawn_service("x", Path::new("/bin/true"), &[], &[], policy("always"))
+            .unwrap();
+        let d = run_until_given_up(&mut sup);
+        assert!(
+            d.what.contains("start limit hit (3 starts within 60 s)"),
+            "{}",
+            d.what
+        );
+        assert_eq!(sup.restarts().get("x"), Some(&2));
+        assert!(
+            sup.records()
+                .iter()
+                .all(|r| r.why == "exited with status 0")
+        );
+
+        // SIGTERM sent to the process, as `kill -TERM` from a shell: not a
+        // requested restart, so the policy decides, and `always` restarts.
+        let mut sup = supervisor(dir.path());
+        sup.spawn_service(
+            "y",
+            Path::new("/bin/sleep"),
+            &["30".into()],
+            &[],
+            policy("always"),
+        )
+        .unwrap();
+        let pid = sup.children().pid("y").unwrap();
+        nix::sys::signal::kill(nix::unistd::Pid::from_raw(pid as i32), Signal::SIGTERM).unwrap();
+        let start = Instant::now();
+        while sup.children().pid("y").is_none_or(|p| p == pid)
+            && start.elapsed() < Duration::from_secs(5)
+        {
+            sup.tick(0.0).unwrap();
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        assert_eq!(sup.restarts().get("y"), Some(&1));
+        assert_eq!(sup.records()[0].why, "was killed by signal SIGTERM");
+        let again = sup.children().pid("y").expect("started again");
+        assert_ne!(again, pid);
+    }
+
+    #[test]
+    fn keep_others_reports_a_unit_given_up_on_and_supervises_the_rest() {
+        let dir = tempfile::tempdir().unwrap();
+        let mut sup = supervisor(dir.path()).with_give_up(GiveUp::KeepOthers);
+        sup.spawn_service("bad", Path::new("/bin/false"), &[], &[], policy("always"))
+            .unwrap();
+        sup.spawn_service(
+            "good",
+            Path::new("/bin/sleep"),
+            &["30".into()],
+            &[],
+            policy("always"),
+        )
+        .unwrap();
+        let good = sup.children().pid("good").unwrap();
+        let start = Instant::now();
+        let mut events = Vec::new();
+        while sup.failed().is_empty() && start.elapsed() < Duration::from_secs(10) {
+            sup.tick(0.0)
+                .expect("a unit given up on does not end supervision");
+            events.extend(sup.take_events());
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        assert_eq!(sup.failed().len(), 1, "{events:?}");
+        assert_eq!(sup.failed()[0].name, "bad");
+        assert!(
+            events.iter().any(|e| e
+                .starts_with("x.service failed for good: exited with status 1; start limit hit")),
+            "{events:?}"
+        );
+        assert_eq!(sup.supervised(), ["good"]);
+        // The other service was never touched, and is still supervised: a
+        // kill of it is restarted.
+        assert_eq!(sup.children().pid("good"), Some(good));
+        assert!(sup.signal("good", Signal::SIGKILL));
+        let start = Instant::now();
+        while !sup.restarts().contains_key("good") && start.elapsed() < Duration::from_secs(5) {
+            sup.tick(0.0).unwrap();
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        assert_eq!(sup.restarts().get("good"), Some(&1));
+        sup.children().stop_all(Duration::from_secs(2));
     }
 
     #[test]
