@@ -7,7 +7,8 @@
 //! | spec | fault | applied by |
 //! |---|---|---|
 //! | `kill:SERVICE@T` | SIGKILL | the launcher |
-//! | `term:SERVICE@T` | SIGTERM, then started again (a `systemctl restart`) | the launcher |
+//! | `term:SERVICE@T` | SIGTERM, as an external `kill -TERM`: the service exits cleanly and its unit's `Restart=always` starts it again after `RestartSec=` | the launcher |
+//! | `restart:SERVICE@T` | a `systemctl restart`: SIGTERM, then started again at once | the launcher |
 //! | `stop:SERVICE@T+D` | SIGSTOP for D s, then SIGCONT | the launcher |
 //! | `mocap-dropout:body\|target@T+D` | the mocap frames say untracked | the simulator |
 //! | `servo-silent:JOINT@T+D` | the joint's servo does not answer | the simulator |
@@ -114,8 +115,16 @@ pub enum Fault {
         /// The service.
         service: Service,
     },
-    /// SIGTERM to the service, which is then started again.
+    /// SIGTERM to the service from outside its supervisor (`kill -TERM`):
+    /// what happens next is its unit's policy (`Restart=always`: started
+    /// again after `RestartSec=`).
     Term {
+        /// The service.
+        service: Service,
+    },
+    /// `systemctl restart` of the service: SIGTERM, then started again as
+    /// soon as it has ended.
+    Restart {
         /// The service.
         service: Service,
     },
@@ -175,6 +184,7 @@ impl Fault {
         match self {
             Fault::Kill { .. } => "kill",
             Fault::Term { .. } => "term",
+            Fault::Restart { .. } => "restart",
             Fault::Stop { .. } => "stop",
             Fault::MocapDropout { .. } => "mocap-dropout",
             Fault::ServoSilent { .. } => "servo-silent",
@@ -192,9 +202,10 @@ impl Fault {
     /// simulator).
     pub fn service(&self) -> Option<Service> {
         match *self {
-            Fault::Kill { service } | Fault::Term { service } | Fault::Stop { service, .. } => {
-                Some(service)
-            }
+            Fault::Kill { service }
+            | Fault::Term { service }
+            | Fault::Restart { service }
+            | Fault::Stop { service, .. } => Some(service),
             _ => None,
         }
     }
@@ -241,7 +252,7 @@ pub enum FaultSpecError {
     NoTime(String),
     /// An unknown fault keyword.
     #[error(
-        "fault `{spec}`: unknown kind `{kind}` (kill, term, stop, mocap-dropout, mocap-restart, servo-silent, servo-reboot, mavlink-cut, pilot-override, pilot-offboard, autopilot-failsafe)"
+        "fault `{spec}`: unknown kind `{kind}` (kill, term, restart, stop, mocap-dropout, mocap-restart, servo-silent, servo-reboot, mavlink-cut, pilot-override, pilot-offboard, autopilot-failsafe)"
     )]
     UnknownKind {
         /// The spec.
@@ -273,6 +284,73 @@ pub enum FaultSpecError {
         /// What is wrong.
         what: String,
     },
+}
+
+/// What a run offers its faults: checked by [`FaultSpec::check`] before
+/// anything starts.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunShape<'a> {
+    /// The airframe's name, for the message.
+    pub airframe: &'a str,
+    /// The arm's joints (`q1` … `qN`).
+    pub joints: usize,
+    /// The scenario's name, for the message.
+    pub scenario: &'a str,
+    /// The scenario's sim duration, s.
+    pub duration_s: f64,
+    /// The services the run starts.
+    pub services: &'a [Service],
+}
+
+/// Why a fault spec does not fit the run it was given to.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("--fault {spec}: {what}")]
+pub struct UnfitFault {
+    /// The spec.
+    pub spec: String,
+    /// What is wrong.
+    pub what: String,
+}
+
+impl FaultSpec {
+    /// Checks the spec against the run's airframe, scenario and services:
+    /// a joint the arm has, a service the run starts, and an end within the
+    /// scenario. The error names the spec and what does not fit.
+    pub fn check(&self, run: &RunShape<'_>) -> Result<(), UnfitFault> {
+        let unfit = |what: String| UnfitFault {
+            spec: self.to_string(),
+            what,
+        };
+        match self.fault {
+            Fault::ServoSilent { joint, .. } | Fault::ServoReboot { joint }
+                if joint as usize > run.joints =>
+            {
+                return Err(unfit(format!(
+                    "the airframe `{}` has no joint q{joint}: its arm has {} joints (q1 … q{})",
+                    run.airframe, run.joints, run.joints
+                )));
+            }
+            _ => {}
+        }
+        if let Some(s) = self.fault.service()
+            && !run.services.contains(&s)
+        {
+            let names: Vec<&str> = run.services.iter().map(|s| s.name()).collect();
+            return Err(unfit(format!(
+                "the run does not start `{s}` (it starts {})",
+                names.join(", ")
+            )));
+        }
+        if !(run.duration_s.is_finite() && self.end_s() <= run.duration_s) {
+            return Err(unfit(format!(
+                "ends at {:.1} s, after the scenario `{}` ends ({:.1} s)",
+                self.end_s(),
+                run.scenario,
+                run.duration_s
+            )));
+        }
+        Ok(())
+    }
 }
 
 fn number(spec: &str, what: &str, s: &str, positive: bool) -> Result<f64, FaultSpecError> {
@@ -365,6 +443,12 @@ impl FromStr for FaultSpec {
                     service: service()?,
                 }
             }
+            "restart" => {
+                event()?;
+                Fault::Restart {
+                    service: service()?,
+                }
+            }
             "stop" => Fault::Stop {
                 service: service()?,
                 duration_s: lasting()?,
@@ -425,9 +509,10 @@ impl fmt::Display for FaultSpec {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.write_str(self.fault.keyword())?;
         match self.fault {
-            Fault::Kill { service } | Fault::Term { service } | Fault::Stop { service, .. } => {
-                write!(f, ":{service}")?
-            }
+            Fault::Kill { service }
+            | Fault::Term { service }
+            | Fault::Restart { service }
+            | Fault::Stop { service, .. } => write!(f, ":{service}")?,
             Fault::MocapDropout { body, .. } => write!(f, ":{}", body.name())?,
             Fault::ServoSilent { joint, .. } | Fault::ServoReboot { joint } => {
                 write!(f, ":q{joint}")?
@@ -464,6 +549,7 @@ mod tests {
         for s in [
             "kill:planner@14",
             "term:arm-driver@14.5",
+            "restart:planner@14",
             "stop:mavlink-bridge@14+2",
             "mocap-dropout:body@14+0.5",
             "mocap-dropout:target@3+1",
@@ -502,6 +588,46 @@ mod tests {
         );
         assert!(!f.is_process_fault());
         assert_eq!(f.end_s(), 3.0);
+    }
+
+    #[test]
+    fn specs_that_do_not_fit_the_airframe_services_or_scenario_are_refused_by_name() {
+        let run = RunShape {
+            airframe: "paper-uam",
+            joints: 4,
+            scenario: "grasp-moving-target",
+            duration_s: 32.0,
+            services: &Service::ALL[..3],
+        };
+        for ok in [
+            "servo-silent:q4@14+1",
+            "kill:planner@32",
+            "stop:arm-driver@14+18",
+        ] {
+            let f: FaultSpec = ok.parse().unwrap();
+            assert_eq!(f.check(&run), Ok(()), "{ok}");
+        }
+        for (s, needle) in [
+            (
+                "servo-silent:q6@14+1",
+                "the airframe `paper-uam` has no joint q6: its arm has 4 joints (q1 … q4)",
+            ),
+            ("servo-reboot:q5@14", "no joint q5"),
+            (
+                "term:mavlink-bridge@14",
+                "the run does not start `mavlink-bridge` (it starts estimator, planner, arm-driver)",
+            ),
+            (
+                "stop:planner@30+3",
+                "ends at 33.0 s, after the scenario `grasp-moving-target` ends (32.0 s)",
+            ),
+            ("kill:planner@40", "after the scenario"),
+        ] {
+            let f: FaultSpec = s.parse().unwrap();
+            let e = f.check(&run).unwrap_err().to_string();
+            assert!(e.starts_with(&format!("--fault {s}: ")), "{e}");
+            assert!(e.contains(needle), "{s}: {e}");
+        }
     }
 
     #[test]

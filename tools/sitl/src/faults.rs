@@ -1,5 +1,6 @@
-//! The process faults of a run (`kill:`, `term:`, `stop:`), applied by the
-//! launcher at their sim times; the other faults go to the simulator.
+//! The process faults of a run (`kill:`, `term:`, `restart:`, `stop:`),
+//! applied by the launcher at their sim times; the other faults go to the
+//! simulator.
 
 use uam_faults::{Fault, FaultSpec, Service};
 use uam_record::Injection;
@@ -9,7 +10,10 @@ use uam_record::Injection;
 pub enum Action {
     /// SIGKILL.
     Kill(Service),
-    /// SIGTERM, then started again (`systemctl restart`).
+    /// SIGTERM as an external `kill -TERM` sends it: the supervisor sees a
+    /// clean exit and applies the unit's policy.
+    Term(Service),
+    /// SIGTERM, then started again at once (`systemctl restart`).
     Restart(Service),
     /// SIGSTOP.
     Stop(Service),
@@ -68,7 +72,8 @@ impl Schedule {
                 });
                 match it.spec.fault {
                     Fault::Kill { service } => out.push(Action::Kill(service)),
-                    Fault::Term { service } => out.push(Action::Restart(service)),
+                    Fault::Term { service } => out.push(Action::Term(service)),
+                    Fault::Restart { service } => out.push(Action::Restart(service)),
                     Fault::Stop { service, .. } => out.push(Action::Stop(service)),
                     _ => {}
                 }
@@ -112,13 +117,15 @@ mod tests {
             "kill:planner@3",
             "mocap-dropout:body@5+0.5",
             "term:estimator@3",
+            "restart:arm-driver@3",
         ]));
         assert_eq!(s.due(2.9), vec![]);
         assert_eq!(
             s.due(3.02),
             vec![
                 Action::Kill(Service::Planner),
-                Action::Restart(Service::Estimator)
+                Action::Term(Service::Estimator),
+                Action::Restart(Service::ArmDriver)
             ]
         );
         assert_eq!(s.due(3.5), vec![]);
@@ -128,8 +135,8 @@ mod tests {
         assert_eq!(s.due(17.0), vec![]);
         let inj = s.injections();
         assert_eq!(inj[0].injected_at_s, Some(3.02));
-        assert_eq!(inj[2].spec.to_string(), "mocap-dropout:body@5+0.5");
-        assert_eq!(inj[2].injected_at_s, Some(5.0));
+        assert_eq!(inj[3].spec.to_string(), "mocap-dropout:body@5+0.5");
+        assert_eq!(inj[3].injected_at_s, Some(5.0));
         assert_eq!(s.simulator_faults(), specs(&["mocap-dropout:body@5+0.5"]));
     }
 

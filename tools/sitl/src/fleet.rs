@@ -209,12 +209,13 @@ mod run {
         let airframe = load_airframe(&a.airframe, &set)?;
         let max_age_ms = airframe.zenoh.max_age_ms;
         let state_hz = airframe.rates.mocap_hz * a.speed;
-        let duration_s = match &a.scenario {
+        let scenario = match &a.scenario {
             Some(p) => crate::launcher::Scenario::load(p, &[], Some(&airframe))?,
             None => crate::launcher::Scenario::paper(Some(&airframe))?,
-        }
-        .sim
-        .duration_s;
+        };
+        // Every vehicle runs these faults: checked once, before anything starts.
+        crate::launcher::check_faults(&a.faults, &airframe, &scenario)?;
+        let duration_s = scenario.sim.duration_s;
         let out = match &a.out {
             Some(d) => d.clone(),
             None => PathBuf::from("runs").join(format!(

@@ -337,16 +337,7 @@ pub fn sitl(a: SitlArgs) -> Result<Verdict> {
         Some(p) => Scenario::load(p, &[], Some(&airframe))?,
         None => Scenario::paper(Some(&airframe))?,
     };
-    for f in &a.faults {
-        if f.end_s() > scenario.sim.duration_s {
-            bail!(
-                "--fault {f}: ends at {:.1} s, after the scenario `{}` ends ({:.1} s)",
-                f.end_s(),
-                scenario.name,
-                scenario.sim.duration_s
-            );
-        }
-    }
+    check_faults(&a.faults, &airframe, &scenario)?;
     let mut services = services_for(a.mocap);
     if a.zenoh_bridge {
         services.push(ZENOH_SERVICE);
@@ -458,6 +449,23 @@ pub fn sitl(a: SitlArgs) -> Result<Verdict> {
         }
     }
     Ok(verdict)
+}
+
+/// Checks every `--fault` against the airframe (its joints), the services
+/// a run starts and the scenario (its duration), before anything is built,
+/// written or started; the error names the spec and what does not fit.
+pub fn check_faults(faults: &[FaultSpec], airframe: &Airframe, scenario: &Scenario) -> Result<()> {
+    let shape = uam_faults::RunShape {
+        airframe: &airframe.name,
+        joints: airframe.arm.joints.len(),
+        scenario: &scenario.name,
+        duration_s: scenario.sim.duration_s,
+        services: &uam_faults::Service::ALL,
+    };
+    for f in faults {
+        f.check(&shape)?;
+    }
+    Ok(())
 }
 
 /// A sortable local-time-free stamp for run folder names.
@@ -688,12 +696,14 @@ fn run_stack(
                 for act in schedule.due(sim_s) {
                     let (name, what) = match act {
                         Action::Kill(s) => (s.process(), "SIGKILL"),
+                        Action::Term(s) => (s.process(), "SIGTERM"),
                         Action::Restart(s) => (s.process(), "SIGTERM, to start it again"),
                         Action::Stop(s) => (s.process(), "SIGSTOP"),
                         Action::Continue(s) => (s.process(), "SIGCONT"),
                     };
                     let done = match act {
                         Action::Kill(_) => sup.signal(name, Signal::SIGKILL),
+                        Action::Term(_) => sup.signal(name, Signal::SIGTERM),
                         Action::Restart(_) => sup.request_restart(name),
                         Action::Stop(_) => sup.signal(name, Signal::SIGSTOP),
                         Action::Continue(_) => sup.signal(name, Signal::SIGCONT),
@@ -813,10 +823,27 @@ fn recording_writer(
     Writer::spawn(settings, meta, clock, Some(view)).context("starting the recorder")
 }
 
-/// Runs `uam launch`: the four services alone, until Ctrl-C or a death.
+/// What `uam launch` starts, in start order: the vehicle's whole set, as
+/// `uam.target` has it (the recorder first, as its unit is ordered
+/// `Before=` the others; then the mocap client and the four services).
+pub const LAUNCH_SERVICES: [&str; 6] = [
+    "uam-recorder",
+    MOCAP_SERVICE,
+    "uam-estimator",
+    "uam-planner",
+    "uam-arm-driver",
+    "uam-mavlink-bridge",
+];
+
+/// Runs `uam launch`: the vehicle's whole set ([`LAUNCH_SERVICES`]), each
+/// under its unit's policy, until Ctrl-C (or SIGTERM). A unit given up on
+/// (its start limit hit, or an exit its unit keeps down, such as
+/// `uam-mocap`'s status 2 for `mocap.kind = "none"`) is reported and left
+/// down while the others go on, as systemd does with `uam.target`; the
+/// launch ends, with an error, only once no service is left.
 pub fn launch(a: LaunchArgs) -> Result<()> {
     let airframe = load_airframe(&a.airframe, &a.set)?;
-    let exes = binaries::resolve(&binaries::source()?, &SERVICES, false)?;
+    let exes = binaries::resolve(&binaries::source()?, &LAUNCH_SERVICES, false)?;
     std::fs::create_dir_all(&a.logs)?;
     let af_path = a.logs.join("airframe.toml");
     std::fs::write(&af_path, toml::to_string(&airframe)?)?;
@@ -827,8 +854,8 @@ pub fn launch(a: LaunchArgs) -> Result<()> {
     let mut rt = Runtime::new("launch", NodeId::Tool, &common, &airframe)?;
     let sock_dir = std::env::temp_dir().join(format!("uam-launch-{}", std::process::id()));
     let kids = Children::new(&sock_dir, &a.logs, Duration::from_secs(3))?;
-    let mut sup = Supervisor::new(kids);
-    for (name, exe) in SERVICES.iter().zip(&exes) {
+    let mut sup = Supervisor::new(kids).with_give_up(crate::supervise::GiveUp::KeepOthers);
+    for (name, exe) in LAUNCH_SERVICES.iter().zip(&exes) {
         let args = vec![
             "--ipc-prefix".into(),
             a.ipc_prefix.clone(),
@@ -837,16 +864,43 @@ pub fn launch(a: LaunchArgs) -> Result<()> {
         ];
         sup.spawn_service(name, exe, &args, &[], Policy::shipped(name)?)?;
     }
-    sup.children()
-        .wait_ready(&SERVICES, false, Duration::from_secs(15))?;
+    // Every service READY=1, or given up on (reported), within 15 s.
+    let start = Instant::now();
+    loop {
+        if let Err(d) = sup.tick(0.0) {
+            sup.children().stop_all(Duration::from_secs(5));
+            bail!("{d}");
+        }
+        for e in sup.take_events() {
+            crate::say!("uam launch: {e}");
+        }
+        let names: Vec<String> = sup.supervised().into_iter().map(String::from).collect();
+        let pending: Vec<String> = names
+            .into_iter()
+            .filter(|n| !sup_ready(&mut sup, n))
+            .collect();
+        if pending.is_empty() {
+            break;
+        }
+        if start.elapsed() > Duration::from_secs(15) {
+            sup.children().stop_all(Duration::from_secs(5));
+            bail!("{} did not report READY=1 within 15 s", pending.join(", "));
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let names: Vec<String> = sup.supervised().into_iter().map(String::from).collect();
+    let ready: Vec<String> = names
+        .iter()
+        .map(|n| format!("{n} (pid {})", sup.children().pid(n).unwrap_or(0)))
+        .collect();
     crate::say!(
         "uam launch: {} ready (IPC prefix `{}`); Ctrl-C stops them; logs in {}",
-        SERVICES.join(", "),
+        ready.join(", "),
         a.ipc_prefix,
         a.logs.display()
     );
     let mut death = None;
-    let mut timers = [Timer::hz(10.0)];
+    let mut timers = [Timer::hz(20.0)];
     rt.run(&[], &mut timers, |_, _| {
         let tick = sup.tick(0.0);
         for e in sup.take_events() {
@@ -854,20 +908,39 @@ pub fn launch(a: LaunchArgs) -> Result<()> {
         }
         match tick {
             Err(d) => {
-                death = Some(d);
+                death = Some(d.to_string());
+                Flow::Stop
+            }
+            Ok(()) if sup.supervised().is_empty() => {
+                death = Some("every service failed for good".to_string());
                 Flow::Stop
             }
             Ok(()) => Flow::Continue,
         }
     })?;
-    let bad = sup.children().stop_all(Duration::from_secs(5));
+    let failed: Vec<String> = sup.failed().iter().map(|d| d.name.clone()).collect();
+    let bad: Vec<String> = sup
+        .children()
+        .stop_all(Duration::from_secs(5))
+        .into_iter()
+        .filter(|b| !failed.iter().any(|f| b.starts_with(f.as_str())))
+        .collect();
     if let Some(d) = death {
         bail!("{d}");
+    }
+    if !failed.is_empty() {
+        crate::say!("uam launch: failed for good: {}", failed.join(", "));
     }
     if !bad.is_empty() {
         bail!("on stop: {}", bad.join(", "));
     }
     Ok(())
+}
+
+/// True once `name`'s current process has sent READY=1.
+fn sup_ready(sup: &mut Supervisor, name: &str) -> bool {
+    let kids = sup.children();
+    kids.pid(name).is_some() && kids.get(name).is_some_and(|c| c.ready)
 }
 
 /// Writes the run's outputs into its folder and prints a summary.

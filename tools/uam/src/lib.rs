@@ -4,7 +4,7 @@
 //! |---|---|
 //! | `uam sitl` | the paper's grasp experiment in SITL: simulator + the four services (and `uam-mocap` with `--mocap vrpn` or `natnet`), report, recording, plots |
 //! | `uam faults` | the fault campaign in SITL: one run per fault, a table of detection, hold, recovery and goals |
-//! | `uam launch` | the four onboard services alone, for bench use |
+//! | `uam launch` | the vehicle's whole set (recorder, mocap client, estimator, planner, arm driver, MAVLink bridge) under their units' policy, without systemd |
 //! | `uam top` | live rates, hop latencies and service health |
 //! | `uam echo TOPIC` | decode and print messages as they arrive |
 //! | `uam view` | a live, read-only Foxglove WebSocket server on the stack (`ws://127.0.0.1:8765`) |
@@ -62,7 +62,7 @@ to uam)."
     )]
     Sitl(uam_sitl::launcher::SitlArgs),
     #[cfg(feature = "sitl")]
-    /// The four onboard services alone, without the simulator, for bench use.
+    /// The vehicle's whole set of services (recorder, mocap client, estimator, planner, arm driver, MAVLink bridge) under their units' restart policy, without systemd or the simulator.
     Launch(uam_sitl::launcher::LaunchArgs),
     #[cfg(feature = "sitl")]
     /// The fault campaign in SITL: one run per fault (kills, restarts, stops, dropouts, servo faults, a cut link, a pilot override), a table with detection, hold, recovery and the goals.

@@ -132,7 +132,10 @@ pub enum CampaignError {
 
 fn row_of(r: &Report, f: &FaultOutcome) -> CampaignRow {
     let fault = f.spec.fault;
-    let process = matches!(fault, Fault::Kill { .. } | Fault::Term { .. });
+    let process = matches!(
+        fault,
+        Fault::Kill { .. } | Fault::Term { .. } | Fault::Restart { .. }
+    );
     let restarts = fault.service().map(|s| {
         r.restarts
             .get(s.process())

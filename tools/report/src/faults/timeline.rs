@@ -147,9 +147,10 @@ impl<'a> Context<'a> {
     /// When a fault applied at `at` became detectable (see the module docs).
     fn detectable(&self, fault: Fault, at: u64) -> u64 {
         let off_the_wire = match fault {
-            Fault::Kill { service } | Fault::Term { service } | Fault::Stop { service, .. } => {
-                service == Service::MavlinkBridge
-            }
+            Fault::Kill { service }
+            | Fault::Term { service }
+            | Fault::Restart { service }
+            | Fault::Stop { service, .. } => service == Service::MavlinkBridge,
             Fault::MavlinkCut { .. } => true,
             _ => false,
         };
