@@ -44,6 +44,19 @@ pub enum RuntimeError {
         /// The process id of the running one.
         pid: i64,
     },
+    /// An actuator topic's service, opened as it was found, admits more
+    /// than one publisher: someone else created it first with more
+    /// publisher slots, so a second publisher could command the actuator.
+    #[error(
+        "actuator topic {service} admits {max_publishers} publishers, not 1: it was created by \
+         another process; refusing to start (stop that process, or use another --ipc-prefix)"
+    )]
+    ActuatorTopicOpen {
+        /// The iceoryx2 service name (`[<prefix>/]uam/<topic>`).
+        service: String,
+        /// The publisher slots the service admits.
+        max_publishers: usize,
+    },
     /// `runtime.rt_priority` asks for real-time scheduling that the kernel
     /// refused (no root, no `CAP_SYS_NICE`, `RLIMIT_RTPRIO` too low).
     #[error(

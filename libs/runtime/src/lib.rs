@@ -55,7 +55,7 @@ pub use clock::{Clock, ClockMode, mono_ns};
 pub use error::{IpcError, RuntimeError};
 pub use ports::{
     BUFFER, Ipc, MAX_NODES, MAX_PUBLISHERS, MAX_SUBSCRIBERS, Publisher, Received, Subscriber,
-    max_publishers, node_name, service_name,
+    check_publishers, max_publishers, node_name, service_name,
 };
 pub use run::{Ctx, Event, Flow, HealthReport, Input, InputId, Runtime, Timer, TimerId};
 pub use sched::{AffinityGuard, control_path, other_cpus, set_affinity, set_realtime};

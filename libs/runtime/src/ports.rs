@@ -35,6 +35,19 @@ pub fn max_publishers<T: Message>(topic: &Topic<T>) -> usize {
     }
 }
 
+/// Refuses an actuator topic (`wanted == 1`) whose service, as opened,
+/// admits `found` publishers other than one: with [`RuntimeError::ActuatorTopicOpen`]
+/// naming `service` and `found`. Other topics pass.
+pub fn check_publishers(service: &str, wanted: usize, found: usize) -> Result<(), RuntimeError> {
+    if wanted == 1 && found != 1 {
+        return Err(RuntimeError::ActuatorTopicOpen {
+            service: service.to_string(),
+            max_publishers: found,
+        });
+    }
+    Ok(())
+}
+
 /// One stack instance's view of iceoryx2: a node and the IPC prefix that
 /// keeps parallel stacks apart.
 pub struct Ipc {
@@ -141,7 +154,8 @@ impl Ipc {
         iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, T, ()>,
         RuntimeError,
     > {
-        self.node
+        let service = self
+            .node
             .service_builder(name)
             .publish_subscribe::<T>()
             .max_nodes(MAX_NODES)
@@ -151,7 +165,12 @@ impl Ipc {
             .history_size(0)
             .enable_safe_overflow(true)
             .open_or_create()
-            .map_err(|e| RuntimeError::ipc(format!("open service {s} ({})", T::TYPE_NAME), e))
+            .map_err(|e| RuntimeError::ipc(format!("open service {s} ({})", T::TYPE_NAME), e))?;
+        // iceoryx2 opens an existing service that admits more publishers
+        // than asked for: the one-publisher rule holds only if the service
+        // itself says so, whoever created it.
+        check_publishers(s, max_publishers, service.static_config().max_publishers())?;
+        Ok(service)
     }
 
     /// A publisher on `topic`.
