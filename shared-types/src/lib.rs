@@ -17,7 +17,7 @@
 //! assert_eq!(t.name(), "mocap/body");
 //! ```
 //!
-//! Enums carried as a number in a message ([`Phase`], [`FlightMode`],
+//! Enums carried as a number in a message ([`Phase`], [`FlightMode`], [`LandedState`],
 //! [`ServiceState`], [`SkipReason`], [`PlanMode`], [`Backend`], [`NodeId`])
 //! are declared with [`wire_enum!`]: `TryFrom<u64>`, `name()`, `ALL` and
 //! `Display` from one table. The reason bits of a [`UamState`] are

@@ -16,6 +16,19 @@ macro_rules! message {
         }
         const _: () = assert!(core::mem::size_of::<$t>() == $size);
     };
+    ($t:ident, $name:literal, $size:literal, version $v:literal) => {
+        impl Message for $t {
+            const TYPE_NAME: &'static str = $name;
+            const LAYOUT_VERSION: u32 = $v;
+            fn header(&self) -> &Header {
+                &self.header
+            }
+            fn header_mut(&mut self) -> &mut Header {
+                &mut self.header
+            }
+        }
+        const _: () = assert!(core::mem::size_of::<$t>() == $size);
+    };
 }
 
 /// A pose from motion capture (or the simulator's emulated mocap).
@@ -87,6 +100,32 @@ impl FlightMode {
     }
 }
 
+crate::wire_enum! {
+    /// PX4's landed state (EXTENDED_SYS_STATE `landed_state`), with
+    /// MAVLink's `MAV_LANDED_STATE` numbers.
+    #[derive(Default)]
+    pub enum LandedState {
+        /// Not known (`MAV_LANDED_STATE_UNDEFINED`, or none received yet).
+        #[default]
+        Unknown = 0 => "unknown",
+        /// On the ground: PX4's land detector says landed (always so while disarmed).
+        OnGround = 1 => "on_ground",
+        /// In the air.
+        InAir = 2 => "in_air",
+        /// Taking off (in the air, in an AUTO takeoff).
+        Takeoff = 3 => "takeoff",
+        /// Landing (in the air, in an AUTO landing).
+        Landing = 4 => "landing",
+    }
+}
+
+impl LandedState {
+    /// The state of a raw value; unknown values read as `Unknown`.
+    pub fn from_u64(v: u64) -> LandedState {
+        LandedState::try_from(v).unwrap_or(LandedState::Unknown)
+    }
+}
+
 /// Autopilot telemetry, converted to ENU/FLU by the MAVLink bridge.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
@@ -116,8 +155,16 @@ pub struct AutopilotState {
     pub attitude_valid: u64,
     /// 1 once position telemetry has been received.
     pub position_valid: u64,
+    /// When the last HEARTBEAT itself was received, ns (0: none yet). `armed`
+    /// is as of this time; CURRENT_MODE and the header's telemetry stamp do
+    /// not refresh it.
+    pub heartbeat_rx_ns: u64,
+    /// PX4's landed state from EXTENDED_SYS_STATE, [`LandedState`] as a number.
+    pub landed_state: u64,
+    /// When that EXTENDED_SYS_STATE was received, ns (0: none yet).
+    pub landed_rx_ns: u64,
 }
-message!(AutopilotState, "uam::AutopilotState", 376);
+message!(AutopilotState, "uam::AutopilotState", 400, version 2);
 
 bitflags::bitflags! {
     /// Reasons a [`UamState`] is invalid or degraded, the bits of

@@ -29,7 +29,7 @@ fn sizes() {
         ("Header", 232),
         ("MocapPose", 288),
         ("JointState", 448),
-        ("AutopilotState", 376),
+        ("AutopilotState", 400),
         ("UamState", 608),
         ("BodyVelocityRef", 264),
         ("JointVelocityRef", 304),
@@ -74,6 +74,11 @@ fn field_offsets() {
     assert_eq!(offset_of!(JointState, servo_ok_mask), 432);
     assert_eq!(offset_of!(AutopilotState, position_w_m), 232);
     assert_eq!(offset_of!(AutopilotState, armed), 328);
+    assert_eq!(offset_of!(AutopilotState, heartbeat_rx_ns), 376);
+    assert_eq!(offset_of!(AutopilotState, landed_state), 384);
+    assert_eq!(offset_of!(AutopilotState, landed_rx_ns), 392);
+    assert_eq!(AutopilotState::LAYOUT_VERSION, 2);
+    assert_eq!(MocapPose::LAYOUT_VERSION, 1);
     assert_eq!(offset_of!(UamState, valid), 232);
     assert_eq!(offset_of!(UamState, body_position_w_m), 248);
     assert_eq!(offset_of!(UamState, q_rad), 336);

@@ -50,6 +50,16 @@ fn every_wire_enum_keeps_its_numbers_and_names() {
         ])
     );
     assert_eq!(
+        table(&LandedState::ALL),
+        n(&[
+            (0, "unknown"),
+            (1, "on_ground"),
+            (2, "in_air"),
+            (3, "takeoff"),
+            (4, "landing")
+        ])
+    );
+    assert_eq!(
         table(&ServiceState::ALL),
         n(&[
             (0, "starting"),
@@ -105,6 +115,7 @@ fn every_wire_enum_keeps_its_numbers_and_names() {
 fn every_wire_enum_reads_back_its_values_and_refuses_the_next_number() {
     round_trips(&Phase::ALL);
     round_trips(&FlightMode::ALL);
+    round_trips(&LandedState::ALL);
     round_trips(&ServiceState::ALL);
     round_trips(&SkipReason::ALL);
     round_trips(&PlanMode::ALL);
@@ -116,6 +127,7 @@ fn every_wire_enum_reads_back_its_values_and_refuses_the_next_number() {
 fn an_unknown_number_reads_as_the_documented_fallback() {
     assert_eq!(Phase::from_u64(99), Phase::Init);
     assert_eq!(FlightMode::from_u64(99), FlightMode::Unknown);
+    assert_eq!(LandedState::from_u64(99), LandedState::Unknown);
     assert_eq!(ServiceState::from_u64(99), ServiceState::Error);
     assert_eq!(NodeId::from_u64(99), None);
     let e = Phase::try_from(99).unwrap_err();

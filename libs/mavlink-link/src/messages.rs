@@ -39,6 +39,9 @@ pub mod message_id {
     /// CURRENT_MODE: the flight mode, sent on every mode change (PX4 streams
     /// it at 0.5 Hz by default and at a requested rate on change).
     pub const CURRENT_MODE: u32 = 436;
+    /// EXTENDED_SYS_STATE: the landed state (PX4 streams it at 5 Hz on its
+    /// onboard link, 1 Hz on others).
+    pub const EXTENDED_SYS_STATE: u32 = 245;
 }
 
 /// Address of the receiver of a command or a setpoint.

@@ -2,8 +2,8 @@
 
 use mavlink::dialects::common::{
     ATTITUDE_DATA, ATTITUDE_QUATERNION_DATA, COMMAND_ACK_DATA, HEARTBEAT_DATA,
-    LOCAL_POSITION_NED_DATA, MavAutopilot, MavCmd, MavFrame, MavMessage, MavModeFlag, MavResult,
-    MavState, MavType, ODOMETRY_DATA,
+    LOCAL_POSITION_NED_DATA, MavAutopilot, MavCmd, MavFrame, MavLandedState, MavMessage,
+    MavModeFlag, MavResult, MavState, MavType, ODOMETRY_DATA,
 };
 use nalgebra::Vector3;
 use uam_kinematics::frames::{
@@ -118,6 +118,10 @@ pub enum Telemetry {
     CommandAck(CommandAck),
     /// CURRENT_MODE.
     CurrentMode(CurrentMode),
+    /// EXTENDED_SYS_STATE's `landed_state`: PX4's land detector (on the
+    /// ground whenever disarmed), and in the air taking off or landing in
+    /// the AUTO modes (PX4's `streams/EXTENDED_SYS_STATE.hpp`).
+    LandedState(MavLandedState),
 }
 
 /// A CURRENT_MODE, decoded: the flight mode, sent by PX4 on every change.
@@ -262,6 +266,7 @@ pub fn parse_telemetry(msg: &MavMessage) -> Option<Telemetry> {
             mode: Px4Mode::from_custom_mode(d.custom_mode),
             custom_mode: d.custom_mode,
         })),
+        MavMessage::EXTENDED_SYS_STATE(d) => Some(Telemetry::LandedState(d.landed_state)),
         _ => None,
     }
 }

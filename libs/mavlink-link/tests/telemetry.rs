@@ -36,3 +36,23 @@ fn current_mode_decodes_the_px4_mode_of_its_custom_mode_word() {
     assert_eq!(d.custom_mode, 3 << 16);
     assert_eq!(d.intended_custom_mode, d.custom_mode);
 }
+
+#[test]
+fn extended_sys_state_decodes_the_landed_state() {
+    use uam_mavlink_link::mavlink::dialects::common::{
+        EXTENDED_SYS_STATE_DATA, MavLandedState, MavVtolState,
+    };
+    for landed in [
+        MavLandedState::MAV_LANDED_STATE_UNDEFINED,
+        MavLandedState::MAV_LANDED_STATE_ON_GROUND,
+        MavLandedState::MAV_LANDED_STATE_IN_AIR,
+        MavLandedState::MAV_LANDED_STATE_TAKEOFF,
+        MavLandedState::MAV_LANDED_STATE_LANDING,
+    ] {
+        let msg = uam_mavlink_link::MavMessage::EXTENDED_SYS_STATE(EXTENDED_SYS_STATE_DATA {
+            vtol_state: MavVtolState::MAV_VTOL_STATE_MC,
+            landed_state: landed,
+        });
+        assert_eq!(parse_telemetry(&msg), Some(Telemetry::LandedState(landed)));
+    }
+}

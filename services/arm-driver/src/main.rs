@@ -1,9 +1,9 @@
 //! `uam-arm-driver`: drives the arm's servo bus from the planner's
 //! joint-rate references and publishes the measured joints.
 //!
-//! A stop holds the servos powered where they are, unless the autopilot
-//! reported disarmed within the last second or `--release-on-stop` is
-//! given. A lost bus device is reopened with backoff; after
+//! A stop holds the servos powered where they are, unless a heartbeat
+//! received within 1.5 s says disarmed and PX4's landed state, as fresh,
+//! says on the ground, or `--release-on-stop` is given. A lost bus device is reopened with backoff; after
 //! `--device-timeout-s` without it the driver exits non-zero.
 
 use anyhow::{Context, bail};
@@ -186,7 +186,7 @@ fn main() -> anyhow::Result<()> {
     });
     let (writes, spaced) = driver.write_counts();
     tracing::info!("{writes} goal writes, {spaced} of them waited for the bus spacing");
-    // Whatever ended the loop, hold unless disarmed or asked to release.
+    // Whatever ended the loop, hold unless on the ground or asked to release.
     while let Some(r) = autopilot_sub.receive() {
         autopilot = Some(r.msg);
     }

@@ -6,7 +6,7 @@ mod common;
 use std::time::Duration;
 
 use common::{
-    DriverProcess, Stack, faults_reported, follow_hold_trace, sets,
+    BeforeStop, DriverProcess, Stack, faults_reported, follow_hold_trace, sets,
     stop_releases_only_when_disarmed,
 };
 use uam_servo_emu::{AkEmuConfig, EmulatedAkMotors, Faults};
@@ -38,13 +38,45 @@ fn silent_motor_and_corruption_are_reported_and_the_others_keep_going() {
 #[test]
 fn a_stop_without_a_disarmed_autopilot_stays_in_mit_mode() {
     let e = emu();
-    stop_releases_only_when_disarmed(&e, "ak-slcan", &unique_prefix("ak-hold"), false);
+    stop_releases_only_when_disarmed(
+        &e,
+        "ak-slcan",
+        &unique_prefix("ak-hold"),
+        BeforeStop::Silent,
+    );
 }
 
 #[test]
 fn a_stop_after_the_autopilot_reports_disarmed_exits_mit_mode() {
     let e = emu();
-    stop_releases_only_when_disarmed(&e, "ak-slcan", &unique_prefix("ak-disarmed"), true);
+    stop_releases_only_when_disarmed(
+        &e,
+        "ak-slcan",
+        &unique_prefix("ak-disarmed"),
+        BeforeStop::OnGround,
+    );
+}
+
+#[test]
+fn a_stop_after_a_forged_disarm_in_the_air_stays_in_mit_mode() {
+    let e = emu();
+    stop_releases_only_when_disarmed(
+        &e,
+        "ak-slcan",
+        &unique_prefix("ak-forged"),
+        BeforeStop::DisarmedInAir,
+    );
+}
+
+#[test]
+fn a_stop_after_a_stale_disarmed_heartbeat_stays_in_mit_mode() {
+    let e = emu();
+    stop_releases_only_when_disarmed(
+        &e,
+        "ak-slcan",
+        &unique_prefix("ak-stale-hb"),
+        BeforeStop::StaleHeartbeat,
+    );
 }
 
 #[test]

@@ -6,7 +6,7 @@ mod common;
 use std::time::Duration;
 
 use common::{
-    DriverProcess, Stack, faults_reported, follow_hold_trace, sets,
+    BeforeStop, DriverProcess, Stack, faults_reported, follow_hold_trace, sets,
     stop_releases_only_when_disarmed,
 };
 use uam_servo_emu::{DynamixelEmuConfig, EmulatedDynamixelBus, Faults};
@@ -72,13 +72,56 @@ fn a_device_that_cannot_be_opened_is_a_clear_error() {
 #[test]
 fn a_stop_without_a_disarmed_autopilot_holds_torque() {
     let e = emu();
-    stop_releases_only_when_disarmed(&e, "dynamixel", &unique_prefix("dxl-hold"), false);
+    stop_releases_only_when_disarmed(
+        &e,
+        "dynamixel",
+        &unique_prefix("dxl-hold"),
+        BeforeStop::Silent,
+    );
 }
 
 #[test]
 fn a_stop_after_the_autopilot_reports_disarmed_releases() {
     let e = emu();
-    stop_releases_only_when_disarmed(&e, "dynamixel", &unique_prefix("dxl-disarmed"), true);
+    stop_releases_only_when_disarmed(
+        &e,
+        "dynamixel",
+        &unique_prefix("dxl-disarmed"),
+        BeforeStop::OnGround,
+    );
+}
+
+#[test]
+fn a_stop_after_a_forged_disarm_in_the_air_holds_torque() {
+    let e = emu();
+    stop_releases_only_when_disarmed(
+        &e,
+        "dynamixel",
+        &unique_prefix("dxl-forged"),
+        BeforeStop::DisarmedInAir,
+    );
+    // Torque Enable (64) still reads 1 on every servo.
+    assert!(
+        e.torque_enabled().iter().all(|&t| t),
+        "{:?}",
+        e.torque_enabled()
+    );
+}
+
+#[test]
+fn a_stop_after_a_stale_disarmed_heartbeat_holds_torque() {
+    let e = emu();
+    stop_releases_only_when_disarmed(
+        &e,
+        "dynamixel",
+        &unique_prefix("dxl-stale-hb"),
+        BeforeStop::StaleHeartbeat,
+    );
+    assert!(
+        e.torque_enabled().iter().all(|&t| t),
+        "{:?}",
+        e.torque_enabled()
+    );
 }
 
 #[test]

@@ -64,6 +64,11 @@ pub struct AutopilotView {
     pub attitude: Option<Stamped<Attitude>>,
     /// Last ODOMETRY.
     pub odometry: Option<Stamped<Odometry>>,
+    /// When the last HEARTBEAT itself arrived: CURRENT_MODE and accepted
+    /// commands refresh `heartbeat` (its mode, or armed), never this.
+    pub heartbeat_rx_ns: Option<u64>,
+    /// Last EXTENDED_SYS_STATE's landed state.
+    pub landed: Option<Stamped<uam_mavlink_link::mavlink::dialects::common::MavLandedState>>,
 }
 
 /// Counters of the bridge.
@@ -289,6 +294,7 @@ impl Bridge {
                     });
                 }
                 self.autopilot.heartbeat = Some(Stamped { rx_ns, value: hb });
+                self.autopilot.heartbeat_rx_ns = Some(rx_ns);
                 self.autopilot.lost = false;
                 self.engagement.on_heartbeat(now_ns, &hb);
             }
@@ -303,6 +309,9 @@ impl Bridge {
             }
             Some(Telemetry::CommandAck(ack)) => self.on_ack(now_ns, &ack),
             Some(Telemetry::CurrentMode(c)) => self.on_current_mode(now_ns, &c),
+            Some(Telemetry::LandedState(l)) => {
+                self.autopilot.landed = Some(Stamped { rx_ns, value: l })
+            }
             _ => {}
         }
     }

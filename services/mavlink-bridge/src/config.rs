@@ -10,6 +10,12 @@ use crate::BridgeError;
 
 const MS: u64 = 1_000_000;
 
+/// The rate the bridge asks PX4 to send EXTENDED_SYS_STATE (its landed
+/// state) at, Hz: PX4's own rate on an onboard link
+/// (`mavlink_main.cpp`, `MAVLINK_MODE_ONBOARD`), asked for explicitly since
+/// the link may be in another mode. A stopping arm driver needs it fresh.
+pub const LANDED_STATE_RATE_HZ: f64 = 5.0;
+
 /// Per-axis bounds of the forwarded setpoint (defence in depth: the planner
 /// already respects them).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -93,6 +99,7 @@ impl Default for BridgeConfig {
                 (message_id::LOCAL_POSITION_NED, 50.0),
                 (message_id::ATTITUDE, 50.0),
                 (message_id::CURRENT_MODE, 50.0),
+                (message_id::EXTENDED_SYS_STATE, LANDED_STATE_RATE_HZ),
             ],
             limits: VelocityLimits::default(),
         }
@@ -144,8 +151,9 @@ impl BridgeConfig {
 impl BridgeConfig {
     /// The settings of an airframe: `mavlink.*` (target and own ids,
     /// `request_offboard`, `request_arm`,
-    /// `setpoint_rate_hz`, `telemetry_rate_hz` for LOCAL_POSITION_NED and
-    /// ATTITUDE), `timeouts.reference_ms` (stale: hover),
+    /// `setpoint_rate_hz`, `telemetry_rate_hz` for LOCAL_POSITION_NED,
+    /// ATTITUDE and CURRENT_MODE; EXTENDED_SYS_STATE at
+    /// [`LANDED_STATE_RATE_HZ`]), `timeouts.reference_ms` (stale: hover),
     /// `timeouts.no_reference_ms` (stop streaming), `timeouts.heartbeat_ms`
     /// (autopilot lost) and the `body` velocity and yaw-rate bounds. Values the
     /// airframe does not name keep their defaults. Check the result with
@@ -182,6 +190,8 @@ impl BridgeConfig {
                 // switch is seen within one period instead of at the next
                 // 1 Hz heartbeat.
                 (message_id::CURRENT_MODE, m.telemetry_rate_hz),
+                // The landed state, for the arm driver's decision at a stop.
+                (message_id::EXTENDED_SYS_STATE, LANDED_STATE_RATE_HZ),
             ],
             limits: VelocityLimits {
                 velocity_enu_mps: airframe.body.velocity_mps,

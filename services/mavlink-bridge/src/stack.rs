@@ -2,7 +2,9 @@
 //! in, `autopilot/state`, `trace/hops` and the health numbers out.
 
 use uam_kinematics::frames::quat_to_rpy;
+use uam_mavlink_link::mavlink::dialects::common::MavLandedState;
 use uam_mavlink_link::{LinkStats, Px4Mode, VelocitySetpoint};
+use uam_msgs::LandedState;
 use uam_msgs::{AutopilotState, BodyVelocityRef, FlightMode, Header, HopTrace, NodeId, Trace};
 use uam_msgs::{Hop, ServiceState, counters};
 
@@ -47,6 +49,18 @@ pub fn flight_mode(mode: Px4Mode) -> FlightMode {
     }
 }
 
+/// The stack's landed state of EXTENDED_SYS_STATE's `landed_state` (the
+/// same numbers as MAVLink's `MAV_LANDED_STATE`).
+pub fn landed_state(l: MavLandedState) -> LandedState {
+    match l {
+        MavLandedState::MAV_LANDED_STATE_ON_GROUND => LandedState::OnGround,
+        MavLandedState::MAV_LANDED_STATE_IN_AIR => LandedState::InAir,
+        MavLandedState::MAV_LANDED_STATE_TAKEOFF => LandedState::Takeoff,
+        MavLandedState::MAV_LANDED_STATE_LANDING => LandedState::Landing,
+        _ => LandedState::Unknown,
+    }
+}
+
 /// `autopilot/state` from what the bridge knows, at `now_ns`.
 ///
 /// Position and velocity come from the newer of LOCAL_POSITION_NED and
@@ -55,8 +69,11 @@ pub fn flight_mode(mode: Px4Mode) -> FlightMode {
 /// exists and is not older than `fresh_ns`; `heartbeat_ok` is 1 while the
 /// heartbeat is not lost. `stamp_ns` is the reception time of the newest
 /// position or attitude sample (of the heartbeat when there is neither), so
-/// that a reader's staleness check sees the age of the data. `None` before
-/// anything was received.
+/// that a reader's staleness check sees the age of the data. The armed flag
+/// and the landed state carry their own reception times
+/// (`heartbeat_rx_ns`: the last HEARTBEAT's, which no other message
+/// refreshes; `landed_rx_ns`: the last EXTENDED_SYS_STATE's), 0 before the
+/// first. `None` before anything was received.
 pub fn autopilot_state(view: &AutopilotView, now_ns: u64, fresh_ns: u64) -> Option<AutopilotState> {
     let mut s = AutopilotState::default();
     let fresh = |rx_ns: u64| u64::from(now_ns.saturating_sub(rx_ns) <= fresh_ns);
@@ -96,16 +113,22 @@ pub fn autopilot_state(view: &AutopilotView, now_ns: u64, fresh_ns: u64) -> Opti
         s.custom_mode = u64::from(hb.value.custom_mode);
     }
     s.heartbeat_ok = u64::from(view.heartbeat.is_some() && !view.lost);
+    s.heartbeat_rx_ns = view.heartbeat_rx_ns.unwrap_or(0);
+    if let Some(l) = view.landed {
+        s.landed_state = landed_state(l.value) as u64;
+        s.landed_rx_ns = l.rx_ns;
+    }
     let stamp = pos_rx.max(att_rx).or(view.heartbeat.map(|h| h.rx_ns))?;
     s.header.stamp_ns = stamp;
     Some(s)
 }
 
 /// Decides when `autopilot/state` has something new: a new heartbeat,
-/// position, attitude or odometry sample, or a change of the lost flag.
+/// position, attitude, odometry or landed-state sample, or a change of the
+/// lost flag.
 #[derive(Debug, Clone, Default)]
 pub struct StateChange {
-    last: Option<[u64; 5]>,
+    last: Option<[u64; 6]>,
 }
 
 impl StateChange {
@@ -117,6 +140,7 @@ impl StateChange {
             rx(view.local_position.map(|p| p.rx_ns)),
             rx(view.attitude.map(|a| a.rx_ns)),
             rx(view.odometry.map(|o| o.rx_ns)),
+            rx(view.landed.map(|l| l.rx_ns)),
             u64::from(view.lost),
         ];
         if key[..4] == [0; 4] || self.last == Some(key) {

@@ -207,8 +207,21 @@ fn engages_offboard_and_arms_then_forwards_references() {
     assert!((cmd.velocity_enu_mps[2] - 0.2).abs() < 1e-6);
     assert!((cmd.yaw_rate_radps - 0.1).abs() < 1e-6);
     // Telemetry rates were asked for, one request per configured stream.
-    assert_eq!(rig.commands(MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL), 3);
+    assert_eq!(rig.commands(MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL), 4);
     assert_eq!(rig.ap.stream_period_ns(message_id::ATTITUDE), Some(20 * MS));
+    assert_eq!(
+        rig.ap.stream_period_ns(message_id::EXTENDED_SYS_STATE),
+        Some(200 * MS)
+    );
+    let landed = rig
+        .bridge
+        .autopilot()
+        .landed
+        .expect("EXTENDED_SYS_STATE taken");
+    assert_eq!(
+        landed.value,
+        uam_mavlink_link::mavlink::dialects::common::MavLandedState::MAV_LANDED_STATE_IN_AIR
+    );
     assert!(rig.bridge.autopilot().local_position.is_some());
     assert!(rig.bridge.autopilot().attitude.is_some());
     assert!(!rig.bridge.status(1_500 * MS).autopilot_lost);
@@ -382,8 +395,8 @@ fn by_default_the_bridge_never_commands_and_the_pilot_engages() {
     assert!(!rig.ap.armed());
     assert_eq!(
         rig.ap.stats().commands,
-        3,
-        "only the three SET_MESSAGE_INTERVAL requests"
+        4,
+        "only the four SET_MESSAGE_INTERVAL requests"
     );
 }
 
@@ -618,8 +631,8 @@ fn stream_requests_are_bounded_and_repeated_after_reconnect() {
     let mut b = Bridge::new(BridgeConfig::default()).unwrap();
     b.on_message(0, &FROM_AP, &px4_heartbeat(Px4Mode::AutoLoiter, false));
     let mut requests = 0;
-    // No ACKs at all: each of the 3 streams is tried 3 times.
-    for t in (0..5_000).step_by(10) {
+    // No ACKs at all: each of the 4 streams is tried 3 times.
+    for t in (0..6_000).step_by(10) {
         if t % 1_000 == 0 {
             b.on_message(t * MS, &FROM_AP, &px4_heartbeat(Px4Mode::AutoLoiter, false));
         }
@@ -629,7 +642,7 @@ fn stream_requests_are_bounded_and_repeated_after_reconnect() {
             .filter(|a| matches!(a.message(), MavMessage::COMMAND_LONG(c) if c.command == MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL))
             .count();
     }
-    assert_eq!(requests, 9);
+    assert_eq!(requests, 12);
     // Lost for > 3 s, then back: asked again.
     b.poll(9_000 * MS);
     assert!(b.autopilot().lost);

@@ -198,6 +198,15 @@ fn bridge_flies_the_emulated_vehicle_and_fails_safe() {
         rig.until(LONG, |r| r.health.is_some()),
         "no health from the bridge"
     );
+    // Disarmed, PX4's landed state says on the ground.
+    let on_ground = uam_msgs::LandedState::OnGround as u64;
+    assert!(
+        rig.until(LONG, |r| r
+            .state
+            .is_some_and(|s| s.armed == 0 && s.landed_state == on_ground)),
+        "{:?}",
+        rig.state
+    );
     rig.engage();
 
     // Each axis and yaw, both signs: the autopilot gets the velocity and the
@@ -264,6 +273,24 @@ fn bridge_flies_the_emulated_vehicle_and_fails_safe() {
     );
     let age = uam_runtime::mono_ns().saturating_sub(s.header.stamp_ns);
     assert!(age < 500_000_000, "stamp {} ms old", age / 1_000_000);
+    // PX4's landed state, asked for at 5 Hz, with its own receive time; the
+    // heartbeat's receive time is its own (1 Hz), not the telemetry's (50 Hz).
+    assert_eq!(s.landed_state, uam_msgs::LandedState::InAir as u64, "{s:?}");
+    let now = uam_runtime::mono_ns();
+    assert!(now.saturating_sub(s.landed_rx_ns) < 500_000_000, "{s:?}");
+    assert!(
+        now.saturating_sub(s.heartbeat_rx_ns) < 1_500_000_000,
+        "{s:?}"
+    );
+    let apart = rig.until(Duration::from_secs(3), |r| {
+        r.state
+            .is_some_and(|s| s.header.stamp_ns > s.heartbeat_rx_ns + 100_000_000)
+    });
+    assert!(
+        apart,
+        "heartbeat time follows the telemetry: {:?}",
+        rig.state
+    );
     rig.set([0.0; 3], 0.0);
     rig.wait_followed();
     rig.run_for(Duration::from_millis(200));

@@ -10,8 +10,8 @@ use uam_mavlink_bridge::{
 use uam_mavlink_link::mavlink::dialects::common::{MavAutopilot, MavState, MavType};
 use uam_mavlink_link::messages::message_id;
 use uam_mavlink_link::telemetry::{Attitude, Heartbeat, LocalPosition, Odometry};
-use uam_mavlink_link::{LinkStats, Px4Mode, Target};
-use uam_msgs::{BodyVelocityRef, FlightMode, NodeId, ServiceState, Trace};
+use uam_mavlink_link::{LinkStats, MavHeader, Px4Mode, Target};
+use uam_msgs::{BodyVelocityRef, FlightMode, LandedState, NodeId, ServiceState, Trace};
 
 const MS: u64 = 1_000_000;
 
@@ -39,7 +39,8 @@ fn bridge_config_of_the_paper_airframe() {
         vec![
             (message_id::LOCAL_POSITION_NED, 50.0),
             (message_id::ATTITUDE, 50.0),
-            (message_id::CURRENT_MODE, 50.0)
+            (message_id::CURRENT_MODE, 50.0),
+            (message_id::EXTENDED_SYS_STATE, 5.0)
         ]
     );
     assert_eq!(c.limits.velocity_enu_mps, a.body.velocity_mps);
@@ -78,7 +79,12 @@ fn bridge_config_follows_overrides() {
     assert_eq!(c.stale_after_ns, 50 * MS);
     assert_eq!(c.stop_streaming_after_ns, 400 * MS);
     assert_eq!(c.autopilot_timeout_ns, 1_500 * MS);
-    assert!(c.streams.iter().all(|&(_, hz)| hz == 20.0));
+    // The telemetry rate; the landed state keeps PX4's onboard 5 Hz.
+    assert!(
+        c.streams
+            .iter()
+            .all(|&(id, hz)| hz == 20.0 || (id, hz) == (message_id::EXTENDED_SYS_STATE, 5.0))
+    );
     assert_eq!(
         c.limits.velocity_enu_mps,
         [[-0.1, 0.3], [-0.4, 0.2], [-0.05, 0.15]]
@@ -186,6 +192,8 @@ fn view() -> AutopilotView {
             },
         }),
         odometry: None,
+        heartbeat_rx_ns: Some(900 * MS),
+        landed: None,
     }
 }
 
@@ -431,4 +439,107 @@ fn health_numbers() {
     assert_eq!(stack::health_state(&engaged), ServiceState::Ok);
     assert_eq!(stack::health_flags(&engaged), 4 | stack::FLAG_STREAMING);
     assert_eq!(stack::health_detail(&engaged, None), "engaged");
+}
+
+#[test]
+fn landed_states_map_to_the_stacks_numbers() {
+    use uam_mavlink_link::mavlink::dialects::common::MavLandedState as M;
+    for (mav, want) in [
+        (M::MAV_LANDED_STATE_UNDEFINED, LandedState::Unknown),
+        (M::MAV_LANDED_STATE_ON_GROUND, LandedState::OnGround),
+        (M::MAV_LANDED_STATE_IN_AIR, LandedState::InAir),
+        (M::MAV_LANDED_STATE_TAKEOFF, LandedState::Takeoff),
+        (M::MAV_LANDED_STATE_LANDING, LandedState::Landing),
+    ] {
+        assert_eq!(stack::landed_state(mav), want);
+        // The same numbers as MAVLink's.
+        assert_eq!(want as u64, mav as u64);
+    }
+}
+
+fn extended_sys_state(
+    landed: uam_mavlink_link::mavlink::dialects::common::MavLandedState,
+) -> uam_mavlink_link::MavMessage {
+    use uam_mavlink_link::mavlink::dialects::common::{EXTENDED_SYS_STATE_DATA, MavVtolState};
+    uam_mavlink_link::MavMessage::EXTENDED_SYS_STATE(EXTENDED_SYS_STATE_DATA {
+        vtol_state: MavVtolState::MAV_VTOL_STATE_UNDEFINED,
+        landed_state: landed,
+    })
+}
+
+#[test]
+fn extended_sys_state_reaches_autopilot_state_and_the_heartbeat_keeps_its_own_time() {
+    use uam_mavlink_link::mavlink::dialects::common::{LOCAL_POSITION_NED_DATA, MavLandedState};
+    use uam_mavlink_link::messages::{px4_current_mode, px4_heartbeat};
+    const AP: MavHeader = MavHeader {
+        system_id: 1,
+        component_id: 1,
+        sequence: 0,
+    };
+    const OTHER: MavHeader = MavHeader {
+        system_id: 99,
+        component_id: 1,
+        sequence: 0,
+    };
+    let position = uam_mavlink_link::MavMessage::LOCAL_POSITION_NED(LOCAL_POSITION_NED_DATA {
+        time_boot_ms: 1,
+        ..LOCAL_POSITION_NED_DATA::DEFAULT
+    });
+    let mut b = Bridge::new(BridgeConfig::default()).unwrap();
+    let mut change = StateChange::default();
+    b.on_message(1_000 * MS, &AP, &px4_heartbeat(Px4Mode::Position, false));
+    let s = stack::autopilot_state(b.autopilot(), 1_000 * MS, 200 * MS).unwrap();
+    assert_eq!(
+        (s.landed_state, s.landed_rx_ns),
+        (LandedState::Unknown as u64, 0)
+    );
+    assert!(change.changed(b.autopilot()));
+    // A mode change between heartbeats, then the landed state, then telemetry.
+    b.on_message(1_300 * MS, &AP, &px4_current_mode(Px4Mode::Position));
+    b.on_message(
+        1_400 * MS,
+        &AP,
+        &extended_sys_state(MavLandedState::MAV_LANDED_STATE_ON_GROUND),
+    );
+    assert!(
+        change.changed(b.autopilot()),
+        "a landed state alone is news"
+    );
+    b.on_message(1_450 * MS, &AP, &position);
+    let s = stack::autopilot_state(b.autopilot(), 1_460 * MS, 200 * MS).unwrap();
+    assert_eq!(s.header.stamp_ns, 1_450 * MS, "the telemetry's time");
+    assert_eq!(
+        s.heartbeat_rx_ns,
+        1_000 * MS,
+        "the heartbeat's own time, neither CURRENT_MODE's nor the telemetry's"
+    );
+    assert_eq!(s.armed, 0);
+    assert_eq!(
+        (s.landed_state, s.landed_rx_ns),
+        (LandedState::OnGround as u64, 1_400 * MS)
+    );
+    // Another system's landed state is not taken.
+    b.on_message(
+        1_500 * MS,
+        &OTHER,
+        &extended_sys_state(MavLandedState::MAV_LANDED_STATE_IN_AIR),
+    );
+    let s = stack::autopilot_state(b.autopilot(), 1_500 * MS, 200 * MS).unwrap();
+    assert_eq!(
+        (s.landed_state, s.landed_rx_ns),
+        (LandedState::OnGround as u64, 1_400 * MS)
+    );
+    // The autopilot's is, with its time; the next heartbeat moves its own.
+    b.on_message(
+        1_600 * MS,
+        &AP,
+        &extended_sys_state(MavLandedState::MAV_LANDED_STATE_IN_AIR),
+    );
+    b.on_message(2_000 * MS, &AP, &px4_heartbeat(Px4Mode::Position, true));
+    let s = stack::autopilot_state(b.autopilot(), 2_010 * MS, 200 * MS).unwrap();
+    assert_eq!(
+        (s.landed_state, s.landed_rx_ns),
+        (LandedState::InAir as u64, 1_600 * MS)
+    );
+    assert_eq!((s.armed, s.heartbeat_rx_ns), (1, 2_000 * MS));
 }

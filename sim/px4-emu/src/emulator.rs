@@ -314,6 +314,9 @@ const EXTENDED_SYS_STATE: u32 = 245;
 
 /// Height above home under which AUTO.LAND has touched down, m.
 const TOUCHDOWN_M: f64 = 0.05;
+/// PX4's land detector says landed this long after touchdown
+/// (`LNDMC_TRIG_TIME`, 1 s: its three stages together), ns.
+const LAND_DETECT_NS: u64 = 1_000_000_000;
 /// AUTO.TAKEOFF is done this close below its target height, m.
 const TAKEOFF_DONE_M: f64 = 0.1;
 
@@ -731,16 +734,19 @@ impl Px4Emulator {
         status::global_position_int(t_ms, &self.config.origin, &self.estimate, home_up)
     }
 
-    /// EXTENDED_SYS_STATE's landed state: on the ground disarmed or after
-    /// AUTO.LAND touched down, taking off and landing in those modes, in
-    /// the air otherwise while armed.
+    /// EXTENDED_SYS_STATE's landed state, as PX4's land detector and its
+    /// stream give it: on the ground whenever disarmed, and once AUTO.LAND
+    /// has been down for `LNDMC_TRIG_TIME` (1 s); taking off and landing in
+    /// those AUTO modes, in the air otherwise while armed.
     pub fn landed_state(&self) -> MavLandedState {
+        let now = self.last_tick_ns.unwrap_or(0);
+        let detected = self
+            .landed_ns
+            .is_some_and(|t| now.saturating_sub(t) >= LAND_DETECT_NS);
         match (self.armed, self.mode) {
             (false, _) => MavLandedState::MAV_LANDED_STATE_ON_GROUND,
             (true, Px4Mode::AutoTakeoff) => MavLandedState::MAV_LANDED_STATE_TAKEOFF,
-            (true, Px4Mode::AutoLand) if self.landed_ns.is_some() => {
-                MavLandedState::MAV_LANDED_STATE_ON_GROUND
-            }
+            (true, Px4Mode::AutoLand) if detected => MavLandedState::MAV_LANDED_STATE_ON_GROUND,
             (true, Px4Mode::AutoLand) => MavLandedState::MAV_LANDED_STATE_LANDING,
             (true, _) => MavLandedState::MAV_LANDED_STATE_IN_AIR,
         }

@@ -479,3 +479,125 @@ fn the_offboard_loss_action_is_com_obl_rc_act_with_px4s_fall_through() {
     }
     assert_eq!(A::from_param(42), A::Position);
 }
+
+/// The landed states of the EXTENDED_SYS_STATE messages sent in `[from, to)`
+/// ms with the vehicle at `up_m` (ENU height), with their times.
+fn landed_states(
+    ap: &mut Px4Emulator,
+    from_ms: u64,
+    to_ms: u64,
+    up_m: f64,
+) -> Vec<(
+    u64,
+    uam_mavlink_link::mavlink::dialects::common::MavLandedState,
+)> {
+    let plant = PlantState {
+        position_enu_m: [0.0, 0.0, up_m],
+        ..PlantState::default()
+    };
+    let mut out = Vec::new();
+    for t in from_ms..to_ms {
+        for m in ap.tick(t * MS, &plant) {
+            if let MavMessage::EXTENDED_SYS_STATE(e) = m {
+                out.push((t, e.landed_state));
+            }
+        }
+    }
+    out
+}
+
+#[test]
+fn the_landed_state_follows_the_vehicle_at_the_requested_rate() {
+    use uam_mavlink_link::mavlink::dialects::common::MavLandedState as L;
+    use uam_px4_emu::PilotAction;
+    let only = |v: &[(u64, L)], want: L| v.iter().all(|&(_, l)| l == want);
+    let mut ap = Px4Emulator::new(EmulatorConfig::no_ev_needed());
+    // PX4's default on a normal link: 1 Hz; disarmed is on the ground.
+    let s = landed_states(&mut ap, 0, 2_000, 1.0);
+    assert_eq!(s.len(), 2, "{s:?}");
+    assert!(only(&s, L::MAV_LANDED_STATE_ON_GROUND), "{s:?}");
+    // The bridge's request: 5 Hz.
+    let r = ap.handle(
+        2_000 * MS,
+        &GCS,
+        &set_message_interval(Target::default(), message_id::EXTENDED_SYS_STATE, 200_000),
+    );
+    assert_eq!(ack(&r).1, MavResult::MAV_RESULT_ACCEPTED);
+    assert_eq!(
+        ap.stream_period_ns(message_id::EXTENDED_SYS_STATE),
+        Some(200 * MS)
+    );
+    let s = landed_states(&mut ap, 2_000, 3_000, 1.0);
+    assert_eq!(s.len(), 5, "{s:?}");
+    // Armed in OFFBOARD, flying: in the air.
+    assert_eq!(
+        ap.pilot(3_000 * MS, PilotAction::Arm),
+        MavResult::MAV_RESULT_ACCEPTED
+    );
+    stream(&mut ap, 3_000, 3_100, 20);
+    assert_eq!(
+        ap.pilot(3_100 * MS, PilotAction::SetMode(Px4Mode::Offboard)),
+        MavResult::MAV_RESULT_ACCEPTED
+    );
+    let mut s = Vec::new();
+    for k in 0..5 {
+        stream(&mut ap, 3_100 + 200 * k, 3_300 + 200 * k, 20);
+        s.extend(landed_states(
+            &mut ap,
+            3_100 + 200 * k,
+            3_300 + 200 * k,
+            2.0,
+        ));
+    }
+    assert!(s.len() >= 5, "{s:?}");
+    assert!(only(&s, L::MAV_LANDED_STATE_IN_AIR), "{s:?}");
+    // AUTO.LAND above home (1 m, where it armed): landing.
+    assert_eq!(
+        ap.pilot(4_100 * MS, PilotAction::SetMode(Px4Mode::AutoLand)),
+        MavResult::MAV_RESULT_ACCEPTED
+    );
+    let s = landed_states(&mut ap, 4_100, 5_000, 1.5);
+    assert!(
+        !s.is_empty() && only(&s, L::MAV_LANDED_STATE_LANDING),
+        "{s:?}"
+    );
+    // Touched down at 5 s: still landing until the land detector's 1 s,
+    // then on the ground while armed; disarmed 2 s after touchdown.
+    let s = landed_states(&mut ap, 5_000, 5_990, 1.0);
+    assert!(only(&s, L::MAV_LANDED_STATE_LANDING), "{s:?}");
+    let s = landed_states(&mut ap, 6_010, 6_990, 1.0);
+    assert!(ap.armed());
+    assert!(
+        !s.is_empty() && only(&s, L::MAV_LANDED_STATE_ON_GROUND),
+        "{s:?}"
+    );
+    let s = landed_states(&mut ap, 7_010, 8_000, 1.0);
+    assert!(!ap.armed());
+    assert!(
+        !s.is_empty() && only(&s, L::MAV_LANDED_STATE_ON_GROUND),
+        "{s:?}"
+    );
+    // Armed again in the air, then the pilot disarms: on the ground at once.
+    assert_eq!(
+        ap.pilot(8_000 * MS, PilotAction::SetMode(Px4Mode::AutoLoiter)),
+        MavResult::MAV_RESULT_ACCEPTED
+    );
+    assert_eq!(
+        ap.pilot(8_000 * MS, PilotAction::Arm),
+        MavResult::MAV_RESULT_ACCEPTED
+    );
+    let s = landed_states(&mut ap, 8_000, 8_500, 1.5);
+    assert!(
+        !s.is_empty() && only(&s, L::MAV_LANDED_STATE_IN_AIR),
+        "{s:?}"
+    );
+    assert_eq!(
+        ap.pilot(8_500 * MS, PilotAction::Disarm),
+        MavResult::MAV_RESULT_ACCEPTED
+    );
+    let s = landed_states(&mut ap, 8_500, 9_000, 1.5);
+    assert!(
+        !s.is_empty() && only(&s, L::MAV_LANDED_STATE_ON_GROUND),
+        "{s:?}"
+    );
+}

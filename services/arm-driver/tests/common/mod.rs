@@ -8,8 +8,8 @@ use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 use uam_msgs::{
-    AutopilotState, GripperCmd, Health, HopTrace, JointState, JointVelocityRef, NodeId,
-    ServiceState, counters, topics,
+    AutopilotState, GripperCmd, Health, HopTrace, JointState, JointVelocityRef, LandedState,
+    NodeId, ServiceState, counters, topics,
 };
 use uam_runtime::{Ipc, Publisher, Subscriber, mono_ns, trace};
 use uam_servo_emu::{EmulatedAkMotors, EmulatedDynamixelBus, Faults};
@@ -224,16 +224,33 @@ impl Stack {
         self.drain();
     }
 
-    /// Publishes an autopilot state stamped now, armed or not, with a live
-    /// heartbeat.
+    /// Publishes an autopilot state stamped now, armed or not, with a
+    /// heartbeat received now and PX4 saying in the air when armed, on the
+    /// ground when not.
     pub fn send_autopilot(&mut self, armed: bool) {
+        let landed = if armed {
+            LandedState::InAir
+        } else {
+            LandedState::OnGround
+        };
+        self.send_autopilot_with(armed, 0, landed);
+    }
+
+    /// Publishes an autopilot state whose telemetry stamp is now, its
+    /// heartbeat (armed or not) received `heartbeat_age_ns` ago and its
+    /// landed state `landed` received now.
+    pub fn send_autopilot_with(&mut self, armed: bool, heartbeat_age_ns: u64, landed: LandedState) {
+        let now = mono_ns();
         let mut a = AutopilotState {
             armed: u64::from(armed),
             heartbeat_ok: 1,
             attitude_valid: 1,
+            heartbeat_rx_ns: now - heartbeat_age_ns,
+            landed_state: landed as u64,
+            landed_rx_ns: now,
             ..Default::default()
         };
-        a.header.stamp_ns = mono_ns();
+        a.header.stamp_ns = now;
         self.autopilot.publish(a).unwrap();
     }
 
@@ -406,29 +423,63 @@ pub fn follow_hold_trace(emu: &dyn Emu, kind: &str, prefix: &str, pos_tol: f64) 
     }
 }
 
-/// A stop releases the servos only when the autopilot reported disarmed
-/// within the last second. With `disarmed == false` nothing is published
-/// (no autopilot): the stop must hold.
-pub fn stop_releases_only_when_disarmed(emu: &dyn Emu, kind: &str, prefix: &str, disarmed: bool) {
+/// What the autopilot said before the stop of [`stop_releases_only_when_disarmed`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum BeforeStop {
+    /// Nothing: no autopilot state at all.
+    Silent,
+    /// Disarmed by a heartbeat just received, and PX4 on the ground.
+    OnGround,
+    /// The forged disarm: a heartbeat just received says disarmed and the
+    /// telemetry stamp is fresh, but PX4's landed state says in the air.
+    DisarmedInAir,
+    /// Disarmed and on the ground, the telemetry stamp fresh, but the
+    /// heartbeat that said disarmed was received 2 s ago.
+    StaleHeartbeat,
+}
+
+/// A stop releases the servos only on [`BeforeStop::OnGround`]; in every
+/// other case every servo stays powered and the journal says why.
+pub fn stop_releases_only_when_disarmed(
+    emu: &dyn Emu,
+    kind: &str,
+    prefix: &str,
+    before: BeforeStop,
+) {
     let mut stack = Stack::new(prefix);
-    let mut driver = DriverProcess::spawn(prefix, &sets(kind, &emu.device()));
+    let mut driver = DriverProcess::spawn_with(prefix, &sets(kind, &emu.device()), &[]);
     stack.wait_first_state(Duration::from_secs(30));
     stack.idle(0.2);
     assert!(emu.powered().iter().all(|&p| p));
-    if disarmed {
-        for _ in 0..10 {
-            stack.send_autopilot(false);
-            std::thread::sleep(Duration::from_millis(20));
+    for _ in 0..10 {
+        match before {
+            BeforeStop::Silent => {}
+            BeforeStop::OnGround => stack.send_autopilot_with(false, 0, LandedState::OnGround),
+            BeforeStop::DisarmedInAir => stack.send_autopilot_with(false, 0, LandedState::InAir),
+            BeforeStop::StaleHeartbeat => {
+                stack.send_autopilot_with(false, 2_000_000_000, LandedState::OnGround)
+            }
         }
+        std::thread::sleep(Duration::from_millis(20));
     }
     let status = driver.terminate(Duration::from_secs(10)).expect("exited");
     assert!(status.success(), "{status:?}");
+    let (_, log) = driver.wait_output(Duration::from_secs(1)).expect("output");
     std::thread::sleep(Duration::from_millis(100));
-    if disarmed {
-        assert!(emu.powered().iter().all(|&p| !p), "{:?}", emu.powered());
-    } else {
-        assert!(emu.powered().iter().all(|&p| p), "{:?}", emu.powered());
-    }
+    let why = match before {
+        BeforeStop::OnGround => {
+            assert!(emu.powered().iter().all(|&p| !p), "{:?}", emu.powered());
+            return;
+        }
+        BeforeStop::Silent => "no autopilot heartbeat received",
+        BeforeStop::DisarmedInAir => "PX4's landed state is in air",
+        BeforeStop::StaleHeartbeat => "the last autopilot heartbeat is older than 1.5 s",
+    };
+    assert!(emu.powered().iter().all(|&p| p), "{:?}", emu.powered());
+    assert!(
+        log.contains(&format!("holding position, torque on: {why}")),
+        "{log}"
+    );
 }
 
 /// A silent servo and corrupted answers: reported, the others keep going.
