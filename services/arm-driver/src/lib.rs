@@ -3,7 +3,8 @@
 //! The pure core of the driver: it integrates the planner's joint-rate
 //! references into goal positions at the bus rate (`goal += q̇·dt`, the
 //! paper's Arm Control, Section V-A), clamps the rates to their bounds and
-//! the goals to the joint limits, rejects non-finite or mis-sized
+//! the goals to the joint limits (both narrowed to the fixed envelope of
+//! [`envelope`], which no airframe widens), rejects non-finite or mis-sized
 //! references (counted), and holds the last goal when the reference is
 //! older than the staleness timeout (100 ms by default). The service shell
 //! wires it to the IPC ports and to a `uam_servo_bus::ServoBus`.
@@ -61,6 +62,7 @@
 //! servos; by default it holds them where they are (torque on).
 
 pub mod driver;
+pub mod envelope;
 pub mod reopen;
 pub mod spec;
 pub mod stop;
@@ -223,9 +225,12 @@ pub struct ArmDriverCore {
 
 impl ArmDriverCore {
     /// A core whose goals start at `initial_q_rad` (normally the first
-    /// measured joint positions), clamped into the joint limits.
+    /// measured joint positions), clamped into the joint limits. The limits,
+    /// rate bounds and staleness are first narrowed to the fixed envelope
+    /// ([`envelope::within_envelope`]).
     pub fn new(cfg: CoreConfig, initial_q_rad: &[f64]) -> Result<Self, CoreError> {
         cfg.validate()?;
+        let cfg = envelope::within_envelope(cfg);
         let n = cfg.joints();
         let mut core = Self {
             goal: vec![0.0; n],

@@ -102,7 +102,8 @@ pub fn bus_timing(a: &Airframe) -> Result<(BusTiming, Duration), CoreError> {
     Ok((t, spacing))
 }
 
-/// The core's limits from the joints, staleness from `timeouts.reference_ms`.
+/// The core's limits from the joints, staleness from `timeouts.reference_ms`,
+/// narrowed to the fixed envelope ([`crate::envelope::within_envelope`]).
 pub fn core_config(a: &Airframe) -> Result<CoreConfig, CoreError> {
     let j = &a.arm.joints;
     let mut c = CoreConfig::new(
@@ -119,7 +120,7 @@ pub fn core_config(a: &Airframe) -> Result<CoreConfig, CoreError> {
     }
     c.stale_timeout_ns = (ms * 1e6) as u64;
     c.validate()?;
-    Ok(c)
+    Ok(crate::envelope::within_envelope(c))
 }
 
 #[cfg(test)]
