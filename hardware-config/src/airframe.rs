@@ -419,7 +419,9 @@ pub struct Mavlink {
     /// as they arrive, at most at this rate.
     #[serde(default = "default_odometry_rate")]
     pub odometry_rate_hz: f64,
-    /// A file holding the 32-byte MAVLink 2 signing key (64 hex digits); absent: no signing.
+    /// A file holding the 32-byte MAVLink 2 signing key (32 raw bytes or 64
+    /// hex digits), mode 0600 and owned by the bridge's user. Required on a
+    /// UDP link; absent only on a serial link with `allow_unsigned_serial`.
     #[serde(default)]
     pub signing_key_file: Option<String>,
     /// Link id of this stack in signed messages.
@@ -458,6 +460,11 @@ fn default_stack_services() -> Vec<String> {
 /// µs, more on a loaded machine) at each hop. With `spin_us > 0` it trades
 /// CPU for that latency: after each message it polls its inputs for up to
 /// `spin_us` before it sleeps, and it wakes `spin_us` before the expected
+    /// A `serial:` link without signing, where the wire (TELEM2 to the
+    /// flight controller) is the trust boundary: the bridge warns at start.
+    /// Refused on a UDP link, and with a `signing_key_file`.
+    #[serde(default)]
+    pub allow_unsigned_serial: bool,
 /// arrival of a periodic input (its mean period after the last arrival)
 /// and polls until `spin_us` after it.
 ///

@@ -811,3 +811,52 @@ fn the_shipped_airframe_is_inside_the_envelope_and_every_value_at_a_limit_passes
         }
     }
 }
+
+#[test]
+fn the_shipped_airframe_requires_mavlink_signing() {
+    let a = Airframe::paper();
+    assert_eq!(
+        a.mavlink.signing_key_file.as_deref(),
+        Some("/etc/uam/mavlink.key")
+    );
+    assert!(!a.mavlink.allow_unsigned_serial);
+    // Without the key, a UDP link is refused, naming the key.
+    let unsigned =
+        uam_config::PAPER_AIRFRAME_TOML.replace("signing_key_file = \"/etc/uam/mavlink.key\"", "");
+    for url in ["udpin:0.0.0.0:14540", "udpout:127.0.0.1:14540"] {
+        let e =
+            Airframe::from_toml(&unsigned, "a.toml", &[format!("mavlink.url={url}")]).unwrap_err();
+        assert_eq!(e.key(), Some("mavlink.signing_key_file"), "{e}");
+        assert!(e.to_string().contains("must be signed"), "{e}");
+        // Opting out is for a serial link only.
+        let e = Airframe::from_toml(
+            &unsigned,
+            "a.toml",
+            &[
+                format!("mavlink.url={url}"),
+                "mavlink.allow_unsigned_serial=true".into(),
+            ],
+        )
+        .unwrap_err();
+        assert_eq!(e.key(), Some("mavlink.allow_unsigned_serial"), "{e}");
+    }
+    // A serial link without a key needs the explicit opt-out.
+    let serial = "mavlink.url=serial:/dev/ttyS1:921600".to_string();
+    let e = Airframe::from_toml(&unsigned, "a.toml", std::slice::from_ref(&serial)).unwrap_err();
+    assert_eq!(e.key(), Some("mavlink.signing_key_file"), "{e}");
+    let a = Airframe::from_toml(
+        &unsigned,
+        "a.toml",
+        &[serial, "mavlink.allow_unsigned_serial=true".into()],
+    )
+    .unwrap();
+    assert!(a.mavlink.allow_unsigned_serial && a.mavlink.signing_key_file.is_none());
+    // Both at once is ambiguous; an empty path is no key.
+    let e = bad(&[
+        "mavlink.url=serial:/dev/ttyS1:921600",
+        "mavlink.allow_unsigned_serial=true",
+    ]);
+    assert_eq!(e.key(), Some("mavlink.allow_unsigned_serial"), "{e}");
+    let e = bad(&["mavlink.signing_key_file="]);
+    assert_eq!(e.key(), Some("mavlink.signing_key_file"), "{e}");
+}

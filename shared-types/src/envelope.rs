@@ -130,7 +130,7 @@ pub const AUTOPILOT_RATE_HZ: Limit = Limit::new(10.0, 500.0, "Hz");
 
 /// Setpoint stream rate, Hz (`mavlink.setpoint_rate_hz`). PX4 needs a
 /// steady stream (2 Hz at the least; 10 Hz here); more than 250 Hz only
-/// loads TELEM2 beyond its position controller's own rate.
+/// loads the link.
 pub const SETPOINT_RATE_HZ: Limit = Limit::new(10.0, 250.0, "Hz");
 
 /// Mocap staleness, ms (`timeouts.mocap_ms`). The estimator predicts
