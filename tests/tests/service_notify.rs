@@ -29,6 +29,8 @@ struct Hardware {
     _servos: Option<EmulatedDynamixelBus>,
     /// The autopilot's UDP port the bridge sends to.
     _udp: Option<UdpSocket>,
+    /// The folder of the bridge's signing key.
+    _key_dir: Option<tempfile::TempDir>,
 }
 
 fn hardware_for(service: &str) -> (Vec<String>, Hardware) {
@@ -51,13 +53,18 @@ fn hardware_for(service: &str) -> (Vec<String>, Hardware) {
         "uam-mavlink-bridge" => {
             let sock = UdpSocket::bind("127.0.0.1:0").unwrap();
             let port = sock.local_addr().unwrap().port();
+            let dir = tempfile::tempdir().unwrap();
+            let (key, _) = uam_test_support::signing_key_file(dir.path(), "mavlink.key");
             (
                 vec![
                     "--set".into(),
                     format!("mavlink.url=udpout:127.0.0.1:{port}"),
+                    "--set".into(),
+                    format!("mavlink.signing_key_file={}", key.display()),
                 ],
                 Hardware {
                     _udp: Some(sock),
+                    _key_dir: Some(dir),
                     ..Default::default()
                 },
             )

@@ -492,6 +492,23 @@ impl Bridge {
         }
     }
 
+    /// The last setpoint of a stopping bridge: zero velocity and zero yaw
+    /// rate in the frame and `type_mask` of every setpoint, so that PX4
+    /// holds still until its offboard-loss failsafe takes over instead of
+    /// flying the last non-zero setpoint for `COM_OF_LOSS_T`.
+    pub fn stop_setpoint(&mut self, now_ns: u64) -> Action {
+        let start = self.start(now_ns);
+        let t_ms = (now_ns.saturating_sub(start) / 1_000_000) as u32;
+        self.last_setpoint_ns = Some(now_ns);
+        self.last_sent_forwarded = false;
+        self.stats.hover += 1;
+        Action::SendSetpoint {
+            msg: velocity_setpoint(t_ms, self.config.target, &VelocitySetpoint::ZERO),
+            setpoint: VelocitySetpoint::ZERO,
+            source: SetpointSource::Hover,
+        }
+    }
+
     fn check_autopilot(&mut self, now_ns: u64) {
         let lost = self
             .autopilot

@@ -226,15 +226,30 @@ pub fn vision_config(airframe: &Airframe) -> Result<crate::vision::VisionConfig,
 }
 
 /// The link settings of an airframe: `mavlink.url`, `system_id`,
-/// `component_id`, and signing with the key in `signing_key_file` (signed
-/// outgoing frames, only signed frames accepted) under `signing_link_id`.
+/// `component_id`; the autopilot's `target_system`/`target_component` as
+/// the only ids a `udpin` link learns its reply address from; and signing
+/// with the key in `signing_key_file` (signed outgoing frames, only signed
+/// frames accepted, nothing allowlisted) under `signing_link_id`. A link
+/// without a key is refused unless it is a serial one with
+/// `allow_unsigned_serial` (the airframe's validation says the same).
 pub fn link_config(airframe: &Airframe) -> Result<LinkConfig, BridgeError> {
     let m = &airframe.mavlink;
     let mut link = LinkConfig::new(m.url.clone(), m.system_id, m.component_id);
-    if let Some(file) = &m.signing_key_file {
-        let signing = SigningSettings::from_key_file(Path::new(file), m.signing_link_id)
-            .map_err(|e| BridgeError::Signing(e.to_string()))?;
-        link.signing = Some(signing);
+    link.peer_ids = Some((m.target_system, m.target_component));
+    match &m.signing_key_file {
+        Some(file) => {
+            let signing = SigningSettings::from_key_file(Path::new(file), m.signing_link_id)
+                .map_err(|e| BridgeError::Signing(format!("mavlink.signing_key_file: {e}")))?;
+            link.signing = Some(signing);
+        }
+        None if m.allow_unsigned_serial && m.url.starts_with("serial:") => {}
+        None => {
+            return Err(BridgeError::Signing(format!(
+                "mavlink.signing_key_file is required: the link {} must be signed \
+                 (only a serial link may be unsigned, with mavlink.allow_unsigned_serial)",
+                m.url
+            )));
+        }
     }
     Ok(link)
 }

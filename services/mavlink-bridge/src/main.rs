@@ -287,6 +287,14 @@ fn main() -> anyhow::Result<()> {
         None
     };
     let link_cfg = link_config(&airframe)?;
+    if link_cfg.signing.is_none() {
+        tracing::warn!(
+            "MAVLink link {} is unsigned (mavlink.allow_unsigned_serial): the serial wire \
+             to the autopilot is the trust boundary; anything that can write to it can \
+             command the vehicle",
+            link_cfg.url
+        );
+    }
     let mut vision = VisionForwarder::new(vision_config(&airframe)?);
     let watch_cfg = LinkWatchConfig {
         give_up_after_ns: ns_of_ms(airframe.mavlink.link_timeout_ms).unwrap_or(0),
@@ -374,7 +382,10 @@ fn main() -> anyhow::Result<()> {
     let mut last_lost = true;
     // The actions of one poll, the buffer reused: no allocation per reference.
     let mut actions: Vec<Action> = Vec::with_capacity(8);
+    // The service clock's last reading, for the stop setpoint.
+    let mut last_now: Option<u64> = None;
     let result = rt.spin(|ctx, ev| {
+        last_now = ctx.now_ns().or(last_now);
         let Some(now) = ctx.now_ns() else {
             // Sim clock not running yet: nothing is decided, inputs are dropped.
             while refs.receive().is_some() {}
@@ -506,6 +517,12 @@ fn main() -> anyhow::Result<()> {
             .to_slots();
             h.messages_out = link_stats.tx_messages;
             h.detail = stack::health_detail(&status, local_port);
+            if link_stats.rx_bad_signature > 0 {
+                h.detail = format!("{} bad-signature={}", h.detail, link_stats.rx_bad_signature);
+            }
+            if link_cfg.signing.is_none() {
+                h.detail.push_str(" unsigned");
+            }
             if let Some(d) = w.down_for_ns(mono) {
                 h.detail = format!(
                     "link-down {} ms ({}) {}",
@@ -528,6 +545,16 @@ fn main() -> anyhow::Result<()> {
         }
         Flow::Continue
     });
+    // Whatever stopped the loop (SIGTERM, a lost link, an error): zero
+    // velocity goes out first, so that PX4 holds until its failsafe.
+    if let Some(link) = current(&slot) {
+        let now = last_now.unwrap_or(0);
+        match link.send(bridge.stop_setpoint(now).message()) {
+            Ok(n) if n > 0 => tracing::info!("stopping: zero-velocity setpoint sent"),
+            Ok(_) => tracing::info!("stopping: no autopilot heard, no setpoint sent"),
+            Err(e) => tracing::warn!("stopping: the zero-velocity setpoint failed: {e}"),
+        }
+    }
     stop.store(true, Ordering::Relaxed);
     drop(rx);
     let _ = rx_thread.join();

@@ -425,7 +425,7 @@ fn bridge_on_the_sim_clock_waits_for_it_then_engages() {
     let ap = {
         let sim_ns = sim_ns.clone();
         EmulatedAutopilot::spawn(
-            &LinkConfig::new("udpin:127.0.0.1:0", 1, 1),
+            &signed(LinkConfig::new("udpin:127.0.0.1:0", 1, 1)),
             EmulatorConfig::no_ev_needed(),
             Arc::new(move || sim_ns.load(Ordering::Relaxed)),
         )

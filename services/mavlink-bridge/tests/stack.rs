@@ -101,34 +101,81 @@ fn bridge_config_follows_overrides() {
 }
 
 fn temp_file(name: &str, contents: &[u8]) -> std::path::PathBuf {
+    use std::io::Write;
+    use std::os::unix::fs::OpenOptionsExt;
     let p = std::env::temp_dir().join(format!("uam-bridge-{}-{name}", std::process::id()));
-    std::fs::write(&p, contents).unwrap();
+    let _ = std::fs::remove_file(&p);
+    let mut f = std::fs::OpenOptions::new()
+        .write(true)
+        .create_new(true)
+        .mode(0o600)
+        .open(&p)
+        .unwrap();
+    f.write_all(contents).unwrap();
     p
 }
 
 #[test]
-fn link_config_with_and_without_signing() {
+fn link_config_signs_and_learns_only_the_autopilot() {
+    // The shipped airframe signs with /etc/uam/mavlink.key: absent here,
+    // the bridge refuses to start, naming the key and the path.
     let a = Airframe::paper_with(&["mavlink.url=\"udpout:127.0.0.1:14999\"".into()]).unwrap();
-    let l = link_config(&a).unwrap();
-    assert_eq!(l.url, "udpout:127.0.0.1:14999");
-    assert_eq!((l.system_id, l.component_id), (1, 191));
-    assert!(l.signing.is_none());
+    let err = link_config(&a).unwrap_err().to_string();
+    assert!(
+        err.contains("mavlink.signing_key_file") && err.contains("/etc/uam/mavlink.key"),
+        "{err}"
+    );
 
     let key = temp_file("good.key", format!("{}\n", "ab".repeat(32)).as_bytes());
     let set = [
+        "mavlink.url=\"udpin:127.0.0.1:0\"".to_string(),
         format!("mavlink.signing_key_file=\"{}\"", key.display()),
         "mavlink.signing_link_id=9".into(),
     ];
     let l = link_config(&Airframe::paper_with(&set).unwrap()).unwrap();
+    assert_eq!((l.system_id, l.component_id), (1, 191));
+    assert_eq!(
+        l.peer_ids,
+        Some((1, 1)),
+        "replies go only to the configured autopilot"
+    );
     let s = l.signing.unwrap();
     assert_eq!(s.key, [0xab; 32]);
     assert_eq!(s.link_id, 9);
-    assert!(s.sign_outgoing && !s.allow_unsigned);
+    assert!(s.sign_outgoing && !s.allow_unsigned && s.accept_unsigned_ids.is_empty());
+
+    // A key file its group or others may read is refused, by key and path.
+    {
+        use std::os::unix::fs::PermissionsExt;
+        std::fs::set_permissions(&key, std::fs::Permissions::from_mode(0o640)).unwrap();
+    }
+    let err = link_config(&Airframe::paper_with(&set).unwrap())
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("mavlink.signing_key_file")
+            && err.contains(&key.display().to_string())
+            && err.contains("0640"),
+        "{err}"
+    );
 
     let bad = temp_file("bad.key", b"not a key");
     let set = [format!("mavlink.signing_key_file=\"{}\"", bad.display())];
     let err = link_config(&Airframe::paper_with(&set).unwrap()).unwrap_err();
     assert!(matches!(err, BridgeError::Signing(_)), "{err}");
+
+    // A serial link may be unsigned, explicitly.
+    let text = uam_config::PAPER_AIRFRAME_TOML.replace(
+        "signing_key_file = \"/etc/uam/mavlink.key\"",
+        "allow_unsigned_serial = true",
+    );
+    let a = Airframe::from_toml(
+        &text,
+        "serial.toml",
+        &["mavlink.url=serial:/dev/ttyS1:921600".into()],
+    )
+    .unwrap();
+    assert!(link_config(&a).unwrap().signing.is_none());
     let _ = std::fs::remove_file(key);
     let _ = std::fs::remove_file(bad);
 }

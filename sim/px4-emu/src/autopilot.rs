@@ -10,6 +10,14 @@
 //! links, and what the ground station sends is handled as PX4 handles a
 //! second MAVLink instance, its replies going back to it.
 //!
+//! Signing as PX4 does it: open the autopilot's link with
+//! [`px4_signing`] (the key PX4 would read from its SD card) and it signs
+//! every frame it sends and drops unsigned or wrongly signed frames, except
+//! the messages PX4 always accepts unsigned ([`PX4_UNSIGNED_ALLOWLIST`]); a
+//! SETUP_SIGNING that the emulator accepts ([`crate::SigningChange`])
+//! changes or clears the key of the link it came on. The ground-station
+//! link is opened as given (unsigned on the simulator's loopback port).
+//!
 //! Two faults of the link and of PX4 itself can be injected through the
 //! handle: a cut link ([`AutopilotHandle::set_link_cut`]: no datagram is
 //! taken in or sent out, while the autopilot keeps running, so its
@@ -42,12 +50,37 @@ use uam_mavlink_link::MavHeader;
 use uam_mavlink_link::mavlink::dialects::common::{MavMessage, MavResult};
 
 use uam_mavlink_link::messages::VelocitySetpoint;
-use uam_mavlink_link::{LinkConfig, LinkStats, MavLink};
+use uam_mavlink_link::{LinkConfig, LinkStats, MavLink, SigningSettings};
 
 use crate::clock::Clock;
 use crate::emulator::{
     AutopilotCommand, EmulatorConfig, EmulatorStats, PilotAction, PlantState, Px4Emulator,
+    SigningChange,
 };
+
+/// Messages PX4 accepts unsigned on every link while signing is active
+/// (`mavlink_sign_control.cpp`, `unsigned_messages`): HEARTBEAT and
+/// RADIO_STATUS. ADSB_VEHICLE and COLLISION pass unsigned only on a link
+/// configured for a traffic receiver, which the emulator has not.
+pub const PX4_UNSIGNED_ALLOWLIST: [u32; 2] = [0, 109];
+
+/// PX4's signing with `key`: every frame sent signed (link id 0, PX4's first
+/// MAVLink instance), only frames signed with `key` accepted, besides
+/// [`PX4_UNSIGNED_ALLOWLIST`].
+pub fn px4_signing(key: [u8; 32]) -> SigningSettings {
+    let mut s = SigningSettings::with_key(key, 0);
+    s.accept_unsigned_ids = PX4_UNSIGNED_ALLOWLIST.to_vec();
+    s
+}
+
+/// Applies a SETUP_SIGNING's change to the link it came on.
+fn apply_signing(link: &MavLink, change: Option<SigningChange>) {
+    match change {
+        Some(SigningChange::Key(key)) => link.set_signing(Some(&px4_signing(key))),
+        Some(SigningChange::Disabled) => link.set_signing(None),
+        None => {}
+    }
+}
 use crate::error::{Error, Result};
 
 /// How long the server thread waits for a datagram before it ticks anyway (wall time).
@@ -309,6 +342,7 @@ fn serve(
             } else {
                 let replies = emulator.handle(clock.now_ns(), &header, &msg);
                 send_all(&link, &replies);
+                apply_signing(&link, emulator.take_signing_change());
             }
         }
         if let Some((g, inbox)) = &gcs {
@@ -316,6 +350,7 @@ fn serve(
             for (header, msg) in pending {
                 let replies = emulator.handle(clock.now_ns(), &header, &msg);
                 send_all(g, &replies);
+                apply_signing(g, emulator.take_signing_change());
             }
         }
         let now = clock.now_ns();

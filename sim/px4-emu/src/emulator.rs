@@ -247,6 +247,30 @@ pub struct EmulatorStats {
     pub position_losses: u64,
     /// Disarms after landing (AUTO.LAND touched down).
     pub landings: u64,
+    /// SETUP_SIGNING messages applied (a key set, changed or cleared).
+    pub signing_setups: u64,
+    /// SETUP_SIGNING messages refused (armed, or addressed elsewhere).
+    pub signing_refusals: u64,
+}
+
+/// A change of the link's signing asked for by a SETUP_SIGNING, for the
+/// owner of the link to apply ([`Px4Emulator::take_signing_change`]).
+#[derive(Clone, PartialEq, Eq)]
+pub enum SigningChange {
+    /// Sign with this key from now on, and accept only frames signed with it
+    /// (PX4's allowlist aside).
+    Key([u8; 32]),
+    /// A blank key (all zeros, timestamp 0): signing off, everything accepted.
+    Disabled,
+}
+
+impl std::fmt::Debug for SigningChange {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Key(_) => f.write_str("Key(<secret>)"),
+            Self::Disabled => f.write_str("Disabled"),
+        }
+    }
 }
 
 /// What the pilot does with the RC switches (or a ground station's
@@ -299,6 +323,7 @@ pub struct Px4Emulator {
     last_current_mode_ns: Option<(Px4Mode, u64)>,
     ev: EvState,
     stats: EmulatorStats,
+    signing_change: Option<SigningChange>,
 }
 
 /// How often PX4's commander publishes `vehicle_status` without a change,
@@ -383,7 +408,14 @@ impl Px4Emulator {
             last_current_mode_ns: None,
             ev: EvState::default(),
             stats: EmulatorStats::default(),
+            signing_change: None,
         }
+    }
+
+    /// The signing change a SETUP_SIGNING asked for since the last call, to
+    /// apply to the link it came on.
+    pub fn take_signing_change(&mut self) -> Option<SigningChange> {
+        self.signing_change.take()
     }
 
     /// The settings.
@@ -672,6 +704,25 @@ impl Px4Emulator {
                     .map(MavMessage::PARAM_VALUE)
                     .into_iter()
                     .collect()
+            }
+            // As PX4 (`MavlinkSignControl::check_for_signing`, user guide
+            // "MAVLink Message Signing"): applied only when broadcast or
+            // addressed to us and while disarmed; a blank key clears
+            // signing. Once a key is active, the link lets through only a
+            // SETUP_SIGNING signed with it (it is not on the allowlist).
+            MavMessage::SETUP_SIGNING(d) => {
+                if self.armed || !self.addressed_to_us(d.target_system, d.target_component) {
+                    self.stats.signing_refusals += 1;
+                } else {
+                    self.stats.signing_setups += 1;
+                    let blank = d.initial_timestamp == 0 && d.secret_key.iter().all(|&b| b == 0);
+                    self.signing_change = Some(if blank {
+                        SigningChange::Disabled
+                    } else {
+                        SigningChange::Key(d.secret_key)
+                    });
+                }
+                Vec::new()
             }
             MavMessage::TIMESYNC(t) => {
                 let to = (

@@ -42,6 +42,7 @@
 //! | `MAV_CMD_SET_MESSAGE_INTERVAL` (HEARTBEAT fixed, unknown ids FAILED), `MAV_CMD_REQUEST_MESSAGE`, `MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES`, `MAV_CMD_GET_HOME_POSITION` | `mavlink_receiver.cpp` (`set_message_interval`, `handle_request_message_command`, `evaluate_target_ok`) |
 //! | SYS_STATUS (sensor and pre-arm health), EXTENDED_SYS_STATE (landed state), GLOBAL_POSITION_INT and HOME_POSITION (home at the first position and at arming) from [`GeoOrigin`] (PX4 SITL's default home), AUTOPILOT_VERSION | `src/modules/mavlink/streams/SYS_STATUS.hpp`, `EXTENDED_SYS_STATE.hpp`, `GLOBAL_POSITION_INT.hpp`, `HOME_POSITION.hpp`, `AUTOPILOT_VERSION.hpp`, `mavlink_main.cpp` |
 //! | TIMESYNC answered (our time in `tc1`) | `src/modules/mavlink/mavlink_timesync.cpp` |
+//! | MAVLink 2 signing with a key ([`autopilot`]): every frame sent signed; unsigned or wrongly signed frames dropped except HEARTBEAT and RADIO_STATUS (PX4's allowlist; ADSB_VEHICLE and COLLISION only on a traffic link, which the emulator has not); SETUP_SIGNING applied when broadcast or addressed to us and disarmed, a blank key clearing signing (signed, once a key is active) | `src/modules/mavlink/mavlink_sign_control.cpp` (`accept_unsigned`, `check_for_signing`), user guide `docs/en/mavlink/message_signing.md` |
 //! | parameter protocol (list, read by name or index, set with the new value echoed; integers bytewise) for the parameters above | `src/modules/mavlink/mavlink_parameters.cpp` |
 //!
 //! Not emulated: attitude, rate, thrust and actuator setpoints; SET_POSITION_TARGET_GLOBAL_INT;
@@ -60,10 +61,13 @@ pub mod setpoint;
 pub mod status;
 pub mod vision;
 
-pub use autopilot::{AutopilotHandle, AutopilotStatus, EmulatedAutopilot};
+pub use autopilot::{
+    AutopilotHandle, AutopilotStatus, EmulatedAutopilot, PX4_UNSIGNED_ALLOWLIST, px4_signing,
+};
 pub use clock::{Clock, ManualClock, WallClock};
 pub use emulator::{
     AutopilotCommand, EmulatorConfig, EmulatorStats, PilotAction, PlantState, Px4Emulator,
+    SigningChange,
 };
 pub use error::{Error, Result};
 pub use failsafe::OffboardLossAction;

@@ -229,3 +229,93 @@ fn a_ground_station_link_sees_the_telemetry_and_is_answered_on_its_own() {
         .is_some_and(|g| g.rx_messages >= 1)));
     ap.stop();
 }
+
+/// A SETUP_SIGNING addressed to the autopilot.
+fn setup_signing(key: [u8; 32]) -> uam_mavlink_link::MavMessage {
+    uam_mavlink_link::MavMessage::SETUP_SIGNING(
+        uam_mavlink_link::mavlink::dialects::common::SETUP_SIGNING_DATA {
+            initial_timestamp: if key == [0; 32] { 0 } else { 1 },
+            target_system: 1,
+            target_component: 1,
+            secret_key: key,
+        },
+    )
+}
+
+#[test]
+fn with_a_key_it_drops_unsigned_setpoints_and_signs_what_it_sends() {
+    use uam_mavlink_link::SigningSettings;
+    let key = [0x3C; 32];
+    let ap = EmulatedAutopilot::spawn(
+        &{
+            let mut c = LinkConfig::new("udpin:127.0.0.1:0", 1, 1);
+            c.signing = Some(uam_px4_emu::px4_signing(key));
+            c
+        },
+        EmulatorConfig::no_ev_needed(),
+        Arc::new(uam_px4_emu::WallClock::new()),
+    )
+    .unwrap();
+    let handle = ap.handle();
+    let port = ap.local_addr().unwrap().port();
+    let client = |signing: Option<SigningSettings>| {
+        let mut c = LinkConfig::new(format!("udpout:127.0.0.1:{port}"), 1, 191);
+        c.signing = signing;
+        MavLink::open(&c).unwrap()
+    };
+    let sp = VelocitySetpoint {
+        velocity_enu_mps: [0.5, 0.0, 0.0],
+        yaw_rate_radps: 0.0,
+    };
+    let setpoint = velocity_setpoint(0, Target::default(), &sp);
+    // Unsigned, and signed with another key: dropped at the link, counted.
+    let unsigned = client(None);
+    let forged = client(Some(SigningSettings::with_key([0x3D; 32], 0)));
+    for _ in 0..5 {
+        unsigned.send(&setpoint).unwrap();
+        forged.send(&setpoint).unwrap();
+    }
+    assert!(wait_for(|| handle.status().link.rx_bad_signature == 10));
+    assert_eq!(handle.status().stats.setpoints, 0);
+    assert!(handle.status().wire_setpoint.is_none());
+    // An unsigned SETUP_SIGNING cannot change the key either.
+    unsigned.send(&setup_signing([0x3D; 32])).unwrap();
+    unsigned.send(&setup_signing([0; 32])).unwrap();
+    assert!(wait_for(|| handle.status().link.rx_bad_signature == 12));
+    assert_eq!(handle.status().stats.signing_setups, 0);
+    // A HEARTBEAT passes unsigned, as PX4's allowlist says.
+    let rx = handle.status().link.rx_messages;
+    unsigned
+        .send(&uam_mavlink_link::messages::onboard_heartbeat())
+        .unwrap();
+    assert!(wait_for(|| handle.status().link.rx_messages == rx + 1));
+    // Signed with its key: accepted; and its replies are signed (the
+    // signed client accepts only signed frames).
+    let good = client(Some(SigningSettings::with_key(key, 1)));
+    good.send(&setpoint).unwrap();
+    assert!(wait_for(|| handle.status().stats.setpoints == 1));
+    good.send(&uam_mavlink_link::messages::onboard_heartbeat())
+        .unwrap();
+    let got = (0..50).any(|_| matches!(good.recv_timeout(Duration::from_millis(20)), Ok(Some(_))));
+    assert!(got, "nothing signed came back: {:?}", good.stats());
+    assert_eq!(good.stats().rx_bad_signature, 0);
+    // A signed SETUP_SIGNING with a blank key turns signing off, as PX4 does:
+    // unsigned setpoints pass from then on.
+    good.send(&setup_signing([0; 32])).unwrap();
+    assert!(wait_for(|| handle.status().stats.signing_setups == 1));
+    unsigned.send(&setpoint).unwrap();
+    assert!(wait_for(|| handle.status().stats.setpoints == 2));
+    // With no key, the first SETUP_SIGNING (unsigned) sets one.
+    unsigned.send(&setup_signing([0x3E; 32])).unwrap();
+    assert!(wait_for(|| handle.status().stats.signing_setups == 2));
+    unsigned.send(&setpoint).unwrap();
+    let newkey = client(Some(SigningSettings::with_key([0x3E; 32], 1)));
+    newkey.send(&setpoint).unwrap();
+    assert!(wait_for(|| handle.status().stats.setpoints == 3));
+    std::thread::sleep(Duration::from_millis(50));
+    assert_eq!(
+        handle.status().stats.setpoints,
+        3,
+        "the unsigned one was dropped"
+    );
+}

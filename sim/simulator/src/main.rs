@@ -63,6 +63,13 @@ struct Cli {
     /// `udp:HOST:PORT` (QGroundControl listens on `udp:127.0.0.1:14550`).
     #[arg(long, value_name = "udp:HOST:PORT", value_parser = uam_simulator::gcs_link_url)]
     gcs: Option<String>,
+    /// MAVLink 2 signing key file (32 raw bytes or 64 hex digits, mode
+    /// 0600) of the emulated autopilot's companion port, as PX4 keeps it on
+    /// its SD card: it signs what it sends there and drops unsigned or
+    /// wrongly signed frames, as PX4 does. Without it the port is unsigned.
+    /// The ground-station link (`--gcs`) stays unsigned.
+    #[arg(long, value_name = "FILE")]
+    signing_key: Option<PathBuf>,
 }
 
 /// The simulator's mocap server (`--mocap vrpn|natnet`).
@@ -316,13 +323,17 @@ fn main() -> Result<()> {
         .gcs
         .as_ref()
         .map(|url| LinkConfig::new(url, ap_cfg.system_id, ap_cfg.component_id));
-    let autopilot = EmulatedAutopilot::spawn_with_gcs(
-        &LinkConfig::new("udpin:127.0.0.1:0", ap_cfg.system_id, ap_cfg.component_id),
-        gcs.as_ref(),
-        ap_cfg,
-        clock,
-    )
-    .context("starting the emulated autopilot")?;
+    let mut companion = LinkConfig::new("udpin:127.0.0.1:0", ap_cfg.system_id, ap_cfg.component_id);
+    if let Some(file) = &cli.signing_key {
+        let key = uam_mavlink_link::load_signing_key(file).context("--signing-key")?;
+        companion.signing = Some(uam_px4_emu::px4_signing(key));
+        tracing::info!(
+            "emulated autopilot: companion port signed (key {})",
+            file.display()
+        );
+    }
+    let autopilot = EmulatedAutopilot::spawn_with_gcs(&companion, gcs.as_ref(), ap_cfg, clock)
+        .context("starting the emulated autopilot")?;
     if let Some(url) = &cli.gcs {
         tracing::info!("emulated autopilot: MAVLink also to the ground station at {url}");
     }

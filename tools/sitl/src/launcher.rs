@@ -468,6 +468,31 @@ pub fn check_faults(faults: &[FaultSpec], airframe: &Airframe, scenario: &Scenar
     Ok(())
 }
 
+/// File name of a run's MAVLink 2 signing key, in the run folder.
+pub const SIGNING_KEY_FILE: &str = "mavlink.key";
+
+/// Writes a fresh random 32-byte MAVLink 2 signing key (from the kernel's
+/// random source) to `dir/mavlink.key`, mode 0600, and returns its path.
+pub fn signing_key(dir: &Path) -> Result<PathBuf> {
+    use std::io::{Read, Write};
+    use std::os::unix::fs::OpenOptionsExt;
+    let mut key = [0u8; 32];
+    std::fs::File::open("/dev/urandom")
+        .and_then(|mut r| r.read_exact(&mut key))
+        .context("reading /dev/urandom for the MAVLink signing key")?;
+    let path = dir.join(SIGNING_KEY_FILE);
+    let _ = std::fs::remove_file(&path);
+    let mut f = std::fs::OpenOptions::new()
+        .write(true)
+        .create_new(true)
+        .mode(0o600)
+        .open(&path)
+        .with_context(|| format!("creating {}", path.display()))?;
+    f.write_all(&key)
+        .with_context(|| format!("writing {}", path.display()))?;
+    Ok(path)
+}
+
 /// A sortable local-time-free stamp for run folder names.
 pub(crate) fn chrono_like_stamp() -> String {
     let s = std::time::SystemTime::now()
@@ -595,6 +620,10 @@ fn run_stack(
     if let Some(g) = gcs {
         sim_args.extend(["--gcs".into(), g.to_string()]);
     }
+    // A fresh MAVLink 2 signing key for this run: the emulated autopilot
+    // and the bridge sign with it, as PX4 and the companion do on a vehicle.
+    let key_file = std::path::absolute(signing_key(out)?)?;
+    sim_args.extend(["--signing-key".into(), key_file.display().to_string()]);
     kids.spawn("uam-simulator", &exes[0], &sim_args)?;
     kids.wait_ready(&["uam-simulator"], true, Duration::from_secs(15))?;
     let status = kids
@@ -633,7 +662,12 @@ fn run_stack(
                 args.extend(["--scenario".into(), scenario_path.display().to_string()])
             }
             "uam-arm-driver" => args.extend(["--set".into(), format!("arm.bus.device={device}")]),
-            "uam-mavlink-bridge" => args.extend(["--set".into(), format!("mavlink.url={url}")]),
+            "uam-mavlink-bridge" => args.extend([
+                "--set".into(),
+                format!("mavlink.url={url}"),
+                "--set".into(),
+                format!("mavlink.signing_key_file={}", key_file.display()),
+            ]),
             _ => {}
         }
         sup.spawn_service(name, &exes[i + 1], &args, &env, Policy::shipped(name)?)?;

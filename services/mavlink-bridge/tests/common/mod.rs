@@ -24,8 +24,29 @@ pub fn command_topic() -> Topic<BodyVelocityRef> {
 #[allow(unused_imports)]
 pub use uam_test_support::{ChildGuard, unique_prefix, wait_for};
 
+/// The signing key this test process shares between the bridges it starts
+/// (`mavlink.signing_key_file`) and the autopilots it plays: a fresh random
+/// key in a mode-0600 file of a temporary folder.
+pub fn test_key() -> &'static (std::path::PathBuf, [u8; 32]) {
+    static KEY: std::sync::OnceLock<(tempfile::TempDir, (std::path::PathBuf, [u8; 32]))> =
+        std::sync::OnceLock::new();
+    &KEY.get_or_init(|| {
+        let dir = tempfile::tempdir().expect("a folder for the signing key");
+        let key = uam_test_support::signing_key_file(dir.path(), "mavlink.key");
+        (dir, key)
+    })
+    .1
+}
+
+/// `cfg` signing as PX4 does with [`test_key`].
+pub fn signed(mut cfg: LinkConfig) -> LinkConfig {
+    cfg.signing = Some(uam_px4_emu::px4_signing(test_key().1));
+    cfg
+}
+
 /// Starts the bridge binary on `prefix`, sending to the autopilot at
-/// `ap_port`, with `extra` command-line arguments.
+/// `ap_port`, with `extra` command-line arguments; it signs with
+/// [`test_key`].
 pub fn spawn_bridge(exe: &str, prefix: &str, ap_port: u16, extra: &[&str]) -> ChildGuard {
     spawn_bridge_env(exe, prefix, ap_port, extra, &[])
 }
@@ -45,6 +66,11 @@ pub fn spawn_bridge_env(
     }
     cmd.args(["--ipc-prefix", prefix, "--set"])
         .arg(format!("mavlink.url=udpout:127.0.0.1:{ap_port}"))
+        .arg("--set")
+        .arg(format!(
+            "mavlink.signing_key_file={}",
+            test_key().0.display()
+        ))
         .env("RUST_LOG", "warn")
         .env_remove("UAM_CLOCK")
         .env_remove("UAM_AIRFRAME")
@@ -125,7 +151,7 @@ impl Vehicle {
     /// Starts the autopilot and the plant at `initial`.
     pub fn start(initial: PlantState) -> Self {
         let ap = EmulatedAutopilot::spawn(
-            &LinkConfig::new("udpin:127.0.0.1:0", 1, 1),
+            &signed(LinkConfig::new("udpin:127.0.0.1:0", 1, 1)),
             EmulatorConfig::no_ev_needed(),
             Arc::new(WallClock::new()),
         )
