@@ -424,6 +424,11 @@ pub struct Mavlink {
     /// UDP link; absent only on a serial link with `allow_unsigned_serial`.
     #[serde(default)]
     pub signing_key_file: Option<String>,
+    /// A `serial:` link without signing, where the wire (TELEM2 to the
+    /// flight controller) is the trust boundary: the bridge warns at start.
+    /// Refused on a UDP link, and with a `signing_key_file`.
+    #[serde(default)]
+    pub allow_unsigned_serial: bool,
     /// Link id of this stack in signed messages.
     #[serde(default)]
     pub signing_link_id: u8,
@@ -460,11 +465,6 @@ fn default_stack_services() -> Vec<String> {
 /// µs, more on a loaded machine) at each hop. With `spin_us > 0` it trades
 /// CPU for that latency: after each message it polls its inputs for up to
 /// `spin_us` before it sleeps, and it wakes `spin_us` before the expected
-    /// A `serial:` link without signing, where the wire (TELEM2 to the
-    /// flight controller) is the trust boundary: the bridge warns at start.
-    /// Refused on a UDP link, and with a `signing_key_file`.
-    #[serde(default)]
-    pub allow_unsigned_serial: bool,
 /// arrival of a periodic input (its mean period after the last arrival)
 /// and polls until `spin_us` after it.
 ///
