@@ -234,6 +234,35 @@ pub(crate) fn airframe(a: &Airframe, file: &str) -> Result<(), ConfigError> {
         || "the companion arms only after its own OFFBOARD request: needs mavlink.request_offboard = true".into(),
     );
     c.positive(m.link_timeout_ms, "mavlink.link_timeout_ms");
+    let serial = scheme == "serial";
+    match (&m.signing_key_file, m.allow_unsigned_serial) {
+        (Some(f), _) if f.trim().is_empty() => c.rule(false, "mavlink.signing_key_file", || {
+            "is empty: give the path of the 0600 key file".into()
+        }),
+        (Some(_), true) => c.rule(false, "mavlink.allow_unsigned_serial", || {
+            "is set together with mavlink.signing_key_file: choose one".into()
+        }),
+        (None, false) => c.rule(false, "mavlink.signing_key_file", || {
+            if serial {
+                "is required: the link to the autopilot must be signed (MAVLink 2 signing), \
+                 or, on a serial link whose wire is the trust boundary, set \
+                 mavlink.allow_unsigned_serial = true"
+                    .into()
+            } else {
+                format!(
+                    "is required: a {scheme} link to the autopilot must be signed \
+                     (MAVLink 2 signing); unsigned is allowed on a serial link only"
+                )
+            }
+        }),
+        (None, true) => c.rule(serial, "mavlink.allow_unsigned_serial", || {
+            format!(
+                "allows an unsigned serial link only, but mavlink.url is {}",
+                m.url
+            )
+        }),
+        (Some(_), false) => {}
+    }
     let r = &a.rates;
     for (v, key) in [
         (r.mocap_hz, "rates.mocap_hz"),
@@ -291,35 +320,6 @@ pub(crate) fn airframe(a: &Airframe, file: &str) -> Result<(), ConfigError> {
 }
 
 /// Records a value beyond the envelope limit `$limit` (a constant of
-    let serial = scheme == "serial";
-    match (&m.signing_key_file, m.allow_unsigned_serial) {
-        (Some(f), _) if f.trim().is_empty() => c.rule(false, "mavlink.signing_key_file", || {
-            "is empty: give the path of the 0600 key file".into()
-        }),
-        (Some(_), true) => c.rule(false, "mavlink.allow_unsigned_serial", || {
-            "is set together with mavlink.signing_key_file: choose one".into()
-        }),
-        (None, false) => c.rule(false, "mavlink.signing_key_file", || {
-            if serial {
-                "is required: the link to the autopilot must be signed (MAVLink 2 signing), \
-                 or, on a serial link whose wire is the trust boundary, set \
-                 mavlink.allow_unsigned_serial = true"
-                    .into()
-            } else {
-                format!(
-                    "is required: a {scheme} link to the autopilot must be signed \
-                     (MAVLink 2 signing); unsigned is allowed on a serial link only"
-                )
-            }
-        }),
-        (None, true) => c.rule(serial, "mavlink.allow_unsigned_serial", || {
-            format!(
-                "allows an unsigned serial link only, but mavlink.url is {}",
-                m.url
-            )
-        }),
-        (Some(_), false) => {}
-    }
 /// [`uam_msgs::envelope`], named in the error) against `$key`.
 macro_rules! within {
     ($c:expr, $v:expr, $limit:ident, $key:expr) => {
