@@ -34,8 +34,11 @@ pub struct FaultsArgs {
     pub scenario: Option<PathBuf>,
 }
 
-/// The campaign's runs, each a list of fault specs: kill and term of each
-/// service during the approach (14 s), kill of the planner and of the arm
+/// The campaign's runs, each a list of fault specs: kill and term (an
+/// external SIGTERM, restarted by `Restart=always` after `RestartSec=`) of
+/// each service during the approach (14 s), a `systemctl restart` of the
+/// planner and of the arm driver there (started again at once, sooner than
+/// the hold window), kill of the planner and of the arm
 /// driver after the grasp (25 s), the bridge stopped for 2 s, a 0.5 s body
 /// mocap dropout, a silent servo for 1 s, a servo reboot, a 3 s MAVLink
 /// cut, and a pilot override at 14 s with the pilot switching back at 20 s.
@@ -47,6 +50,8 @@ pub fn rows() -> Vec<Vec<FaultSpec>> {
         }
     }
     for s in [
+        "restart:planner@14",
+        "restart:arm-driver@14",
         "kill:planner@25",
         "kill:arm-driver@25",
         "stop:mavlink-bridge@14+2",

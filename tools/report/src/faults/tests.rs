@@ -152,6 +152,35 @@ fn the_vehicle_is_safe_at_the_first_zero_setpoint_once_the_servo_goals_hold() {
     assert_eq!(rows_of(&r)[0].hold_in_time, Goal::Fail);
 }
 
+/// A planner restarted faster than the hold window (`restart:`, a
+/// `systemctl restart` on a quiet machine): the bridge's zero at 14.1 s and
+/// the held goals are a hold, although fresh references move the arm again
+/// 30 ms later.
+#[test]
+fn a_hold_that_the_restarted_stack_ends_sooner_than_the_window_is_a_hold() {
+    let mut rec = streaming();
+    let held = rec.truth[1400].msg.servo_goal_rad;
+    // Silent from 14.0 s; back, planning, at 14.12 s.
+    rec.status
+        .retain(|r| !(ns_of(14.0)..ns_of(14.12)).contains(&r.msg.header.stamp_ns));
+    truth_between(&mut rec, 14.0, 14.13, |t| t.servo_goal_rad = held);
+    truth_between(&mut rec, 14.1, 14.13, zero_setpoint);
+    let r = report(&rec, &info(vec![injection("restart:planner@14", 14.0)]));
+    let f = &r.faults[0];
+    assert!(near(f.safe_at_s, 14.1), "{f:?}");
+    assert_eq!(rows_of(&r)[0].hold_in_time, Goal::Pass);
+
+    // Goals still moving (stale references followed) are no hold, however
+    // soon the planner is back: 14.1 s is not safe, nor is anything after.
+    let mut rec = streaming();
+    rec.status
+        .retain(|r| !(ns_of(14.0)..ns_of(14.12)).contains(&r.msg.header.stamp_ns));
+    truth_between(&mut rec, 14.1, 14.13, zero_setpoint);
+    let r = report(&rec, &info(vec![injection("restart:planner@14", 14.0)]));
+    assert_eq!(r.faults[0].safe_at_s, None, "{:?}", r.faults[0]);
+    assert_eq!(rows_of(&r)[0].hold_in_time, Goal::Fail);
+}
+
 #[test]
 fn a_nonzero_setpoint_after_an_override_is_an_unsafe_command() {
     // Three non-zero setpoints (12.00, 12.01, 12.02 s) reach the autopilot

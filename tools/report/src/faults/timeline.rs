@@ -3,8 +3,8 @@
 //! docs of [`crate::faults`]).
 
 use super::{
-    FaultOutcome, HELD_TOL_RAD, HOLD_WINDOW_S, OFFBOARD_LOSS_S, PLANNER_FLAG_HOLD, ZERO_TOL, ns_of,
-    s_of,
+    FaultOutcome, HELD_TOL_RAD, HOLD_WINDOW_S, MIN_HOLD_WINDOW_S, OFFBOARD_LOSS_S,
+    PLANNER_FLAG_HOLD, ZERO_TOL, ns_of, s_of,
 };
 use uam_config::Airframe;
 use uam_faults::{Fault, Service};
@@ -17,6 +17,8 @@ pub(super) struct Context<'a> {
     rec: &'a Recording,
     /// `timeouts.service_health_ms`, ns.
     health_timeout_ns: u64,
+    /// `timeouts.reference_ms`, ns.
+    reference_timeout_ns: u64,
     /// Sim time the run reached, ns.
     end_ns: u64,
 }
@@ -87,6 +89,7 @@ impl<'a> Context<'a> {
         Context {
             rec,
             health_timeout_ns: ns_of(airframe.timeouts.service_health_ms * 1e-3),
+            reference_timeout_ns: ns_of(airframe.timeouts.reference_ms * 1e-3),
             end_ns,
         }
     }
@@ -202,13 +205,38 @@ impl<'a> Context<'a> {
         first.into_iter().min()
     }
 
+    /// The first planner status after `t` that plans again (no hold), when
+    /// the planner was holding or silent (its last status older than
+    /// `timeouts.reference_ms`) at `t`: the stack back with fresh
+    /// references, which ends a hold.
+    fn resumed_after(&self, t: u64) -> Option<u64> {
+        let st = &self.rec.status;
+        let i = st.partition_point(|r| r.msg.header.stamp_ns <= t);
+        let held_or_silent = i.checked_sub(1).map(|k| &st[k].msg).is_none_or(|last| {
+            holds(last) || t.saturating_sub(last.header.stamp_ns) > self.reference_timeout_ns
+        });
+        if !held_or_silent {
+            return None;
+        }
+        st[i..]
+            .iter()
+            .find(|r| !holds(&r.msg))
+            .map(|r| r.msg.header.stamp_ns)
+    }
+
     fn safe(&self, at: u64) -> Option<u64> {
         let truth = &self.rec.truth;
         let window = ns_of(HOLD_WINDOW_S);
+        let least = ns_of(MIN_HOLD_WINDOW_S);
         let start = truth.partition_point(|r| r.msg.header.stamp_ns < at);
         (start..truth.len()).find_map(|k| {
             let t = &truth[k].msg;
-            let until = t.header.stamp_ns.saturating_add(window);
+            let mut until = t.header.stamp_ns.saturating_add(window);
+            // A hold that the stack itself ends with fresh references (a
+            // service back sooner than the window) was a hold all the same.
+            if let Some(r) = self.resumed_after(t.header.stamp_ns) {
+                until = until.min(r.max(t.header.stamp_ns.saturating_add(least)));
+            }
             let held = truth[k + 1..]
                 .iter()
                 .take_while(|r| r.msg.header.stamp_ns <= until)
