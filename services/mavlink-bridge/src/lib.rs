@@ -35,6 +35,17 @@
 //! `messages_out` MAVLink messages sent.
 //!
 //! Safety behaviour:
+//! - Only authenticated MAVLink counts: the link signs every frame and
+//!   drops unsigned, wrongly signed and replayed ones (MAVLink 2 signing,
+//!   [`link_config`]; the shipped airframe requires a 0600 key file, only
+//!   a serial link may be explicitly unsigned). The drops are counted
+//!   (`bad-signature=N` in the health detail, counter `dropped_frames`); a
+//!   `udpin` link replies only to an accepted frame of the configured
+//!   autopilot's ids. An unauthenticated frame never changes engagement,
+//!   armed state or where setpoints go.
+//! - A stopping bridge (SIGTERM, any end of its loop) sends a zero-velocity
+//!   setpoint first ([`Bridge::stop_setpoint`]), so that PX4 holds until
+//!   its offboard-loss failsafe.
 //! - Authority stays with the pilot: by default the bridge sends no mode or
 //!   arm command. It streams whenever the planner publishes (zero velocity
 //!   while the planner holds) so that PX4 accepts the pilot's switch to
