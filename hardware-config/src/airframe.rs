@@ -61,6 +61,45 @@ pub struct Arm {
     pub joints: Vec<Joint>,
     /// The servo bus.
     pub bus: Bus,
+    /// The gripper servo on the arm's bus, if there is one. Dynamixel buses
+    /// only: on an AK (CAN) bus it is not used. Without it nothing measures
+    /// the gripper: the joint state says so and never reports a hold.
+    #[serde(default)]
+    pub gripper: Option<Gripper>,
+}
+
+/// The gripper: a Dynamixel X-series servo with current sensing (XM430
+/// class) on the arm's bus, in current-based position control (Operating
+/// Mode 5) with its current limited by Goal Current, so that it closes on
+/// an object and holds it without stalling at full current. Angles are the
+/// servo shaft's, rad, with `arm.bus.zero_tick` at 0 rad (tick = zero_tick
+/// + rad · ticks_per_rev / 2π).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Gripper {
+    /// Dynamixel id of the gripper servo (1..=252, not a joint's).
+    pub servo_id: u8,
+    /// Goal angle of the open jaws, rad.
+    pub open_rad: f64,
+    /// Goal angle of the closed jaws (nothing between them), rad.
+    pub closed_rad: f64,
+    /// Current limit (Goal Current, address 102), mA; at most the XM430's
+    /// Current Limit range (3209 mA).
+    pub current_limit_ma: f64,
+    /// The jaws hold something when they stop at least this far short of
+    /// `closed_rad`, rad.
+    #[serde(default = "default_hold_margin")]
+    pub hold_margin_rad: f64,
+    /// ... with at least this share of the current limit, (0, 1].
+    #[serde(default = "default_hold_current_fraction")]
+    pub hold_current_fraction: f64,
+}
+
+fn default_hold_margin() -> f64 {
+    0.05
+}
+fn default_hold_current_fraction() -> f64 {
+    0.8
 }
 
 fn default_mount_xyz() -> [f64; 3] {
@@ -169,9 +208,6 @@ pub struct Bus {
     /// AK MIT-mode parameters.
     #[serde(default)]
     pub ak: AkParams,
-    /// Servo id of the gripper, if it is on the bus.
-    #[serde(default)]
-    pub gripper_servo_id: Option<u8>,
 }
 
 fn default_baud() -> u32 {
@@ -310,6 +346,11 @@ pub struct Planner {
     pub period_s: f64,
     /// Damping of the level-3 desired rate near its minimum, m² (σ_G of the knee).
     pub cog_damping_m2: f64,
+    /// With a gripper servo that measures the hold (`arm.gripper`): the
+    /// longest wait in the grasp phase for the hold, from the close command
+    /// on, s; then the UAM holds where it is with the gripper closed and
+    /// reports `grasp not confirmed` (docs/safety.md).
+    pub grasp_confirm_timeout_s: f64,
 }
 
 impl Default for Planner {
@@ -325,6 +366,7 @@ impl Default for Planner {
             hard_limit_gain: 0.5,
             period_s: 1.0 / 120.0,
             cog_damping_m2: 1e-4,
+            grasp_confirm_timeout_s: 1.0,
         }
     }
 }

@@ -2,9 +2,10 @@
 //! place shared by the arm driver and the simulator's emulated servos, so
 //! that both see the same ids, offsets, ticks and MIT ranges.
 
-use uam_servo_bus::JointMapping;
 use uam_servo_bus::ak::{MitRanges, Range};
+use uam_servo_bus::dynamixel::table::CURRENT_UNIT_MA_XM430;
 use uam_servo_bus::dynamixel::table::TickScale;
+use uam_servo_bus::{GripperConfig, JointMapping};
 
 use crate::{Airframe, AkParams, Bus};
 
@@ -30,6 +31,24 @@ pub fn tick_scale(bus: &Bus) -> TickScale {
         max_tick: i32::try_from(bus.ticks_per_rev.saturating_sub(1)).unwrap_or(4095),
         ..TickScale::default()
     }
+}
+
+/// The gripper servo of `arm.gripper` (an XM430: 2.69 mA per current
+/// unit), if the airframe has one on a Dynamixel bus. An AK (CAN) bus has
+/// no Dynamixel gripper: `None`, whatever `arm.gripper` says.
+pub fn gripper_config(a: &Airframe) -> Option<GripperConfig> {
+    if a.arm.bus.kind != crate::BusKind::Dynamixel {
+        return None;
+    }
+    a.arm.gripper.as_ref().map(|g| GripperConfig {
+        servo_id: g.servo_id,
+        open_rad: g.open_rad,
+        closed_rad: g.closed_rad,
+        current_limit_ma: g.current_limit_ma,
+        hold_margin_rad: g.hold_margin_rad,
+        hold_current_fraction: g.hold_current_fraction,
+        current_unit_ma: CURRENT_UNIT_MA_XM430,
+    })
 }
 
 /// The AK MIT-mode field ranges of a bus.

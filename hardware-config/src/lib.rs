@@ -37,9 +37,9 @@ pub mod scenario;
 mod validate;
 
 pub use airframe::{
-    Airframe, AkParams, Arm, Body, Bus, BusKind, Estimator, Joint, Mavlink, Mocap, MocapKind,
-    MocapUpAxis, Planner, PlannerMode, Rates, Recorder, RecorderCompression, RuntimeWait,
-    SolverBackend, Timeouts, VrpnMode, Zenoh, ZenohMode,
+    Airframe, AkParams, Arm, Body, Bus, BusKind, Estimator, Gripper, Joint, Mavlink, Mocap,
+    MocapKind, MocapUpAxis, Planner, PlannerMode, Rates, Recorder, RecorderCompression,
+    RuntimeWait, SolverBackend, Timeouts, VrpnMode, Zenoh, ZenohMode,
 };
 pub use error::ConfigError;
 pub use mission::Mission;

@@ -6,6 +6,60 @@ use crate::mission::{EE_ROWS, Mission};
 use crate::scenario::{Scenario, Sim};
 use uam_msgs::envelope::{self, Limit};
 
+/// `arm.gripper`: a Dynamixel servo of its own, angles within one turn of
+/// the zero tick, a current limit the XM430 accepts, a hold margin inside
+/// the jaws' travel. (On an AK bus the table is not used: see
+/// [`crate::bus::gripper_config`].)
+fn check_gripper(c: &mut Checker<'_>, a: &Airframe, g: &crate::airframe::Gripper) {
+    let id = g.servo_id;
+    c.rule((1..=252).contains(&id), "arm.gripper.servo_id", || {
+        format!("Dynamixel ids are 1..=252, got {id}")
+    });
+    if let Some(j) = a.arm.joints.iter().position(|j| j.servo_id() == id) {
+        c.rule(false, "arm.gripper.servo_id", || {
+            format!("{id} is also the id of arm.joints[{j}]")
+        });
+    }
+    let half_turn = std::f64::consts::PI;
+    for (v, key) in [
+        (g.open_rad, "arm.gripper.open_rad"),
+        (g.closed_rad, "arm.gripper.closed_rad"),
+    ] {
+        c.rule(v.is_finite() && v.abs() < half_turn, key, || {
+            format!("must be within (-pi, pi) of the zero tick, got {v}")
+        });
+    }
+    let travel = (g.closed_rad - g.open_rad).abs();
+    c.rule(travel > 0.0, "arm.gripper.closed_rad", || {
+        "must differ from arm.gripper.open_rad".into()
+    });
+    c.rule(
+        g.current_limit_ma > 0.0 && g.current_limit_ma <= 3209.0,
+        "arm.gripper.current_limit_ma",
+        || {
+            format!(
+                "must be in (0, 3209] mA (the XM430's Current Limit), got {}",
+                g.current_limit_ma
+            )
+        },
+    );
+    c.rule(
+        g.hold_margin_rad > 0.0 && g.hold_margin_rad < travel,
+        "arm.gripper.hold_margin_rad",
+        || {
+            format!(
+                "must be in (0, {travel}) (the jaws' travel), got {}",
+                g.hold_margin_rad
+            )
+        },
+    );
+    c.rule(
+        g.hold_current_fraction > 0.0 && g.hold_current_fraction <= 1.0,
+        "arm.gripper.hold_current_fraction",
+        || format!("must be in (0, 1], got {}", g.hold_current_fraction),
+    );
+}
+
 /// Collects the first broken rule with its key.
 pub(crate) struct Checker<'a> {
     file: &'a str,
@@ -149,6 +203,9 @@ pub(crate) fn airframe(a: &Airframe, file: &str) -> Result<(), ConfigError> {
     c.rule(ak.master_id < 0x800, "arm.bus.ak.master_id", || {
         format!("{} is not an 11-bit CAN id", ak.master_id)
     });
+    if let Some(g) = &a.arm.gripper {
+        check_gripper(&mut c, a, g);
+    }
     for (i, axis) in ["x", "y", "z"].iter().enumerate() {
         c.bound_around_zero(
             a.body.velocity_mps[i],

@@ -68,10 +68,26 @@ pub struct JointState {
     pub goal_rad: [f64; MAX_JOINTS],
     /// Bit i set when servo i answered in this cycle.
     pub servo_ok_mask: u64,
-    /// 1 when the gripper is commanded closed.
+    /// 1 when the gripper is commanded closed (the driver took a fresh
+    /// close command; not a measurement).
     pub gripper_closed: u64,
+    /// 1 when a gripper servo is configured on the arm's bus; 0 (an AK bus,
+    /// or none in the airframe) means the gripper fields below are never
+    /// measured and `gripper_holding` is always 0.
+    pub gripper_configured: u64,
+    /// 1 when the gripper servo answered in this cycle (its position and
+    /// current are measured); 0 otherwise (they are the last good values).
+    pub gripper_ok: u64,
+    /// Measured gripper servo angle, rad (tick 2048 = 0).
+    pub gripper_position_rad: f64,
+    /// Measured gripper current, mA (Present Current; signed).
+    pub gripper_current_ma: f64,
+    /// 1 while the gripper holds something: commanded closed, its position
+    /// stopped short of closed and its current at the limit for a few
+    /// cycles in a row, every one of them measured.
+    pub gripper_holding: u64,
 }
-message!(JointState, "uam::JointState", 448);
+message!(JointState, "uam::JointState", 488, version 2);
 
 crate::wire_enum! {
     /// Flight mode of the autopilot, as the bridge decodes it.
@@ -275,8 +291,14 @@ pub struct UamState {
     pub outliers_rejected: u64,
     /// 1 when the gripper is commanded closed (from the joint state).
     pub gripper_closed: u64,
+    /// 1 while the arm driver reports the gripper holding something (from
+    /// the joint state: measured, see `JointState::gripper_holding`).
+    pub gripper_holding: u64,
+    /// 1 when the arm's bus has a gripper servo that measures the hold
+    /// (`JointState::gripper_configured`); 0: nothing confirms a grasp.
+    pub gripper_configured: u64,
 }
-message!(UamState, "uam::UamState", 608);
+message!(UamState, "uam::UamState", 624, version 2);
 
 impl UamState {
     /// [`UamState::invalid_reasons`] as [`InvalidReasons`] (bits that name

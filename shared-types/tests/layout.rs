@@ -28,9 +28,9 @@ fn sizes() {
         ("Trace", 216),
         ("Header", 232),
         ("MocapPose", 288),
-        ("JointState", 448),
+        ("JointState", 488),
         ("AutopilotState", 400),
-        ("UamState", 608),
+        ("UamState", 624),
         ("BodyVelocityRef", 264),
         ("JointVelocityRef", 304),
         ("GripperCmd", 240),
@@ -72,6 +72,9 @@ fn field_offsets() {
     assert_eq!(offset_of!(JointState, qdot_radps), 304);
     assert_eq!(offset_of!(JointState, goal_rad), 368);
     assert_eq!(offset_of!(JointState, servo_ok_mask), 432);
+    assert_eq!(offset_of!(JointState, gripper_closed), 440);
+    assert_eq!(offset_of!(JointState, gripper_position_rad), 464);
+    assert_eq!(offset_of!(JointState, gripper_holding), 480);
     assert_eq!(offset_of!(AutopilotState, position_w_m), 232);
     assert_eq!(offset_of!(AutopilotState, armed), 328);
     assert_eq!(offset_of!(AutopilotState, heartbeat_rx_ns), 376);
@@ -79,6 +82,8 @@ fn field_offsets() {
     assert_eq!(offset_of!(AutopilotState, landed_rx_ns), 392);
     assert_eq!(AutopilotState::LAYOUT_VERSION, 2);
     assert_eq!(MocapPose::LAYOUT_VERSION, 1);
+    assert_eq!(JointState::LAYOUT_VERSION, 2);
+    assert_eq!(UamState::LAYOUT_VERSION, 2);
     assert_eq!(offset_of!(UamState, valid), 232);
     assert_eq!(offset_of!(UamState, body_position_w_m), 248);
     assert_eq!(offset_of!(UamState, q_rad), 336);

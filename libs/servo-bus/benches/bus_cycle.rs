@@ -1,14 +1,19 @@
 //! Bus cycle benchmark over pseudo-terminals: the Dynamixel bus against the
 //! emulated X-series bus, and the AK bus over SLCAN against the emulated
 //! motors, each cycling write+read at 100 Hz with the default retry policy.
-//! Prints p50/p99/max of the goal write and of the whole cycle.
+//! Prints p50/p99/max of the goal write and of the whole cycle; with the
+//! gripper servo (an XM430 on id 5, as in the paper airframe) also of its
+//! read (one Read of 126..136 per cycle; its goal rides in the Sync Write).
 //!
 //! `cargo bench -p uam-servo-bus --bench bus_cycle`; `BUS_BENCH_CYCLES`
 //! sets the number of cycles per bus (default 1000).
 
 use std::time::{Duration, Instant};
 
-use uam_servo_bus::bus::{AkBus, AkBusConfig, DynamixelBus, DynamixelBusConfig, ServoBus};
+use uam_servo_bus::bus::{
+    AkBus, AkBusConfig, DynamixelBus, DynamixelBusConfig, GripperConfig, ServoBus,
+};
+use uam_servo_bus::dynamixel::table;
 use uam_servo_bus::slcan::Bitrate;
 use uam_servo_bus::transport::{SerialConfig, SlcanTransport};
 use uam_servo_emu::{AkEmuConfig, DynamixelEmuConfig, EmulatedAkMotors, EmulatedDynamixelBus};
@@ -17,6 +22,7 @@ use uam_stats::Summary;
 struct Samples {
     write_us: Vec<f64>,
     cycle_us: Vec<f64>,
+    gripper_us: Vec<f64>,
     not_ok: usize,
 }
 
@@ -25,6 +31,7 @@ fn measure(bus: &mut dyn ServoBus, cycles: usize) -> Samples {
     let mut s = Samples {
         write_us: Vec::with_capacity(cycles),
         cycle_us: Vec::with_capacity(cycles),
+        gripper_us: Vec::with_capacity(cycles),
         not_ok: 0,
     };
     let period = Duration::from_millis(10);
@@ -41,7 +48,15 @@ fn measure(bus: &mut dyn ServoBus, cycles: usize) -> Samples {
             Ok(r) => s.not_ok += r.iter().filter(|x| !x.ok).count(),
             Err(_) => s.not_ok += n,
         }
-        let t2 = Instant::now();
+        let mut t2 = Instant::now();
+        if bus.gripper().is_some() {
+            if !bus.read_gripper().is_ok_and(|g| g.ok) {
+                s.not_ok += 1;
+            }
+            let t3 = Instant::now();
+            s.gripper_us.push((t3 - t2).as_secs_f64() * 1e6);
+            t2 = t3;
+        }
         s.write_us.push((t1 - t0).as_secs_f64() * 1e6);
         s.cycle_us.push((t2 - t0).as_secs_f64() * 1e6);
         next += period;
@@ -95,6 +110,39 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             "{name}: {} readings missing, timeouts {}, retries {}, crc {}",
             d.not_ok, s.timeouts, s.retries, s.crc_errors
         ));
+
+        let grip_emu = EmulatedDynamixelBus::spawn(DynamixelEmuConfig {
+            ids: vec![1, 2, 3, 4, 5],
+            wire_baud: wire.then_some(1_000_000),
+            ..DynamixelEmuConfig::default()
+        })?;
+        let mut grip = DynamixelBus::open(
+            &SerialConfig::new(grip_emu.device_path()),
+            DynamixelBusConfig {
+                gripper: Some(GripperConfig {
+                    servo_id: 5,
+                    open_rad: 0.0,
+                    closed_rad: 1.2,
+                    current_limit_ma: 300.0,
+                    hold_margin_rad: 0.05,
+                    hold_current_fraction: 0.8,
+                    current_unit_ma: table::CURRENT_UNIT_MA_XM430,
+                }),
+                ..DynamixelBusConfig::default()
+            },
+        )?;
+        grip.start()?;
+        grip.set_gripper_goal(1.2)?;
+        let mut g = measure(&mut grip, cycles);
+        let name = if wire {
+            "dxl+gripper 1 Mbaud"
+        } else {
+            "dxl+gripper pty"
+        };
+        row(name, "write", &mut g.write_us);
+        row(name, "gripper", &mut g.gripper_us);
+        row(name, "cycle", &mut g.cycle_us);
+        notes.push(format!("{name}: {} readings missing", g.not_ok));
 
         let ak_emu = EmulatedAkMotors::spawn(AkEmuConfig {
             can_bitrate: wire.then_some(1_000_000),

@@ -41,7 +41,8 @@ pub mod transport;
 
 pub use bus::{
     AkBus, AkBusConfig, BusSpec, BusStats, BusTiming, DynamixelBus, DynamixelBusConfig,
-    JointMapping, JointReading, RetryPolicy, ServoBus, ServoCheck, ServoStats, open_bus,
+    GripperConfig, GripperReading, JointMapping, JointReading, RetryPolicy, ServoBus, ServoCheck,
+    ServoStats, open_bus,
 };
 pub use can::CanFrame;
 pub use error::{Error, Result};

@@ -335,3 +335,122 @@ fn a_port_opened_exclusively_refuses_a_second_opener() {
     // Shared openers still collide with the exclusive holder's flock.
     assert!(DynamixelBus::open(&shared, DynamixelBusConfig::default()).is_err());
 }
+
+/// The paper airframe's gripper: an XM430 on id 5, 0 open, 1.2 rad closed,
+/// 300 mA.
+fn gripper() -> uam_servo_bus::GripperConfig {
+    uam_servo_bus::GripperConfig {
+        servo_id: 5,
+        open_rad: 0.0,
+        closed_rad: 1.2,
+        current_limit_ma: 300.0,
+        hold_margin_rad: 0.05,
+        hold_current_fraction: 0.8,
+        current_unit_ma: uam_servo_bus::dynamixel::table::CURRENT_UNIT_MA_XM430,
+    }
+}
+
+/// 100 Hz cycles of goals, states and the gripper for `secs`; the last
+/// gripper reading.
+fn run_with_gripper(bus: &mut DynamixelBus, secs: f64) -> uam_servo_bus::GripperReading {
+    let end = std::time::Instant::now() + Duration::from_secs_f64(secs);
+    let mut last = uam_servo_bus::GripperReading::default();
+    while std::time::Instant::now() < end {
+        bus.write_goals(&[0.0, 0.0]).unwrap();
+        bus.read_states().unwrap();
+        last = bus.read_gripper().unwrap();
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    last
+}
+
+#[test]
+fn the_gripper_is_put_in_mode_5_with_its_limit_closes_on_its_goal_and_holds_at_the_limit() {
+    use uam_servo_bus::dynamixel::table;
+    let emu = EmulatedDynamixelBus::spawn(DynamixelEmuConfig {
+        ids: vec![1, 2, 5],
+        initial_positions_rad: vec![0.0, 0.0, 0.1],
+        ..DynamixelEmuConfig::default()
+    })
+    .unwrap();
+    let cfg = DynamixelBusConfig {
+        joints: uam_servo_bus::bus::default_joints(2),
+        policy: policy(),
+        gripper: Some(gripper()),
+        ..DynamixelBusConfig::default()
+    };
+    let mut bus = DynamixelBus::open(&SerialConfig::new(emu.device_path()), cfg).unwrap();
+    // Position control as shipped: the mode is written with torque off.
+    assert_eq!(emu.read_register(5, table::OPERATING_MODE, 1).unwrap(), [3]);
+    bus.start().unwrap();
+    assert_eq!(
+        emu.read_register(5, table::OPERATING_MODE, 1).unwrap(),
+        [table::MODE_CURRENT_BASED_POSITION]
+    );
+    // 300 mA / 2.69 mA = 112 units.
+    assert_eq!(
+        emu.read_register(5, table::GOAL_CURRENT, 2).unwrap(),
+        112i16.to_le_bytes()
+    );
+    assert_eq!(emu.torque_enabled(), vec![true; 3]);
+    // Its goal is where it stands, never open by default.
+    assert!((emu.goals()[2] - 0.1).abs() <= TICK);
+    let r = run_with_gripper(&mut bus, 0.2);
+    assert!(r.ok && (r.position_rad - 0.1).abs() <= 2.0 * TICK, "{r:?}");
+    assert!((emu.positions()[2] - 0.1).abs() <= 2.0 * TICK);
+
+    // Closed on an object at 0.6 rad: it stops there at the current limit.
+    emu.set_jaw_block(5, Some(0.6));
+    bus.set_gripper_goal(gripper().closed_rad).unwrap();
+    let r = run_with_gripper(&mut bus, 1.0);
+    assert!((emu.goals()[2] - 1.2).abs() <= TICK, "{:?}", emu.goals());
+    assert!(r.ok && (r.position_rad - 0.6).abs() <= 2.0 * TICK, "{r:?}");
+    assert!((r.current_ma - 112.0 * 2.69).abs() < 1.0, "{r:?}");
+    assert!(gripper().looks_held(&r), "{r:?}");
+
+    // A restarted driver's bus keeps the goal of a powered gripper: the
+    // grip is not loosened to where the jaws stand.
+    drop(bus);
+    let cfg = DynamixelBusConfig {
+        joints: uam_servo_bus::bus::default_joints(2),
+        policy: policy(),
+        gripper: Some(gripper()),
+        ..DynamixelBusConfig::default()
+    };
+    let mut bus = DynamixelBus::open(&SerialConfig::new(emu.device_path()), cfg).unwrap();
+    bus.start().unwrap();
+    let r = run_with_gripper(&mut bus, 0.3);
+    assert!((emu.goals()[2] - 1.2).abs() <= TICK, "{:?}", emu.goals());
+    assert!(gripper().looks_held(&r), "{r:?}");
+
+    // Nothing between the jaws: it closes fully and draws no current at rest.
+    emu.set_jaw_block(5, None);
+    let r = run_with_gripper(&mut bus, 1.0);
+    assert!((r.position_rad - 1.2).abs() <= 2.0 * TICK, "{r:?}");
+    assert!(!gripper().looks_held(&r), "{r:?}");
+}
+
+#[test]
+fn a_missing_gripper_does_not_hold_up_the_joints() {
+    let emu = EmulatedDynamixelBus::spawn(DynamixelEmuConfig {
+        ids: vec![1, 2],
+        ..DynamixelEmuConfig::default()
+    })
+    .unwrap();
+    let cfg = DynamixelBusConfig {
+        joints: uam_servo_bus::bus::default_joints(2),
+        policy: policy(),
+        gripper: Some(gripper()),
+        ..DynamixelBusConfig::default()
+    };
+    let mut bus = DynamixelBus::open(&SerialConfig::new(emu.device_path()), cfg).unwrap();
+    bus.start().unwrap();
+    let before = emu.counters().requests;
+    // 200 reads: one probe, one request without retry, every 100.
+    for _ in 0..200 {
+        assert!(!bus.read_gripper().unwrap().ok);
+    }
+    assert_eq!(emu.counters().requests - before, 2);
+    let r = bus.read_states().unwrap();
+    assert!(r.iter().all(|r| r.ok));
+}

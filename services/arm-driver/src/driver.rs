@@ -2,12 +2,13 @@
 //! joint state and hop trace out. No IPC here: the binary feeds it the
 //! received messages and publishes what it returns.
 
+use uam_msgs::stamp;
 use uam_msgs::{
     GripperCmd, HopTrace, JointState, JointVelocityRef, MAX_JOINTS, NodeId, ServiceState, Trace,
     counters,
 };
 use uam_runtime::{mono_ns, trace};
-use uam_servo_bus::{BusStats, JointReading, ServoBus, ServoCheck};
+use uam_servo_bus::{BusStats, GripperConfig, GripperReading, JointReading, ServoBus, ServoCheck};
 
 use crate::{ArmDriverCore, CoreConfig, CoreError, RefStatus};
 
@@ -31,7 +32,13 @@ pub mod flag {
     /// A servo shut its output down on a hardware error (only a reboot
     /// clears it); its joint is not live.
     pub const SHUTDOWN: u64 = 1 << 7;
+    /// The configured gripper servo did not answer in the last cycle.
+    pub const GRIPPER_MISSING: u64 = 1 << 8;
 }
+
+/// Cycles in a row a measurement must look like a hold (see
+/// [`GripperConfig::looks_held`]) before the joint state reports one.
+pub const HOLD_CYCLES: u32 = 3;
 
 /// Cycles between two low-rate servo checks (one joint per check).
 pub const CHECK_EVERY_CYCLES: u64 = 10;
@@ -108,7 +115,17 @@ pub struct ArmDriver {
     unreported: Option<PendingRef>,
     writes: u64,
     spaced_writes: u64,
+    /// The gripper servo on the bus, if any.
+    gripper: Option<GripperConfig>,
+    /// The gripper command received last (close, stamp), until a cycle
+    /// takes it.
+    gripper_cmd: Option<(bool, u64)>,
+    /// The last gripper command taken fresh: the goal in force.
     gripper_closed: bool,
+    /// Gripper commands dropped as stale or future-stamped.
+    gripper_stale: u64,
+    gripper_reading: GripperReading,
+    hold_run: u32,
     seeded: Vec<bool>,
     status: RefStatus,
     ok_mask: u64,
@@ -178,7 +195,12 @@ impl ArmDriver {
             unreported: None,
             writes: 0,
             spaced_writes: 0,
+            gripper: None,
+            gripper_cmd: None,
             gripper_closed: false,
+            gripper_stale: 0,
+            gripper_reading: GripperReading::default(),
+            hold_run: 0,
             seeded: vec![false; n],
             status: RefStatus::NeverReceived,
             ok_mask: 0,
@@ -197,6 +219,17 @@ impl ArmDriver {
             shutdown_errors: vec![0; n],
             device_lost_since_ns: None,
         };
+        d.gripper = d.bus.gripper();
+        match d.gripper {
+            Some(g) => tracing::info!(
+                "gripper servo {} in current-based position control, limit {:.0} mA; its goal stays where it stands until a fresh command",
+                g.servo_id,
+                g.current_limit_ma
+            ),
+            None => tracing::info!(
+                "no gripper servo configured: plan/gripper is reported as commanded, nothing measures or closes a gripper"
+            ),
+        }
         let readings = d.bus.read_states().map_err(DriverError::Bus)?.to_vec();
         // Started servos are up with their goal at their position.
         for (p, r) in d.powered.iter_mut().zip(&readings) {
@@ -357,9 +390,72 @@ impl ArmDriver {
         Ok(())
     }
 
-    /// Takes a gripper command; reported in the next joint states.
+    /// Takes a gripper command. The next cycle applies it if it is fresh
+    /// then (the joint references' rule: not older than the staleness
+    /// timeout, not stamped ahead beyond the margin): the gripper servo's
+    /// goal becomes the closed or open angle and the joint states report
+    /// it as commanded. A stale or future-stamped command is dropped and
+    /// counted; the goal in force stays.
     pub fn on_gripper(&mut self, g: &GripperCmd) {
-        self.gripper_closed = g.close != 0;
+        self.gripper_cmd = Some((g.close != 0, g.header.stamp_ns));
+    }
+
+    /// Applies the gripper command received last, if it is fresh at `now_ns`.
+    fn apply_gripper(&mut self, now_ns: u64) {
+        let Some((close, stamp_ns)) = self.gripper_cmd.take() else {
+            return;
+        };
+        let timeout = self.core.config().stale_timeout_ns;
+        if !stamp::check(stamp_ns, now_ns, timeout).is_fresh() {
+            self.gripper_stale += 1;
+            tracing::debug!(
+                "gripper command stamped {stamp_ns} dropped at {now_ns}: stale or ahead"
+            );
+            return;
+        }
+        if let Some(g) = self.gripper {
+            let goal = if close { g.closed_rad } else { g.open_rad };
+            if let Err(e) = self.bus.set_gripper_goal(goal) {
+                tracing::warn!("gripper goal: {e}");
+                return;
+            }
+        }
+        if close != self.gripper_closed {
+            tracing::info!(
+                "gripper commanded {}",
+                if close { "closed" } else { "open" }
+            );
+            self.hold_run = 0;
+        }
+        self.gripper_closed = close;
+    }
+
+    /// Measures the gripper and updates the hold count.
+    fn read_gripper(&mut self, now_ns: u64) {
+        let Some(g) = self.gripper else {
+            return;
+        };
+        let r = match self.bus.read_gripper() {
+            Ok(r) => r,
+            Err(e) => {
+                self.bus_failed(format!("gripper read: {e}"), &e, now_ns);
+                GripperReading {
+                    ok: false,
+                    ..self.gripper_reading
+                }
+            }
+        };
+        self.hold_run = if self.gripper_closed && g.looks_held(&r) {
+            self.hold_run.saturating_add(1)
+        } else {
+            0
+        };
+        self.gripper_reading = r;
+    }
+
+    /// Gripper commands dropped as stale or future-stamped, since start.
+    pub fn gripper_commands_dropped(&self) -> u64 {
+        self.gripper_stale
     }
 
     /// Sets the shortest wall time between the starts of two goal writes
@@ -460,6 +556,7 @@ impl ArmDriver {
             self.pending = None;
             return self.lost_output(now_ns);
         }
+        self.apply_gripper(now_ns);
         if !written {
             self.step(now_ns);
             let used = match self.status {
@@ -491,6 +588,9 @@ impl ArmDriver {
         }
         if self.device_lost_since_ns.is_none() {
             self.check_servos(&readings, now_ns);
+        }
+        if self.device_lost_since_ns.is_none() {
+            self.read_gripper(now_ns);
         }
         self.seed(&readings);
         self.last_readings.clone_from(&readings);
@@ -529,6 +629,8 @@ impl ArmDriver {
             .collect();
         self.ok_mask = 0;
         self.needs_check.fill(true);
+        self.gripper_reading.ok = false;
+        self.hold_run = 0;
         self.joint_state(&readings, now_ns, None, None)
     }
 
@@ -543,8 +645,16 @@ impl ArmDriver {
             count: self.core.config().joints() as u64,
             servo_ok_mask: self.ok_mask,
             gripper_closed: u64::from(self.gripper_closed),
+            gripper_configured: u64::from(self.gripper.is_some()),
             ..Default::default()
         };
+        if self.gripper.is_some() {
+            let g = &self.gripper_reading;
+            s.gripper_ok = u64::from(g.ok);
+            s.gripper_position_rad = g.position_rad;
+            s.gripper_current_ma = g.current_ma;
+            s.gripper_holding = u64::from(g.ok && self.hold_run >= HOLD_CYCLES);
+        }
         for (i, r) in readings.iter().enumerate().take(MAX_JOINTS) {
             s.q_rad[i] = r.position_rad;
             s.qdot_radps[i] = r.velocity_radps;
@@ -583,7 +693,7 @@ impl ArmDriver {
     /// bus errors, shut-down and re-powered servos), without building the
     /// health: cheap and allocation-free, for a loop that publishes the
     /// health at once when this changes and otherwise at its own rate.
-    pub fn health_key(&self) -> (RefStatus, u64, bool, bool, u64, u64) {
+    pub fn health_key(&self) -> (RefStatus, u64, bool, bool, u64, u64, bool) {
         let shut = self.shutdown_mask();
         (
             self.status,
@@ -592,7 +702,13 @@ impl ArmDriver {
             self.last_error.is_some(),
             shut,
             self.repowered_mask,
+            self.gripper_missing(),
         )
+    }
+
+    /// A gripper servo is configured and did not answer in the last cycle.
+    fn gripper_missing(&self) -> bool {
+        self.gripper.is_some() && !self.gripper_reading.ok
     }
 
     /// Joints whose servo shut down on a hardware error.
@@ -691,13 +807,19 @@ impl ArmDriver {
             flags |= flag::BUS_ERROR;
             parts.push(e.clone());
         }
+        if self.gripper_missing() {
+            flags |= flag::GRIPPER_MISSING;
+            let id = self.gripper.map_or(0, |g| g.servo_id);
+            parts.push(format!("gripper: no answer (id {id})"));
+        }
         let degraded = flags
             & (flag::STALE
                 | flag::SERVO_MISSING
                 | flag::BUS_ERROR
                 | flag::HARDWARE_ALERT
                 | flag::DEVICE_LOST
-                | flag::SHUTDOWN)
+                | flag::SHUTDOWN
+                | flag::GRIPPER_MISSING)
             != 0;
         if parts.is_empty() && flags & flag::NO_REFERENCE != 0 {
             parts.push("waiting for references".into());

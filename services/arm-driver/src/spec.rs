@@ -2,7 +2,7 @@
 
 use std::time::Duration;
 
-use uam_config::bus::{joint_mappings, mit_ranges, tick_scale};
+use uam_config::bus::{gripper_config, joint_mappings, mit_ranges, tick_scale};
 use uam_config::{Airframe, BusKind};
 use uam_servo_bus::slcan::Bitrate;
 use uam_servo_bus::transport::SerialConfig;
@@ -56,6 +56,7 @@ pub fn bus_spec(a: &Airframe) -> Result<BusSpec, CoreError> {
                 joints,
                 ticks: tick_scale(bus),
                 policy,
+                gripper: gripper_config(a),
             },
         },
         BusKind::AkSlcan => BusSpec::AkSlcan {

@@ -489,6 +489,10 @@ impl Estimator {
             s.q_rad[..m].copy_from_slice(&j.q_rad[..m]);
             s.qdot_radps[..m].copy_from_slice(&j.qdot_radps[..m]);
             s.gripper_closed = j.gripper_closed;
+            // Only a measured hold: the arm driver sets it only from the
+            // gripper servo's answers.
+            s.gripper_holding = u64::from(j.gripper_holding != 0 && j.gripper_ok != 0);
+            s.gripper_configured = j.gripper_configured;
         }
         let ee_known = self.body.initialised() && self.joints.msg.is_some();
         if ee_known {

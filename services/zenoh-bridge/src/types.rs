@@ -46,7 +46,7 @@ mod tests {
             let (name, _) = with_type(&t, Name).unwrap();
             assert_eq!(Some(name), topics::type_name_of(&t), "{t}");
         }
-        assert_eq!(with_type("state", Name), Some(("uam::UamState", 608)));
+        assert_eq!(with_type("state", Name), Some(("uam::UamState", 624)));
         assert_eq!(
             with_type("health/anything", Name).map(|n| n.0),
             Some("uam::Health")

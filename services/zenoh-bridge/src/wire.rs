@@ -160,9 +160,9 @@ mod tests {
         s.header.seq = 7;
         s.body_position_w_m = [1.0, -2.0, 3.5];
         let bytes = encode(&s);
-        assert_eq!(bytes.len(), 608);
+        assert_eq!(bytes.len(), 624);
         let att = attachment_of::<UamState>();
-        assert_eq!(att, b"uam-layout/1 uam::UamState 1 608");
+        assert_eq!(att, b"uam-layout/1 uam::UamState 2 624");
         let back: UamState = decode(Some(&att), &bytes).unwrap();
         assert_eq!(back, s);
     }
@@ -170,8 +170,8 @@ mod tests {
     #[test]
     fn unknown_layouts_types_and_sizes_are_refused_by_name() {
         let bytes = encode(&UamState::default());
-        let e = decode::<UamState>(Some(b"uam-layout/1 uam::UamState 2 616"), &bytes).unwrap_err();
-        assert!(matches!(e, WireError::UnknownLayout { got: 2, .. }), "{e}");
+        let e = decode::<UamState>(Some(b"uam-layout/1 uam::UamState 3 624"), &bytes).unwrap_err();
+        assert!(matches!(e, WireError::UnknownLayout { got: 3, .. }), "{e}");
         assert!(e.to_string().contains("unknown layout of uam::UamState"));
         let e = decode::<Health>(Some(&attachment_of::<UamState>()), &bytes).unwrap_err();
         assert!(matches!(e, WireError::WrongType { .. }), "{e}");
@@ -179,14 +179,14 @@ mod tests {
         assert_eq!(e, WireError::NoAttachment);
         let e = decode::<UamState>(Some(b"json"), &bytes).unwrap_err();
         assert!(matches!(e, WireError::BadAttachment(_)));
-        let e = decode::<UamState>(Some(b"uam-layout/1 uam::UamState x 608"), &bytes).unwrap_err();
+        let e = decode::<UamState>(Some(b"uam-layout/1 uam::UamState x 624"), &bytes).unwrap_err();
         assert!(matches!(e, WireError::BadAttachment(_)));
         let e = decode::<UamState>(Some(&attachment_of::<UamState>()), &bytes[1..]).unwrap_err();
         assert_eq!(
             e,
             WireError::Size {
-                expected: 608,
-                got: 607
+                expected: 624,
+                got: 623
             }
         );
     }

@@ -201,7 +201,7 @@ fn state_and_health_reach_a_ground_session_over_loopback_and_bad_samples_are_ref
     m.header.seq = 42;
     let bytes = wire::encode(&m);
     p.put(bytes.clone())
-        .attachment(b"uam-layout/1 uam::UamState 2 608".to_vec())
+        .attachment(b"uam-layout/1 uam::UamState 3 624".to_vec())
         .timestamp(s.new_timestamp())
         .wait()
         .unwrap();
@@ -290,7 +290,7 @@ fn inbound_topics_come_in_read_only_under_remote_and_stale_or_unknown_ones_are_d
     assert_eq!(last.node_id, NodeId::ZenohBridge as u64);
     put(
         2,
-        b"uam-layout/1 uam::UamState 9 608".to_vec(),
+        b"uam-layout/1 uam::UamState 9 624".to_vec(),
         s.new_timestamp(),
     );
     put(

@@ -14,6 +14,16 @@
 //! Error Status (70), Torque Enable is cleared to 0, every status packet
 //! carries the alert bit 0x80, and Torque Enable cannot be set again until
 //! a reboot).
+//!
+//! Operating Mode (11) and the other EEPROM fields (below 64) are written
+//! only with torque off, as on a real servo (an access error otherwise).
+//! In current-based position control (mode 5) the servo goes to its goal
+//! with its current limited by Goal Current (102); Present Current (126,
+//! units of `current_unit_ma`) is the cap while the shaft is blocked
+//! against an obstacle ([`EmulatedDynamixelBus::set_jaw_block`]: an object
+//! between a gripper's jaws) with its goal beyond it, a share of it while
+//! it moves, and falls to 0 at rest. In position control the cap is the
+//! Current Limit (38): a blocked servo stalls at full current.
 
 use std::time::Duration;
 
@@ -32,6 +42,14 @@ const TABLE_SIZE: usize = 256;
 const ERR_DATA_RANGE: u8 = 4;
 /// Status error: instruction error (unsupported instruction).
 const ERR_INSTRUCTION: u8 = 2;
+/// Status error: access error (e.g. a write to the EEPROM area while
+/// Torque Enable is 1).
+const ERR_ACCESS: u8 = 7;
+/// Current Limit (38) at start, units (the XM430-W350's 1193 = 3.2 A).
+const CURRENT_LIMIT_UNITS: u16 = 1193;
+/// While moving freely, a servo draws at most this share of its current
+/// cap (friction and acceleration); only a blocked shaft reaches the cap.
+const FREE_CURRENT_SHARE: f64 = 0.3;
 
 /// Configuration of an emulated Dynamixel bus.
 #[derive(Debug, Clone, PartialEq)]
@@ -54,6 +72,9 @@ pub struct DynamixelEmuConfig {
     /// bytes take on a wire of this baud rate (10 bits per byte); a pty
     /// itself moves bytes as fast as the CPU does.
     pub wire_baud: Option<u32>,
+    /// mA per unit of Goal Current (102) and Present Current (126)
+    /// (default the XM430's 2.69).
+    pub current_unit_ma: f64,
 }
 
 impl Default for DynamixelEmuConfig {
@@ -67,8 +88,16 @@ impl Default for DynamixelEmuConfig {
             model_number: table::MODEL_XL430_W250,
             clock: Clock::default(),
             wire_baud: None,
+            current_unit_ma: table::CURRENT_UNIT_MA_XM430,
         }
     }
+}
+
+/// The bus-wide settings the servos share.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DxlBus {
+    ticks: TickScale,
+    current_unit_ma: f64,
 }
 
 /// Control table of one emulated servo.
@@ -92,7 +121,7 @@ type DxlState = EmuState<Dynamixel>;
 impl Protocol for Dynamixel {
     type Config = DynamixelEmuConfig;
     type Servo = ControlTable;
-    type Bus = TickScale;
+    type Bus = DxlBus;
     const NOISE_SEED: u64 = 0x9E37_79B9_7F4A_7C15;
 
     fn servo_set(cfg: &DynamixelEmuConfig) -> ServoSet<'_> {
@@ -105,7 +134,10 @@ impl Protocol for Dynamixel {
         }
     }
 
-    fn open(cfg: &DynamixelEmuConfig) -> Result<(Self, TickScale)> {
+    fn open(cfg: &DynamixelEmuConfig) -> Result<(Self, DxlBus)> {
+        if !(cfg.current_unit_ma.is_finite() && cfg.current_unit_ma > 0.0) {
+            return Err(Error::Config("current_unit_ma must be positive".into()));
+        }
         if cfg.ids.is_empty() || cfg.ids.contains(&BROADCAST_ID) {
             return Err(Error::Config(
                 "emulated ids must be non-empty and not 0xFE".into(),
@@ -116,18 +148,26 @@ impl Protocol for Dynamixel {
             wire_baud: cfg.wire_baud,
             wire_bytes: 0,
         };
-        Ok((proto, cfg.ticks))
+        Ok((
+            proto,
+            DxlBus {
+                ticks: cfg.ticks,
+                current_unit_ma: cfg.current_unit_ma,
+            },
+        ))
     }
 
-    fn servo(cfg: &DynamixelEmuConfig, ticks: &TickScale, id: u8, m: &ServoModel) -> ControlTable {
+    fn servo(cfg: &DynamixelEmuConfig, bus: &DxlBus, id: u8, m: &ServoModel) -> ControlTable {
+        let ticks = &bus.ticks;
         let mut t = [0u8; TABLE_SIZE];
         t[..2].copy_from_slice(&cfg.model_number.to_le_bytes());
         t[usize::from(table::FIRMWARE_VERSION)] = 46;
         t[usize::from(table::ID)] = id;
-        t[usize::from(table::OPERATING_MODE)] = 3;
-        let g = usize::from(table::GOAL_POSITION);
-        t[g..g + 4].copy_from_slice(&ticks.rad_to_ticks(m.position_rad).to_le_bytes());
-        refresh(&mut t, m, ticks);
+        t[usize::from(table::OPERATING_MODE)] = table::MODE_POSITION;
+        let c = usize::from(table::CURRENT_LIMIT);
+        t[c..c + 2].copy_from_slice(&CURRENT_LIMIT_UNITS.to_le_bytes());
+        init_ram(&mut t, ticks, m);
+        refresh(&mut t, m, bus);
         t
     }
 
@@ -157,8 +197,56 @@ impl Protocol for Dynamixel {
     }
 }
 
-/// Present Position, Velocity and Torque Enable from the model.
-fn refresh(table: &mut ControlTable, m: &ServoModel, t: &TickScale) {
+/// The RAM fields a servo starts (and reboots) with beside zeros: Goal
+/// Position where the shaft is, Goal Current = Current Limit.
+fn init_ram(t: &mut ControlTable, ticks: &TickScale, m: &ServoModel) {
+    let g = usize::from(table::GOAL_POSITION);
+    t[g..g + 4].copy_from_slice(&ticks.rad_to_ticks(m.position_rad).to_le_bytes());
+    let c = usize::from(table::CURRENT_LIMIT);
+    let gc = usize::from(table::GOAL_CURRENT);
+    let limit = [t[c], t[c + 1]];
+    t[gc..gc + 2].copy_from_slice(&limit);
+}
+
+fn current_units(t: &ControlTable, m: &ServoModel, unit_ma: f64) -> i16 {
+    (current_ma(t, m, unit_ma) / unit_ma)
+        .round()
+        .clamp(f64::from(i16::MIN), f64::from(i16::MAX)) as i16
+}
+
+fn read_i16(t: &ControlTable, address: u16) -> i16 {
+    let a = usize::from(address);
+    i16::from_le_bytes([t[a], t[a + 1]])
+}
+
+/// The current a servo draws, mA: its cap (Goal Current in mode 5, else
+/// Current Limit) while blocked with its goal beyond the obstacle, a share
+/// of it while the shaft moves, none at rest or with torque off.
+fn current_ma(t: &ControlTable, m: &ServoModel, unit_ma: f64) -> f64 {
+    if !m.enabled {
+        return 0.0;
+    }
+    let limit = f64::from(read_i16(t, table::CURRENT_LIMIT).max(0));
+    let mode5 = t[usize::from(table::OPERATING_MODE)] == table::MODE_CURRENT_BASED_POSITION;
+    let cap_units = if mode5 {
+        f64::from(read_i16(t, table::GOAL_CURRENT)).abs().min(limit)
+    } else {
+        limit
+    };
+    let cap = cap_units * unit_ma;
+    let err = m.goal_rad - m.position_rad;
+    if m.blocked {
+        cap * err.signum()
+    } else {
+        // Proportional to the shaft's speed, up to the free share.
+        let share = (m.velocity_radps.abs() / m.max_velocity_radps.abs().max(1e-9)).min(1.0);
+        FREE_CURRENT_SHARE * cap * share * err.signum()
+    }
+}
+
+/// Present Position, Velocity, Current and Torque Enable from the model.
+fn refresh(table: &mut ControlTable, m: &ServoModel, bus: &DxlBus) {
+    let t = &bus.ticks;
     let pos = f64::from(t.zero_tick) + m.position_rad / t.rad_per_tick();
     let pos = pos.round().clamp(f64::from(i32::MIN), f64::from(i32::MAX)) as i32;
     let vel = t.radps_to_raw(m.velocity_radps);
@@ -167,13 +255,22 @@ fn refresh(table: &mut ControlTable, m: &ServoModel, t: &TickScale) {
     table[p..p + 4].copy_from_slice(&pos.to_le_bytes());
     table[v..v + 4].copy_from_slice(&vel.to_le_bytes());
     table[usize::from(table::TORQUE_ENABLE)] = u8::from(m.enabled);
+    let units = current_units(table, m, bus.current_unit_ma);
+    let c = usize::from(table::PRESENT_CURRENT);
+    table[c..c + 2].copy_from_slice(&units.to_le_bytes());
 }
 
-fn write_table(s: &mut DxlServo, t: &TickScale, address: u16, data: &[u8]) -> bool {
+/// Writes `data` at `address`; the status error of the answer (0 when written).
+fn write_table(s: &mut DxlServo, bus: &DxlBus, address: u16, data: &[u8]) -> u8 {
+    let t = &bus.ticks;
     let a = usize::from(address);
     let Some(end) = a.checked_add(data.len()).filter(|&e| e <= TABLE_SIZE) else {
-        return false;
+        return ERR_DATA_RANGE;
     };
+    if a < RAM_START && s.model.enabled {
+        // The EEPROM area only with torque off.
+        return ERR_ACCESS;
+    }
     let tbl = &mut s.proto;
     let hw = tbl[usize::from(table::HARDWARE_ERROR_STATUS)];
     let shutdown = hw != 0;
@@ -193,11 +290,11 @@ fn write_table(s: &mut DxlServo, t: &TickScale, address: u16, data: &[u8]) -> bo
         let ticks = i32::from_le_bytes([tbl[g], tbl[g + 1], tbl[g + 2], tbl[g + 3]]);
         s.model.goal_rad = t.ticks_to_rad(ticks);
     }
-    true
+    0
 }
 
-fn read_table(s: &mut DxlServo, t: &TickScale, address: u16, length: u16) -> Option<Vec<u8>> {
-    refresh(&mut s.proto, &s.model, t);
+fn read_table(s: &mut DxlServo, bus: &DxlBus, address: u16, length: u16) -> Option<Vec<u8>> {
+    refresh(&mut s.proto, &s.model, bus);
     let a = usize::from(address);
     let end = a + usize::from(length);
     (end <= TABLE_SIZE).then(|| s.proto[a..end].to_vec())
@@ -281,11 +378,11 @@ fn serve(st: &mut DxlState, id: u8, inst: &Instruction, out: &mut Vec<u8>) {
                 if !live(st, i) {
                     continue;
                 }
-                let ok = st
+                let err = st
                     .servo(i)
-                    .is_some_and(|s| write_table(s, &t, *address, data));
+                    .map_or(ERR_DATA_RANGE, |s| write_table(s, &t, *address, data));
                 if id != BROADCAST_ID {
-                    answer(st, i, if ok { 0 } else { ERR_DATA_RANGE }, &[], out);
+                    answer(st, i, err, &[], out);
                 }
             }
         }
@@ -334,16 +431,14 @@ const RAM_START: usize = 64;
 
 /// A reboot of servo `id` on the bus state (see [`EmulatedDynamixelBus::reboot`]).
 fn reboot_servo(st: &mut DxlState, id: u8) {
-    let t = st.bus;
+    let bus = st.bus;
     if let Some(s) = st.servo(id) {
         s.model.enabled = false;
         s.model.goal_rad = s.model.position_rad;
         s.model.velocity_radps = 0.0;
         s.proto[RAM_START..].fill(0);
-        let goal = t.rad_to_ticks(s.model.position_rad).to_le_bytes();
-        let g = usize::from(table::GOAL_POSITION);
-        s.proto[g..g + 4].copy_from_slice(&goal);
-        refresh(&mut s.proto, &s.model, &t);
+        init_ram(&mut s.proto, &bus.ticks, &s.model);
+        refresh(&mut s.proto, &s.model, &bus);
     }
 }
 
@@ -356,6 +451,33 @@ impl ServoEmulator<Dynamixel> {
     /// operating mode, limits) is kept.
     pub fn reboot(&self, id: u8) {
         reboot_servo(&mut self.state(), id);
+    }
+
+    /// Puts an obstacle on servo `id`'s travel at `at_rad` (servo angle,
+    /// rad), or removes it (`None`): an object between a gripper's jaws.
+    /// Coming from where the shaft is now, it stops there with its goal
+    /// beyond and then draws its current cap (Goal Current in mode 5).
+    pub fn set_jaw_block(&self, id: u8, at_rad: Option<f64>) {
+        if let Some(s) = self.state().servo(id) {
+            s.model.set_block(at_rad);
+        }
+    }
+
+    /// Present Current of servo `id` as the emulator would answer it now, mA.
+    pub fn current_ma(&self, id: u8) -> Option<f64> {
+        let mut st = self.state();
+        let unit = st.bus.current_unit_ma;
+        st.servo(id)
+            .map(|s| f64::from(current_units(&s.proto, &s.model, unit)) * unit)
+    }
+
+    /// Reads `length` bytes at `address` of servo `id`'s control table as
+    /// a servo would answer them now (e.g. Operating Mode 11, Goal Current 102).
+    pub fn read_register(&self, id: u8, address: u16, length: u16) -> Option<Vec<u8>> {
+        let mut st = self.state();
+        let bus = st.bus;
+        st.servo(id)
+            .and_then(|s| read_table(s, &bus, address, length))
     }
 
     /// Raises hardware error `bits` (Hardware Error Status, e.g. 0x20
@@ -436,7 +558,7 @@ mod tests {
     #[test]
     fn a_reboot_resets_the_ram_area_and_keeps_the_eeprom_and_the_shaft() {
         let (mut dev, mut st) = device();
-        let t = st.bus;
+        let t = st.bus.ticks;
         write(&mut dev, &mut st, 3, table::TORQUE_ENABLE, &[1]);
         write(&mut dev, &mut st, 3, table::LED, &[1]);
         // Profile Velocity (112), then a goal the shaft moves towards.
@@ -462,6 +584,122 @@ mod tests {
         // Limp where it stood.
         st.advance(0.05);
         assert_eq!(st.servos[2].model.position_rad, q);
+    }
+
+    fn status_error(
+        dev: &mut Dynamixel,
+        st: &mut DxlState,
+        id: u8,
+        address: u16,
+        data: &[u8],
+    ) -> u8 {
+        let req = Packet::Instruction {
+            id,
+            instruction: Instruction::Write {
+                address,
+                data: data.to_vec(),
+            },
+        };
+        let mut out = Vec::new();
+        dev.on_input(&req.encode().unwrap(), st, &mut out);
+        match answers(&out).as_slice() {
+            [Packet::Status(s)] => s.error,
+            other => panic!("{other:?}"),
+        }
+    }
+
+    #[test]
+    fn mode_5_is_written_with_torque_off_and_a_blocked_jaw_draws_goal_current() {
+        let (mut dev, mut st) = device();
+        let t = st.bus.ticks;
+        let unit = st.bus.current_unit_ma;
+        write(&mut dev, &mut st, 4, table::TORQUE_ENABLE, &[1]);
+        // EEPROM with torque on: an access error, the mode stays 3.
+        let mode5 = [table::MODE_CURRENT_BASED_POSITION];
+        assert_eq!(
+            status_error(&mut dev, &mut st, 4, table::OPERATING_MODE, &mode5),
+            ERR_ACCESS
+        );
+        assert_eq!(read(&mut dev, &mut st, 4, table::OPERATING_MODE, 1), [3]);
+        write(&mut dev, &mut st, 4, table::TORQUE_ENABLE, &[0]);
+        assert_eq!(
+            status_error(&mut dev, &mut st, 4, table::OPERATING_MODE, &mode5),
+            0
+        );
+        // Goal Current starts at the Current Limit; 112 units (301 mA) now.
+        assert_eq!(
+            read(&mut dev, &mut st, 4, table::GOAL_CURRENT, 2),
+            CURRENT_LIMIT_UNITS.to_le_bytes()
+        );
+        write(
+            &mut dev,
+            &mut st,
+            4,
+            table::GOAL_CURRENT,
+            &112i16.to_le_bytes(),
+        );
+        write(&mut dev, &mut st, 4, table::TORQUE_ENABLE, &[1]);
+        // The object sits at 0.6 rad; the goal is 1.2 rad.
+        st.servos[3].model.set_block(Some(0.6));
+        write(
+            &mut dev,
+            &mut st,
+            4,
+            table::GOAL_POSITION,
+            &t.rad_to_ticks(1.2).to_le_bytes(),
+        );
+        let mut max_free = 0.0f64;
+        for _ in 0..100 {
+            st.advance(0.01);
+            let c = read(&mut dev, &mut st, 4, table::PRESENT_CURRENT, 2);
+            let ma = f64::from(i16::from_le_bytes([c[0], c[1]])) * unit;
+            if !st.servos[3].model.blocked {
+                max_free = max_free.max(ma.abs());
+            }
+        }
+        let m = st.servos[3].model;
+        assert!(m.blocked && (m.position_rad - 0.6).abs() < 1e-12, "{m:?}");
+        let c = read(&mut dev, &mut st, 4, table::PRESENT_CURRENT, 2);
+        assert_eq!(
+            i16::from_le_bytes([c[0], c[1]]),
+            112,
+            "the cap, not the 1193 of a stall"
+        );
+        assert!(
+            max_free > 0.0 && max_free <= FREE_CURRENT_SHARE * 112.0 * unit + unit,
+            "{max_free}"
+        );
+        // Opening moves it away freely; at rest it draws nothing.
+        write(
+            &mut dev,
+            &mut st,
+            4,
+            table::GOAL_POSITION,
+            &t.rad_to_ticks(0.0).to_le_bytes(),
+        );
+        for _ in 0..200 {
+            st.advance(0.01);
+        }
+        assert!(st.servos[3].model.position_rad.abs() < 0.01);
+        assert_eq!(
+            read(&mut dev, &mut st, 4, table::PRESENT_CURRENT, 2),
+            [0, 0]
+        );
+        // In position control a blocked servo stalls at its Current Limit.
+        write(&mut dev, &mut st, 2, table::TORQUE_ENABLE, &[1]);
+        st.servos[1].model.set_block(Some(0.3));
+        write(
+            &mut dev,
+            &mut st,
+            2,
+            table::GOAL_POSITION,
+            &t.rad_to_ticks(1.0).to_le_bytes(),
+        );
+        for _ in 0..100 {
+            st.advance(0.01);
+        }
+        let c = read(&mut dev, &mut st, 2, table::PRESENT_CURRENT, 2);
+        assert_eq!(i16::from_le_bytes([c[0], c[1]]) as u16, CURRENT_LIMIT_UNITS);
     }
 
     #[test]

@@ -35,8 +35,8 @@ pub mod model;
 pub mod pty;
 
 pub use ak::{AkEmuConfig, AkSlcan, EmulatedAkMotors, MotorState, SlcanAdapter};
-pub use dynamixel::{ControlTable, Dynamixel, DynamixelEmuConfig, EmulatedDynamixelBus};
+pub use dynamixel::{ControlTable, DxlBus, Dynamixel, DynamixelEmuConfig, EmulatedDynamixelBus};
 pub use emulator::{EmuState, Protocol, ServoEmulator, ServoSet};
 pub use error::{Error, Result};
-pub use model::{EmuCounters, Faults, ServoModel};
+pub use model::{Block, EmuCounters, Faults, ServoModel};
 pub use pty::{Clock, Pty};

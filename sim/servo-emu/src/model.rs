@@ -15,6 +15,22 @@ pub struct ServoModel {
     pub tau_s: f64,
     /// Largest rate, rad/s.
     pub max_velocity_radps: f64,
+    /// Something in the way (an object between a gripper's jaws): the
+    /// shaft cannot pass `at` rad coming from the side `side` (+1: from
+    /// above, −1: from below). `None`: free.
+    pub block: Option<Block>,
+    /// The shaft stands at the block with its goal beyond it: it pushes.
+    pub blocked: bool,
+}
+
+/// An obstacle on a servo's travel (see [`ServoModel::block`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Block {
+    /// Where the shaft stops, rad.
+    pub at_rad: f64,
+    /// The side the shaft comes from: the sign of `position − at` when the
+    /// obstacle was put there.
+    pub side: f64,
 }
 
 impl ServoModel {
@@ -27,7 +43,25 @@ impl ServoModel {
             enabled: false,
             tau_s,
             max_velocity_radps,
+            block: None,
+            blocked: false,
         }
+    }
+
+    /// Puts an obstacle at `at_rad` on the shaft's way from where it is
+    /// now (`None` removes it). A shaft already at `at_rad` is taken as
+    /// coming from the side of its goal's opposite.
+    pub fn set_block(&mut self, at_rad: Option<f64>) {
+        self.block = at_rad.filter(|a| a.is_finite()).map(|at_rad| {
+            let d = self.position_rad - at_rad;
+            let side = if d != 0.0 {
+                d.signum()
+            } else {
+                -(self.goal_rad - at_rad).signum()
+            };
+            Block { at_rad, side }
+        });
+        self.blocked = false;
     }
 
     /// Advances by `dt` seconds: `x += clamp((goal − x)(1 − e^(−dt/τ)), ±v_max·dt)`.
@@ -37,6 +71,7 @@ impl ServoModel {
         }
         if !self.enabled {
             self.velocity_radps = 0.0;
+            self.blocked = false;
             return;
         }
         let alpha = if self.tau_s > 0.0 {
@@ -46,8 +81,18 @@ impl ServoModel {
         };
         let cap = self.max_velocity_radps.abs() * dt;
         let dx = ((self.goal_rad - self.position_rad) * alpha).clamp(-cap, cap);
-        self.position_rad += dx;
-        self.velocity_radps = dx / dt;
+        let mut next = self.position_rad + dx;
+        self.blocked = false;
+        if let Some(b) = self.block
+            && b.side != 0.0
+            && (next - b.at_rad) * b.side <= 0.0
+            && (self.goal_rad - b.at_rad) * b.side < 0.0
+        {
+            next = b.at_rad;
+            self.blocked = true;
+        }
+        self.velocity_radps = (next - self.position_rad) / dt;
+        self.position_rad = next;
     }
 }
 

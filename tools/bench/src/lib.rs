@@ -4,7 +4,7 @@
 //! Latency (one hop, `CLOCK_MONOTONIC` send → receive across two processes;
 //! this process sends, `uam bench peer` children receive, blocked until
 //! woken; messages paced at a fixed interval, no back-to-back bursts):
-//! - `hop`: `uam-runtime` (`Publisher::publish` of a `UamState`, 608 B,
+//! - `hop`: `uam-runtime` (`Publisher::publish` of a `UamState`, 624 B,
 //!   received in `Runtime::spin`) next to raw iceoryx2 of the same type with
 //!   the same event wake-up;
 //! - `payload`: raw iceoryx2 (`[u8]` slice + event), UDP loopback, Unix
@@ -447,7 +447,7 @@ pub fn run(c: BenchCommand) -> Result<()> {
             println!("machine: {}", machine());
             let rows = zenoh::run(o.quick)?;
             println!(
-                "\nZenoh bridge: state (608 B) at 120 Hz per vehicle, shared memory → bridge → ground (µs)\n{}",
+                "\nZenoh bridge: state (624 B) at 120 Hz per vehicle, shared memory → bridge → ground (µs)\n{}",
                 zenoh::table(&rows)
             );
             if let Some(d) = &o.csv {

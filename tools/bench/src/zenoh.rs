@@ -2,7 +2,7 @@
 //! the number of vehicles.
 //!
 //! Each vehicle is a `uam-zenoh-bridge` process with an IPC prefix of its
-//! own; this process publishes its `state` (UamState, 608 B) at 120 Hz into
+//! own; this process publishes its `state` (UamState, 624 B) at 120 Hz into
 //! that stack's shared memory, stamped with `CLOCK_MONOTONIC`, and receives
 //! every vehicle's topics in one ground Zenoh session. Latency is the
 //! ground's receive time minus the stamp (the machine shares one monotonic

@@ -20,8 +20,8 @@
 use std::time::Instant;
 
 use super::{
-    BusStats, JointMapping, JointReading, RetryPolicy, ServoBus, ServoCheck, account_cycle,
-    check_goals, default_joints, due_joints_into, validate_joints,
+    BusStats, GripperConfig, GripperReading, JointMapping, JointReading, RetryPolicy, ServoBus,
+    ServoCheck, account_cycle, check_goals, default_joints, due_joints_into, validate_joints,
 };
 use crate::dynamixel::packet::{code, encode_raw, status_error};
 use crate::dynamixel::table::{self, TickScale};
@@ -38,7 +38,18 @@ pub struct DynamixelBusConfig {
     pub ticks: TickScale,
     /// Timeouts, retries and silence detection.
     pub policy: RetryPolicy,
+    /// The gripper servo, if one is on the bus.
+    pub gripper: Option<GripperConfig>,
 }
+
+/// Gripper reads between two read-backs of its Torque Enable; also the
+/// reads between two attempts (one request each, no retry) to bring up a
+/// gripper that was up before and went down.
+pub const GRIPPER_CHECK_EVERY: u64 = 10;
+/// Reads between two attempts to bring up a gripper that has never
+/// answered (absent, or its power off): rarely, so that a missing gripper
+/// costs the joints' cycle one reply timeout a second at 100 Hz.
+pub const GRIPPER_PROBE_EVERY: u64 = 100;
 
 impl Default for DynamixelBusConfig {
     fn default() -> Self {
@@ -46,6 +57,7 @@ impl Default for DynamixelBusConfig {
             joints: default_joints(4),
             ticks: TickScale::default(),
             policy: RetryPolicy::default(),
+            gripper: None,
         }
     }
 }
@@ -71,6 +83,15 @@ pub struct DynamixelBus {
     answered: Vec<bool>,
     pending: Vec<usize>,
     out: Vec<JointReading>,
+    /// The gripper is powered in mode 5 with its current limit.
+    gripper_up: bool,
+    /// Its goal, ticks, once the driver set one.
+    gripper_goal: Option<i32>,
+    gripper_reads: u64,
+    gripper_ever_up: bool,
+    gripper_last: GripperReading,
+    /// Requests go out once, without retries (probing a gripper that is down).
+    single_try: bool,
 }
 
 /// One error-free status packet of the last exchange; its parameters are
@@ -96,6 +117,15 @@ impl DynamixelBus {
         if cfg.ticks.ticks_per_rev == 0 || cfg.ticks.min_tick > cfg.ticks.max_tick {
             return Err(Error::Config("bad tick scale".into()));
         }
+        if let Some(g) = &cfg.gripper {
+            g.validate()?;
+            if g.servo_id == BROADCAST_ID || cfg.joints.iter().any(|j| j.servo_id == g.servo_id) {
+                return Err(Error::Config(format!(
+                    "gripper servo id {} is a joint's or the broadcast id",
+                    g.servo_id
+                )));
+            }
+        }
         Ok(Self {
             link,
             stats: BusStats::for_joints(&cfg.joints),
@@ -112,6 +142,12 @@ impl DynamixelBus {
             answered: Vec::with_capacity(cfg.joints.len()),
             pending: Vec::with_capacity(cfg.joints.len()),
             out: Vec::with_capacity(cfg.joints.len()),
+            gripper_up: false,
+            gripper_goal: None,
+            gripper_reads: 0,
+            gripper_ever_up: false,
+            gripper_last: GripperReading::default(),
+            single_try: false,
             cfg,
         })
     }
@@ -199,7 +235,12 @@ impl DynamixelBus {
     /// `self.replies[0]`).
     fn ask(&mut self, id: u8, instruction: u8) -> Result<bool> {
         self.encode(id, instruction)?;
-        for attempt in 0..=self.cfg.policy.retries {
+        let retries = if self.single_try {
+            0
+        } else {
+            self.cfg.policy.retries
+        };
+        for attempt in 0..=retries {
             if attempt > 0 {
                 self.stats.retries += 1;
             }
@@ -237,6 +278,57 @@ impl DynamixelBus {
         self.params.extend_from_slice(&address.to_le_bytes());
         self.params.extend_from_slice(data);
         self.ask(id, code::WRITE)
+    }
+
+    /// Brings the gripper up in mode 5 with its current limit (see the
+    /// module's documentation); true when it is up.
+    fn gripper_power_up(&mut self, g: &GripperConfig) -> Result<bool> {
+        let id = g.servo_id;
+        let Some(hw) = self.read(id, table::HARDWARE_ERROR_STATUS, 1)? else {
+            return Ok(false);
+        };
+        if hw != 0 {
+            // Shut down: only a reboot clears it.
+            return Ok(false);
+        }
+        let Some(mode) = self.read(id, table::OPERATING_MODE, 1)? else {
+            return Ok(false);
+        };
+        let Some(torque) = self.read(id, table::TORQUE_ENABLE, 1)? else {
+            return Ok(false);
+        };
+        let mut powered = torque != 0;
+        if mode != u32::from(table::MODE_CURRENT_BASED_POSITION) {
+            // EEPROM: only with torque off.
+            if powered && !self.write(id, table::TORQUE_ENABLE, &[0])? {
+                return Ok(false);
+            }
+            powered = false;
+            if !self.write(
+                id,
+                table::OPERATING_MODE,
+                &[table::MODE_CURRENT_BASED_POSITION],
+            )? {
+                return Ok(false);
+            }
+        }
+        if !self.write(id, table::GOAL_CURRENT, &g.goal_current_raw().to_le_bytes())? {
+            return Ok(false);
+        }
+        if !powered {
+            let Some(p) = self.read(id, table::PRESENT_POSITION, 4)? else {
+                return Ok(false);
+            };
+            if !self.write(id, table::GOAL_POSITION, &(p as i32).to_le_bytes())? {
+                return Ok(false);
+            }
+            if !self.write(id, table::TORQUE_ENABLE, &[1])? {
+                return Ok(false);
+            }
+        }
+        self.gripper_up = true;
+        self.gripper_ever_up = true;
+        Ok(true)
     }
 
     fn index_of(&self, id: u8) -> Option<usize> {
@@ -293,6 +385,12 @@ impl ServoBus for DynamixelBus {
                 s.silent = true;
                 s.consecutive_misses = self.cfg.policy.silent_after;
             }
+        }
+        self.gripper_up = false;
+        if let Some(g) = self.cfg.gripper {
+            // A gripper that does not answer now is brought up by a later
+            // read; the joints do not wait for it.
+            self.gripper_power_up(&g)?;
         }
         if any {
             Ok(())
@@ -365,7 +463,107 @@ impl ServoBus for DynamixelBus {
                 self.sync_entry(j.servo_id, &t.to_le_bytes());
             }
         }
+        if let (Some(g), Some(t), true) = (self.cfg.gripper, self.gripper_goal, self.gripper_up) {
+            self.sync_entry(g.servo_id, &t.to_le_bytes());
+        }
         self.sync_send()
+    }
+
+    fn gripper(&self) -> Option<GripperConfig> {
+        self.cfg.gripper
+    }
+
+    fn set_gripper_goal(&mut self, goal_rad: f64) -> Result<()> {
+        if !goal_rad.is_finite() {
+            return Err(Error::NonFinite("gripper goal"));
+        }
+        if self.cfg.gripper.is_some() {
+            self.gripper_goal = Some(self.cfg.ticks.rad_to_ticks(goal_rad));
+        }
+        Ok(())
+    }
+
+    fn read_gripper(&mut self) -> Result<GripperReading> {
+        let Some(g) = self.cfg.gripper else {
+            return Ok(GripperReading::default());
+        };
+        self.gripper_reads += 1;
+        let due = self.gripper_reads.is_multiple_of(GRIPPER_CHECK_EVERY);
+        if !self.gripper_up {
+            let every = if self.gripper_ever_up {
+                GRIPPER_CHECK_EVERY
+            } else {
+                GRIPPER_PROBE_EVERY
+            };
+            let up = if self.gripper_reads.is_multiple_of(every) {
+                self.single_try = true;
+                let r = self.gripper_power_up(&g);
+                self.single_try = false;
+                r?
+            } else {
+                false
+            };
+            if !up {
+                return Ok(GripperReading {
+                    ok: false,
+                    ..self.gripper_last
+                });
+            }
+        } else if due {
+            match self.read(g.servo_id, table::TORQUE_ENABLE, 1)? {
+                Some(0) => {
+                    // Rebooted (or shut down): up again at the next check.
+                    self.gripper_up = false;
+                    return Ok(GripperReading {
+                        ok: false,
+                        ..self.gripper_last
+                    });
+                }
+                Some(_) => {}
+                None => {
+                    // Silent: probed again once every few cycles, so that
+                    // its timeouts do not hold the joints' cycle up.
+                    self.gripper_up = false;
+                    return Ok(GripperReading {
+                        ok: false,
+                        ..self.gripper_last
+                    });
+                }
+            }
+        }
+        self.params.clear();
+        self.params
+            .extend_from_slice(&table::GRIPPER_STATE_ADDRESS.to_le_bytes());
+        self.params
+            .extend_from_slice(&table::GRIPPER_STATE_LENGTH.to_le_bytes());
+        let answered = self.ask(g.servo_id, code::READ)?;
+        let parsed = if answered {
+            let r = self.replies[0];
+            let data = &self.reply_data[r.start..r.start + r.len];
+            table::split_gripper_state(data)
+                .filter(|_| r.len == usize::from(table::GRIPPER_STATE_LENGTH))
+        } else {
+            None
+        };
+        let Some((cur, vel, pos)) = parsed else {
+            if answered {
+                self.stats.malformed += 1;
+            } else {
+                self.gripper_up = false;
+            }
+            return Ok(GripperReading {
+                ok: false,
+                ..self.gripper_last
+            });
+        };
+        let t = &self.cfg.ticks;
+        self.gripper_last = GripperReading {
+            position_rad: t.ticks_to_rad(pos),
+            velocity_radps: t.raw_to_radps(vel),
+            current_ma: f64::from(cur) * g.current_unit_ma,
+            ok: true,
+        };
+        Ok(self.gripper_last)
     }
 
     fn read_states(&mut self) -> Result<&[JointReading]> {
@@ -439,6 +637,10 @@ impl ServoBus for DynamixelBus {
         for i in 0..self.cfg.joints.len() {
             let id = self.cfg.joints[i].servo_id;
             self.sync_entry(id, &[0]);
+        }
+        if let Some(g) = self.cfg.gripper {
+            self.sync_entry(g.servo_id, &[0]);
+            self.gripper_up = false;
         }
         self.sync_send()
     }

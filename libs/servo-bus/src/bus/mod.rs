@@ -108,6 +108,94 @@ pub struct JointReading {
     pub ok: bool,
 }
 
+/// A gripper servo on the arm's bus: a Dynamixel X-series servo with
+/// current sensing (XM430 class) in current-based position control
+/// (Operating Mode 11 = 5), its current limited by Goal Current (102), so
+/// that it closes on an object and holds it without stalling at full
+/// current. Positions are servo-shaft angles, rad, in the bus's tick
+/// convention (`zero_tick` is 0 rad).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GripperConfig {
+    /// Servo id on the bus (not one of the joints').
+    pub servo_id: u8,
+    /// Goal angle of the open jaws, rad.
+    pub open_rad: f64,
+    /// Goal angle of the closed jaws (nothing between them), rad.
+    pub closed_rad: f64,
+    /// Current limit written to Goal Current (102), mA.
+    pub current_limit_ma: f64,
+    /// A hold: the jaws stopped at least this far short of `closed_rad`, rad ...
+    pub hold_margin_rad: f64,
+    /// ... with at least this share of the current limit, (0, 1].
+    pub hold_current_fraction: f64,
+    /// mA per unit of Goal Current (102) and Present Current (126):
+    /// [`table::CURRENT_UNIT_MA_XM430`](crate::dynamixel::table::CURRENT_UNIT_MA_XM430) for an XM430.
+    pub current_unit_ma: f64,
+}
+
+impl GripperConfig {
+    /// Checks finite angles that differ, and a positive current limit that
+    /// fits Goal Current's 16 bits.
+    pub fn validate(&self) -> Result<()> {
+        let ok = self.open_rad.is_finite()
+            && self.closed_rad.is_finite()
+            && self.open_rad != self.closed_rad
+            && self.current_unit_ma.is_finite()
+            && self.current_unit_ma > 0.0
+            && self.current_limit_ma.is_finite()
+            && self.current_limit_ma > 0.0
+            && self.current_limit_ma / self.current_unit_ma <= f64::from(i16::MAX)
+            && self.hold_margin_rad > 0.0
+            && self.hold_margin_rad < (self.closed_rad - self.open_rad).abs()
+            && self.hold_current_fraction > 0.0
+            && self.hold_current_fraction <= 1.0;
+        if ok {
+            Ok(())
+        } else {
+            Err(Error::Config(format!(
+                "gripper on servo {}: open and closed angles must be finite and differ, the current limit positive and within Goal Current's range, the hold margin inside the travel, the hold share in (0, 1]",
+                self.servo_id
+            )))
+        }
+    }
+
+    /// True when a measurement shows the jaws holding something while
+    /// commanded closed: stopped (at most [`HOLD_MAX_SPEED_RADPS`]) at least `hold_margin_rad` short of
+    /// `closed_rad` (on the open side) with at least
+    /// `hold_current_fraction` of the current limit.
+    pub fn looks_held(&self, r: &GripperReading) -> bool {
+        let towards = (self.closed_rad - self.open_rad).signum();
+        let short = (self.closed_rad - r.position_rad) * towards;
+        r.ok && short >= self.hold_margin_rad
+            && r.velocity_radps.abs() <= HOLD_MAX_SPEED_RADPS
+            && r.current_ma.abs() >= self.hold_current_fraction * self.current_limit_ma
+    }
+
+    /// The Goal Current (102) value of the limit (at least 1 unit).
+    pub fn goal_current_raw(&self) -> i16 {
+        (self.current_limit_ma / self.current_unit_ma)
+            .round()
+            .clamp(1.0, f64::from(i16::MAX)) as i16
+    }
+}
+
+/// Largest gripper speed that counts as stopped for a hold, rad/s (4
+/// units of the X series' 0.229 rpm).
+pub const HOLD_MAX_SPEED_RADPS: f64 = 0.1;
+
+/// The gripper servo's measurement of one cycle.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct GripperReading {
+    /// Servo angle, rad (the last good value when `ok` is false).
+    pub position_rad: f64,
+    /// Servo rate, rad/s.
+    pub velocity_radps: f64,
+    /// Present Current (126), mA (signed: the sense of the torque).
+    pub current_ma: f64,
+    /// True when the servo answered in this cycle and is powered in mode 5.
+    pub ok: bool,
+}
+
 /// Per-servo health.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct ServoStats {
@@ -261,6 +349,25 @@ pub trait ServoBus: Send {
     fn goal_resolution_rad(&self, joint: usize) -> f64 {
         let _ = joint;
         0.0
+    }
+    /// The gripper servo on this bus, if one is configured (AK buses have
+    /// none).
+    fn gripper(&self) -> Option<GripperConfig> {
+        None
+    }
+    /// Sets the gripper's goal angle (servo rad), sent with every following
+    /// [`write_goals`](Self::write_goals) while the gripper is up. Until it
+    /// is called the gripper keeps the goal it got when it was brought up
+    /// (its present position). Non-finite values are rejected; without a
+    /// gripper this does nothing.
+    fn set_gripper_goal(&mut self, goal_rad: f64) -> Result<()> {
+        let _ = goal_rad;
+        Ok(())
+    }
+    /// Measures the gripper (one request per call); brings it (back) up
+    /// when it was not. `ok = false` without a gripper.
+    fn read_gripper(&mut self) -> Result<GripperReading> {
+        Ok(GripperReading::default())
     }
 }
 

@@ -6,18 +6,40 @@ pub const MODEL_NUMBER: u16 = 0;
 pub const FIRMWARE_VERSION: u16 = 6;
 /// Servo id (1 byte, EEPROM).
 pub const ID: u16 = 7;
-/// Operating mode (1 byte, EEPROM); 3 = position control.
+/// Operating mode (1 byte, EEPROM); 3 = position control. EEPROM: it can
+/// be written only while Torque Enable (64) is 0 (otherwise the servo
+/// answers with an access error).
 pub const OPERATING_MODE: u16 = 11;
+/// Operating mode 3: position control (one turn).
+pub const MODE_POSITION: u8 = 3;
+/// Operating mode 5: current-based position control: the servo goes to its
+/// Goal Position (116) with its current limited by Goal Current (102), so
+/// that it holds an object it meets without stalling at full current.
+pub const MODE_CURRENT_BASED_POSITION: u8 = 5;
+/// Current limit (2 bytes, EEPROM), units of the model's current unit.
+pub const CURRENT_LIMIT: u16 = 38;
 /// Torque enable (1 byte): 1 on, 0 off.
 pub const TORQUE_ENABLE: u16 = 64;
 /// LED (1 byte).
 pub const LED: u16 = 65;
 /// Hardware error status (1 byte).
 pub const HARDWARE_ERROR_STATUS: u16 = 70;
+/// Goal current (2 bytes, signed, units of the model's current unit; at
+/// most Current Limit (38)): the current limit of mode 5.
+pub const GOAL_CURRENT: u16 = 102;
 /// Goal position (4 bytes, signed ticks).
 pub const GOAL_POSITION: u16 = 116;
-/// Present current (2 bytes).
+/// Present current (2 bytes, signed, units of the model's current unit).
 pub const PRESENT_CURRENT: u16 = 126;
+/// Start of the combined current + velocity + position read of a gripper.
+pub const GRIPPER_STATE_ADDRESS: u16 = PRESENT_CURRENT;
+/// Length of that read (126..136).
+pub const GRIPPER_STATE_LENGTH: u16 = 10;
+/// Current unit of the XM430 (W210, W350), mA per unit of Goal Current
+/// (102) and Present Current (126).
+pub const CURRENT_UNIT_MA_XM430: f64 = 2.69;
+/// Model number of the XM430-W350.
+pub const MODEL_XM430_W350: u16 = 1020;
 /// Present velocity (4 bytes, signed, units of [`VELOCITY_UNIT_RPM`]).
 pub const PRESENT_VELOCITY: u16 = 128;
 /// Present position (4 bytes, signed ticks).
@@ -40,6 +62,17 @@ pub fn split_state(data: &[u8]) -> Option<(i32, i32)> {
     let vel = i32::from_le_bytes([data[0], data[1], data[2], data[3]]);
     let pos = i32::from_le_bytes([data[4], data[5], data[6], data[7]]);
     Some((vel, pos))
+}
+
+/// Splits a 10-byte gripper read (address 126) into (current, velocity,
+/// position) raw values.
+pub fn split_gripper_state(data: &[u8]) -> Option<(i16, i32, i32)> {
+    if data.len() < usize::from(GRIPPER_STATE_LENGTH) {
+        return None;
+    }
+    let cur = i16::from_le_bytes([data[0], data[1]]);
+    let (vel, pos) = split_state(&data[2..])?;
+    Some((cur, vel, pos))
 }
 
 /// Conversion between servo ticks and servo-shaft radians.

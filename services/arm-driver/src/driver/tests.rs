@@ -6,7 +6,9 @@ use uam_servo_emu::{Clock, DynamixelEmuConfig, EmulatedDynamixelBus, Faults};
 const MS: u64 = 1_000_000;
 
 fn setup(initial: Vec<f64>) -> (EmulatedDynamixelBus, ArmDriver) {
+    // The paper airframe's joints 1..=4 and its gripper servo, id 5.
     let emu = EmulatedDynamixelBus::spawn(DynamixelEmuConfig {
+        ids: vec![1, 2, 3, 4, 5],
         initial_positions_rad: initial,
         clock: Clock::External,
         ..DynamixelEmuConfig::default()
