@@ -562,3 +562,36 @@ fn rt_priority_and_cpus_reach_the_control_path_and_not_the_launcher() {
         "{sched:?}"
     );
 }
+
+#[test]
+fn the_grasp_goes_through_the_gripper_servo_and_waits_for_its_hold() {
+    // The shipped airframe's gripper servo (XM430, id 5) is emulated on the
+    // arm's bus and driven by the arm driver: the simulator only says when
+    // the object is between the jaws, and holds it once the servo reports
+    // the hold.
+    let a = tempfile::tempdir().unwrap();
+    let r = sitl("paper", 8.0, a.path());
+    check_common(&r, "paper");
+    let s = summary(&r);
+    assert!(grasped(&r), "{s}");
+    let closed = f(&r, "gripper_closed_s");
+    let holding = f(&r, "gripper_holding_s");
+    let rise = f(&r, "rise_s");
+    let grasp = f(&r, "grasp_time_s");
+    // The close goal went to the servo at the grasp; the jaws met the
+    // object and the driver measured the hold; only then did the UAM rise.
+    assert!(closed > 10.0, "closed at {closed} s: {s}");
+    assert!(
+        holding > closed,
+        "hold at {holding} s, closed at {closed} s"
+    );
+    assert!(
+        (grasp - holding).abs() < 0.1,
+        "the object is held when the servo holds: {grasp} vs {holding}"
+    );
+    assert!(
+        rise >= holding + 0.1 - 0.02,
+        "the rise waited for the hold: rise {rise} s, hold {holding} s"
+    );
+    assert!(r["phase_times_s"]["hold"].as_f64().is_some(), "{s}");
+}

@@ -12,7 +12,7 @@
 //! | direction | topic | type | use |
 //! |---|---|---|---|
 //! | in | `plan/joint_velocity` | `JointVelocityRef` | [`ArmDriverCore::on_reference`] |
-//! | in | `plan/gripper` | `GripperCmd` | gripper servo |
+//! | in | `plan/gripper` | `GripperCmd` | gripper servo's goal (fresh commands only) |
 //! | out | `arm/joint_state` | `JointState` | measured joints each bus cycle, goals from [`ArmDriverCore::goals`] |
 //! | out | `trace/hops` | `HopTrace` | after each bus write |
 //! | out | `health/arm-driver` | `Health` | state, detail, flags and counters below |
@@ -49,7 +49,8 @@
 //! failed, bit 4 a servo reports a hardware alert, bit 5 a servo was found
 //! with its output off and brought back up in place (since start), bit 6
 //! the bus device is gone (reopening), bit 7 a servo shut down on a
-//! hardware error. Degraded when any of bits 0, 2, 3, 4, 6, 7 is set; the
+//! hardware error, bit 8 the configured gripper servo did not answer.
+//! Degraded when any of bits 0, 2, 3, 4, 6, 7, 8 is set; the
 //! detail names it ("hw error: ids [2] 0x20; no answer: ids [3]", at most
 //! 48 bytes).
 //!
@@ -57,6 +58,17 @@
 //! servo answered in this cycle and is known to be up (torque on / MIT
 //! mode, no hardware shutdown); the positions of the others are their last
 //! good values and must not be taken as measured.
+//!
+//! The gripper (`arm.gripper`, a Dynamixel servo on the arm's bus): a
+//! `plan/gripper` command is taken at the next cycle if it is fresh then
+//! (the references' staleness rule; stale or future-stamped ones are
+//! dropped and leave the goal as it was), and its goal (`closed_rad` or
+//! `open_rad`) rides in the cycle's Sync Write; at start its goal is where
+//! it stands. Each cycle reads its position and current:
+//! `gripper_closed` is the command in force, `gripper_holding` the
+//! measured hold (stopped short of closed at the current limit for
+//! [`driver::HOLD_CYCLES`] cycles). Without a gripper servo (an AK bus)
+//! `gripper_configured` is 0 and nothing is measured.
 //!
 //! Stops: [`stop::on_stop`] decides whether a stopping driver releases the
 //! servos; by default it holds them where they are (torque on).

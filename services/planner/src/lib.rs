@@ -43,8 +43,8 @@ pub use mission::{GRIP_REPORT_TIMEOUT_S, GRIP_SETTLE_S, Goal, Mission, MissionSt
 pub use params::{PhaseParams, PlannerParams};
 pub use planner::{
     FLAG_AUTOPILOT_HOLD, FLAG_AUTOPILOT_STALE, FLAG_BOX_VIOLATED, FLAG_EE_NEAR_SINGULAR,
-    FLAG_INACCURATE, FLAG_SAFETY_HOLD, Output, Planner, StageTimes, autopilot_engaged,
-    backend_kind, backend_number, health_of, tally,
+    FLAG_GRASP_NOT_CONFIRMED, FLAG_INACCURATE, FLAG_SAFETY_HOLD, Output, Planner, StageTimes,
+    autopilot_engaged, backend_kind, backend_number, health_of, tally,
 };
 
 /// Errors of the planner core.

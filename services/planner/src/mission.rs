@@ -43,6 +43,10 @@ pub struct MissionState {
     pub rise_from: [f64; 3],
     /// The grasp pose at the last state with a tracked target, m.
     pub grasp_at: Option<[f64; 3]>,
+    /// The grasp timed out without the measured hold: holding in place
+    /// with the gripper closed.
+    #[serde(default)]
+    pub grasp_unconfirmed: bool,
 }
 
 /// The phase machine. Times are state stamps (sample time), ns.
@@ -60,6 +64,10 @@ pub struct Mission {
     rise_from: [f64; 3],
     /// The grasp pose at the last state with a tracked target.
     grasp_at: Option<[f64; 3]>,
+    /// Since when the joint state has reported the gripper holding.
+    holding_since: Option<u64>,
+    /// The grasp timed out without the measured hold.
+    grasp_unconfirmed: bool,
 }
 
 /// Time the gripper is given beyond its closing time once the arm driver
@@ -95,6 +103,8 @@ impl Mission {
             closed_since: None,
             rise_from: [0.0; 3],
             grasp_at: None,
+            holding_since: None,
+            grasp_unconfirmed: false,
         }
     }
 
@@ -110,6 +120,7 @@ impl Mission {
             closed_since: self.closed_since,
             rise_from: self.rise_from,
             grasp_at: self.grasp_at,
+            grasp_unconfirmed: self.grasp_unconfirmed,
         }
     }
 
@@ -128,6 +139,8 @@ impl Mission {
             closed_since: m.closed_since,
             rise_from: m.rise_from,
             grasp_at: m.grasp_at,
+            holding_since: None,
+            grasp_unconfirmed: m.grasp_unconfirmed,
         })
     }
 
@@ -151,8 +164,16 @@ impl Mission {
             // disengage height below the EE so that the goal is the EE.
             rise_from: [ee[0], ee[1], ee[2] - h],
             grasp_at: None,
+            holding_since: None,
+            grasp_unconfirmed: false,
             p,
         }
+    }
+
+    /// True after a grasp that timed out without the measured hold: the
+    /// mission holds where it was with the gripper closed.
+    pub fn grasp_unconfirmed(&self) -> bool {
+        self.grasp_unconfirmed
     }
 
     /// True from the grasp on: the gripper is commanded closed.
@@ -247,10 +268,44 @@ impl Mission {
                 self.enter(Phase::Grasp, t);
             }
         }
-        if self.phase == Phase::Grasp {
-            // The gripper closes from when the arm driver applied the command
-            // (reported in the joint state); the UAM keeps tracking the target
-            // until the closing is over, then rises from where the EE is.
+        if self.phase == Phase::Grasp && s.gripper_configured != 0 {
+            // A gripper servo measures the grasp: the UAM keeps tracking the
+            // target until the joint state reports the hold (settled for
+            // GRIP_SETTLE_S), then rises from where the EE is. Without the
+            // hold within the timeout it holds where it is, gripper closed.
+            if s.gripper_closed != 0 {
+                self.closed_since = self.closed_since.or(Some(t));
+            }
+            self.holding_since = if s.gripper_holding != 0 {
+                self.holding_since.or(Some(t))
+            } else {
+                None
+            };
+            let held = self
+                .holding_since
+                .is_some_and(|h| secs(h, t) >= GRIP_SETTLE_S);
+            if held {
+                self.rise_from = ee;
+                self.enter(Phase::Disengage, t);
+            } else if self.holding_since.is_none()
+                && secs(self.phase_ns, t) >= self.p.grasp_confirm_timeout_s
+            {
+                tracing::warn!(
+                    "grasp not confirmed {:.2} s after the close command: holding here with the gripper closed",
+                    self.p.grasp_confirm_timeout_s
+                );
+                self.grasp_unconfirmed = true;
+                let h = self.p.disengage_height_m;
+                // The hold goal is the top of the rise: the EE itself.
+                self.rise_from = [ee[0], ee[1], ee[2] - h];
+                self.enter(Phase::Hold, t);
+            }
+        }
+        if self.phase == Phase::Grasp && s.gripper_configured == 0 {
+            // No gripper servo measures the grasp (an AK bus): the gripper
+            // closes from when the arm driver applied the command (reported
+            // in the joint state); the UAM keeps tracking the target until
+            // the closing is over, then rises from where the EE is.
             if s.gripper_closed != 0 {
                 self.closed_since = self.closed_since.or(Some(t));
             }

@@ -32,7 +32,14 @@ pub struct PhaseParams {
     pub disengage_height_m: f64,
     /// Duration of the rise, s.
     pub disengage_s: f64,
+    /// With a gripper servo that measures the hold: the longest wait in the
+    /// grasp phase for the hold, from the close command on, s; then the UAM
+    /// holds where it is with the gripper closed (`planner.grasp_confirm_timeout_s`).
+    pub grasp_confirm_timeout_s: f64,
 }
+
+/// Default of `planner.grasp_confirm_timeout_s`, s.
+pub const GRASP_CONFIRM_TIMEOUT_S: f64 = 1.0;
 
 impl PhaseParams {
     /// From a mission's phases.
@@ -50,6 +57,7 @@ impl PhaseParams {
             gripper_close_s: p.gripper_close_s,
             disengage_height_m: p.disengage_height_m,
             disengage_s: p.disengage_s,
+            grasp_confirm_timeout_s: GRASP_CONFIRM_TIMEOUT_S,
         }
     }
 }
@@ -131,6 +139,14 @@ impl PlannerParams {
         }
         let (xi_lower, xi_upper) = a.xi_bounds();
         let p = &a.planner;
+        let confirm = p.grasp_confirm_timeout_s;
+        if !(confirm.is_finite() && confirm > 0.0 && confirm <= 30.0) {
+            return Err(PlannerError::Config(format!(
+                "planner.grasp_confirm_timeout_s must be in (0, 30] s, got {confirm}"
+            )));
+        }
+        let mut phases = PhaseParams::from_mission(&m.phases);
+        phases.grasp_confirm_timeout_s = confirm;
         Ok(PlannerParams {
             q_min: a.arm.joints.iter().map(|j| j.limit_rad[0]).collect(),
             q_max: a.arm.joints.iter().map(|j| j.limit_rad[1]).collect(),
@@ -154,7 +170,7 @@ impl PlannerParams {
             state_timeout_ns: (a.timeouts.state_ms.max(0.0) * 1e6) as u64,
             autopilot_timeout_ns: (a.timeouts.autopilot_ms.max(0.0) * 1e6) as u64,
             gripper_period_ns: (1e9 / a.rates.gripper_hz.max(1e-3)) as u64,
-            phases: PhaseParams::from_mission(&m.phases),
+            phases,
         })
     }
 

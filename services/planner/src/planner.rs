@@ -35,6 +35,10 @@ pub const FLAG_AUTOPILOT_STALE: u64 = 1 << 4;
 /// drivers hold at once instead of at their reference timeout.
 /// `published` stays 0: no planned reference was published.
 pub const FLAG_SAFETY_HOLD: u64 = 1 << 5;
+/// `PlannerStatus::flags`: the grasp timed out without the gripper's
+/// measured hold (`planner.grasp_confirm_timeout_s`): the mission holds
+/// where it is with the gripper closed; health Degraded `grasp not confirmed`.
+pub const FLAG_GRASP_NOT_CONFIRMED: u64 = 1 << 6;
 
 /// A strict-priority answer outside the box by more than this is rejected.
 const BOX_TOLERANCE: f64 = 1e-6;
@@ -87,6 +91,9 @@ pub fn health_of(st: &PlannerStatus, holding: bool) -> (ServiceState, &'static s
             (ServiceState::Degraded, "holding: autopilot state stale")
         }
         Ok(SkipReason::None) if holding => (ServiceState::Ok, "holding: autopilot not in offboard"),
+        Ok(SkipReason::None) if st.flags & FLAG_GRASP_NOT_CONFIRMED != 0 => {
+            (ServiceState::Degraded, "grasp not confirmed: holding")
+        }
         Ok(SkipReason::None) => (ServiceState::Ok, Phase::from_u64(st.phase).name()),
         Ok(r) => (ServiceState::Degraded, r.name()),
         Err(_) => (ServiceState::Degraded, "unknown skip reason"),
@@ -351,6 +358,9 @@ impl Planner {
             fallbacks: self.solver.fallbacks(),
             ..Default::default()
         };
+        if self.mission.grasp_unconfirmed() {
+            st.flags |= FLAG_GRASP_NOT_CONFIRMED;
+        }
         st.header.stamp_ns = stamp_ns;
         st
     }

@@ -796,3 +796,125 @@ fn each_status_is_counted_under_its_skip_reason_and_a_future_stamp_is_not() {
     }
     assert_eq!(c.to_slots(), [3, 2, 1, 4, 5, 0, 0, 0]);
 }
+
+/// A mission that reaches the grasp at 20 ms (timed approach, no dwell),
+/// the EE on the grasp pose; the states a gripper servo reports on.
+fn grasping(p: &PhaseParams) -> (Mission, impl Fn(u64, bool) -> UamState) {
+    let mut m = Mission::new(p.clone());
+    let q = [0.0, 0.3, 0.2, 0.0];
+    let body = [0.0, 0.0, 1.0];
+    let ee = state(0, body, q, [0.0; 3], [0.0; 3]).ee_position_w_m;
+    let o = p.grasp_offset_m;
+    let target = [ee[0] - o[0], ee[1] - o[1], ee[2] - o[2]];
+    let at = move |t: u64, holding: bool| {
+        let mut s = state(t, body, q, target, [0.0; 3]);
+        s.gripper_configured = 1;
+        s.gripper_closed = u64::from(t > 20_000_000);
+        s.gripper_holding = u64::from(holding);
+        s
+    };
+    m.update(&at(0, false));
+    assert_eq!(m.update(&at(20_000_000, false)).phase, Phase::Grasp);
+    (m, at)
+}
+
+fn fast_grasp() -> PhaseParams {
+    let mut p = phases();
+    p.approach_at_s = 0.01;
+    p.grasp_dwell_s = 0.0;
+    p
+}
+
+#[test]
+fn with_a_gripper_servo_the_grasp_waits_for_the_measured_hold_before_the_rise() {
+    let p = fast_grasp();
+    // The closing time alone would have ended the grasp long before.
+    assert!(p.gripper_close_s + GRIP_SETTLE_S < 0.5);
+    assert!(p.grasp_confirm_timeout_s > 0.7);
+    let (mut m, at) = grasping(&p);
+    let t0 = 20_000_000;
+    let mut t = t0;
+    // Closed, not holding: the UAM stays on the target.
+    while t < t0 + 600_000_000 {
+        t += DT_NS;
+        let g = m.update(&at(t, false));
+        assert_eq!(g.phase, Phase::Grasp, "{} s", (t - t0) as f64 * 1e-9);
+        assert!(g.gripper_close);
+    }
+    // The hold is reported: the rise starts once it has settled.
+    let held_at = t + DT_NS;
+    loop {
+        t += DT_NS;
+        let g = m.update(&at(t, true));
+        if g.phase != Phase::Grasp {
+            assert_eq!(g.phase, Phase::Disengage);
+            assert!(t - held_at >= (GRIP_SETTLE_S * 1e9) as u64);
+            break;
+        }
+        assert!(t < held_at + 200_000_000, "no rise after the hold");
+    }
+    assert!(!m.grasp_unconfirmed());
+}
+
+#[test]
+fn a_grasp_without_the_measured_hold_times_out_to_a_hold_in_place_with_the_gripper_closed() {
+    let (a, mut s) = paper();
+    s.phases.approach_at_s = 0.01;
+    s.phases.grasp_dwell_s = 0.0;
+    let mut planner = Planner::from_config(&a, &s).unwrap();
+    let p = fast_grasp();
+    let timeout = p.grasp_confirm_timeout_s;
+    assert_eq!(timeout, crate::params::GRASP_CONFIRM_TIMEOUT_S);
+    let (_, at) = grasping(&p);
+    let mut grasp_at = None;
+    let mut sent = Vec::new();
+    let mut hold = None;
+    for k in 0..200u64 {
+        let t = k * DT_NS;
+        let st = at(t, false);
+        let out = planner.step(&st, t);
+        if let Some(g) = out.gripper {
+            sent.push(g.close);
+        }
+        match planner.phase() {
+            Phase::Grasp => {
+                grasp_at.get_or_insert(t);
+                assert_eq!(out.status.flags & crate::FLAG_GRASP_NOT_CONFIRMED, 0);
+            }
+            Phase::Hold => {
+                let g0 = grasp_at.expect("the grasp came first");
+                let waited = (t - g0) as f64 * 1e-9;
+                assert!(waited >= timeout && waited < timeout + 0.02, "{waited}");
+                hold = Some((out.status, st.ee_position_w_m));
+                break;
+            }
+            ph => assert!(
+                matches!(ph, Phase::Steady | Phase::Approach | Phase::Init),
+                "{ph:?} before the timeout"
+            ),
+        }
+    }
+    let (status, ee) = hold.expect("the timeout ends the grasp");
+    assert_ne!(status.flags & crate::FLAG_GRASP_NOT_CONFIRMED, 0);
+    assert_eq!(
+        crate::health_of(&status, false),
+        (
+            uam_msgs::ServiceState::Degraded,
+            "grasp not confirmed: holding"
+        )
+    );
+    // Held where the EE was, no rise; the gripper only ever commanded closed.
+    let snap = planner.mission().snapshot();
+    assert!(snap.grasp_unconfirmed);
+    let top = snap.rise_from[2] + p.disengage_height_m;
+    assert!((top - ee[2]).abs() < 1e-9 && snap.rise_from[0] == ee[0]);
+    assert!(!sent.is_empty() && sent.iter().all(|&c| c == 1), "{sent:?}");
+    // A hold reported later does not start the rise: the mission stays held.
+    for k in 200..260u64 {
+        let t = k * DT_NS;
+        let out = planner.step(&at(t, true), t);
+        assert_eq!(planner.phase(), Phase::Hold);
+        assert_ne!(out.status.flags & crate::FLAG_GRASP_NOT_CONFIRMED, 0);
+        assert!(out.gripper.is_none_or(|g| g.close == 1));
+    }
+}

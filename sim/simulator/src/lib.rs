@@ -4,10 +4,17 @@
 //! the autopilot's velocity setpoint, with the roll and pitch the
 //! acceleration implies) and yaw; the arm joints, driven by emulated servos
 //! that answer the arm driver on a pseudo-terminal; the target on its moving
-//! platform; the gripper, which follows `plan/gripper` both ways and keeps its state
+//! platform; the gripper. With a gripper servo in the airframe
+//! (`arm.gripper` on a Dynamixel bus) the jaws are that servo, emulated on
+//! the arm's bus and driven by the arm driver: the simulator only tells the
+//! emulator when the object is between the jaws (the EE within the grasp
+//! tolerance), the jaws stop at it, and the object is held once the
+//! emulated servo reports the hold (stopped short of closed at its current
+//! limit) ([`Plant::jaws_from_servo`]). Without one (an AK bus) the gripper
+//! follows `plan/gripper` both ways and keeps its state
 //! without a command (a restarted arm driver or planner does not move it), closing and opening in `phases.gripper_close_s` (a
 //! grasp succeeds when it closes while the EE is within tolerance of the
-//! object, which then moves with the EE; opened away from a support, the
+//! object). The held object moves with the EE; opened away from a support, the
 //! object falls freely to the platform's top if above the platform, else to
 //! the floor, and [`Plant::dropped_at_s`] is set).
 //! The binary serves an emulated PX4-like autopilot over UDP MAVLink and
@@ -451,6 +458,21 @@ pub struct Plant {
     close_s: f64,
     tolerance_m: f64,
     object_yaw: f64,
+    /// The jaws are a gripper servo's (the emulated one on the arm's bus):
+    /// [`Plant::jaws_from_servo`] moves them, not the command's timing.
+    servo_jaws: bool,
+}
+
+/// What the emulated gripper servo reports in one step, for
+/// [`Plant::jaws_from_servo`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct JawReport {
+    /// Stopped at the object with its current at the limit (the servo's hold).
+    pub held: bool,
+    /// At its closed angle: nothing between the jaws.
+    pub shut: bool,
+    /// Open wider than the object.
+    pub open: bool,
 }
 
 impl Plant {
@@ -473,6 +495,66 @@ impl Plant {
             close_s: scenario.mission.phases.gripper_close_s,
             tolerance_m: scenario.mission.phases.grasp_tolerance_m,
             object_yaw: scenario.sim.target.yaw_rad,
+            servo_jaws: false,
+        }
+    }
+
+    /// From now on the jaws follow a gripper servo ([`Plant::jaws_from_servo`]);
+    /// the `close` of [`Plant::step`] is then only the command, not the jaws.
+    pub fn use_gripper_servo(&mut self) {
+        self.servo_jaws = true;
+    }
+
+    /// True while the object is not held and lies between the jaws: the
+    /// EE within `tolerances` grasp tolerances of it (1 to enter the jaws;
+    /// more to stay between jaws that are closing while the EE tracks a
+    /// moving target). The simulator tells the emulated gripper servo so,
+    /// and the jaws stop at the object.
+    pub fn object_between_jaws(&self, q: &[f64], tolerances: f64) -> bool {
+        !self.holding()
+            && dist(&self.ee_position(q), &self.object_position(q)) <= tolerances * self.tolerance_m
+    }
+
+    /// The jaws as the gripper servo reports them at joint angles `q`: the
+    /// object is held from the servo's hold on (the grasp, recorded in
+    /// [`Gripper::closed`]); jaws shut on nothing are a miss; jaws opened
+    /// wider than the object let go of it (set down on a support, or
+    /// dropped).
+    pub fn jaws_from_servo(&mut self, q: &[f64], r: JawReport) {
+        let t = self.t_s;
+        if r.held && !self.holding() {
+            let e = self.ee_position(q);
+            let o = self.object_position(q);
+            self.gripper.jaws_closed = true;
+            self.gripper.closed = Some((t, dist(&e, &o), true));
+            self.object = Object::Held {
+                offset_m: [o[0] - e[0], o[1] - e[1], o[2] - e[2]],
+            };
+        } else if r.shut && !self.gripper.jaws_closed {
+            let d = dist(&self.ee_position(q), &self.object_position(q));
+            self.gripper.jaws_closed = true;
+            self.gripper.closed = Some((t, d, false));
+        } else if r.open && self.gripper.jaws_closed {
+            self.gripper.jaws_closed = false;
+            if self.holding() {
+                self.release(q);
+            }
+        }
+    }
+
+    /// The jaws let go of the held object at `q`.
+    fn release(&mut self, q: &[f64]) {
+        let t = self.t_s;
+        let p = self.object_position(q);
+        let (support, on_platform) = self.support_under(&p, t);
+        if p[2] - support <= SUPPORT_GAP_M {
+            self.set_down(p, on_platform);
+        } else {
+            self.object = Object::Falling {
+                position_m: p,
+                velocity_z_mps: 0.0,
+            };
+            self.dropped_at_s = Some(t);
         }
     }
 
@@ -549,7 +631,9 @@ impl Plant {
         self.t_s += dt;
         let t = self.t_s;
         let g = &mut self.gripper;
-        if close {
+        if self.servo_jaws {
+            // The gripper servo moves the jaws (jaws_from_servo).
+        } else if close {
             g.opening_since_s = None;
             if !g.jaws_closed && g.closing_since_s.is_none() {
                 g.closing_since_s = Some(t);
@@ -582,17 +666,7 @@ impl Plant {
             self.gripper.opening_since_s = None;
             self.gripper.jaws_closed = false;
             if self.holding() {
-                let p = self.object_position(q);
-                let (support, on_platform) = self.support_under(&p, t);
-                if p[2] - support <= SUPPORT_GAP_M {
-                    self.set_down(p, on_platform);
-                } else {
-                    self.object = Object::Falling {
-                        position_m: p,
-                        velocity_z_mps: 0.0,
-                    };
-                    self.dropped_at_s = Some(t);
-                }
+                self.release(q);
             }
         }
         if let Object::Falling {

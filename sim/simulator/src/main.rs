@@ -16,7 +16,7 @@ use uam_msgs::{FlightMode, MocapPose, NodeId, ServiceState, SimClock, SimTruth, 
 use uam_px4_emu::PilotAction;
 use uam_px4_emu::{EmulatedAutopilot, EmulatorConfig, PlantState};
 use uam_runtime::{CommonArgs, Flow, Runtime, Timer, mono_ns, trace};
-use uam_servo_bus::JointMapping;
+use uam_servo_bus::{GripperReading, JointMapping};
 use uam_servo_emu::{
     AkEmuConfig, Clock as EmuClock, DynamixelEmuConfig, EmulatedAkMotors, EmulatedDynamixelBus,
     Faults,
@@ -25,8 +25,8 @@ use uam_simulator::faults::{Event, FaultSchedule};
 use uam_simulator::pace::{self, Pace};
 use uam_simulator::pilot::PilotScript;
 use uam_simulator::{
-    Endpoints, MOCAP_BODY_NAME, MOCAP_TARGET_NAME, Mocap, MocapEndpoint, MocapSample, MocapServe,
-    Plant, VelocityCommand, served_body,
+    Endpoints, JawReport, MOCAP_BODY_NAME, MOCAP_TARGET_NAME, Mocap, MocapEndpoint, MocapSample,
+    MocapServe, Plant, VelocityCommand, served_body,
 };
 
 #[derive(Parser, Debug)]
@@ -168,6 +168,22 @@ impl Servos {
             Servos::Ak(b) => b.set_fault(id, f),
         }
     }
+    /// Tells the emulated gripper servo `id` whether an object is between
+    /// its jaws (where they stop), and reads back what it reports.
+    fn gripper(&self, id: u8, index: usize, block: Option<Option<f64>>) -> GripperReading {
+        let Servos::Dynamixel(b) = self else {
+            return GripperReading::default();
+        };
+        if let Some(at) = block {
+            b.set_jaw_block(id, at);
+        }
+        GripperReading {
+            position_rad: b.positions().get(index).copied().unwrap_or(f64::NAN),
+            velocity_radps: b.velocities().get(index).copied().unwrap_or(f64::NAN),
+            current_ma: b.current_ma(id).unwrap_or(0.0),
+            ok: true,
+        }
+    }
     /// A brown-out: Dynamixel RAM back to its initial values (torque off),
     /// AK out of MIT mode.
     fn reboot(&self, id: u8) {
@@ -235,6 +251,10 @@ fn apply(
     tracing::info!("fault `{spec}` at {:.3} s: {what}", t_ns as f64 * 1e-9);
 }
 
+/// Where the object stops the jaws of a gripper servo, as a share of their
+/// travel from open to closed.
+const OBJECT_JAW_SHARE: f64 = 0.5;
+
 fn start_servos(a: &uam_config::Airframe, s: &Scenario, map: &[JointMapping]) -> Result<Servos> {
     let ids: Vec<u8> = map.iter().map(|m| m.servo_id).collect();
     let initial: Vec<f64> = map
@@ -244,8 +264,15 @@ fn start_servos(a: &uam_config::Airframe, s: &Scenario, map: &[JointMapping]) ->
         .collect();
     Ok(match a.arm.bus.kind {
         BusKind::Dynamixel => Servos::Dynamixel(EmulatedDynamixelBus::spawn(DynamixelEmuConfig {
-            ids,
-            initial_positions_rad: initial,
+            // The gripper servo after the joints, its jaws open.
+            ids: ids
+                .into_iter()
+                .chain(buscfg::gripper_config(a).map(|g| g.servo_id))
+                .collect(),
+            initial_positions_rad: initial
+                .into_iter()
+                .chain(buscfg::gripper_config(a).map(|g| g.open_rad))
+                .collect(),
             tau_s: s.sim.plant.servo_tau_s,
             max_velocity_radps: s.sim.plant.servo_max_radps,
             ticks: buscfg::tick_scale(&a.arm.bus),
@@ -383,6 +410,16 @@ fn main() -> Result<()> {
     let mut healthy = vec![false; health_subs.len()];
 
     let mut plant = Plant::new(&airframe, &scenario);
+    // With a gripper servo on the arm's bus the jaws are that servo: the
+    // object sits between them at OBJECT_JAW_SHARE of their travel.
+    let gripper = buscfg::gripper_config(&airframe);
+    let object_at = gripper.map_or(0.0, |g| {
+        g.open_rad + OBJECT_JAW_SHARE * (g.closed_rad - g.open_rad)
+    });
+    let mut jaw_blocked = false;
+    if gripper.is_some() {
+        plant.use_gripper_servo();
+    }
     let mut mocap = Mocap::new(&scenario);
     let step_ns = (scenario.sim.plant.step_s * 1e9).round() as u64;
     let clock_ns = (1e9 / airframe.rates.sim_clock_hz).round() as u64;
@@ -526,6 +563,44 @@ fn main() -> Result<()> {
                 }
             }
             plant.step(scenario.sim.plant.step_s, &vcmd, &q, close);
+            if let Some(g) = &gripper {
+                // The object lies between the jaws when the EE is within the
+                // grasp tolerance of it and the jaws are wider than it; the
+                // emulated servo stops there, and the object is held once
+                // the servo reports the hold.
+                let r = servos.gripper(g.servo_id, n, None);
+                let towards = (g.closed_rad - g.open_rad).signum();
+                let wider = (object_at - r.position_rad) * towards > 0.0;
+                // Once between them (jaws wider than the object), the
+                // object stays between the closing jaws within twice the
+                // tolerance.
+                let block = plant.holding()
+                    || if jaw_blocked {
+                        plant.object_between_jaws(&q, 2.0)
+                    } else {
+                        wider && plant.object_between_jaws(&q, 1.0)
+                    };
+                let r = if block != jaw_blocked {
+                    jaw_blocked = block;
+                    tracing::debug!(
+                        "object {} the jaws at {:.2} s (jaws at {:.3} rad)",
+                        if block { "between" } else { "away from" },
+                        plant.t_s,
+                        r.position_rad
+                    );
+                    servos.gripper(g.servo_id, n, Some(block.then_some(object_at)))
+                } else {
+                    r
+                };
+                plant.jaws_from_servo(
+                    &q,
+                    JawReport {
+                        held: g.looks_held(&r),
+                        shut: (r.position_rad - g.closed_rad).abs() < g.hold_margin_rad,
+                        open: (object_at - r.position_rad) * towards > g.hold_margin_rad,
+                    },
+                );
+            }
             t_ns += step_ns;
             sim_ns.store(t_ns, Ordering::Relaxed);
             if !schedule.is_empty() {
@@ -656,6 +731,7 @@ fn main() -> Result<()> {
                 let torque_mask = servos
                     .torque()
                     .iter()
+                    .take(n)
                     .enumerate()
                     .filter(|(_, on)| **on)
                     .fold(0u64, |mask, (i, _)| mask | (1 << i));

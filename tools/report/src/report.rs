@@ -69,6 +69,14 @@ pub struct Report {
     pub grasp_time_s: Option<f64>,
     /// EE-to-target distance when the gripper closed, m (null without a grasp).
     pub ee_error_at_grasp_m: Option<f64>,
+    /// The grasp through the gripper servo, stamps of `arm/joint_state` and
+    /// `plan/status`, s (null when it did not happen, or without a gripper
+    /// servo): the first joint state commanded closed ...
+    pub gripper_closed_s: Option<f64>,
+    /// ... the first reporting the measured hold ...
+    pub gripper_holding_s: Option<f64>,
+    /// ... and the first planner status of the rise (the disengage phase).
+    pub rise_s: Option<f64>,
     /// Reference components outside their bounds, over every published reference.
     pub velocity_bound_violations: u64,
     /// Largest distance of a measured joint angle beyond its limit, rad (≥ 0).
@@ -176,6 +184,15 @@ pub fn compute(
         ee_error_at_grasp_m: last_truth
             .filter(|_| grasped)
             .map(|t| t.ee_error_at_grasp_m),
+        gripper_closed_s: first_joint_state(rec, |j| {
+            j.gripper_configured != 0 && j.gripper_closed != 0
+        }),
+        gripper_holding_s: first_joint_state(rec, |j| j.gripper_holding != 0),
+        rise_s: rec
+            .status
+            .iter()
+            .find(|r| r.msg.phase == uam_msgs::Phase::Disengage as u64)
+            .map(|r| r.msg.header.stamp_ns as f64 * 1e-9),
         velocity_bound_violations: violations,
         joint_limit_max_excess_rad: joint_limit_excess(rec, airframe),
         cog_shift_at_motion_start_m: cog_shift_at(rec, scenario.sim.target.start_s),
@@ -382,6 +399,14 @@ fn chatter_flips(rec: &Recording, a: &Airframe) -> u64 {
         }
     }
     flips
+}
+
+/// Stamp of the first joint state for which `f` holds, s.
+fn first_joint_state(rec: &Recording, f: impl Fn(&uam_msgs::JointState) -> bool) -> Option<f64> {
+    rec.joint_state
+        .iter()
+        .find(|r| f(&r.msg))
+        .map(|r| r.msg.header.stamp_ns as f64 * 1e-9)
 }
 
 /// Largest distance of a measured joint angle beyond its limit.
