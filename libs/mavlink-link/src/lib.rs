@@ -10,6 +10,7 @@
 //!   ways, as PX4's EKF2 takes it.
 //! - [`link`]: a MAVLink 2 link from a URL (`udpin:`, `udpout:`, `serial:`),
 //!   optional signing, timeout receive, counted drops of garbage.
+//! - [`provision`]: an autopilot's signing key set with `SETUP_SIGNING`.
 //!
 //! The emulated PX4-like autopilot that SITL and the tests fly against is
 //! the simulation crate `uam-px4-emu` (`sim/px4-emu`), built on these codecs.
@@ -19,6 +20,7 @@
 
 pub mod link;
 pub mod messages;
+pub mod provision;
 pub mod px4;
 pub mod telemetry;
 pub mod vision;
@@ -69,4 +71,7 @@ pub enum LinkError {
     /// A message could not be encoded.
     #[error("encoding a MAVLink message: {0}")]
     Encode(String),
+    /// The peer did not answer as expected in time; the text says what was awaited.
+    #[error("{0}")]
+    NoAnswer(String),
 }

@@ -319,3 +319,35 @@ fn with_a_key_it_drops_unsigned_setpoints_and_signs_what_it_sends() {
         "the unsigned one was dropped"
     );
 }
+
+#[test]
+fn a_key_provisioned_with_setup_signing_is_used_and_only_the_key_holder_changes_it() {
+    use uam_mavlink_link::provision::setup_signing;
+    let ap = EmulatedAutopilot::spawn(
+        &LinkConfig::new("udpin:127.0.0.1:0", 1, 1),
+        EmulatorConfig::no_ev_needed(),
+        Arc::new(uam_px4_emu::WallClock::new()),
+    )
+    .unwrap();
+    let handle = ap.handle();
+    let url = format!("udpout:127.0.0.1:{}", ap.local_addr().unwrap().port());
+    let target = Target::default();
+    let wait = Duration::from_secs(4);
+    let (k1, k2) = ([0x61; 32], [0x62; 32]);
+    // No key yet: the first SETUP_SIGNING (unsigned) sets one, and the
+    // autopilot's heartbeats come signed with it.
+    setup_signing(&url, target, k1, None, wait).unwrap();
+    assert_eq!(handle.status().stats.signing_setups, 1);
+    // From then on an unsigned setpoint is dropped.
+    let unsigned = MavLink::open(&LinkConfig::new(url.clone(), 1, 191)).unwrap();
+    let sp = velocity_setpoint(0, Target::default(), &VelocitySetpoint::ZERO);
+    unsigned.send(&sp).unwrap();
+    assert!(wait_for(|| handle.status().link.rx_bad_signature >= 1));
+    assert_eq!(handle.status().stats.setpoints, 0);
+    // Changing the key needs the current one.
+    let e = setup_signing(&url, target, k2, None, Duration::from_secs(2)).unwrap_err();
+    assert!(e.to_string().contains("did not take the key"), "{e}");
+    assert_eq!(handle.status().stats.signing_setups, 1);
+    setup_signing(&url, target, k2, Some(k1), wait).unwrap();
+    assert_eq!(handle.status().stats.signing_setups, 2);
+}

@@ -14,6 +14,7 @@
 //! | `uam hqp solve FILE` | solve one HQP given as JSON |
 //! | `uam model` | the UAM model at a configuration |
 //! | `uam config check` | validate airframe and scenario files |
+//! | `uam mavlink setup-signing` | give the autopilot the MAVLink 2 signing key (`SETUP_SIGNING`) and check that it signs with it |
 //! | `uam bench latency` / `scaling` | one-hop latency and HQP scaling benchmarks (tables, CSV) |
 //!
 //! Each command is a module of [`command`]; the work is done by the crates
@@ -92,6 +93,9 @@ to uam)."
     /// The MAVLink bridge's override latch (bench keys only): status, clear.
     #[command(subcommand)]
     Override(override_latch::OverrideCommand),
+    /// MAVLink tools: give the autopilot the signing key (setup-signing).
+    #[command(subcommand)]
+    Mavlink(command::mavlink::MavlinkCommand),
 }
 
 /// The exit statuses of `uam`.
@@ -123,6 +127,7 @@ pub fn run(cli: Cli) -> anyhow::Result<u8> {
         Command::View(a) => ok(command::view::run(a)),
         Command::Trace(c) => ok(trace::run(c)),
         Command::Override(c) => ok(override_latch::run(c)),
+        Command::Mavlink(c) => ok(command::mavlink::run(c)),
         #[cfg(feature = "sitl")]
         Command::Report(a) => ok(command::report::run(a)),
         #[cfg(feature = "sitl")]

@@ -10,6 +10,7 @@ pub mod faults;
 pub mod hqp;
 #[cfg(feature = "sitl")]
 pub mod launch;
+pub mod mavlink;
 pub mod model;
 pub mod override_latch;
 pub mod record;
