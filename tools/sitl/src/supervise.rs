@@ -42,6 +42,9 @@ struct Service {
     limit: StartLimit,
     /// A requested restart: SIGTERM sent at.
     term_sent: Option<Instant>,
+    /// The supervisor sent it a signal that ends it (a fault's SIGTERM or
+    /// SIGKILL): going down, though its end is not seen yet.
+    ending: bool,
     /// Due time of a scheduled restart.
     restart_due: Option<Instant>,
     /// While down or starting again: when its end was seen, its record's index.
@@ -132,6 +135,7 @@ impl Supervisor {
             policy,
             limit,
             term_sent: None,
+            ending: false,
             restart_due: None,
             down: None,
         });
@@ -150,12 +154,22 @@ impl Supervisor {
         }
         self.kids.continue_if_stopped(name);
         s.term_sent = Some(Instant::now());
+        s.ending = true;
         true
     }
 
-    /// Sends `sig` to the running process of `name`.
+    /// Sends `sig` to the running process of `name`. After a SIGTERM or
+    /// SIGKILL it counts as down ([`Supervisor::any_down`]) until it is
+    /// ready again: its shutdown takes wall time too.
     pub fn signal(&mut self, name: &str, sig: Signal) -> bool {
-        self.kids.signal(name, sig)
+        let sent = self.kids.signal(name, sig);
+        if sent
+            && matches!(sig, Signal::SIGTERM | Signal::SIGKILL)
+            && let Some(s) = self.services.iter_mut().find(|s| s.name == name)
+        {
+            s.ending = true;
+        }
+        sent
     }
 
     /// Restarts so far, per service (only those restarted).
@@ -167,9 +181,10 @@ impl Supervisor {
         m
     }
 
-    /// True while a service is down or starting again.
+    /// True while a service is down or starting again, or going down after
+    /// a signal the supervisor sent it.
     pub fn any_down(&self) -> bool {
-        self.services.iter().any(|s| s.down.is_some())
+        self.services.iter().any(|s| s.down.is_some() || s.ending)
     }
 
     /// Every restart so far.
@@ -216,6 +231,7 @@ impl Supervisor {
                 return Err(d);
             };
             let requested = s.term_sent.take().is_some();
+            s.ending = false;
             if !requested && !s.policy.restarts_after(d.ending) {
                 self.give_up_on(d)?;
                 continue;
@@ -475,7 +491,11 @@ mod tests {
         // The other service was never touched, and is still supervised: a
         // kill of it is restarted.
         assert_eq!(sup.children().pid("good"), Some(good));
+        assert!(!sup.any_down());
         assert!(sup.signal("good", Signal::SIGKILL));
+        // Down from the signal on, before its end is seen: the simulator
+        // runs at real time through the shutdown as through the start.
+        assert!(sup.any_down());
         let start = Instant::now();
         while !sup.restarts().contains_key("good") && start.elapsed() < Duration::from_secs(5) {
             sup.tick(0.0).unwrap();
