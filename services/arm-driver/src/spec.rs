@@ -86,6 +86,9 @@ pub fn bus_timing(a: &Airframe) -> Result<(BusTiming, Duration), CoreError> {
     let bus = &a.arm.bus;
     let n = a.arm.joints.len();
     let t = match bus.kind {
+        BusKind::Dynamixel if gripper_config(a).is_some() => {
+            BusTiming::dynamixel(n, bus.baud).with_gripper(bus.baud)
+        }
         BusKind::Dynamixel => BusTiming::dynamixel(n, bus.baud),
         BusKind::AkSlcan => BusTiming::ak_slcan(n, bus.baud, bus.can_bitrate),
         BusKind::AkSocketcan => BusTiming::ak_can(n, bus.can_bitrate),
@@ -136,10 +139,25 @@ mod tests {
     #[test]
     fn bus_timing_follows_the_baud_rate_and_refuses_a_bus_too_slow_for_its_reads() {
         let (t, spacing) = bus_timing(&Airframe::paper()).unwrap();
-        // Four Dynamixels at 1 Mbaud: the 1 kHz cap applies.
-        assert_eq!(t.write, Duration::from_micros(340));
-        assert_eq!(spacing, Duration::from_millis(1));
-        // 115200 baud: a read takes 8.2 ms, too much at 100 Hz, room at 40 Hz.
+        // Four Dynamixels and the gripper at 1 Mbaud. The gripper adds 5
+        // bytes to the write (340 µs → 390 µs) and one Read of 14 + 21
+        // bytes to each cycle's read (940 µs → 1290 µs): at 100 Hz reads
+        // take 12.9 % of the bus instead of 9.4 %, and writes may go out
+        // every 0.39 / (0.5 − 0.129) = 1.05 ms instead of at the 1 kHz cap.
+        assert_eq!(t.write, Duration::from_micros(390));
+        assert_eq!(t.read, Duration::from_micros(1290));
+        assert!(
+            (spacing.as_secs_f64() - 0.390e-3 / 0.371).abs() < 1e-6,
+            "{spacing:?}"
+        );
+        let no_gripper = BusTiming::dynamixel(4, 1_000_000);
+        assert_eq!(no_gripper.write, Duration::from_micros(340));
+        assert_eq!(no_gripper.read, Duration::from_micros(940));
+        assert_eq!(
+            no_gripper.min_write_spacing(100.0),
+            Some(Duration::from_millis(1))
+        );
+        // 115200 baud: a read takes 11.2 ms, too much at 100 Hz, room at 40 Hz.
         assert!(bus_timing(&with(&["arm.bus.baud=115200"])).is_err());
         let (slow, s2) = bus_timing(&with(&["arm.bus.baud=115200", "arm.bus.rate_hz=40"])).unwrap();
         assert!(slow.write > t.write * 8);

@@ -104,6 +104,44 @@ impl BusTiming {
         }
     }
 
+    /// The same bus with a gripper servo at `baud`: its goal adds one entry
+    /// to the Sync Write (5 bytes), and each cycle reads it with one Read
+    /// of 126..136 (a 14-byte request and a 21-byte status packet).
+    pub fn with_gripper(self, baud: u32) -> Self {
+        let entry = SyncWriteEntry {
+            id: 1,
+            data: vec![0; 4],
+        };
+        let one = |entries: Vec<SyncWriteEntry>| {
+            encoded_len(&Packet::Instruction {
+                id: BROADCAST_ID,
+                instruction: Instruction::SyncWrite {
+                    address: table::GOAL_POSITION,
+                    length: 4,
+                    entries,
+                },
+            })
+        };
+        let extra_write = one(vec![entry.clone(), entry.clone()]) - one(vec![entry]);
+        let request = Packet::Instruction {
+            id: 1,
+            instruction: Instruction::Read {
+                address: table::GRIPPER_STATE_ADDRESS,
+                length: table::GRIPPER_STATE_LENGTH,
+            },
+        };
+        let status = Packet::Status(Status {
+            id: 1,
+            error: 0,
+            params: vec![0; usize::from(table::GRIPPER_STATE_LENGTH)],
+        });
+        let read = encoded_len(&request) + encoded_len(&status);
+        BusTiming {
+            write: self.write + serial_time(extra_write, baud),
+            read: self.read + serial_time(read, baud),
+        }
+    }
+
     /// AK motors on a CAN bus at `bitrate` (SocketCAN).
     pub fn ak_can(joints: usize, bitrate: u32) -> Self {
         let bits = joints as u32 * (can_frame_bits(8) + can_frame_bits(6));
