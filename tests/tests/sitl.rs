@@ -16,6 +16,10 @@
 //! - the run folder holds the MCAP recording, the five plots and the trace
 //!   events, and `uam report` regenerates the report from the recording;
 //! - a run whose console closes (stdout's reader gone) still completes;
+//! - an external `kill -TERM` of the planner and of the arm driver
+//!   mid-mission is followed by a restart (`Restart=always`) and the grasp;
+//! - a fault that does not fit the airframe or scenario is refused before
+//!   anything starts;
 //! - `runtime.rt_priority` and `runtime.cpus` reach the control path and
 //!   not the launcher.
 //!
@@ -328,6 +332,144 @@ fn a_planner_killed_in_the_approach_and_after_the_grasp_comes_back_resumes_and_k
     let run: Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("run.json")).unwrap()).unwrap();
     assert_eq!(run["restart_log"].as_array().map(Vec::len), Some(2));
+}
+
+/// The pid of the child of `parent` whose program is `name`.
+fn child_named(parent: u32, name: &str) -> Option<u32> {
+    std::fs::read_dir("/proc").ok()?.flatten().find_map(|e| {
+        let pid: u32 = e.file_name().to_str()?.parse().ok()?;
+        let stat = std::fs::read_to_string(e.path().join("stat")).ok()?;
+        let ppid: u32 = stat.rsplit_once(") ")?.1.split(' ').nth(1)?.parse().ok()?;
+        let cmd = std::fs::read(e.path().join("cmdline")).ok()?;
+        let argv0 = cmd.split(|b| *b == 0).next()?;
+        let prog = Path::new(std::str::from_utf8(argv0).ok()?).file_name()?;
+        (ppid == parent && prog == name).then_some(pid)
+    })
+}
+
+/// An external `kill -TERM` (this test's own signal, not a fault of the
+/// launcher) of the planner in the approach and of the arm driver after the
+/// grasp: each exits cleanly, and its unit's `Restart=always` starts it
+/// again after `RestartSec=` (500 ms); the planner resumes the approach, the
+/// grasp completes and the object stays in the gripper.
+#[test]
+fn an_external_sigterm_of_the_planner_and_the_arm_driver_is_restarted_and_the_grasp_completes() {
+    use nix::sys::signal::{Signal, kill};
+    use nix::unistd::Pid;
+    let _one = SERIAL.lock().unwrap_or_else(|p| p.into_inner());
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("sigterm");
+    let uam = find_bin("uam").unwrap_or_else(|e| panic!("{e}"));
+    let mut run = uam_system_tests::procs::start_sitl(&uam, 5.0, &out, RUN_TIMEOUT);
+    let launcher = run.child.child_mut().id();
+    let ipc = uam_runtime::Ipc::new("sigterm-test", &run.prefix).expect("iceoryx2 node");
+    let clock = ipc
+        .subscriber(&uam_msgs::topics::SIM_CLOCK)
+        .expect("sim/clock");
+    let mut sent = Vec::new();
+    for (at_s, service) in [(14.0, "uam-planner"), (25.0, "uam-arm-driver")] {
+        let start = std::time::Instant::now();
+        loop {
+            let sim_s = clock.latest().map_or(0.0, |c| c.msg.sim_ns as f64 * 1e-9);
+            if sim_s >= at_s {
+                break;
+            }
+            assert!(
+                start.elapsed() < RUN_TIMEOUT,
+                "sim time never reached {at_s} s"
+            );
+            std::thread::sleep(Duration::from_millis(2));
+        }
+        let pid = child_named(launcher, service)
+            .unwrap_or_else(|| panic!("no {service} under the launcher (pid {launcher})"));
+        kill(Pid::from_raw(pid as i32), Signal::SIGTERM).expect("kill -TERM");
+        sent.push((service, pid));
+    }
+    let status = run
+        .child
+        .wait_timeout(RUN_TIMEOUT)
+        .expect("wait for uam sitl")
+        .expect("uam sitl finishes");
+    let lines: Vec<String> = run.lines.try_iter().collect();
+    assert_eq!(
+        status.code(),
+        Some(0),
+        "{status}:\n{}\nlogs: {}",
+        lines.join("\n"),
+        logs(&out)
+    );
+    let r = read_report(&out);
+    let s = summary(&r);
+    assert_eq!(r["ended"], "completed", "{s}");
+    for (service, _) in &sent {
+        assert_eq!(r["restarts"][service], 1, "{service}: {}", r["restarts"]);
+    }
+    assert!(grasped(&r), "the grasp completes: {s}");
+    assert_eq!(r["object_dropped"], false, "{s}");
+    assert_eq!(r["unsafe_commands"]["count"], 0, "{}", r["unsafe_commands"]);
+    assert_eq!(r["reengaged_without_pilot"], false);
+    // Each was restarted by its policy after a clean ending, RestartSec later.
+    let run_json: Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("run.json")).unwrap()).unwrap();
+    let log = run_json["restart_log"].as_array().expect("restart_log");
+    assert_eq!(log.len(), 2, "{log:?}");
+    for (rec, (service, _)) in log.iter().zip(&sent) {
+        assert_eq!(rec["service"], *service, "{rec}");
+        let why = rec["why"].as_str().unwrap_or_default();
+        assert!(
+            why == "exited with status 0" || why == "was killed by signal SIGTERM",
+            "{service}: {why}"
+        );
+        let down = rec["down_wall_s"].as_f64().expect("ready again");
+        assert!(
+            (0.5..3.0).contains(&down),
+            "{service}: down {down:.2} s (RestartSec=500ms plus its start)"
+        );
+    }
+    let planner = std::fs::read_to_string(out.join("logs/uam-planner.log")).unwrap();
+    assert!(
+        planner.contains("resuming the saved mission in phase approach"),
+        "{planner}"
+    );
+}
+
+/// A fault that does not fit the run (a joint the 4-joint arm does not
+/// have, an end after the scenario's) is refused before anything is built,
+/// written or started: `uam sitl` exits 1 at once with the spec and what is
+/// wrong, and leaves no run folder (every child logs into it).
+#[test]
+fn a_fault_that_does_not_fit_the_airframe_is_refused_before_anything_starts() {
+    let uam = find_bin("uam").unwrap_or_else(|e| panic!("{e}"));
+    let tmp = tempfile::tempdir().unwrap();
+    for (spec, says) in [
+        (
+            "servo-silent:q6@14+1",
+            "--fault servo-silent:q6@14+1: the airframe `paper-uam` has no joint q6: its arm has 4 joints (q1 … q4)",
+        ),
+        (
+            "stop:planner@30+5",
+            "--fault stop:planner@30+5: ends at 35.0 s, after the scenario",
+        ),
+    ] {
+        let out = tmp.path().join("refused");
+        let started = std::time::Instant::now();
+        let o = Command::new(&uam)
+            .args(["sitl", "--quiet", "--speed", "8", "--fault", spec, "--out"])
+            .arg(&out)
+            .stdin(Stdio::null())
+            .output()
+            .expect("run uam sitl");
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(1), "{spec}: {err}");
+        assert!(err.contains(says), "{spec}: {err}");
+        assert!(!out.exists(), "{spec}: a run folder was made");
+        // No stack start (each process takes a READY=1 of its own).
+        assert!(
+            started.elapsed() < Duration::from_secs(5),
+            "{spec}: refused after {:?}",
+            started.elapsed()
+        );
+    }
 }
 
 #[test]
