@@ -1001,6 +1001,61 @@ mod tests {
         assert!(!plant.holding());
     }
 
+    #[test]
+    fn with_a_gripper_servo_only_the_servos_hold_grasps_and_opening_lets_go() {
+        let (a, mut s) = paper();
+        let q = [0.0, 0.3, 0.2, 0.1];
+        s.sim.target.velocity_w_mps = [0.0; 3];
+        let mut plant = Plant::new(&a, &s);
+        plant.use_gripper_servo();
+        plant.platform.start = plant.ee_position(&q);
+        assert!(plant.object_between_jaws(&q, 1.0));
+        // The command alone closes nothing: the servo does.
+        let cmd = VelocityCommand::default();
+        for _ in 0..300 {
+            plant.step(0.001, &cmd, &q, true);
+        }
+        assert!(plant.gripper.closed.is_none() && !plant.holding());
+        let moving = JawReport::default();
+        plant.jaws_from_servo(&q, moving);
+        assert!(!plant.holding());
+        // The servo reports its hold: the object is in the jaws.
+        plant.jaws_from_servo(
+            &q,
+            JawReport {
+                held: true,
+                ..moving
+            },
+        );
+        let (_, d, ok) = plant.gripper.closed.expect("grasped");
+        assert!(ok && d < 1e-9 && plant.holding());
+        assert!(!plant.object_between_jaws(&q, 1.0), "held, not between");
+        // Opened wider than the object on the platform: set down, not dropped.
+        plant.jaws_from_servo(
+            &q,
+            JawReport {
+                open: true,
+                ..moving
+            },
+        );
+        assert!(!plant.holding() && plant.dropped_at_s.is_none());
+        // Jaws shut on nothing: a miss.
+        let mut plant = Plant::new(&a, &s);
+        plant.use_gripper_servo();
+        let e = plant.ee_position(&q);
+        plant.platform.start = [e[0] + 0.05, e[1], e[2]];
+        assert!(!plant.object_between_jaws(&q, 1.0));
+        plant.jaws_from_servo(
+            &q,
+            JawReport {
+                shut: true,
+                ..moving
+            },
+        );
+        let (_, d, ok) = plant.gripper.closed.unwrap();
+        assert!(!ok && (d - 0.05).abs() < 1e-6 && !plant.holding());
+    }
+
     /// A plant holding the object at the EE, the platform at rest.
     fn holding(q: &[f64]) -> Plant {
         let (a, mut s) = paper();
