@@ -457,16 +457,17 @@ fn goal_writes_keep_the_spacing_the_baud_rate_allows() {
     let e = emu();
     let p = unique_prefix("dxl-spacing");
     let mut stack = Stack::new(&p);
-    // At 115200 baud, four servos: a Sync Write takes 2.95 ms and a state
-    // read 8.16 ms on the wire; read at 40 Hz, the writes may take 17.4 %
-    // of the bus: at most 59 a second, 16.9 ms apart.
+    // At 115200 baud, four servos and the airframe's gripper servo: a Sync
+    // Write takes 3.39 ms and a state read 11.2 ms on the wire (the
+    // gripper's Read 3.04 ms of it); read at 30 Hz, the writes may take
+    // 16.4 % of the bus: at most 48 a second, 20.6 ms apart.
     let mut sets = sets("dynamixel", e.device_path());
     sets.push("arm.bus.baud=115200".into());
-    sets.push("arm.bus.rate_hz=40".into());
+    sets.push("arm.bus.rate_hz=30".into());
     let airframe = uam_config::Airframe::paper_with(&sets).unwrap();
     let (_, spacing) = uam_arm_driver::bus_timing(&airframe).unwrap();
     assert!(
-        (spacing.as_secs_f64() - 0.01695).abs() < 2e-4,
+        (spacing.as_secs_f64() - 0.02063).abs() < 2e-4,
         "{spacing:?}"
     );
     let _driver = DriverProcess::spawn(&p, &sets);
@@ -478,10 +479,10 @@ fn goal_writes_keep_the_spacing_the_baud_rate_allows() {
     let times = e.goal_write_times()[before..].to_vec();
     let g = gaps(&times);
     let n = times.len();
-    // Not one write per reference (500), but about one per spacing (59);
+    // Not one write per reference (500), but about one per spacing (48);
     // the emulator's reading thread may see two writes closer than they
     // were sent, never by much.
-    assert!((30..=62).contains(&n), "{n} goal writes in 1 s");
+    assert!((24..=50).contains(&n), "{n} goal writes in 1 s");
     let mut sorted = g.clone();
     sorted.sort_by(f64::total_cmp);
     let median = sorted[sorted.len() / 2];
