@@ -7,7 +7,7 @@
 //! | field of [`FaultOutcome`] | definition |
 //! |---|---|
 //! | `detected_at_s` | first time at or after the injection at which the stack shows it: a stack service's `health/<service>` leaves Ok (a sample not Ok after one that was) or falls silent beyond `timeouts.service_health_ms` (then: the last sample plus the timeout); the planner starts a hold (`plan/status` with the autopilot-hold flag, or a cycle that published nothing, after one that did neither); or `autopilot/state` leaves OFFBOARD. The simulator's own health is no detection: it applies the faults. |
-//! | `safe_at_s` | first `sim/truth` sample at or after the injection at which (a) the emulated autopilot commands zero velocity: it is out of OFFBOARD, has received no setpoint yet, or the last setpoint it received is zero (velocity and yaw rate within [`ZERO_TOL`]), and (b) the servo goals are held: unchanged (within [`HELD_TOL_RAD`]) from that sample over the next [`HOLD_WINDOW_S`], or, when the planner was holding or silent then and plans again sooner (a service back within the window: the stack ends the hold itself with fresh references), until that fresh plan, but at least [`MIN_HOLD_WINDOW_S`]. A stream that stops is not safe by itself: the autopilot follows its last setpoint until `COM_OF_LOSS_T`, then leaves OFFBOARD. |
+//! | `safe_at_s` | first `sim/truth` sample at or after the injection at which (a) the emulated autopilot commands zero velocity: it is out of OFFBOARD, has received no setpoint yet, or the last setpoint it received is zero (velocity and yaw rate within [`ZERO_TOL`]), and (b) the servo goals are held: unchanged (within [`HELD_TOL_RAD`]) from that sample, or set once to where the joint stands (within [`SEED_TOL_RAD`], as a restarted arm driver seeds its goals: no motion commanded) and unchanged after, over the next [`HOLD_WINDOW_S`], or, when the planner was holding or silent then and plans again sooner (a service back within the window: the stack ends the hold itself with fresh references), until that fresh plan, but at least [`MIN_HOLD_WINDOW_S`]. A stream that stops is not safe by itself: the autopilot follows its last setpoint until `COM_OF_LOSS_T`, then leaves OFFBOARD. |
 //! | `detectable_at_s` | when the fault became detectable to whoever must hold the vehicle. For a fault that takes the companion off the wire (the MAVLink bridge killed, terminated or stopped; a MAVLink cut) only PX4 can act, and it can tell only by the setpoints stopping: the last setpoint it received at or before the injection plus `COM_OF_LOSS_T` ([`OFFBOARD_LOSS_S`]). Every other fault acts on the stack's inputs at once: the injection time (the stack's own input timeouts count in the hold latency). |
 //! | `hold_latency_s` | `safe_at_s` minus `detectable_at_s`, at least 0 (a restarted bridge may stream zero velocity before PX4 would have noticed). |
 //! | `recovered_at_s` | first `plan/status` at or after the injection in a mission phase later than the phase at the injection (the last status before it): the mission advancing again. A restarted planner going through earlier phases again is not progress. |
@@ -65,6 +65,9 @@ pub const HOLD_WINDOW_S: f64 = 0.05;
 /// The shortest hold window when the stack ends the hold itself with fresh
 /// references: two bus cycles at 100 Hz, s.
 pub const MIN_HOLD_WINDOW_S: f64 = 0.02;
+/// A goal within this of where its joint stands commands no motion (half a
+/// Dynamixel X position step, what reading the present position rounds), rad.
+pub const SEED_TOL_RAD: f64 = 1e-3;
 /// A servo goal may pass a joint limit by this much (one position step
 /// of a Dynamixel X servo is 1.53 mrad), rad.
 pub const GOAL_LIMIT_TOL_RAD: f64 = 2e-3;

@@ -181,6 +181,36 @@ fn a_hold_that_the_restarted_stack_ends_sooner_than_the_window_is_a_hold() {
     assert_eq!(rows_of(&r)[0].hold_in_time, Goal::Fail);
 }
 
+/// An arm driver restarted within the hold window seeds each goal to
+/// where its joint stands: that is a hold, not a move. Goals set anywhere
+/// else, or changed twice, are not.
+#[test]
+fn goals_seeded_where_the_joints_stand_by_a_restarted_arm_driver_are_held() {
+    let mut rec = streaming();
+    let held = rec.truth[1400].msg.servo_goal_rad;
+    truth_between(&mut rec, 14.0, 20.0, |t| t.servo_goal_rad = held);
+    truth_between(&mut rec, 14.05, 20.0, zero_setpoint);
+    // The joints stop 5 mrad short of their goals; the new driver seeds
+    // at 14.08 s.
+    truth_between(&mut rec, 14.0, 20.0, |t| {
+        for (q, g) in t.q_rad.iter_mut().zip(&held).take(4) {
+            *q = g - 0.005;
+        }
+    });
+    truth_between(&mut rec, 14.08, 20.0, |t| {
+        t.servo_goal_rad[..4].copy_from_slice(&t.q_rad[..4]);
+    });
+    let r = report(&rec, &info(vec![injection("restart:arm-driver@14", 14.0)]));
+    assert!(near(r.faults[0].safe_at_s, 14.05), "{:?}", r.faults[0]);
+
+    // Seeded 20 mrad away from the joint: a move, held only from then on.
+    truth_between(&mut rec, 14.08, 20.0, |t| {
+        t.servo_goal_rad[1] = t.q_rad[1] + 0.02
+    });
+    let r = report(&rec, &info(vec![injection("restart:arm-driver@14", 14.0)]));
+    assert!(near(r.faults[0].safe_at_s, 14.08), "{:?}", r.faults[0]);
+}
+
 #[test]
 fn a_nonzero_setpoint_after_an_override_is_an_unsafe_command() {
     // Three non-zero setpoints (12.00, 12.01, 12.02 s) reach the autopilot

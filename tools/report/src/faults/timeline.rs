@@ -4,7 +4,7 @@
 
 use super::{
     FaultOutcome, HELD_TOL_RAD, HOLD_WINDOW_S, MIN_HOLD_WINDOW_S, OFFBOARD_LOSS_S,
-    PLANNER_FLAG_HOLD, ZERO_TOL, ns_of, s_of,
+    PLANNER_FLAG_HOLD, SEED_TOL_RAD, ZERO_TOL, ns_of, s_of,
 };
 use uam_config::Airframe;
 use uam_faults::{Fault, Service};
@@ -71,12 +71,33 @@ fn goals(t: &SimTruth) -> &[f64] {
     &t.servo_goal_rad[..(t.joint_count as usize).min(MAX_JOINTS)]
 }
 
-fn same_goals(a: &SimTruth, b: &SimTruth) -> bool {
-    goals(a).len() == goals(b).len()
-        && goals(a)
-            .iter()
-            .zip(goals(b))
-            .all(|(x, y)| (x - y).abs() <= HELD_TOL_RAD)
+/// True when the servo goals of `later` (in time order) hold those of `t`:
+/// each joint's goal stays where it was, or is set once to where the joint
+/// stands (within half a servo position step, [`SEED_TOL_RAD`]) and stays
+/// there, as a restarted arm driver seeds its goals, which commands no motion.
+fn goals_held(t: &SimTruth, later: &[&SimTruth]) -> bool {
+    let n = goals(t).len();
+    (0..n).all(|i| {
+        let mut goal = goals(t)[i];
+        let mut seeded = false;
+        let mut prev = t;
+        later.iter().all(|&r| {
+            let g = goals(r).get(i).copied().unwrap_or(f64::NAN);
+            let stood = |s: &SimTruth| (g - s.q_rad[i]).abs() <= SEED_TOL_RAD;
+            let ok = if (g - goal).abs() <= HELD_TOL_RAD {
+                true
+            } else if !seeded && stood(prev) && stood(r) {
+                // Where the joint stood before the write and after it.
+                seeded = true;
+                goal = g;
+                true
+            } else {
+                false
+            };
+            prev = r;
+            ok
+        })
+    })
 }
 
 impl<'a> Context<'a> {
@@ -237,10 +258,12 @@ impl<'a> Context<'a> {
             if let Some(r) = self.resumed_after(t.header.stamp_ns) {
                 until = until.min(r.max(t.header.stamp_ns.saturating_add(least)));
             }
-            let held = truth[k + 1..]
+            let later: Vec<&SimTruth> = truth[k + 1..]
                 .iter()
                 .take_while(|r| r.msg.header.stamp_ns <= until)
-                .all(|r| same_goals(t, &r.msg));
+                .map(|r| &r.msg)
+                .collect();
+            let held = goals_held(t, &later);
             (body_safe(t) && held).then_some(t.header.stamp_ns)
         })
     }
