@@ -3,8 +3,8 @@
 //! docs of [`crate::faults`]).
 
 use super::{
-    FaultOutcome, HELD_TOL_RAD, HOLD_WINDOW_S, MIN_HOLD_WINDOW_S, OFFBOARD_LOSS_S,
-    PLANNER_FLAG_HOLD, SEED_TOL_RAD, ZERO_TOL, ns_of, s_of,
+    FaultOutcome, HELD_TOL_RAD, HOLD_WINDOW_S, OFFBOARD_LOSS_S, PLANNER_FLAG_HOLD, SEED_TOL_RAD,
+    ZERO_TOL, ns_of, s_of,
 };
 use uam_config::Airframe;
 use uam_faults::{Fault, Service};
@@ -248,7 +248,6 @@ impl<'a> Context<'a> {
     fn safe(&self, at: u64) -> Option<u64> {
         let truth = &self.rec.truth;
         let window = ns_of(HOLD_WINDOW_S);
-        let least = ns_of(MIN_HOLD_WINDOW_S);
         let start = truth.partition_point(|r| r.msg.header.stamp_ns < at);
         (start..truth.len()).find_map(|k| {
             let t = &truth[k].msg;
@@ -256,7 +255,9 @@ impl<'a> Context<'a> {
             // A hold that the stack itself ends with fresh references (a
             // service back sooner than the window) was a hold all the same.
             if let Some(r) = self.resumed_after(t.header.stamp_ns) {
-                until = until.min(r.max(t.header.stamp_ns.saturating_add(least)));
+                // Every sample up to the fresh plan, and at least the next one.
+                let next = truth.get(k + 1).map_or(r, |n| n.msg.header.stamp_ns);
+                until = until.min(r.max(next));
             }
             let later: Vec<&SimTruth> = truth[k + 1..]
                 .iter()
