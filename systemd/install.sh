@@ -167,6 +167,23 @@ prune() {
     return 0
 }
 
+# put_key DEST: a fresh MAVLink 2 signing key (32 random bytes), readable
+# by the stack's user only, unless there is one already (docs/deployment.md,
+# "MAVLink 2 signing"). PX4 must be given the same key once.
+put_key() {
+    if [ -e "$1" ] || [ -L "$1" ]; then
+        echo "keep $1"
+        return 0
+    fi
+    echo "file $1"
+    [ $DRY -eq 1 ] && return 0
+    mkdir -p "$(dirname "$1")"
+    (umask 077 && head -c 32 /dev/urandom >"$1")
+    chmod 0600 "$1"
+    if [ $SYSTEM -eq 1 ]; then chown "$USER_NAME:$USER_NAME" "$1"; fi
+    return 0
+}
+
 run() {
     echo "run $*"
     [ $DRY -eq 1 ] || "$@"
@@ -213,6 +230,7 @@ install_stack() {
     put_config "$SRC_DIR/uam-arm-driver-device.conf" "$UAM_ETC/uam-arm-driver-device.conf" 0644
     link "$UNIT_DIR/uam-arm-driver.service.d/device.conf" "$UAM_ETC/uam-arm-driver-device.conf"
     put_config "$SRC_DIR/iceoryx2.toml" "$IOX_ETC/iceoryx2.toml" 0644
+    put_key "$UAM_ETC/mavlink.key"
     put "$SRC_DIR/99-uam-serial.rules" "$UDEV_DIR/99-uam-serial.rules" 0644
     put "$SRC_DIR/uam-tmpfiles.conf" "$TMPFILES_DIR/uam.conf" 0644
     if [ $RT -eq 1 ]; then
@@ -228,6 +246,7 @@ install_stack() {
             run udevadm trigger --subsystem-match=tty
         fi
         [ $HAVE_SYSTEMD -eq 1 ] && run systemctl daemon-reload
+        echo "# give PX4 the signing key once, disarmed, over USB: uam mavlink setup-signing --url serial:/dev/ttyACM0:57600 --key $UAM_ETC/mavlink.key"
         echo "# start now and at every boot: systemctl enable --now uam.target"
     fi
     return 0
@@ -262,6 +281,7 @@ uninstall_stack() {
         remove "$UAM_ETC/uam.env"
         remove "$UAM_ETC/uam-rt.conf"
         remove "$UAM_ETC/uam-arm-driver-device.conf"
+        remove "$UAM_ETC/mavlink.key"
         for a in "$REPO_DIR"/hardware-config/airframes/*.toml; do
             remove "$UAM_ETC/airframes/$(basename "$a")"
         done
@@ -277,7 +297,7 @@ uninstall_stack() {
         fi
     else
         local c
-        for c in "$UAM_ETC/uam.env" "$UAM_ETC/uam-rt.conf" "$UAM_ETC/uam-arm-driver-device.conf" "$IOX_ETC/iceoryx2.toml"; do
+        for c in "$UAM_ETC/uam.env" "$UAM_ETC/uam-rt.conf" "$UAM_ETC/uam-arm-driver-device.conf" "$UAM_ETC/mavlink.key" "$IOX_ETC/iceoryx2.toml"; do
             if [ -e "$c" ]; then echo "keep $c"; fi
         done
     fi

@@ -590,3 +590,47 @@ fn the_zenoh_bridge_unit_is_optional_installed_when_built_and_verifies() {
     );
     assert!(!unit.exists());
 }
+
+#[test]
+fn an_install_makes_a_signing_key_for_the_stack_only_and_never_replaces_it() {
+    let tmp = tempfile::tempdir().unwrap();
+    let prefix = prefix_install(tmp.path());
+    let key = prefix.join("etc/uam/mavlink.key");
+    let meta = fs::metadata(&key).expect("the install makes etc/uam/mavlink.key");
+    assert_eq!(
+        meta.permissions().mode() & 0o777,
+        0o600,
+        "the key is readable by its owner only"
+    );
+    let first = fs::read(&key).unwrap();
+    assert_eq!(first.len(), 32, "32 raw key bytes");
+    assert_ne!(first, vec![0u8; 32], "an all-zero key disables signing");
+    // The bridge's own loader takes it.
+    assert_eq!(
+        uam_mavlink_link::load_signing_key(&key).unwrap().to_vec(),
+        first
+    );
+
+    // A second install keeps the key PX4 was given.
+    let bins = tmp.path().join("built");
+    let again = run_install(&[
+        "--prefix",
+        prefix.to_str().unwrap(),
+        "--bin-dir",
+        bins.to_str().unwrap(),
+    ]);
+    assert!(
+        again.contains(&format!("keep {}", key.display())),
+        "{again:?}"
+    );
+    assert_eq!(fs::read(&key).unwrap(), first);
+
+    // A second prefix gets a key of its own.
+    let other = tmp.path().join("other");
+    fs::create_dir_all(&other).unwrap();
+    let other_prefix = prefix_install(&other);
+    assert_ne!(
+        fs::read(other_prefix.join("etc/uam/mavlink.key")).unwrap(),
+        first
+    );
+}
