@@ -4,7 +4,7 @@
 
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
-use uam_config::{Airframe, Scenario};
+use uam_config::{Airframe, PAPER_AIRFRAME_TOML, Scenario};
 use uam_mavlink_link::messages::{arm_disarm, onboard_heartbeat, velocity_setpoint};
 use uam_mavlink_link::telemetry::{Telemetry, parse_telemetry};
 use uam_mavlink_link::{
@@ -52,6 +52,17 @@ fn scenario_text(duration_s: f64) -> String {
 
 impl Sim {
     fn start(name: &str, scenario: String, speed: f64, faults: &[&str]) -> Sim {
+        Self::start_with(name, scenario, None, speed, faults)
+    }
+
+    /// Like [`Sim::start`], with an airframe file's text (default: the shipped one).
+    fn start_with(
+        name: &str,
+        scenario: String,
+        airframe: Option<String>,
+        speed: f64,
+        faults: &[&str],
+    ) -> Sim {
         let prefix = format!("simfault-{name}-{}", std::process::id());
         let ipc = Ipc::new("sim-fault-test", &prefix).unwrap();
         let clock = ipc.subscriber(&topics::SIM_CLOCK).unwrap();
@@ -62,6 +73,14 @@ impl Sim {
         cmd.args(["--ipc-prefix", &prefix, "--speed", &speed.to_string()])
             .arg("--scenario")
             .arg(&path);
+        if let Some(text) = airframe {
+            let file = std::env::temp_dir().join(format!(
+                "uam-sim-fault-{name}-{}-airframe.toml",
+                std::process::id()
+            ));
+            std::fs::write(&file, text).unwrap();
+            cmd.arg("--airframe").arg(&file);
+        }
         for f in faults {
             cmd.args(["--fault", f]);
         }
@@ -361,7 +380,19 @@ fn an_opened_gripper_away_from_the_platform_drops_the_object_and_the_truth_shows
         text.contains(&format!("{:?}", e[0])),
         "the target line changed"
     );
-    let mut sim = Sim::start("drop", text, 2.0, &[]);
+    // The jaws that follow `plan/gripper` themselves: an airframe without a
+    // gripper servo (with one, only the servo's measured hold grasps, which
+    // `tests/tests/sitl.rs` shows with the arm driver on the bus).
+    let start = PAPER_AIRFRAME_TOML
+        .find("[arm.gripper]")
+        .expect("[arm.gripper]");
+    let end = start + PAPER_AIRFRAME_TOML[start..].find("[body]").expect("[body]");
+    let airframe = format!(
+        "{}{}",
+        &PAPER_AIRFRAME_TOML[..start],
+        &PAPER_AIRFRAME_TOML[end..]
+    );
+    let mut sim = Sim::start_with("drop", text, Some(airframe), 2.0, &[]);
     let truth = sim.ipc.subscriber(&topics::SIM_TRUTH).unwrap();
     let mut gripper = sim.ipc.publisher(&topics::PLAN_GRIPPER).unwrap();
     let link = sim.mavlink();
