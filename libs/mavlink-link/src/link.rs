@@ -307,6 +307,18 @@ struct Counters {
     tx_no_peer: AtomicU64,
 }
 
+/// What a received frame's signature (or its absence) is worth.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Trust {
+    /// Correctly signed, or on a link without signing (or allowing unsigned).
+    Authenticated,
+    /// Unsigned, but of a message the link accepts unsigned (PX4's list):
+    /// delivered, never a reason to change where replies go.
+    Allowlisted,
+    /// Unsigned or wrongly signed: dropped and counted.
+    Rejected,
+}
+
 fn bump(c: &AtomicU64) {
     c.fetch_add(1, Ordering::Relaxed);
 }
@@ -648,7 +660,8 @@ impl MavLink {
                     continue;
                 }
             };
-            if !self.signature_ok(&raw) {
+            let trust = self.trust(&raw);
+            if trust == Trust::Rejected {
                 bump(&self.counters.rx_bad_signature);
                 d.bad_signature += 1;
                 continue;
@@ -661,9 +674,12 @@ impl MavLink {
                         sequence: raw.sequence(),
                     };
                     bump(&self.counters.rx_messages);
-                    d.from_peer |= peer_ids.is_none_or(|(sys, comp)| {
-                        header.system_id == u32::from(sys) && header.component_id == comp
-                    });
+                    // An unsigned frame let through by the allowlist is
+                    // delivered, but never redirects the link.
+                    d.from_peer |= trust == Trust::Authenticated
+                        && peer_ids.is_none_or(|(sys, comp)| {
+                            header.system_id == u32::from(sys) && header.component_id == comp
+                        });
                     queue.push_back((header, msg));
                     d.accepted += 1;
                 }
@@ -673,24 +689,30 @@ impl MavLink {
         d
     }
 
-    fn signature_ok(&self, raw: &MAVLinkMessageRaw) -> bool {
+    fn trust(&self, raw: &MAVLinkMessageRaw) -> Trust {
         let guard = lock(&self.signing);
         let Some(signing) = guard.as_ref() else {
-            return true;
+            return Trust::Authenticated;
+        };
+        let allowlisted = |id: u32| {
+            if signing.allow_unsigned {
+                Trust::Authenticated
+            } else if signing.accept_unsigned_ids.contains(&id) {
+                Trust::Allowlisted
+            } else {
+                Trust::Rejected
+            }
         };
         match raw {
-            MAVLinkMessageRaw::V1(m) => {
-                signing.allow_unsigned
-                    || signing
-                        .accept_unsigned_ids
-                        .contains(&u32::from(m.message_id()))
-            }
+            MAVLinkMessageRaw::V1(m) => allowlisted(u32::from(m.message_id())),
             MAVLinkMessageRaw::V2(m) => {
-                let signed = m.incompatibility_flags() & IFLAG_SIGNED != 0;
-                if !signed && signing.accept_unsigned_ids.contains(&m.message_id()) {
-                    return true;
+                if m.incompatibility_flags() & IFLAG_SIGNED == 0 {
+                    allowlisted(m.message_id())
+                } else if signing.data.verify_signature(m) {
+                    Trust::Authenticated
+                } else {
+                    Trust::Rejected
                 }
-                signing.data.verify_signature(m)
             }
         }
     }

@@ -350,6 +350,30 @@ fn allowlisted_messages_pass_unsigned_and_nothing_else() {
 }
 
 #[test]
+fn an_allowlisted_unsigned_frame_is_delivered_but_never_redirects_the_link() {
+    let key = [0x23; 32];
+    let mut s = signing(key);
+    s.accept_unsigned_ids = vec![0]; // HEARTBEAT, as PX4
+    let mut cfg = LinkConfig::new("udpin:127.0.0.1:0", 1, 191);
+    cfg.signing = Some(s);
+    let srv = MavLink::open(&cfg).unwrap();
+    let unsigned = client_of(&srv, None);
+    let signed = client_of(&srv, Some(signing(key)));
+    // Unsigned first: delivered, but the link has no peer yet.
+    unsigned.send(&onboard_heartbeat()).unwrap();
+    assert!(is_heartbeat(&srv.recv_timeout(WAIT).unwrap()));
+    assert_eq!(srv.peer_addr(), None, "an unsigned frame set the peer");
+    signed.send(&onboard_heartbeat()).unwrap();
+    assert!(is_heartbeat(&srv.recv_timeout(WAIT).unwrap()));
+    assert_eq!(srv.peer_addr(), addr_of(&signed));
+    // A later unsigned heartbeat of the same ids leaves the replies where they were.
+    unsigned.send(&onboard_heartbeat()).unwrap();
+    assert!(is_heartbeat(&srv.recv_timeout(WAIT).unwrap()));
+    assert_eq!(srv.peer_addr(), addr_of(&signed));
+    assert_eq!(srv.stats().rx_bad_signature, 0);
+}
+
+#[test]
 fn key_files_open_to_others_are_refused() {
     use std::os::unix::fs::PermissionsExt;
     let dir = tempfile::tempdir().unwrap();
