@@ -80,7 +80,12 @@ pub fn setup_signing(
     };
     wait_heartbeat(&link, "")?;
     link.send(&setup_signing_message(target, key))?;
-    link.set_signing(Some(&SigningSettings::with_key(key, 0)));
+    // The check runs on a link opened anew with the new key, which accepts
+    // only frames signed with it: a serial link keeps the signing it was
+    // opened with, so the old one could not check it.
+    drop(link);
+    cfg.signing = Some(SigningSettings::with_key(key, 0));
+    let link = MavLink::open(&cfg)?;
     wait_heartbeat(&link, "signed").map_err(|e| {
         LinkError::NoAnswer(format!(
             "{e}: the autopilot did not take the key (armed? a key already active: \
