@@ -68,6 +68,9 @@ pub struct Mission {
     holding_since: Option<u64>,
     /// The grasp timed out without the measured hold.
     grasp_unconfirmed: bool,
+    /// A joint state reported a gripper servo: from then on the grasp waits
+    /// for its measured hold, whatever a later state says.
+    gripper_servo: bool,
 }
 
 /// Time the gripper is given beyond its closing time once the arm driver
@@ -105,6 +108,7 @@ impl Mission {
             grasp_at: None,
             holding_since: None,
             grasp_unconfirmed: false,
+            gripper_servo: false,
         }
     }
 
@@ -141,6 +145,7 @@ impl Mission {
             grasp_at: m.grasp_at,
             holding_since: None,
             grasp_unconfirmed: m.grasp_unconfirmed,
+            gripper_servo: false,
         })
     }
 
@@ -166,6 +171,7 @@ impl Mission {
             grasp_at: None,
             holding_since: None,
             grasp_unconfirmed: false,
+            gripper_servo: false,
             p,
         }
     }
@@ -268,14 +274,15 @@ impl Mission {
                 self.enter(Phase::Grasp, t);
             }
         }
-        if self.phase == Phase::Grasp && s.gripper_configured != 0 {
+        self.gripper_servo |= s.gripper_configured != 0;
+        if self.phase == Phase::Grasp && s.gripper_closed != 0 {
+            self.closed_since = self.closed_since.or(Some(t));
+        }
+        if self.phase == Phase::Grasp && self.gripper_servo {
             // A gripper servo measures the grasp: the UAM keeps tracking the
             // target until the joint state reports the hold (settled for
             // GRIP_SETTLE_S), then rises from where the EE is. Without the
             // hold within the timeout it holds where it is, gripper closed.
-            if s.gripper_closed != 0 {
-                self.closed_since = self.closed_since.or(Some(t));
-            }
             self.holding_since = if s.gripper_holding != 0 {
                 self.holding_since.or(Some(t))
             } else {
@@ -300,15 +307,11 @@ impl Mission {
                 self.rise_from = [ee[0], ee[1], ee[2] - h];
                 self.enter(Phase::Hold, t);
             }
-        }
-        if self.phase == Phase::Grasp && s.gripper_configured == 0 {
+        } else if self.phase == Phase::Grasp {
             // No gripper servo measures the grasp (an AK bus): the gripper
             // closes from when the arm driver applied the command (reported
             // in the joint state); the UAM keeps tracking the target until
             // the closing is over, then rises from where the EE is.
-            if s.gripper_closed != 0 {
-                self.closed_since = self.closed_since.or(Some(t));
-            }
             let close = self.p.gripper_close_s;
             let closed = self
                 .closed_since

@@ -857,6 +857,25 @@ fn with_a_gripper_servo_the_grasp_waits_for_the_measured_hold_before_the_rise() 
 }
 
 #[test]
+fn once_a_gripper_servo_is_reported_a_state_without_it_does_not_end_the_grasp_on_a_timer() {
+    let p = fast_grasp();
+    let (mut m, at) = grasping(&p);
+    let t0 = 20_000_000;
+    let mut t = t0;
+    // Closed, not holding, and now and then a state that reports no
+    // gripper servo: the grasp still waits for the measured hold.
+    while t < t0 + 600_000_000 {
+        t += DT_NS;
+        let mut st = at(t, false);
+        if (t / DT_NS) % 3 == 0 {
+            st.gripper_configured = 0;
+        }
+        let g = m.update(&st);
+        assert_eq!(g.phase, Phase::Grasp, "{} s", (t - t0) as f64 * 1e-9);
+    }
+}
+
+#[test]
 fn a_grasp_without_the_measured_hold_times_out_to_a_hold_in_place_with_the_gripper_closed() {
     let (a, mut s) = paper();
     s.phases.approach_at_s = 0.01;
