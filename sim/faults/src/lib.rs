@@ -298,8 +298,6 @@ pub struct RunShape<'a> {
     pub scenario: &'a str,
     /// The scenario's sim duration, s.
     pub duration_s: f64,
-    /// The services the run starts.
-    pub services: &'a [Service],
 }
 
 /// Why a fault spec does not fit the run it was given to.
@@ -313,9 +311,10 @@ pub struct UnfitFault {
 }
 
 impl FaultSpec {
-    /// Checks the spec against the run's airframe, scenario and services:
-    /// a joint the arm has, a service the run starts, and an end within the
-    /// scenario. The error names the spec and what does not fit.
+    /// Checks the spec against the run's airframe and scenario: a joint the
+    /// arm has, and an end within the scenario. (A service is one that every
+    /// run starts: parsing refuses any other.) The error names the spec and
+    /// what does not fit.
     pub fn check(&self, run: &RunShape<'_>) -> Result<(), UnfitFault> {
         let unfit = |what: String| UnfitFault {
             spec: self.to_string(),
@@ -331,15 +330,6 @@ impl FaultSpec {
                 )));
             }
             _ => {}
-        }
-        if let Some(s) = self.fault.service()
-            && !run.services.contains(&s)
-        {
-            let names: Vec<&str> = run.services.iter().map(|s| s.name()).collect();
-            return Err(unfit(format!(
-                "the run does not start `{s}` (it starts {})",
-                names.join(", ")
-            )));
         }
         if !(run.duration_s.is_finite() && self.end_s() <= run.duration_s) {
             return Err(unfit(format!(
@@ -591,13 +581,12 @@ mod tests {
     }
 
     #[test]
-    fn specs_that_do_not_fit_the_airframe_services_or_scenario_are_refused_by_name() {
+    fn specs_that_do_not_fit_the_airframe_or_scenario_are_refused_by_name() {
         let run = RunShape {
             airframe: "paper-uam",
             joints: 4,
             scenario: "grasp-moving-target",
             duration_s: 32.0,
-            services: &Service::ALL[..3],
         };
         for ok in [
             "servo-silent:q4@14+1",
@@ -613,10 +602,6 @@ mod tests {
                 "the airframe `paper-uam` has no joint q6: its arm has 4 joints (q1 … q4)",
             ),
             ("servo-reboot:q5@14", "no joint q5"),
-            (
-                "term:mavlink-bridge@14",
-                "the run does not start `mavlink-bridge` (it starts estimator, planner, arm-driver)",
-            ),
             (
                 "stop:planner@30+3",
                 "ends at 33.0 s, after the scenario `grasp-moving-target` ends (32.0 s)",

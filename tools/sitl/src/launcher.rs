@@ -451,16 +451,15 @@ pub fn sitl(a: SitlArgs) -> Result<Verdict> {
     Ok(verdict)
 }
 
-/// Checks every `--fault` against the airframe (its joints), the services
-/// a run starts and the scenario (its duration), before anything is built,
-/// written or started; the error names the spec and what does not fit.
+/// Checks every `--fault` against the airframe (its joints) and the
+/// scenario (its duration), before anything is built, written or started;
+/// the error names the spec and what does not fit.
 pub fn check_faults(faults: &[FaultSpec], airframe: &Airframe, scenario: &Scenario) -> Result<()> {
     let shape = uam_faults::RunShape {
         airframe: &airframe.name,
         joints: airframe.arm.joints.len(),
         scenario: &scenario.name,
         duration_s: scenario.sim.duration_s,
-        services: &uam_faults::Service::ALL,
     };
     for f in faults {
         f.check(&shape)?;
