@@ -867,7 +867,7 @@ fn once_a_gripper_servo_is_reported_a_state_without_it_does_not_end_the_grasp_on
     while t < t0 + 600_000_000 {
         t += DT_NS;
         let mut st = at(t, false);
-        if (t / DT_NS) % 3 == 0 {
+        if (t / DT_NS).is_multiple_of(3) {
             st.gripper_configured = 0;
         }
         let g = m.update(&st);
