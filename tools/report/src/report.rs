@@ -176,6 +176,8 @@ pub fn compute(
     let (lost, lost_by_topic) = messages_lost(rec);
     let hop = hop_latencies(rec);
     let faults = faults::analyse(rec, airframe, info);
+    let gripper_closed_s =
+        first_joint_state(rec, |j| j.gripper_configured != 0 && j.gripper_closed != 0);
     Report {
         grasped,
         grasp_time_s: last_truth
@@ -184,15 +186,16 @@ pub fn compute(
         ee_error_at_grasp_m: last_truth
             .filter(|_| grasped)
             .map(|t| t.ee_error_at_grasp_m),
-        gripper_closed_s: first_joint_state(rec, |j| {
-            j.gripper_configured != 0 && j.gripper_closed != 0
-        }),
-        gripper_holding_s: first_joint_state(rec, |j| j.gripper_holding != 0),
-        rise_s: rec
-            .status
-            .iter()
-            .find(|r| r.msg.phase == uam_msgs::Phase::Disengage as u64)
-            .map(|r| r.msg.header.stamp_ns as f64 * 1e-9),
+        gripper_closed_s,
+        gripper_holding_s: gripper_closed_s.and(first_joint_state(rec, |j| {
+            j.gripper_configured != 0 && j.gripper_holding != 0
+        })),
+        rise_s: gripper_closed_s.and(
+            rec.status
+                .iter()
+                .find(|r| r.msg.phase == uam_msgs::Phase::Disengage as u64)
+                .map(|r| r.msg.header.stamp_ns as f64 * 1e-9),
+        ),
         velocity_bound_violations: violations,
         joint_limit_max_excess_rad: joint_limit_excess(rec, airframe),
         cog_shift_at_motion_start_m: cog_shift_at(rec, scenario.sim.target.start_s),
