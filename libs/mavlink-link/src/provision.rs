@@ -72,13 +72,19 @@ pub fn setup_signing(
             }
         }
         Err(LinkError::NoAnswer(format!(
-            "no {what} heartbeat of system {} component {} on {url} within {:.1} s",
+            "no {what}heartbeat of system {} component {} on {url} within {:.1} s",
             target.system,
             target.component,
             timeout.as_secs_f64()
         )))
     };
-    wait_heartbeat(&link, "")?;
+    wait_heartbeat(&link, "").map_err(|e| {
+        // A `udpin` autopilot with a key replies only to frames signed with it.
+        LinkError::NoAnswer(format!(
+            "{e} (an autopilot with a key active answers only frames signed with it: \
+             give it as the current key)"
+        ))
+    })?;
     link.send(&setup_signing_message(target, key))?;
     // The check runs on a link opened anew with the new key, which accepts
     // only frames signed with it: a serial link keeps the signing it was
@@ -86,7 +92,7 @@ pub fn setup_signing(
     drop(link);
     cfg.signing = Some(SigningSettings::with_key(key, 0));
     let link = MavLink::open(&cfg)?;
-    wait_heartbeat(&link, "signed").map_err(|e| {
+    wait_heartbeat(&link, "signed ").map_err(|e| {
         LinkError::NoAnswer(format!(
             "{e}: the autopilot did not take the key (armed? a key already active: \
              give it as the current key)"

@@ -344,9 +344,10 @@ fn a_key_provisioned_with_setup_signing_is_used_and_only_the_key_holder_changes_
     unsigned.send(&sp).unwrap();
     assert!(wait_for(|| handle.status().link.rx_bad_signature >= 1));
     assert_eq!(handle.status().stats.setpoints, 0);
-    // Changing the key needs the current one.
+    // Changing the key needs the current one: without it the autopilot does
+    // not even answer (only an authenticated frame sets where it replies).
     let e = setup_signing(&url, target, k2, None, Duration::from_secs(2)).unwrap_err();
-    assert!(e.to_string().contains("did not take the key"), "{e}");
+    assert!(e.to_string().contains("give it as the current key"), "{e}");
     assert_eq!(handle.status().stats.signing_setups, 1);
     setup_signing(&url, target, k2, Some(k1), wait).unwrap();
     assert_eq!(handle.status().stats.signing_setups, 2);
